@@ -1,0 +1,13 @@
+"""Planar networks of flexible beams with large rotations (Lee's method, METHOD.md).
+
+Data flows one way::
+
+    load_scene(path) -> Scene -> assemble(scene) -> Model -> Simulation -> outputs
+"""
+from .assembly import Model, assemble
+from .inputs import InputSignals
+from .scene import Scene, SceneError, load_scene, scene_from_dict
+from .simulation import DivergenceError, Simulation, simulate
+
+__all__ = ["Model", "assemble", "InputSignals", "Scene", "SceneError", "load_scene",
+           "scene_from_dict", "DivergenceError", "Simulation", "simulate"]

@@ -1,0 +1,262 @@
+"""Assembly: a validated scene becomes the constant arrays the compiled kernels use.
+
+Data flows one way: scene -> topology (nodes) -> :class:`Model` (arrays, names,
+initial state) -> integrator -> outputs. A :class:`Model` never changes after
+assembly; a :class:`~model.simulation.Simulation` owns the moving state.
+
+State vector layout (one flat float array, so that saving and restoring a
+simulation is one copy)::
+
+    [ q (2 n_free) | qdot (2 n_free) | input work | dissipated energy | phi_ref (n_beams) ]
+
+``phi_ref`` follows each beam's chord angle continuously, so that angles stay
+unwrapped over many turns.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
+from .massmatrix import banded_cholesky, node_mass_matrix
+from .outputs import Quantity
+from .scene import Scene
+from .stencils import slope_stencil
+from .topology import build_topology
+
+JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP}
+
+
+class Arrays(NamedTuple):
+    """Constant model data for the kernels."""
+    n_free: int
+    n_nodes: int
+    gravity: float
+    axial: int
+    lumped: bool
+    node_mass: np.ndarray   # lumped nodal mass (gravity loads, potential energy)
+    hanging_y: np.ndarray   # gravity datum: heights hanging straight down
+    x_fixed: np.ndarray     # positions of fixed prescribed nodes
+    node_hub: np.ndarray    # joint moving a node with its hub rim, or -1
+    chol: np.ndarray        # banded Cholesky factor of M_ff
+    cp_free: np.ndarray     # M_fp entries to moving prescribed nodes
+    cp_presc: np.ndarray
+    cp_coef: np.ndarray
+    mr_node: np.ndarray     # mass-matrix rows of moving prescribed nodes
+    mr_col: np.ndarray
+    mr_coef: np.ndarray
+    beam_off: np.ndarray
+    beam_nodes: np.ndarray
+    beam_e: np.ndarray
+    beam_me: np.ndarray
+    beam_EI: np.ndarray
+    beam_EA: np.ndarray
+    beam_damp: np.ndarray
+    beam_L: np.ndarray
+    beam_clamp: np.ndarray  # (n_beams, 2): joint clamping the start / end, or -1
+    st_idx: np.ndarray      # slope stencils: local node indices ...
+    st_coef: np.ndarray     # ... and coefficients, per beam node
+    j_kind: np.ndarray
+    j_pb: np.ndarray        # parent beam (-1: ground), parent end (0 start, 1 end)
+    j_pe: np.ndarray
+    j_cb: np.ndarray
+    j_ce: np.ndarray
+    j_node: np.ndarray
+    j_at: np.ndarray
+    j_ref: np.ndarray
+    j_offset: np.ndarray
+    j_angle0: np.ndarray
+    j_k: np.ndarray
+    j_c: np.ndarray
+    j_rest: np.ndarray
+    j_radius: np.ndarray
+    j_channel: np.ndarray
+
+
+class Work(NamedTuple):
+    """Scratch arrays of one simulation (never shared between simulations)."""
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    force: np.ndarray
+    acc: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    Xd: np.ndarray
+    Yd: np.ndarray
+    th: np.ndarray
+    thd: np.ndarray
+    gX: np.ndarray
+    gY: np.ndarray
+    gth: np.ndarray
+    gphi: np.ndarray
+    beam_l: np.ndarray
+    beam_c: np.ndarray
+    beam_phi: np.ndarray
+    beam_phid: np.ndarray
+    psi: np.ndarray
+    psid: np.ndarray
+    psidd: np.ndarray
+    hub_moment: np.ndarray
+    jtorque: np.ndarray
+    stages: np.ndarray      # integrator stage storage (rows of state size)
+
+
+class Model:
+    """An assembled scene: constant arrays, names, and the initial state."""
+
+    STAGES = 6  # rows of integrator scratch in Work.stages
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        topo = build_topology(scene)
+        self.topology = topo
+        beams = list(scene.beams.values())
+        joints = list(scene.joints.values())
+        self.beam_names = [b.name for b in beams]
+        self.joint_names = [j.name for j in joints]
+        self.joint_types = [j.type for j in joints]
+        nf, nn = topo.n_free, topo.n_nodes
+        lumped = scene.mass_matrix == "lumped"
+
+        element_mass = np.array([b.mass / b.elements for b in beams])
+        M = node_mass_matrix(topo.beam_nodes, element_mass, nn, lumped)
+        self.mass_matrix = M
+        node_mass = np.zeros(nn)
+        for nodes, me in zip(topo.beam_nodes, element_mass):
+            np.add.at(node_mass, nodes[:-1], me / 2)
+            np.add.at(node_mass, nodes[1:], me / 2)
+        moving = np.flatnonzero(topo.node_hub >= 0)
+        Mc = M[:nf][:, moving].tocoo()
+        Mr = M[moving].tocoo()
+
+        bidx = {n: i for i, n in enumerate(self.beam_names)}
+        beam_clamp = -np.ones((len(beams), 2), dtype=np.int64)
+        for k, j in enumerate(joints):
+            if j.type in ("motion", "clamp"):
+                beam_clamp[bidx[j.child.beam], 0 if j.child.end == "start" else 1] = k
+        st_idx, st_coef = zip(*(slope_stencil(b.elements + 1, b.length / b.elements)
+                                for b in beams))
+
+        # input channels: one per torque joint (torque), one per motion joint (angle)
+        self.input_names, self.channel_of_input, self.input_quantities = [], [], []
+        j_channel = -np.ones(len(joints), dtype=np.int64)
+        n_channels = 0
+        for k, j in enumerate(joints):
+            if j.type == "torque":
+                j_channel[k] = n_channels
+                self.input_names.append(f"{j.name}.torque")
+                self.channel_of_input.append((n_channels, 0))
+                self.input_quantities.append(Quantity(
+                    f"{j.name}.torque", "N.m", f"torque of joint {j.name} on the child beam "
+                    f"relative to the parent (counter-clockwise), held over each step"))
+                n_channels += 1
+            elif j.type == "motion":
+                j_channel[k] = n_channels
+                for order, (q, unit) in enumerate((("angle", "rad"), ("rate", "rad/s"),
+                                                   ("acceleration", "rad/s2"))):
+                    self.input_names.append(f"{j.name}.{q}")
+                    self.channel_of_input.append((n_channels, order))
+                    self.input_quantities.append(Quantity(
+                        f"{j.name}.{q}", unit, f"hub {q} of motion joint {j.name}; over a "
+                        f"step the hub angle follows angle + rate t + acceleration t^2/2"))
+                n_channels += 1
+        self.n_channels = n_channels
+
+        f64 = lambda seq: np.array(seq, dtype=np.float64)
+        i64 = lambda seq: np.array(seq, dtype=np.int64)
+        self.arrays = Arrays(
+            n_free=nf, n_nodes=nn, gravity=float(scene.gravity),
+            axial=STRETCH if scene.axial == "stretch" else CHORD, lumped=lumped,
+            node_mass=node_mass, hanging_y=topo.hanging_y, x_fixed=topo.x0.copy(),
+            node_hub=topo.node_hub,
+            chol=banded_cholesky(M[:nf][:, :nf]),
+            cp_free=i64(Mc.row), cp_presc=i64(moving[Mc.col]), cp_coef=f64(Mc.data),
+            mr_node=i64(moving[Mr.row]), mr_col=i64(Mr.col), mr_coef=f64(Mr.data),
+            beam_off=i64(np.cumsum([0] + [b.elements + 1 for b in beams])),
+            beam_nodes=i64(np.concatenate(topo.beam_nodes)),
+            beam_e=f64([b.length / b.elements for b in beams]), beam_me=element_mass,
+            beam_EI=f64([b.EI for b in beams]), beam_EA=f64([b.EA for b in beams]),
+            beam_damp=f64([b.damping for b in beams]), beam_L=f64([b.length for b in beams]),
+            beam_clamp=beam_clamp,
+            st_idx=i64(np.concatenate(st_idx)), st_coef=f64(np.concatenate(st_coef)),
+            j_kind=i64([JOINT_KIND[j.type] for j in joints]),
+            j_pb=i64([bidx[j.parent.beam] if j.parent else -1 for j in joints]),
+            j_pe=i64([(1 if j.parent.end == "end" else 0) if j.parent else 0 for j in joints]),
+            j_cb=i64([bidx[j.child.beam] for j in joints]),
+            j_ce=i64([1 if j.child.end == "end" else 0 for j in joints]),
+            j_node=topo.joint_node,
+            j_at=f64([j.at if j.at else (0.0, 0.0) for j in joints]).reshape(-1, 2),
+            j_ref=f64([j.reference for j in joints]), j_offset=topo.joint_offset,
+            j_angle0=topo.joint_angle0,
+            j_k=f64([j.stiffness for j in joints]), j_c=f64([j.damping for j in joints]),
+            j_rest=f64([topo.joint_angle0[k] if j.rest_angle is None else j.rest_angle
+                        for k, j in enumerate(joints)]),
+            j_radius=f64([j.hub_radius for j in joints]), j_channel=j_channel,
+        )
+        nb = len(beams)
+        self.n_state = 4 * nf + 2 + nb
+        self.slice_q = slice(0, 2 * nf)
+        self.slice_v = slice(2 * nf, 4 * nf)
+        self.index_input_work = 4 * nf
+        self.index_dissipated = 4 * nf + 1
+        self.slice_phi = slice(4 * nf + 2, 4 * nf + 2 + nb)
+
+    # -- inputs ---------------------------------------------------------------
+    def default_inputs(self):
+        """Input values at rest: zero torques, motion joints at their angle0."""
+        values = np.zeros(len(self.input_names))
+        for i, name in enumerate(self.input_names):
+            joint, _, quantity = name.rpartition(".")
+            if quantity == "angle":
+                values[i] = self.topology.joint_angle0[self.joint_names.index(joint)]
+        return values
+
+    def hold_coefficients(self, values, out=None):
+        """Input segment coefficients holding ``values`` (in input_names order) over a
+        step: torques constant, motion angles extrapolated with their rate and
+        acceleration (a second-order hold)."""
+        u = np.zeros((max(self.n_channels, 1), 3)) if out is None else out
+        for (ch, order), value in zip(self.channel_of_input, values):
+            u[ch, order] = value
+        return u
+
+    # -- state ----------------------------------------------------------------
+    def initial_state(self, inputs=None):
+        """State at t = 0: straight beams at the joints' angle0, at rest; beams clamped
+        to a hub that turns at t = 0 turn with it rigidly."""
+        topo = self.topology
+        nf = topo.n_free
+        y = np.zeros(self.n_state)
+        y[self.slice_q] = topo.x0[:nf].ravel()
+        y[self.slice_phi] = topo.beam_phi0
+        inputs = self.default_inputs() if inputs is None else np.asarray(inputs, float)
+        v = np.zeros((topo.n_nodes, 2))
+        for k, j in enumerate(self.scene.joints.values()):
+            if j.type != "motion":
+                continue
+            rate = inputs[self.input_names.index(f"{j.name}.rate")]
+            for b in topo.downstream[k]:
+                nodes = topo.beam_nodes[b]
+                r = topo.x0[nodes] - np.array(j.at)
+                v[nodes] = rate * np.column_stack([-r[:, 1], r[:, 0]])
+        y[self.slice_v] = v[:nf].ravel()
+        return y
+
+    def new_work(self):
+        A = self.arrays
+        nn, nb, nj = A.n_nodes, len(self.beam_names), len(self.joint_names)
+        nt = A.beam_nodes.shape[0]
+        z = np.zeros
+        return Work(x=z((nn, 2)), v=z((nn, 2)), a=z((nn, 2)), force=z((nn, 2)),
+                    acc=z(2 * A.n_free), X=z(nt), Y=z(nt), Xd=z(nt), Yd=z(nt), th=z(nt),
+                    thd=z(nt), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
+                    beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
+                    psid=z(nj), psidd=z(nj), hub_moment=z(nj), jtorque=z(nj),
+                    stages=z((self.STAGES, self.n_state)))
+
+
+def assemble(scene: Scene) -> Model:
+    return Model(scene)

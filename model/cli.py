@@ -1,0 +1,176 @@
+"""Command line: ``python -m model simulate SCENE ...`` and ``python -m model spin-profile ...``."""
+import argparse
+import csv
+import sys
+import time
+
+import numpy as np
+
+from .assembly import assemble
+from .inputs import InputSignals
+from .integrators import METHODS
+from .profiles import spin_up
+from .scene import SceneError, load_scene
+from .simulation import DivergenceError, simulate
+
+
+def parse_value(text):
+    """Numbers as numbers, anything else (solver.method, axial) as text."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def parse_settings(items):
+    settings = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"--set {item!r}: expected NAME=VALUE, e.g. --set beam1.EI=2e3")
+        settings[name.strip()] = parse_value(value.strip())
+    return settings
+
+
+def write_csv(path, names, times, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["time"] + names)
+        for t, row in zip(times, rows):
+            w.writerow([repr(float(t))] + [repr(float(v)) for v in row])
+
+
+def plot_result(path, sim, times, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = sim.output_index
+    fig, (ax_path, ax_energy) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for beam in sim.model.beam_names:
+        ax_path.plot(rows[:, idx[f"{beam}.tip.x"]], rows[:, idx[f"{beam}.tip.y"]], label=f"{beam} tip")
+    ax_path.set(xlabel="X [m]", ylabel="Y [m]", title=f"{sim.model.scene.name}: tip paths")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.legend()
+    for name in ("kinetic", "elastic", "gravity", "total", "input_work", "dissipated"):
+        ax_energy.plot(times, rows[:, idx[f"energy.{name}"]], label=name)
+    ax_energy.set(xlabel="time [s]", ylabel="energy [J]", title="energies")
+    ax_energy.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+class Progress:
+    """A progress bar on stderr for runs longer than a couple of seconds."""
+
+    def __init__(self, t0, t1):
+        self.t0, self.t1 = t0, t1
+        self.start = time.monotonic()
+        self.bar = None
+
+    def __call__(self, t):
+        if self.bar is None:
+            if time.monotonic() - self.start < 2.0:
+                return
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.t1 - self.t0, unit="s sim", file=sys.stderr,
+                            bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+        self.bar.n = t - self.t0
+        self.bar.refresh()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def cmd_simulate(args):
+    try:
+        scene = load_scene(args.scene, overrides=parse_settings(args.set))
+        model = assemble(scene)
+    except SceneError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    t_end = scene.experiment.stop_time if args.t_end is None else args.t_end
+    signals = None
+    if args.input:
+        signals = InputSignals.from_csv(args.input)
+        signals.check_names(model.input_names)
+    progress = Progress(scene.experiment.start_time, t_end)
+    start = time.perf_counter()
+    try:
+        times, rows, sim = simulate(model, t_end, method=args.method, dt=args.dt,
+                                    interval=args.output_interval, signals=signals,
+                                    progress=progress)
+    except DivergenceError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    finally:
+        progress.close()
+    wall = time.perf_counter() - start
+    final = dict(zip(sim.output_names, rows[-1]))
+    print(f"{scene.name}: {sim.integrator.name}, dt = {sim.integrator.dt:g} s, "
+          f"{sim.steps} steps, {sim.evaluations} force evaluations, "
+          f"{wall:.3f} s wall for {t_end - times[0]:g} s simulated")
+    e0 = rows[0, sim.output_index["energy.total"]]
+    print(f"energy balance at the end: {sim.energy_balance():.3e} J "
+          f"(initial total energy {e0:.6g} J)")
+    for name in sim.output_names:
+        print(f"  {name:28s} {final[name]: .9g}")
+    if args.out:
+        write_csv(args.out, sim.output_names, times, rows)
+        print(f"wrote {args.out}")
+    if args.plot:
+        plot_result(args.plot, sim, times, rows)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def cmd_spin_profile(args):
+    n = int(round(args.t_end / args.dt))
+    t = np.linspace(0.0, args.t_end, n + 1)
+    angle, rate, acc = spin_up(t, args.omega, args.period)
+    j = args.joint
+    write_csv(args.out, [f"{j}.angle", f"{j}.rate", f"{j}.acceleration"], t,
+              np.column_stack([angle, rate, acc]))
+    print(f"wrote {args.out}: spin-up to {args.omega:g} rad/s over {args.period:g} s, "
+          f"{n + 1} samples")
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="python -m model",
+                                description="Planar flexible-beam networks (Lee's method).")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="simulate a scene and write its outputs")
+    s.add_argument("scene", help="scene file (TOML)")
+    s.add_argument("--t-end", type=float, default=None,
+                   help="end time [s] (default: the scene's stop_time)")
+    s.add_argument("--method", choices=list(METHODS), default=None,
+                   help="integrator (default: the scene's solver.method)")
+    s.add_argument("--dt", type=float, default=None,
+                   help="internal step [s] (default: the scene's solver.dt)")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="set a parameter, e.g. --set beam1.EI=2e3 (repeatable)")
+    s.add_argument("--input", help="CSV of input signals: a time column and one column per input")
+    s.add_argument("--output-interval", type=float, default=1e-3,
+                   help="output sampling interval [s] (default 1e-3)")
+    s.add_argument("--out", help="write the outputs to this CSV")
+    s.add_argument("--plot", help="save a plot of tip paths and energies (PNG)")
+    s.set_defaults(run=cmd_simulate)
+    sp = sub.add_parser("spin-profile", help="write the spin-up hub motion as an input CSV")
+    sp.add_argument("--omega", type=float, default=4.0, help="final hub rate [rad/s]")
+    sp.add_argument("--period", type=float, default=15.0, help="spin-up time T [s]")
+    sp.add_argument("--t-end", type=float, default=20.0, help="end time [s]")
+    sp.add_argument("--dt", type=float, default=1e-3, help="sample interval [s]")
+    sp.add_argument("--joint", default="joint1", help="motion joint name")
+    sp.add_argument("--out", required=True, help="CSV file to write")
+    sp.set_defaults(run=cmd_spin_profile)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    return args.run(args)

@@ -1,0 +1,15 @@
+"""Integrators by name (``solver.method``)."""
+from .base import NOT_FINITE, OK, Integrator
+from .rk4 import RK4
+from .verlet import Verlet
+
+METHODS = {cls.name: cls for cls in (RK4, Verlet)}
+
+
+def make_integrator(method, dt):
+    try:
+        cls = METHODS[method]
+    except KeyError:
+        raise ValueError(f"solver.method = {method!r} is not one of "
+                         f"{', '.join(METHODS)}") from None
+    return cls(dt)

@@ -1,0 +1,431 @@
+"""Compiled physics: one evaluation of the equations of motion, M qdd = f(q, qd, t).
+
+This is the only implementation of the physics; everything else (integrators,
+outputs, the FMU, stability estimates) calls :func:`evaluate`. All arrays come
+preallocated in a :class:`~model.assembly.Arrays` (constant model data) and a
+:class:`~model.assembly.Work` (scratch); nothing is allocated per call.
+
+An evaluation runs in three passes:
+
+1. geometry of every beam in its chord frame (METHOD.md eq. 11): local
+   coordinates X, Y of its nodes, slopes theta from the slope stencils (the
+   exact hub direction at a clamped end), and their rates;
+2. joint torques (inputs, springs) on the tangent angles at the joints;
+3. per beam, the "stresses" g = dV/du (+ the Rayleigh damping term), pulled
+   back exactly through u(q) (the frame rotation included) into nodal forces.
+
+Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .massmatrix import solve_mass
+
+# joint kinds
+FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
+# axial measures
+STRETCH, CHORD = 0, 1
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, _nrt=False)
+def wrap(angle):
+    """Angle in [-pi, pi)."""
+    return angle - TWO_PI * math.floor(angle / TWO_PI + 0.5)
+
+
+@njit(cache=True, _nrt=False)
+def channel(u, ch, tau):
+    """Value and first two time derivatives of input channel ``ch`` at ``tau`` into the segment."""
+    return (u[ch, 0] + u[ch, 1] * tau + 0.5 * u[ch, 2] * tau * tau,
+            u[ch, 1] + u[ch, 2] * tau, u[ch, 2])
+
+
+@njit(cache=True, _nrt=False)
+def prescribe(A, W, tau, u):
+    """Hub angles and the positions, velocities, accelerations of the prescribed nodes."""
+    for j in range(A.j_kind.shape[0]):
+        kind = A.j_kind[j]
+        if kind == MOTION:
+            ang, rate, acc = channel(u, A.j_channel[j], tau)
+            W.psi[j] = A.j_ref[j] + ang
+            W.psid[j] = rate
+            W.psidd[j] = acc
+        elif kind == CLAMP:
+            W.psi[j] = A.j_ref[j] + A.j_angle0[j]
+            W.psid[j] = 0.0
+            W.psidd[j] = 0.0
+    for i in range(A.n_free, A.n_nodes):
+        j = A.node_hub[i]
+        if j < 0:
+            W.x[i, 0] = A.x_fixed[i, 0]
+            W.x[i, 1] = A.x_fixed[i, 1]
+            W.v[i, 0] = 0.0
+            W.v[i, 1] = 0.0
+            W.a[i, 0] = 0.0
+            W.a[i, 1] = 0.0
+        else:
+            r = A.j_radius[j]
+            cp, sp = math.cos(W.psi[j]), math.sin(W.psi[j])
+            w, al = W.psid[j], W.psidd[j]
+            W.x[i, 0] = A.j_at[j, 0] + r * cp
+            W.x[i, 1] = A.j_at[j, 1] + r * sp
+            W.v[i, 0] = -r * w * sp
+            W.v[i, 1] = r * w * cp
+            W.a[i, 0] = -r * (al * sp + w * w * cp)
+            W.a[i, 1] = r * (al * cp - w * w * sp)
+
+
+@njit(cache=True, _nrt=False)
+def beam_geometry(A, W, b, phi_ref):
+    """Pass 1 for beam b: frame, local coordinates, slopes and their rates."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    i0, i1 = bn[o], bn[o + n - 1]
+    dx = W.x[i1, 0] - W.x[i0, 0]
+    dy = W.x[i1, 1] - W.x[i0, 1]
+    l = math.sqrt(dx * dx + dy * dy)
+    c0, c1 = dx / l, dy / l
+    s0, s1 = -c1, c0
+    phi = phi_ref[b] + wrap(math.atan2(c1, c0) - phi_ref[b])
+    ddx = W.v[i1, 0] - W.v[i0, 0]
+    ddy = W.v[i1, 1] - W.v[i0, 1]
+    phid = (s0 * ddx + s1 * ddy) / l
+    W.beam_l[b] = l
+    W.beam_c[b, 0] = c0
+    W.beam_c[b, 1] = c1
+    W.beam_phi[b] = phi
+    W.beam_phid[b] = phid
+    for k in range(n):
+        i = bn[o + k]
+        rx = W.x[i, 0] - W.x[i0, 0]
+        ry = W.x[i, 1] - W.x[i0, 1]
+        rvx = W.v[i, 0] - W.v[i0, 0]
+        rvy = W.v[i, 1] - W.v[i0, 1]
+        X = c0 * rx + c1 * ry
+        Y = s0 * rx + s1 * ry
+        W.X[o + k] = X
+        W.Y[o + k] = Y
+        W.Xd[o + k] = c0 * rvx + c1 * rvy + Y * phid
+        W.Yd[o + k] = s0 * rvx + s1 * rvy - X * phid
+    S = A.st_idx.shape[1]
+    for k in range(n):
+        th = 0.0
+        thd = 0.0
+        for m in range(S):
+            cf = A.st_coef[o + k, m]
+            idx = o + A.st_idx[o + k, m]
+            th += cf * W.Y[idx]
+            thd += cf * W.Yd[idx]
+        W.th[o + k] = th
+        W.thd[o + k] = thd
+    # a clamped end: the slope is the hub direction relative to the chord
+    for end in range(2):
+        j = A.beam_clamp[b, end]
+        if j >= 0:
+            k = o if end == 0 else o + n - 1
+            off = math.pi if end == 1 else 0.0
+            W.th[k] = wrap(W.psi[j] - off - math.atan2(c1, c0))
+            W.thd[k] = W.psid[j] - phid
+
+
+@njit(cache=True, _nrt=False)
+def end_direction(A, W, b, end, offset):
+    """Tangent direction of beam b at an end, and its rate."""
+    o = A.beam_off[b]
+    k = o if end == 0 else A.beam_off[b + 1] - 1
+    return W.beam_phi[b] + W.th[k] + offset, W.beam_phid[b] + W.thd[k]
+
+
+@njit(cache=True, _nrt=False)
+def joint_angle(A, W, j):
+    """Relative angle and rate of joint j (child direction minus parent direction)."""
+    ang, rate = end_direction(A, W, A.j_cb[j], A.j_ce[j], math.pi * A.j_ce[j])
+    pb = A.j_pb[j]
+    if pb >= 0:
+        pang, prate = end_direction(A, W, pb, A.j_pe[j], math.pi * (1 - A.j_pe[j]))
+        ang -= pang
+        rate -= prate
+    else:
+        ang -= A.j_ref[j]
+    return ang + A.j_offset[j], rate
+
+
+@njit(cache=True, _nrt=False)
+def add_end_moment(A, W, b, end, sigma):
+    """Add dV/d(alpha) = sigma on the tangent angle alpha = phi + theta_end of beam b."""
+    o = A.beam_off[b]
+    k = o if end == 0 else A.beam_off[b + 1] - 1
+    W.gth[k] += sigma
+    W.gphi[b] += sigma
+
+
+@njit(cache=True, _nrt=False)
+def joint_torques(A, W, tau, u):
+    """Pass 2: torques of torque and spring joints; returns (input power, dissipation)."""
+    p_in = 0.0
+    p_diss = 0.0
+    for j in range(A.j_kind.shape[0]):
+        kind = A.j_kind[j]
+        if kind != TORQUE and kind != SPRING:
+            continue
+        ang, rate = joint_angle(A, W, j)
+        if kind == TORQUE:
+            torque = channel(u, A.j_channel[j], tau)[0]
+            p_in += torque * rate
+        else:
+            torque = -A.j_k[j] * (ang - A.j_rest[j]) - A.j_c[j] * rate
+            p_diss += A.j_c[j] * rate * rate
+        W.jtorque[j] = torque
+        # the torque does virtual work torque * d(angle): a potential -torque * angle
+        add_end_moment(A, W, A.j_cb[j], A.j_ce[j], -torque)
+        if A.j_pb[j] >= 0:
+            add_end_moment(A, W, A.j_pb[j], A.j_pe[j], torque)
+    return p_in, p_diss
+
+
+@njit(cache=True, _nrt=False)
+def beam_forces(A, W, b, want_energy):
+    """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
+    (elastic energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    e = A.beam_e[b]
+    EI = A.beam_EI[b]
+    EA = A.beam_EA[b]
+    bd = A.beam_damp[b]
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
+    energy = 0.0
+    p_diss = 0.0
+    # bending: Hermite cubic elements on (Y, theta)
+    kb = EI / (e * e * e)
+    for k in range(o, o + n - 1):
+        y0, y1, y2, y3 = W.Y[k], W.th[k] * e, W.Y[k + 1], W.th[k + 1] * e
+        z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
+        f0 = kb * (12.0 * y0 + 6.0 * y1 - 12.0 * y2 + 6.0 * y3)
+        f1 = kb * (6.0 * y0 + 4.0 * y1 - 6.0 * y2 + 2.0 * y3)
+        f2 = -f0
+        f3 = kb * (6.0 * y0 + 2.0 * y1 - 6.0 * y2 + 4.0 * y3)
+        if want_energy:
+            energy += 0.5 * (f0 * y0 + f1 * y1 + f2 * y2 + f3 * y3)
+        if bd > 0.0:
+            d0 = bd * kb * (12.0 * z0 + 6.0 * z1 - 12.0 * z2 + 6.0 * z3)
+            d1 = bd * kb * (6.0 * z0 + 4.0 * z1 - 6.0 * z2 + 2.0 * z3)
+            d3 = bd * kb * (6.0 * z0 + 2.0 * z1 - 6.0 * z2 + 4.0 * z3)
+            p_diss += d0 * z0 + d1 * z1 - d0 * z2 + d3 * z3
+            f0 += d0
+            f1 += d1
+            f2 -= d0
+            f3 += d3
+        W.gY[k] += f0
+        W.gth[k] += f1 * e
+        W.gY[k + 1] += f2
+        W.gth[k + 1] += f3 * e
+    # slopes back onto the transverse coordinates (or onto the frame at a clamped end)
+    gphi = W.gphi[b]
+    S = A.st_idx.shape[1]
+    for k in range(n):
+        g = W.gth[o + k]
+        if (k == 0 and A.beam_clamp[b, 0] >= 0) or (k == n - 1 and A.beam_clamp[b, 1] >= 0):
+            gphi -= g  # theta_end = psi - phi
+            continue
+        for m in range(S):
+            W.gY[o + A.st_idx[o + k, m]] += A.st_coef[o + k, m] * g
+    # transverse coordinates Y_i = s.(p_i - p_0): dY_i = s.dr_i - X_i dphi
+    i0, i1 = bn[o], bn[o + n - 1]
+    for k in range(1, n - 1):
+        g = W.gY[o + k]
+        i = bn[o + k]
+        W.force[i, 0] -= g * s0
+        W.force[i, 1] -= g * s1
+        W.force[i0, 0] += g * s0
+        W.force[i0, 1] += g * s1
+        gphi -= g * W.X[o + k]
+    # axial
+    if A.axial == STRETCH:
+        ka = EA / e
+        for k in range(n - 1):
+            ia, ib = bn[o + k], bn[o + k + 1]
+            tx = W.x[ib, 0] - W.x[ia, 0]
+            ty = W.x[ib, 1] - W.x[ia, 1]
+            lk = math.sqrt(tx * tx + ty * ty)
+            ux, uy = tx / lk, ty / lk
+            strain = lk - e
+            N = ka * strain
+            if want_energy:
+                energy += 0.5 * ka * strain * strain
+            if bd > 0.0:
+                rate = ux * (W.v[ib, 0] - W.v[ia, 0]) + uy * (W.v[ib, 1] - W.v[ia, 1])
+                p_diss += bd * ka * rate * rate
+                N += bd * ka * rate
+            W.force[ib, 0] -= N * ux
+            W.force[ib, 1] -= N * uy
+            W.force[ia, 0] += N * ux
+            W.force[ia, 1] += N * uy
+    else:
+        # the paper's measure: w_x,i = X_i - x_i0, X_i = c.(p_i - p_0): dX_i = c.dr_i + Y_i dphi
+        ka = EA / e
+        for k in range(o, o + n - 1):
+            strain = (W.X[k + 1] - W.X[k]) - e
+            N = ka * strain
+            if want_energy:
+                energy += 0.5 * ka * strain * strain
+            if bd > 0.0:
+                rate = W.Xd[k + 1] - W.Xd[k]
+                p_diss += bd * ka * rate * rate
+                N += bd * ka * rate
+            W.gX[k + 1] += N
+            W.gX[k] -= N
+        for k in range(1, n):
+            g = W.gX[o + k]
+            i = bn[o + k]
+            W.force[i, 0] -= g * c0
+            W.force[i, 1] -= g * c1
+            W.force[i0, 0] += g * c0
+            W.force[i0, 1] += g * c1
+            gphi += g * W.Y[o + k]
+    # frame angle phi: dphi = s.(dp_n - dp_0) / l
+    W.force[i1, 0] -= gphi * s0 / l
+    W.force[i1, 1] -= gphi * s1 / l
+    W.force[i0, 0] += gphi * s0 / l
+    W.force[i0, 1] += gphi * s1 / l
+    # the stress on a clamped end's slope is the moment the hub applies
+    for end in range(2):
+        j = A.beam_clamp[b, end]
+        if j >= 0:
+            W.hub_moment[j] = W.gth[o if end == 0 else o + n - 1]
+    return energy, p_diss
+
+
+@njit(cache=True, _nrt=False)
+def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
+    """Accelerations of the free nodes into W.acc; returns (input power, dissipated
+    power, elastic energy). ``tau`` is the time since the start of the input segment."""
+    nf = A.n_free
+    for i in range(nf):
+        W.x[i, 0] = q[2 * i]
+        W.x[i, 1] = q[2 * i + 1]
+        W.v[i, 0] = v[2 * i]
+        W.v[i, 1] = v[2 * i + 1]
+    prescribe(A, W, tau, u)
+    W.force[:, :] = 0.0
+    W.gY[:] = 0.0
+    W.gth[:] = 0.0
+    W.gX[:] = 0.0
+    W.gphi[:] = 0.0
+    nb = A.beam_e.shape[0]
+    for b in range(nb):
+        beam_geometry(A, W, b, phi_ref)
+    p_in, p_diss = joint_torques(A, W, tau, u)
+    energy = 0.0
+    for b in range(nb):
+        eb, db = beam_forces(A, W, b, want_energy)
+        energy += eb
+        p_diss += db
+    for j in range(A.j_kind.shape[0]):
+        if A.j_kind[j] == SPRING and want_energy:
+            ang, _ = joint_angle(A, W, j)
+            energy += 0.5 * A.j_k[j] * (ang - A.j_rest[j]) ** 2
+    g = A.gravity
+    for i in range(A.n_nodes):
+        W.force[i, 1] -= A.node_mass[i] * g
+    # M_ff a_f = f_f - M_fp a_p
+    for m in range(A.cp_free.shape[0]):
+        i, p = A.cp_free[m], A.cp_presc[m]
+        W.force[i, 0] -= A.cp_coef[m] * W.a[p, 0]
+        W.force[i, 1] -= A.cp_coef[m] * W.a[p, 1]
+    for i in range(nf):
+        W.a[i, 0] = W.force[i, 0]
+        W.a[i, 1] = W.force[i, 1]
+    solve_mass(A.chol, W.a, nf)
+    for m in range(A.cp_free.shape[0]):
+        i, p = A.cp_free[m], A.cp_presc[m]
+        W.force[i, 0] += A.cp_coef[m] * W.a[p, 0]
+        W.force[i, 1] += A.cp_coef[m] * W.a[p, 1]
+    for i in range(nf):
+        W.acc[2 * i] = W.a[i, 0]
+        W.acc[2 * i + 1] = W.a[i, 1]
+    p_in += hub_torques(A, W)
+    return p_in, p_diss, energy
+
+
+@njit(cache=True, _nrt=False)
+def hub_torques(A, W):
+    """Torque each motion or clamp joint applies (the moment on the clamped slope, plus
+    the reaction at a hub rim times its lever); returns the power the hubs put in."""
+    power = 0.0
+    for j in range(A.j_kind.shape[0]):
+        kind = A.j_kind[j]
+        if kind != MOTION and kind != CLAMP:
+            continue
+        torque = W.hub_moment[j]
+        i = A.j_node[j]
+        if A.node_hub[i] == j:
+            # reaction at the rim node: (M a)_i - f_i, lever r (-sin psi, cos psi)
+            fx = -W.force[i, 0]
+            fy = -W.force[i, 1]
+            for m in range(A.mr_node.shape[0]):
+                if A.mr_node[m] == i:
+                    col = A.mr_col[m]
+                    fx += A.mr_coef[m] * W.a[col, 0]
+                    fy += A.mr_coef[m] * W.a[col, 1]
+            r = A.j_radius[j]
+            torque += r * (-math.sin(W.psi[j]) * fx + math.cos(W.psi[j]) * fy)
+        W.jtorque[j] = torque
+        power += torque * W.psid[j]
+    return power
+
+
+@njit(cache=True, _nrt=False)
+def update_phi_ref(A, W, q, phi_ref):
+    """Follow each beam's chord angle continuously (the frames may turn many times)."""
+    nf = A.n_free
+    for b in range(A.beam_e.shape[0]):
+        o = A.beam_off[b]
+        i0, i1 = A.beam_nodes[o], A.beam_nodes[A.beam_off[b + 1] - 1]
+        x0 = q[2 * i0] if i0 < nf else W.x[i0, 0]
+        y0 = q[2 * i0 + 1] if i0 < nf else W.x[i0, 1]
+        x1 = q[2 * i1] if i1 < nf else W.x[i1, 0]
+        y1 = q[2 * i1 + 1] if i1 < nf else W.x[i1, 1]
+        phi_ref[b] += wrap(math.atan2(y1 - y0, x1 - x0) - phi_ref[b])
+
+
+@njit(cache=True, _nrt=False)
+def kinetic_energy(A, W):
+    """1/2 qd^T M qd over all nodes, prescribed ones included (W.v must be current)."""
+    T = 0.0
+    for b in range(A.beam_e.shape[0]):
+        o = A.beam_off[b]
+        me = A.beam_me[b]
+        for k in range(o, A.beam_off[b + 1] - 1):
+            i, j = A.beam_nodes[k], A.beam_nodes[k + 1]
+            vi = W.v[i, 0] ** 2 + W.v[i, 1] ** 2
+            vj = W.v[j, 0] ** 2 + W.v[j, 1] ** 2
+            if A.lumped:
+                T += 0.25 * me * (vi + vj)
+            else:
+                vij = W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1]
+                T += me / 6.0 * (vi + vj + vij)
+    return T
+
+
+@njit(cache=True, _nrt=False)
+def gravity_energy(A, W):
+    V = 0.0
+    for i in range(A.n_nodes):
+        V += A.node_mass[i] * (W.x[i, 1] - A.hanging_y[i])
+    return A.gravity * V
+
+
+@njit(cache=True, _nrt=False)
+def all_finite(y):
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return False
+    return True

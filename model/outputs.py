@@ -1,0 +1,117 @@
+"""Output quantities: their names, units, descriptions, and the compiled kernel that
+computes all of them from a state.
+
+Names are the project's public contract (CLI columns, FMU variables, sweeps):
+``<beam>.tip.x``, ``<beam>.tip.y``, ``<beam>.flex.displacement``,
+``<beam>.flex.slope``, ``<beam>.chord_angle``; ``<joint>.angle``, ``<joint>.rate``
+(free, torque, spring joints), ``<joint>.torque`` (spring, motion, clamp joints:
+the torque the spring, the hub or the clamp applies to the child beam);
+``energy.kinetic``, ``energy.elastic``, ``energy.gravity``, ``energy.total``,
+``energy.input_work``, ``energy.dissipated``.
+
+Definitions (METHOD.md): the flexural tip displacement of a beam is
+-theta_start * L and its flexural tip slope theta_end - theta_start: the far end
+relative to the tangent at the near end. Gravitational energy is zero with every
+beam hanging straight down from the ground (the paper's datum).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .kernels import evaluate, gravity_energy, joint_angle, kinetic_energy
+
+(TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
+ E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS) = range(14)
+
+
+@dataclass(frozen=True)
+class Quantity:
+    name: str
+    unit: str
+    description: str
+
+
+def output_table(model):
+    """The outputs of a model: a list of Quantity and the (kind, index) table
+    the output kernel fills, in the same order."""
+    quantities, table = [], []
+
+    def add(name, unit, description, kind, index=0):
+        quantities.append(Quantity(name, unit, description))
+        table.append((kind, index))
+
+    for b, name in enumerate(model.beam_names):
+        add(f"{name}.tip.x", "m", f"X position of the end of {name}", TIP_X, b)
+        add(f"{name}.tip.y", "m", f"Y position of the end of {name}", TIP_Y, b)
+        add(f"{name}.flex.displacement", "m",
+            f"flexural displacement of the end of {name} from the tangent at its start "
+            f"(-theta_start * L)", FLEX_DISP, b)
+        add(f"{name}.flex.slope", "rad",
+            f"flexural slope of the end of {name} relative to its start "
+            f"(theta_end - theta_start)", FLEX_SLOPE, b)
+        add(f"{name}.chord_angle", "rad",
+            f"angle of the chord of {name} (start to end) from the X axis, continuous",
+            CHORD_ANGLE, b)
+    for j, (name, jtype) in enumerate(zip(model.joint_names, model.joint_types)):
+        if jtype in ("free", "torque", "spring"):
+            add(f"{name}.angle", "rad", f"relative angle of joint {name} "
+                f"(child tangent minus parent tangent, counter-clockwise)", J_ANGLE, j)
+            add(f"{name}.rate", "rad/s", f"relative angular rate of joint {name}", J_RATE, j)
+        if jtype in ("spring", "motion", "clamp"):
+            what = {"spring": "the spring and damper", "motion": "the driven hub",
+                    "clamp": "the clamp"}[jtype]
+            add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
+                f"child beam (counter-clockwise)", J_TORQUE, j)
+    add("energy.kinetic", "J", "kinetic energy 1/2 qd^T M qd", E_KIN)
+    add("energy.elastic", "J", "elastic energy of beams and joint springs", E_EL)
+    add("energy.gravity", "J", "gravitational energy, zero with all beams hanging straight down",
+        E_GRAV)
+    add("energy.total", "J", "kinetic + elastic + gravitational energy", E_TOT)
+    add("energy.input_work", "J", "work done by joint torques and driven hubs since the start",
+        E_IN)
+    add("energy.dissipated", "J", "energy dissipated by beam and joint damping since the start",
+        E_DISS)
+    return quantities, np.array(table, dtype=np.int64).reshape(-1, 2)
+
+
+@njit(cache=True, _nrt=False)
+def compute_outputs(A, W, y, tau, u, table, out):
+    """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u."""
+    nq = 2 * A.n_free
+    phi_ref = y[2 * nq + 2:]
+    _, _, elastic = evaluate(A, W, tau, y[:nq], y[nq:2 * nq], u, phi_ref, True)
+    kinetic = kinetic_energy(A, W)
+    grav = gravity_energy(A, W)
+    for r in range(table.shape[0]):
+        kind, i = table[r, 0], table[r, 1]
+        if kind <= CHORD_ANGLE:
+            o, last = A.beam_off[i], A.beam_off[i + 1] - 1
+            if kind == TIP_X:
+                out[r] = W.x[A.beam_nodes[last], 0]
+            elif kind == TIP_Y:
+                out[r] = W.x[A.beam_nodes[last], 1]
+            elif kind == FLEX_DISP:
+                out[r] = -W.th[o] * A.beam_L[i]
+            elif kind == FLEX_SLOPE:
+                out[r] = W.th[last] - W.th[o]
+            else:
+                out[r] = W.beam_phi[i]
+        elif kind == J_ANGLE:
+            out[r] = joint_angle(A, W, i)[0]
+        elif kind == J_RATE:
+            out[r] = joint_angle(A, W, i)[1]
+        elif kind == J_TORQUE:
+            out[r] = W.jtorque[i]
+        elif kind == E_KIN:
+            out[r] = kinetic
+        elif kind == E_EL:
+            out[r] = elastic
+        elif kind == E_GRAV:
+            out[r] = grav
+        elif kind == E_TOT:
+            out[r] = kinetic + elastic + grav
+        elif kind == E_IN:
+            out[r] = y[2 * nq]
+        else:
+            out[r] = y[2 * nq + 1]

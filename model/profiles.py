@@ -1,0 +1,21 @@
+"""Prescribed hub motions for motion joints.
+
+spin_up: the Kane-Ryan-Banerjee (1987) / Simo-Vu-Quoc (1986) spin-up manoeuvre,
+theta(t) = (Omega/T) (t^2/2 + (T/(2 pi))^2 (cos(2 pi t/T) - 1)) for t <= T, then
+Omega (t - T/2): the rate rises smoothly from 0 to Omega over T and stays there.
+"""
+import math
+
+import numpy as np
+
+
+def spin_up(t, omega, period=15.0):
+    """Hub angle, rate and acceleration at times t (array) of the spin-up manoeuvre."""
+    t = np.asarray(t, dtype=float)
+    w = 2.0 * math.pi / period
+    ramp = t <= period
+    angle = np.where(ramp, omega / period * (t ** 2 / 2 + (np.cos(w * t) - 1) / w ** 2),
+                     omega * (t - period / 2))
+    rate = np.where(ramp, omega / period * (t - np.sin(w * t) / w), omega)
+    acc = np.where(ramp, omega / period * (1 - np.cos(w * t)), 0.0)
+    return angle, rate, acc

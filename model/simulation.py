@@ -1,0 +1,187 @@
+"""A running simulation of an assembled model: state, time, inputs, outputs.
+
+:meth:`Simulation.advance` integrates one input segment (a co-simulation step,
+an output interval) in one call into compiled code, then computes the outputs
+at its end and checks that the integration stayed physical. A step that
+diverges leaves the state where it was and raises :class:`DivergenceError`
+with the largest stable step.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .assembly import Model
+from .compiled import entry_point
+from .integrators import NOT_FINITE, make_integrator
+from .outputs import compute_outputs, output_table
+from .stability import omega_max, stable_step
+
+#: the energy balance E - E0 - W_in + W_diss may not exceed this fraction of the
+#: largest energy seen (an unstable explicit step makes it grow without bound,
+#: a stable one keeps it at the integrator's error, ~1e-4 and below)
+DIVERGENCE_FRACTION = 0.5
+
+
+class DivergenceError(RuntimeError):
+    """The integration blew up; the message gives the cause and a stable step."""
+
+
+class Simulation:
+    def __init__(self, model: Model, method=None, dt=None):
+        self.model = model
+        solver = model.scene.solver
+        self.integrator = make_integrator(method or solver.method, dt or solver.dt)
+        self.work = model.new_work()
+        self.quantities, self.table = output_table(model)
+        self.output_names = [q.name for q in self.quantities]
+        self.output_index = {n: i for i, n in enumerate(self.output_names)}
+        self.input_names = list(model.input_names)
+        self.input_index = {n: i for i, n in enumerate(self.input_names)}
+        self.outputs = np.zeros(len(self.output_names))
+        self.u = model.hold_coefficients(model.default_inputs())
+        self.state = model.initial_state()
+        # one typed entry point per kernel: every call then skips numba's dispatch
+        self.integrator.bind(model, self.work, self.state, self.u)
+        self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
+                                    self.u, self.table, self.outputs)
+        self.reset()
+
+    # -- state ------------------------------------------------------------
+    def reset(self, inputs=None, start_time=None):
+        """Back to the initial state; ``inputs`` are the input values at the start."""
+        self.time = self.model.scene.experiment.start_time if start_time is None else start_time
+        self.inputs = self.model.default_inputs() if inputs is None else \
+            np.array(inputs, dtype=float)
+        self.state[:] = self.model.initial_state(self.inputs)
+        self.steps = 0
+        self.evaluations = 0
+        self.model.hold_coefficients(self.inputs, self.u)
+        self._update_outputs(0.0)
+        self.energy0 = self.outputs[self.output_index["energy.total"]]
+        self.energy_scale = self._energy_scale()
+
+    def get_state(self):
+        """Everything needed to continue bit-identically (see set_state)."""
+        return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
+                self.evaluations, self.energy0, self.energy_scale)
+
+    def set_state(self, saved):
+        time, state, inputs, steps, evaluations, energy0, scale = saved
+        self.time = time
+        self.state[:] = state
+        self.inputs[:] = inputs
+        self.steps, self.evaluations = steps, evaluations
+        self.energy0, self.energy_scale = energy0, scale
+        self.model.hold_coefficients(self.inputs, self.u)
+        self._update_outputs(0.0)
+
+    def set_input(self, name, value):
+        try:
+            self.inputs[self.input_index[name]] = value
+        except KeyError:
+            raise KeyError(f"'{name}' is not an input of this model; inputs: "
+                           f"{', '.join(self.input_names) or 'none'}") from None
+
+    # -- stepping ---------------------------------------------------------
+    def advance(self, t_end, coefficients=None):
+        """Integrate to ``t_end``. The inputs are held over the segment (torques
+        constant, hub angles extrapolated with their rate and acceleration) unless
+        ``coefficients`` give the input polynomials of the segment."""
+        duration = t_end - self.time
+        if not duration > 0:
+            raise ValueError(f"cannot advance from t = {self.time!r} to t = {t_end!r}")
+        if not np.all(np.isfinite(self.inputs)):
+            bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
+            raise ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
+                             f"give finite values")
+        if coefficients is None:
+            self.model.hold_coefficients(self.inputs, self.u)
+        elif coefficients is not self.u:
+            np.copyto(self.u, coefficients)  # the compiled loop is typed for self.u
+        u = self.u
+        before = self.state.copy()
+        status, n = self.integrator.advance(self.state, duration, u)
+        problem = "the state became infinite or NaN" if status == NOT_FINITE else None
+        if problem is None:
+            self._update_outputs(duration, u)
+            problem = self._energy_problem()
+        if problem is not None:
+            self.state[:] = before
+            self._update_outputs(0.0, u)
+            raise DivergenceError(self._divergence_message(problem, t_end))
+        self.steps += n
+        self.evaluations += n * self.integrator.evaluations_per_step + \
+            self.integrator.evaluations_per_segment
+        self.time = t_end
+        self.energy_scale = max(self.energy_scale, self._energy_scale())
+
+    def _update_outputs(self, tau, u=None):
+        self._outputs(self.model.arrays, self.work, self.state, tau,
+                      self.u if u is None else u, self.table, self.outputs)
+
+    def output(self, name):
+        return self.outputs[self.output_index[name]]
+
+    # -- divergence -------------------------------------------------------
+    def _energy_scale(self):
+        o, idx = self.outputs, self.output_index
+        return (abs(o[idx["energy.kinetic"]]) + abs(o[idx["energy.elastic"]]) +
+                abs(o[idx["energy.gravity"]]) + abs(o[idx["energy.input_work"]]) +
+                abs(o[idx["energy.dissipated"]]))
+
+    def energy_balance(self):
+        """E - E0 - input work + dissipated energy: zero up to the integrator's error."""
+        o, idx = self.outputs, self.output_index
+        return (o[idx["energy.total"]] - self.energy0 - o[idx["energy.input_work"]] +
+                o[idx["energy.dissipated"]])
+
+    def _energy_problem(self):
+        if not np.all(np.isfinite(self.outputs)):
+            return "the outputs became infinite or NaN"
+        residual = abs(self.energy_balance())
+        if residual > DIVERGENCE_FRACTION * max(self.energy_scale, self._energy_scale()) + 1e-9:
+            return (f"the energy balance is off by {residual:.3g} J "
+                    f"(energy scale {self.energy_scale:.3g} J)")
+        return None
+
+    def _divergence_message(self, problem, t_end):
+        integ = self.integrator
+        omega = omega_max(self.model, self.work, self.state)
+        limit = stable_step(integ, omega)
+        where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
+        if integ.dt > limit:
+            return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
+                    f"above the stability limit of '{integ.name}' for this model: the highest "
+                    f"natural frequency is {omega:.4g} rad/s, so the largest stable step is "
+                    f"about {limit:.3g} s ({integ.stability_bound:g}/omega_max). Fix: set "
+                    f"solver.dt <= {limit:.3g}, or use fewer elements or a lower EA.")
+        return (f"integration diverged {where}: {problem}, although solver.dt = "
+                f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s "
+                f"(omega_max = {omega:.4g} rad/s). Check the inputs (torques, hub motion) for "
+                f"unphysically large values, or reduce solver.dt.")
+
+
+def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,
+             progress=None):
+    """Run a model from its start to ``t_end``, sampling the outputs every
+    ``interval``; returns (times, outputs (n_samples x n_outputs), simulation).
+    ``signals`` is an :class:`~model.inputs.InputSignals` (None: inputs at rest)."""
+    sim = Simulation(model, method=method, dt=dt)
+    t0 = sim.time
+    n = max(1, int(round((t_end - t0) / interval)))
+    samples = t0 + (t_end - t0) * np.arange(n + 1) / n
+    if signals is not None:
+        sim.reset(signals.values_at(t0, sim.input_names), start_time=t0)
+    times, rows = [t0], [sim.outputs.copy()]
+    segments = signals.segments(samples) if signals is not None else \
+        ((a, b, True) for a, b in zip(samples[:-1], samples[1:]))
+    for ta, tb, sample in segments:
+        sim.advance(tb, signals.coefficients(ta, tb, sim) if signals is not None else None)
+        if sample:
+            times.append(tb)
+            rows.append(sim.outputs.copy())
+        if progress is not None:
+            progress(tb)
+    return np.array(times), np.array(rows), sim
