@@ -58,6 +58,20 @@ class Simulation:
         self.steps = 0
         self.evaluations = 0
         self.model.hold_coefficients(self.inputs, self.u)
+        self._restart()
+
+    def set_initial_state(self, q=None, v=None):
+        """Start from other free-node positions q and/or velocities v (flat, x and y
+        interleaved, in free-node order) at the current time."""
+        m = self.model
+        if q is not None:
+            self.state[m.slice_q] = q
+        if v is not None:
+            self.state[m.slice_v] = v
+        self.state[m.index_input_work] = self.state[m.index_dissipated] = 0.0
+        self._restart()
+
+    def _restart(self):
         self._update_outputs(0.0)
         self.energy0 = self.outputs[self.output_index["energy.total"]]
         self.energy_scale = self._energy_scale()
@@ -149,14 +163,14 @@ class Simulation:
     def _divergence_message(self, problem, t_end):
         integ = self.integrator
         omega = omega_max(self.model, self.work, self.state)
-        limit = stable_step(integ, omega)
+        limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
         where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
         if integ.dt > limit:
             return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
                     f"above the stability limit of '{integ.name}' for this model: the highest "
                     f"natural frequency is {omega:.4g} rad/s, so the largest stable step is "
-                    f"about {limit:.3g} s ({integ.stability_bound:g}/omega_max). Fix: set "
-                    f"solver.dt <= {limit:.3g}, or use fewer elements or a lower EA.")
+                    f"about {limit:.3g} s. Fix: set solver.dt <= {limit:.3g}, or use fewer "
+                    f"elements, a lower EA or less beam damping.")
         return (f"integration diverged {where}: {problem}, although solver.dt = "
                 f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s "
                 f"(omega_max = {omega:.4g} rad/s). Check the inputs (torques, hub motion) for "

@@ -41,6 +41,14 @@ def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     return math.sqrt(max(lam, 0.0))
 
 
-def stable_step(integrator, omega):
-    """Largest fixed step of ``integrator`` that is stable at frequency omega."""
-    return integrator.stability_bound / omega if omega > 0 else math.inf
+def stable_step(integrator, omega, damping=0.0):
+    """Largest fixed step of ``integrator`` that is stable at frequency omega, with
+    stiffness-proportional damping coefficient ``damping`` [s]: that makes the
+    highest modes decay at rate ~ damping * omega^2, a real eigenvalue that
+    explicit methods must resolve too."""
+    if omega <= 0:
+        return math.inf
+    limit = integrator.stability_bound / omega
+    if damping > 0:
+        limit = min(limit, integrator.real_stability_bound / (damping * omega ** 2))
+    return limit

@@ -142,11 +142,12 @@ def build_topology(scene: Scene) -> Topology:
             node_hub[joint_node[k]] = k
 
     # 4. Placement, once with the joint angles and once hanging straight down.
-    x0, phi0, placed_by, placer = _place(scene, beams, joints, bidx, beam_nodes, n_nodes,
-                                         hanging=False)
-    hanging_x = _place(scene, beams, joints, bidx, beam_nodes, n_nodes, hanging=True)[0]
-    joint_angle0, joint_offset = _joint_angles(scene, beams, joints, bidx, beam_nodes, x0, phi0,
+    beam_x, phi0, placed_by, placer = _place(scene, beams, joints, bidx, hanging=False)
+    joint_angle0, joint_offset = _joint_angles(scene, beams, joints, bidx, beam_x, phi0,
                                                placed_by)
+    x0 = _node_positions(beam_x, beam_nodes, n_nodes)
+    hanging_x = _node_positions(_place(scene, beams, joints, bidx, hanging=True)[0],
+                                beam_nodes, n_nodes)
     return Topology(n_free=n_free, n_nodes=n_nodes, beam_nodes=beam_nodes, beam_phi0=phi0,
                     x0=x0, hanging_y=hanging_x[:, 1].copy(), node_hub=node_hub,
                     joint_node=joint_node, joint_offset=joint_offset,
@@ -178,11 +179,18 @@ def direction_offset(role, end):
     return math.pi if end == "end" else 0.0
 
 
-def _place(scene, beams, joints, bidx, beam_nodes, n_nodes, hanging):
+def _node_positions(beam_x, beam_nodes, n_nodes):
+    x = np.zeros((n_nodes, 2))
+    for positions, nodes in zip(beam_x, beam_nodes):
+        x[nodes] = positions  # shared nodes agree: the joints checked it
+    return x
+
+
+def _place(scene, beams, joints, bidx, hanging):
     """Node positions and chord angles of the straight beams at t = 0 (or hanging
     straight down: the gravity datum), and which joint placed each beam from where."""
     src = scene.source
-    x = np.full((n_nodes, 2), np.nan)
+    beam_x = [None] * len(beams)  # per beam: its nodes, placed straight
     phi = np.full(len(beams), np.nan)
     placed_by = [None] * len(beams)  # joint that placed each beam
     placer = [None] * len(beams)  # beam it was placed from (None: the ground)
@@ -195,11 +203,11 @@ def _place(scene, beams, joints, bidx, beam_nodes, n_nodes, hanging):
         u = np.array([math.cos(ph), math.sin(ph)])
         start = np.asarray(point, float) - (b.length * u if end == "end" else 0.0)
         s = np.linspace(0.0, b.length, b.elements + 1)
-        x[beam_nodes[bi]] = start + s[:, None] * u
+        beam_x[bi] = start + s[:, None] * u
         phi[bi] = ph
 
     def end_point(bi, end):
-        return x[beam_nodes[bi][0 if end == "start" else -1]]
+        return beam_x[bi][0 if end == "start" else -1]
 
     def end_direction(bi, role, end):
         return phi[bi] + direction_offset(role, end)
@@ -251,10 +259,10 @@ def _place(scene, beams, joints, bidx, beam_nodes, n_nodes, hanging):
                              f"beam of a network with no ground joint; this beam is placed by "
                              f"its joints. Fix: remove them and set the joints' angle0.")
 
-    return x, phi, placed_by, placer
+    return beam_x, phi, placed_by, placer
 
 
-def _joint_angles(scene, beams, joints, bidx, beam_nodes, x, phi, placed_by):
+def _joint_angles(scene, beams, joints, bidx, beam_x, phi, placed_by):
     """Each joint's angle at t = 0 and the offset (a multiple of 2 pi) that makes the
     angle computed from chord angles equal it; checks that loops close."""
     src = scene.source
@@ -262,7 +270,7 @@ def _joint_angles(scene, beams, joints, bidx, beam_nodes, x, phi, placed_by):
     offset = np.zeros(len(joints))
 
     def end_point(bi, end):
-        return x[beam_nodes[bi][0 if end == "start" else -1]]
+        return beam_x[bi][0 if end == "start" else -1]
 
     for k, j in enumerate(joints):
         c = bidx[j.child.beam]

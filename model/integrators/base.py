@@ -18,6 +18,8 @@ class Integrator:
     order = 0
     #: omega_max * dt must stay below this for the undamped linear test equation
     stability_bound = math.inf
+    #: |lambda| * dt must stay below this for a real negative eigenvalue lambda
+    real_stability_bound = math.inf
     #: force evaluations per internal step (plus the ones per segment, see below)
     evaluations_per_step = 1
     evaluations_per_segment = 0

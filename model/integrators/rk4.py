@@ -48,5 +48,6 @@ class RK4(Integrator):
     name = "rk4"
     order = 4
     stability_bound = 2.828  # 2 sqrt(2): RK4 on the imaginary axis
+    real_stability_bound = 2.785
     evaluations_per_step = 4
     loop = rk4_loop

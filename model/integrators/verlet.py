@@ -45,6 +45,7 @@ class Verlet(Integrator):
     name = "verlet"
     order = 2
     stability_bound = 2.0
+    real_stability_bound = 2.0  # the damping force is taken explicitly
     evaluations_per_step = 1
     evaluations_per_segment = 1
     loop = verlet_loop

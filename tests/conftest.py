@@ -1,0 +1,72 @@
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import model
+from model.kernels import evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "scenes"
+
+
+def load(name, **overrides):
+    """Assemble a shipped scene, with parameters set by name."""
+    return model.assemble(model.load_scene(SCENES / f"{name}.toml", overrides=overrides))
+
+
+def from_dict(raw, **overrides):
+    return model.assemble(model.scene_from_dict(copy.deepcopy(raw), overrides=overrides))
+
+
+class Probe:
+    """Direct access to one evaluation of a model at an arbitrary state."""
+
+    def __init__(self, m, arrays=None):
+        self.model = m
+        self.sim = model.Simulation(m)
+        self.arrays = m.arrays if arrays is None else arrays
+        self.nq = 2 * m.arrays.n_free
+        self.u = self.sim.u
+        self.phi = self.sim.state[m.slice_phi].copy()
+
+    @property
+    def q0(self):
+        return self.sim.state[self.model.slice_q].copy()
+
+    def evaluate(self, q, v=None, tau=0.0):
+        v = np.zeros(self.nq) if v is None else v
+        return evaluate(self.arrays, self.sim.work, tau, q, v, self.u, self.phi, True)
+
+    def energy(self, q):
+        return self.evaluate(q)[2]
+
+    def force(self, q, v=None):
+        """Generalised force on the free coordinates (-dV/dq + loads)."""
+        self.evaluate(q, v)
+        return self.sim.work.force[:self.arrays.n_free].ravel().copy()
+
+    def acceleration(self, q, v=None):
+        self.evaluate(q, v)
+        return self.sim.work.acc.copy()
+
+    def stiffness(self, q, h=1e-7):
+        """Tangent stiffness -df/dq by central differences of the compiled force."""
+        K = np.empty((self.nq, self.nq))
+        for i in range(self.nq):
+            e = np.zeros(self.nq)
+            e[i] = h
+            K[:, i] = -(self.force(q + e) - self.force(q - e)) / (2 * h)
+        return 0.5 * (K + K.T)
+
+    def mass(self):
+        """Free-free mass matrix of all coordinates (x and y interleaved)."""
+        nf = self.arrays.n_free
+        Mn = self.model.mass_matrix[:nf][:, :nf].toarray()
+        return np.kron(Mn, np.eye(2))
+
+
+@pytest.fixture
+def probe():
+    return Probe

@@ -1,0 +1,93 @@
+"""The elastic force is the exact gradient of the elastic energy (METHOD.md: the
+frame rotation included), carries no net force or moment on a free network, and
+the energy itself matches a plain numpy evaluation written from METHOD.md."""
+import numpy as np
+import pytest
+
+from conftest import Probe, from_dict
+from reference_numpy import beam_energy
+
+FREE_PAIR = {
+    "name": "free_pair", "gravity": 0.0,
+    "beams": {
+        "a": {"length": 1.0, "mass": 2.0, "EI": 50.0, "EA": 1e4, "elements": 5,
+              "position0": [0.3, 0.2], "angle0": 0.7},
+        "b": {"length": 0.8, "mass": 1.0, "EI": 30.0, "EA": 5e3, "elements": 4},
+    },
+    "joints": {"j": {"type": "spring", "parent": "a.end", "child": "b.start", "angle0": 0.4,
+                     "stiffness": 20.0, "damping": 0.0}},
+}
+HUB = {
+    "name": "hub", "gravity": 0.0,
+    "beams": {"a": {"length": 1.0, "mass": 2.0, "EI": 50.0, "EA": 1e4, "elements": 6}},
+    "joints": {"j": {"type": "motion", "parent": "ground", "at": [0.1, -0.2], "child": "a.start",
+                     "angle0": 0.3}},
+}
+
+
+def deformed(p, scale, seed):
+    """A large rigid rotation plus a random deformation of a network's free nodes."""
+    rng = np.random.default_rng(seed)
+    q = p.q0.reshape(-1, 2)
+    angle = rng.uniform(-np.pi, np.pi)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    q = q @ rot.T + rng.normal(size=2)
+    return (q + scale * rng.standard_normal(q.shape)).ravel()
+
+
+def fd_gradient(f, q, h=1e-6):
+    g = np.empty_like(q)
+    for i in range(len(q)):
+        e = np.zeros_like(q)
+        e[i] = h
+        g[i] = (f(q + e) - f(q - e)) / (2 * h)
+    return g
+
+
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_force_is_exact_gradient_of_energy(axial, seed):
+    p = Probe(from_dict(FREE_PAIR, axial=axial))
+    q = deformed(p, 0.03, seed)
+    force = p.force(q)
+    grad = fd_gradient(p.energy, q)
+    # central differences with h = 1e-6 on O(1e2) energies: ~1e-8 relative noise
+    assert np.max(np.abs(force + grad)) <= 1e-6 * np.max(np.abs(force))
+
+
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+def test_free_network_has_no_resultant_force_or_moment(axial):
+    p = Probe(from_dict(FREE_PAIR, axial=axial))
+    q = deformed(p, 0.03, 5)
+    f = p.force(q).reshape(-1, 2)
+    x = q.reshape(-1, 2)
+    scale = np.max(np.abs(f))
+    assert scale > 1.0  # a real deformation, not a trivial zero
+    assert np.all(np.abs(f.sum(axis=0)) <= 1e-12 * scale * len(f))
+    moment = np.sum(x[:, 0] * f[:, 1] - x[:, 1] * f[:, 0])
+    assert abs(moment) <= 1e-12 * scale * len(f) * np.max(np.abs(x))
+
+
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+def test_clamped_root_force_is_exact_gradient(axial):
+    """With the exact root tangent the slope at the hub depends on the chord angle
+    nonlinearly; the force must still be the gradient of the energy."""
+    p = Probe(from_dict(HUB, axial=axial))
+    q = p.q0 + 0.02 * np.random.default_rng(3).standard_normal(p.nq)
+    force = p.force(q)
+    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-6 * np.max(np.abs(force))
+
+
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+def test_energy_matches_numpy_reference(axial):
+    m = from_dict(HUB, axial=axial)
+    p = Probe(m)
+    q = p.q0 + 0.02 * np.random.default_rng(4).standard_normal(p.nq)
+    free = q.reshape(-1, 2)
+    hub = np.array([0.1, -0.2])  # the prescribed root node
+    positions = np.array([hub if n >= m.arrays.n_free else free[n]
+                          for n in m.topology.beam_nodes[0]])
+    b = m.scene.beams["a"]
+    expected = beam_energy(positions, b.length, b.EA, b.EI, axial, hub_angle=0.3)
+    assert expected > 1.0
+    assert p.energy(q) == pytest.approx(expected, rel=1e-12)
