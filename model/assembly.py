@@ -35,8 +35,10 @@ class Arrays(NamedTuple):
     n_nodes: int
     gravity: float
     axial: int
-    lumped: bool
-    node_mass: np.ndarray   # lumped nodal mass (gravity loads, potential energy)
+    node_mass: np.ndarray   # row sums of the mass matrix (gravity loads, potential energy)
+    m_row: np.ndarray       # the node mass matrix (all nodes), as triplets
+    m_col: np.ndarray
+    m_val: np.ndarray
     hanging_y: np.ndarray   # gravity datum: heights hanging straight down
     x_fixed: np.ndarray     # positions of fixed prescribed nodes
     node_hub: np.ndarray    # joint moving a node with its hub rim, or -1
@@ -50,7 +52,6 @@ class Arrays(NamedTuple):
     beam_off: np.ndarray
     beam_nodes: np.ndarray
     beam_e: np.ndarray
-    beam_me: np.ndarray
     beam_EI: np.ndarray
     beam_EA: np.ndarray
     beam_damp: np.ndarray
@@ -119,15 +120,18 @@ class Model:
         self.joint_names = [j.name for j in joints]
         self.joint_types = [j.type for j in joints]
         nf, nn = topo.n_free, topo.n_nodes
-        lumped = scene.mass_matrix == "lumped"
+        spacing = [b.length / b.elements for b in beams]
+        stencils = [slope_stencil(b.elements + 1, e, scene.bending)
+                    for b, e in zip(beams, spacing)]
 
         element_mass = np.array([b.mass / b.elements for b in beams])
-        M = node_mass_matrix(topo.beam_nodes, element_mass, nn, lumped)
+        M = node_mass_matrix(topo.beam_nodes, element_mass, nn, scene.mass_matrix, stencils,
+                             spacing)
         self.mass_matrix = M
-        node_mass = np.zeros(nn)
-        for nodes, me in zip(topo.beam_nodes, element_mass):
-            np.add.at(node_mass, nodes[:-1], me / 2)
-            np.add.at(node_mass, nodes[1:], me / 2)
+        Mcoo = M.tocoo()
+        # a uniform field (gravity) loads node i with row sum i of M: the load whose
+        # work is consistent with the interpolation the mass matrix uses
+        node_mass = np.asarray(M.sum(axis=1)).ravel()
         moving = np.flatnonzero(topo.node_hub >= 0)
         Mc = M[:nf][:, moving].tocoo()
         Mr = M[moving].tocoo()
@@ -137,8 +141,12 @@ class Model:
         for k, j in enumerate(joints):
             if j.type in ("motion", "clamp"):
                 beam_clamp[bidx[j.child.beam], 0 if j.child.end == "start" else 1] = k
-        st_idx, st_coef = zip(*(slope_stencil(b.elements + 1, b.length / b.elements)
-                                for b in beams))
+        # one stencil width for all beams: pad narrower stencils with zero weights
+        width = max(idx.shape[1] for idx, _ in stencils)
+        st_idx = np.concatenate([np.pad(idx, ((0, 0), (0, width - idx.shape[1])))
+                                 for idx, _ in stencils])
+        st_coef = np.concatenate([np.pad(c, ((0, 0), (0, width - c.shape[1])))
+                                  for _, c in stencils])
 
         # input channels: one per torque joint (torque), one per motion joint (angle)
         self.input_names, self.channel_of_input, self.input_quantities = [], [], []
@@ -169,19 +177,19 @@ class Model:
         i64 = lambda seq: np.array(seq, dtype=np.int64)
         self.arrays = Arrays(
             n_free=nf, n_nodes=nn, gravity=float(scene.gravity),
-            axial=STRETCH if scene.axial == "stretch" else CHORD, lumped=lumped,
-            node_mass=node_mass, hanging_y=topo.hanging_y, x_fixed=topo.x0.copy(),
+            axial=STRETCH if scene.axial == "stretch" else CHORD,
+            node_mass=node_mass, m_row=i64(Mcoo.row), m_col=i64(Mcoo.col), m_val=f64(Mcoo.data), hanging_y=topo.hanging_y, x_fixed=topo.x0.copy(),
             node_hub=topo.node_hub,
             chol=banded_cholesky(M[:nf][:, :nf]),
             cp_free=i64(Mc.row), cp_presc=i64(moving[Mc.col]), cp_coef=f64(Mc.data),
             mr_node=i64(moving[Mr.row]), mr_col=i64(Mr.col), mr_coef=f64(Mr.data),
             beam_off=i64(np.cumsum([0] + [b.elements + 1 for b in beams])),
             beam_nodes=i64(np.concatenate(topo.beam_nodes)),
-            beam_e=f64([b.length / b.elements for b in beams]), beam_me=element_mass,
+            beam_e=f64(spacing),
             beam_EI=f64([b.EI for b in beams]), beam_EA=f64([b.EA for b in beams]),
             beam_damp=f64([b.damping for b in beams]), beam_L=f64([b.length for b in beams]),
             beam_clamp=beam_clamp,
-            st_idx=i64(np.concatenate(st_idx)), st_coef=f64(np.concatenate(st_coef)),
+            st_idx=st_idx, st_coef=st_coef,
             j_kind=i64([JOINT_KIND[j.type] for j in joints]),
             j_pb=i64([bidx[j.parent.beam] if j.parent else -1 for j in joints]),
             j_pe=i64([(1 if j.parent.end == "end" else 0) if j.parent else 0 for j in joints]),

@@ -400,19 +400,10 @@ def update_phi_ref(A, W, q, phi_ref):
 def kinetic_energy(A, W):
     """1/2 qd^T M qd over all nodes, prescribed ones included (W.v must be current)."""
     T = 0.0
-    for b in range(A.beam_e.shape[0]):
-        o = A.beam_off[b]
-        me = A.beam_me[b]
-        for k in range(o, A.beam_off[b + 1] - 1):
-            i, j = A.beam_nodes[k], A.beam_nodes[k + 1]
-            vi = W.v[i, 0] ** 2 + W.v[i, 1] ** 2
-            vj = W.v[j, 0] ** 2 + W.v[j, 1] ** 2
-            if A.lumped:
-                T += 0.25 * me * (vi + vj)
-            else:
-                vij = W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1]
-                T += me / 6.0 * (vi + vj + vij)
-    return T
+    for m in range(A.m_val.shape[0]):
+        i, j = A.m_row[m], A.m_col[m]
+        T += A.m_val[m] * (W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1])
+    return 0.5 * T
 
 
 @njit(cache=True, _nrt=False)

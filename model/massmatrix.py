@@ -1,23 +1,58 @@
 """The constant mass matrix (METHOD.md eq. 2) and its banded Cholesky solve.
 
-Inside an element the displacement is linear between the two nodes, so per
-element of mass m_e the node matrix is m_e/6 [[2, 1], [1, 2]] (consistent) or
-m_e/2 on each node (lumped), the same in X and in Y. The free-free block is
-factorised once, in banded form (the node order from topology keeps the band
-narrow); every evaluation then costs two banded triangular solves.
+Every option is a node matrix M_n, the same in X and in Y (M = M_n (x) I2), so
+the kinetic energy is invariant under rotations and M stays constant:
+
+- ``consistent`` (the paper): the displacement is linear inside an element,
+  m_e/6 [[2, 1], [1, 2]] per element;
+- ``lumped``: m_e/2 on each node;
+- ``hermite``: the displacement inside an element is the Hermite cubic through
+  the nodal values and the stencil slopes (theta = D w, the same slopes the
+  bending energy uses), M_n = G^T M_h G with G = [I; D] and M_h the cubic's
+  consistent mass. Rigid motions stay exact (the stencils are exact for linear
+  fields) and, with the five-point stencils, the mass no longer limits the
+  frequencies to second order.
+
+The free-free block is factorised once, in banded form (the node order from
+topology keeps the band narrow); every evaluation then costs two banded
+triangular solves.
 """
 import numpy as np
 import scipy.linalg
 from numba import njit
 from scipy.sparse import coo_matrix
 
+from .stencils import slope_matrix
 
-def node_mass_matrix(beam_nodes, element_masses, n_nodes, lumped):
+
+def hermite_beam_mass(mass, e, idx, coef):
+    """Dense node mass matrix of one beam for the ``hermite`` option."""
+    n = idx.shape[0]
+    rho_e = mass / (n - 1) / 420.0
+    Me = rho_e * np.array([[156, 22 * e, 54, -13 * e], [22 * e, 4 * e * e, 13 * e, -3 * e * e],
+                           [54, 13 * e, 156, -22 * e], [-13 * e, -3 * e * e, -22 * e, 4 * e * e]])
+    Mh = np.zeros((2 * n, 2 * n))
+    for k in range(n - 1):
+        Mh[2 * k:2 * k + 4, 2 * k:2 * k + 4] += Me
+    G = np.zeros((2 * n, n))
+    G[0::2] = np.eye(n)
+    G[1::2] = slope_matrix(idx, coef)
+    return G.T @ Mh @ G
+
+
+def node_mass_matrix(beam_nodes, element_masses, n_nodes, kind, stencils=None, spacing=None):
     """Sparse (n_nodes x n_nodes) mass matrix of one coordinate direction."""
     rows, cols, vals = [], [], []
-    for nodes, me in zip(beam_nodes, element_masses):
+    for beam, (nodes, me) in enumerate(zip(beam_nodes, element_masses)):
+        if kind == "hermite":
+            Mb = hermite_beam_mass(me * (len(nodes) - 1), spacing[beam], *stencils[beam])
+            r, c = np.nonzero(Mb)
+            rows.append(nodes[r])
+            cols.append(nodes[c])
+            vals.append(Mb[r, c])
+            continue
         a, b = nodes[:-1], nodes[1:]
-        if lumped:
+        if kind == "lumped":
             rows += [a, b]
             cols += [a, b]
             vals += [np.full(len(a), me / 2), np.full(len(a), me / 2)]

@@ -1,7 +1,7 @@
 """Parameters: the names users set (``--set``, FMU start values, sweeps), their
 units, and how they map onto the scene's TOML tables.
 
-``gravity``, ``axial``, ``mass_matrix``, ``solver.method``, ``solver.dt``;
+``gravity``, ``axial``, ``mass_matrix``, ``bending``, ``solver.method``, ``solver.dt``;
 per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``, ``.damping``,
 ``.elements``; per joint ``<joint>.angle0`` (not for a joint that closes a loop:
 the loop sets its angle), per spring joint ``.stiffness``, ``.damping``,
@@ -15,7 +15,7 @@ import difflib
 from dataclasses import dataclass
 
 from .integrators import METHODS
-from .scene import AXIAL_MEASURES, JOINT_KEYS_BY_TYPE, MASS_MATRICES, SceneError
+from .scene import AXIAL_MEASURES, BENDING_MEASURES, JOINT_KEYS_BY_TYPE, MASS_MATRICES, SceneError
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,9 @@ GLOBAL = {
     "gravity": ("Real", "m/s2", "gravitational acceleration, along -Y"),
     "axial": ("String", "", "axial strain measure: " + " or ".join(f"'{a}'" for a in AXIAL_MEASURES)
               + " ('stretch': true element lengths; 'chord': the paper's projection on the chord)"),
-    "mass_matrix": ("String", "", "mass matrix: " + " or ".join(f"'{m}'" for m in MASS_MATRICES)),
+    "mass_matrix": ("String", "", "mass matrix: " + ", ".join(f"'{m}'" for m in MASS_MATRICES)),
+    "bending": ("String", "", "slope stencils of the bending energy: "
+                + " or ".join(f"'{b}'" for b in BENDING_MEASURES)),
     "solver.method": ("String", "", "integrator: " + ", ".join(f"'{m}'" for m in METHODS)),
     "solver.dt": ("Real", "s", "largest internal integration step"),
 }
@@ -59,6 +61,7 @@ def model_parameters(model):
     params = [Parameter("gravity", *_typed(GLOBAL["gravity"], scene.gravity)),
               Parameter("axial", *_typed(GLOBAL["axial"], scene.axial)),
               Parameter("mass_matrix", *_typed(GLOBAL["mass_matrix"], scene.mass_matrix)),
+              Parameter("bending", *_typed(GLOBAL["bending"], scene.bending)),
               Parameter("solver.method", *_typed(GLOBAL["solver.method"], scene.solver.method)),
               Parameter("solver.dt", *_typed(GLOBAL["solver.dt"], scene.solver.dt))]
     for b in scene.beams.values():

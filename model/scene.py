@@ -19,7 +19,8 @@ from pathlib import Path
 JOINT_TYPES = ("free", "torque", "spring", "motion", "clamp")
 GROUND_ONLY_TYPES = ("motion", "clamp")
 AXIAL_MEASURES = ("stretch", "chord")
-MASS_MATRICES = ("consistent", "lumped")
+MASS_MATRICES = ("consistent", "lumped", "hermite")
+BENDING_MEASURES = ("paper", "five_point")
 
 
 class SceneError(ValueError):
@@ -88,7 +89,8 @@ class Scene:
     joints: dict[str, Joint]
     gravity: float = 9.81
     axial: str = "stretch"
-    mass_matrix: str = "consistent"
+    mass_matrix: str = "hermite"
+    bending: str = "five_point"
     solver: Solver = field(default_factory=Solver)
     experiment: Experiment = field(default_factory=Experiment)
     description: str = ""
@@ -98,7 +100,7 @@ class Scene:
 # ---------------------------------------------------------------------------
 # Reading
 
-_TOP_KEYS = {"name", "description", "gravity", "axial", "mass_matrix",
+_TOP_KEYS = {"name", "description", "gravity", "axial", "mass_matrix", "bending",
              "solver", "experiment", "beams", "joints"}
 _BEAM_KEYS = {"length", "mass", "mass_per_length", "EI", "EA", "elements", "damping",
               "position0", "angle0", "angle0_deg"}
@@ -210,8 +212,9 @@ class _Reader:
                       "it becomes the FMU's model identifier.")
         gravity = self.number("", raw, "gravity", "gravity", default=9.81)
         axial = self.choice("", raw.get("axial", "stretch"), "axial", AXIAL_MEASURES)
-        mass_matrix = self.choice("", raw.get("mass_matrix", "consistent"), "mass_matrix",
+        mass_matrix = self.choice("", raw.get("mass_matrix", "hermite"), "mass_matrix",
                                   MASS_MATRICES)
+        bending = self.choice("", raw.get("bending", "five_point"), "bending", BENDING_MEASURES)
         beams_raw = raw.get("beams")
         if not beams_raw:
             self.fail("beams", "the scene has no beams.", "add a [beams.<name>] table.")
@@ -232,7 +235,7 @@ class _Reader:
             self.fail("", f"{sorted(clash)} name both a beam and a joint.", "rename one of them.")
         self.network(beams, joints)
         return Scene(name=name, beams=beams, joints=joints, gravity=gravity, axial=axial,
-                     mass_matrix=mass_matrix,
+                     mass_matrix=mass_matrix, bending=bending,
                      solver=self.solver(raw.get("solver", {})),
                      experiment=self.experiment(raw.get("experiment", {})),
                      description=str(raw.get("description", "")), source=self.source)

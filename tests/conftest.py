@@ -1,3 +1,8 @@
+import os
+
+# small dense algebra (eigenproblems, Newton steps): BLAS threads only contend
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import copy
 from pathlib import Path
 

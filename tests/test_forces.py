@@ -44,10 +44,11 @@ def fd_gradient(f, q, h=1e-6):
     return g
 
 
+@pytest.mark.parametrize("bending", ["paper", "five_point"])
 @pytest.mark.parametrize("axial", ["stretch", "chord"])
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_force_is_exact_gradient_of_energy(axial, seed):
-    p = Probe(from_dict(FREE_PAIR, axial=axial))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_force_is_exact_gradient_of_energy(axial, bending, seed):
+    p = Probe(from_dict(FREE_PAIR, axial=axial, bending=bending))
     q = deformed(p, 0.03, seed)
     force = p.force(q)
     grad = fd_gradient(p.energy, q)
@@ -68,19 +69,21 @@ def test_free_network_has_no_resultant_force_or_moment(axial):
     assert abs(moment) <= 1e-12 * scale * len(f) * np.max(np.abs(x))
 
 
+@pytest.mark.parametrize("bending", ["paper", "five_point"])
 @pytest.mark.parametrize("axial", ["stretch", "chord"])
-def test_clamped_root_force_is_exact_gradient(axial):
+def test_clamped_root_force_is_exact_gradient(axial, bending):
     """With the exact root tangent the slope at the hub depends on the chord angle
     nonlinearly; the force must still be the gradient of the energy."""
-    p = Probe(from_dict(HUB, axial=axial))
+    p = Probe(from_dict(HUB, axial=axial, bending=bending))
     q = p.q0 + 0.02 * np.random.default_rng(3).standard_normal(p.nq)
     force = p.force(q)
     assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-6 * np.max(np.abs(force))
 
 
+@pytest.mark.parametrize("bending", ["paper", "five_point"])
 @pytest.mark.parametrize("axial", ["stretch", "chord"])
-def test_energy_matches_numpy_reference(axial):
-    m = from_dict(HUB, axial=axial)
+def test_energy_matches_numpy_reference(axial, bending):
+    m = from_dict(HUB, axial=axial, bending=bending)
     p = Probe(m)
     q = p.q0 + 0.02 * np.random.default_rng(4).standard_normal(p.nq)
     free = q.reshape(-1, 2)
@@ -88,6 +91,6 @@ def test_energy_matches_numpy_reference(axial):
     positions = np.array([hub if n >= m.arrays.n_free else free[n]
                           for n in m.topology.beam_nodes[0]])
     b = m.scene.beams["a"]
-    expected = beam_energy(positions, b.length, b.EA, b.EI, axial, hub_angle=0.3)
+    expected = beam_energy(positions, b.length, b.EA, b.EI, axial, bending, hub_angle=0.3)
     assert expected > 1.0
     assert p.energy(q) == pytest.approx(expected, rel=1e-12)

@@ -1,6 +1,12 @@
 """Small vibrations: natural frequencies of the linearised model (tangent stiffness
 by central differences of the compiled force, the constant mass matrix) converge
-to Euler-Bernoulli theory, at second order (the three-point slope stencils)."""
+to Euler-Bernoulli theory: at second order with the paper's discretisation
+(three-point slopes, linear-interpolation mass), at about fifth order with the
+default one (five-point slopes, Hermite-consistent mass).
+
+Measured, first three modes, error in % (python tests/test_frequencies.py):
+paper, pinned-free: 4.17 14.1 27.0 (8 elements), 1.10 3.97 8.36 (16), 0.070 0.26 0.57 (64)
+default, pinned-free: 0.025 0.36 1.66 (8), 0.0006 0.011 0.070 (16)"""
 import numpy as np
 import pytest
 import scipy.linalg
@@ -13,9 +19,12 @@ BETA_L = {"clamp": [1.875104069, 4.694091133, 7.854757438],
 EI, MASS, LENGTH = 1.0, 1.0, 1.0
 
 
-def beam_on_ground(kind, elements):
+PAPER = {"bending": "paper", "mass_matrix": "consistent"}
+
+
+def beam_on_ground(kind, elements, **discretisation):
     return from_dict({
-        "name": f"{kind}_beam", "gravity": 0.0,
+        "name": f"{kind}_beam", "gravity": 0.0, **discretisation,
         "beams": {"b": {"length": LENGTH, "mass": MASS, "EI": EI, "EA": 1e6,
                         "elements": elements}},
         "joints": {"j": {"type": kind, "parent": "ground", "at": [0.0, 0.0], "child": "b.start"}},
@@ -37,11 +46,31 @@ def theory(kind):
     return np.array(BETA_L[kind]) ** 2 * np.sqrt(EI / (MASS * LENGTH ** 3))
 
 
+def errors(kind, elements, **discretisation):
+    return {n: bending_frequencies(beam_on_ground(kind, n, **discretisation)) / theory(kind) - 1
+            for n in elements}
+
+
 @pytest.mark.parametrize("kind", ["clamp", "free"])
-def test_frequencies_converge_at_second_order(kind):
-    errors = {n: bending_frequencies(beam_on_ground(kind, n)) / theory(kind) - 1
-              for n in (8, 16, 32, 64)}
-    assert abs(errors[16][0]) < 0.015
-    assert np.all(np.abs(errors[64]) < 0.015)
-    order = np.log2(np.abs(errors[32][0] / errors[64][0]))
-    assert 1.7 < order < 2.3
+def test_paper_discretisation_converges_at_second_order(kind):
+    err = errors(kind, (16, 32, 64), **PAPER)
+    assert abs(err[16][0]) < 0.015
+    assert np.all(np.abs(err[64]) < 0.015)
+    order = np.log2(np.abs(err[32][0] / err[64][0]))
+    assert 1.7 < order < 2.3  # measured 1.93 (clamped), 1.99 (pinned)
+
+
+@pytest.mark.parametrize("kind", ["clamp", "free"])
+def test_default_discretisation_converges_fast(kind):
+    err = errors(kind, (8, 16))
+    assert np.all(np.abs(err[16]) < 1e-3)
+    # the second mode: the first one of the clamped beam is already at the
+    # differenced stiffness's noise (~1e-6) at 16 elements
+    assert np.log2(np.abs(err[8][1] / err[16][1])) > 3.5  # measured 5.5, 5.0
+
+
+if __name__ == "__main__":
+    for name, disc in (("paper", PAPER), ("default", {})):
+        for kind in ("clamp", "free"):
+            for n, e in errors(kind, (4, 8, 16, 32, 64), **disc).items():
+                print(f"{name:8s} {kind:6s} {n:3d} elements: error % {np.round(100 * e, 4)}")
