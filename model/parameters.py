@@ -1,7 +1,8 @@
 """Parameters: the names users set (``--set``, FMU start values, sweeps), their
 units, and how they map onto the scene's TOML tables.
 
-``gravity``, ``axial``, ``mass_matrix``, ``bending``, ``solver.method``, ``solver.dt``;
+``gravity``, ``axial``, ``mass_matrix``, ``bending``, ``solver.method``, ``solver.dt``,
+``solver.rtol``, ``solver.atol``, ``solver.rho_inf``;
 per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``, ``.damping``,
 ``.elements``; per joint ``<joint>.angle0`` (not for a joint that closes a loop:
 the loop sets its angle), per spring joint ``.stiffness``, ``.damping``,
@@ -35,7 +36,12 @@ GLOBAL = {
     "bending": ("String", "", "slope stencils of the bending energy: "
                 + " or ".join(f"'{b}'" for b in BENDING_MEASURES)),
     "solver.method": ("String", "", "integrator: " + ", ".join(f"'{m}'" for m in METHODS)),
-    "solver.dt": ("Real", "s", "largest internal integration step"),
+    "solver.dt": ("Real", "s", "largest internal integration step (0: automatic, from the "
+                               "highest natural frequency)"),
+    "solver.rtol": ("Real", "", "relative error tolerance of the adaptive method"),
+    "solver.atol": ("Real", "", "absolute error tolerance of the adaptive method"),
+    "solver.rho_inf": ("Real", "", "high-frequency spectral radius of the implicit method "
+                                   "(1: no numerical damping, 0: the most)"),
 }
 BEAM = {
     "length": ("Real", "m", "length of {0}"),
@@ -63,7 +69,11 @@ def model_parameters(model):
               Parameter("mass_matrix", *_typed(GLOBAL["mass_matrix"], scene.mass_matrix)),
               Parameter("bending", *_typed(GLOBAL["bending"], scene.bending)),
               Parameter("solver.method", *_typed(GLOBAL["solver.method"], scene.solver.method)),
-              Parameter("solver.dt", *_typed(GLOBAL["solver.dt"], scene.solver.dt))]
+              Parameter("solver.dt", *_typed(GLOBAL["solver.dt"], scene.solver.dt)),
+              Parameter("solver.rtol", *_typed(GLOBAL["solver.rtol"], scene.solver.rtol)),
+              Parameter("solver.atol", *_typed(GLOBAL["solver.atol"], scene.solver.atol)),
+              Parameter("solver.rho_inf", *_typed(GLOBAL["solver.rho_inf"],
+                                                  scene.solver.rho_inf))]
     for b in scene.beams.values():
         for key, spec in BEAM.items():
             params.append(Parameter(f"{b.name}.{key}", *_typed(spec, getattr(b, key), b.name)))

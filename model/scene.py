@@ -72,7 +72,10 @@ class Joint:
 @dataclass
 class Solver:
     method: str = "rk4"
-    dt: float = 2.5e-4
+    dt: float = 2.5e-4  # 0: chosen from the highest natural frequency
+    rtol: float = 1e-6  # adaptive methods
+    atol: float = 1e-9
+    rho_inf: float = 0.8  # implicit generalized-alpha: high-frequency spectral radius
 
 
 @dataclass
@@ -115,7 +118,7 @@ JOINT_KEYS_BY_TYPE = {
                "angle0_deg", "hub_radius"},
     "clamp": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0", "angle0_deg"},
 }
-SOLVER_KEYS = {"method", "dt"}
+SOLVER_KEYS = {"method", "dt", "rtol", "atol", "rho_inf"}
 _EXPERIMENT_KEYS = {"start_time", "stop_time", "step"}
 
 
@@ -363,8 +366,14 @@ class _Reader:
         # Imported here: the integrator registry imports the compiled kernels.
         from .integrators import METHODS
         method = self.choice("solver", t.get("method", "rk4"), "method", tuple(METHODS))
-        dt = self.number("solver", t, "dt", "solver.dt", default=2.5e-4, positive=True)
-        return Solver(method, dt)
+        dt = self.number("solver", t, "dt", "solver.dt", default=2.5e-4, minimum=0.0)
+        rtol = self.number("solver", t, "rtol", "solver.rtol", default=1e-6, positive=True)
+        atol = self.number("solver", t, "atol", "solver.atol", default=1e-9, positive=True)
+        rho_inf = self.number("solver", t, "rho_inf", "solver.rho_inf", default=0.8, minimum=0.0)
+        if rho_inf > 1:
+            self.fail("solver", f"rho_inf = {rho_inf:g} is out of range: solver.rho_inf must be "
+                                f"in [0, 1].", "use 0 (most damping) to 1 (none).")
+        return Solver(method, dt, rtol, atol, rho_inf)
 
     def experiment(self, t) -> Experiment:
         self.check_keys("experiment", t, _EXPERIMENT_KEYS, "experiment")

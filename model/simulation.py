@@ -29,10 +29,16 @@ class DivergenceError(RuntimeError):
 
 
 class Simulation:
-    def __init__(self, model: Model, method=None, dt=None):
+    """``method``, ``dt`` and ``options`` (rtol, atol, rho_inf) default to the scene's
+    solver settings; dt = 0 chooses the step from the highest natural frequency."""
+
+    def __init__(self, model: Model, method=None, dt=None, **options):
         self.model = model
         solver = model.scene.solver
-        self.integrator = make_integrator(method or solver.method, dt or solver.dt)
+        settings = {"rtol": solver.rtol, "atol": solver.atol, "rho_inf": solver.rho_inf,
+                    **options}
+        self.integrator = make_integrator(method or solver.method,
+                                          solver.dt if dt is None else dt, **settings)
         self.work = model.new_work()
         self.quantities, self.table = output_table(model)
         self.output_names = [q.name for q in self.quantities]
@@ -178,11 +184,11 @@ class Simulation:
 
 
 def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,
-             progress=None):
+             progress=None, **options):
     """Run a model from its start to ``t_end``, sampling the outputs every
     ``interval``; returns (times, outputs (n_samples x n_outputs), simulation).
     ``signals`` is an :class:`~model.inputs.InputSignals` (None: inputs at rest)."""
-    sim = Simulation(model, method=method, dt=dt)
+    sim = Simulation(model, method=method, dt=dt, **options)
     t0 = sim.time
     n = max(1, int(round((t_end - t0) / interval)))
     samples = t0 + (t_end - t0) * np.arange(n + 1) / n

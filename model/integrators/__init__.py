@@ -6,10 +6,12 @@ from .verlet import Verlet
 METHODS = {cls.name: cls for cls in (RK4, Verlet)}
 
 
-def make_integrator(method, dt):
+def make_integrator(method, dt, **options):
+    """An integrator by name; ``options`` are solver settings (rtol, atol, rho_inf, ...),
+    of which each method takes the ones it uses."""
     try:
         cls = METHODS[method]
     except KeyError:
         raise ValueError(f"solver.method = {method!r} is not one of "
                          f"{', '.join(METHODS)}") from None
-    return cls(dt)
+    return cls(dt, **{name: options[name] for name in cls.options})

@@ -5,10 +5,15 @@ An integrator advances a simulation's state vector over one input segment
 at most ``dt``, so that it lands exactly on t1. Each integrator is one file:
 a small Python class over one compiled loop, so that a whole segment is one
 call into compiled code.
+
+``dt = 0`` asks for an automatic step, chosen when the integrator is bound to a
+model: for explicit methods SAFETY times the stability limit at the initial
+state (omega_max by power iteration on M^-1 K).
 """
 import math
 
 from ..compiled import entry_point
+from ..stability import SAFETY, omega_max, stable_step
 
 OK, NOT_FINITE = 0, 1
 
@@ -23,12 +28,21 @@ class Integrator:
     #: force evaluations per internal step (plus the ones per segment, see below)
     evaluations_per_step = 1
     evaluations_per_segment = 0
-    parameters = ("solver.dt",)
+    #: the solver settings (Solver fields) the method uses besides dt
+    options = ()
 
-    def __init__(self, dt):
-        if not dt > 0:
-            raise ValueError(f"solver.dt = {dt!r} must be > 0")
+    def __init__(self, dt, **options):
+        if not dt >= 0:
+            raise ValueError(f"solver.dt = {dt!r} must be >= 0 (0: automatic)")
         self.dt = float(dt)
+        self.automatic = self.dt == 0
+        for name in self.options:
+            setattr(self, name, float(options[name]))
+
+    def automatic_step(self, model, work, y):
+        """The step dt = 0 stands for."""
+        omega = omega_max(model, work, y)
+        return SAFETY * stable_step(self, omega, float(max(model.arrays.beam_damp)))
 
     def steps(self, duration):
         """Number of equal internal steps of at most dt that cover ``duration``."""
@@ -38,7 +52,10 @@ class Integrator:
     loop = None
 
     def bind(self, model, work, y, u):
-        """Resolve the compiled loop for this model's argument types once."""
+        """Resolve the compiled loop for this model's argument types once, and the
+        automatic step if dt = 0."""
+        if self.automatic:
+            self.dt = self.automatic_step(model, work, y)
         self._loop = entry_point(type(self).loop, model.arrays, work, y, 1, 1.0, u)
         self._arrays = model.arrays
         self._work = work
