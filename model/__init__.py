@@ -7,6 +7,7 @@ Data flows one way::
 from .assembly import Model, assemble
 from .inputs import InputSignals
 from .scene import Scene, SceneError, load_scene, scene_from_dict
+from . import stability
 from .simulation import DivergenceError, Simulation, simulate
 
 __all__ = ["Model", "assemble", "InputSignals", "Scene", "SceneError", "load_scene",

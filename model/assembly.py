@@ -108,7 +108,7 @@ class Work(NamedTuple):
 class Model:
     """An assembled scene: constant arrays, names, and the initial state."""
 
-    STAGES = 6  # rows of integrator scratch in Work.stages
+    STAGES = 9  # rows of integrator scratch in Work.stages (dopri5 needs 9)
 
     def __init__(self, scene: Scene):
         self.scene = scene

@@ -14,7 +14,7 @@ import numpy as np
 
 from .assembly import Model
 from .compiled import entry_point
-from .integrators import NOT_FINITE, make_integrator
+from .integrators import OK, make_integrator
 from .outputs import compute_outputs, output_table
 from .stability import omega_max, stable_step
 
@@ -61,6 +61,7 @@ class Simulation:
         self.inputs = self.model.default_inputs() if inputs is None else \
             np.array(inputs, dtype=float)
         self.state[:] = self.model.initial_state(self.inputs)
+        self.integrator.reset()
         self.steps = 0
         self.evaluations = 0
         self.model.hold_coefficients(self.inputs, self.u)
@@ -85,15 +86,16 @@ class Simulation:
     def get_state(self):
         """Everything needed to continue bit-identically (see set_state)."""
         return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
-                self.evaluations, self.energy0, self.energy_scale)
+                self.evaluations, self.energy0, self.energy_scale, self.integrator.get_state())
 
     def set_state(self, saved):
-        time, state, inputs, steps, evaluations, energy0, scale = saved
+        time, state, inputs, steps, evaluations, energy0, scale, integrator = saved
         self.time = time
         self.state[:] = state
         self.inputs[:] = inputs
         self.steps, self.evaluations = steps, evaluations
         self.energy0, self.energy_scale = energy0, scale
+        self.integrator.set_state(integrator)
         self.model.hold_coefficients(self.inputs, self.u)
         self._update_outputs(0.0)
 
@@ -122,8 +124,8 @@ class Simulation:
             np.copyto(self.u, coefficients)  # the compiled loop is typed for self.u
         u = self.u
         before = self.state.copy()
-        status, n = self.integrator.advance(self.state, duration, u)
-        problem = "the state became infinite or NaN" if status == NOT_FINITE else None
+        status, n, evaluations = self.integrator.advance(self.state, duration, u)
+        problem = None if status == OK else self.integrator.failure(status)
         if problem is None:
             self._update_outputs(duration, u)
             problem = self._energy_problem()
@@ -132,8 +134,7 @@ class Simulation:
             self._update_outputs(0.0, u)
             raise DivergenceError(self._divergence_message(problem, t_end))
         self.steps += n
-        self.evaluations += n * self.integrator.evaluations_per_step + \
-            self.integrator.evaluations_per_segment
+        self.evaluations += evaluations
         self.time = t_end
         self.energy_scale = max(self.energy_scale, self._energy_scale())
 

@@ -1,9 +1,10 @@
 """Integrators by name (``solver.method``)."""
-from .base import NOT_FINITE, OK, Integrator
+from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
+from .dopri5 import Dopri5
 from .rk4 import RK4
 from .verlet import Verlet
 
-METHODS = {cls.name: cls for cls in (RK4, Verlet)}
+METHODS = {cls.name: cls for cls in (RK4, Verlet, Dopri5)}
 
 
 def make_integrator(method, dt, **options):

@@ -15,7 +15,7 @@ import math
 from ..compiled import entry_point
 from ..stability import SAFETY, omega_max, stable_step
 
-OK, NOT_FINITE = 0, 1
+OK, NOT_FINITE, STEP_UNDERFLOW = 0, 1, 2
 
 
 class Integrator:
@@ -62,6 +62,24 @@ class Integrator:
 
     def advance(self, y, duration, u):
         """Advance state y (in place) by ``duration`` with input coefficients u;
-        returns (status, internal steps taken)."""
+        returns (status, internal steps taken, force evaluations)."""
         n = self.steps(duration)
-        return self._loop(self._arrays, self._work, y, n, duration / n, u), n
+        status = self._loop(self._arrays, self._work, y, n, duration / n, u)
+        return status, n, n * self.evaluations_per_step + self.evaluations_per_segment
+
+    def failure(self, status):
+        """What went wrong, for a status other than OK."""
+        return {NOT_FINITE: "the state became infinite or NaN",
+                STEP_UNDERFLOW: "the adaptive step fell below 1e-12 of the step, so the "
+                                "error could not be controlled"}[status]
+
+    def reset(self):
+        """Back to the start of a simulation."""
+
+    def get_state(self):
+        """What the integrator carries from one segment to the next (none for
+        fixed-step methods); part of a saved simulation state."""
+        return None
+
+    def set_state(self, state):
+        pass

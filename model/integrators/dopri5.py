@@ -1,0 +1,164 @@
+"""Dormand-Prince 5(4): explicit, adaptive, error-controlled (Hairer, Norsett &
+Wanner, Solving ODEs I, II.5), FSAL.
+
+The local error estimate (5th minus embedded 4th order solution) is kept
+below atol + rtol |y| in the RMS norm over positions and velocities; the step
+is clipped to land exactly on the end of each segment, and the proposed step
+is carried over to the next segment (it is part of the saved state). ``dt``
+caps the step (0: no cap). On the stiff axial modes the controller settles at
+the stability boundary by itself, so dopri5 never needs a stability estimate
+to run, only to start (the first step is SAFETY x 3.3 / omega_max).
+"""
+import numpy as np
+from numba import njit
+
+from ..kernels import all_finite, evaluate, update_phi_ref
+from ..stability import SAFETY, omega_max
+from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
+
+C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
+A21 = 1 / 5
+A31, A32 = 3 / 40, 9 / 40
+A41, A42, A43 = 44 / 45, -56 / 15, 32 / 9
+A51, A52, A53, A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
+A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
+B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+E1, E3, E4, E5, E6, E7 = (71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525,
+                          -1 / 40)
+STABILITY_BOUND = 3.3  # |h lambda| on the imaginary axis where DOPRI5 stays stable
+
+
+@njit(cache=True, _nrt=False)
+def _rhs(A, W, tau, z, u, phi_ref, out):
+    nq = 2 * A.n_free
+    p_in, p_diss, _ = evaluate(A, W, tau, z[:nq], z[nq:2 * nq], u, phi_ref, False)
+    for i in range(nq):
+        out[i] = z[nq + i]
+        out[nq + i] = W.acc[i]
+    out[2 * nq] = p_in
+    out[2 * nq + 1] = p_diss
+
+
+@njit(cache=True, _nrt=False)
+def dopri5_loop(A, W, y, duration, u, h_max, rtol, atol, control, counts):
+    """Advance y over ``duration``. control: the proposed step and the last accepted
+    error norm (in and out). counts: accepted, rejected steps, evaluations (out)."""
+    m = 4 * A.n_free + 2
+    nq2 = 4 * A.n_free  # error-controlled components: q and v
+    phi_ref = y[m:]
+    S = W.stages
+    k1, k2, k3, k4, k5, k6, k7, tmp, ynew = (S[0, :m], S[1, :m], S[2, :m], S[3, :m],
+                                             S[4, :m], S[5, :m], S[6, :m], S[7, :m], S[8, :m])
+    z = y[:m]
+    counts[0] = counts[1] = counts[2] = 0
+    h = control[0]
+    err_old = control[1]
+    tau = 0.0
+    _rhs(A, W, 0.0, z, u, phi_ref, k1)
+    counts[2] += 1
+    rejected = False
+    while tau < duration:
+        if h_max > 0.0 and h > h_max:
+            h = h_max
+        last = tau + h >= duration * (1.0 - 1e-14)
+        hs = duration - tau if last else h
+        if hs <= 1e-12 * duration:
+            return STEP_UNDERFLOW
+        for i in range(m):
+            tmp[i] = z[i] + hs * A21 * k1[i]
+        _rhs(A, W, tau + C2 * hs, tmp, u, phi_ref, k2)
+        for i in range(m):
+            tmp[i] = z[i] + hs * (A31 * k1[i] + A32 * k2[i])
+        _rhs(A, W, tau + C3 * hs, tmp, u, phi_ref, k3)
+        for i in range(m):
+            tmp[i] = z[i] + hs * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
+        _rhs(A, W, tau + C4 * hs, tmp, u, phi_ref, k4)
+        for i in range(m):
+            tmp[i] = z[i] + hs * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
+        _rhs(A, W, tau + C5 * hs, tmp, u, phi_ref, k5)
+        for i in range(m):
+            tmp[i] = z[i] + hs * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
+                                  A65 * k5[i])
+        _rhs(A, W, tau + hs, tmp, u, phi_ref, k6)
+        for i in range(m):
+            ynew[i] = z[i] + hs * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] +
+                                   B6 * k6[i])
+        _rhs(A, W, tau + hs, ynew, u, phi_ref, k7)
+        counts[2] += 6
+        err = 0.0
+        for i in range(nq2):
+            e = hs * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
+                      E7 * k7[i])
+            sc = atol + rtol * max(abs(z[i]), abs(ynew[i]))
+            err += (e / sc) ** 2
+        err = np.sqrt(err / nq2)
+        if not err <= 1.0:  # also catches NaN
+            if not np.isfinite(err):
+                if hs <= 1e-12 * duration:
+                    return NOT_FINITE
+                h = 0.25 * hs
+            else:
+                h = hs * max(0.2, 0.9 * err ** -0.2)
+            counts[1] += 1
+            rejected = True
+            continue
+        # PI control (Hairer's DOPRI5, beta = 0.04): fewer rejections at the
+        # stability boundary, where the stiff axial modes hold the step
+        factor = min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.17 * err_old ** 0.04))
+        err_old = max(err, 1e-4)
+        if rejected:
+            factor = min(factor, 1.0)
+        rejected = False
+        for i in range(m):
+            z[i] = ynew[i]
+            k1[i] = k7[i]  # first same as last
+        update_phi_ref(A, W, z, phi_ref)
+        counts[0] += 1
+        tau = duration if last else tau + hs
+        h = hs * factor if not last else max(h, hs * factor)
+    control[0] = h
+    control[1] = err_old
+    return OK if all_finite(y) else NOT_FINITE
+
+
+class Dopri5(Integrator):
+    name = "dopri5"
+    order = 5
+    stability_bound = STABILITY_BOUND
+    real_stability_bound = 3.3
+    evaluations_per_step = 7
+    options = ("rtol", "atol")
+    loop = dopri5_loop
+
+    def automatic_step(self, model, work, y):
+        return 0.0  # no cap: the error controller chooses
+
+    def bind(self, model, work, y, u):
+        from ..compiled import entry_point
+        if self.automatic:
+            self.dt = self.automatic_step(model, work, y)
+        self._omega = omega_max(model, work, y)
+        self._control = np.zeros(2)
+        self._counts = np.zeros(3, dtype=np.int64)
+        self.reset()
+        self._loop = entry_point(dopri5_loop, model.arrays, work, y, 1.0, u, 1.0, 1.0, 1.0,
+                                 self._control, self._counts)
+        self._arrays, self._work = model.arrays, work
+
+    def reset(self):
+        first = SAFETY * STABILITY_BOUND / self._omega
+        self._control[0] = min(first, self.dt) if self.dt > 0 else first
+        self._control[1] = 1e-4
+        self.rejected = 0
+
+    def advance(self, y, duration, u):
+        status = self._loop(self._arrays, self._work, y, duration, u, self.dt, self.rtol,
+                            self.atol, self._control, self._counts)
+        self.rejected += int(self._counts[1])
+        return status, int(self._counts[0]), int(self._counts[2])
+
+    def get_state(self):
+        return self._control.copy()
+
+    def set_state(self, state):
+        self._control[:] = state
