@@ -103,25 +103,29 @@ def beam_geometry(A, W, b, phi_ref):
         i = bn[o + k]
         rx = W.x[i, 0] - W.x[i0, 0]
         ry = W.x[i, 1] - W.x[i0, 1]
-        rvx = W.v[i, 0] - W.v[i0, 0]
-        rvy = W.v[i, 1] - W.v[i0, 1]
-        X = c0 * rx + c1 * ry
-        Y = s0 * rx + s1 * ry
-        W.X[o + k] = X
-        W.Y[o + k] = Y
-        W.Xd[o + k] = c0 * rvx + c1 * rvy + Y * phid
-        W.Yd[o + k] = s0 * rvx + s1 * rvy - X * phid
+        W.X[o + k] = c0 * rx + c1 * ry
+        W.Y[o + k] = s0 * rx + s1 * ry
+    # rates: everywhere for a damped beam, else only where the end slopes need them
+    # (the joints' angular rates)
     S = A.st_idx.shape[1]
+    damped = A.beam_damp[b] > 0.0
+    for k in range(n):
+        if damped or k < S or k >= n - S:
+            i = bn[o + k]
+            rvx = W.v[i, 0] - W.v[i0, 0]
+            rvy = W.v[i, 1] - W.v[i0, 1]
+            W.Xd[o + k] = c0 * rvx + c1 * rvy + W.Y[o + k] * phid
+            W.Yd[o + k] = s0 * rvx + s1 * rvy - W.X[o + k] * phid
     for k in range(n):
         th = 0.0
-        thd = 0.0
         for m in range(S):
-            cf = A.st_coef[o + k, m]
-            idx = o + A.st_idx[o + k, m]
-            th += cf * W.Y[idx]
-            thd += cf * W.Yd[idx]
+            th += A.st_coef[o + k, m] * W.Y[o + A.st_idx[o + k, m]]
         W.th[o + k] = th
-        W.thd[o + k] = thd
+        if damped or k == 0 or k == n - 1:
+            thd = 0.0
+            for m in range(S):
+                thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
+            W.thd[o + k] = thd
     # a clamped end: the slope is the hub direction relative to the chord
     for end in range(2):
         j = A.beam_clamp[b, end]

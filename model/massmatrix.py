@@ -66,37 +66,44 @@ def node_mass_matrix(beam_nodes, element_masses, n_nodes, kind, stencils=None, s
 
 
 def banded_cholesky(M_ff):
-    """Upper banded Cholesky factor of a sparse SPD matrix, in LAPACK 'ab' storage."""
+    """Upper banded Cholesky factor U (M = U^T U) of a sparse SPD matrix, in LAPACK 'ab'
+    storage, except that the diagonal row holds 1 / U_jj: the substitutions are
+    latency-bound chains, and a multiply is several times quicker than a divide."""
     coo = M_ff.tocoo()
     u = int(np.max(np.abs(coo.row - coo.col))) if coo.nnz else 0
     n = M_ff.shape[0]
     ab = np.zeros((u + 1, n))
     upper = coo.row <= coo.col
     ab[u + coo.row[upper] - coo.col[upper], coo.col[upper]] = coo.data[upper]
-    return scipy.linalg.cholesky_banded(ab, lower=False)
+    factor = scipy.linalg.cholesky_banded(ab, lower=False)
+    factor[u] = 1.0 / factor[u]
+    return factor
 
 
 @njit(cache=True, _nrt=False)
 def solve_mass(ab, rhs, n):
-    """Solve M x = rhs in place for the first n rows of rhs (n x 2), M = U^T U banded."""
+    """Solve M x = rhs in place for the first n rows of rhs (n x 2), M = U^T U banded
+    (``ab`` from banded_cholesky, reciprocal diagonal). Column-oriented: each solved
+    unknown updates the rows below (above) it, so the dependency chain per row is one
+    multiply and one multiply-add whatever the bandwidth."""
     u = ab.shape[0] - 1
-    for j in range(n):
-        zx = rhs[j, 0]
-        zy = rhs[j, 1]
-        for i in range(max(0, j - u), j):
-            cf = ab[u + i - j, j]
-            zx -= cf * rhs[i, 0]
-            zy -= cf * rhs[i, 1]
-        d = ab[u, j]
-        rhs[j, 0] = zx / d
-        rhs[j, 1] = zy / d
-    for i in range(n - 1, -1, -1):
-        zx = rhs[i, 0]
-        zy = rhs[i, 1]
+    for i in range(n):  # U^T z = rhs
+        d = ab[u, i]
+        zx = rhs[i, 0] * d
+        zy = rhs[i, 1] * d
+        rhs[i, 0] = zx
+        rhs[i, 1] = zy
         for j in range(i + 1, min(n, i + u + 1)):
             cf = ab[u + i - j, j]
-            zx -= cf * rhs[j, 0]
-            zy -= cf * rhs[j, 1]
+            rhs[j, 0] -= cf * zx
+            rhs[j, 1] -= cf * zy
+    for i in range(n - 1, -1, -1):  # U x = z
         d = ab[u, i]
-        rhs[i, 0] = zx / d
-        rhs[i, 1] = zy / d
+        xx = rhs[i, 0] * d
+        xy = rhs[i, 1] * d
+        rhs[i, 0] = xx
+        rhs[i, 1] = xy
+        for j in range(max(0, i - u), i):
+            cf = ab[u + j - i, i]
+            rhs[j, 0] -= cf * xx
+            rhs[j, 1] -= cf * xy

@@ -1,10 +1,11 @@
 """Integrators by name (``solver.method``)."""
 from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
 from .dopri5 import Dopri5
+from .genalpha import NEWTON_FAILED, GenAlpha
 from .rk4 import RK4
 from .verlet import Verlet
 
-METHODS = {cls.name: cls for cls in (RK4, Verlet, Dopri5)}
+METHODS = {cls.name: cls for cls in (RK4, Verlet, Dopri5, GenAlpha)}
 
 
 def make_integrator(method, dt, **options):

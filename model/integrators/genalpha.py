@@ -1,0 +1,600 @@
+"""Generalized-alpha (Chung & Hulbert 1993, in the form of Arnold & Bruls 2007): implicit,
+second order, unconditionally stable, with controllable high-frequency damping.
+
+For M qdd = f(q, qd, t) one step from t_n to t_n+1 = t_n + h solves for the
+acceleration x = qdd_n+1 at the end of the step::
+
+    (1 - alpha_m) a_n+1 + alpha_m a_n = (1 - alpha_f) x + alpha_f qdd_n
+    q_n+1 = q_n + h qd_n + h^2 (1/2 - beta) a_n + h^2 beta a_n+1
+    qd_n+1 = qd_n + h (1 - gamma) a_n + h gamma a_n+1
+    M x = f(q_n+1, qd_n+1, t_n+1)
+
+with a the pseudo-acceleration (Arnold & Bruls), and, from the spectral radius
+rho_inf = ``solver.rho_inf`` at infinite frequency (rho_inf = 1: no numerical
+damping; 0: asymptotic annihilation of the unresolved modes)::
+
+    alpha_m = (2 rho_inf - 1) / (rho_inf + 1)   alpha_f = rho_inf / (rho_inf + 1)
+    gamma = 1/2 + alpha_f - alpha_m             beta = (gamma + 1/2)^2 / 4
+
+The force is taken at the ends of the step, so the input and dissipated powers
+evaluate returns there integrate by the trapezoid, as in Verlet.
+
+Newton's method on x: q_n+1 = q* + beta' x, qd_n+1 = qd* + gamma' x with
+beta' = h^2 beta c, gamma' = h gamma c, c = (1 - alpha_f) / (1 - alpha_m), so the
+iteration matrix is S = M + beta' K + gamma' C, K = -df/dq, C = -df/dqd.
+
+- K (and C, only if the model has beam damping or damped spring joints) come
+  from forward differences of the compiled force with the columns coloured by
+  the known sparsity: two free nodes couple when they share a bending element's
+  slope stencils (up to 5 nodes apart with the five-point stencils), an axial
+  element, a torque/spring joint's end stencils or a mass-matrix entry. A
+  Jacobian costs one evaluation per colour (22 for chains of beams with
+  five-point stencils, whatever the number of elements), not 2 n.
+- The couplings between a beam's end nodes and its far nodes through the chord
+  frame are left out of S: the elastic energy is invariant under rigid motions of
+  the frame, so these entries are geometric (proportional to the stresses),
+  some 1e-7 of the entries kept (measured on two_link). They change Newton's
+  contraction rate by about that much, never the converged step.
+- S is symmetrised, stored in band form (free nodes are in reverse Cuthill-McKee
+  order; the half bandwidth is 2 (node reach) + 1 degrees of freedom) and
+  factorised by a banded LDL^T without pivoting. S is reused across steps and
+  segments, re-formed and refactorised when the step size changes, and the
+  Jacobian is rebuilt (at the current iterate) only when convergence slows: a
+  contraction rate above THETA_REBUILD, or SLOW_ITERATIONS iterations without
+  convergence. That is necessary, not optional: the axial stiffness turns with
+  the beams, so a frozen S diverges once they have rotated a few degrees.
+- Convergence: the position increment beta' |dx|_inf must drop below
+  NEWTON_TOL times the smallest element length, with a contraction rate at most
+  THETA_REBUILD (so the remaining error is below the last increment). With a
+  Jacobian built in this step, MAX_ITERATIONS iterations or a diverging
+  iteration end the segment with status NEWTON_FAILED, the state and the carried
+  accelerations restored to the start of the segment.
+
+The pseudo-acceleration a is carried from segment to segment (restarting it
+with a = qdd every segment would make the method first order and spoil the
+high-frequency damping when a segment is one step). It is hidden integrator
+state: get_state/set_state save it with the Jacobian, so that a restored
+simulation continues bit-identically. It is used only if the state is still the
+one this integrator left (anything else, e.g. set_initial_state, restarts from
+a = qdd). The acceleration qdd at the segment start is evaluated afresh, since
+the inputs may change there: a segment of n steps costs 1 + (Newton iterations)
++ (colours per Jacobian rebuild) force evaluations.
+"""
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..compiled import entry_point
+from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
+from ..stability import SAFETY, omega_max, stable_step
+from .base import OK, Integrator
+
+#: the Newton iteration of an implicit step did not converge (state left unchanged)
+NEWTON_FAILED = 3
+
+NEWTON_TOL = 1e-9        # position increment, in units of the smallest element length
+THETA_REBUILD = 0.5      # contraction rate above which a stale Jacobian is rebuilt
+SLOW_ITERATIONS = 4      # iterations after which a stale Jacobian is rebuilt
+MAX_ITERATIONS = 12      # per step, all Jacobians included
+AUTO_FACTOR = 10.0       # dt = 0: this many times the explicit RK4 step (see automatic_step)
+FD_EPS = 1.4901161193847656e-08  # sqrt(machine epsilon): forward-difference step
+
+# failure kinds (info, for the message)
+FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE = 1, 2, 3, 4
+_KINDS = {FAIL_ITERATIONS: "did not converge in {it} iterations",
+          FAIL_DIVERGED: "diverged after {it} iterations",
+          FAIL_SINGULAR: "met a singular iteration matrix after {it} iterations",
+          FAIL_NOT_FINITE: "produced a non-finite residual after {it} iterations"}
+
+# counters (cumulative since bind/reset) and the hidden-state flags
+C_STEPS, C_ITER, C_JAC, C_FACT, C_EVAL, C_FAILKIND, C_FAILIT, C_SEGEVAL = range(8)
+F_HIST, F_JAC = range(2)
+# float parameters / failure info
+P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_HS = range(7)
+I_TAU, I_RES, I_INC = range(3)
+
+
+def coefficients(rho_inf):
+    """(alpha_m, alpha_f, beta, gamma) for spectral radius rho_inf at infinite frequency."""
+    am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+    af = rho_inf / (rho_inf + 1.0)
+    gamma = 0.5 + af - am
+    return am, af, 0.25 * (gamma + 0.5) ** 2, gamma
+
+
+class Newton(NamedTuple):
+    """Data of the compiled loop besides the model (A) and the work arrays (W)."""
+    col_ptr: np.ndarray     # colour c holds the columns col_dofs[col_ptr[c]:col_ptr[c+1]]
+    col_dofs: np.ndarray
+    rec: np.ndarray         # (nq, n_colours): column of the pattern entry in row r, colour c
+    mf_row: np.ndarray      # free-free node mass matrix, triplets
+    mf_col: np.ndarray
+    mf_val: np.ndarray
+    Mb: np.ndarray          # M, K, C, S = L D L^T: lower band, entry (i, j) at [i - j, j]
+    Kb: np.ndarray
+    Cb: np.ndarray
+    Lb: np.ndarray
+    d: np.ndarray
+    w: np.ndarray           # (kb + 1) scratch of the factorisation
+    hist: np.ndarray        # (4, nq): pseudo-acceleration a, qdd, q and qd left at the end
+    vec: np.ndarray         # (12, nq) scratch
+    y0: np.ndarray          # state at the segment start (restored on failure)
+    par: np.ndarray         # float parameters, P_*
+    info: np.ndarray        # failure information, I_*
+    counts: np.ndarray      # C_*
+    flags: np.ndarray       # F_*
+    damped: bool
+
+
+# -- banded LDL^T -----------------------------------------------------------------
+@njit(cache=True, _nrt=False)
+def ldl_factor(L, d, w, n):
+    """In place: L holds the lower band of a symmetric matrix (entry (i, j) at
+    L[i - j, j]) and becomes the unit lower factor of S = L D L^T, d the diagonal D.
+    No pivoting; returns False on a zero or non-finite pivot."""
+    kb = L.shape[0] - 1
+    for j in range(n):
+        k0 = max(0, j - kb)
+        s = L[0, j]
+        scale = abs(s)
+        for k in range(k0, j):
+            wk = L[j - k, k] * d[k]
+            w[j - k] = wk
+            s -= L[j - k, k] * wk
+        if not (abs(s) > 1e-13 * scale and math.isfinite(s)):
+            return False
+        d[j] = s
+        for i in range(j + 1, min(n, j + kb + 1)):
+            s = L[i - j, j]
+            for k in range(max(0, i - kb), j):
+                s -= L[i - k, k] * w[j - k]
+            L[i - j, j] = s / d[j]
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def ldl_solve(L, d, b, n):
+    """Solve L D L^T x = b in place."""
+    kb = L.shape[0] - 1
+    for i in range(n):
+        s = b[i]
+        for k in range(max(0, i - kb), i):
+            s -= L[i - k, k] * b[k]
+        b[i] = s
+    for i in range(n):
+        b[i] /= d[i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, min(n, i + kb + 1)):
+            s -= L[k - i, i] * b[k]
+        b[i] = s
+
+
+# -- Jacobian by coloured differences ------------------------------------------------
+@njit(cache=True, _nrt=False)
+def _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, qp, eps):
+    nq = 2 * A.n_free
+    out = G.Kb
+    out[:, :] = 0.0
+    scale = G.par[P_LSCALE]
+    for c in range(G.col_ptr.shape[0] - 1):
+        for i in range(nq):
+            qp[i] = q[i]
+        for m in range(G.col_ptr[c], G.col_ptr[c + 1]):
+            j = G.col_dofs[m]
+            qp[j] = q[j] + FD_EPS * max(abs(q[j]), scale)
+            eps[j] = qp[j] - q[j]
+        evaluate(A, W, tau, qp, v, u, phi_ref, False)
+        G.counts[C_EVAL] += 1
+        _scatter(A, W, G, c, f0, eps, out)
+
+
+@njit(cache=True, _nrt=False)
+def _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, vp, eps):
+    nq = 2 * A.n_free
+    out = G.Cb
+    out[:, :] = 0.0
+    for c in range(G.col_ptr.shape[0] - 1):
+        for i in range(nq):
+            vp[i] = v[i]
+        for m in range(G.col_ptr[c], G.col_ptr[c + 1]):
+            j = G.col_dofs[m]
+            vp[j] = v[j] + FD_EPS * max(abs(v[j]), 1.0)
+            eps[j] = vp[j] - v[j]
+        evaluate(A, W, tau, q, vp, u, phi_ref, False)
+        G.counts[C_EVAL] += 1
+        _scatter(A, W, G, c, f0, eps, out)
+
+
+@njit(cache=True, _nrt=False)
+def _scatter(A, W, G, c, f0, eps, out):
+    """Add the symmetrised -df/dx of colour c into the lower band ``out``."""
+    nq = 2 * A.n_free
+    for r in range(nq):
+        j = G.rec[r, c]
+        if j < 0:
+            continue
+        val = -(W.force[r >> 1, r & 1] - f0[r]) / eps[j]
+        if r == j:
+            out[0, r] += val
+        elif r > j:
+            out[r - j, j] += 0.5 * val
+        else:
+            out[j - r, r] += 0.5 * val
+
+
+@njit(cache=True, _nrt=False)
+def _factor(G, nq, bp, gp):
+    """S = M + beta' K + gamma' C into G.Lb, factorised; returns success."""
+    kb1 = G.Lb.shape[0]
+    for k in range(kb1):
+        for j in range(nq):
+            s = G.Mb[k, j] + bp * G.Kb[k, j]
+            if G.damped:
+                s += gp * G.Cb[k, j]
+            G.Lb[k, j] = s
+    G.counts[C_FACT] += 1
+    return ldl_factor(G.Lb, G.d, G.w, nq)
+
+
+@njit(cache=True, _nrt=False)
+def _mass_times(G, x, out, nq):
+    for i in range(nq):
+        out[i] = 0.0
+    for m in range(G.mf_val.shape[0]):
+        i, j, c = G.mf_row[m], G.mf_col[m], G.mf_val[m]
+        out[2 * i] += c * x[2 * j]
+        out[2 * i + 1] += c * x[2 * j + 1]
+
+
+@njit(cache=True, _nrt=False)
+def _fail(G, kind, it, tau, res, inc):
+    G.counts[C_FAILKIND] = kind
+    G.counts[C_FAILIT] = it
+    G.info[I_TAU] = tau
+    G.info[I_RES] = res
+    G.info[I_INC] = inc
+
+
+@njit(cache=True, _nrt=False)
+def genalpha_loop(A, W, y, n, h, u, G):
+    nq = 2 * A.n_free
+    m = 2 * nq + 2
+    nstate = y.shape[0]
+    phi_ref = y[m:]
+    q = y[:nq]
+    v = y[nq:2 * nq]
+    a = G.hist[0]
+    qdd = G.hist[1]
+    V = G.vec
+    qs, vs, astar, x, dx, res, f0, pert, eps, asave, qddsave = (
+        V[0], V[1], V[2], V[3], V[4], V[5], V[6], V[7], V[8], V[9], V[10])
+    am, af, beta, gamma = G.par[P_AM], G.par[P_AF], G.par[P_BETA], G.par[P_GAMMA]
+    tol = G.par[P_TOL]
+    c = (1.0 - af) / (1.0 - am)
+    bp = h * h * beta * c
+    gp = h * gamma * c
+    evals0 = G.counts[C_EVAL]
+    for i in range(nstate):
+        G.y0[i] = y[i]
+    # the carried pseudo-acceleration is valid only at the state this loop left
+    valid = G.flags[F_HIST] == 1
+    if valid:
+        for i in range(nq):
+            if q[i] != G.hist[2, i] or v[i] != G.hist[3, i]:
+                valid = False
+                break
+    p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
+    G.counts[C_EVAL] += 1
+    for i in range(nq):
+        qdd[i] = W.acc[i]
+        if not valid:
+            a[i] = W.acc[i]
+        asave[i] = a[i]
+        qddsave[i] = qdd[i]
+    # S is an iteration matrix: a step size within 1e-3 of the one it was formed for
+    # (segments of the same length differ in the last bits) keeps it
+    factored = G.flags[F_JAC] == 1 and abs(h - G.par[P_HS]) <= 1e-3 * h
+    status = OK
+    for step in range(n):
+        tau1 = (step + 1) * h
+        for i in range(nq):
+            ast = (af * qdd[i] - am * a[i]) / (1.0 - am)
+            astar[i] = ast
+            qs[i] = q[i] + h * v[i] + h * h * ((0.5 - beta) * a[i] + beta * ast)
+            vs[i] = v[i] + h * ((1.0 - gamma) * a[i] + gamma * ast)
+            x[i] = qdd[i]  # predictor: constant acceleration
+        fresh = False  # a Jacobian built within this step
+        it = 0
+        prev = math.inf
+        converged = False
+        p_in1 = 0.0
+        p_diss1 = 0.0
+        rnorm = 0.0
+        inc = 0.0
+        while True:
+            for i in range(nq):
+                q[i] = qs[i] + bp * x[i]
+                v[i] = vs[i] + gp * x[i]
+            p_in1, p_diss1, _ = evaluate(A, W, tau1, q, v, u, phi_ref, False)
+            G.counts[C_EVAL] += 1
+            for i in range(nq):
+                dx[i] = x[i] - W.acc[i]
+            _mass_times(G, dx, res, nq)  # residual M x - (f - M_fp a_p), in N
+            rnorm = 0.0
+            for i in range(nq):
+                rnorm = max(rnorm, abs(res[i]))
+            if not math.isfinite(rnorm):
+                _fail(G, FAIL_NOT_FINITE, it, tau1, rnorm, inc)
+                status = NEWTON_FAILED
+                break
+            if G.flags[F_JAC] == 0:
+                for i in range(nq):
+                    f0[i] = W.force[i >> 1, i & 1]
+                _jacobian_q(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
+                if G.damped:
+                    _jacobian_v(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
+                G.counts[C_JAC] += 1
+                G.flags[F_JAC] = 1
+                fresh = True
+                factored = False
+                prev = math.inf
+            if not factored:
+                if not _factor(G, nq, bp, gp):
+                    _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc)
+                    status = NEWTON_FAILED
+                    G.flags[F_JAC] = 0
+                    break
+                G.par[P_HS] = h
+                factored = True
+            for i in range(nq):
+                dx[i] = -res[i]
+            ldl_solve(G.Lb, G.d, dx, nq)
+            it += 1
+            inc = 0.0
+            for i in range(nq):
+                x[i] += dx[i]
+                inc = max(inc, abs(dx[i]))
+            inc *= bp  # the position increment [m]
+            theta = inc / prev  # contraction rate (0 on the first iteration)
+            if not math.isfinite(inc):
+                theta = math.inf
+            if inc <= tol and theta <= THETA_REBUILD:
+                converged = True
+                break
+            if it >= MAX_ITERATIONS:
+                _fail(G, FAIL_ITERATIONS, it, tau1, rnorm, inc)
+                status = NEWTON_FAILED
+                break
+            if theta > THETA_REBUILD or it >= SLOW_ITERATIONS:
+                if not fresh:
+                    G.flags[F_JAC] = 0  # rebuild at the next iterate
+                    if not math.isfinite(inc):
+                        for i in range(nq):
+                            x[i] = qdd[i]  # start over from the predictor
+                elif theta >= 1.0:
+                    _fail(G, FAIL_DIVERGED, it, tau1, rnorm, inc)
+                    status = NEWTON_FAILED
+                    break
+            prev = inc
+        G.counts[C_ITER] += it
+        if not converged:
+            break
+        for i in range(nq):
+            q[i] = qs[i] + bp * x[i]
+            v[i] = vs[i] + gp * x[i]
+            a[i] = astar[i] + c * x[i]
+            qdd[i] = x[i]
+        y[2 * nq] += 0.5 * h * (p_in + p_in1)
+        y[2 * nq + 1] += 0.5 * h * (p_diss + p_diss1)
+        p_in, p_diss = p_in1, p_diss1
+        update_phi_ref(A, W, q, phi_ref)
+        G.counts[C_STEPS] += 1
+    G.counts[C_SEGEVAL] = G.counts[C_EVAL] - evals0
+    if status != OK:
+        for i in range(nstate):
+            y[i] = G.y0[i]
+        for i in range(nq):
+            a[i] = asave[i]
+            qdd[i] = qddsave[i]
+        return status
+    for i in range(nq):
+        G.hist[2, i] = q[i]
+        G.hist[3, i] = v[i]
+    G.flags[F_HIST] = 1
+    return OK
+
+
+# -- sparsity and colouring (Python, once per model) ------------------------------------
+def coupling(A, mass_matrix):
+    """Free-node adjacency (list of sets, each node included) of the iteration matrix."""
+    nf = A.n_free
+    adj = [{i} for i in range(nf)]
+
+    def couple(nodes):
+        nodes = [int(i) for i in set(nodes) if i < nf]
+        for i in nodes:
+            adj[i].update(nodes)
+
+    def stencil(o, k):
+        return [A.beam_nodes[o + int(i)] for i, cf in zip(A.st_idx[o + k], A.st_coef[o + k])
+                if cf != 0.0] + [A.beam_nodes[o + k]]
+
+    nb = A.beam_e.shape[0]
+    for b in range(nb):
+        o, e = int(A.beam_off[b]), int(A.beam_off[b + 1])
+        for k in range(e - o - 1):
+            couple(stencil(o, k) + stencil(o, k + 1))
+    for j in range(A.j_kind.shape[0]):
+        if A.j_kind[j] not in (TORQUE, SPRING):
+            continue
+        nodes = []
+        for b, end in ((A.j_cb[j], A.j_ce[j]), (A.j_pb[j], A.j_pe[j])):
+            if b < 0:
+                continue
+            o = int(A.beam_off[b])
+            k = 0 if end == 0 else int(A.beam_off[b + 1]) - o - 1
+            nodes += stencil(o, k)
+        couple(nodes)
+    Mc = mass_matrix[:nf][:, :nf].tocoo()
+    for i, j in zip(Mc.row, Mc.col):
+        adj[i].add(int(j))
+        adj[j].add(int(i))
+    return adj
+
+
+def colouring(adj):
+    """Greedy distance-2 colouring of the nodes: no two nodes of a colour share a row."""
+    nf = len(adj)
+    colour = -np.ones(nf, dtype=np.int64)
+    for i in range(nf):
+        taken = {colour[k] for j in adj[i] for k in adj[j]}
+        c = 0
+        while c in taken:
+            c += 1
+        colour[i] = c
+    return colour
+
+
+def newton_data(model, rho_inf):
+    A = model.arrays
+    nf = A.n_free
+    nq = 2 * nf
+    adj = coupling(A, model.mass_matrix)
+    node_band = max(abs(i - j) for i in range(nf) for j in adj[i])
+    kb = 2 * node_band + 1
+    node_colour = colouring(adj)
+    nc = 2 * int(node_colour.max() + 1)
+    dof_colour = np.empty(nq, dtype=np.int64)
+    dof_colour[0::2] = 2 * node_colour
+    dof_colour[1::2] = 2 * node_colour + 1
+    order = np.argsort(dof_colour, kind="stable")
+    col_ptr = np.searchsorted(dof_colour[order], np.arange(nc + 1)).astype(np.int64)
+    rec = -np.ones((nq, nc), dtype=np.int64)
+    for i in range(nf):
+        for j in adj[i]:
+            for a in range(2):
+                for b in range(2):
+                    rec[2 * i + a, 2 * node_colour[j] + b] = 2 * j + b
+    Mc = model.mass_matrix[:nf][:, :nf].tocoo()
+    Mb = np.zeros((kb + 1, nq))
+    for i, j, val in zip(Mc.row, Mc.col, Mc.data):
+        if i >= j:
+            for a in range(2):
+                Mb[2 * (i - j), 2 * j + a] += val
+    am, af, beta, gamma = coefficients(rho_inf)
+    lscale = float(np.max(A.beam_L))
+    par = np.array([am, af, beta, gamma, NEWTON_TOL * float(np.min(A.beam_e)), lscale, 0.0])
+    damped = bool(np.any(A.beam_damp > 0) or
+                  np.any((A.j_kind == SPRING) & (A.j_c > 0)))
+    z = np.zeros
+    return Newton(col_ptr=col_ptr, col_dofs=order.astype(np.int64), rec=rec,
+                  mf_row=Mc.row.astype(np.int64), mf_col=Mc.col.astype(np.int64),
+                  mf_val=Mc.data.astype(np.float64), Mb=Mb, Kb=z((kb + 1, nq)),
+                  Cb=z((kb + 1, nq)), Lb=z((kb + 1, nq)), d=z(nq), w=z(kb + 1),
+                  hist=z((4, nq)), vec=z((12, nq)), y0=z(model.n_state), par=par, info=z(3),
+                  counts=z(8, dtype=np.int64), flags=z(2, dtype=np.int64), damped=damped)
+
+
+class GenAlpha(Integrator):
+    name = "genalpha"
+    order = 2
+    stability_bound = math.inf
+    real_stability_bound = math.inf
+    evaluations_per_step = 2  # nominal: the Newton iterations of a step (actual: advance)
+    evaluations_per_segment = 1
+    options = ("rho_inf",)
+    loop = genalpha_loop
+
+    def automatic_step(self, model, work, y):
+        """dt = 0: AUTO_FACTOR (10) times the automatic RK4 step (SAFETY x 2.83 /
+        omega_max, damping-aware). omega_max is the axial or zig-zag mode that
+        genalpha damps out (rho_inf < 1) instead of resolving; 10x is the issue's
+        target and keeps Newton at 2-3 iterations per step, while the bending modes
+        that carry the motion stay resolved (see the README paragraph)."""
+        from .rk4 import RK4
+        omega = omega_max(model, work, y)
+        rk4 = SAFETY * stable_step(RK4, omega, float(max(model.arrays.beam_damp)))
+        return AUTO_FACTOR * rk4
+
+    def bind(self, model, work, y, u):
+        if self.automatic:
+            self.dt = self.automatic_step(model, work, y)
+        self._G = newton_data(model, self.rho_inf)
+        self.n_colours = self._G.col_ptr.shape[0] - 1
+        self.bandwidth = self._G.Kb.shape[0] - 1
+        self._loop = entry_point(genalpha_loop, model.arrays, work, y, 1, 1.0, u, self._G)
+        self._arrays = model.arrays
+        self._work = work
+        self.reset()
+
+    def advance(self, y, duration, u):
+        n = self.steps(duration)
+        G = self._G
+        status = self._loop(self._arrays, self._work, y, n, duration / n, u, G)
+        return status, n, int(G.counts[C_SEGEVAL])
+
+    # -- hidden state --------------------------------------------------------
+    def reset(self):
+        """Back to the state right after bind: no carried acceleration, no Jacobian."""
+        G = self._G
+        G.flags[:] = 0
+        G.counts[:] = 0
+        G.par[P_HS] = 0.0
+
+    def get_state(self):
+        G = self._G
+        return (G.hist.copy(), G.flags.copy(), G.Kb.copy(), G.Cb.copy())
+
+    def set_state(self, state):
+        if state is None:
+            self.reset()
+            return
+        hist, flags, Kb, Cb = state
+        G = self._G
+        G.hist[:] = hist
+        G.flags[:] = flags
+        G.Kb[:] = Kb
+        G.Cb[:] = Cb
+        G.par[P_HS] = 0.0  # re-form and refactorise S from the restored K, C
+
+    # -- work counts ---------------------------------------------------------
+    @property
+    def newton_iterations(self):
+        return int(self._G.counts[C_ITER])
+
+    @property
+    def jacobian_builds(self):
+        return int(self._G.counts[C_JAC])
+
+    @property
+    def factorizations(self):
+        return int(self._G.counts[C_FACT])
+
+    @property
+    def evaluations(self):
+        """Force evaluations since bind/reset (Newton, Jacobians, segment starts)."""
+        return int(self._G.counts[C_EVAL])
+
+    @property
+    def steps_taken(self):
+        return int(self._G.counts[C_STEPS])
+
+    # -- failure -------------------------------------------------------------
+    def failure(self, status):
+        if status != NEWTON_FAILED:
+            return super().failure(status)
+        G = self._G
+        kind = _KINDS[int(G.counts[C_FAILKIND])].format(it=int(G.counts[C_FAILIT]))
+        return (f"the Newton iteration of the implicit 'genalpha' step ending "
+                f"{G.info[I_TAU]:.6g} s into the segment {kind} (residual "
+                f"{G.info[I_RES]:.3g} N, last position increment {G.info[I_INC]:.3g} m, "
+                f"tolerance {G.par[P_TOL]:.3g} m). Fix: reduce solver.dt "
+                f"(now {self.dt:.4g} s)")
+
+    @property
+    def failed_at(self):
+        """Time into the last segment at the end of the step that failed."""
+        return float(self._G.info[I_TAU])
