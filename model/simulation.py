@@ -191,8 +191,12 @@ def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,
     ``signals`` is an :class:`~model.inputs.InputSignals` (None: inputs at rest)."""
     sim = Simulation(model, method=method, dt=dt, **options)
     t0 = sim.time
-    n = max(1, int(round((t_end - t0) / interval)))
-    samples = t0 + (t_end - t0) * np.arange(n + 1) / n
+    # the samples co-simulation masters use (FMPy): t0 + k interval, then t_end
+    samples = t0 + interval * np.arange(int(math.floor((t_end - t0) / interval + 1e-9)) + 1)
+    if math.isclose(samples[-1], t_end, rel_tol=1e-9, abs_tol=1e-12):
+        samples[-1] = t_end
+    else:
+        samples = np.append(samples, t_end)
     if signals is not None:
         sim.reset(signals.values_at(t0, sim.input_names), start_time=t0)
     times, rows = [t0], [sim.outputs.copy()]

@@ -11,7 +11,7 @@ H = 1e-3
 def _stepped(slave, k0, n, torque=None):
     names = output_names(slave.md)
     inputs = (lambda t: {"joint1.torque": torque(t)}) if torque else None
-    return run_loop(slave, names, k0 * H, H, n, inputs)[1:]
+    return run_loop(slave, names, H, n, inputs, k0=k0)[1:]
 
 
 # run_loop steps on t0 + k h with t0 = k0 h; from a restored state the first step starts at

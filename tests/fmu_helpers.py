@@ -1,0 +1,161 @@
+"""Shared helpers for the FMU tests: FMUs built once per test process, an FMPy
+slave wrapper that records the FMU's log messages, and small masters."""
+import atexit
+import shutil
+import sys
+import tempfile
+from ctypes import byref
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = ROOT / "scenes"
+sys.path.insert(0, str(ROOT))  # build_fmu.py and examples/ are not part of the installed package
+
+import build_fmu  # noqa: E402
+from fmpy import calloc, extract, free, read_model_description  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+
+_BUILD_DIR = Path(tempfile.mkdtemp(prefix="flexbeam_fmu_tests_"))
+atexit.register(shutil.rmtree, _BUILD_DIR, ignore_errors=True)
+# XDG_CACHE_HOME of the child processes that run FMUs without this checkout (clean
+# environment, C host): fresh per test session, shared so that they compile cold once
+CHILD_CACHE = _BUILD_DIR / "xdg-cache"
+_built = {}
+_extracted = {}
+
+
+def fmu_path(scene="two_link"):
+    """The FMU of scenes/<scene>.toml, built once per process (build_fmu.py, validated)."""
+    if scene not in _built:
+        _built[scene] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / f"{scene}.fmu")
+    return _built[scene]
+
+
+def pd_controller_path():
+    if "PDController" not in _built:
+        sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))
+        from build import build_pd_controller
+        _built["PDController"] = build_pd_controller(_BUILD_DIR / "PDController.fmu")
+    return _built["PDController"]
+
+
+def unpacked(path):
+    """(model description, folder) of an FMU, unpacked once per process."""
+    path = Path(path)
+    if path not in _extracted:
+        _extracted[path] = (read_model_description(str(path)),
+                            extract(str(path), unzipdir=tempfile.mkdtemp(dir=_BUILD_DIR)))
+    return _extracted[path]
+
+
+_LOGS = {}  # instance name -> message list of the Slave of that name
+
+
+def _log(env, instance, status, category, message):
+    name = instance.decode(errors="replace") if instance else ""
+    _LOGS.setdefault(name, []).append(
+        (status, category.decode(errors="replace") if category else "",
+         message.decode(errors="replace") if message else ""))
+
+
+# FMPy's native proxy that formats the printf-style message keeps one global Python logger:
+# the last one registered gets every message of every instance. So each Slave registers
+# fresh callbacks (kept alive here) with the same logger, which routes by instance name;
+# this also takes the proxy back from a simulate_fmu(logger=...) whose logger is gone.
+_LOGGER = fmi2CallbackLoggerTYPE(_log)
+_KEEP = []
+
+
+def _callbacks():
+    cb = fmi2CallbackFunctions()
+    cb.logger = _LOGGER
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    from fmpy.logging import addLoggerProxy
+    addLoggerProxy(byref(cb))
+    _KEEP.append(cb)
+    return cb
+
+
+def reclaim_logger():
+    """Point FMPy's global log proxy back at this module's logger."""
+    _callbacks()
+
+
+class Slave:
+    """An FMPy FMU2Slave with value references by name and a log of the FMU's messages
+    (logging on: pythonfmu forwards nothing otherwise). Give each live instance its own name."""
+
+    def __init__(self, path, name="instance", logging=True, unzip=None):
+        self.md, folder = unpacked(path)
+        if unzip is not None:
+            folder = unzip
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.var = {v.name: v for v in self.md.modelVariables}
+        self.messages = []  # (status, category, message)
+        _LOGS[name] = self.messages
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(callbacks=_callbacks(), loggingOn=logging)
+        self.freed = False
+
+    def errors(self):
+        return [m for s, _, m in self.messages if s >= ERROR]
+
+    def init(self, start_time=0.0, reals=None, integers=None, strings=None):
+        self.fmu.setupExperiment(startTime=start_time)
+        self.fmu.enterInitializationMode()
+        self.set(reals, integers, strings)
+        self.fmu.exitInitializationMode()
+        return self
+
+    def set(self, reals=None, integers=None, strings=None):
+        for values, setter in ((reals, self.fmu.setReal), (integers, self.fmu.setInteger),
+                               (strings, self.fmu.setString)):
+            if values:
+                setter([self.vr[n] for n in values], list(values.values()))
+
+    def get(self, names):
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def step(self, t, h):
+        """doStep; returns the FMI status (the FMPy exception turned into its code)."""
+        try:
+            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            return OK
+        except FMICallException as exc:
+            return exc.status
+
+    def free(self):
+        if not self.freed:
+            self.freed = True
+            try:
+                self.fmu.terminate()
+            except FMICallException:
+                pass
+            self.fmu.freeInstance()
+
+
+def output_names(md):
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+def run_loop(slave, names, h, n, inputs=None, k0=0):
+    """A fixed-step master: steps k0 .. k0+n-1 on the grid t_k = k h (so that runs that
+    stop and go on land on the same times as one that does not); ``inputs(t)`` gives
+    {input name: value} set before each step. Returns the rows of ``names``, from t_k0."""
+    rows = [slave.get(names)]
+    for k in range(k0, k0 + n):
+        t = k * h
+        if inputs is not None:
+            slave.set(inputs(t))
+        status = slave.step(t, (k + 1) * h - t)
+        assert status == OK, f"doStep at t = {t} returned {status}: {slave.errors()}"
+        rows.append(slave.get(names))
+    return np.array(rows)

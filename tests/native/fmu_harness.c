@@ -1,0 +1,120 @@
+/* A minimal non-Python FMI 2.0 co-simulation host: dlopens an unpacked FMU's binary,
+ * runs it with a fixed step and prints the chosen Real outputs at the end.
+ *
+ *   fmu_harness UNZIPDIR MODEL_IDENTIFIER GUID STEPS STEP_SIZE VR [VR ...]
+ *
+ * Prints "status <name> <code>" for every non-OK call, the FMU's log messages, and
+ * "value <vr> <value>" lines at the end. Exits 0 on success, 2 on an FMI error.
+ * It ends with a normal exit(), so that the interpreter's exit-time cleanup runs too
+ * (FACTS.md saw pythonfmu abort there with 134; the flexbeam FMU compensates the
+ * pythonfmu reference-count bug behind it, see fmu_src/flexbeam_slave.py). Build with
+ * -DQUICK_EXIT to end with _exit() instead.
+ * Needs LD_PRELOAD=libpython3.x.so and PYTHONHOME (+ PYTHONPATH to the packages).
+ * Build: gcc -O1 -o fmu_harness fmu_harness.c -ldl
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+typedef void *fmi2Component;
+typedef int fmi2Status;
+typedef void (*fmi2Logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
+typedef struct {
+    fmi2Logger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(void *, fmi2Status);
+    void *componentEnvironment;
+} fmi2CallbackFunctions;
+
+typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *,
+                                     const fmi2CallbackFunctions *, int, int);
+typedef fmi2Status (*Setup)(fmi2Component, int, double, double, int, double);
+typedef fmi2Status (*Plain)(fmi2Component);
+typedef fmi2Status (*DoStep)(fmi2Component, double, double, int);
+typedef fmi2Status (*GetReal)(fmi2Component, const unsigned int *, size_t, double *);
+typedef void (*FreeInstance)(fmi2Component);
+
+static void logger(void *env, const char *name, fmi2Status status, const char *category,
+                   const char *message, ...) {
+    va_list args;
+    (void)env;
+    va_start(args, message);
+    printf("log %s %d %s: ", name, status, category ? category : "");
+    vprintf(message, args);
+    printf("\n");
+    va_end(args);
+}
+
+static void *sym(void *lib, const char *name) {
+    void *f = dlsym(lib, name);
+    if (!f) {
+        printf("missing symbol %s\n", name);
+        fflush(stdout);
+        _exit(3);
+    }
+    return f;
+}
+
+#define CHECK(call, name)                                  \
+    do {                                                   \
+        fmi2Status s_ = (call);                            \
+        if (s_ != 0) {                                     \
+            printf("status %s %d\n", name, s_);            \
+            if (s_ > 1) { fflush(stdout); _exit(2); }      \
+        }                                                  \
+    } while (0)
+
+int main(int argc, char **argv) {
+    if (argc < 7) {
+        fprintf(stderr, "usage: %s UNZIPDIR MODEL_IDENTIFIER GUID STEPS STEP_SIZE VR...\n", argv[0]);
+        return 1;
+    }
+    const char *dir = argv[1], *id = argv[2], *guid = argv[3];
+    long steps = atol(argv[4]);
+    double h = atof(argv[5]);
+    size_t n = (size_t)(argc - 6);
+    unsigned int *vr = calloc(n, sizeof *vr);
+    double *value = calloc(n, sizeof *value);
+    for (size_t i = 0; i < n; i++) vr[i] = (unsigned int)atol(argv[6 + i]);
+
+    char path[4096], uri[4200];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
+    snprintf(uri, sizeof uri, "file://%s/resources", dir);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        printf("dlopen failed: %s\n", dlerror());
+        fflush(stdout);
+        _exit(3);
+    }
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = ((Instantiate)sym(lib, "fmi2Instantiate"))("native", 1 /* CS */, guid,
+                                                                   uri, &cb, 0, 1);
+    if (!c) {
+        printf("fmi2Instantiate failed\n");
+        fflush(stdout);
+        _exit(2);
+    }
+    CHECK(((Setup)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
+    CHECK(((Plain)sym(lib, "fmi2EnterInitializationMode"))(c), "fmi2EnterInitializationMode");
+    CHECK(((Plain)sym(lib, "fmi2ExitInitializationMode"))(c), "fmi2ExitInitializationMode");
+    DoStep step = (DoStep)sym(lib, "fmi2DoStep");
+    for (long k = 0; k < steps; k++) {
+        double t = k * h;
+        CHECK(step(c, t, (k + 1) * h - t, 1), "fmi2DoStep");
+    }
+    CHECK(((GetReal)sym(lib, "fmi2GetReal"))(c, vr, n, value), "fmi2GetReal");
+    for (size_t i = 0; i < n; i++) printf("value %u %.17g\n", vr[i], value[i]);
+    CHECK(((Plain)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
+    ((FreeInstance)sym(lib, "fmi2FreeInstance"))(c);
+    printf("done\n");
+    fflush(stdout);
+#ifdef QUICK_EXIT
+    _exit(0);
+#else
+    exit(0);
+#endif
+}
