@@ -9,6 +9,7 @@ import numpy as np
 from .assembly import assemble
 from .inputs import InputSignals
 from .integrators import METHODS
+from .plotting import plot_run
 from .profiles import spin_up
 from .scene import SceneError, load_scene
 from .simulation import DivergenceError, simulate
@@ -42,27 +43,6 @@ def write_csv(path, names, times, rows):
         w.writerow(["time"] + names)
         for t, row in zip(times, rows):
             w.writerow([repr(float(t))] + [repr(float(v)) for v in row])
-
-
-def plot_result(path, sim, times, rows):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    idx = sim.output_index
-    fig, (ax_path, ax_energy) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for beam in sim.model.beam_names:
-        ax_path.plot(rows[:, idx[f"{beam}.tip.x"]], rows[:, idx[f"{beam}.tip.y"]], label=f"{beam} tip")
-    ax_path.set(xlabel="X [m]", ylabel="Y [m]", title=f"{sim.model.scene.name}: tip paths")
-    ax_path.set_aspect("equal", adjustable="datalim")
-    ax_path.legend()
-    for name in ("kinetic", "elastic", "gravity", "total", "input_work", "dissipated"):
-        ax_energy.plot(times, rows[:, idx[f"energy.{name}"]], label=name)
-    ax_energy.set(xlabel="time [s]", ylabel="energy [J]", title="energies")
-    ax_energy.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 class Progress:
@@ -123,7 +103,7 @@ def cmd_simulate(args):
         write_csv(args.out, sim.output_names, times, rows)
         print(f"wrote {args.out}")
     if args.plot:
-        plot_result(args.plot, sim, times, rows)
+        plot_run(args.plot, scene.name, times, dict(zip(sim.output_names, rows.T)))
         print(f"wrote {args.plot}")
     return 0
 
@@ -158,7 +138,8 @@ def build_parser():
     s.add_argument("--output-interval", type=float, default=1e-3,
                    help="output sampling interval [s] (default 1e-3)")
     s.add_argument("--out", help="write the outputs to this CSV")
-    s.add_argument("--plot", help="save a plot of tip paths and energies (PNG)")
+    s.add_argument("--plot", help="save a plot of tip paths, flexural displacements and "
+                                  "energies (PNG)")
     s.set_defaults(run=cmd_simulate)
     sp = sub.add_parser("spin-profile", help="write the spin-up hub motion as an input CSV")
     sp.add_argument("--omega", type=float, default=4.0, help="final hub rate [rad/s]")

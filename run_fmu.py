@@ -1,0 +1,94 @@
+"""Simulate an FMU of a scene with FMPy, print the result, save a plot.
+
+    python run_fmu.py [FMU] [--stop-time T] [--step H] [--set NAME=VALUE ...]
+                      [--input signals.csv] [--out result.csv] [--plot result.png]
+
+Defaults: build/two_link.fmu, the FMU's default experiment. The input CSV (a
+time column and one column per FMU input, e.g. joint1.torque) is passed to
+fmpy.simulate_fmu, which sets the inputs at every communication point.
+"""
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent
+
+
+def read_signals(path):
+    """A CSV as the structured array FMPy takes as input (names kept as they are)."""
+    with open(path) as f:
+        names = [n.strip() for n in f.readline().split(",")]
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    signals = np.zeros(len(data), dtype=[(n, float) for n in names])
+    for i, n in enumerate(names):
+        signals[n] = data[:, i]
+    return signals
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("fmu", nargs="?", default=str(ROOT / "build" / "two_link.fmu"))
+    parser.add_argument("--stop-time", type=float, help="end time [s] (default: the FMU's)")
+    parser.add_argument("--step", type=float, help="communication step [s] (default: the FMU's)")
+    parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                        help="start value of a parameter, e.g. --set beam1.EI=2e3")
+    parser.add_argument("--input", help="CSV of input signals (time + one column per input)")
+    parser.add_argument("--out", help="write the result to this CSV")
+    parser.add_argument("--plot", help="save a plot (PNG)")
+    args = parser.parse_args(argv)
+
+    import fmpy
+    sys.path.insert(0, str(ROOT))
+    from model.cli import parse_settings
+    from model.plotting import plot_run
+
+    if not Path(args.fmu).is_file():
+        print(f"run_fmu: {args.fmu} does not exist; build it with python build_fmu.py",
+              file=sys.stderr)
+        return 1
+    signals = read_signals(args.input) if args.input else None
+    md = fmpy.read_model_description(args.fmu)
+    step = args.step or (float(md.defaultExperiment.stepSize) if md.defaultExperiment else None)
+    messages = []
+    start = time.perf_counter()
+    try:
+        result = fmpy.simulate_fmu(args.fmu, stop_time=args.stop_time, output_interval=step,
+                                   start_values=parse_settings(args.set), input=signals,
+                                   debug_logging=True,
+                                   logger=lambda *a: messages.append(a[4].decode()))
+    except Exception as exc:  # FMPy raises on fmi2Error; the FMU logged why
+        print(f"run_fmu: {exc}", file=sys.stderr)
+        for message in messages:
+            print(f"  {message}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - start
+    columns = {name: result[name] for name in result.dtype.names if name != "time"}
+    t = result["time"]
+    print(f"{md.modelName}: simulated {t[0]:g} to {t[-1]:g} s in {len(t) - 1} steps with FMPy "
+          f"({wall:.2f} s wall)")
+    for message in messages:
+        print(f"  FMU: {message}")
+    if "energy.total" in columns:
+        balance = (columns["energy.total"] - columns["energy.total"][0]
+                   - columns["energy.input_work"] + columns["energy.dissipated"])
+        print(f"energy balance E - E0 - W_in + W_diss: max |{np.max(np.abs(balance)):.3e}| J "
+              f"(initial total energy {columns['energy.total'][0]:.6g} J)")
+    for name, values in columns.items():
+        print(f"  {name:28s} {values[-1]: .9g}")
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(",".join(result.dtype.names) + "\n")
+            for row in result:
+                f.write(",".join(repr(float(v)) for v in row) + "\n")
+        print(f"wrote {args.out}")
+    if args.plot:
+        plot_run(args.plot, md.modelName, t, columns)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
