@@ -34,7 +34,7 @@ of its sources (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default
 survives. If ``model`` is already imported in the process it is reused as is.
 """
 import ctypes
-import hashlib
+import importlib.util
 import os
 import pickle
 import shutil
@@ -63,12 +63,13 @@ BASE_UNITS = {
 
 # -- importing `model` from a content-addressed cache ------------------------------
 def source_digest(package_dir):
-    """sha256 of a package's Python sources (relative paths and contents)."""
-    h = hashlib.sha256()
-    for path in sorted(p for p in Path(package_dir).rglob("*.py") if "__pycache__" not in p.parts):
-        h.update(path.relative_to(package_dir).as_posix().encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
-    return h.hexdigest()
+    """model.compiled.source_digest, loaded from the file alone: the package itself
+    must not be imported before it is in its final place."""
+    spec = importlib.util.spec_from_file_location("flexbeam_compiled",
+                                                  Path(package_dir) / "compiled.py")
+    compiled = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compiled)
+    return compiled.source_digest(package_dir)
 
 
 def cache_root():

@@ -1,10 +1,21 @@
-"""Calling compiled kernels from Python without numba's per-call type dispatch.
+"""Compiled kernels: calling them cheaply, and keeping their disk cache honest.
 
-A numba dispatcher works out the types of its arguments on every call; for the
-kernels' named tuples of some sixty arrays that costs ~6 us, more than a whole
-co-simulation step of the paper's example. The compiled entry point of the
+Calls. A numba dispatcher works out the types of its arguments on every call;
+for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
+whole co-simulation step of the paper's example. The compiled entry point of the
 matching signature, looked up once, unboxes the same arguments in ~0.7 us.
+
+Cache. numba keys each cached function to its own file's modification time, not to the
+functions it calls: after an edit of massmatrix.py, a cached kernel in kernels.py
+that inlined the old solve would be loaded as is and compute with the old code.
+So on import, the digest of all the package's sources is compared with the one
+stored beside the cache, and every cache file of the package is dropped when
+they differ. (Installed copies and the FMU's content-addressed copy never
+change, so this costs one hash of ~100 kB of sources per process.)
 """
+import hashlib
+from pathlib import Path
+
 from numba import typeof
 
 
@@ -17,3 +28,32 @@ def entry_point(dispatcher, *args):
         dispatcher.compile(signature)
         overload = dispatcher.overloads[signature]
     return overload.entry_point
+
+
+PACKAGE = Path(__file__).resolve().parent
+STAMP = PACKAGE / "__pycache__" / "sources.sha256"
+
+
+def source_digest(package=PACKAGE):
+    """sha256 of a package's Python sources (relative paths and contents)."""
+    h = hashlib.sha256()
+    for path in sorted(p for p in Path(package).rglob("*.py") if "__pycache__" not in p.parts):
+        h.update(path.relative_to(package).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def drop_stale_cache():
+    digest = source_digest()
+    try:
+        if STAMP.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for path in PACKAGE.rglob("__pycache__/*.nb[ic]"):
+            path.unlink(missing_ok=True)
+        STAMP.parent.mkdir(exist_ok=True)
+        STAMP.write_text(digest)
+    except OSError:
+        pass  # a read-only install: numba then caches in its user cache, keyed the same way
