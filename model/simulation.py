@@ -14,7 +14,7 @@ import numpy as np
 
 from .assembly import Model
 from .compiled import entry_point
-from .integrators import OK, make_integrator
+from .integrators import NOT_FINITE, OK, make_integrator
 from .outputs import compute_outputs, output_table
 from .stability import omega_max, stable_step
 
@@ -125,14 +125,19 @@ class Simulation:
         u = self.u
         before = self.state.copy()
         status, n, evaluations = self.integrator.advance(self.state, duration, u)
-        problem = None if status == OK else self.integrator.failure(status)
-        if problem is None:
+        if status == OK:
             self._update_outputs(duration, u)
             problem = self._energy_problem()
-        if problem is not None:
+            message = None if problem is None else self._divergence_message(problem, t_end)
+        elif status == NOT_FINITE:
+            message = self._divergence_message(self.integrator.failure(status), t_end)
+        else:  # the integrator knows what went wrong (Newton, step control)
+            message = (f"integration failed between t = {self.time:.6g} s and t = {t_end:.6g} s: "
+                       f"{self.integrator.failure(status, start_time=self.time)}")
+        if message is not None:
             self.state[:] = before
             self._update_outputs(0.0, u)
-            raise DivergenceError(self._divergence_message(problem, t_end))
+            raise DivergenceError(message)
         self.steps += n
         self.evaluations += evaluations
         self.time = t_end
@@ -169,9 +174,13 @@ class Simulation:
 
     def _divergence_message(self, problem, t_end):
         integ = self.integrator
+        where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
+        if math.isinf(integ.stability_bound):
+            return (f"integration diverged {where}: {problem}. The implicit '{integ.name}' has no "
+                    f"stability limit, so the step of {integ.dt:.4g} s is too large for this "
+                    f"motion, or the inputs are unphysical. Fix: reduce solver.dt.")
         omega = omega_max(self.model, self.work, self.state)
         limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
-        where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
         if integ.dt > limit:
             return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
                     f"above the stability limit of '{integ.name}' for this model: the highest "

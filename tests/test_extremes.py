@@ -111,3 +111,13 @@ def test_step_above_the_explicit_limit_is_a_clear_error(method):
     stated = float(message.split("largest stable step is about ")[1].split(" s")[0])
     assert stated == pytest.approx(limit, rel=0.2)
     assert np.all(np.isfinite(sim.outputs))  # the state before the failed step is kept
+
+
+@pytest.mark.parametrize("ratio", [1.0, 1e2, 2.5e3, 1e4, 1e6])
+def test_axial_to_bending_ratio_implicit(ratio):
+    """The same range with genalpha at 1 ms (3 to 260 times the RK4 limit): stable, and
+    its numerical damping (rho_inf = 0.8) takes at most a few 1e-3 of the energy."""
+    m = two_link(**{"beam1.EA": 1e3 * ratio, "beam2.EA": 1e3 * ratio,
+                    "solver.method": "genalpha", "solver.dt": 1e-3})
+    t, rows, sim = model.simulate(m, 1.0)
+    assert_physical(rows, sim, balance=5e-3, reach=2.0 * (1 + 200 * 9.81 / (1e3 * ratio)))

@@ -67,8 +67,9 @@ class Integrator:
         status = self._loop(self._arrays, self._work, y, n, duration / n, u)
         return status, n, n * self.evaluations_per_step + self.evaluations_per_segment
 
-    def failure(self, status):
-        """What went wrong, for a status other than OK."""
+    def failure(self, status, start_time=None):
+        """What went wrong, for a status other than OK (``start_time``: the time at
+        the start of the failed segment, for messages that name when)."""
         return {NOT_FINITE: "the state became infinite or NaN",
                 STEP_UNDERFLOW: "the adaptive step fell below 1e-12 of the step, so the "
                                 "error could not be controlled"}[status]

@@ -1,5 +1,7 @@
 """Generalized-alpha (Chung & Hulbert 1993, in the form of Arnold & Bruls 2007): implicit,
-second order, unconditionally stable, with controllable high-frequency damping.
+second order, unconditionally stable for linear problems, with controllable
+high-frequency damping. For the stiff axial (and zig-zag) modes that make explicit
+steps tiny: it takes steps 10x to 1000x the RK4 limit and damps what it cannot resolve.
 
 For M qdd = f(q, qd, t) one step from t_n to t_n+1 = t_n + h solves for the
 acceleration x = qdd_n+1 at the end of the step::
@@ -11,7 +13,7 @@ acceleration x = qdd_n+1 at the end of the step::
 
 with a the pseudo-acceleration (Arnold & Bruls), and, from the spectral radius
 rho_inf = ``solver.rho_inf`` at infinite frequency (rho_inf = 1: no numerical
-damping; 0: asymptotic annihilation of the unresolved modes)::
+damping, the trapezoidal rule; 0: asymptotic annihilation of the unresolved modes)::
 
     alpha_m = (2 rho_inf - 1) / (rho_inf + 1)   alpha_f = rho_inf / (rho_inf + 1)
     gamma = 1/2 + alpha_f - alpha_m             beta = (gamma + 1/2)^2 / 4
@@ -21,7 +23,8 @@ evaluate returns there integrate by the trapezoid, as in Verlet.
 
 Newton's method on x: q_n+1 = q* + beta' x, qd_n+1 = qd* + gamma' x with
 beta' = h^2 beta c, gamma' = h gamma c, c = (1 - alpha_f) / (1 - alpha_m), so the
-iteration matrix is S = M + beta' K + gamma' C, K = -df/dq, C = -df/dqd.
+iteration matrix is S = M + beta' K + gamma' C, K = -df/dq, C = -df/dqd, and the
+residual M x - (f - M_fp a_p) = M (x - qdd(x)) is in newtons.
 
 - K (and C, only if the model has beam damping or damped spring joints) come
   from forward differences of the compiled force with the columns coloured by
@@ -33,32 +36,43 @@ iteration matrix is S = M + beta' K + gamma' C, K = -df/dq, C = -df/dqd.
 - The couplings between a beam's end nodes and its far nodes through the chord
   frame are left out of S: the elastic energy is invariant under rigid motions of
   the frame, so these entries are geometric (proportional to the stresses),
-  some 1e-7 of the entries kept (measured on two_link). They change Newton's
-  contraction rate by about that much, never the converged step.
+  below 1e-7 of the entries kept (measured on two_link). They slow Newton's
+  contraction by about that much, and never change the converged step.
 - S is symmetrised, stored in band form (free nodes are in reverse Cuthill-McKee
   order; the half bandwidth is 2 (node reach) + 1 degrees of freedom) and
-  factorised by a banded LDL^T without pivoting. S is reused across steps and
-  segments, re-formed and refactorised when the step size changes, and the
-  Jacobian is rebuilt (at the current iterate) only when convergence slows: a
-  contraction rate above THETA_REBUILD, or SLOW_ITERATIONS iterations without
-  convergence. That is necessary, not optional: the axial stiffness turns with
-  the beams, so a frozen S diverges once they have rotated a few degrees.
-- Convergence: the position increment beta' |dx|_inf must drop below
-  NEWTON_TOL times the smallest element length, with a contraction rate at most
-  THETA_REBUILD (so the remaining error is below the last increment). With a
-  Jacobian built in this step, MAX_ITERATIONS iterations or a diverging
-  iteration end the segment with status NEWTON_FAILED, the state and the carried
-  accelerations restored to the start of the segment.
+  factorised by the banded LDL^T of model.banded (no pivoting). S is reused across
+  steps and segments and refactorised when the step changes by more than 1e-3.
+  The Jacobian is rebuilt, at the current iterate, only when convergence slows: a
+  contraction rate above THETA_REBUILD, or SLOW_ITERATIONS increments with one
+  matrix. That is necessary, not optional: the axial stiffness turns with the
+  beams, so a frozen S diverges once they have rotated a few degrees.
+- Convergence is measured on the increment of the accelerations, the unknowns:
+  the error left after an increment dx is estimated as theta / (1 - theta)
+  |dx|_inf (theta the contraction rate; 1 for the first increment of a matrix) and
+  must be below NEWTON_TOL times max(|qdd|_inf, |g|, 1 m/s2), with |dx|_inf itself
+  below 100 times that. An error in the accelerations is what an error in the
+  forces does, and it puts an energy error of ~ M v dx per unit time whatever the
+  step (a tolerance on the positions, beta' dx, would let it grow as 1/h^2).
+- A converged step whose correction beta' |x - predictor|_inf exceeds
+  TRUST_REGION element lengths is rejected: at huge steps the implicit equations
+  of stiff bars have spurious roots (bars folded over, energy out of nowhere)
+  that Newton may find; the steps that follow the motion correct by less than
+  0.05 element lengths even at 1000x the RK4 limit.
+- Newton failure (MAX_ITERATIONS, a diverging iteration after MAX_JACOBIANS
+  rebuilds, a singular S, a non-finite residual, the trust region) ends the
+  segment with status NEWTON_FAILED, the state and the carried accelerations
+  restored to the segment start; failure() says where and why, and the fix.
 
-The pseudo-acceleration a is carried from segment to segment (restarting it
-with a = qdd every segment would make the method first order and spoil the
-high-frequency damping when a segment is one step). It is hidden integrator
-state: get_state/set_state save it with the Jacobian, so that a restored
-simulation continues bit-identically. It is used only if the state is still the
-one this integrator left (anything else, e.g. set_initial_state, restarts from
-a = qdd). The acceleration qdd at the segment start is evaluated afresh, since
-the inputs may change there: a segment of n steps costs 1 + (Newton iterations)
-+ (colours per Jacobian rebuild) force evaluations.
+The pseudo-acceleration a is carried from segment to segment (restarting it with
+a = qdd every segment would make the method first order and spoil the
+high-frequency damping when a segment is one step). It is hidden integrator state:
+get_state/set_state save it with the Jacobian, so that a restored simulation
+continues bit-identically. It is used only if the state is still the one this
+integrator left (anything else, e.g. set_initial_state, restarts from a = qdd).
+A segment whose inputs continue the last one's (held inputs that did not change)
+starts from the end of the last; otherwise qdd and the powers are evaluated afresh
+at its start: a segment costs (0 or 1) + (Newton iterations) + (colours per
+Jacobian rebuild) force evaluations.
 """
 import math
 from typing import NamedTuple
@@ -66,6 +80,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..banded import band_times_2, ldl_factor, ldl_solve
 from ..compiled import entry_point
 from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
 from ..stability import SAFETY, omega_max, stable_step
@@ -74,26 +89,32 @@ from .base import OK, Integrator
 #: the Newton iteration of an implicit step did not converge (state left unchanged)
 NEWTON_FAILED = 3
 
-NEWTON_TOL = 1e-9        # position increment, in units of the smallest element length
-THETA_REBUILD = 0.5      # contraction rate above which a stale Jacobian is rebuilt
-SLOW_ITERATIONS = 4      # iterations after which a stale Jacobian is rebuilt
-MAX_ITERATIONS = 12      # per step, all Jacobians included
+NEWTON_TOL = 1e-5        # acceleration error, relative to max(|qdd|_inf, |g|, 1 m/s2)
+THETA_REBUILD = 0.5      # contraction rate above which the Jacobian is rebuilt
+SLOW_ITERATIONS = 5      # increments with one matrix after which it is rebuilt
+MAX_ITERATIONS = 15      # per step, all Jacobians included
+MAX_JACOBIANS = 4        # Jacobians built per step at most
+TRUST_REGION = 0.5       # largest correction beta' |x - predictor|, in element lengths
 AUTO_FACTOR = 10.0       # dt = 0: this many times the explicit RK4 step (see automatic_step)
 FD_EPS = 1.4901161193847656e-08  # sqrt(machine epsilon): forward-difference step
 
 # failure kinds (info, for the message)
-FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE = 1, 2, 3, 4
-_KINDS = {FAIL_ITERATIONS: "did not converge in {it} iterations",
+FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE, FAIL_FAR = 1, 2, 3, 4, 5
+_KINDS = {FAIL_ITERATIONS: "had not converged after {it} iterations",
           FAIL_DIVERGED: "diverged after {it} iterations",
           FAIL_SINGULAR: "met a singular iteration matrix after {it} iterations",
-          FAIL_NOT_FINITE: "produced a non-finite residual after {it} iterations"}
+          FAIL_NOT_FINITE: "produced a non-finite residual after {it} iterations",
+          FAIL_FAR: "ended after {it} iterations on a spurious root that moves nodes "
+                    "{far:.3g} element lengths away from the explicit prediction (more than "
+                    "TRUST_REGION = {trust:g})"}
 
 # counters (cumulative since bind/reset) and the hidden-state flags
 C_STEPS, C_ITER, C_JAC, C_FACT, C_EVAL, C_FAILKIND, C_FAILIT, C_SEGEVAL = range(8)
-F_HIST, F_JAC = range(2)
+F_HIST, F_JAC, F_FACT = range(3)
 # float parameters / failure info
-P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_HS = range(7)
-I_TAU, I_RES, I_INC = range(3)
+P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_HS, P_AFLOOR, P_EMIN, P_H = range(10)
+I_TAU, I_RES, I_INC, I_TOL, I_FAR, I_H = range(6)
+S_DURATION, S_PIN, S_PDISS = range(3)
 
 
 def coefficients(rho_inf):
@@ -109,16 +130,16 @@ class Newton(NamedTuple):
     col_ptr: np.ndarray     # colour c holds the columns col_dofs[col_ptr[c]:col_ptr[c+1]]
     col_dofs: np.ndarray
     rec: np.ndarray         # (nq, n_colours): column of the pattern entry in row r, colour c
-    mf_row: np.ndarray      # free-free node mass matrix, triplets
-    mf_col: np.ndarray
-    mf_val: np.ndarray
-    Mb: np.ndarray          # M, K, C, S = L D L^T: lower band, entry (i, j) at [i - j, j]
+    Mn: np.ndarray          # node mass matrix M_n (M = M_n (x) I2): lower band, as Mb
+    Mb: np.ndarray          # M, K, C, S = L D L^T: lower bands, entry (i, j) at [i, i - j]
     Kb: np.ndarray
     Cb: np.ndarray
     Lb: np.ndarray
     d: np.ndarray
     w: np.ndarray           # (kb + 1) scratch of the factorisation
     hist: np.ndarray        # (4, nq): pseudo-acceleration a, qdd, q and qd left at the end
+    useg: np.ndarray        # input coefficients of the last segment
+    seg: np.ndarray         # S_*: its duration, and the powers at its end
     vec: np.ndarray         # (12, nq) scratch
     y0: np.ndarray          # state at the segment start (restored on failure)
     par: np.ndarray         # float parameters, P_*
@@ -126,50 +147,6 @@ class Newton(NamedTuple):
     counts: np.ndarray      # C_*
     flags: np.ndarray       # F_*
     damped: bool
-
-
-# -- banded LDL^T -----------------------------------------------------------------
-@njit(cache=True, _nrt=False)
-def ldl_factor(L, d, w, n):
-    """In place: L holds the lower band of a symmetric matrix (entry (i, j) at
-    L[i - j, j]) and becomes the unit lower factor of S = L D L^T, d the diagonal D.
-    No pivoting; returns False on a zero or non-finite pivot."""
-    kb = L.shape[0] - 1
-    for j in range(n):
-        k0 = max(0, j - kb)
-        s = L[0, j]
-        scale = abs(s)
-        for k in range(k0, j):
-            wk = L[j - k, k] * d[k]
-            w[j - k] = wk
-            s -= L[j - k, k] * wk
-        if not (abs(s) > 1e-13 * scale and math.isfinite(s)):
-            return False
-        d[j] = s
-        for i in range(j + 1, min(n, j + kb + 1)):
-            s = L[i - j, j]
-            for k in range(max(0, i - kb), j):
-                s -= L[i - k, k] * w[j - k]
-            L[i - j, j] = s / d[j]
-    return True
-
-
-@njit(cache=True, _nrt=False)
-def ldl_solve(L, d, b, n):
-    """Solve L D L^T x = b in place."""
-    kb = L.shape[0] - 1
-    for i in range(n):
-        s = b[i]
-        for k in range(max(0, i - kb), i):
-            s -= L[i - k, k] * b[k]
-        b[i] = s
-    for i in range(n):
-        b[i] /= d[i]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, min(n, i + kb + 1)):
-            s -= L[k - i, i] * b[k]
-        b[i] = s
 
 
 # -- Jacobian by coloured differences ------------------------------------------------
@@ -218,44 +195,51 @@ def _scatter(A, W, G, c, f0, eps, out):
             continue
         val = -(W.force[r >> 1, r & 1] - f0[r]) / eps[j]
         if r == j:
-            out[0, r] += val
+            out[r, 0] += val
         elif r > j:
-            out[r - j, j] += 0.5 * val
+            out[r, r - j] += 0.5 * val
         else:
-            out[j - r, r] += 0.5 * val
+            out[j, j - r] += 0.5 * val
 
 
 @njit(cache=True, _nrt=False)
-def _factor(G, nq, bp, gp):
-    """S = M + beta' K + gamma' C into G.Lb, factorised; returns success."""
-    kb1 = G.Lb.shape[0]
-    for k in range(kb1):
-        for j in range(nq):
-            s = G.Mb[k, j] + bp * G.Kb[k, j]
-            if G.damped:
-                s += gp * G.Cb[k, j]
-            G.Lb[k, j] = s
-    G.counts[C_FACT] += 1
-    return ldl_factor(G.Lb, G.d, G.w, nq)
-
-
-@njit(cache=True, _nrt=False)
-def _mass_times(G, x, out, nq):
+def _ensure_factor(G, nq, h):
+    """Make G.Lb, G.d the factors of S = M + beta' K + gamma' C for the step h; returns
+    success. S is an iteration matrix: one formed for a step within 1e-3 of h (segments
+    of one length differ in their last bits) is kept, and the factors are a function of
+    (K, C, the step they were formed for) only, so a restored state refactorises them
+    bit-identically."""
+    hs = G.par[P_HS]
+    if G.flags[F_FACT] == 1 and abs(h - hs) <= 1e-3 * h:
+        return True
+    if not abs(h - hs) <= 1e-3 * h:
+        hs = h
+    c = (1.0 - G.par[P_AF]) / (1.0 - G.par[P_AM])
+    bp = hs * hs * G.par[P_BETA] * c
+    gp = hs * G.par[P_GAMMA] * c
+    kb1 = G.Lb.shape[1]
     for i in range(nq):
-        out[i] = 0.0
-    for m in range(G.mf_val.shape[0]):
-        i, j, c = G.mf_row[m], G.mf_col[m], G.mf_val[m]
-        out[2 * i] += c * x[2 * j]
-        out[2 * i + 1] += c * x[2 * j + 1]
+        for k in range(kb1):
+            s = G.Mb[i, k] + bp * G.Kb[i, k]
+            if G.damped:
+                s += gp * G.Cb[i, k]
+            G.Lb[i, k] = s
+    G.counts[C_FACT] += 1
+    G.par[P_HS] = hs
+    ok = ldl_factor(G.Lb, G.d, G.w, nq)
+    G.flags[F_FACT] = 1 if ok else 0
+    return ok
 
 
 @njit(cache=True, _nrt=False)
-def _fail(G, kind, it, tau, res, inc):
+def _fail(G, kind, it, tau, res, inc, tol):
     G.counts[C_FAILKIND] = kind
+    G.info[I_H] = G.par[P_H]
     G.counts[C_FAILIT] = it
     G.info[I_TAU] = tau
     G.info[I_RES] = res
     G.info[I_INC] = inc
+    G.info[I_TOL] = tol
 
 
 @njit(cache=True, _nrt=False)
@@ -272,11 +256,11 @@ def genalpha_loop(A, W, y, n, h, u, G):
     qs, vs, astar, x, dx, res, f0, pert, eps, asave, qddsave = (
         V[0], V[1], V[2], V[3], V[4], V[5], V[6], V[7], V[8], V[9], V[10])
     am, af, beta, gamma = G.par[P_AM], G.par[P_AF], G.par[P_BETA], G.par[P_GAMMA]
-    tol = G.par[P_TOL]
     c = (1.0 - af) / (1.0 - am)
     bp = h * h * beta * c
     gp = h * gamma * c
     evals0 = G.counts[C_EVAL]
+    G.par[P_H] = h
     for i in range(nstate):
         G.y0[i] = y[i]
     # the carried pseudo-acceleration is valid only at the state this loop left
@@ -286,17 +270,19 @@ def genalpha_loop(A, W, y, n, h, u, G):
             if q[i] != G.hist[2, i] or v[i] != G.hist[3, i]:
                 valid = False
                 break
-    p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
-    G.counts[C_EVAL] += 1
+    if valid and _inputs_continue(u, G.useg, G.seg[S_DURATION]):
+        # continuing the last segment with the same inputs: its end is this start
+        p_in, p_diss = G.seg[S_PIN], G.seg[S_PDISS]
+    else:
+        p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
+        G.counts[C_EVAL] += 1
+        for i in range(nq):
+            qdd[i] = W.acc[i]
+            if not valid:
+                a[i] = W.acc[i]
     for i in range(nq):
-        qdd[i] = W.acc[i]
-        if not valid:
-            a[i] = W.acc[i]
         asave[i] = a[i]
         qddsave[i] = qdd[i]
-    # S is an iteration matrix: a step size within 1e-3 of the one it was formed for
-    # (segments of the same length differ in the last bits) keeps it
-    factored = G.flags[F_JAC] == 1 and abs(h - G.par[P_HS]) <= 1e-3 * h
     status = OK
     for step in range(n):
         tau1 = (step + 1) * h
@@ -306,7 +292,12 @@ def genalpha_loop(A, W, y, n, h, u, G):
             qs[i] = q[i] + h * v[i] + h * h * ((0.5 - beta) * a[i] + beta * ast)
             vs[i] = v[i] + h * ((1.0 - gamma) * a[i] + gamma * ast)
             x[i] = qdd[i]  # predictor: constant acceleration
-        fresh = False  # a Jacobian built within this step
+        xnorm = 0.0
+        for i in range(nq):
+            xnorm = max(xnorm, abs(qdd[i]))
+        tol = G.par[P_TOL] * max(xnorm, G.par[P_AFLOOR])
+        rebuilds = 0  # Jacobians built in this step
+        since = 0  # increments since the Jacobian was built (or the step began)
         it = 0
         prev = math.inf
         converged = False
@@ -322,14 +313,15 @@ def genalpha_loop(A, W, y, n, h, u, G):
             G.counts[C_EVAL] += 1
             for i in range(nq):
                 dx[i] = x[i] - W.acc[i]
-            _mass_times(G, dx, res, nq)  # residual M x - (f - M_fp a_p), in N
+            band_times_2(G.Mn, dx, res, A.n_free)  # residual M x - (f - M_fp a_p), in N
             rnorm = 0.0
             for i in range(nq):
                 rnorm = max(rnorm, abs(res[i]))
             if not math.isfinite(rnorm):
-                _fail(G, FAIL_NOT_FINITE, it, tau1, rnorm, inc)
+                _fail(G, FAIL_NOT_FINITE, it, tau1, rnorm, inc, tol)
                 status = NEWTON_FAILED
                 break
+            built = False
             if G.flags[F_JAC] == 0:
                 for i in range(nq):
                     f0[i] = W.force[i >> 1, i & 1]
@@ -338,48 +330,70 @@ def genalpha_loop(A, W, y, n, h, u, G):
                     _jacobian_v(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
                 G.counts[C_JAC] += 1
                 G.flags[F_JAC] = 1
-                fresh = True
-                factored = False
+                rebuilds += 1
+                built = True
+                since = 0
                 prev = math.inf
-            if not factored:
-                if not _factor(G, nq, bp, gp):
-                    _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc)
-                    status = NEWTON_FAILED
-                    G.flags[F_JAC] = 0
-                    break
+                G.flags[F_FACT] = 0
                 G.par[P_HS] = h
-                factored = True
+            if not _ensure_factor(G, nq, h):
+                G.flags[F_JAC] = 0
+                if built or rebuilds >= MAX_JACOBIANS:
+                    _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc, tol)
+                    status = NEWTON_FAILED
+                    break
+                continue  # a K from an earlier state, at a new step size: rebuild
             for i in range(nq):
                 dx[i] = -res[i]
             ldl_solve(G.Lb, G.d, dx, nq)
             it += 1
+            since += 1
             inc = 0.0
             for i in range(nq):
                 x[i] += dx[i]
                 inc = max(inc, abs(dx[i]))
-            inc *= bp  # the position increment [m]
-            theta = inc / prev  # contraction rate (0 on the first iteration)
             if not math.isfinite(inc):
                 theta = math.inf
-            if inc <= tol and theta <= THETA_REBUILD:
+            elif since >= 2:
+                theta = inc / prev  # contraction rate of this Jacobian
+            else:
+                theta = 0.5  # first increment with this matrix: the error taken as inc
+            # the error left after this increment is about theta / (1 - theta) inc; the
+            # increment itself must be small too (a big step after a huge one is no sign
+            # of convergence, though its ratio theta is small)
+            if theta < 1.0 and inc * theta <= tol * (1.0 - theta) and inc <= 100.0 * tol:
                 converged = True
                 break
             if it >= MAX_ITERATIONS:
-                _fail(G, FAIL_ITERATIONS, it, tau1, rnorm, inc)
+                _fail(G, FAIL_ITERATIONS, it, tau1, rnorm, inc, tol)
                 status = NEWTON_FAILED
                 break
-            if theta > THETA_REBUILD or it >= SLOW_ITERATIONS:
-                if not fresh:
+            if not math.isfinite(inc) or (since >= 2 and theta > THETA_REBUILD) or \
+                    since >= SLOW_ITERATIONS:
+                if rebuilds < MAX_JACOBIANS:
                     G.flags[F_JAC] = 0  # rebuild at the next iterate
                     if not math.isfinite(inc):
                         for i in range(nq):
                             x[i] = qdd[i]  # start over from the predictor
                 elif theta >= 1.0:
-                    _fail(G, FAIL_DIVERGED, it, tau1, rnorm, inc)
+                    _fail(G, FAIL_DIVERGED, it, tau1, rnorm, inc, tol)
                     status = NEWTON_FAILED
                     break
             prev = inc
         G.counts[C_ITER] += it
+        if converged:
+            # the implicit correction of a step that follows the motion is a small
+            # fraction of an element: far larger means a spurious root (bars folded over)
+            far = 0.0
+            for i in range(nq):
+                far = max(far, abs(x[i] - qdd[i]))
+            far *= bp / G.par[P_EMIN]
+            G.info[I_FAR] = max(G.info[I_FAR], far)
+            if far > TRUST_REGION:
+                _fail(G, FAIL_FAR, it, tau1, rnorm, inc, tol)
+                G.info[I_FAR] = far
+                status = NEWTON_FAILED
+                converged = False
         if not converged:
             break
         for i in range(nq):
@@ -404,7 +418,26 @@ def genalpha_loop(A, W, y, n, h, u, G):
         G.hist[2, i] = q[i]
         G.hist[3, i] = v[i]
     G.flags[F_HIST] = 1
+    for ch in range(u.shape[0]):
+        for k in range(3):
+            G.useg[ch, k] = u[ch, k]
+    G.seg[S_DURATION] = n * h
+    G.seg[S_PIN] = p_in
+    G.seg[S_PDISS] = p_diss
     return OK
+
+
+@njit(cache=True, _nrt=False)
+def _inputs_continue(u, uprev, duration):
+    """True if every input channel starts this segment with the value, rate and
+    acceleration the previous segment (coefficients uprev) ended with."""
+    for ch in range(u.shape[0]):
+        end = (uprev[ch, 0] + uprev[ch, 1] * duration +
+               0.5 * uprev[ch, 2] * duration * duration)
+        if u[ch, 0] != end or u[ch, 1] != uprev[ch, 1] + uprev[ch, 2] * duration or \
+                u[ch, 2] != uprev[ch, 2]:
+            return False
+    return True
 
 
 # -- sparsity and colouring (Python, once per model) ------------------------------------
@@ -458,7 +491,9 @@ def colouring(adj):
     return colour
 
 
-def newton_data(model, rho_inf):
+def newton_data(model, rho_inf, u):
+    """The Newton data of a model: sparsity colouring, mass bands, scratch (for the input
+    coefficient array u of the simulation, whose shape the saved inputs take)."""
     A = model.arrays
     nf = A.n_free
     nq = 2 * nf
@@ -479,23 +514,25 @@ def newton_data(model, rho_inf):
                 for b in range(2):
                     rec[2 * i + a, 2 * node_colour[j] + b] = 2 * j + b
     Mc = model.mass_matrix[:nf][:, :nf].tocoo()
-    Mb = np.zeros((kb + 1, nq))
+    Mb = np.zeros((nq, kb + 1))
+    Mn = np.zeros((nf, node_band + 1))
     for i, j, val in zip(Mc.row, Mc.col, Mc.data):
         if i >= j:
+            Mn[i, i - j] += val
             for a in range(2):
-                Mb[2 * (i - j), 2 * j + a] += val
+                Mb[2 * i + a, 2 * (i - j)] += val
     am, af, beta, gamma = coefficients(rho_inf)
     lscale = float(np.max(A.beam_L))
-    par = np.array([am, af, beta, gamma, NEWTON_TOL * float(np.min(A.beam_e)), lscale, 0.0])
+    par = np.array([am, af, beta, gamma, NEWTON_TOL, lscale, 0.0, max(abs(A.gravity), 1.0),
+                    float(np.min(A.beam_e)), 0.0])
     damped = bool(np.any(A.beam_damp > 0) or
                   np.any((A.j_kind == SPRING) & (A.j_c > 0)))
     z = np.zeros
     return Newton(col_ptr=col_ptr, col_dofs=order.astype(np.int64), rec=rec,
-                  mf_row=Mc.row.astype(np.int64), mf_col=Mc.col.astype(np.int64),
-                  mf_val=Mc.data.astype(np.float64), Mb=Mb, Kb=z((kb + 1, nq)),
-                  Cb=z((kb + 1, nq)), Lb=z((kb + 1, nq)), d=z(nq), w=z(kb + 1),
-                  hist=z((4, nq)), vec=z((12, nq)), y0=z(model.n_state), par=par, info=z(3),
-                  counts=z(8, dtype=np.int64), flags=z(2, dtype=np.int64), damped=damped)
+                  Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
+                  d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
+                  vec=z((12, nq)), y0=z(model.n_state), par=par, info=z(6),
+                  counts=z(8, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
 
 
 class GenAlpha(Integrator):
@@ -503,17 +540,22 @@ class GenAlpha(Integrator):
     order = 2
     stability_bound = math.inf
     real_stability_bound = math.inf
-    evaluations_per_step = 2  # nominal: the Newton iterations of a step (actual: advance)
-    evaluations_per_segment = 1
+    #: typical (3-4 Newton iterations, Jacobian rebuilds amortised); advance returns the
+    #: actual count
+    evaluations_per_step = 4
+    evaluations_per_segment = 1  # 0 when a segment continues the last one's inputs
     options = ("rho_inf",)
     loop = genalpha_loop
 
     def automatic_step(self, model, work, y):
-        """dt = 0: AUTO_FACTOR (10) times the automatic RK4 step (SAFETY x 2.83 /
-        omega_max, damping-aware). omega_max is the axial or zig-zag mode that
-        genalpha damps out (rho_inf < 1) instead of resolving; 10x is the issue's
-        target and keeps Newton at 2-3 iterations per step, while the bending modes
-        that carry the motion stay resolved (see the README paragraph)."""
+        """dt = 0: AUTO_FACTOR = 10 times the automatic RK4 step (SAFETY x 2.83 / omega_max,
+        damping-aware), i.e. omega_max dt = 25. omega_max is the axial or zig-zag mesh
+        mode, which genalpha damps (rho_inf < 1) instead of resolving; modes below
+        omega_max / 50 get omega dt < 0.5 (12 steps per period or more). 10x is the
+        issue's target, keeps Newton at 3-4 iterations and Jacobian rebuilds rare, and
+        makes a run 5-8x cheaper than RK4 at its limit. On coarse meshes (4 elements)
+        it under-resolves the bending modes (omega dt = 0.45 for two_link's first):
+        there RK4 is cheap anyway, or give dt."""
         from .rk4 import RK4
         omega = omega_max(model, work, y)
         rk4 = SAFETY * stable_step(RK4, omega, float(max(model.arrays.beam_damp)))
@@ -522,9 +564,9 @@ class GenAlpha(Integrator):
     def bind(self, model, work, y, u):
         if self.automatic:
             self.dt = self.automatic_step(model, work, y)
-        self._G = newton_data(model, self.rho_inf)
+        self._G = newton_data(model, self.rho_inf, u)
         self.n_colours = self._G.col_ptr.shape[0] - 1
-        self.bandwidth = self._G.Kb.shape[0] - 1
+        self.bandwidth = self._G.Kb.shape[1] - 1
         self._loop = entry_point(genalpha_loop, model.arrays, work, y, 1, 1.0, u, self._G)
         self._arrays = model.arrays
         self._work = work
@@ -542,23 +584,28 @@ class GenAlpha(Integrator):
         G = self._G
         G.flags[:] = 0
         G.counts[:] = 0
+        G.info[:] = 0.0
         G.par[P_HS] = 0.0
 
     def get_state(self):
         G = self._G
-        return (G.hist.copy(), G.flags.copy(), G.Kb.copy(), G.Cb.copy())
+        return (G.hist.copy(), G.useg.copy(), G.seg.copy(), G.flags.copy(), G.Kb.copy(),
+                G.Cb.copy(), float(G.par[P_HS]))
 
     def set_state(self, state):
         if state is None:
             self.reset()
             return
-        hist, flags, Kb, Cb = state
+        hist, useg, seg, flags, Kb, Cb, hs = state
         G = self._G
         G.hist[:] = hist
+        G.useg[:] = useg
+        G.seg[:] = seg
         G.flags[:] = flags
         G.Kb[:] = Kb
         G.Cb[:] = Cb
-        G.par[P_HS] = 0.0  # re-form and refactorise S from the restored K, C
+        G.par[P_HS] = hs
+        G.flags[F_FACT] = 0  # refactorise S from the restored K, C and step
 
     # -- work counts ---------------------------------------------------------
     @property
@@ -583,16 +630,30 @@ class GenAlpha(Integrator):
         return int(self._G.counts[C_STEPS])
 
     # -- failure -------------------------------------------------------------
-    def failure(self, status):
+    def failure(self, status, start_time=None):
+        """The message for a status other than OK; with ``start_time`` (the time at the
+        start of the failed segment) it names the absolute time of the failed step."""
         if status != NEWTON_FAILED:
             return super().failure(status)
         G = self._G
-        kind = _KINDS[int(G.counts[C_FAILKIND])].format(it=int(G.counts[C_FAILIT]))
-        return (f"the Newton iteration of the implicit 'genalpha' step ending "
-                f"{G.info[I_TAU]:.6g} s into the segment {kind} (residual "
-                f"{G.info[I_RES]:.3g} N, last position increment {G.info[I_INC]:.3g} m, "
-                f"tolerance {G.par[P_TOL]:.3g} m). Fix: reduce solver.dt "
-                f"(now {self.dt:.4g} s)")
+        kind = _KINDS[int(G.counts[C_FAILKIND])].format(
+            it=int(G.counts[C_FAILIT]), far=G.info[I_FAR], trust=TRUST_REGION)
+        tau = G.info[I_TAU]
+        when = f"{tau:.6g} s into the segment" if start_time is None else \
+            f"t = {start_time + tau:.6g} s"
+        h = G.info[I_H]
+        return (f"the Newton iteration of the implicit 'genalpha' step of {h:.4g} s ending at "
+                f"{when} did not converge: it {kind} (residual {G.info[I_RES]:.3g} N, last "
+                f"increment of the accelerations {G.info[I_INC]:.3g} m/s2, tolerance "
+                f"{G.info[I_TOL]:.3g} m/s2). The state is left at the start of the segment. "
+                f"Fix: a smaller step: solver.dt (now {self.dt:.4g} s) below {h:.4g} s, "
+                f"e.g. {h / 2:.3g} s")
+
+    @property
+    def largest_correction(self):
+        """Largest implicit correction of a step since bind/reset, beta' |x - predictor|_inf,
+        in element lengths (a step fails above TRUST_REGION)."""
+        return float(self._G.info[I_FAR])
 
     @property
     def failed_at(self):
