@@ -62,3 +62,21 @@ def test_spin_up_reaches_the_geometrically_exact_answer():
     assert t[k] == pytest.approx(6.95, abs=0.05)
     t, d = spin_up_deflection(16, axial="chord")
     assert np.min(d) < -0.42
+
+
+def test_hub_turning_at_t0_starts_the_beam_turning_with_it():
+    """A hub already at 2 rad/s at t = 0: the beam starts in rigid rotation with it, so it
+    does not bend (only the centrifugal stretch, no transient). The same hub motion
+    without the rate input starts the beam at rest, and the jerk bends it."""
+    m = load("spin_up", **{"beam1.elements": 8, "solver.dt": 1.5e-4})
+    times = np.array([0.0, 1.0])
+
+    def max_flex(columns):
+        t, rows, sim = model.simulate(m, 1.0, signals=model.InputSignals(times, columns))
+        return np.max(np.abs(rows[:, sim.output_index["beam1.flex.displacement"]])), rows, sim
+
+    turning, rows, sim = max_flex({"joint1.angle": 2.0 * times, "joint1.rate": [2.0, 2.0]})
+    assert turning < 1e-3  # measured 8e-5 m: the axial stretch settling in, via Coriolis
+    assert rows[-1, sim.output_index["beam1.chord_angle"]] == pytest.approx(2.0, abs=1e-4)
+    at_rest, _, _ = max_flex({"joint1.angle": 2.0 * times})
+    assert at_rest > 1000 * turning  # measured 5.9 m: the beam is whipped
