@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .kernels import evaluate, gravity_energy, joint_angle, kinetic_energy
+from .kernels import all_finite, evaluate, gravity_energy, joint_angle, kinetic_energy
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS) = range(14)
@@ -63,6 +63,7 @@ def output_table(model):
                     "clamp": "the clamp"}[jtype]
             add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
                 f"child beam (counter-clockwise)", J_TORQUE, j)
+    # the energies come last, in this order (Simulation relies on it)
     add("energy.kinetic", "J", "kinetic energy 1/2 qd^T M qd", E_KIN)
     add("energy.elastic", "J", "elastic energy of beams and joint springs", E_EL)
     add("energy.gravity", "J", "gravitational energy, zero with all beams hanging straight down",
@@ -77,7 +78,8 @@ def output_table(model):
 
 @njit(cache=True, _nrt=False)
 def compute_outputs(A, W, y, tau, u, table, out):
-    """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u."""
+    """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u;
+    returns whether they are all finite."""
     nq = 2 * A.n_free
     phi_ref = y[2 * nq + 2:]
     _, _, elastic = evaluate(A, W, tau, y[:nq], y[nq:2 * nq], u, phi_ref, True)
@@ -115,3 +117,4 @@ def compute_outputs(A, W, y, tau, u, table, out):
             out[r] = y[2 * nq]
         else:
             out[r] = y[2 * nq + 1]
+    return all_finite(out)

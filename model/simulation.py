@@ -46,6 +46,8 @@ class Simulation:
         self.input_names = list(model.input_names)
         self.input_index = {n: i for i, n in enumerate(self.input_names)}
         self.outputs = np.zeros(len(self.output_names))
+        # kinetic, elastic, gravity, total, input work, dissipated: the last six outputs
+        self._energies = slice(len(self.output_names) - 6, None)
         self.u = model.hold_coefficients(model.default_inputs())
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
@@ -114,7 +116,7 @@ class Simulation:
         duration = t_end - self.time
         if not duration > 0:
             raise ValueError(f"cannot advance from t = {self.time!r} to t = {t_end!r}")
-        if not np.all(np.isfinite(self.inputs)):
+        if self.input_names and not all(map(math.isfinite, self.inputs.tolist())):
             bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
             raise ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
                              f"give finite values")
@@ -126,8 +128,7 @@ class Simulation:
         before = self.state.copy()
         status, n, evaluations = self.integrator.advance(self.state, duration, u)
         if status == OK:
-            self._update_outputs(duration, u)
-            problem = self._energy_problem()
+            problem = self._energy_problem(self._update_outputs(duration, u))
             message = None if problem is None else self._divergence_message(problem, t_end)
         elif status == NOT_FINITE:
             message = self._divergence_message(self.integrator.failure(status), t_end)
@@ -141,35 +142,36 @@ class Simulation:
         self.steps += n
         self.evaluations += evaluations
         self.time = t_end
-        self.energy_scale = max(self.energy_scale, self._energy_scale())
 
     def _update_outputs(self, tau, u=None):
-        self._outputs(self.model.arrays, self.work, self.state, tau,
-                      self.u if u is None else u, self.table, self.outputs)
+        """Outputs at ``tau`` into the segment; returns whether they are all finite."""
+        return self._outputs(self.model.arrays, self.work, self.state, tau,
+                             self.u if u is None else u, self.table, self.outputs)
 
     def output(self, name):
         return self.outputs[self.output_index[name]]
 
     # -- divergence -------------------------------------------------------
     def _energy_scale(self):
-        o, idx = self.outputs, self.output_index
-        return (abs(o[idx["energy.kinetic"]]) + abs(o[idx["energy.elastic"]]) +
-                abs(o[idx["energy.gravity"]]) + abs(o[idx["energy.input_work"]]) +
-                abs(o[idx["energy.dissipated"]]))
+        kinetic, elastic, gravity, _, work, dissipated = self.outputs[self._energies].tolist()
+        return abs(kinetic) + abs(elastic) + abs(gravity) + abs(work) + abs(dissipated)
 
     def energy_balance(self):
         """E - E0 - input work + dissipated energy: zero up to the integrator's error."""
-        o, idx = self.outputs, self.output_index
-        return (o[idx["energy.total"]] - self.energy0 - o[idx["energy.input_work"]] +
-                o[idx["energy.dissipated"]])
+        _, _, _, total, work, dissipated = self.outputs[self._energies].tolist()
+        return total - self.energy0 - work + dissipated
 
-    def _energy_problem(self):
-        if not np.all(np.isfinite(self.outputs)):
+    def _energy_problem(self, finite):
+        """Why the outputs just computed are unphysical, or None; if they are fine,
+        the largest energy seen (the scale the balance is judged against) follows."""
+        if not finite:
             return "the outputs became infinite or NaN"
+        scale = max(self.energy_scale, self._energy_scale())
         residual = abs(self.energy_balance())
-        if residual > DIVERGENCE_FRACTION * max(self.energy_scale, self._energy_scale()) + 1e-9:
+        if residual > DIVERGENCE_FRACTION * scale + 1e-9:
             return (f"the energy balance is off by {residual:.3g} J "
                     f"(energy scale {self.energy_scale:.3g} J)")
+        self.energy_scale = scale
         return None
 
     def _divergence_message(self, problem, t_end):
