@@ -259,7 +259,8 @@ def beam_forces(A, W, b, want_energy):
             tx = W.x[ib, 0] - W.x[ia, 0]
             ty = W.x[ib, 1] - W.x[ia, 1]
             lk = math.sqrt(tx * tx + ty * ty)
-            ux, uy = tx / lk, ty / lk
+            inv = 1.0 / lk
+            ux, uy = tx * inv, ty * inv
             strain = lk - e
             N = ka * strain
             if want_energy:
