@@ -4,8 +4,9 @@
                       [--input signals.csv] [--out result.csv] [--plot result.png]
 
 Defaults: build/two_link.fmu, the FMU's default experiment. The input CSV (a
-time column and one column per FMU input, e.g. joint1.torque) is passed to
-fmpy.simulate_fmu, which sets the inputs at every communication point.
+time column and one column per FMU input, e.g. joint1.torque; a repeated time
+is a jump) is passed to fmpy.simulate_fmu, which sets the inputs at every
+communication point.
 """
 import argparse
 import sys
@@ -15,17 +16,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent
-
-
-def read_signals(path):
-    """A CSV as the structured array FMPy takes as input (names kept as they are)."""
-    with open(path) as f:
-        names = [n.strip() for n in f.readline().split(",")]
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    signals = np.zeros(len(data), dtype=[(n, float) for n in names])
-    for i, n in enumerate(names):
-        signals[n] = data[:, i]
-    return signals
 
 
 def main(argv=None):
@@ -44,12 +34,13 @@ def main(argv=None):
     sys.path.insert(0, str(ROOT))
     from model.cli import parse_settings
     from model.plotting import plot_run
+    from sweeps import read_input_csv
 
     if not Path(args.fmu).is_file():
         print(f"run_fmu: {args.fmu} does not exist; build it with python build_fmu.py",
               file=sys.stderr)
         return 1
-    signals = read_signals(args.input) if args.input else None
+    signals = read_input_csv(args.input) if args.input else None
     md = fmpy.read_model_description(args.fmu)
     step = args.step or (float(md.defaultExperiment.stepSize) if md.defaultExperiment else None)
     messages = []
