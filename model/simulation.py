@@ -182,7 +182,18 @@ class Simulation:
                     f"stability limit, so the step of {integ.dt:.4g} s is too large for this "
                     f"motion, or the inputs are unphysical. Fix: reduce solver.dt.")
         omega = omega_max(self.model, self.work, self.state)
+        if not math.isfinite(omega):
+            return (f"integration diverged {where}: {problem}; the state at the start of the "
+                    f"step is already too far gone to estimate the stability limit. Fix: "
+                    f"reduce solver.dt.")
         limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
+        if integ.adaptive:
+            return (f"integration diverged {where}: {problem}. The error control of "
+                    f"'{integ.name}' at rtol = {integ.rtol:g}, atol = {integ.atol:g} lets the "
+                    f"stiff vibration modes (up to {omega:.4g} rad/s) gain energy: an error of "
+                    f"rtol x the position is a large vibration energy at that frequency. Fix: "
+                    f"tighten solver.rtol and solver.atol (e.g. 1e-6 and 1e-9), or use rk4 or "
+                    f"genalpha.")
         if integ.dt > limit:
             return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
                     f"above the stability limit of '{integ.name}' for this model: the highest "

@@ -15,7 +15,8 @@ SAFETY = 0.9  # fraction of the stability limit used by the automatic step
 
 
 def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
-    """Highest natural frequency [rad/s] of the model linearised at ``state``."""
+    """Highest natural frequency [rad/s] of the model linearised at ``state`` (NaN if
+    the forces there are not finite)."""
     A = model.arrays
     nq = 2 * A.n_free
     q0 = state[model.slice_q].copy()
@@ -27,7 +28,10 @@ def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     lam_old = 0.0
     lam = 0.0
     for _ in range(iterations):
-        z /= np.linalg.norm(z)
+        norm = np.linalg.norm(z)
+        if not 0 < norm < np.inf:
+            return math.nan
+        z /= norm
         eps = 1e-7 * length
         evaluate(A, work, 0.0, q0 + eps * z, zero_v, u, phi_ref, False)
         plus = work.acc.copy()

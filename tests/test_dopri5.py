@@ -58,3 +58,12 @@ def test_step_cap():
     sim = model.Simulation(load("two_link"), method="dopri5", dt=1e-5, rtol=1e-3)
     sim.advance(1e-3)
     assert sim.steps >= 100
+
+
+def test_loose_tolerance_on_stiff_modes_is_a_clear_error():
+    """At rtol 1e-3 the error control admits position errors of ~1 mm, which at the
+    axial frequencies (4.4e4 rad/s at 16 elements) is more vibration energy than the
+    pendulum has: the energy balance catches it and says what to do."""
+    m = load("two_link", **{"beam1.elements": 16, "beam2.elements": 16})
+    with pytest.raises(model.DivergenceError, match="tighten solver.rtol"):
+        model.simulate(m, 2.0, method="dopri5", rtol=1e-3, atol=1e-6)

@@ -30,6 +30,8 @@ class Integrator:
     evaluations_per_segment = 0
     #: the solver settings (Solver fields) the method uses besides dt
     options = ()
+    #: an error-controlled step (dt is then only a cap)
+    adaptive = False
 
     def __init__(self, dt, **options):
         if not dt >= 0:

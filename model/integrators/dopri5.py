@@ -5,9 +5,13 @@ The local error estimate (5th minus embedded 4th order solution) is kept
 below atol + rtol |y| in the RMS norm over positions and velocities; the step
 is clipped to land exactly on the end of each segment, and the proposed step
 is carried over to the next segment (it is part of the saved state). ``dt``
-caps the step (0: no cap). On the stiff axial modes the controller settles at
-the stability boundary by itself, so dopri5 never needs a stability estimate
-to run, only to start (the first step is SAFETY x 3.3 / omega_max).
+caps the step (0: no cap of its own).
+
+The step never exceeds SAFETY x 3.3 / omega_max (omega_max at the initial state):
+at loose tolerances the error estimate does not see the stiff axial modes until
+they have grown from round-off to the tolerance, which on two_link at rtol 1e-3
+is an energy error of the order of the motion's own; below that cap the error
+controller works as intended. The first step is that cap too.
 """
 import numpy as np
 from numba import njit
@@ -126,6 +130,7 @@ class Dopri5(Integrator):
     order = 5
     stability_bound = STABILITY_BOUND
     real_stability_bound = 3.3
+    adaptive = True
     evaluations_per_step = 7
     options = ("rtol", "atol")
     loop = dopri5_loop
@@ -137,7 +142,7 @@ class Dopri5(Integrator):
         from ..compiled import entry_point
         if self.automatic:
             self.dt = self.automatic_step(model, work, y)
-        self._omega = omega_max(model, work, y)
+        self.stable_step = SAFETY * STABILITY_BOUND / omega_max(model, work, y)
         self._control = np.zeros(2)
         self._counts = np.zeros(3, dtype=np.int64)
         self.reset()
@@ -145,15 +150,18 @@ class Dopri5(Integrator):
                                  self._control, self._counts)
         self._arrays, self._work = model.arrays, work
 
+    @property
+    def largest_step(self):
+        return min(self.dt, self.stable_step) if self.dt > 0 else self.stable_step
+
     def reset(self):
-        first = SAFETY * STABILITY_BOUND / self._omega
-        self._control[0] = min(first, self.dt) if self.dt > 0 else first
+        self._control[0] = self.largest_step
         self._control[1] = 1e-4
         self.rejected = 0
 
     def advance(self, y, duration, u):
-        status = self._loop(self._arrays, self._work, y, duration, u, self.dt, self.rtol,
-                            self.atol, self._control, self._counts)
+        status = self._loop(self._arrays, self._work, y, duration, u, self.largest_step,
+                            self.rtol, self.atol, self._control, self._counts)
         self.rejected += int(self._counts[1])
         return status, int(self._counts[0]), int(self._counts[2])
 
