@@ -97,7 +97,19 @@ def configurations(limit, quick):
     return configs
 
 
+def warm_up(case, quick):
+    """Compile (or load) every method's loop once, so that no timing includes it."""
+    m = case.model(4)
+    for method, dt, options, _ in configurations(rk4_limit(m), quick):
+        case.t_end, t_end = 2e-3, case.t_end
+        try:
+            case.run(m, method, dt, **options)
+        finally:
+            case.t_end = t_end
+
+
 def sweep(case, meshes, quick):
+    warm_up(case, quick)
     ref_model = case.model(64)
     ref_dt = 0.25 * rk4_limit(ref_model)
     reference, ref_wall, _ = case.run(ref_model, "rk4", ref_dt)
@@ -120,8 +132,9 @@ def sweep(case, meshes, quick):
                 except model.DivergenceError:
                     rows.append((method, n, label, dt, math.nan, math.nan, space, math.nan, 0))
                     continue
-                rows.append((method, n, label, sim.integrator.dt, distance(path, reference),
+                rows.append((method, n, label, case.t_end / sim.steps, distance(path, reference),
                              distance(path, fine), space, wall, sim.evaluations))
+    print("(dt: the mean internal step; outputs every 1 ms, so no step is longer)")
     print(f"{'method':9s} {'el':>3s} {'setting':16s} {'dt [s]':>9s} {'error [m]':>10s} "
           f"{'time err':>9s} {'space err':>9s} {'wall [s]':>8s} {'evals':>9s}")
     for method, n, label, dt, err, terr, serr, wall, evals in rows:
@@ -215,6 +228,8 @@ def plots(all_rows, all_mesh):
         n = np.array(n, float)
         ax.loglog(n, s[0] * (n / n[0]) ** -2, "k:", lw=0.8, label="order 2")
         ax.loglog(n, s[0] * (n / n[0]) ** -4, "k--", lw=0.8, label="order 4")
+        ax.set_xticks(n, [f"{int(k)}" for k in n])
+        ax.minorticks_off()
         ax.set(xlabel="elements per beam", ylabel="space error of the tip [m]", title=name)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()

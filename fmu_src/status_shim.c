@@ -27,9 +27,19 @@ __attribute__((visibility("default"))) void flexbeam_report_status(int status)
         reported = status;
 }
 
+static void *handle = NULL;
+
+/* Unloading the shim (the master's dlclose) unloads pythonfmu's library with it, as
+ * if the master had loaded that one directly: left loaded, its static destructors
+ * would run at process exit, after Python's finalization, and corrupt the heap. */
+__attribute__((destructor)) static void unload(void)
+{
+    if (handle != NULL)
+        dlclose(handle);
+}
+
 static void *library(void)
 {
-    static void *handle = NULL;
     if (handle == NULL) {
         Dl_info info;
         char path[4096];
