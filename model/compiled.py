@@ -5,7 +5,12 @@ for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
 whole co-simulation step of the paper's example. The compiled entry point of the
 matching signature, looked up once, unboxes the same arguments in ~0.7 us.
 
-Cache. numba keys each cached function to its own file's modification time, not to the
+Cache. Compilation, and with it the writing of numba's cache files, is serialised
+across processes by a file lock: processes that compile into one cache at once can
+load each other's half-written files and crash (numba issues #4807, #10128), as two
+sweep workers starting on a fresh cache did here.
+
+numba keys each cached function to its own file's modification time, not to the
 functions it calls: after an edit of massmatrix.py, a cached kernel in kernels.py
 that inlined the old solve would be loaded as is and compute with the old code.
 So on import, the digest of all the package's sources is compared with the one
@@ -13,6 +18,7 @@ stored beside the cache, and every cache file of the package is dropped when
 they differ. (Installed copies and the FMU's content-addressed copy never
 change, so this costs one hash of ~100 kB of sources per process.)
 """
+import contextlib
 import hashlib
 from pathlib import Path
 
@@ -25,7 +31,8 @@ def entry_point(dispatcher, *args):
     signature = tuple(typeof(a) for a in args)
     overload = dispatcher.overloads.get(signature)
     if overload is None:
-        dispatcher.compile(signature)
+        with cache_lock():
+            dispatcher.compile(signature)
         overload = dispatcher.overloads[signature]
     return overload.entry_point
 
@@ -43,6 +50,25 @@ def source_digest(package=PACKAGE):
     return h.hexdigest()
 
 
+@contextlib.contextmanager
+def cache_lock():
+    """An exclusive lock on the package's numba cache, across processes (a no-op where
+    it cannot be taken: no fcntl, a read-only install)."""
+    try:
+        import fcntl
+        STAMP.parent.mkdir(exist_ok=True)
+        handle = open(STAMP.parent / "compile.lock", "a")
+    except (ImportError, OSError):
+        yield
+        return
+    with handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def drop_stale_cache():
     digest = source_digest()
     try:
@@ -50,10 +76,10 @@ def drop_stale_cache():
             return
     except OSError:
         pass
-    try:
-        for path in PACKAGE.rglob("__pycache__/*.nb[ic]"):
-            path.unlink(missing_ok=True)
-        STAMP.parent.mkdir(exist_ok=True)
-        STAMP.write_text(digest)
-    except OSError:
-        pass  # a read-only install: numba then caches in its user cache, keyed the same way
+    with cache_lock():
+        try:
+            for path in PACKAGE.rglob("__pycache__/*.nb[ic]"):
+                path.unlink(missing_ok=True)
+            STAMP.write_text(digest)
+        except OSError:
+            pass  # a read-only install: numba then caches in its user cache

@@ -13,6 +13,20 @@ import csv
 import numpy as np
 
 
+def read_columns(path):
+    """The columns of a CSV of signals, by name (a ``time`` column required)."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = [h.strip() for h in next(reader)]
+        rows = [[float(x) for x in row] for row in reader if row]
+    if "time" not in header:
+        raise ValueError(f"{path}: no 'time' column (columns: {', '.join(header)})")
+    if not rows:
+        raise ValueError(f"{path}: no rows")
+    data = np.array(rows, dtype=float).reshape(-1, len(header))
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
 class InputSignals:
     def __init__(self, times, columns, source="<signals>"):
         self.times = np.asarray(times, dtype=float)
@@ -28,15 +42,8 @@ class InputSignals:
 
     @classmethod
     def from_csv(cls, path):
-        with open(path, newline="") as f:
-            reader = csv.reader(f)
-            header = [h.strip() for h in next(reader)]
-            rows = [[float(x) for x in row] for row in reader if row]
-        if "time" not in header:
-            raise ValueError(f"{path}: no 'time' column (columns: {', '.join(header)})")
-        data = np.array(rows, dtype=float).reshape(-1, len(header))
-        cols = {h: data[:, i] for i, h in enumerate(header) if h != "time"}
-        return cls(data[:, header.index("time")], cols, source=str(path))
+        columns = read_columns(path)
+        return cls(columns.pop("time"), columns, source=str(path))
 
     def check_names(self, input_names):
         unknown = sorted(set(self.columns) - set(input_names))

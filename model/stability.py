@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from .compiled import entry_point
 from .kernels import evaluate
 
 SAFETY = 0.9  # fraction of the stability limit used by the automatic step
@@ -25,6 +26,8 @@ def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     u = np.zeros((max(model.n_channels, 1), 3))
     length = float(np.min(A.beam_e))
     z = np.random.default_rng(seed).standard_normal(nq)
+    plus = np.empty(nq)
+    force = entry_point(evaluate, A, work, 0.0, q0, zero_v, u, phi_ref, False)
     lam_old = 0.0
     lam = 0.0
     for _ in range(iterations):
@@ -33,9 +36,9 @@ def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
             return math.nan
         z /= norm
         eps = 1e-7 * length
-        evaluate(A, work, 0.0, q0 + eps * z, zero_v, u, phi_ref, False)
-        plus = work.acc.copy()
-        evaluate(A, work, 0.0, q0 - eps * z, zero_v, u, phi_ref, False)
+        force(A, work, 0.0, q0 + eps * z, zero_v, u, phi_ref, False)
+        plus[:] = work.acc
+        force(A, work, 0.0, q0 - eps * z, zero_v, u, phi_ref, False)
         w = -(plus - work.acc) / (2 * eps)  # M^-1 K z
         lam = float(np.dot(z, w))  # eigenvalues are real, positive: z.w -> lambda_max
         z = w

@@ -95,21 +95,14 @@ def make_settings(model_description, outputs=None, t_end=None, start_time=None,
 
 
 def read_input_csv(path):
-    """Input signals for FMPy from a CSV: a ``time`` column and one column per FMU input."""
-    import csv
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        header = [h.strip() for h in next(reader)]
-        rows = [[float(x) for x in row] for row in reader if row]
-    if "time" not in header:
-        raise ValueError(f"{path}: no 'time' column (columns: {', '.join(header)})")
-    if not rows:
-        raise ValueError(f"{path}: no rows")
-    data = np.array(rows, dtype=float)
-    order = ["time"] + [h for h in header if h != "time"]
-    signals = np.zeros(len(rows), dtype=[(h, np.float64) for h in order])
+    """Input signals for FMPy from a CSV: a ``time`` column and one column per FMU input
+    (a repeated time is a jump)."""
+    from model.inputs import read_columns
+    columns = read_columns(path)
+    order = ["time"] + [h for h in columns if h != "time"]
+    signals = np.zeros(len(columns["time"]), dtype=[(h, np.float64) for h in order])
     for h in order:
-        signals[h] = data[:, header.index(h)]
+        signals[h] = columns[h]
     if np.any(np.diff(signals["time"]) < 0):
         raise ValueError(f"{path}: the time column must not decrease")
     return signals
