@@ -48,5 +48,5 @@ def test_stiff_two_link_is_the_rigid_double_pendulum():
 
 def test_flexible_two_link_differs_from_rigid():
     """The bound above means something: over the same second the paper's flexible
-    beams are 1.9e-4 m away from the rigid pendulum, the stiff ones 2e-6 m."""
+    beams are 2.4e-4 m away from the rigid pendulum, the stiff ones 2.6e-6 m."""
     assert tip_error(1.0, 2.5e-4) > 1e-4
