@@ -64,10 +64,6 @@ class Joint:
     rest_angle: float | None = None  # spring; None: angle0
     hub_radius: float = 0.0  # motion
 
-    @property
-    def to_ground(self):
-        return self.parent is None
-
 
 @dataclass
 class Solver:

@@ -317,17 +317,6 @@ def summarize(res, outputs, energy=True):
     return out
 
 
-def run_cases(fmu_path, cases, settings, progress=None):
-    """Run ``[(index, values), ...]`` on one fresh instance (a partition of a sweep)."""
-    with FMURunner(fmu_path) as runner:
-        results = []
-        for index, values in cases:
-            results.append(runner.run_case(index, values, settings))
-            if progress is not None:
-                progress(results[-1])
-        return results
-
-
 # -- FMUs shipped to workers, and one runner per worker process/thread ---------
 class FMUBlob:
     """An FMU's bytes, for workers that may not see the submitter's files (Dask)."""

@@ -655,7 +655,3 @@ class GenAlpha(Integrator):
         in element lengths (a step fails above TRUST_REGION)."""
         return float(self._G.info[I_FAR])
 
-    @property
-    def failed_at(self):
-        """Time into the last segment at the end of the step that failed."""
-        return float(self._G.info[I_TAU])
