@@ -545,17 +545,25 @@ def _probe(code, args, env):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _cold_and_warm(code, args, env0, variable, folder, repeats):
+    """Runs of a probe in a fresh process with a fresh cache folder in ``variable`` (cold),
+    then again with the same folder (warm); returns (cold runs, warm runs)."""
+    cold, warm = [], []
+    for r in range(repeats):
+        cache = folder.with_name(f"{folder.name}_{r}")
+        env = dict(env0, **{variable: str(cache)})
+        cold.append(_probe(code, args, env))
+        warm.append(_probe(code, args, env))
+        shutil.rmtree(cache, ignore_errors=True)
+    return cold, warm
+
+
 def part_compile(table, quick, fmu_path, workdir):
     workdir = Path(workdir)
     repeats = 1 if quick else 2
     env0 = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
-    cold, warm = [], []
-    for r in range(repeats):
-        cache = workdir / f"numba_cache_{r}"
-        env = dict(env0, NUMBA_CACHE_DIR=str(cache))
-        cold.append(_probe(COMPILE_PROBE, [str(SCENE)], env))
-        warm.append(_probe(COMPILE_PROBE, [str(SCENE)], env))
-        shutil.rmtree(cache, ignore_errors=True)
+    cold, warm = _cold_and_warm(COMPILE_PROBE, [str(SCENE)], env0, "NUMBA_CACHE_DIR",
+                                workdir / "numba_cache", repeats)
     pick = lambda runs, k: min(x[k] for x in runs)  # noqa: E731
     table.add("compile", "import model", pick(warm, "import"), "s", "warm cache")
     table.add("compile", "first Simulation + advance, cold numba cache", pick(cold, "first"), "s",
@@ -565,13 +573,8 @@ def part_compile(table, quick, fmu_path, workdir):
     fmu = Path(fmu_path) if fmu_path else workdir / "two_link.fmu"
     if not fmu.exists():
         build_fmus(workdir, None)
-    fcold, fwarm = [], []
-    for r in range(repeats):
-        xdg = workdir / f"xdg_{r}"
-        env = dict(env0, XDG_CACHE_HOME=str(xdg))
-        fcold.append(_probe(FMU_PROBE, [str(fmu)], env))
-        fwarm.append(_probe(FMU_PROBE, [str(fmu)], env))
-        shutil.rmtree(xdg, ignore_errors=True)
+    fcold, fwarm = _cold_and_warm(FMU_PROBE, [str(fmu)], env0, "XDG_CACHE_HOME", workdir / "xdg",
+                                  repeats)
     table.add("compile", "FMU: first instance to first doStep, cold cache", pick(fcold, "first"),
               "s", "fresh XDG_CACHE_HOME: model copied, compiled")
     table.add("compile", "FMU: first instance to first doStep, warm cache", pick(fwarm, "first"),
