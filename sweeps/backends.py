@@ -80,26 +80,36 @@ def run_processes(fmu_path, cases, settings, workers=None, callback=None, **_):
     from concurrent.futures.process import BrokenProcessPool
 
     workers = max(1, min(workers or os.cpu_count() or 1, len(cases)))
-    results = {}
     with _environment(_SINGLE_THREAD_ENV):
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_process,
                                  initargs=(os.path.abspath(fmu_path), settings)) as pool:
             futures = {pool.submit(_process_case, case): case for case in cases}
-            for future in as_completed(futures):
-                index, values = futures[future]
-                try:
-                    result = future.result()
-                except BrokenProcessPool as exc:
-                    result = empty_result(index, values)
-                    result["message"] = (f"worker process died ({exc}); the FMU may have "
-                                         f"crashed the process")
-                except Exception as exc:
-                    result = empty_result(index, values)
-                    result["message"] = f"worker error: {type(exc).__name__}: {exc}"
-                results[index] = result
-                if callback:
-                    callback(result)
+
+            def failure(exc):
+                if isinstance(exc, BrokenProcessPool):
+                    return f"worker process died ({exc}); the FMU may have crashed the process"
+                return f"worker error: {type(exc).__name__}: {exc}"
+            return _collect(futures, as_completed(futures), failure, cases, callback)
+
+
+def _collect(futures, completed, failure, cases, callback):
+    """The results of ``futures`` ({future: case}) as they complete, in case order; a
+    future that raised becomes a failed case whose message is ``failure(exception)``."""
+    results = {}
+    for future in completed:
+        index, values = futures[future]
+        try:
+            result = future.result()
+        except Exception as exc:
+            result = empty_result(index, values)
+            result["message"] = failure(exc)
+        results[index] = result
+        if callback:
+            callback(result)
+        release = getattr(future, "release", None)  # a Dask future: free it on the cluster
+        if release is not None:
+            release()
     return [results[index] for index, _ in cases]
 
 
@@ -174,19 +184,9 @@ def run_dask(fmu_path, cases, settings, workers=None, scheduler=None, client=Non
         [shared] = client.scatter([settings], broadcast=True)
         futures = {client.submit(_dask_case, blob.sha256, shared, case, pure=False): case
                    for case in cases}
-        results = {}
-        for future in as_completed(list(futures)):
-            index, values = futures[future]
-            try:
-                result = future.result()
-            except Exception as exc:
-                result = empty_result(index, values)
-                result["message"] = f"dask task failed: {type(exc).__name__}: {exc}"
-            results[index] = result
-            if callback:
-                callback(result)
-            future.release()
-        return [results[index] for index, _ in cases]
+        return _collect(futures, as_completed(list(futures)),
+                        lambda exc: f"dask task failed: {type(exc).__name__}: {exc}", cases,
+                        callback)
     finally:
         if plugin is not None and cluster is None:  # a cluster that outlives the sweep
             try:
