@@ -36,7 +36,6 @@ survives. If ``model`` is already imported in the process it is reused as is.
 import ctypes
 import importlib.util
 import os
-import pickle
 import shutil
 import sys
 import tempfile
@@ -48,7 +47,6 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 SCENE_FILE = "flexbeam_scene.toml"
 ERROR, DISCARD = int(Fmi2Status.error), int(Fmi2Status.discard)
-STATE_FORMAT = "flexbeam-fmu-state-1"
 HERE = Path(__file__).resolve().parent  # the FMU's resources folder at run time
 
 # SI exponents of the units the model uses (FMI UnitDefinitions/BaseUnit)
@@ -340,31 +338,58 @@ class FlexBeamSlave(Fmi2Slave):
 
     # -- FMU state ----------------------------------------------------------------
     def _get_fmu_state(self):
-        return {"format": STATE_FORMAT, "scene": self.modelName, "params": list(self.params),
-                "applied": dict(self.applied), "initialized": self.initialized,
-                "start_time": self.start_time, "sim": self.sim.get_state()}
+        """The state as the bytes of model.state_format (plain numbers only: nothing in
+        it can execute), so that in memory and serialized it takes one validation."""
+        return model.state_format.encode(
+            {"scene": self.modelName, "params": list(self.params),
+             "applied": dict(self.applied), "initialized": self.initialized,
+             "start_time": float(self.start_time), "sim": self.sim.get_state()},
+            model.state_format.file_digest(self.scene_path))
 
     def _set_fmu_state(self, state):
+        """Everything is checked before anything changes: a refused state leaves the
+        instance as it was."""
+        fmt = model.state_format
         try:
-            if state.get("format") != STATE_FORMAT or state.get("scene") != self.modelName:
-                raise ValueError(f"not a state of this FMU ({state.get('format')!r} of scene "
-                                 f"{state.get('scene')!r})")
-            if state["applied"] != self.applied:
-                self._build(state["applied"])
-            self.sim.set_state(state["sim"])
+            saved = fmt.decode(state, fmt.file_digest(self.scene_path))
+            if not isinstance(saved, dict) or saved.get("scene") != self.modelName:
+                scene = saved.get("scene") if isinstance(saved, dict) else None
+                raise fmt.StateFormatError(f"not a state of this FMU (a state of scene "
+                                           f"{scene!r}, this is {self.modelName!r})")
+            kinds = {"Real": float, "Integer": int, "String": str}
+            kind_of = {n: kinds[k]() for n, k in zip(self.param_names, self.param_types)}
+            applied = saved.get("applied")
+            fmt.check_like({**saved, "sim": None},
+                           {"scene": "", "params": [kinds[k]() for k in self.param_types],
+                            "applied": {n: kind_of[n] for n in applied if n in kind_of}
+                            if isinstance(applied, dict) else {},
+                            "initialized": False, "start_time": 0.0, "sim": None}, "FMU state")
+            previous = self.sim, self.applied
+            try:
+                if saved["applied"] != self.applied:
+                    self._build(saved["applied"])
+                self.sim.set_state(saved["sim"])
+            except Exception:
+                self.sim, self.applied = previous
+                raise
         except Exception as exc:
-            self.fail(f"fmi2SetFMUstate failed: {exc}")
-        self.params = list(state["params"])
-        self.initialized = state["initialized"]
-        self.start_time = state["start_time"]
+            self.fail(f"fmi2SetFMUstate refused: {exc}")
+        self.params = list(saved["params"])
+        self.initialized = saved["initialized"]
+        self.start_time = saved["start_time"]
 
     @staticmethod
     def _fmu_state_to_bytes(state):
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        if not isinstance(state, bytes):
+            raise TypeError(f"not a state of this FMU: a {type(state).__name__}")
+        return state
 
     @staticmethod
     def _fmu_state_from_bytes(data):
-        return pickle.loads(data)  # a state this FMU serialized; never feed it foreign bytes
+        """Checked as far as it can be without the instance (layout, checksum, finite
+        values); fmi2SetFMUstate checks the rest (scene, model code, sizes)."""
+        model.state_format.parse(data)
+        return bytes(data)
 
     # -- model description (build time) --------------------------------------------
     def to_xml(self, model_options=dict()):

@@ -12,8 +12,8 @@ drop_stale_cache()  # before any kernel module is imported and loads its cache
 from .assembly import Model, assemble
 from .inputs import InputSignals
 from .scene import Scene, SceneError, load_scene, scene_from_dict
-from . import stability
-from .simulation import DivergenceError, Simulation, simulate
+from . import stability, state_format
+from .simulation import DivergenceError, Simulation, WorkLimitError, simulate
 
 __all__ = ["Model", "assemble", "InputSignals", "Scene", "SceneError", "load_scene",
-           "scene_from_dict", "DivergenceError", "Simulation", "simulate"]
+           "scene_from_dict", "DivergenceError", "Simulation", "WorkLimitError", "simulate"]

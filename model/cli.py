@@ -12,7 +12,7 @@ from .integrators import METHODS
 from .plotting import plot_run
 from .profiles import spin_up
 from .scene import SceneError, load_scene
-from .simulation import DivergenceError, simulate
+from .simulation import DivergenceError, WorkLimitError, simulate
 
 
 def parse_value(text):
@@ -85,10 +85,12 @@ def cmd_simulate(args):
         times, rows, sim = simulate(model, t_end, method=args.method, dt=args.dt,
                                     interval=args.output_interval, signals=signals,
                                     progress=progress)
-    except DivergenceError as exc:
+    except (DivergenceError, WorkLimitError) as exc:
         raise SystemExit(f"error: {exc}") from None
     finally:
         progress.close()
+    for warning in sim.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     wall = time.perf_counter() - start
     final = dict(zip(sim.output_names, rows[-1]))
     print(f"{scene.name}: {sim.integrator.name}, dt = {sim.integrator.dt:g} s, "

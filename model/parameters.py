@@ -2,7 +2,8 @@
 units, and how they map onto the scene's TOML tables.
 
 ``gravity``, ``axial``, ``mass_matrix``, ``bending``, ``solver.method``, ``solver.dt``,
-``solver.rtol``, ``solver.atol``, ``solver.rho_inf``;
+``solver.rtol``, ``solver.atol``, ``solver.rho_inf``, ``solver.max_steps``,
+``solver.energy_tolerance``;
 per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``, ``.damping``,
 ``.elements``; per joint ``<joint>.angle0`` (not for a joint that closes a loop:
 the loop sets its angle), per spring joint ``.stiffness``, ``.damping``,
@@ -42,6 +43,10 @@ GLOBAL = {
     "solver.atol": ("Real", "", "absolute error tolerance of the adaptive method"),
     "solver.rho_inf": ("Real", "", "high-frequency spectral radius of the implicit method "
                                    "(1: no numerical damping, 0: the most)"),
+    "solver.max_steps": ("Integer", "", "most internal steps one communication step (output "
+                                        "interval) may take; a longer one is refused up front"),
+    "solver.energy_tolerance": ("Real", "", "energy balance residual, relative to the run's "
+                                            "energy scale, above which a run warns once"),
 }
 BEAM = {
     "length": ("Real", "m", "length of {0}"),
@@ -73,7 +78,11 @@ def model_parameters(model):
               Parameter("solver.rtol", *_typed(GLOBAL["solver.rtol"], scene.solver.rtol)),
               Parameter("solver.atol", *_typed(GLOBAL["solver.atol"], scene.solver.atol)),
               Parameter("solver.rho_inf", *_typed(GLOBAL["solver.rho_inf"],
-                                                  scene.solver.rho_inf))]
+                                                  scene.solver.rho_inf)),
+              Parameter("solver.max_steps", *_typed(GLOBAL["solver.max_steps"],
+                                                    scene.solver.max_steps)),
+              Parameter("solver.energy_tolerance", *_typed(GLOBAL["solver.energy_tolerance"],
+                                                           scene.solver.energy_tolerance))]
     for b in scene.beams.values():
         for key, spec in BEAM.items():
             params.append(Parameter(f"{b.name}.{key}", *_typed(spec, getattr(b, key), b.name)))

@@ -72,6 +72,8 @@ class Solver:
     rtol: float = 1e-6  # adaptive methods
     atol: float = 1e-9
     rho_inf: float = 0.8  # implicit generalized-alpha: high-frequency spectral radius
+    max_steps: int = 20_000_000  # internal steps one segment may take (refused above)
+    energy_tolerance: float = 1e-2  # energy balance residual / energy scale that warns
 
 
 @dataclass
@@ -114,7 +116,7 @@ JOINT_KEYS_BY_TYPE = {
                "angle0_deg", "hub_radius"},
     "clamp": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0", "angle0_deg"},
 }
-SOLVER_KEYS = {"method", "dt", "rtol", "atol", "rho_inf"}
+SOLVER_KEYS = {"method", "dt", "rtol", "atol", "rho_inf", "max_steps", "energy_tolerance"}
 _EXPERIMENT_KEYS = {"start_time", "stop_time", "step"}
 
 
@@ -369,7 +371,15 @@ class _Reader:
         if rho_inf > 1:
             self.fail("solver", f"rho_inf = {rho_inf:g} is out of range: solver.rho_inf must be "
                                 f"in [0, 1].", "use 0 (most damping) to 1 (none).")
-        return Solver(method, dt, rtol, atol, rho_inf)
+        max_steps = t.get("max_steps", Solver.max_steps)
+        if isinstance(max_steps, float) and max_steps.is_integer() and abs(max_steps) < 2 ** 63:
+            max_steps = int(max_steps)
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            self.fail("solver", f"max_steps = {max_steps!r} is not a positive integer "
+                                f"(parameter solver.max_steps).", "give max_steps >= 1.")
+        tolerance = self.number("solver", t, "energy_tolerance", "solver.energy_tolerance",
+                                default=Solver.energy_tolerance, positive=True)
+        return Solver(method, dt, rtol, atol, rho_inf, max_steps, tolerance)
 
     def experiment(self, t) -> Experiment:
         self.check_keys("experiment", t, _EXPERIMENT_KEYS, "experiment")

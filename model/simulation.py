@@ -2,9 +2,15 @@
 
 :meth:`Simulation.advance` integrates one input segment (a co-simulation step,
 an output interval) in one call into compiled code, then computes the outputs
-at its end and checks that the integration stayed physical. A step that
-diverges leaves the state where it was and raises :class:`DivergenceError`
-with the largest stable step.
+at its end and checks that the integration stayed physical and accurate:
+
+- work: a segment that needs more than ``solver.max_steps`` internal steps is
+  refused before it starts (:class:`WorkLimitError`);
+- accuracy: the energy balance E - E0 - W_in + W_diss, relative to the largest
+  energy seen (the energy scale), above ``solver.energy_tolerance`` makes the
+  segment return a warning, once per run;
+- divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
+  where it was and :class:`DivergenceError` gives the cause and a stable step.
 """
 from __future__ import annotations
 
@@ -17,15 +23,31 @@ from .compiled import entry_point
 from .integrators import NOT_FINITE, OK, make_integrator
 from .outputs import compute_outputs, output_table
 from .stability import omega_max, stable_step
+from .state_format import StateFormatError, check_like
 
-#: the energy balance E - E0 - W_in + W_diss may not exceed this fraction of the
-#: largest energy seen (an unstable explicit step makes it grow without bound,
-#: a stable one keeps it at the integrator's error, ~1e-4 and below)
-DIVERGENCE_FRACTION = 0.5
+#: the energy balance may not exceed this fraction of the energy scale: an unstable
+#: explicit step makes it grow without bound, and a stable one keeps it at the
+#: integrator's error (below 1e-4 on the shipped scenes, 5 % of the scale on a 1e4 N.m
+#: torque step at the default RK4 step, which warns; 1e4 N.m on both joints for 0.2 s
+#: reaches 37 %)
+DIVERGENCE_FRACTION = 0.2
+#: residuals below this are never judged [J]: when a run starts from rest its energy
+#: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off
+#: would be a large fraction of it
+ENERGY_FLOOR = 1e-9
+#: the generalized-alpha method damps the modes it does not resolve by design (the
+#: more, the lower rho_inf): it may lose this many times solver.energy_tolerance of
+#: the energy scale before the watchdog warns (gains are judged like any method's)
+DISSIPATIVE_ALLOWANCE = 10.0
 
 
 class DivergenceError(RuntimeError):
     """The integration blew up; the message gives the cause and a stable step."""
+
+
+class WorkLimitError(ValueError):
+    """A segment would take more internal steps than solver.max_steps; the message gives
+    the count and the fixes. Raised before any work is done."""
 
 
 class Simulation:
@@ -66,6 +88,7 @@ class Simulation:
         self.integrator.reset()
         self.steps = 0
         self.evaluations = 0
+        self.warnings = []  # the accuracy warning of this run, once tripped (re-arms here)
         self.model.hold_coefficients(self.inputs, self.u)
         self._restart()
 
@@ -86,20 +109,35 @@ class Simulation:
         self.energy_scale = self._energy_scale()
 
     def get_state(self):
-        """Everything needed to continue bit-identically (see set_state)."""
+        """Everything needed to continue bit-identically (see set_state): plain numbers,
+        float arrays and the integrator's state, so that model.state_format can write it."""
         return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
                 self.evaluations, self.energy0, self.energy_scale, self.integrator.get_state())
 
     def set_state(self, saved):
+        """Continue from a state of get_state. Refused (StateFormatError, nothing changed)
+        unless it has exactly get_state's structure and sizes, finite values, and gives
+        finite outputs."""
+        current = self.get_state()
+        check_like(saved, current, "simulation state")
+        if saved[3] < 0 or saved[4] < 0:
+            raise StateFormatError(f"wrong state: negative step or evaluation counts "
+                                   f"({saved[3]}, {saved[4]})")
+        self._apply_state(saved)
+        if not self._update_outputs(0.0):
+            self._apply_state(current)
+            self._update_outputs(0.0)
+            raise StateFormatError("the state gives infinite or NaN outputs")
+
+    def _apply_state(self, saved):
         time, state, inputs, steps, evaluations, energy0, scale, integrator = saved
-        self.time = time
+        self.time = float(time)
         self.state[:] = state
         self.inputs[:] = inputs
-        self.steps, self.evaluations = steps, evaluations
-        self.energy0, self.energy_scale = energy0, scale
+        self.steps, self.evaluations = int(steps), int(evaluations)
+        self.energy0, self.energy_scale = float(energy0), float(scale)
         self.integrator.set_state(integrator)
         self.model.hold_coefficients(self.inputs, self.u)
-        self._update_outputs(0.0)
 
     def set_input(self, name, value):
         try:
@@ -112,7 +150,9 @@ class Simulation:
     def advance(self, t_end, coefficients=None):
         """Integrate to ``t_end``. The inputs are held over the segment (torques
         constant, hub angles extrapolated with their rate and acceleration) unless
-        ``coefficients`` give the input polynomials of the segment."""
+        ``coefficients`` give the input polynomials of the segment. Returns the
+        accuracy warning the first time the energy balance exceeds
+        solver.energy_tolerance in this run (also kept in ``warnings``), else None."""
         duration = t_end - self.time
         if not duration > 0:
             raise ValueError(f"cannot advance from t = {self.time!r} to t = {t_end!r}")
@@ -120,6 +160,7 @@ class Simulation:
             bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
             raise ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
                              f"give finite values")
+        self._check_work(duration, t_end)
         if coefficients is None:
             self.model.hold_coefficients(self.inputs, self.u)
         elif coefficients is not self.u:
@@ -127,21 +168,47 @@ class Simulation:
         u = self.u
         before = self.state.copy()
         status, n, evaluations = self.integrator.advance(self.state, duration, u)
+        problem = None
         if status == OK:
             problem = self._energy_problem(self._update_outputs(duration, u))
-            message = None if problem is None else self._divergence_message(problem, t_end)
         elif status == NOT_FINITE:
-            message = self._divergence_message(self.integrator.failure(status), t_end)
-        else:  # the integrator knows what went wrong (Newton, step control)
-            message = (f"integration failed between t = {self.time:.6g} s and t = {t_end:.6g} s: "
-                       f"{self.integrator.failure(status, start_time=self.time)}")
-        if message is not None:
+            problem = self.integrator.failure(status)
+        if status != OK or problem is not None:
+            # back to the start of the segment first: the stability limit in the
+            # message is estimated there, not at the state that blew up
             self.state[:] = before
             self._update_outputs(0.0, u)
+            if problem is not None:
+                message = self._divergence_message(problem, t_end)
+            else:  # the integrator knows what went wrong (Newton, step control)
+                message = (f"integration failed between t = {self.time:.6g} s and t = "
+                           f"{t_end:.6g} s: "
+                           f"{self.integrator.failure(status, start_time=self.time)}")
             raise DivergenceError(message)
         self.steps += n
         self.evaluations += evaluations
         self.time = t_end
+        return self._accuracy_warning()
+
+    def _check_work(self, duration, t_end):
+        """WorkLimitError if the segment needs more than solver.max_steps internal steps:
+        counted for fixed steps, a lower bound (the step cap) for the adaptive method."""
+        integ = self.integrator
+        limit = self.model.scene.solver.max_steps
+        step = getattr(integ, "largest_step", 0.0) if integ.adaptive else integ.dt
+        if not 0 < step < math.inf:
+            return  # an adaptive method without a step cap: nothing to count by
+        ratio = duration / step
+        needed = integ.steps(duration) if not integ.adaptive and ratio <= 2 * limit else ratio
+        if needed <= limit:
+            return
+        what = "at least " if integ.adaptive else ""
+        raise WorkLimitError(
+            f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s needs {what}"
+            f"{needed:.3g} internal steps of {step:.3g} s, more than solver.max_steps = "
+            f"{limit}; refused before starting. Fix: a shorter communication step "
+            f"(at most {limit * step:.3g} s), a larger solver.dt, or a higher "
+            f"solver.max_steps.")
 
     def _update_outputs(self, tau, u=None):
         """Outputs at ``tau`` into the segment; returns whether they are all finite."""
@@ -168,11 +235,43 @@ class Simulation:
             return "the outputs became infinite or NaN"
         scale = max(self.energy_scale, self._energy_scale())
         residual = abs(self.energy_balance())
-        if residual > DIVERGENCE_FRACTION * scale + 1e-9:
+        if residual > DIVERGENCE_FRACTION * scale + ENERGY_FLOOR:
             return (f"the energy balance is off by {residual:.3g} J "
                     f"(energy scale {self.energy_scale:.3g} J)")
         self.energy_scale = scale
         return None
+
+    def _accuracy_warning(self):
+        """The watchdog: a message the first time in a run that the energy balance
+        exceeds solver.energy_tolerance of the energy scale, else None."""
+        if self.warnings:
+            return None
+        tolerance = self.model.scene.solver.energy_tolerance
+        residual = self.energy_balance()
+        allowed = tolerance * self.energy_scale
+        integ = self.integrator
+        dissipative = getattr(integ, "rho_inf", 1.0) < 1.0
+        note = ""
+        if residual < 0 and dissipative:
+            allowed *= DISSIPATIVE_ALLOWANCE
+            note = f" x {DISSIPATIVE_ALLOWANCE:g} (the numerical damping of '{integ.name}')"
+        if abs(residual) <= allowed + ENERGY_FLOOR:
+            return None
+        if integ.adaptive:
+            fix = (f"tighter solver.rtol and solver.atol (now {integ.rtol:g} and "
+                   f"{integ.atol:g})")
+        else:
+            fix = (f"a smaller solver.dt (now {integ.dt:.3g} s), or solver.method = "
+                   f"'dopri5' (error-controlled)")
+        message = (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
+                   f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
+                   f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
+                   f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
+                   f"{tolerance:g}{note}: "
+                   f"'{integ.name}' is too coarse for this motion and the outputs are "
+                   f"inaccurate. Fix: {fix}. (Warned once per run.)")
+        self.warnings.append(message)
+        return message
 
     def _divergence_message(self, problem, t_end):
         integ = self.integrator
