@@ -351,11 +351,12 @@ class FlexBeamSlave(Fmi2Slave):
         instance as it was."""
         fmt = model.state_format
         try:
-            saved = fmt.decode(state, fmt.file_digest(self.scene_path))
+            scene_digest, sources_digest, saved = fmt.parse(state)
             if not isinstance(saved, dict) or saved.get("scene") != self.modelName:
                 scene = saved.get("scene") if isinstance(saved, dict) else None
                 raise fmt.StateFormatError(f"not a state of this FMU (a state of scene "
                                            f"{scene!r}, this is {self.modelName!r})")
+            fmt.check_digests(scene_digest, sources_digest, fmt.file_digest(self.scene_path))
             kinds = {"Real": float, "Integer": int, "String": str}
             kind_of = {n: kinds[k]() for n, k in zip(self.param_names, self.param_types)}
             applied = saved.get("applied")

@@ -124,10 +124,15 @@ class Simulation:
             raise StateFormatError(f"wrong state: negative step or evaluation counts "
                                    f"({saved[3]}, {saved[4]})")
         self._apply_state(saved)
-        if not self._update_outputs(0.0):
+        try:
+            finite = self._update_outputs(0.0)
+        except ArithmeticError:  # the compiled kernels divide by element lengths
+            finite = False
+        if not finite:
             self._apply_state(current)
             self._update_outputs(0.0)
-            raise StateFormatError("the state gives infinite or NaN outputs")
+            raise StateFormatError("the state gives infinite or NaN outputs (or beams of "
+                                   "zero length)")
 
     def _apply_state(self, saved):
         time, state, inputs, steps, evaluations, energy0, scale, integrator = saved

@@ -127,13 +127,18 @@ def decode(data, scene_digest: bytes, sources_digest: bytes | None = None):
     """The value ``encode`` wrote, after checking everything the layout promises and
     that it belongs to this scene file and model code; StateFormatError otherwise."""
     scene, sources, value = parse(data)
+    check_digests(scene, sources, scene_digest, sources_digest)
+    return value
+
+
+def check_digests(scene, sources, scene_digest, sources_digest=None):
+    """StateFormatError unless the digests ``parse`` returned are the expected ones."""
     if scene != scene_digest:
         raise StateFormatError("wrong scene digest: the state was saved from another scene "
                                "file (or another version of it)")
     if sources != (source_digest() if sources_digest is None else sources_digest):
         raise StateFormatError("wrong model digest: the state was saved by another version "
                                "of the model code")
-    return value
 
 
 def parse(data):
