@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
+from .limits import checked_model
 from .massmatrix import banded_cholesky, node_mass_matrix
 from .outputs import Quantity
 from .scene import Scene
@@ -267,4 +268,4 @@ class Model:
 
 
 def assemble(scene: Scene) -> Model:
-    return Model(scene)
+    return checked_model(scene, Model)

@@ -22,22 +22,27 @@ import scipy.linalg
 from numba import njit
 from scipy.sparse import coo_matrix
 
-from .stencils import slope_matrix
-
 
 def hermite_beam_mass(mass, e, idx, coef):
-    """Dense node mass matrix of one beam for the ``hermite`` option."""
+    """Sparse node mass matrix of one beam for the ``hermite`` option: G^T M_h G with
+    both factors sparse, so the work and memory are O(n) (the product of stencil and
+    element bands is a band of a few dozen entries per node)."""
     n = idx.shape[0]
     rho_e = mass / (n - 1) / 420.0
     Me = rho_e * np.array([[156, 22 * e, 54, -13 * e], [22 * e, 4 * e * e, 13 * e, -3 * e * e],
                            [54, 13 * e, 156, -22 * e], [-13 * e, -3 * e * e, -22 * e, 4 * e * e]])
-    Mh = np.zeros((2 * n, 2 * n))
-    for k in range(n - 1):
-        Mh[2 * k:2 * k + 4, 2 * k:2 * k + 4] += Me
-    G = np.zeros((2 * n, n))
-    G[0::2] = np.eye(n)
-    G[1::2] = slope_matrix(idx, coef)
-    return G.T @ Mh @ G
+    # M_h: the 4x4 element matrices on the (w_k, theta_k, w_k+1, theta_k+1) dofs
+    first = 2 * np.arange(n - 1)
+    local = first[:, None] + np.arange(4)
+    Mh = coo_matrix((np.broadcast_to(Me, (n - 1, 4, 4)).ravel(),
+                     (np.repeat(local, 4, axis=1).ravel(), np.tile(local, (1, 4)).ravel())),
+                    shape=(2 * n, 2 * n)).tocsr()
+    # G = [I; D] interleaved: w_k = w_k, theta_k = sum_m coef[k, m] w[idx[k, m]]
+    width = idx.shape[1]
+    G = coo_matrix((np.concatenate([np.ones(n), coef.ravel()]),
+                    (np.concatenate([2 * np.arange(n), np.repeat(2 * np.arange(n) + 1, width)]),
+                     np.concatenate([np.arange(n), idx.ravel()]))), shape=(2 * n, n)).tocsr()
+    return (G.T @ Mh @ G).tocoo()
 
 
 def node_mass_matrix(beam_nodes, element_masses, n_nodes, kind, stencils=None, spacing=None):
@@ -46,10 +51,10 @@ def node_mass_matrix(beam_nodes, element_masses, n_nodes, kind, stencils=None, s
     for beam, (nodes, me) in enumerate(zip(beam_nodes, element_masses)):
         if kind == "hermite":
             Mb = hermite_beam_mass(me * (len(nodes) - 1), spacing[beam], *stencils[beam])
-            r, c = np.nonzero(Mb)
-            rows.append(nodes[r])
-            cols.append(nodes[c])
-            vals.append(Mb[r, c])
+            nonzero = Mb.data != 0
+            rows.append(nodes[Mb.row[nonzero]])
+            cols.append(nodes[Mb.col[nonzero]])
+            vals.append(Mb.data[nonzero])
             continue
         a, b = nodes[:-1], nodes[1:]
         if kind == "lumped":

@@ -286,10 +286,14 @@ class Simulation:
                     f"stability limit, so the step of {integ.dt:.4g} s is too large for this "
                     f"motion, or the inputs are unphysical. Fix: reduce solver.dt.")
         omega = omega_max(self.model, self.work, self.state)
-        if not math.isfinite(omega):
-            return (f"integration diverged {where}: {problem}; the state at the start of the "
-                    f"step is already too far gone to estimate the stability limit. Fix: "
-                    f"reduce solver.dt.")
+        if not (math.isfinite(omega) and omega > 0):
+            # NaN: the forces at the start are not finite; 0: their response to small
+            # displacements is lost in round-off (numbers of extreme magnitude)
+            return (f"integration diverged {where}: {problem}; the stability limit cannot be "
+                    f"estimated at the start of the step (omega_max = {omega:g}: the forces "
+                    f"there do not respond measurably to small displacements). Fix: check "
+                    f"the beams' length, mass, EI and EA and the inputs for extreme values, "
+                    f"or reduce solver.dt (now {integ.dt:.4g} s).")
         limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
         if integ.adaptive:
             return (f"integration diverged {where}: {problem}. The error control of "

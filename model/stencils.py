@@ -41,11 +41,3 @@ def slope_stencil(n, e, kind="paper"):
     coef[n - 1] = (0.5 / e, -2.0 / e, 1.5 / e)
     return idx, coef
 
-
-def slope_matrix(idx, coef):
-    """The stencil as a dense (n x n) matrix D: theta = D w."""
-    n = idx.shape[0]
-    D = np.zeros((n, n))
-    for k in range(n):
-        np.add.at(D[k], idx[k], coef[k])
-    return D
