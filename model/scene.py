@@ -73,7 +73,7 @@ class Solver:
     atol: float = 1e-9
     rho_inf: float = 0.8  # implicit generalized-alpha: high-frequency spectral radius
     max_steps: int = 20_000_000  # internal steps one segment may take (refused above)
-    energy_tolerance: float = 1e-2  # energy balance residual / energy scale that warns
+    energy_tolerance: float = 2e-2  # energy balance residual / energy scale that warns
 
 
 @dataclass

@@ -26,10 +26,11 @@ from .stability import omega_max, stable_step
 from .state_format import StateFormatError, check_like
 
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
-#: explicit step makes it grow without bound, and a stable one keeps it at the
-#: integrator's error (below 1e-4 on the shipped scenes, 5 % of the scale on a 1e4 N.m
-#: torque step at the default RK4 step, which warns; 1e4 N.m on both joints for 0.2 s
-#: reaches 37 %)
+#: explicit step makes it grow without bound, a stable one keeps it at the
+#: integrator's error. Measured (python benchmarks/energy_watchdog.py): below 5e-3 on
+#: the shipped scenes and the README's settings; 0.049 (warned) on two_link_torque
+#: with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4 step, 0.10
+#: after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
 DIVERGENCE_FRACTION = 0.2
 #: residuals below this are never judged [J]: when a run starts from rest its energy
 #: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off
@@ -37,8 +38,10 @@ DIVERGENCE_FRACTION = 0.2
 ENERGY_FLOOR = 1e-9
 #: the generalized-alpha method damps the modes it does not resolve by design (the
 #: more, the lower rho_inf): it may lose this many times solver.energy_tolerance of
-#: the energy scale before the watchdog warns (gains are judged like any method's)
-DISSIPATIVE_ALLOWANCE = 10.0
+#: the energy scale before the watchdog warns; gains are judged like any method's.
+#: Measured: two_link_torque with the benchmark torques at 1 ms loses 0.041 of the
+#: scale at rho_inf = 0, 0.012 at 0.5, 0.003 at 0.8 (the default).
+DISSIPATIVE_ALLOWANCE = 5.0
 
 
 class DivergenceError(RuntimeError):

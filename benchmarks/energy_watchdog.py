@@ -1,0 +1,112 @@
+"""The accuracy watchdog's margins: the largest energy balance residual relative to
+the energy scale, per run, against solver.energy_tolerance.
+
+Runs every shipped scene at its defaults (spin_up also with the Omega = 4 rad/s
+spin-up), every row of the README's "which settings" table (the torque and spin
+profiles of benchmarks/work_precision.py), genalpha's numerical damping over
+rho_inf, and the torque step that must warn (1e4 N.m on joint1 of
+two_link_torque) at the default step and at 2.5e-6 s. Prints, per run, the largest
+|E - E0 - W_in + W_diss| / scale over the output samples (residuals below the
+watchdog's floor skipped), its sign, and the warning the run gave, if any.
+
+    python benchmarks/energy_watchdog.py
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+import model  # noqa: E402
+from model.profiles import spin_up  # noqa: E402
+from model.simulation import ENERGY_FLOOR  # noqa: E402
+
+SCENES = ROOT / "scenes"
+
+
+def spin_signals(t_end, omega=4.0):
+    t = np.arange(0.0, t_end + 1e-9, 1e-3)
+    angle, rate, acc = spin_up(t, omega)
+    return model.InputSignals(t, {"joint1.angle": angle, "joint1.rate": rate,
+                                  "joint1.acceleration": acc})
+
+
+def benchmark_torques():
+    t = np.arange(0.0, 2.0 + 1e-9, 1e-3)
+    return model.InputSignals(t, {"joint1.torque": 20 * np.sin(3 * t),
+                                  "joint2.torque": -8 * np.cos(5 * t)})
+
+
+def torque_step(torque, t_end):
+    return model.InputSignals([0.0, t_end], {"joint1.torque": [torque, torque]})
+
+
+def elements(n, scene):
+    return {f"{b}.elements": n for b in model.load_scene(SCENES / f"{scene}.toml").beams}
+
+
+def largest_residual(scene, t_end, signals=None, **overrides):
+    """(largest signed residual / scale, warnings) of one run."""
+    m = model.assemble(model.load_scene(SCENES / f"{scene}.toml", overrides=overrides))
+    t, rows, sim = model.simulate(m, t_end, signals=signals)
+    o = sim.output_index
+    kinetic, elastic, gravity, total, work, dissipated = (
+        rows[:, o[f"energy.{k}"]] for k in ("kinetic", "elastic", "gravity", "total",
+                                             "input_work", "dissipated"))
+    residual = total - total[0] - work + dissipated
+    scale = np.maximum.accumulate(np.abs(kinetic) + np.abs(elastic) + np.abs(gravity) +
+                                  np.abs(work) + np.abs(dissipated))
+    judged = np.abs(residual) > ENERGY_FLOOR
+    ratio = np.where(judged, residual / np.where(scale > 0, scale, 1.0), 0.0)
+    return ratio[np.argmax(np.abs(ratio))], sim.warnings
+
+
+def report(label, scene, t_end, signals=None, **overrides):
+    ratio, warnings = largest_residual(scene, t_end, signals, **overrides)
+    said = f"WARNED: {warnings[0][:90]}..." if warnings else "silent"
+    print(f"{label:58s} {ratio:+.2e}  {said}", flush=True)
+
+
+def main():
+    tolerance = model.scene.Solver.energy_tolerance
+    print(f"largest residual / energy scale (solver.energy_tolerance = {tolerance:g})")
+    print("\n-- shipped scenes at their defaults")
+    for path in sorted(SCENES.glob("*.toml")):
+        scene = model.load_scene(path)
+        report(scene.name, scene.name, scene.experiment.stop_time)
+    report("spin_up, Omega = 4 rad/s", "spin_up", 20.0, spin_signals(20.0))
+
+    print("\n-- README which-settings table")
+    torques, spin = benchmark_torques(), spin_signals(10.0)
+    for label, scene, t_end, signals, n, method, dt in (
+            ("two_link, verlet, 2 el", "two_link", 2.0, None, 2, "verlet", 0.0),
+            ("two_link, verlet, 8 el", "two_link", 2.0, None, 8, "verlet", 0.0),
+            ("two_link_torque, verlet, 2 el", "two_link_torque", 2.0, torques, 2, "verlet", 0.0),
+            ("two_link_torque, genalpha, 4 el, 1 ms", "two_link_torque", 2.0, torques, 4,
+             "genalpha", 1e-3),
+            ("two_link_torque, verlet, 16 el", "two_link_torque", 2.0, torques, 16, "verlet",
+             0.0),
+            ("spin_up Omega 4, verlet, 4 el", "spin_up", 10.0, spin, 4, "verlet", 0.0),
+            ("spin_up Omega 4, genalpha, 16 el, 1 ms", "spin_up", 10.0, spin, 16, "genalpha",
+             1e-3),
+            ("spin_up Omega 4, genalpha, 32 el, 1 ms", "spin_up", 10.0, spin, 32, "genalpha",
+             1e-3)):
+        report(label, scene, t_end, signals, **elements(n, scene),
+               **{"solver.method": method, "solver.dt": dt})
+
+    print("\n-- genalpha's numerical damping (two_link_torque, benchmark torques, 1 ms)")
+    for rho in (0.0, 0.5, 0.8, 1.0):
+        report(f"rho_inf = {rho:g}", "two_link_torque", 2.0, torques,
+               **{"solver.method": "genalpha", "solver.dt": 1e-3, "solver.rho_inf": rho})
+
+    print("\n-- 1e4 N.m torque step on joint1 of two_link_torque")
+    for t_end in (0.05, 0.2):
+        for dt in (2.5e-4, 2.5e-6):
+            report(f"{t_end:g} s at dt = {dt:g} s", "two_link_torque", t_end,
+                   torque_step(1e4, t_end), **{"solver.dt": dt})
+
+
+if __name__ == "__main__":
+    main()

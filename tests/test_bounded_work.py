@@ -1,0 +1,152 @@
+"""Runaway work is refused up front, with the count and the fix: segments of more
+than solver.max_steps internal steps, element counts above the limit, numbers that
+would overflow the kernels. The Hermite mass is assembled banded, in O(n)."""
+import time
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import model
+from conftest import SCENES, load
+from fmu_helpers import OK, Slave, fmu_path
+from model.limits import MAX_ELEMENTS
+from model.massmatrix import hermite_beam_mass
+from model.stencils import slope_stencil
+
+
+def refused_quickly(call, error, *fixes):
+    start = time.perf_counter()
+    with pytest.raises(error) as exc:
+        call()
+    assert time.perf_counter() - start < 2.0  # generous: the refusal does no work
+    message = str(exc.value)
+    for fix in fixes:
+        assert fix in message, message
+    return message
+
+
+# -- solver.max_steps -----------------------------------------------------------------
+def test_a_million_second_step_is_refused_before_it_starts():
+    sim = model.Simulation(load("two_link"))
+    message = refused_quickly(lambda: sim.advance(1e6), model.WorkLimitError,
+                              "solver.max_steps", "shorter communication step",
+                              "larger solver.dt")
+    assert "4e+09 internal steps" in message  # 1e6 s / 2.5e-4 s
+    assert sim.time == 0.0 and sim.steps == 0  # nothing ran
+    sim.advance(1e-3)  # and the simulation goes on
+
+
+def test_a_tiny_dt_is_refused_the_same_way():
+    sim = model.Simulation(load("two_link", **{"solver.dt": 1e-12}))
+    refused_quickly(lambda: sim.advance(1e-3), model.WorkLimitError, "1e+09 internal steps",
+                    "solver.max_steps")
+
+
+def test_max_steps_is_a_setting():
+    sim = model.Simulation(load("two_link", **{"solver.max_steps": 10}))
+    sim.advance(2.5e-3)  # 10 steps of 2.5e-4 s: allowed
+    refused_quickly(lambda: sim.advance(sim.time + 2.6e-3), model.WorkLimitError,
+                    "11 internal steps", "solver.max_steps = 10")
+
+
+def test_the_adaptive_method_is_bounded_by_its_largest_step():
+    sim = model.Simulation(load("two_link", **{"solver.method": "dopri5"}))
+    refused_quickly(lambda: sim.advance(1e6), model.WorkLimitError, "at least",
+                    "solver.max_steps")
+
+
+def test_max_steps_must_be_a_positive_integer():
+    for bad in (0, -3, 2.5, "many"):
+        with pytest.raises(model.SceneError, match="solver.max_steps"):
+            load("two_link", **{"solver.max_steps": bad})
+
+
+def test_fmu_refuses_a_million_second_step_and_stays_usable():
+    s = Slave(fmu_path("two_link"), "work_limit")
+    s.init()
+    start = time.perf_counter()
+    status = s.step(0.0, 1e6)
+    assert time.perf_counter() - start < 2.0
+    assert status != OK
+    assert any("solver.max_steps" in m and "shorter communication step" in m
+               for m in s.errors())
+    assert s.step(0.0, 1e-3) == OK
+    s.free()
+
+
+# -- element limit and magnitudes -------------------------------------------------------
+@pytest.mark.parametrize("count", [MAX_ELEMENTS + 1, 10 ** 9, 1e20])
+def test_element_counts_above_the_limit_are_refused(count):
+    refused_quickly(lambda: model.assemble(model.load_scene(
+        SCENES / "two_link.toml", overrides={"beam1.elements": count})), model.SceneError,
+        "beam1.elements", str(MAX_ELEMENTS))
+
+
+def test_a_beam_at_the_limit_assembles():
+    m = load("two_link", **{"beam1.elements": MAX_ELEMENTS})
+    # beam1's nodes but the pinned one, and beam2's but the shared one
+    assert m.arrays.n_free == MAX_ELEMENTS + m.scene.beams["beam2"].elements
+    assert m.arrays.chol.shape[0] <= 8  # banded: a few diagonals, whatever the length
+
+
+@pytest.mark.parametrize("key, value", [("beam1.EI", 1e300), ("beam1.EA", 1e300),
+                                        ("beam1.length", 1e300), ("beam1.length", 1e308),
+                                        ("beam1.mass", 1e-300), ("beam2.mass", 1e300),
+                                        ("gravity", 1e300)])
+def test_numbers_that_overflow_the_kernels_name_their_key(key, value):
+    message = refused_quickly(lambda: load("two_link", **{key: value}), model.SceneError,
+                              key, "too large for float64")
+    assert "Fix:" in message
+
+
+def test_stiff_but_representable_beam_gets_the_real_stability_limit():
+    """3000 elements per beam: the message gives the tiny stable step, estimated at the
+    state before the step (not omega_max = 0 at the blown-up one)."""
+    sim = model.Simulation(load("two_link", **{"beam1.elements": 3000,
+                                               "beam2.elements": 3000}))
+    with pytest.raises(model.DivergenceError, match="above the stability limit") as exc:
+        sim.advance(1e-3)
+    stated = float(str(exc.value).split("largest stable step is about ")[1].split(" s")[0])
+    assert 1e-10 < stated < 1e-8
+
+
+# -- banded Hermite mass ------------------------------------------------------------------
+def dense_hermite_mass(mass, e, idx, coef):
+    """The definition, densely: G^T M_h G with G = [I; D] interleaved."""
+    n = idx.shape[0]
+    rho_e = mass / (n - 1) / 420.0
+    Me = rho_e * np.array([[156, 22 * e, 54, -13 * e], [22 * e, 4 * e * e, 13 * e, -3 * e * e],
+                           [54, 13 * e, 156, -22 * e], [-13 * e, -3 * e * e, -22 * e, 4 * e * e]])
+    Mh = np.zeros((2 * n, 2 * n))
+    for k in range(n - 1):
+        Mh[2 * k:2 * k + 4, 2 * k:2 * k + 4] += Me
+    D = np.zeros((n, n))
+    for k in range(n):
+        np.add.at(D[k], idx[k], coef[k])
+    G = np.zeros((2 * n, n))
+    G[0::2] = np.eye(n)
+    G[1::2] = D
+    return G.T @ Mh @ G
+
+
+@pytest.mark.parametrize("kind", ["paper", "five_point"])
+@pytest.mark.parametrize("n", [3, 4, 5, 6, 9, 33])
+def test_banded_hermite_mass_equals_the_dense_definition(kind, n):
+    e = 1.3 / (n - 1)
+    idx, coef = slope_stencil(n, e, kind)
+    dense = dense_hermite_mass(2.0, e, idx, coef)
+    banded = hermite_beam_mass(2.0, e, idx, coef).toarray()
+    np.testing.assert_allclose(banded, dense, rtol=0, atol=1e-14 * np.max(np.abs(dense)))
+    assert np.array_equal(banded != 0, np.abs(dense) > 1e-14 * np.max(np.abs(dense)))
+
+
+def test_hermite_mass_at_the_limit_is_assembled_without_a_dense_matrix():
+    n = MAX_ELEMENTS + 1
+    idx, coef = slope_stencil(n, 1.0 / MAX_ELEMENTS, "five_point")
+    tracemalloc.start()
+    M = hermite_beam_mass(1.0, 1.0 / MAX_ELEMENTS, idx, coef)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert M.nnz <= 11 * n  # a band of 11 diagonals (five-point stencils)
+    assert peak < 200 * 8 * n  # O(n): a dense 2n x 2n matrix would be 4 n^2 doubles
