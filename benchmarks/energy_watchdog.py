@@ -7,7 +7,8 @@ profiles of benchmarks/work_precision.py), genalpha's numerical damping over
 rho_inf, and the torque step that must warn (1e4 N.m on joint1 of
 two_link_torque) at the default step and at 2.5e-6 s. Prints, per run, the largest
 |E - E0 - W_in + W_diss| / scale over the output samples (residuals below the
-watchdog's floor skipped), its sign, and the warning the run gave, if any.
+watchdog's floor skipped), its sign, and the warning the run gave, if any; for the torque step also the balance over the
+input work and the distance of beam2's tip from the fine-step run.
 
     python benchmarks/energy_watchdog.py
 """
@@ -63,6 +64,16 @@ def largest_residual(scene, t_end, signals=None, **overrides):
     return ratio[np.argmax(np.abs(ratio))], sim.warnings
 
 
+def step_run(t_end, dt):
+    """(balance / input work at the end, beam2 tip path) of the torque step."""
+    m = model.assemble(model.load_scene(SCENES / "two_link_torque.toml",
+                                        overrides={"solver.dt": dt}))
+    t, rows, sim = model.simulate(m, t_end, signals=torque_step(1e4, t_end))
+    o = sim.output_index
+    return (abs(sim.energy_balance()) / sim.output("energy.input_work"),
+            rows[:, [o["beam2.tip.x"], o["beam2.tip.y"]]])
+
+
 def report(label, scene, t_end, signals=None, **overrides):
     ratio, warnings = largest_residual(scene, t_end, signals, **overrides)
     said = f"WARNED: {warnings[0][:90]}..." if warnings else "silent"
@@ -106,6 +117,9 @@ def main():
         for dt in (2.5e-4, 2.5e-6):
             report(f"{t_end:g} s at dt = {dt:g} s", "two_link_torque", t_end,
                    torque_step(1e4, t_end), **{"solver.dt": dt})
+        coarse, fine = (step_run(t_end, dt) for dt in (2.5e-4, 2.5e-6))
+        print(f"  at {t_end:g} s, dt = 2.5e-4 s: balance / input work {coarse[0]:.3f}, beam2 "
+              f"tip {np.max(np.hypot(*(coarse[1] - fine[1]).T)):.3f} m from the 2.5e-6 s run")
 
 
 if __name__ == "__main__":

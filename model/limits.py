@@ -1,7 +1,7 @@
 """What a scene may ask of the assembly: bounded sizes, and numbers that float64
 carries through the formulas.
 
-Sizes. Assembly is O(elements) in time and memory (banded mass matrices), so the
+Sizes. Assembly is O(elements) per beam in time and memory (banded mass matrices), so the
 element limit is set by what a useful run can afford: a beam of MAX_ELEMENTS
 assembles in well under 2 s (two_link with two beams of 4096: 0.04-0.14 s to
 assemble, up to 1.0 s more to bind genalpha's Newton data; 65536 per beam still
@@ -29,6 +29,10 @@ from .scene import Scene, SceneError
 MAX_ELEMENTS = 4096
 #: elements of all beams together: bounds assembly for scenes of many beams
 MAX_TOTAL_ELEMENTS = 16 * MAX_ELEMENTS
+#: beams and joints: the placement of the network visits every joint per beam
+#: (beams x joints steps), and a joint's rigid subtree lists the beams below it
+MAX_BEAMS = 256
+MAX_JOINTS = 2 * MAX_BEAMS
 #: largest magnitude of a product of scene numbers the kernels form (see above)
 MAX_MAGNITUDE = 1e100
 _LOG_MAX = math.log10(MAX_MAGNITUDE)
@@ -45,6 +49,11 @@ def checked_model(scene: Scene, build):
 
 
 def check_sizes(scene: Scene):
+    for what, count, limit in (("beams", len(scene.beams), MAX_BEAMS),
+                               ("joints", len(scene.joints), MAX_JOINTS)):
+        if count > limit:
+            raise SceneError(f"{scene.source}: {count} {what}, more than {limit}. Fix: "
+                             f"model the network with at most {limit} {what}.")
     total = 0
     for b in scene.beams.values():
         if not 2 <= b.elements <= MAX_ELEMENTS:

@@ -83,6 +83,18 @@ def test_element_counts_above_the_limit_are_refused(count):
         "beam1.elements", str(MAX_ELEMENTS))
 
 
+def test_networks_of_too_many_beams_are_refused():
+    from conftest import from_dict
+    from model.limits import MAX_BEAMS
+    beams = {f"b{i}": {"length": 1.0, "mass": 1.0, "EI": 10.0, "EA": 1e4, "elements": 2}
+             for i in range(MAX_BEAMS + 1)}
+    joints = {f"j{i}": {"type": "free", "parent": f"b{i - 1}.end", "child": f"b{i}.start"}
+              for i in range(1, MAX_BEAMS + 1)}
+    joints["pin"] = {"type": "free", "parent": "ground", "at": [0.0, 0.0], "child": "b0.start"}
+    refused_quickly(lambda: from_dict({"name": "chain", "beams": beams, "joints": joints}),
+                    model.SceneError, f"more than {MAX_BEAMS}")
+
+
 def test_a_beam_at_the_limit_assembles():
     m = load("two_link", **{"beam1.elements": MAX_ELEMENTS})
     # beam1's nodes but the pinned one, and beam2's but the shared one
