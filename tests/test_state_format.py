@@ -228,8 +228,12 @@ def _mutate(data, edits):
 
 
 def _reseal(data):
-    """The same bytes with the checksum recomputed: what a forger can always do."""
+    """The same bytes with the payload length and the checksum made consistent again:
+    what a forger can always do, so that the payload parser itself meets the damage."""
     body = data[:-32] if len(data) > 32 else data
+    header = sf._HEADER.size
+    if len(body) >= header:
+        body = body[:header - 8] + struct.pack("<Q", len(body) - header) + body[header:]
     return body + hashlib.sha256(body).digest()
 
 
