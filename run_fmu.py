@@ -13,9 +13,23 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+from blas_threads import single_thread_blas
+
+single_thread_blas()  # before numpy loads BLAS, here and in the FMU's model
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
+
+
+def start_values(items, model_description):
+    """``--set NAME=VALUE`` items typed by the FMU's own variables (Real, Integer,
+    Boolean, String), as sweeps type theirs: a name the FMU does not have, or a value
+    of the wrong type, is an error that says so before anything runs."""
+    from sweeps.spec import parse_assignment, resolve_values
+    pairs = dict(parse_assignment(item, form="NAME=VALUE, e.g. --set beam1.EI=2e3")
+                 for item in items)
+    return resolve_values(pairs, model_description)
 
 
 def main(argv=None):
@@ -31,23 +45,25 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     import fmpy
-    sys.path.insert(0, str(ROOT))
-    from model.cli import parse_settings
-    from model.plotting import plot_run
     from sweeps import read_input_csv
 
     if not Path(args.fmu).is_file():
         print(f"run_fmu: {args.fmu} does not exist; build it with python build_fmu.py",
               file=sys.stderr)
         return 1
-    signals = read_input_csv(args.input) if args.input else None
     md = fmpy.read_model_description(args.fmu)
+    try:
+        values = start_values(args.set, md)
+        signals = read_input_csv(args.input) if args.input else None
+    except (ValueError, OSError) as exc:  # SpecError is a ValueError
+        print(f"run_fmu: {exc}", file=sys.stderr)
+        return 1
     step = args.step or (float(md.defaultExperiment.stepSize) if md.defaultExperiment else None)
     messages = []
     start = time.perf_counter()
     try:
         result = fmpy.simulate_fmu(args.fmu, stop_time=args.stop_time, output_interval=step,
-                                   start_values=parse_settings(args.set), input=signals,
+                                   start_values=values, input=signals,
                                    debug_logging=True,
                                    logger=lambda *a: messages.append(a[4].decode()))
     except Exception as exc:  # FMPy raises on fmi2Error; the FMU logged why
@@ -76,6 +92,7 @@ def main(argv=None):
                 f.write(",".join(repr(float(v)) for v in row) + "\n")
         print(f"wrote {args.out}")
     if args.plot:
+        from model.plotting import plot_run  # after the run: the FMU loads its own model
         plot_run(args.plot, md.modelName, t, columns)
         print(f"wrote {args.plot}")
     return 0

@@ -15,18 +15,17 @@ The CSV has, per case: case, the parameters, status (ok/failed), message, and
 <output>.min, .max, .final for each output, energy.error and wall_time.
 The same sweep from Python: ``from sweeps import run_sweep``.
 """
+import argparse
 import os
-
-# small dense algebra in the FMU: single-threaded BLAS is much faster on few cores
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-import argparse  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import sys
+import time
+from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from blas_threads import single_thread_blas  # noqa: E402
+
+single_thread_blas()  # before numpy loads BLAS, here and in the FMU's model
 
 from sweeps import (BACKENDS, SpecError, plot_summary, read_cases_csv, read_input_csv,  # noqa: E402
                     run_sweep, write_series_csv, write_table)

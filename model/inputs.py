@@ -8,23 +8,7 @@ time; a hub angle follows angle + rate t + acceleration t^2 / 2 from the
 segment start, with rate and acceleration from their columns when given, else
 the slope of the interpolated angle and zero.
 """
-import csv
-
 import numpy as np
-
-
-def read_columns(path):
-    """The columns of a CSV of signals, by name (a ``time`` column required)."""
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        header = [h.strip() for h in next(reader)]
-        rows = [[float(x) for x in row] for row in reader if row]
-    if "time" not in header:
-        raise ValueError(f"{path}: no 'time' column (columns: {', '.join(header)})")
-    if not rows:
-        raise ValueError(f"{path}: no rows")
-    data = np.array(rows, dtype=float).reshape(-1, len(header))
-    return {h: data[:, i] for i, h in enumerate(header)}
 
 
 class InputSignals:
@@ -42,6 +26,10 @@ class InputSignals:
 
     @classmethod
     def from_csv(cls, path):
+        # the signal file format is shared with the FMU clients (run_fmu.py, sweeps), so
+        # its reader lives beside them at the project's top level; imported here, on use,
+        # because the FMU carries only this package and never reads a CSV
+        from signal_csv import read_columns
         columns = read_columns(path)
         return cls(columns.pop("time"), columns, source=str(path))
 

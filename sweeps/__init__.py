@@ -18,7 +18,8 @@ import time
 from .backends import BACKENDS, run_backend
 from .results import (SweepResult, build_result, failure_report, plot_summary, read_csv,
                       read_npz, write_csv, write_npz, write_series_csv, write_table)
-from .runner import FMURunner, Settings, make_settings, read_input_csv
+from .runner import FMURunner, Settings, make_settings
+from .signals import read_input_csv
 from .spec import (SpecError, build_grid, combine, parse_spec, read_cases_csv, resolve_params,
                    resolve_values)
 

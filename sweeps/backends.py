@@ -16,12 +16,11 @@ from __future__ import annotations
 import contextlib
 import os
 
+from blas_threads import SINGLE_THREAD, single_thread_blas
+
 from .runner import FMUBlob, cached_runner, empty_result
 
 BACKENDS = ("serial", "processes", "dask")
-
-#: small dense algebra in the model: multithreaded BLAS only slows it down on few cores
-_SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def run_serial(fmu_path, cases, settings, callback=None, **_):
@@ -59,10 +58,12 @@ def _process_case(case):
 
 
 @contextlib.contextmanager
-def _environment(extra):
-    saved = {k: os.environ.get(k) for k in extra}
-    for k, v in extra.items():
-        os.environ.setdefault(k, v)
+def _single_thread_workers():
+    """BLAS in one thread in the processes started inside (each loads it with numpy when
+    it starts); this process's own environment is restored afterwards. Dask's nanny
+    sets the same variables for its workers by default."""
+    saved = {k: os.environ.get(k) for k in SINGLE_THREAD}
+    single_thread_blas()
     try:
         yield
     finally:
@@ -80,7 +81,7 @@ def run_processes(fmu_path, cases, settings, workers=None, callback=None, **_):
     from concurrent.futures.process import BrokenProcessPool
 
     workers = max(1, min(workers or os.cpu_count() or 1, len(cases)))
-    with _environment(_SINGLE_THREAD_ENV):
+    with _single_thread_workers():
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_process,
                                  initargs=(os.path.abspath(fmu_path), settings)) as pool:

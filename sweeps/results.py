@@ -64,11 +64,6 @@ class SweepResult:
     def failure_report(self):
         return failure_report(self)
 
-    def to_records(self):
-        """The table as a numpy structured array (for pandas: ``pd.DataFrame(r)``)."""
-        cols = [self.column(c) for c in self.columns]
-        return np.rec.fromarrays(cols, names=self.columns)
-
 
 def build_result(results, parameters, outputs, keep_series=False, info=None):
     """A :class:`SweepResult` from the runner's result dicts (in case order)."""

@@ -23,11 +23,12 @@ import shutil
 import tempfile
 import threading
 import time
-from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .fmi import fmi2_callbacks
 
 #: outputs recorded in addition to the requested ones, to compute ``energy.error``
 ENERGY_BALANCE = ("energy.total", "energy.input_work", "energy.dissipated")
@@ -94,20 +95,6 @@ def make_settings(model_description, outputs=None, t_end=None, start_time=None,
                     input=input, keep_series=keep_series)
 
 
-def read_input_csv(path):
-    """Input signals for FMPy from a CSV: a ``time`` column and one column per FMU input
-    (a repeated time is a jump)."""
-    from model.inputs import read_columns
-    columns = read_columns(path)
-    order = ["time"] + [h for h in columns if h != "time"]
-    signals = np.zeros(len(columns["time"]), dtype=[(h, np.float64) for h in order])
-    for h in order:
-        signals[h] = columns[h]
-    if np.any(np.diff(signals["time"]) < 0):
-        raise ValueError(f"{path}: the time column must not decrease")
-    return signals
-
-
 def empty_result(index, values):
     return {"case": index, "values": dict(values), "status": "failed", "message": "",
             "summary": {}, "series": None, "wall_time": float("nan"),
@@ -133,28 +120,13 @@ class FMURunner:
         self.instantiations = 0
         self.resets = 0
         self.abandoned = 0
-        self._callbacks = self._make_callbacks()
+        self._callbacks = fmi2_callbacks(self._log)
         self._lock = threading.Lock()
         self._instantiate()
 
     # -- instance ---------------------------------------------------------
-    def _make_callbacks(self):
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
-
-        def logger(env, instance, status, category, message):
-            self.log.append((int(status), category.decode("utf-8", "replace") if category else "",
-                             message.decode("utf-8", "replace") if message else ""))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(callbacks))  # formats the variadic message in C
-        self._logger = logger  # keep the Python callable alive with the ctypes callback
-        return callbacks
+    def _log(self, instance, status, category, message):
+        self.log.append((status, category, message))
 
     def _instantiate(self):
         from fmpy.fmi2 import FMU2Slave

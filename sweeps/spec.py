@@ -118,11 +118,12 @@ def _parse_range(text, kind, name):
     return values
 
 
-def parse_assignment(item):
-    """``NAME=SPEC`` -> (name, spec text)."""
+def parse_assignment(item, form="NAME=SPEC, e.g. beam1.EI=1e2:1e4:9:log"):
+    """``NAME=SPEC`` (or ``NAME=VALUE``) -> (name, text); ``form`` is what the error
+    message asks for instead."""
     name, sep, spec = item.partition("=")
     if not sep or not name.strip():
-        raise SpecError(f"'{item}': expected NAME=SPEC, e.g. beam1.EI=1e2:1e4:9:log")
+        raise SpecError(f"'{item}': expected {form}")
     return name.strip(), spec.strip()
 
 

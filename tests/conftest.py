@@ -1,7 +1,6 @@
-import os
+from blas_threads import single_thread_blas
 
-# small dense algebra (eigenproblems, Newton steps): BLAS threads only contend
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+single_thread_blas()  # before numpy loads BLAS; the FMUs' child processes inherit it
 
 import copy
 from pathlib import Path

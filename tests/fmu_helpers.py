@@ -4,7 +4,6 @@ import atexit
 import shutil
 import sys
 import tempfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
@@ -14,10 +13,10 @@ SCENES = ROOT / "scenes"
 sys.path.insert(0, str(ROOT))  # build_fmu.py and examples/ are not part of the installed package
 
 import build_fmu  # noqa: E402
-from fmpy import calloc, extract, free, read_model_description  # noqa: E402
+from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from sweeps.fmi import fmi2_callbacks  # noqa: E402
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -57,30 +56,20 @@ def unpacked(path):
 _LOGS = {}  # instance name -> message list of the Slave of that name
 
 
-def _log(env, instance, status, category, message):
-    name = instance.decode(errors="replace") if instance else ""
-    _LOGS.setdefault(name, []).append(
-        (status, category.decode(errors="replace") if category else "",
-         message.decode(errors="replace") if message else ""))
+def _log(instance, status, category, message):
+    _LOGS.setdefault(instance, []).append((status, category, message))
 
 
 # FMPy's native proxy that formats the printf-style message keeps one global Python logger:
 # the last one registered gets every message of every instance. So each Slave registers
 # fresh callbacks (kept alive here) with the same logger, which routes by instance name;
 # this also takes the proxy back from a simulate_fmu(logger=...) whose logger is gone.
-_LOGGER = fmi2CallbackLoggerTYPE(_log)
 _KEEP = []
 
 
 def _callbacks():
-    cb = fmi2CallbackFunctions()
-    cb.logger = _LOGGER
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    from fmpy.logging import addLoggerProxy
-    addLoggerProxy(byref(cb))
-    _KEEP.append(cb)
-    return cb
+    _KEEP.append(fmi2_callbacks(_log))
+    return _KEEP[-1]
 
 
 def reclaim_logger():

@@ -19,6 +19,7 @@ from fmpy.validation import validate_fmu
 import model
 from model.parameters import model_parameters
 from fmu_helpers import CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path, run_loop
+from blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 PY = sys.executable
@@ -362,7 +363,7 @@ CHILD = textwrap.dedent("""
 
 def _run_child(script, fmu, cwd, cache):
     env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(cache), "OPENBLAS_NUM_THREADS": "1"}
+           "XDG_CACHE_HOME": str(cache), **SINGLE_THREAD}
     r = subprocess.run([PY, str(script), str(fmu)], cwd=cwd, env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -13,6 +13,7 @@ import pytest
 
 import model
 from fmu_helpers import CHILD_CACHE, ROOT, SCENES, fmu_path
+from blas_threads import SINGLE_THREAD
 
 HARNESS = ROOT / "tests" / "native" / "fmu_harness.c"
 
@@ -40,7 +41,7 @@ def test_c_host_runs_the_fmu(tmp_path):
     site = sysconfig.get_paths()["purelib"]  # this venv's packages (numpy, numba, pythonfmu)
     env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": os.environ.get("HOME", "/tmp"),
            "LD_PRELOAD": str(_libpython()), "PYTHONHOME": sys.base_prefix, "PYTHONPATH": site,
-           "OPENBLAS_NUM_THREADS": "1"}
+           **SINGLE_THREAD}
     env["XDG_CACHE_HOME"] = str(CHILD_CACHE)  # shared with the clean-environment test
     r = subprocess.run([str(exe), str(unzip), "two_link", md.guid, "500", "0.001"] +
                        [str(vr[n]) for n in names], cwd=tmp_path, env=env, capture_output=True,
