@@ -8,28 +8,34 @@ double pendulum over 1 s. The tests assert bounds on the same quantities.
 
     python benchmarks/conservation.py
 """
-import sys
 import time
-from pathlib import Path
 
-import numpy as np
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+import numpy as np  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-
-import model  # noqa: E402
-from conftest import from_dict, load  # noqa: E402
-from test_conservation import FLOATING, momenta, spin_and_shake  # noqa: E402
-from test_rigid_limit import tip_error  # noqa: E402
+import model
+from _setup import ROOT, load
+from model.diagnostics import momenta, rigid_double_pendulum, spin_and_shake
 
 PAPER = {"bending": "paper", "mass_matrix": "consistent"}
+
+
+def rigid_limit_distance(scale, dt):
+    """Largest distance over 1 s of the beam2 tip of two_link, with EI and EA times
+    ``scale``, from the rigid double pendulum of two uniform rods."""
+    m = load(**{f"{b}.{k}": v * scale for b in ("beam1", "beam2")
+                for k, v in (("EI", 1e3), ("EA", 2.5e6))})
+    times, rows, sim = model.simulate(m, 1.0, dt=dt, interval=1e-3)
+    x, y = rigid_double_pendulum(times, 0.0, np.radians(15.0))
+    tip = rows[:, [sim.output_index[n] for n in ("beam2.tip.x", "beam2.tip.y")]]
+    return float(np.max(np.hypot(tip[:, 0] - x, tip[:, 1] - y)))
 
 
 def main():
     print("two_link, 2 s: max |E - E0| / E0")
     for method, dt in (("rk4", 2.5e-4), ("verlet", 1e-4), ("dopri5", None), ("genalpha", 2.5e-4)):
         for variant, overrides in (("default", {}), ("paper", PAPER)):
-            m = load("two_link", **overrides)
+            m = load(**overrides)
             kw = {} if dt is None else {"dt": dt}
             model.simulate(m, 0.01, method=method, **kw)  # compiled code loaded
             best = np.inf
@@ -43,17 +49,18 @@ def main():
                   f"steps {sim.steps:6d}  evaluations {sim.evaluations}")
     print("free network, 1 s: momentum drift")
     for method, dt in (("verlet", 2e-4), ("rk4", 5e-5)):
-        m = from_dict(FLOATING)
+        m = load(scene=ROOT / "scenes" / "free_network.toml")
         sim = model.Simulation(m, method=method, dt=dt)
         spin_and_shake(m, sim)
-        P0, L0 = momenta(m, sim)
+        P0, L0 = momenta(m, sim.state)
         for k in range(1, 201):
             sim.advance(k * 5e-3)
-        P, L = momenta(m, sim)
+        P, L = momenta(m, sim.state)
         print(f"  {method:8s} |dP| {np.max(np.abs(P - P0)):.1e} (|P| {np.linalg.norm(P0):.3g})"
               f"  |dL|/|L| {abs(L - L0) / abs(L0):.1e}")
     print(f"rigid limit, 1 s: beam2 tip from the rigid double pendulum: EI, EA x100 "
-          f"{tip_error(100.0, 2.5e-5):.2e} m, the paper's beams {tip_error(1.0, 2.5e-4):.2e} m")
+          f"{rigid_limit_distance(100.0, 2.5e-5):.2e} m, the paper's beams "
+          f"{rigid_limit_distance(1.0, 2.5e-4):.2e} m")
 
 
 if __name__ == "__main__":

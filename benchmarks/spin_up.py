@@ -14,14 +14,14 @@ elements, for each Omega).
 """
 import argparse
 import time
-from pathlib import Path
 
-import numpy as np
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+import numpy as np  # noqa: E402
 
 import model
+from _setup import ROOT
 from model.profiles import spin_up
 
-ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {"default": {}, "paper": {"bending": "paper", "mass_matrix": "consistent"},
             "chord": {"axial": "chord"}}
 DT_16 = 8e-5  # the scene's RK4 step at 16 elements; scaled with the element length

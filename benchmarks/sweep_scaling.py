@@ -43,12 +43,10 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
+from _setup import ROOT
 from sweeps import (make_cases, make_settings, read_csv, read_npz, run_sweep,  # noqa: E402
                     write_csv, write_npz, write_series_csv)
 from sweeps.backends import run_backend  # noqa: E402

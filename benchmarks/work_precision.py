@@ -23,16 +23,16 @@ compare them within one run of this script.
 import argparse
 import math
 import time
-from pathlib import Path
 
-import numpy as np
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+import numpy as np  # noqa: E402
 
 import model
+from _setup import ROOT, limit
 from model.integrators import METHODS
 from model.profiles import spin_up
 from model.stability import omega_max
 
-ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 PAPER = {"bending": "paper", "mass_matrix": "consistent"}
 
@@ -77,22 +77,18 @@ def distance(a, b):
     return float(np.max(np.linalg.norm(a - b, axis=1)))
 
 
-def rk4_limit(m):
-    sim = model.Simulation(m)
-    return METHODS["rk4"].stability_bound / omega_max(m, sim.work, sim.state)
-
-
-def configurations(limit, quick):
-    """(method, dt, options, label) around the explicit stability limit."""
+def configurations(m, quick):
+    """(method, dt, options, label) around the explicit stability limits of model m."""
+    rk4, verlet = limit(m, "rk4"), limit(m, "verlet")
     fractions = (0.9, 0.3) if quick else (0.9, 0.5, 0.25, 0.1)
-    configs = [("rk4", f * limit, {}, f"{f:g} x limit") for f in fractions]
-    configs += [("verlet", f * limit * 2.0 / 2.828, {}, f"{f:g} x limit") for f in fractions]
+    configs = [("rk4", f * rk4, {}, f"{f:g} x limit") for f in fractions]
+    configs += [("verlet", f * verlet, {}, f"{f:g} x limit") for f in fractions]
     tolerances = (1e-4, 1e-7) if quick else (1e-3, 1e-5, 1e-7, 1e-9)
     configs += [("dopri5", 0.0, {"rtol": tol, "atol": tol * 1e-3}, f"rtol {tol:g}")
                 for tol in tolerances]
     if "genalpha" in METHODS:
         multiples = (3, 30) if quick else (1, 3, 10, 30, 100)
-        configs += [("genalpha", k * limit, {"rho_inf": 0.8}, f"{k} x RK4 limit")
+        configs += [("genalpha", k * rk4, {"rho_inf": 0.8}, f"{k} x RK4 limit")
                     for k in multiples]
     return configs
 
@@ -100,7 +96,7 @@ def configurations(limit, quick):
 def warm_up(case, quick):
     """Compile (or load) every method's loop once, so that no timing includes it."""
     m = case.model(4)
-    for method, dt, options, _ in configurations(rk4_limit(m), quick):
+    for method, dt, options, _ in configurations(m, quick):
         case.t_end, t_end = 2e-3, case.t_end
         try:
             case.run(m, method, dt, **options)
@@ -111,7 +107,7 @@ def warm_up(case, quick):
 def sweep(case, meshes, quick):
     warm_up(case, quick)
     ref_model = case.model(64)
-    ref_dt = 0.25 * rk4_limit(ref_model)
+    ref_dt = 0.25 * limit(ref_model)
     reference, ref_wall, _ = case.run(ref_model, "rk4", ref_dt)
     print(f"\n== {case.name}: reference 64 elements, rk4 dt = {ref_dt:.3g} s "
           f"({ref_wall:.1f} s wall)")
@@ -120,13 +116,13 @@ def sweep(case, meshes, quick):
     for n in meshes:
         for variant, overrides in (("default", {}), ("paper", PAPER)):
             m = case.model(n, **overrides)
-            limit = rk4_limit(m)
-            fine, _, _ = case.run(m, "rk4", limit / 16)
+            rk4 = limit(m)
+            fine, _, _ = case.run(m, "rk4", rk4 / 16)
             space = distance(fine, reference)
-            mesh_rows.append((variant, n, limit, space))
+            mesh_rows.append((variant, n, rk4, space))
             if variant != "default":
                 continue
-            for method, dt, options, label in configurations(limit, quick):
+            for method, dt, options, label in configurations(m, quick):
                 try:
                     path, wall, sim = case.run(m, method, dt, **options)
                 except model.DivergenceError:
@@ -182,10 +178,10 @@ def stability_table(quick):
             m = case.model(n, **{"beam1.EA": 1e3 * ratio, "beam2.EA": 1e3 * ratio})
             sim = model.Simulation(m)
             w = omega_max(m, sim.work, sim.state)
-            measured = {meth: measured_limit(case, m, meth, METHODS[meth].stability_bound / w)
-                        for meth in ("rk4", "verlet")}
-            print(f"{n:8d} {ratio:8g} {w:10.4g} {2.828 / w:9.3g} {measured['rk4']:9.3g} "
-                  f"{2.0 / w:10.3g} {measured['verlet']:11.3g}")
+            est = {meth: METHODS[meth].stability_bound / w for meth in ("rk4", "verlet")}
+            measured = {meth: measured_limit(case, m, meth, est[meth]) for meth in est}
+            print(f"{n:8d} {ratio:8g} {w:10.4g} {est['rk4']:9.3g} {measured['rk4']:9.3g} "
+                  f"{est['verlet']:10.3g} {measured['verlet']:11.3g}")
 
 
 def measured_limit(case, m, method, estimate):
@@ -249,8 +245,8 @@ def main():
         all_rows[case.name], all_mesh[case.name] = rows, mesh_rows
         print(f"\n-- {case.name}: space error of the tip (same mesh, tiny step) vs the reference")
         print(f"{'variant':8s} {'elements':>8s} {'rk4 limit [s]':>14s} {'space error [m]':>16s}")
-        for variant, n, limit, space in mesh_rows:
-            print(f"{variant:8s} {n:8d} {limit:14.3g} {space:16.3g}")
+        for variant, n, rk4, space in mesh_rows:
+            print(f"{variant:8s} {n:8d} {rk4:14.3g} {space:16.3g}")
     settings_table(all_rows)
     stability_table(args.quick)
     plots(all_rows, all_mesh)

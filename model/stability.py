@@ -59,3 +59,12 @@ def stable_step(integrator, omega, damping=0.0):
     if damping > 0:
         limit = min(limit, integrator.real_stability_bound / (damping * omega ** 2))
     return limit
+
+
+def step_limit(model, integrator, work, state):
+    """Largest stable fixed step of ``integrator`` (an Integrator class or instance) for
+    ``model`` linearised at ``state``, with the model's largest beam damping: the
+    limit that the automatic step takes SAFETY of, for tests and benchmarks that
+    place their steps relative to it."""
+    omega = omega_max(model, work, state)
+    return stable_step(integrator, omega, float(np.max(model.arrays.beam_damp)))

@@ -1,36 +1,10 @@
 """Rigid limit: with EI and EA scaled up 100 times, two_link follows the rigid
 double pendulum of two uniform rods (exact equations, integrated by scipy)."""
 import numpy as np
-from scipy.integrate import solve_ivp
 
 import model
 from conftest import load
-
-M1 = M2 = 5.0
-L1 = L2 = 1.0
-G = 9.81
-
-
-def rigid_double_pendulum(t_eval, th1, th2):
-    """Two uniform rods, the first pinned at its top; angles from the downward
-    vertical. Lagrange's equations with rod inertias m L^2 / 3 (about the pin)
-    and m L^2 / 12 (about the centre)."""
-    def rhs(t, y):
-        a, b, wa, wb = y
-        c, s = np.cos(a - b), np.sin(a - b)
-        M = np.array([[(M1 / 3 + M2) * L1 ** 2, M2 * L1 * L2 / 2 * c],
-                      [M2 * L1 * L2 / 2 * c, M2 * L2 ** 2 / 3]])
-        f = np.array([-M2 * L1 * L2 / 2 * s * wb ** 2 - (M1 / 2 + M2) * G * L1 * np.sin(a),
-                      M2 * L1 * L2 / 2 * s * wa ** 2 - M2 * G * L2 / 2 * np.sin(b)])
-        return [wa, wb, *np.linalg.solve(M, f)]
-
-    sol = solve_ivp(rhs, (0, t_eval[-1]), [th1, th2, 0.0, 0.0], t_eval=t_eval,
-                    rtol=1e-10, atol=1e-12, method="DOP853")
-    a, b = sol.y[0], sol.y[1]
-    x = L1 * np.sin(a) + L2 * np.sin(b)
-    y = -L1 * np.cos(a) - L2 * np.cos(b)
-    return x, y
-
+from model.diagnostics import rigid_double_pendulum
 
 def tip_error(scale, dt):
     m = load("two_link", **{"beam1.EI": 1e3 * scale, "beam2.EI": 1e3 * scale,

@@ -1,0 +1,81 @@
+"""Part ``eval``: the cost of one evaluation (forces + mass solve).
+
+Inside the compiled fixed-step loops (RK4 and Verlet, called through their
+compiled entry points), at 8 and 32 elements per beam, for the paper's
+discretisation (three-point slopes, consistent mass, chord axial measure) and the
+default one (five-point slopes, Hermite mass, stretch); and one
+``kernels.evaluate`` called from Python. Times are the CPU time of the working
+thread (the wall time is noted beside it).
+"""
+import time
+
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+import model
+from _setup import DISCRETISATIONS, limit, load
+from _timing import best_cpu_of
+from model.compiled import entry_point
+from model.integrators.rk4 import rk4_loop
+from model.integrators.verlet import verlet_loop
+from model.kernels import evaluate
+
+TARGET_US = {8: 1.5, 32: 2.7}  # 1.5x and ~1.5x a prototype's 1.0 and 1.8 us
+
+
+def loop_cost(m, loop_fn, dt, target_seconds=0.05, repeats=7):
+    """Seconds per step of a compiled loop (best of repeats), and the steps per call."""
+    sim = model.Simulation(m, "rk4", dt)
+    A, W, u = m.arrays, sim.work, sim.u
+    y = sim.state
+    loop = entry_point(loop_fn, A, W, y, 1, 1.0, u)
+    t = time.perf_counter()
+    loop(A, W, y, 100, dt, u)
+    per = max((time.perf_counter() - t) / 100, 1e-8)
+    n = max(50, int(target_seconds / per))
+    y0 = y.copy()
+
+    def once():
+        y[:] = y0
+        return loop(A, W, y, n, dt, u)
+
+    cpu, wall, status = best_cpu_of(once, repeats)
+    if status != 0:
+        raise RuntimeError("the benchmark loop diverged")
+    return cpu / n, wall / n
+
+
+def python_evaluate_cost(m, repeats=7, n=20000):
+    """Seconds per kernels.evaluate called from Python through its compiled entry point."""
+    sim = model.Simulation(m, "rk4", 1e-4)
+    A, W, y, u = m.arrays, sim.work, sim.state, sim.u
+    q, v, phi = y[m.slice_q].copy(), y[m.slice_v].copy(), y[m.slice_phi].copy()
+    ev = entry_point(evaluate, A, W, 0.0, q, v, u, phi, False)
+
+    def once():
+        for _ in range(n):
+            ev(A, W, 0.0, q, v, u, phi, False)
+
+    cpu, _, _ = best_cpu_of(once, repeats)
+    return cpu / n
+
+
+def run(table, args, workdir):
+    quick = args.quick
+    repeats = 3 if quick else 15
+    out = {}
+    for el in (8, 32):
+        for disc in DISCRETISATIONS:
+            m = load(el, disc)
+            dt = 0.5 * limit(m)
+            rk4, rk4_wall = loop_cost(m, rk4_loop, dt, repeats=repeats)
+            verlet, _ = loop_cost(m, verlet_loop, 0.5 * limit(m, "verlet"), repeats=repeats)
+            py = python_evaluate_cost(m, repeats=repeats, n=5000 if quick else 20000)
+            us = rk4 / 4 * 1e6
+            out[(el, disc)] = us
+            target = TARGET_US[el]
+            table.add("eval", f"RK4 loop, {el} el/beam, {disc}", us, "us/eval",
+                      f"target <= {target} ({'met' if us <= target else 'MISSED'}); "
+                      f"wall {rk4_wall / 4 * 1e6:.3g}")
+            table.add("eval", f"Verlet loop, {el} el/beam, {disc}", verlet * 1e6, "us/eval")
+            table.add("eval", f"evaluate() from Python, {el} el/beam, {disc}", py * 1e6,
+                      "us/call", "one call through the entry point")
+    return out
