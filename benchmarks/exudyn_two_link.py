@@ -1,4 +1,4 @@
-"""The two_link scene (scenes/two_link.toml, METHOD.md) in Exudyn, for benchmarks only.
+"""The two_link scene (scenes/two_link.toml, docs/method.md §15) in Exudyn, for benchmarks only.
 
 Exudyn (C++ flexible multibody, ``pip install exudyn``, benchmark-only extra) models
 each beam with ``ObjectANCFCable2D`` elements (nodes ``NodePoint2DSlope1``: position
