@@ -18,7 +18,7 @@ from model.integrators.rk4 import rk4_loop
 from model.integrators.verlet import verlet_loop
 from model.kernels import evaluate
 
-TARGET_US = {8: 1.5, 32: 2.7}  # 1.5x and ~1.5x a prototype's 1.0 and 1.8 us
+TARGET_US = {8: 1.5, 32: 2.7}  # us per evaluation at 8 and 32 elements per beam
 
 
 def loop_cost(m, loop_fn, dt, target_seconds=0.05, repeats=7):

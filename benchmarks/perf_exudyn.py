@@ -152,7 +152,7 @@ def run(table, args, workdir):
         series = (c["disc"], c["method"], c.get("factor"), c.get("dt"),
                   tuple(sorted(c.get("options", {}).items())))
         if series in done or (c["disc"] == "paper" and c["el"] > 8):
-            continue  # the paper's chord measure converges to another solution (docs/method.md §6)
+            continue  # the paper's chord measure converges elsewhere (docs/method.md §6)
         try:
             t, tip, wall, dt = run_ours(c)
             err = tip_error(t, tip, ref)

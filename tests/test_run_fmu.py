@@ -43,3 +43,37 @@ def test_run_fmu_with_an_input_file(tmp_path):
         rows = list(csv.reader(f))
     work = float(rows[-1][rows[0].index("energy.input_work")])
     assert work > 0.1
+
+
+def test_run_fmu_types_values_from_the_model_description(tmp_path):
+    """An Integer, a String and a Real parameter, each set from text: the FMU's own
+    variable types decide, so the run takes them (8 elements: 17 nodes of output)."""
+    out = tmp_path / "r.csv"
+    proc = run(str(fmu_path("two_link")), "--stop-time", "0.05", "--out", str(out),
+               "--set", "beam1.elements=8", "--set", "solver.method=verlet",
+               "--set", "solver.dt=1e-4", "--set", "gravity=9")
+    assert proc.returncode == 0, proc.stderr
+    assert "simulated 0 to 0.05 s in 50 steps" in proc.stdout
+
+
+def test_run_fmu_refuses_a_value_of_the_wrong_type_before_running():
+    proc = run(str(fmu_path("two_link")), "--set", "beam1.elements=4.5")
+    assert proc.returncode == 1
+    assert "beam1.elements: '4.5' is not an integer (Integer parameter)" in proc.stderr
+    assert "Traceback" not in proc.stderr and "simulated" not in proc.stdout
+
+
+def test_run_fmu_names_the_closest_variables_for_an_unknown_name():
+    proc = run(str(fmu_path("two_link")), "--set", "beam1.EJ=2e3")
+    assert proc.returncode == 1
+    assert "'beam1.EJ' is not a parameter or input" in proc.stderr
+    assert "Did you mean beam1.EI" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_run_fmu_reports_a_malformed_input_file(tmp_path):
+    signals = tmp_path / "in.csv"
+    signals.write_text("time,joint1.torque\n0,10\n0.5,ten\n")
+    proc = run(str(fmu_path("two_link_torque")), "--input", str(signals))
+    assert proc.returncode == 1
+    assert "line 3, column 'joint1.torque': 'ten' is not a number" in proc.stderr
+    assert "Traceback" not in proc.stderr
