@@ -14,7 +14,8 @@ import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
 import model
-from _setup import ROOT, load
+from _models import load
+from _setup import ROOT
 from model.diagnostics import momenta, rigid_double_pendulum, spin_and_shake
 
 PAPER = {"bending": "paper", "mass_matrix": "consistent"}

@@ -9,7 +9,8 @@ import subprocess
 from pathlib import Path
 
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
-from _setup import PYTHON, ROOT, SCENE, two_link_fmu
+from _models import SCENE, two_link_fmu
+from _setup import PYTHON, ROOT
 
 COMPILE_PROBE = r'''
 import json, sys, time

@@ -11,7 +11,7 @@ import time
 
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import model
-from _setup import DISCRETISATIONS, limit, load
+from _models import DISCRETISATIONS, limit, load
 from _timing import best_cpu_of
 from model.compiled import entry_point
 from model.integrators.rk4 import rk4_loop

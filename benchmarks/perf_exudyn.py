@@ -11,7 +11,8 @@ import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
 import model
-from _setup import CLOCK, DISCRETISATIONS, METHODS, TIP, limit, load, two_link_fmu, warm_up
+from _models import DISCRETISATIONS, METHODS, TIP, limit, load, two_link_fmu, warm_up
+from _setup import CLOCK
 
 TOLERANCES = (1e-3, 1e-4, 1e-5)
 

@@ -13,7 +13,8 @@ import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
 import model
-from _setup import CLOCK, ROOT, load, two_link_fmu
+from _models import load, two_link_fmu
+from _setup import CLOCK, ROOT
 from _timing import best_of
 
 TRIVIAL_SLAVE = '''

@@ -8,7 +8,8 @@ from pathlib import Path
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
-from _setup import DISCRETISATIONS, ROOT, limit, load
+from _models import DISCRETISATIONS, limit, load
+from _setup import ROOT
 from perf_evaluation import loop_cost
 from model.integrators.rk4 import rk4_loop
 from model.stability import SAFETY

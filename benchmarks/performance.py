@@ -13,7 +13,7 @@ time. Every time is the best of several repeats, every ratio between times measu
 in the same run, interleaved.
 
 Parts (``benchmarks/perf_<module>.py``; the environment is set up once, in
-``benchmarks/_setup.py``):
+``benchmarks/_setup.py``, and the models they share are in ``benchmarks/_models.py``):
 
 - ``eval`` (perf_evaluation): one evaluation inside the compiled RK4 and Verlet
   loops and from Python, 8 and 32 elements per beam, both discretisations;

@@ -28,7 +28,8 @@ import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
 import model
-from _setup import ROOT, limit
+from _models import limit
+from _setup import ROOT
 from model.integrators import METHODS
 from model.profiles import spin_up
 from model.stability import omega_max
