@@ -1,12 +1,12 @@
 """Parameters: the names users set (``--set``, FMU start values, sweeps), their
 units, and how they map onto the scene's TOML tables.
 
-``gravity``, ``axial``, ``mass_matrix``, ``bending``, ``solver.method``, ``solver.dt``,
-``solver.rtol``, ``solver.atol``, ``solver.rho_inf``;
-per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``, ``.damping``,
-``.elements``; per joint ``<joint>.angle0`` (not for a joint that closes a loop:
-the loop sets its angle), per spring joint ``.stiffness``, ``.damping``,
-``.rest_angle``, per motion joint ``.hub_radius``.
+They are the scene keys :mod:`model.schema` marks as parameters: ``gravity``,
+``axial``, ``mass_matrix``, ``bending`` and the ``[solver]`` keys as
+``solver.<key>``; per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``,
+``.damping``, ``.elements``; per joint ``<joint>.angle0`` (not for a joint that
+closes a loop: the loop sets its angle), and the keys of its type (spring:
+``.stiffness``, ``.damping``, ``.rest_angle``; motion: ``.hub_radius``).
 
 A parameter replaces the scene key it stands for (``<beam>.mass`` replaces a
 ``mass_per_length``, ``<joint>.angle0`` an ``angle0_deg``); the scene is then
@@ -15,8 +15,11 @@ validated as a whole, so a bad value is reported exactly like a bad file entry.
 import difflib
 from dataclasses import dataclass
 
-from .integrators import METHODS
-from .scene import AXIAL_MEASURES, BENDING_MEASURES, JOINT_KEYS_BY_TYPE, MASS_MATRICES, SceneError
+from .errors import SceneError, printable, show
+from .schema import BEAM, SCENE, SOLVER, joint_section
+
+# The sections of scene-wide parameters and the prefix of their names.
+_GLOBAL = (("", SCENE), ("solver.", SOLVER))
 
 
 @dataclass(frozen=True)
@@ -28,109 +31,100 @@ class Parameter:
     description: str
 
 
-GLOBAL = {
-    "gravity": ("Real", "m/s2", "gravitational acceleration, along -Y"),
-    "axial": ("String", "", "axial strain measure: " + " or ".join(f"'{a}'" for a in AXIAL_MEASURES)
-              + " ('stretch': true element lengths; 'chord': the paper's projection on the chord)"),
-    "mass_matrix": ("String", "", "mass matrix: " + ", ".join(f"'{m}'" for m in MASS_MATRICES)),
-    "bending": ("String", "", "slope stencils of the bending energy: "
-                + " or ".join(f"'{b}'" for b in BENDING_MEASURES)),
-    "solver.method": ("String", "", "integrator: " + ", ".join(f"'{m}'" for m in METHODS)),
-    "solver.dt": ("Real", "s", "largest internal integration step (0: automatic, from the "
-                               "highest natural frequency)"),
-    "solver.rtol": ("Real", "", "relative error tolerance of the adaptive method"),
-    "solver.atol": ("Real", "", "absolute error tolerance of the adaptive method"),
-    "solver.rho_inf": ("Real", "", "high-frequency spectral radius of the implicit method "
-                                   "(1: no numerical damping, 0: the most)"),
-}
-BEAM = {
-    "length": ("Real", "m", "length of {0}"),
-    "mass": ("Real", "kg", "mass of {0}"),
-    "EI": ("Real", "N.m2", "bending stiffness of {0}"),
-    "EA": ("Real", "N", "axial stiffness of {0}"),
-    "damping": ("Real", "s", "stiffness-proportional (Rayleigh) damping of {0}: a mode of "
-                             "frequency omega gets the damping ratio damping*omega/2"),
-    "elements": ("Integer", "", "number of finite elements of {0} (>= 2)"),
-}
-JOINT = {
-    "angle0": ("Real", "rad", "angle of joint {0} at t = 0 (beams straight)"),
-    "stiffness": ("Real", "N.m/rad", "rotational stiffness of spring joint {0}"),
-    "damping": ("Real", "N.m.s/rad", "rotational damping of spring joint {0}"),
-    "rest_angle": ("Real", "rad", "unloaded angle of spring joint {0}"),
-    "hub_radius": ("Real", "m", "radius of the hub of motion joint {0}"),
-}
-
-
 def model_parameters(model):
-    """The parameters of an assembled model, with their current values."""
+    """The parameters of an assembled model, with their current values: by
+    generation (see :mod:`model.schema`), then scene-wide, per beam, per joint."""
     scene = model.scene
-    params = [Parameter("gravity", *_typed(GLOBAL["gravity"], scene.gravity)),
-              Parameter("axial", *_typed(GLOBAL["axial"], scene.axial)),
-              Parameter("mass_matrix", *_typed(GLOBAL["mass_matrix"], scene.mass_matrix)),
-              Parameter("bending", *_typed(GLOBAL["bending"], scene.bending)),
-              Parameter("solver.method", *_typed(GLOBAL["solver.method"], scene.solver.method)),
-              Parameter("solver.dt", *_typed(GLOBAL["solver.dt"], scene.solver.dt)),
-              Parameter("solver.rtol", *_typed(GLOBAL["solver.rtol"], scene.solver.rtol)),
-              Parameter("solver.atol", *_typed(GLOBAL["solver.atol"], scene.solver.atol)),
-              Parameter("solver.rho_inf", *_typed(GLOBAL["solver.rho_inf"],
-                                                  scene.solver.rho_inf))]
+    listed = []  # (generation, Parameter)
+    for prefix, section in _GLOBAL:
+        owner = scene.solver if prefix else scene
+        for key in _parameter_keys(section):
+            listed.append((key.parameter, Parameter(
+                prefix + key.name, key.type, getattr(owner, key.name), key.unit, key.describe())))
     for b in scene.beams.values():
-        for key, spec in BEAM.items():
-            params.append(Parameter(f"{b.name}.{key}", *_typed(spec, getattr(b, key), b.name)))
+        for key in _parameter_keys(BEAM):
+            listed.append((key.parameter, Parameter(
+                f"{b.name}.{key.name}", key.type, getattr(b, key.name), key.unit,
+                key.describe(b.name))))
     A = model.arrays
     for k, j in enumerate(scene.joints.values()):
-        values = {"angle0": float(A.j_angle0[k]), "stiffness": j.stiffness,
-                  "damping": j.damping, "rest_angle": float(A.j_rest[k]),
-                  "hub_radius": j.hub_radius}
-        for key in _joint_keys(j.type):
-            if key == "angle0" and model.topology.closes_loop[k]:
+        # the angles as the model resolved them (a loop's angle, a rest angle from angle0)
+        resolved = {"angle0": float(A.j_angle0[k]), "rest_angle": float(A.j_rest[k])}
+        for key in _parameter_keys(joint_section(j.type)):
+            if key.name == "angle0" and model.topology.closes_loop[k]:
                 continue
-            params.append(Parameter(f"{j.name}.{key}", *_typed(JOINT[key], values[key], j.name)))
-    return params
+            value = resolved[key.name] if key.name in resolved else getattr(j, key.name)
+            listed.append((key.parameter, Parameter(
+                f"{j.name}.{key.name}", key.type, value, key.unit, key.describe(j.name))))
+    listed.sort(key=lambda entry: entry[0])  # stable: the order within a generation stays
+    return [p for _, p in listed]
 
 
-def _typed(spec, value, owner=""):
-    kind, unit, description = spec
-    return kind, value, unit, description.format(owner)
+def _parameter_keys(section):
+    return [k for k in section.keys if k.parameter]
 
 
-def _joint_keys(jtype):
-    return [k for k in JOINT if k in JOINT_KEYS_BY_TYPE[jtype]]
-
-
-def apply_overrides(raw: dict, overrides: dict):
+def apply_overrides(raw: dict, overrides: dict, source="<scene>"):
     """Set parameters on the raw scene tables (a dict parsed from TOML), in place."""
-    beams = raw.setdefault("beams", {})
-    joints = raw.setdefault("joints", {})
+    if not isinstance(overrides, dict):
+        raise SceneError(f"{source}: parameters must map names to values, got "
+                         f"{show(overrides)}.")
     for name, value in overrides.items():
-        head, _, key = name.rpartition(".")
-        if name in GLOBAL:
-            if head == "solver":
-                raw.setdefault("solver", {})[key] = value
-            else:
-                raw[name] = value
-        elif head in beams and key in BEAM:
-            table = beams[head]
-            if key == "mass":
-                table.pop("mass_per_length", None)
-            table[key] = value
-        elif head in joints and isinstance(joints[head], dict) and \
-                key in _joint_keys(joints[head].get("type", "free")):
-            table = joints[head]
-            table.pop(key + "_deg", None)
-            table[key] = value
-        else:
-            raise SceneError(_unknown_parameter(name, raw))
+        target = _target(raw, name)
+        if target is None:
+            raise SceneError(f"{source}: " + _unknown_parameter(name, raw))
+        table, section, key = target
+        if not isinstance(table, dict):
+            continue  # the scene's own table is malformed: validation says so
+        for alternative in section.keys:  # mass_per_length, angle0_deg, ...
+            if alternative.instead_of == key:
+                table.pop(alternative.name, None)
+        table[key] = value
+
+
+def _target(raw, name):
+    """(the table a parameter is set in, its section, its key), or None."""
+    if not isinstance(name, str):
+        return None
+    head, _, key = name.rpartition(".")
+    for prefix, section in _GLOBAL:
+        if head == prefix[:-1] and key in section and section[key].parameter:
+            return (raw.setdefault(head, {}) if head else raw), section, key
+    beams, joints = raw.get("beams"), raw.get("joints")
+    if isinstance(beams, dict) and head in beams and key in BEAM and BEAM[key].parameter:
+        return beams[head], BEAM, key
+    if isinstance(joints, dict) and isinstance(joints.get(head), dict):
+        section = _joint_section(joints[head])
+        if section is not None and key in section and section[key].parameter:
+            return joints[head], section, key
+    return None
+
+
+def _joint_section(table):
+    try:
+        return joint_section(table.get("type", "free"))
+    except (KeyError, TypeError):  # an unknown type: validation reports it
+        return None
+
+
+def scene_parameter_names(raw):
+    """The names of the parameters a raw scene has."""
+    known = [prefix + k.name for prefix, section in _GLOBAL for k in _parameter_keys(section)]
+    beams, joints = raw.get("beams"), raw.get("joints")
+    if isinstance(beams, dict):
+        for b in beams:
+            known += [f"{printable(b)}.{k.name}" for k in _parameter_keys(BEAM)]
+    if isinstance(joints, dict):
+        for j, t in joints.items():
+            section = _joint_section(t) if isinstance(t, dict) else None
+            if section is not None:
+                known += [f"{printable(j)}.{k.name}" for k in _parameter_keys(section)]
+    return known
 
 
 def _unknown_parameter(name, raw):
-    known = list(GLOBAL)
-    for b in raw.get("beams", {}):
-        known += [f"{b}.{k}" for k in BEAM]
-    for j, t in raw.get("joints", {}).items():
-        if isinstance(t, dict):
-            known += [f"{j}.{k}" for k in _joint_keys(t.get("type", "free"))]
-    close = difflib.get_close_matches(name, known, n=3)
-    return (f"unknown parameter '{name}'." +
-            (f" Did you mean {', '.join(close)}?" if close else "") +
-            f" Parameters of this scene: {', '.join(known)}.")
+    known = scene_parameter_names(raw)
+    close = difflib.get_close_matches(str(name), known, n=3)
+    return (f"unknown parameter '{printable(name)}'. Fix: " +
+            (f"did you mean {', '.join(close)}? " if close else "") +
+            f"Parameters of this scene: {', '.join(known)}.")

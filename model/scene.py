@@ -1,8 +1,11 @@
 """Scene files: a planar network of named beams and joints, read from TOML.
 
 A scene is plain data. Loading checks everything a user can get wrong and
-reports it with the file, the entry and the fix, so that nothing downstream
-(assembly, integration, the FMU) ever sees an invalid network.
+reports it in one line with the file, the entry and the fix, so that nothing
+downstream (assembly, integration, the FMU) ever sees an invalid network, and
+no malformed file (binary garbage, a directory, an overflowing number) ever
+ends in a traceback. The keys, their types, defaults and ranges are those of
+:mod:`model.schema`.
 
 Parameters (``beam1.EI``, ``joint2.angle0``, ``gravity``, ``solver.dt``, ...)
 are set on the raw TOML tables before validation (:mod:`model.parameters`), so
@@ -12,19 +15,21 @@ from __future__ import annotations
 
 import difflib
 import math
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-JOINT_TYPES = ("free", "torque", "spring", "motion", "clamp")
-GROUND_ONLY_TYPES = ("motion", "clamp")
-AXIAL_MEASURES = ("stretch", "chord")
-MASS_MATRICES = ("consistent", "lumped", "hermite")
-BENDING_MEASURES = ("paper", "five_point")
+from . import schema
+from .errors import SceneError, printable, show
+from .parameters import apply_overrides
+from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, POINT, REAL,
+                     REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
+__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Solver", "Experiment",
+           "GROUND_ONLY_TYPES", "load_scene", "scene_from_dict"]
 
-class SceneError(ValueError):
-    """A scene (or a parameter set on it) is invalid; the message says how to fix it."""
+GROUND_ONLY_TYPES = tuple(name for name, t in JOINT_TYPES.items() if t.ground_only)
 
 
 @dataclass(frozen=True)
@@ -44,10 +49,10 @@ class Beam:
     EI: float
     EA: float
     elements: int
-    damping: float = 0.0
+    damping: float = BEAM.default("damping")
     # Only for the first beam of a network that has no ground joint.
-    position0: tuple | None = None
-    angle0: float | None = None
+    position0: tuple | None = BEAM.default("position0")
+    angle0: float | None = BEAM.default("angle0")
 
 
 @dataclass
@@ -56,29 +61,31 @@ class Joint:
     type: str
     parent: BeamEnd | None  # None: the ground
     child: BeamEnd
-    at: tuple | None = None  # ground point, for joints to the ground
-    reference: float = 0.0  # ground direction the joint angle is measured from [rad]
-    angle0: float | None = None  # initial joint angle [rad]; None: set by a closed loop
-    stiffness: float = 0.0  # spring [N.m/rad]
-    damping: float = 0.0  # spring [N.m.s/rad]
-    rest_angle: float | None = None  # spring; None: angle0
-    hub_radius: float = 0.0  # motion
+    at: tuple | None = JOINT.default("at")  # ground point, for joints to the ground
+    reference: float = JOINT.default("reference")  # ground direction angles are measured from
+    angle0: float | None = JOINT.default("angle0")  # None: set by a closed loop
+    stiffness: float = 0.0  # not a spring (a spring joint must give its stiffness)
+    damping: float = joint_section("spring").default("damping")
+    rest_angle: float | None = joint_section("spring").default("rest_angle")  # None: angle0
+    hub_radius: float = joint_section("motion").default("hub_radius")
 
 
 @dataclass
 class Solver:
-    method: str = "rk4"
-    dt: float = 2.5e-4  # 0: chosen from the highest natural frequency
-    rtol: float = 1e-6  # adaptive methods
-    atol: float = 1e-9
-    rho_inf: float = 0.8  # implicit generalized-alpha: high-frequency spectral radius
+    method: str = SOLVER.default("method")
+    dt: float = SOLVER.default("dt")  # 0: chosen from the highest natural frequency
+    rtol: float = SOLVER.default("rtol")  # adaptive methods
+    atol: float = SOLVER.default("atol")
+    rho_inf: float = SOLVER.default("rho_inf")  # generalized-alpha
+    max_steps: int = SOLVER.default("max_steps")
+    energy_tolerance: float = SOLVER.default("energy_tolerance")
 
 
 @dataclass
 class Experiment:
-    start_time: float = 0.0
-    stop_time: float = 1.0
-    step: float = 1e-3
+    start_time: float = EXPERIMENT.default("start_time")
+    stop_time: float = EXPERIMENT.default("stop_time")
+    step: float = EXPERIMENT.default("step")
 
 
 @dataclass
@@ -86,65 +93,98 @@ class Scene:
     name: str
     beams: dict[str, Beam]
     joints: dict[str, Joint]
-    gravity: float = 9.81
-    axial: str = "stretch"
-    mass_matrix: str = "hermite"
-    bending: str = "five_point"
+    gravity: float = SCENE.default("gravity")
+    axial: str = SCENE.default("axial")
+    mass_matrix: str = SCENE.default("mass_matrix")
+    bending: str = SCENE.default("bending")
     solver: Solver = field(default_factory=Solver)
     experiment: Experiment = field(default_factory=Experiment)
-    description: str = ""
+    description: str = SCENE.default("description")
     source: str = "<scene>"
 
 
 # ---------------------------------------------------------------------------
 # Reading
 
-_TOP_KEYS = {"name", "description", "gravity", "axial", "mass_matrix", "bending",
-             "solver", "experiment", "beams", "joints"}
-_BEAM_KEYS = {"length", "mass", "mass_per_length", "EI", "EA", "elements", "damping",
-              "position0", "angle0", "angle0_deg"}
-_JOINT_KEYS = {"type", "parent", "child", "at", "reference", "reference_deg", "angle0",
-               "angle0_deg", "stiffness", "damping", "rest_angle", "rest_angle_deg",
-               "hub_radius"}
-JOINT_KEYS_BY_TYPE = {
-    "free": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0", "angle0_deg"},
-    "torque": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0", "angle0_deg"},
-    "spring": _JOINT_KEYS - {"hub_radius"},
-    "motion": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0",
-               "angle0_deg", "hub_radius"},
-    "clamp": {"type", "parent", "child", "at", "reference", "reference_deg", "angle0", "angle0_deg"},
-}
-SOLVER_KEYS = {"method", "dt", "rtol", "atol", "rho_inf"}
-_EXPERIMENT_KEYS = {"start_time", "stop_time", "step"}
-
-
 def load_scene(path, overrides=None) -> Scene:
     """Read and validate a scene file; ``overrides`` maps parameter names to values."""
     path = Path(path)
+    source = printable(str(path))
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
+        raw = tomllib.loads(_read_text(path, source))
     except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
-    return scene_from_dict(raw, source=str(path), overrides=overrides)
+        raise SceneError(f"{source}: not valid TOML: {exc}. Fix: correct the TOML syntax "
+                         f"there (strings in quotes, tables as [name], one key = value a "
+                         f"line).") from None
+    except RecursionError:
+        raise SceneError(f"{source}: not valid TOML for a scene: arrays or tables nested too "
+                         f"deeply. Fix: a scene nests tables two deep ([beams.<name>]).") from None
+    return scene_from_dict(raw, source=source, overrides=overrides)
+
+
+def _read_text(path: Path, source) -> str:
+    def fail(problem, fix):
+        raise SceneError(f"{source}: {problem} Fix: {fix}") from None
+
+    try:
+        info = path.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        fail("no such scene file.", "check the path (the shipped scenes are in scenes/).")
+    except PermissionError:
+        fail("cannot read the scene file: permission denied.",
+             "make it and its folders readable.")
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        fail(f"cannot read the scene file: {_reason(exc)}.", "check the path.")
+    if stat.S_ISDIR(info.st_mode):
+        fail("is a directory, not a scene file.", "give the path of a .toml scene file.")
+    if not stat.S_ISREG(info.st_mode):
+        fail("is not a regular file (a device, pipe or socket).",
+             "give the path of a .toml scene file.")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(schema.MAX_SCENE_BYTES + 1)
+    except PermissionError:
+        fail("cannot read the scene file: permission denied.", "make it readable (chmod u+r).")
+    except OSError as exc:
+        fail(f"cannot read the scene file: {_reason(exc)}.", "check the file.")
+    if len(data) > schema.MAX_SCENE_BYTES:
+        fail(f"is larger than {schema.MAX_SCENE_BYTES} bytes: not a scene file.",
+             "give the path of a .toml scene file (a scene is a few kilobytes).")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        fail(f"not a text file: byte 0x{data[exc.start]:02x} on line {line} is not UTF-8.",
+             "give a TOML scene file saved as UTF-8 text.")
+
+
+def _reason(exc):
+    return printable(exc.strerror or str(exc))
 
 
 def scene_from_dict(raw: dict, source="<scene>", overrides=None) -> Scene:
-    """Validate a scene given as the dict a TOML file parses to."""
-    raw = _deep_copy(raw)
+    """Validate a scene given as the dict a TOML file parses to (``raw`` is not changed)."""
+    if not isinstance(raw, dict):
+        raise SceneError(f"{source}: a scene is a table of keys, got {show(raw)}.")
+    raw = _copy_tables(raw)
     if overrides:
-        from .parameters import apply_overrides
-        apply_overrides(raw, overrides)
+        apply_overrides(raw, overrides, source)
     return _Reader(source).scene(raw)
 
 
-def _deep_copy(obj):
-    if isinstance(obj, dict):
-        return {k: _deep_copy(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_deep_copy(v) for v in obj]
-    return obj
+def _copy_tables(raw):
+    """A copy down to the tables parameters are set in ([solver], [beams.<name>], ...);
+    the values themselves are never changed."""
+    raw = dict(raw)
+    for key in ("solver", "experiment", "beams", "joints"):
+        if isinstance(raw.get(key), dict):
+            raw[key] = {name: dict(t) if isinstance(t, dict) else t
+                        for name, t in raw[key].items()}
+    return raw
+
+
+def _number(value):
+    return f"{value:g}" if isinstance(value, float) else show(value)
 
 
 class _Reader:
@@ -157,181 +197,219 @@ class _Reader:
 
     def check_keys(self, entry, table, allowed, what):
         if not isinstance(table, dict):
-            self.fail(entry, f"must be a table of {what} settings, got {table!r}.")
+            self.fail(entry, f"must be a table of {what} settings, got {show(table)}.",
+                      f"write it as a [{entry}] table of key = value lines.")
         for key in table:
             if key not in allowed:
-                close = difflib.get_close_matches(key, sorted(allowed), n=1)
+                close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
                 hint = f"did you mean '{close[0]}'?" if close else ""
-                self.fail(entry, f"unknown key '{key}'.",
+                self.fail(entry, f"unknown key '{printable(key)}'.",
                           f"{hint} Allowed keys: {', '.join(sorted(allowed))}.".strip())
 
-    def number(self, entry, table, key, param, default=None, minimum=None,
-               positive=False, required=True):
-        if key not in table:
-            if default is not None or not required:
-                return default
-            self.fail(entry, f"missing '{key}'.", f"add {key} = <value> (parameter {param}).")
-        value = table[key]
+    # -- values -----------------------------------------------------------
+    def section(self, entry, table, section, owner, what):
+        """The values of a table's keys, checked against the schema; a key given in
+        another unit (``angle0_deg``, ``mass_per_length``) lands under its own name."""
+        self.check_keys(entry, table, section.names, what)
+        values = {}
+        for key in section.keys:
+            if key.type == TABLE or key.instead_of:
+                continue
+            alternatives = [k for k in section.keys if k.instead_of == key.name]
+            given = [k for k in alternatives if k.name in table]
+            if given and key.name in table:
+                self.fail(entry, f"both '{key.name}' ({key.unit}) and '{given[0].name}' "
+                                 f"({given[0].unit}) are given.", "keep one of them.")
+            qualified = f"{owner}{key.name}"
+            if given:
+                values[key.name] = self.converted(entry, table, given[0], key, owner, values)
+            elif key.name in table:
+                values[key.name] = self.value(entry, key, table[key.name], qualified)
+            elif key.default is REQUIRED:
+                also = "".join(f", or {k.name} = <value>" for k in alternatives)
+                what_ = f" (parameter {qualified})" if key.parameter else ""
+                self.fail(entry, f"missing '{key.name}'.",
+                          f"add {key.name} = {key.example}{what_}{also}.")
+            elif isinstance(key.default, Derived) and key.default.compute:
+                values[key.name] = key.default.compute(values)
+            else:
+                values[key.name] = key.default
+        return values
+
+    def converted(self, entry, table, alt, key, owner, values):
+        """A value given under another key: degrees, or per length."""
+        value = self.value(entry, alt, table[alt.name], f"{owner}{alt.name}")
+        if alt.unit == "deg":
+            return math.radians(value)
+        total = value * values[alt.per]
+        self.check_range(entry, key, f"{owner}{key.name}", total,
+                         f"{alt.name} = {value:g} with {alt.per} = {values[alt.per]:g} gives "
+                         f"{key.name} = {total:g}, out of range:")
+        return total
+
+    def value(self, entry, key, value, qualified):
+        if key.type == REAL:
+            return self.real(entry, key, key.name, value, qualified)
+        if key.type == INTEGER:
+            return self.integer(entry, key, value, qualified)
+        if key.type == POINT:
+            return self.point(entry, key, value, qualified)
+        if key.choices:
+            return self.choice(entry, key, value)
+        if key.type == STRING and not isinstance(value, str):
+            self.fail(entry, f"{key.name} = {show(value)} is not a string.",
+                      f'write it in quotes: {key.name} = "...".')
+        return value  # a free string, or a BeamEnd the joint reader resolves
+
+    def real(self, entry, key, name, value, qualified):
+        label = f"parameter {qualified}" if key.parameter else qualified
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(entry, f"{key} = {value!r} is not a number (parameter {param}).")
-        value = float(value)
-        if not math.isfinite(value):
-            self.fail(entry, f"{key} = {value} is not finite (parameter {param}).",
-                      "give a finite value.")
-        if positive and not value > 0:
-            self.fail(entry, f"{key} = {value:g} is out of range: {param} must be > 0.",
-                      f"give a positive {key}.")
-        if minimum is not None and value < minimum:
-            self.fail(entry, f"{key} = {value:g} is out of range: {param} must be >= {minimum:g}.",
-                      f"give {key} >= {minimum:g}.")
+            unit = f" in {key.unit}" if key.unit else ""
+            self.fail(entry, f"{name} = {show(value)} is not a number ({label}).",
+                      f"give a number{unit}.")
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond float64
+            number = math.copysign(math.inf, value)
+        if not math.isfinite(number):
+            self.fail(entry, f"{name} = {_number(value)} is not finite ({label}).",
+                      "give a finite number (TOML reads a number beyond 1.8e308, such as "
+                      "1e400, as inf).")
+        self.check_range(entry, key, qualified, number, f"{name} = {_number(value)} is out of "
+                                                        f"range:")
+        return number
+
+    def integer(self, entry, key, value, qualified):
+        label = f"parameter {qualified}" if key.parameter else qualified
+        shown = _number(value)
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                self.fail(entry, f"{key.name} = {shown} is not finite ({label}).",
+                          f"give a whole number{self.example(key)} (TOML reads a number "
+                          f"beyond 1.8e308, such as 1e400, as inf).")
+            if value.is_integer():
+                value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(entry, f"{key.name} = {shown} is not an integer ({label}).",
+                      f"give a whole number{self.example(key)}.")
+        self.check_range(entry, key, qualified, value, f"{key.name} = {shown} is out of range:")
         return value
 
-    def angle(self, entry, table, key, param, default=None):
-        """Angles are radians under ``key`` or degrees under ``key_deg``, not both."""
-        deg_key = key + "_deg"
-        if key in table and deg_key in table:
-            self.fail(entry, f"both '{key}' (rad) and '{deg_key}' (degrees) are given.",
-                      f"keep one of them.")
-        if deg_key in table:
-            return math.radians(self.number(entry, table, deg_key, param))
-        return self.number(entry, table, key, param, default=default, required=False)
+    @staticmethod
+    def example(key):
+        return f", e.g. {key.name} = {key.example}" if key.example != "<value>" else ""
 
-    def choice(self, entry, value, key, allowed):
-        if value not in allowed:
-            self.fail(entry, f"{key} = {value!r} is not one of {', '.join(allowed)}.",
-                      f"set {key} to one of {', '.join(repr(a) for a in allowed)}.")
+    def check_range(self, entry, key, qualified, value, problem):
+        lo, hi = key.minimum, key.maximum
+        if lo is not None and (value < lo.value or (value == lo.value and not lo.inclusive)):
+            bound, op = lo, ">=" if lo.inclusive else ">"
+            fix = f"give a positive {key.name}." if op == ">" and lo.value == 0 else \
+                f"give {key.name} >= {_number(lo.value)}."
+        elif hi is not None and (value > hi.value or (value == hi.value and not hi.inclusive)):
+            bound, op = hi, "<=" if hi.inclusive else "<"
+            fix = f"give {key.name} {op} {_number(hi.value)}" + \
+                (f" (in {key.unit})." if key.unit else ".")
+        else:
+            return
+        why = f" ({bound.why})" if bound.why else ""
+        self.fail(entry, f"{problem} {qualified} must be {op} {_number(bound.value)}{why}.",
+                  key.fix or fix)
+
+    def point(self, entry, key, value, qualified):
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(entry, f"{key.name} = {show(value)} must be a point [x, y] in metres.",
+                      f"e.g. {key.name} = [0.0, 0.0].")
+        return tuple(self.real(entry, key, f"{key.name}[{i}]", v, f"{qualified}[{i}]")
+                     for i, v in enumerate(value))
+
+    def choice(self, entry, key, value):
+        if not isinstance(value, str) or value not in key.choices:
+            allowed = list(key.choices)
+            self.fail(entry, f"{key.name} = {show(value)} is not one of {', '.join(allowed)}.",
+                      f"set {key.name} to one of {', '.join(repr(a) for a in allowed)}.")
         return value
 
     # -- tables -----------------------------------------------------------
     def scene(self, raw) -> Scene:
-        self.check_keys("", raw, _TOP_KEYS, "scene")
-        name = raw.get("name", Path(self.source).stem)
-        if not isinstance(name, str) or not name.isidentifier():
-            self.fail("", f"name = {name!r} must be an identifier (letters, digits, '_').",
+        values = self.section("", raw, SCENE, "", "scene")
+        name = values["name"]
+        if name is None or isinstance(name, Derived):
+            name = Path(self.source).stem
+        if not name.isidentifier():
+            self.fail("", f"name = {show(name)} must be an identifier (letters, digits, '_').",
                       "it becomes the FMU's model identifier.")
-        gravity = self.number("", raw, "gravity", "gravity", default=9.81)
-        axial = self.choice("", raw.get("axial", "stretch"), "axial", AXIAL_MEASURES)
-        mass_matrix = self.choice("", raw.get("mass_matrix", "hermite"), "mass_matrix",
-                                  MASS_MATRICES)
-        bending = self.choice("", raw.get("bending", "five_point"), "bending", BENDING_MEASURES)
         beams_raw = raw.get("beams")
         if not beams_raw:
             self.fail("beams", "the scene has no beams.", "add a [beams.<name>] table.")
         if not isinstance(beams_raw, dict):
-            self.fail("beams", "must be tables [beams.<name>].")
+            self.fail("beams", f"must be tables [beams.<name>], got {show(beams_raw)}.",
+                      "write each beam as a [beams.<name>] table.")
         beams = {n: self.beam(n, t) for n, t in beams_raw.items()}
         joints_raw = raw.get("joints", {})
         if not isinstance(joints_raw, dict):
-            self.fail("joints", "must be tables [joints.<name>].")
+            self.fail("joints", f"must be tables [joints.<name>], got {show(joints_raw)}.",
+                      "write each joint as a [joints.<name>] table.")
         joints = {n: self.joint(n, t, beams) for n, t in joints_raw.items()}
         for name_ in list(beams) + list(joints):
-            if not name_.isidentifier():
-                self.fail("", f"name '{name_}' is not an identifier.",
+            if not (isinstance(name_, str) and name_.isidentifier()):
+                self.fail("", f"name '{printable(name_)}' is not an identifier.",
                           "beam and joint names become FMU variable prefixes: use letters, "
                           "digits and '_'.")
         clash = set(beams) & set(joints)
         if clash:
             self.fail("", f"{sorted(clash)} name both a beam and a joint.", "rename one of them.")
         self.network(beams, joints)
-        return Scene(name=name, beams=beams, joints=joints, gravity=gravity, axial=axial,
-                     mass_matrix=mass_matrix, bending=bending,
-                     solver=self.solver(raw.get("solver", {})),
-                     experiment=self.experiment(raw.get("experiment", {})),
-                     description=str(raw.get("description", "")), source=self.source)
+        solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
+                                       "solver"))
+        experiment = self.experiment(raw.get("experiment", {}))
+        return Scene(name=name, beams=beams, joints=joints, gravity=values["gravity"],
+                     axial=values["axial"], mass_matrix=values["mass_matrix"],
+                     bending=values["bending"], solver=solver, experiment=experiment,
+                     description=values["description"], source=self.source)
 
     def beam(self, name, t) -> Beam:
-        entry = f"beams.{name}"
-        self.check_keys(entry, t, _BEAM_KEYS, "beam")
-        length = self.number(entry, t, "length", f"{name}.length", positive=True)
-        if "mass" in t and "mass_per_length" in t:
-            self.fail(entry, "both 'mass' and 'mass_per_length' are given.", "keep one.")
-        if "mass_per_length" in t:
-            mass = length * self.number(entry, t, "mass_per_length", f"{name}.mass",
-                                        positive=True)
-        else:
-            mass = self.number(entry, t, "mass", f"{name}.mass", positive=True)
-        EI = self.number(entry, t, "EI", f"{name}.EI", positive=True)
-        EA = self.number(entry, t, "EA", f"{name}.EA", positive=True)
-        elements = t.get("elements")
-        if elements is None:
-            self.fail(entry, "missing 'elements'.", f"add elements = 4 (parameter {name}.elements).")
-        if isinstance(elements, float) and elements.is_integer():
-            elements = int(elements)
-        if isinstance(elements, bool) or not isinstance(elements, int):
-            self.fail(entry, f"elements = {elements!r} is not an integer.")
-        if elements < 2:
-            self.fail(entry, f"elements = {elements} is out of range: {name}.elements must be >= 2 "
-                             "(a beam needs an interior node to bend).", "use elements >= 2.")
-        damping = self.number(entry, t, "damping", f"{name}.damping", default=0.0, minimum=0.0)
-        position0 = t.get("position0")
-        if position0 is not None:
-            position0 = self.point(entry, position0, "position0")
-        return Beam(name, length, mass, EI, EA, elements, damping, position0,
-                    self.angle(entry, t, "angle0", f"{name}.angle0"))
-
-    def point(self, entry, value, key):
-        if (not isinstance(value, list) or len(value) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                           and math.isfinite(v) for v in value)):
-            self.fail(entry, f"{key} = {value!r} must be a point [x, y] in metres.")
-        return (float(value[0]), float(value[1]))
+        shown = printable(name)
+        return Beam(name, **self.section(f"beams.{shown}", t, BEAM, f"{shown}.", "beam"))
 
     def beam_end(self, entry, key, value, beams, default_end):
         if not isinstance(value, str):
-            self.fail(entry, f"{key} = {value!r} must be a string like 'beam1.end'.")
+            self.fail(entry, f"{key} = {show(value)} must be a string like 'beam1.end'.")
         beam, _, end = value.partition(".")
         end = end or default_end
         if beam not in beams:
-            self.fail(entry, f"{key} = '{value}': there is no beam named '{beam}'.",
-                      f"use one of: {', '.join(beams)}.")
+            self.fail(entry, f"{key} = {show(value)}: there is no beam named "
+                             f"'{printable(beam)}'.",
+                      f"use one of: {', '.join(printable(b) for b in beams)}.")
         if end not in ("start", "end"):
-            self.fail(entry, f"{key} = '{value}': a beam end is '.start' or '.end'.")
+            self.fail(entry, f"{key} = {show(value)}: a beam end is '.start' or '.end'.")
         return BeamEnd(beam, end)
 
     def joint(self, name, t, beams) -> Joint:
-        entry = f"joints.{name}"
+        shown = printable(name)
+        entry = f"joints.{shown}"
         if not isinstance(t, dict):
-            self.fail(entry, "must be a table.")
-        jtype = self.choice(entry, t.get("type", "free"), "type", JOINT_TYPES)
-        self.check_keys(entry, t, JOINT_KEYS_BY_TYPE[jtype], f"'{jtype}' joint")
-        if "child" not in t:
-            self.fail(entry, "missing 'child'.", "add child = '<beam>.start'.")
-        child = self.beam_end(entry, "child", t["child"], beams, "start")
-        parent_raw = t.get("parent", "ground")
+            self.fail(entry, f"must be a table, got {show(t)}.",
+                      f"write the joint as a [joints.{shown}] table.")
+        jtype = self.choice(entry, JOINT["type"], t.get("type", JOINT.default("type")))
+        values = self.section(entry, t, joint_section(jtype), f"{shown}.", f"'{jtype}' joint")
+        child = self.beam_end(entry, "child", values.pop("child"), beams, "start")
+        parent_raw = values.pop("parent")
         parent = None if parent_raw == "ground" else self.beam_end(
             entry, "parent", parent_raw, beams, "end")
-        if parent is not None and jtype in GROUND_ONLY_TYPES:
-            fix = ("a rigid beam-to-beam clamp is not a shared-node joint in this method; "
-                   "use type = 'spring' with a stiffness far above the beams' EI/length "
-                   "(a geared or welded connection)") if jtype == "clamp" else \
-                  "a motion joint is a hub on the ground: set parent = 'ground'"
-            self.fail(entry, f"a '{jtype}' joint must have parent = 'ground'.", fix + ".")
+        ground_only = JOINT_TYPES[jtype].ground_only
+        if parent is not None and ground_only:
+            self.fail(entry, f"a '{jtype}' joint must have parent = 'ground'.", ground_only)
         if parent is not None and parent.beam == child.beam:
             self.fail(entry, f"joins beam '{child.beam}' to itself.", "join two different beams.")
-        at = None
-        if parent is None:
-            if "at" not in t:
-                self.fail(entry, "a joint to the ground needs 'at' = [x, y].",
-                          "add at = [0.0, 0.0].")
-            at = self.point(entry, t["at"], "at")
-        else:
+        if parent is None and values["at"] is None:
+            self.fail(entry, "a joint to the ground needs 'at' = [x, y].", "add at = [0.0, 0.0].")
+        if parent is not None:
             for key in ("at", "reference", "reference_deg"):
                 if key in t:
                     self.fail(entry, f"'{key}' applies only to joints to the ground.",
                               f"remove {key}.")
-        joint = Joint(name, jtype, parent, child, at,
-                      reference=self.angle(entry, t, "reference", f"{name}.reference", 0.0),
-                      angle0=self.angle(entry, t, "angle0", f"{name}.angle0"))
-        if jtype == "spring":
-            joint.stiffness = self.number(entry, t, "stiffness", f"{name}.stiffness",
-                                          positive=True)
-            joint.damping = self.number(entry, t, "damping", f"{name}.damping", default=0.0,
-                                        minimum=0.0)
-            joint.rest_angle = self.angle(entry, t, "rest_angle", f"{name}.rest_angle")
-        if jtype == "motion":
-            joint.hub_radius = self.number(entry, t, "hub_radius", f"{name}.hub_radius",
-                                           default=0.0, minimum=0.0)
-        return joint
+        del values["type"]
+        return Joint(name, jtype, parent, child, **values)
 
     def network(self, beams, joints):
         used = {j.child.beam for j in joints.values()} | \
@@ -357,25 +435,10 @@ class _Reader:
                               "keep one clamp or motion joint per beam end.")
                 clamped[str(j.child)] = j.name
 
-    def solver(self, t) -> Solver:
-        self.check_keys("solver", t, SOLVER_KEYS, "solver")
-        # Imported here: the integrator registry imports the compiled kernels.
-        from .integrators import METHODS
-        method = self.choice("solver", t.get("method", "rk4"), "method", tuple(METHODS))
-        dt = self.number("solver", t, "dt", "solver.dt", default=2.5e-4, minimum=0.0)
-        rtol = self.number("solver", t, "rtol", "solver.rtol", default=1e-6, positive=True)
-        atol = self.number("solver", t, "atol", "solver.atol", default=1e-9, positive=True)
-        rho_inf = self.number("solver", t, "rho_inf", "solver.rho_inf", default=0.8, minimum=0.0)
-        if rho_inf > 1:
-            self.fail("solver", f"rho_inf = {rho_inf:g} is out of range: solver.rho_inf must be "
-                                f"in [0, 1].", "use 0 (most damping) to 1 (none).")
-        return Solver(method, dt, rtol, atol, rho_inf)
-
     def experiment(self, t) -> Experiment:
-        self.check_keys("experiment", t, _EXPERIMENT_KEYS, "experiment")
-        start = self.number("experiment", t, "start_time", "start_time", default=0.0)
-        stop = self.number("experiment", t, "stop_time", "stop_time", default=start + 1.0)
+        values = self.section("experiment", t, EXPERIMENT, "experiment.", "experiment")
+        start, stop = values["start_time"], values["stop_time"]
         if stop <= start:
-            self.fail("experiment", f"stop_time = {stop:g} must be after start_time = {start:g}.")
-        step = self.number("experiment", t, "step", "step", default=1e-3, positive=True)
-        return Experiment(start, stop, step)
+            self.fail("experiment", f"stop_time = {stop:g} must be after start_time = {start:g}.",
+                      "give a stop_time greater than the start_time.")
+        return Experiment(**values)

@@ -1,4 +1,5 @@
 """Integrators by name (``solver.method``)."""
+from .. import schema
 from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
 from .dopri5 import Dopri5
 from .genalpha import NEWTON_FAILED, GenAlpha
@@ -6,6 +7,7 @@ from .rk4 import RK4
 from .verlet import Verlet
 
 METHODS = {cls.name: cls for cls in (RK4, Verlet, Dopri5, GenAlpha)}
+assert list(METHODS) == list(schema.METHODS), "the scene schema lists other solver.method names"
 
 
 def make_integrator(method, dt, **options):
