@@ -8,10 +8,10 @@ import numpy as np
 
 from .assembly import assemble
 from .inputs import InputSignals
-from .integrators import METHODS
 from .plotting import plot_run
 from .profiles import spin_up
 from .scene import SceneError, load_scene
+from .schema import METHODS
 from .simulation import DivergenceError, simulate
 
 
@@ -32,7 +32,7 @@ def parse_settings(items):
     for item in items or []:
         name, sep, value = item.partition("=")
         if not sep or not name:
-            raise SystemExit(f"--set {item!r}: expected NAME=VALUE, e.g. --set beam1.EI=2e3")
+            raise SceneError(f"--set {item!r}: expected NAME=VALUE. Fix: e.g. --set beam1.EI=2e3.")
         settings[name.strip()] = parse_value(value.strip())
     return settings
 
@@ -69,11 +69,8 @@ class Progress:
 
 
 def cmd_simulate(args):
-    try:
-        scene = load_scene(args.scene, overrides=parse_settings(args.set))
-        model = assemble(scene)
-    except SceneError as exc:
-        raise SystemExit(f"error: {exc}") from None
+    scene = load_scene(args.scene, overrides=parse_settings(args.set))
+    model = assemble(scene)
     t_end = scene.experiment.stop_time if args.t_end is None else args.t_end
     signals = None
     if args.input:
@@ -154,4 +151,7 @@ def build_parser():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except SceneError as exc:  # a bad scene or --set: one line, never a traceback
+        raise SystemExit(f"error: {exc}") from None

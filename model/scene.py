@@ -183,6 +183,9 @@ def _copy_tables(raw):
     return raw
 
 
+_FINITE_FIX = "give a finite number (TOML reads a number beyond 1.8e308, such as 1e400, as inf)."
+
+
 def _number(value):
     return f"{value:g}" if isinstance(value, float) else show(value)
 
@@ -273,8 +276,7 @@ class _Reader:
             number = math.copysign(math.inf, value)
         if not math.isfinite(number):
             self.fail(entry, f"{name} = {_number(value)} is not finite ({label}).",
-                      "give a finite number (TOML reads a number beyond 1.8e308, such as "
-                      "1e400, as inf).")
+                      _FINITE_FIX if math.isinf(number) else "give a finite number.")
         self.check_range(entry, key, qualified, number, f"{name} = {_number(value)} is out of "
                                                         f"range:")
         return number
@@ -285,8 +287,7 @@ class _Reader:
         if isinstance(value, float):
             if not math.isfinite(value):
                 self.fail(entry, f"{key.name} = {shown} is not finite ({label}).",
-                          f"give a whole number{self.example(key)} (TOML reads a number "
-                          f"beyond 1.8e308, such as 1e400, as inf).")
+                          _FINITE_FIX if math.isinf(value) else "give a whole number.")
             if value.is_integer():
                 value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):

@@ -71,7 +71,7 @@ class Bound:
 POSITIVE = Bound(0.0, inclusive=False)
 NON_NEGATIVE = Bound(0.0)
 OVERFLOW = Bound(LARGEST, why="beyond it the element formulas overflow float64")
-UNDERFLOW = Bound(-LARGEST, why="beyond it the element formulas overflow float64")
+UNDERFLOW = Bound(-LARGEST, why=OVERFLOW.why)
 
 
 @dataclass(frozen=True)
@@ -192,7 +192,7 @@ BEAM = Section("beams.<name>", "a flexible beam", (
         minimum=NON_NEGATIVE, maximum=OVERFLOW, parameter=1),
     Key("elements", INTEGER, "number of finite elements of {0} (>= 2)", default=REQUIRED,
         minimum=Bound(2, why="a beam needs an interior node to bend"),
-        maximum=Bound(MAX_ELEMENTS, why="the finest mesh per beam"), parameter=1,
+        maximum=Bound(MAX_ELEMENTS, why="finer meshes take too long to assemble and step"), parameter=1,
         example="4"),
     Key("position0", POINT, "position of the start of {0} at t = 0, for the first beam of "
         "a network without joints to the ground", "m",
