@@ -1,6 +1,7 @@
 """Command line: ``python -m model simulate SCENE ...`` and ``python -m model spin-profile ...``."""
 import argparse
 import csv
+import math
 import sys
 import time
 
@@ -69,9 +70,18 @@ class Progress:
 
 
 def cmd_simulate(args):
-    scene = load_scene(args.scene, overrides=parse_settings(args.set))
+    settings = parse_settings(args.set)
+    # --method and --dt are the scene's solver settings: checked like any other
+    if args.method is not None:
+        settings["solver.method"] = args.method
+    if args.dt is not None:
+        settings["solver.dt"] = args.dt
+    scene = load_scene(args.scene, overrides=settings)
     model = assemble(scene)
     t_end = scene.experiment.stop_time if args.t_end is None else args.t_end
+    if not t_end > scene.experiment.start_time:
+        raise SystemExit(f"error: --t-end {t_end:g} is not after the scene's start_time "
+                         f"{scene.experiment.start_time:g}. Fix: give a later end time.")
     signals = None
     if args.input:
         signals = InputSignals.from_csv(args.input)
@@ -79,8 +89,7 @@ def cmd_simulate(args):
     progress = Progress(scene.experiment.start_time, t_end)
     start = time.perf_counter()
     try:
-        times, rows, sim = simulate(model, t_end, method=args.method, dt=args.dt,
-                                    interval=args.output_interval, signals=signals,
+        times, rows, sim = simulate(model, t_end, interval=args.output_interval, signals=signals,
                                     progress=progress)
     except DivergenceError as exc:
         raise SystemExit(f"error: {exc}") from None
@@ -117,13 +126,29 @@ def cmd_spin_profile(args):
     return 0
 
 
+def finite(text):
+    """An argparse type: a finite number."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive(text):
+    """An argparse type: a finite number > 0."""
+    value = finite(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0")
+    return value
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="python -m model",
                                 description="Planar flexible-beam networks (Lee's method).")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="simulate a scene and write its outputs")
     s.add_argument("scene", help="scene file (TOML)")
-    s.add_argument("--t-end", type=float, default=None,
+    s.add_argument("--t-end", type=finite, default=None,
                    help="end time [s] (default: the scene's stop_time)")
     s.add_argument("--method", choices=list(METHODS), default=None,
                    help="integrator (default: the scene's solver.method)")
@@ -132,7 +157,7 @@ def build_parser():
     s.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter, e.g. --set beam1.EI=2e3 (repeatable)")
     s.add_argument("--input", help="CSV of input signals: a time column and one column per input")
-    s.add_argument("--output-interval", type=float, default=1e-3,
+    s.add_argument("--output-interval", type=positive, default=1e-3,
                    help="output sampling interval [s] (default 1e-3)")
     s.add_argument("--out", help="write the outputs to this CSV")
     s.add_argument("--plot", help="save a plot of tip paths, flexural displacements and "

@@ -27,3 +27,9 @@ def printable(name):
     if isinstance(name, str) and name.isprintable() and len(name) <= 80:
         return name
     return show(name)
+
+
+def quoted(name):
+    """A name in quotes, as a message shows it."""
+    shown = printable(name)
+    return f"'{shown}'" if shown is name else shown

@@ -15,7 +15,7 @@ validated as a whole, so a bad value is reported exactly like a bad file entry.
 import difflib
 from dataclasses import dataclass
 
-from .errors import SceneError, printable, show
+from .errors import SceneError, printable, quoted, show
 from .schema import BEAM, SCENE, SOLVER, joint_section
 
 # The sections of scene-wide parameters and the prefix of their names.
@@ -125,6 +125,6 @@ def scene_parameter_names(raw):
 def _unknown_parameter(name, raw):
     known = scene_parameter_names(raw)
     close = difflib.get_close_matches(str(name), known, n=3)
-    return (f"unknown parameter '{printable(name)}'. Fix: " +
+    return (f"unknown parameter {quoted(name)}. Fix: " +
             (f"did you mean {', '.join(close)}? " if close else "") +
             f"Parameters of this scene: {', '.join(known)}.")

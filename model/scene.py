@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import schema
-from .errors import SceneError, printable, show
+from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
 from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, POINT, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
@@ -206,7 +206,7 @@ class _Reader:
             if key not in allowed:
                 close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
                 hint = f"did you mean '{close[0]}'?" if close else ""
-                self.fail(entry, f"unknown key '{printable(key)}'.",
+                self.fail(entry, f"unknown key {quoted(key)}.",
                           f"{hint} Allowed keys: {', '.join(sorted(allowed))}.".strip())
 
     # -- values -----------------------------------------------------------
@@ -273,7 +273,8 @@ class _Reader:
         try:
             number = float(value)
         except OverflowError:  # an integer beyond float64
-            number = math.copysign(math.inf, value)
+            self.fail(entry, f"{name} = {show(value)} is too large for a float64 ({label}).",
+                      "give a number below 1.8e308 in magnitude.")
         if not math.isfinite(number):
             self.fail(entry, f"{name} = {_number(value)} is not finite ({label}).",
                       _FINITE_FIX if math.isinf(number) else "give a finite number.")
@@ -353,7 +354,7 @@ class _Reader:
         joints = {n: self.joint(n, t, beams) for n, t in joints_raw.items()}
         for name_ in list(beams) + list(joints):
             if not (isinstance(name_, str) and name_.isidentifier()):
-                self.fail("", f"name '{printable(name_)}' is not an identifier.",
+                self.fail("", f"name {quoted(name_)} is not an identifier.",
                           "beam and joint names become FMU variable prefixes: use letters, "
                           "digits and '_'.")
         clash = set(beams) & set(joints)
@@ -379,7 +380,7 @@ class _Reader:
         end = end or default_end
         if beam not in beams:
             self.fail(entry, f"{key} = {show(value)}: there is no beam named "
-                             f"'{printable(beam)}'.",
+                             f"{quoted(beam)}.",
                       f"use one of: {', '.join(printable(b) for b in beams)}.")
         if end not in ("start", "end"):
             self.fail(entry, f"{key} = {show(value)}: a beam end is '.start' or '.end'.")

@@ -71,3 +71,22 @@ def test_spin_profile(tmp_path):
     t, angle, rate = data[:, 0], data[:, 1], data[:, 2]
     integral = np.concatenate([[0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
     assert np.max(np.abs(integral - angle)) < 1e-5
+
+
+def test_bad_scene_or_setting_is_one_error_line(tmp_path):
+    garbage = tmp_path / "garbage.toml"
+    garbage.write_bytes(b"\x00\xff\xfe\x89PNG")
+    two_link = str(SCENES / "two_link.toml")
+    cases = [([str(garbage)], "not a text file"),
+             ([str(tmp_path)], "is a directory"),
+             ([two_link, "--set", "beam1.elements=1e9"], "beam1.elements must be <= "),
+             ([two_link, "--set", "gravity=inf"], "gravity = inf is not finite"),
+             ([two_link, "--set", "beam1.EI"], "expected NAME=VALUE"),
+             ([two_link, "--set", "beam1.EJ=3"], "unknown parameter 'beam1.EJ'")]
+    for args, text in cases:
+        proc = run("simulate", *args, check=False)
+        assert proc.returncode != 0
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and text in lines[0], \
+            proc.stderr
+        assert "Fix:" in lines[0] and proc.stdout == ""

@@ -1,12 +1,16 @@
 """Scenes: the shipped ones load; malformed ones fail at load time with a message
 that names the file, the entry and the fix."""
 import copy
+import os
+import time
+import tomllib
 
 import numpy as np
 import pytest
 
 import model
 from conftest import SCENES, load
+from model import schema
 
 GOOD = {
     "name": "pair", "gravity": 9.81,
@@ -130,3 +134,143 @@ def test_loop_closing_joint_takes_its_angle_from_the_loop():
     raw["joints"]["joint3"]["angle0"] = 0.3
     with pytest.raises(model.SceneError, match="joint3.*set by the other joints"):
         model.assemble(model.scene_from_dict(raw, source="four_bar.toml"))
+
+
+# Malformed files: one line with the file, the entry and the fix, within a second.
+TWO_LINK = (SCENES / "two_link.toml").read_text()
+
+
+def edited(old, new):
+    """two_link.toml with the first ``old`` replaced by ``new``."""
+    assert old in TWO_LINK
+    return TWO_LINK.replace(old, new, 1)
+
+
+FILE_CASES = {
+    "garbage bytes": (b"\x89PNG\r\n\x1a\n\x00\xff\xfe binary",
+                      ["not a text file", "byte 0x89 on line 1", "Fix: give a TOML scene file"]),
+    "a bad byte further down": (edited("[solver]", "[solver]\n# caf\xe9").encode("latin-1"),
+                                ["byte 0xe9 on line", "UTF-8"]),
+    "overflowing number": (edited("EI = 1.0e3", "EI = 1e400"),
+                           ["[beams.beam1]", "EI = inf is not finite", "parameter beam1.EI",
+                            "Fix:", "1e400"]),
+    "not a number": (edited("gravity = 9.81", "gravity = nan"),
+                     ["gravity = nan is not finite", "Fix: give a finite number"]),
+    "huge integer": (edited("EI = 1.0e3", "EI = 1" + "0" * 400),
+                     ["[beams.beam1]", "is too large for a float64", "Fix:"]),
+    "elements = 1e20": (edited("elements = 4", "elements = 1e20"),
+                        ["[beams.beam1]", "elements = 1e+20 is out of range",
+                         f"beam1.elements must be <= {schema.MAX_ELEMENTS}",
+                         f"Fix: give elements <= {schema.MAX_ELEMENTS}"]),
+    "elements = 1e9": (edited("elements = 4", "elements = 1000000000"),
+                       ["[beams.beam1]", f"beam1.elements must be <= {schema.MAX_ELEMENTS}"]),
+    "elements as a fraction": (edited("elements = 4", "elements = 4.5"),
+                               ["[beams.beam1]", "elements = 4.5 is not an integer",
+                                "Fix: give a whole number, e.g. elements = 4"]),
+    "elements as a boolean": (edited("elements = 4", "elements = true"),
+                              ["elements = true is not an integer"]),
+    "mass as a boolean": (edited("mass = 5.0", "mass = true"),
+                          ["[beams.beam1]", "mass = true is not a number",
+                           "Fix: give a number in kg"]),
+    "mass as text": (edited("mass = 5.0", 'mass = "5 kg"'),
+                     ["mass = '5 kg' is not a number"]),
+    "overflowing length": (edited("length = 1.0", "length = 1e300"),
+                           ["[beams.beam1]", "beam1.length must be <= 1e+100", "overflow",
+                            "Fix: give length <= 1e+100 (in m)"]),
+    "overflowing stiffness": (edited("EI = 1.0e3", "EI = 1e300"),
+                              ["beam1.EI must be <= 1e+100"]),
+    "non-finite point": (edited("at = [0.0, 0.0]", "at = [inf, 0.0]"),
+                         ["[joints.joint1]", "at[0] = inf is not finite", "Fix:"]),
+    "point of the wrong shape": (edited("at = [0.0, 0.0]", "at = [0.0]"),
+                                 ["[joints.joint1]", "must be a point [x, y]",
+                                  "Fix: e.g. at = [0.0, 0.0]"]),
+    "solver not a table": (edited('[solver]\nmethod = "rk4"\ndt = 2.5e-4', "solver = 5"),
+                           ["[solver] must be a table", "Fix:"]),
+    "key with a line break": (edited("[solver]", '[solver]\n"d\\nt" = 1'),
+                              ["[solver] unknown key 'd\\nt'", "Allowed keys"]),
+    "syntax error": ("[beams.beam1\nlength = 1", ["not valid TOML", "line 1", "Fix:"]),
+    "nested too deeply": ("a = " + "[" * 5000, ["nested too deeply", "Fix:"]),
+    "too large": (TWO_LINK + "#" * schema.MAX_SCENE_BYTES,
+                  [f"larger than {schema.MAX_SCENE_BYTES} bytes", "Fix:"]),
+    "stop before start": (edited("stop_time = 2.0", "stop_time = -1.0"),
+                          ["[experiment] stop_time = -1 must be after start_time = 0", "Fix:"]),
+    "mass per length overflowing the mass": (
+        edited("mass = 5.0\nEI = 1.0e3", "mass_per_length = 1e99\nEI = 1.0e3").replace(
+            "length = 1.0", "length = 100.0", 1),
+        ["mass_per_length = 1e+99 with length = 100 gives mass = 1e+101",
+         "beam1.mass must be <= 1e+100"]),
+}
+
+
+def refused_quickly(path, fragments):
+    start = time.perf_counter()
+    with pytest.raises(model.SceneError) as err:
+        model.load_scene(path)
+    elapsed = time.perf_counter() - start
+    message = str(err.value)
+    assert message.startswith(f"{path}:") and "\n" not in message and "Fix:" in message, message
+    for fragment in fragments:
+        assert fragment in message, message
+    assert elapsed < 1.0
+
+
+@pytest.mark.parametrize("case", list(FILE_CASES))
+def test_malformed_file_is_one_line_with_the_fix(case, tmp_path):
+    content, fragments = FILE_CASES[case]
+    path = tmp_path / "bad.toml"
+    if isinstance(content, str):
+        path.write_text(content, encoding="utf-8")
+    else:
+        path.write_bytes(content)
+    refused_quickly(path, fragments)
+
+
+def test_what_is_not_a_scene_file_is_one_line(tmp_path, monkeypatch):
+    refused_quickly(tmp_path, ["is a directory", "Fix: give the path of a .toml scene file"])
+    refused_quickly(tmp_path / "none.toml", ["no such scene file", "Fix: check the path"])
+    refused_quickly(tmp_path / "none.toml" / "x.toml", ["no such scene file"])
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)  # opening it would block until a writer comes
+    refused_quickly(fifo, ["not a regular file"])
+    locked = tmp_path / "locked.toml"
+    locked.write_text(TWO_LINK)
+    real_open = open
+
+    def no_permission(file, *args, **kwargs):  # chmod does not stop root
+        if str(file) == str(locked):
+            raise PermissionError(13, "Permission denied", str(file))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr("builtins.open", no_permission)
+    refused_quickly(locked, ["cannot read the scene file: permission denied", "Fix: make it"])
+
+
+def test_a_utf8_file_with_a_byte_order_mark_loads(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + TWO_LINK.encode())
+    assert model.load_scene(path).name == "two_link"
+
+
+def test_whole_floats_still_count_as_integers():
+    raw = tomllib.loads(edited("elements = 4", "elements = 4.0"))
+    assert model.scene_from_dict(raw).beams["beam1"].elements == 4
+
+
+@pytest.mark.parametrize("name, value, fragments", [
+    ("beam1.elements", 1e9, ["[beams.beam1] elements = 1e+09 is out of range",
+                             f"<= {schema.MAX_ELEMENTS}"]),
+    ("beam1.elements", 1e20, [f"beam1.elements must be <= {schema.MAX_ELEMENTS}"]),
+    ("gravity", float("nan"), ["gravity = nan is not finite"]),
+    ("beam1.EI", "abc", ["EI = 'abc' is not a number (parameter beam1.EI)", "Fix: give a number"]),
+    ("beam1.length", 1e308, ["beam1.length must be <= 1e+100"]),
+    ("solver.method", 3, ["method = 3 is not one of rk4, verlet, dopri5, genalpha"]),
+    ("beam9.EI", 1.0, ["unknown parameter 'beam9.EI'", "Fix: did you mean", "beam1.EI"]),
+])
+def test_bad_parameter_is_one_line_with_the_fix(name, value, fragments):
+    with pytest.raises(model.SceneError) as err:
+        model.load_scene(SCENES / "two_link.toml", overrides={name: value})
+    message = str(err.value)
+    assert message.startswith(f"{SCENES / 'two_link.toml'}:") and "\n" not in message
+    assert "Fix:" in message
+    for fragment in fragments:
+        assert fragment in message, message
