@@ -176,7 +176,7 @@ def _copy_tables(raw):
     """A copy down to the tables parameters are set in ([solver], [beams.<name>], ...);
     the values themselves are never changed."""
     raw = dict(raw)
-    for key in ("solver", "experiment", "beams", "joints"):
+    for key in schema.TABLES:
         if isinstance(raw.get(key), dict):
             raw[key] = {name: dict(t) if isinstance(t, dict) else t
                         for name, t in raw[key].items()}
@@ -335,7 +335,7 @@ class _Reader:
     def scene(self, raw) -> Scene:
         values = self.section("", raw, SCENE, "", "scene")
         name = values["name"]
-        if name is None or isinstance(name, Derived):
+        if isinstance(name, Derived):  # not given: the file's name
             name = Path(self.source).stem
         if not name.isidentifier():
             self.fail("", f"name = {show(name)} must be an identifier (letters, digits, '_').",

@@ -15,8 +15,10 @@ Adding a key is a row here plus the code that uses its value:
 - a key of every beam or joint: a :class:`Key` in ``BEAM`` or ``JOINT``; a key
   of one joint type: in that type's ``keys`` in ``JOINT_TYPES``; a new joint type
   or a new choice: an entry in ``JOINT_TYPES`` or in the key's ``choices``;
-- a new kind of named table (``[<kind>.<name>]``): a :class:`Section` and a
-  ``Table`` key in ``SCENE``.
+- a new kind of table (``[<kind>.<name>]``): a :class:`Section`, a ``Table``
+  key in ``SCENE`` and its entry in ``TABLES``, and a reader in model/scene.py;
+- a new type of value (a list of gauge positions): a type constant here and its
+  check in ``_Reader.value`` (model/scene.py).
 
 A key with ``parameter`` set is also a parameter. Parameters are listed by
 generation first, so that a parameter added later takes the next value
