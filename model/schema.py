@@ -5,7 +5,7 @@ Each key has a type, a unit, a default, a description and its allowed values
 parameters users set by name come from it (:mod:`model.parameters`: ``--set``,
 FMU variables, sweeps), the dataclasses of :mod:`model.scene` take their
 defaults from it, and the README's key reference is rendered from it
-(``python -m model.schema``).
+(``python -m model.schema_doc``).
 
 Adding a key is a row here plus the code that uses its value:
 
@@ -72,8 +72,8 @@ class Bound:
 
 POSITIVE = Bound(0.0, inclusive=False)
 NON_NEGATIVE = Bound(0.0)
-OVERFLOW = Bound(LARGEST, why="beyond it the element formulas overflow float64")
-UNDERFLOW = Bound(-LARGEST, why=OVERFLOW.why)
+OVERFLOW_HIGH = Bound(LARGEST, why="beyond it the element formulas overflow float64")
+OVERFLOW_LOW = Bound(-LARGEST, why=OVERFLOW_HIGH.why)
 
 
 @dataclass(frozen=True)
@@ -104,8 +104,8 @@ class Key:
 
 @dataclass(frozen=True)
 class Section:
-    """The keys of one table: ``entry`` is how the table is written in a message
-    (``solver``, ``beams.<name>``)."""
+    """The keys of one table; ``entry`` is how the table is written in a scene file
+    (``solver``, ``beams.<beam>``; the top level has none)."""
     entry: str
     description: str
     keys: tuple
@@ -127,7 +127,7 @@ class Section:
         """The default value of a key, with derived defaults worked out from the
         defaults they derive from."""
         value = self[name].default
-        if isinstance(value, Derived):
+        if isinstance(value, Derived) and value.compute is not None:
             return value.compute({k.name: self.default(k.name) for k in self.keys
                                   if k.name != name and not isinstance(k.default, Derived)})
         return value
@@ -180,8 +180,8 @@ EXPERIMENT = Section("experiment", "the FMU's DefaultExperiment and the command 
     Key("step", REAL, "communication step", "s", 1e-3, minimum=POSITIVE),
 ))
 
-_LENGTH_RANGE = dict(minimum=POSITIVE, maximum=OVERFLOW)
-BEAM = Section("beams.<name>", "a flexible beam", (
+_LENGTH_RANGE = dict(minimum=POSITIVE, maximum=OVERFLOW_HIGH)
+BEAM = Section("beams.<beam>", "a flexible beam", (
     Key("length", REAL, "length of {0}", "m", REQUIRED, parameter=1, **_LENGTH_RANGE),
     Key("mass", REAL, "mass of {0}", "kg", REQUIRED, parameter=1, **_LENGTH_RANGE),
     Key("mass_per_length", REAL, "mass per unit length of {0}", "kg/m", instead_of="mass",
@@ -191,14 +191,14 @@ BEAM = Section("beams.<name>", "a flexible beam", (
     Key("EA", REAL, "axial stiffness of {0}", "N", REQUIRED, parameter=1, **_LENGTH_RANGE),
     Key("damping", REAL, "stiffness-proportional (Rayleigh) damping of {0}: a mode of "
         "frequency omega gets the damping ratio damping*omega/2", "s", 0.0,
-        minimum=NON_NEGATIVE, maximum=OVERFLOW, parameter=1),
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=1),
     Key("elements", INTEGER, "number of finite elements of {0} (>= 2)", default=REQUIRED,
         minimum=Bound(2, why="a beam needs an interior node to bend"),
         maximum=Bound(MAX_ELEMENTS, why="finer meshes take too long to assemble and step"), parameter=1,
         example="4"),
     Key("position0", POINT, "position of the start of {0} at t = 0, for the first beam of "
         "a network without joints to the ground", "m",
-        minimum=UNDERFLOW, maximum=OVERFLOW),
+        minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH),
     *_angle("angle0", "direction of {0} at t = 0, for the first beam of a network without "
             "joints to the ground"),
 ))
@@ -209,16 +209,16 @@ JOINT_TYPES = {t.name: t for t in (
               "counter-clockwise on the child"),
     JointType("spring", "revolute joint with a rotational spring and damper", keys=(
         Key("stiffness", REAL, "rotational stiffness of spring joint {0}", "N.m/rad", REQUIRED,
-            minimum=POSITIVE, maximum=OVERFLOW, parameter=1),
+            minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=1),
         Key("damping", REAL, "rotational damping of spring joint {0}", "N.m.s/rad", 0.0,
-            minimum=NON_NEGATIVE, maximum=OVERFLOW, parameter=1),
+            minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=1),
         *_angle("rest_angle", "unloaded angle of spring joint {0} (default: its angle0)",
                 parameter=1),
     )),
     JointType("motion", "a hub on the ground driven by the inputs <joint>.angle, .rate and "
               ".acceleration; the child is clamped to it", keys=(
         Key("hub_radius", REAL, "radius of the hub of motion joint {0}", "m", 0.0,
-            minimum=NON_NEGATIVE, maximum=OVERFLOW, parameter=1),
+            minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=1),
     ), ground_only="a motion joint is a hub on the ground: set parent = 'ground'."),
     JointType("clamp", "a beam root clamped to the ground",
               ground_only="a rigid beam-to-beam clamp is not a shared-node joint in this method; "
@@ -226,7 +226,7 @@ JOINT_TYPES = {t.name: t for t in (
                           "(a geared or welded connection)."),
 )}
 
-JOINT = Section("joints.<name>", "a joint: a node shared by beam ends, or a beam end and the "
+JOINT = Section("joints.<joint>", "a joint: a node shared by beam ends, or a beam end and the "
                 "ground", (
     Key("type", STRING, "joint type", default="free",
         choices={t.name: t.description for t in JOINT_TYPES.values()}),
@@ -235,7 +235,7 @@ JOINT = Section("joints.<name>", "a joint: a node shared by beam ends, or a beam
     Key("child", BEAM_END, "the beam end the joint moves", default=REQUIRED,
         example="'<beam>.start'"),
     Key("at", POINT, "ground point, for joints to the ground (required there)", "m",
-        minimum=UNDERFLOW, maximum=OVERFLOW, example="[0.0, 0.0]"),
+        minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH, example="[0.0, 0.0]"),
     *_angle("reference", "ground direction the joint angle is measured from, for joints to "
             "the ground", default=0.0),
     *_angle("angle0", "angle of joint {0} at t = 0 (beams straight)", parameter=1),
@@ -255,7 +255,7 @@ SCENE = Section("", "the scene", (
         default=Derived("the file name without .toml")),
     Key("description", STRING, "one line on the scene, the FMU's description", default=""),
     Key("gravity", REAL, "gravitational acceleration, along -Y", "m/s2", 9.81,
-        minimum=UNDERFLOW, maximum=OVERFLOW, parameter=1),
+        minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH, parameter=1),
     Key("axial", STRING, "axial strain measure", default="stretch", parameter=1, choices={
         "stretch": "true element lengths",
         "chord": "the paper's projection on the chord"}),

@@ -11,11 +11,11 @@ END = "<!-- end of scene keys -->"
 
 # How each section's parameters are named, and what {0} in a description stands for.
 _SECTIONS = (
-    ("Top level", SCENE, "", ""),
-    ("`[solver]`", SOLVER, "solver.", ""),
-    ("`[experiment]`", EXPERIMENT, "experiment.", ""),
-    ("`[beams.<beam>]`", BEAM, "<beam>.", "`<beam>`"),
-    ("`[joints.<joint>]`, every type", JOINT, "<joint>.", "`<joint>`"),
+    (SCENE, "", ""),
+    (SOLVER, "solver.", ""),
+    (EXPERIMENT, "experiment.", ""),
+    (BEAM, "<beam>.", "`<beam>`"),
+    (JOINT, "<joint>.", "`<joint>`"),
 )
 
 
@@ -28,11 +28,14 @@ def markdown():
              f"±{largest} (the element formulas multiply up to three of them, which then stays "
              f"inside float64). A scene file is at most {MAX_SCENE_BYTES // 1024} KiB of UTF-8 "
              f"TOML.", ""]
-    for title, section, prefix, owner in _SECTIONS:
+    for section, prefix, owner in _SECTIONS:
+        title = f"`[{section.entry}]`" if section.entry else "Top level"
+        if section is JOINT:
+            title += ", every type"
         parts += _table(title, section.description, section.keys, prefix, owner)
     for t in JOINT_TYPES.values():
         if t.keys:
-            parts += _table(f"`[joints.<joint>]` with `type = \"{t.name}\"`", t.description,
+            parts += _table(f"`[{JOINT.entry}]` with `type = \"{t.name}\"`", t.description,
                             t.keys, "<joint>.", "`<joint>`")
     parts.append(END)
     return "\n".join(parts) + "\n"
