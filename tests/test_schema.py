@@ -157,16 +157,16 @@ SCENE_ONLY = """
     scene = model.scene.scene_from_dict(raw, overrides={{"beam1.EI": 2e3}})
     assert scene.beams["beam1"].EI == 2e3
     heavy = sorted(m for m in sys.modules
-                   if m.split(".")[0] in ("numba", "numpy", "scipy") or
+                   if m.split(".")[0] in {forbidden!r} or
                    m.startswith("model.integrators") or m == "model.kernels")
     print(heavy)
     assert not heavy, heavy
 """
 
 
-def _run(setup):
+def _run(setup, forbidden):
     code = textwrap.dedent(SCENE_ONLY).format(root=str(ROOT), scene=str(SCENES / "two_link.toml"),
-                                              setup=setup)
+                                              setup=setup, forbidden=forbidden)
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=300)
 
@@ -176,12 +176,12 @@ def test_the_scene_modules_import_no_kernels():
     bypassed): no numba, numpy, scipy or integrators."""
     bypass = "pkg = types.ModuleType('model'); pkg.__path__ = [sys.path[0] + '/model']; " \
              "sys.modules['model'] = pkg"
-    proc = _run(bypass)
+    proc = _run(bypass, ("numba", "numpy", "scipy"))
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
 @pytest.mark.xfail(reason="model/__init__.py still imports the assembly and the kernels "
                           "eagerly; its lazy exports land from another branch", strict=False)
 def test_loading_a_scene_through_the_package_imports_no_numba():
-    proc = _run("import model")
+    proc = _run("import model", ("numba",))
     assert proc.returncode == 0, proc.stdout + proc.stderr
