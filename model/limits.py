@@ -24,9 +24,8 @@ import math
 import numpy as np
 
 from .scene import Scene, SceneError
+from .schema import MAX_ELEMENTS  # per beam: the scene loader refuses more
 
-#: elements per beam (the scene loader refuses more, with this number)
-MAX_ELEMENTS = 4096
 #: elements of all beams together: bounds assembly for scenes of many beams
 MAX_TOTAL_ELEMENTS = 16 * MAX_ELEMENTS
 #: beams and joints: the placement of the network visits every joint per beam
@@ -54,13 +53,7 @@ def check_sizes(scene: Scene):
         if count > limit:
             raise SceneError(f"{scene.source}: {count} {what}, more than {limit}. Fix: "
                              f"model the network with at most {limit} {what}.")
-    total = 0
-    for b in scene.beams.values():
-        if not 2 <= b.elements <= MAX_ELEMENTS:
-            raise SceneError(f"{scene.source}: [beams.{b.name}] elements = {b.elements} is out "
-                             f"of range: {b.name}.elements must be in [2, {MAX_ELEMENTS}]. Fix: "
-                             f"use fewer elements (a few dozen resolve the bending modes).")
-        total += b.elements
+    total = sum(b.elements for b in scene.beams.values())
     if total > MAX_TOTAL_ELEMENTS:
         raise SceneError(f"{scene.source}: the beams have {total} elements together, more "
                          f"than {MAX_TOTAL_ELEMENTS}. Fix: use fewer elements per beam.")
