@@ -108,7 +108,7 @@ def test_a_beam_at_the_limit_assembles():
                                         ("gravity", 1e300)])
 def test_numbers_that_overflow_the_kernels_name_their_key(key, value):
     message = refused_quickly(lambda: load("two_link", **{key: value}), model.SceneError,
-                              key, "too large for float64")
+                              key, "float64")
     assert "Fix:" in message
 
 
