@@ -4,22 +4,18 @@ Data flows one way: scene -> topology (nodes) -> :class:`Model` (arrays, names,
 initial state) -> integrator -> outputs. A :class:`Model` never changes after
 assembly; a :class:`~model.simulation.Simulation` owns the moving state.
 
-State vector layout (one flat float array, so that saving and restoring a
-simulation is one copy)::
-
-    [ q (2 n_free) | qdot (2 n_free) | input work | dissipated energy | phi_ref (n_beams) ]
-
-``phi_ref`` follows each beam's chord angle continuously, so that angles stay
-unwrapped over many turns.
+The state vector's layout is defined in :mod:`model.layout`; a Model's
+``slice_q``, ``slice_v``, ``index_input_work``, ``index_dissipated`` and
+``slice_phi`` come from there.
 """
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
+from .layout import python_slices
 from .massmatrix import banded_cholesky, node_mass_matrix
 from .outputs import Quantity
 from .scene import Scene
@@ -102,53 +98,37 @@ class Work(NamedTuple):
     psidd: np.ndarray
     hub_moment: np.ndarray
     jtorque: np.ndarray
-    stages: np.ndarray      # integrator stage storage (rows of state size)
+    stages: np.ndarray      # integrator scratch: rows laid out like the state
 
 
 class Model:
     """An assembled scene: constant arrays, names, and the initial state."""
 
-    STAGES = 9  # rows of integrator scratch in Work.stages (dopri5 needs 9)
-
     def __init__(self, scene: Scene):
         self.scene = scene
-        topo = build_topology(scene)
-        self.topology = topo
+        self.topology = build_topology(scene)
         beams = list(scene.beams.values())
         joints = list(scene.joints.values())
         self.beam_names = [b.name for b in beams]
         self.joint_names = [j.name for j in joints]
         self.joint_types = [j.type for j in joints]
-        nf, nn = topo.n_free, topo.n_nodes
         spacing = [b.length / b.elements for b in beams]
         stencils = [slope_stencil(b.elements + 1, e, scene.bending)
                     for b, e in zip(beams, spacing)]
+        self.mass_matrix = node_mass_matrix(
+            self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
+            self.topology.n_nodes, scene.mass_matrix, stencils, spacing)
+        j_channel = self._declare_inputs(joints)
+        self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
+                             **self._joint_arrays(joints, j_channel))
+        (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
+         self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
 
-        element_mass = np.array([b.mass / b.elements for b in beams])
-        M = node_mass_matrix(topo.beam_nodes, element_mass, nn, scene.mass_matrix, stencils,
-                             spacing)
-        self.mass_matrix = M
-        Mcoo = M.tocoo()
-        # a uniform field (gravity) loads node i with row sum i of M: the load whose
-        # work is consistent with the interpolation the mass matrix uses
-        node_mass = np.asarray(M.sum(axis=1)).ravel()
-        moving = np.flatnonzero(topo.node_hub >= 0)
-        Mc = M[:nf][:, moving].tocoo()
-        Mr = M[moving].tocoo()
-
-        bidx = {n: i for i, n in enumerate(self.beam_names)}
-        beam_clamp = -np.ones((len(beams), 2), dtype=np.int64)
-        for k, j in enumerate(joints):
-            if j.type in ("motion", "clamp"):
-                beam_clamp[bidx[j.child.beam], 0 if j.child.end == "start" else 1] = k
-        # one stencil width for all beams: pad narrower stencils with zero weights
-        width = max(idx.shape[1] for idx, _ in stencils)
-        st_idx = np.concatenate([np.pad(idx, ((0, 0), (0, width - idx.shape[1])))
-                                 for idx, _ in stencils])
-        st_coef = np.concatenate([np.pad(c, ((0, 0), (0, width - c.shape[1])))
-                                  for _, c in stencils])
-
-        # input channels: one per torque joint (torque), one per motion joint (angle)
+    # -- assembly steps -------------------------------------------------------
+    def _declare_inputs(self, joints):
+        """Input names, quantities and channels: one channel per torque joint (the
+        torque), one per motion joint (angle, rate, acceleration); returns each joint's
+        channel (-1: none)."""
         self.input_names, self.channel_of_input, self.input_quantities = [], [], []
         j_channel = -np.ones(len(joints), dtype=np.int64)
         n_channels = 0
@@ -172,45 +152,72 @@ class Model:
                         f"step the hub angle follows angle + rate t + acceleration t^2/2"))
                 n_channels += 1
         self.n_channels = n_channels
+        return j_channel
 
-        f64 = lambda seq: np.array(seq, dtype=np.float64)
-        i64 = lambda seq: np.array(seq, dtype=np.int64)
-        self.arrays = Arrays(
-            n_free=nf, n_nodes=nn, gravity=float(scene.gravity),
+    def _mass_arrays(self):
+        """The node counts, gravity loads and the mass matrix in the forms the kernels
+        use: all entries (kinetic energy), the factor of the free block (the solve), the
+        couplings to and the rows of the nodes that move with a hub."""
+        topo, M, scene = self.topology, self.mass_matrix, self.scene
+        nf = topo.n_free
+        Mcoo = M.tocoo()
+        moving = np.flatnonzero(topo.node_hub >= 0)
+        Mc = M[:nf][:, moving].tocoo()
+        Mr = M[moving].tocoo()
+        return dict(
+            n_free=nf, n_nodes=topo.n_nodes, gravity=float(scene.gravity),
             axial=STRETCH if scene.axial == "stretch" else CHORD,
-            node_mass=node_mass, m_row=i64(Mcoo.row), m_col=i64(Mcoo.col), m_val=f64(Mcoo.data), hanging_y=topo.hanging_y, x_fixed=topo.x0.copy(),
-            node_hub=topo.node_hub,
+            # a uniform field (gravity) loads node i with row sum i of M: the load whose
+            # work is consistent with the interpolation the mass matrix uses
+            node_mass=np.asarray(M.sum(axis=1)).ravel(),
+            m_row=_i64(Mcoo.row), m_col=_i64(Mcoo.col), m_val=_f64(Mcoo.data),
+            hanging_y=topo.hanging_y, x_fixed=topo.x0.copy(), node_hub=topo.node_hub,
             chol=banded_cholesky(M[:nf][:, :nf]),
-            cp_free=i64(Mc.row), cp_presc=i64(moving[Mc.col]), cp_coef=f64(Mc.data),
-            mr_node=i64(moving[Mr.row]), mr_col=i64(Mr.col), mr_coef=f64(Mr.data),
-            beam_off=i64(np.cumsum([0] + [b.elements + 1 for b in beams])),
-            beam_nodes=i64(np.concatenate(topo.beam_nodes)),
-            beam_e=f64(spacing),
-            beam_EI=f64([b.EI for b in beams]), beam_EA=f64([b.EA for b in beams]),
-            beam_damp=f64([b.damping for b in beams]), beam_L=f64([b.length for b in beams]),
-            beam_clamp=beam_clamp,
-            st_idx=st_idx, st_coef=st_coef,
-            j_kind=i64([JOINT_KIND[j.type] for j in joints]),
-            j_pb=i64([bidx[j.parent.beam] if j.parent else -1 for j in joints]),
-            j_pe=i64([(1 if j.parent.end == "end" else 0) if j.parent else 0 for j in joints]),
-            j_cb=i64([bidx[j.child.beam] for j in joints]),
-            j_ce=i64([1 if j.child.end == "end" else 0 for j in joints]),
+            cp_free=_i64(Mc.row), cp_presc=_i64(moving[Mc.col]), cp_coef=_f64(Mc.data),
+            mr_node=_i64(moving[Mr.row]), mr_col=_i64(Mr.col), mr_coef=_f64(Mr.data))
+
+    def _beam_arrays(self, beams, spacing, stencils):
+        """Per beam: its nodes, element length, stiffnesses, damping, clamped ends, and
+        the slope stencils of its nodes."""
+        topo = self.topology
+        bidx = {n: i for i, n in enumerate(self.beam_names)}
+        beam_clamp = -np.ones((len(beams), 2), dtype=np.int64)
+        for k, j in enumerate(self.scene.joints.values()):
+            if j.type in ("motion", "clamp"):
+                beam_clamp[bidx[j.child.beam], 0 if j.child.end == "start" else 1] = k
+        # one stencil width for all beams: pad narrower stencils with zero weights
+        width = max(idx.shape[1] for idx, _ in stencils)
+        st_idx = np.concatenate([np.pad(idx, ((0, 0), (0, width - idx.shape[1])))
+                                 for idx, _ in stencils])
+        st_coef = np.concatenate([np.pad(c, ((0, 0), (0, width - c.shape[1])))
+                                  for _, c in stencils])
+        return dict(
+            beam_off=_i64(np.cumsum([0] + [b.elements + 1 for b in beams])),
+            beam_nodes=_i64(np.concatenate(topo.beam_nodes)),
+            beam_e=_f64(spacing),
+            beam_EI=_f64([b.EI for b in beams]), beam_EA=_f64([b.EA for b in beams]),
+            beam_damp=_f64([b.damping for b in beams]), beam_L=_f64([b.length for b in beams]),
+            beam_clamp=beam_clamp, st_idx=st_idx, st_coef=st_coef)
+
+    def _joint_arrays(self, joints, j_channel):
+        """Per joint: its kind, the beam ends it connects, where and at what angles, its
+        spring, hub and input channel."""
+        topo = self.topology
+        bidx = {n: i for i, n in enumerate(self.beam_names)}
+        return dict(
+            j_kind=_i64([JOINT_KIND[j.type] for j in joints]),
+            j_pb=_i64([bidx[j.parent.beam] if j.parent else -1 for j in joints]),
+            j_pe=_i64([(1 if j.parent.end == "end" else 0) if j.parent else 0 for j in joints]),
+            j_cb=_i64([bidx[j.child.beam] for j in joints]),
+            j_ce=_i64([1 if j.child.end == "end" else 0 for j in joints]),
             j_node=topo.joint_node,
-            j_at=f64([j.at if j.at else (0.0, 0.0) for j in joints]).reshape(-1, 2),
-            j_ref=f64([j.reference for j in joints]), j_offset=topo.joint_offset,
+            j_at=_f64([j.at if j.at else (0.0, 0.0) for j in joints]).reshape(-1, 2),
+            j_ref=_f64([j.reference for j in joints]), j_offset=topo.joint_offset,
             j_angle0=topo.joint_angle0,
-            j_k=f64([j.stiffness for j in joints]), j_c=f64([j.damping for j in joints]),
-            j_rest=f64([topo.joint_angle0[k] if j.rest_angle is None else j.rest_angle
-                        for k, j in enumerate(joints)]),
-            j_radius=f64([j.hub_radius for j in joints]), j_channel=j_channel,
-        )
-        nb = len(beams)
-        self.n_state = 4 * nf + 2 + nb
-        self.slice_q = slice(0, 2 * nf)
-        self.slice_v = slice(2 * nf, 4 * nf)
-        self.index_input_work = 4 * nf
-        self.index_dissipated = 4 * nf + 1
-        self.slice_phi = slice(4 * nf + 2, 4 * nf + 2 + nb)
+            j_k=_f64([j.stiffness for j in joints]), j_c=_f64([j.damping for j in joints]),
+            j_rest=_f64([topo.joint_angle0[k] if j.rest_angle is None else j.rest_angle
+                         for k, j in enumerate(joints)]),
+            j_radius=_f64([j.hub_radius for j in joints]), j_channel=j_channel)
 
     # -- inputs ---------------------------------------------------------------
     def default_inputs(self):
@@ -253,7 +260,9 @@ class Model:
         y[self.slice_v] = v[:nf].ravel()
         return y
 
-    def new_work(self):
+    def new_work(self, stages=0):
+        """Scratch arrays for one simulation, with ``stages`` integrator stage vectors of
+        the state's size (the integrator's ``stages``)."""
         A = self.arrays
         nn, nb, nj = A.n_nodes, len(self.beam_names), len(self.joint_names)
         nt = A.beam_nodes.shape[0]
@@ -263,8 +272,16 @@ class Model:
                     thd=z(nt), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
                     beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
                     psid=z(nj), psidd=z(nj), hub_moment=z(nj), jtorque=z(nj),
-                    stages=z((self.STAGES, self.n_state)))
+                    stages=z((stages, self.n_state)))
 
 
 def assemble(scene: Scene) -> Model:
     return Model(scene)
+
+
+def _f64(seq):
+    return np.array(seq, dtype=np.float64)
+
+
+def _i64(seq):
+    return np.array(seq, dtype=np.int64)

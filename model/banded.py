@@ -7,10 +7,10 @@ contiguous memory. No allocation: the caller passes the scratch.
 """
 import math
 
-from numba import njit
+from .compiled import jit
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def ldl_factor(R, d, w, n):
     """In place: R holds the lower band of a symmetric matrix S and becomes the strictly
     lower part of the unit lower triangular L of S = L D L^T; d receives D; w is scratch
@@ -38,7 +38,7 @@ def ldl_factor(R, d, w, n):
     return True
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def ldl_solve(R, d, b, n):
     """Solve L D L^T x = b in place (R, d from ldl_factor). Both substitutions are
     column-oriented: each solved unknown updates the others, so no chain of dependent
@@ -56,7 +56,7 @@ def ldl_solve(R, d, b, n):
             b[i - k] -= R[i, k] * xi
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def band_times(R, x, out, n):
     """out = S x for the symmetric S whose lower band R holds (not factorised)."""
     kb = R.shape[1] - 1
@@ -72,7 +72,7 @@ def band_times(R, x, out, n):
         out[i] = s
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def band_times_2(R, x, out, n):
     """out = (S (x) I_2) x for x, out interleaved in pairs (x0, y0, x1, y1, ...): the
     product with S applied to each coordinate direction (n: number of pairs)."""

@@ -1,4 +1,20 @@
-"""Compiled kernels: calling them cheaply, and keeping their disk cache honest.
+"""Compiled kernels: how they are declared, calling them cheaply, and keeping their
+disk cache honest.
+
+Declaring. ``@jit`` compiles a function that Python calls (through
+:func:`entry_point`); ``@jit_inner`` one that only compiled code calls. Both run
+without numba's runtime (the kernels never allocate) and are cached on disk. A
+numba function normally also gets a CPython wrapper, which unboxes each of the
+kernels' named tuples of some sixty arrays, and a C-callable wrapper: for the
+dozen helpers that only compiled callers use, the wrappers were a third of the
+compile time of a first run with an empty cache, so ``jit_inner`` builds neither
+(nor does ``jit`` build the C one, which nothing uses). The compiled code itself
+is the same, so the results are bit for bit the same.
+
+Nothing is compiled at import: a kernel is compiled (or loaded from the cache)
+for the one signature it is first used with, and only the kernels a scene's
+method reaches are (the integrators are imported by name, see
+:mod:`model.integrators`).
 
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
@@ -22,7 +38,16 @@ import contextlib
 import hashlib
 from pathlib import Path
 
-from numba import typeof
+from numba import njit, typeof
+
+#: Python calls it (through entry_point): the CPython wrapper is needed
+jit = njit(cache=True, _nrt=False, no_cfunc_wrapper=True)
+#: only compiled code calls it: no wrappers at all
+jit_inner = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+#: a view of an argument (compiled without numba's runtime, a function may return an
+#: array only if it is an argument itself): inlined into its callers, never compiled alone
+jit_inline = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                  inline="always")
 
 
 def entry_point(dispatcher, *args):
@@ -70,6 +95,8 @@ def cache_lock():
 
 
 def drop_stale_cache():
+    """Drop the package's numba cache files if any source changed since they were
+    written (see the module docstring)."""
     digest = source_digest()
     try:
         if STAMP.read_text() == digest:
@@ -83,3 +110,10 @@ def drop_stale_cache():
             STAMP.write_text(digest)
         except OSError:
             pass  # a read-only install: numba then caches in its user cache
+
+
+# Every compiled module imports this one, so this runs before any kernel loads its cache.
+# Not when a tool executes this file on its own (no package): the FMU loader does, to
+# hash the sources before the package is in place.
+if __package__:
+    drop_stale_cache()

@@ -19,8 +19,7 @@ Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 import math
 
 import numpy as np
-from numba import njit
-
+from .compiled import jit, jit_inner
 from .massmatrix import solve_mass
 
 # joint kinds
@@ -30,20 +29,20 @@ STRETCH, CHORD = 0, 1
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def wrap(angle):
     """Angle in [-pi, pi)."""
     return angle - TWO_PI * math.floor(angle / TWO_PI + 0.5)
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def channel(u, ch, tau):
     """Value and first two time derivatives of input channel ``ch`` at ``tau`` into the segment."""
     return (u[ch, 0] + u[ch, 1] * tau + 0.5 * u[ch, 2] * tau * tau,
             u[ch, 1] + u[ch, 2] * tau, u[ch, 2])
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def prescribe(A, W, tau, u):
     """Hub angles and the positions, velocities, accelerations of the prescribed nodes."""
     for j in range(A.j_kind.shape[0]):
@@ -78,7 +77,7 @@ def prescribe(A, W, tau, u):
             W.a[i, 1] = r * (al * cp - w * w * sp)
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def beam_geometry(A, W, b, phi_ref):
     """Pass 1 for beam b: frame, local coordinates, slopes and their rates."""
     o = A.beam_off[b]
@@ -136,7 +135,7 @@ def beam_geometry(A, W, b, phi_ref):
             W.thd[k] = W.psid[j] - phid
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def end_direction(A, W, b, end, offset):
     """Tangent direction of beam b at an end, and its rate."""
     o = A.beam_off[b]
@@ -144,7 +143,7 @@ def end_direction(A, W, b, end, offset):
     return W.beam_phi[b] + W.th[k] + offset, W.beam_phid[b] + W.thd[k]
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def joint_angle(A, W, j):
     """Relative angle and rate of joint j (child direction minus parent direction)."""
     ang, rate = end_direction(A, W, A.j_cb[j], A.j_ce[j], math.pi * A.j_ce[j])
@@ -158,7 +157,7 @@ def joint_angle(A, W, j):
     return ang + A.j_offset[j], rate
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def add_end_moment(A, W, b, end, sigma):
     """Add dV/d(alpha) = sigma on the tangent angle alpha = phi + theta_end of beam b."""
     o = A.beam_off[b]
@@ -167,7 +166,7 @@ def add_end_moment(A, W, b, end, sigma):
     W.gphi[b] += sigma
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def joint_torques(A, W, tau, u):
     """Pass 2: torques of torque and spring joints; returns (input power, dissipation)."""
     p_in = 0.0
@@ -191,7 +190,7 @@ def joint_torques(A, W, tau, u):
     return p_in, p_diss
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def beam_forces(A, W, b, want_energy):
     """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
     (elastic energy, dissipated power)."""
@@ -308,7 +307,7 @@ def beam_forces(A, W, b, want_energy):
     return energy, p_diss
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     """Accelerations of the free nodes into W.acc; returns (input power, dissipated
     power, elastic energy). ``tau`` is the time since the start of the input segment."""
@@ -360,7 +359,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     return p_in, p_diss, energy
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def hub_torques(A, W):
     """Torque each motion or clamp joint applies (the moment on the clamped slope, plus
     the reaction at a hub rim times its lever); returns the power the hubs put in."""
@@ -387,7 +386,7 @@ def hub_torques(A, W):
     return power
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def update_phi_ref(A, W, q, phi_ref):
     """Follow each beam's chord angle continuously (the frames may turn many times)."""
     nf = A.n_free
@@ -401,7 +400,7 @@ def update_phi_ref(A, W, q, phi_ref):
         phi_ref[b] += wrap(math.atan2(y1 - y0, x1 - x0) - phi_ref[b])
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def kinetic_energy(A, W):
     """1/2 qd^T M qd over all nodes, prescribed ones included (W.v must be current)."""
     T = 0.0
@@ -411,7 +410,7 @@ def kinetic_energy(A, W):
     return 0.5 * T
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def gravity_energy(A, W):
     V = 0.0
     for i in range(A.n_nodes):
@@ -419,7 +418,7 @@ def gravity_energy(A, W):
     return A.gravity * V
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def all_finite(y):
     for i in range(y.shape[0]):
         if not math.isfinite(y[i]):

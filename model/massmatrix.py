@@ -19,9 +19,9 @@ triangular solves.
 """
 import numpy as np
 import scipy.linalg
-from numba import njit
 from scipy.sparse import coo_matrix
 
+from .compiled import jit_inner
 from .stencils import slope_matrix
 
 
@@ -80,7 +80,7 @@ def banded_cholesky(M_ff):
     return factor
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def solve_mass(ab, rhs, n):
     """Solve M x = rhs in place for the first n rows of rhs (n x 2), M = U^T U banded
     (``ab`` from banded_cholesky, reciprocal diagonal). Column-oriented: each solved

@@ -17,12 +17,27 @@ beam hanging straight down from the ground (the paper's datum).
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .compiled import jit
 from .kernels import all_finite, evaluate, gravity_energy, joint_angle, kinetic_energy
+from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS) = range(14)
+
+#: the energy outputs every model has (name, description, kind), in the order the
+#: energy checks read them
+ENERGY_OUTPUTS = (
+    ("energy.kinetic", "kinetic energy 1/2 qd^T M qd", E_KIN),
+    ("energy.elastic", "elastic energy of beams and joint springs", E_EL),
+    ("energy.gravity", "gravitational energy, zero with all beams hanging straight down",
+     E_GRAV),
+    ("energy.total", "kinetic + elastic + gravitational energy", E_TOT),
+    ("energy.input_work", "work done by joint torques and driven hubs since the start", E_IN),
+    ("energy.dissipated", "energy dissipated by beam and joint damping since the start",
+     E_DISS),
+)
+ENERGIES = tuple(name for name, _, _ in ENERGY_OUTPUTS)
 
 
 @dataclass(frozen=True)
@@ -63,26 +78,19 @@ def output_table(model):
                     "clamp": "the clamp"}[jtype]
             add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
                 f"child beam (counter-clockwise)", J_TORQUE, j)
-    # the energies come last, in this order (Simulation relies on it)
-    add("energy.kinetic", "J", "kinetic energy 1/2 qd^T M qd", E_KIN)
-    add("energy.elastic", "J", "elastic energy of beams and joint springs", E_EL)
-    add("energy.gravity", "J", "gravitational energy, zero with all beams hanging straight down",
-        E_GRAV)
-    add("energy.total", "J", "kinetic + elastic + gravitational energy", E_TOT)
-    add("energy.input_work", "J", "work done by joint torques and driven hubs since the start",
-        E_IN)
-    add("energy.dissipated", "J", "energy dissipated by beam and joint damping since the start",
-        E_DISS)
+    # the energies come last (the CSV columns' order; Simulation finds them by name)
+    for name, description, kind in ENERGY_OUTPUTS:
+        add(name, "J", description, kind)
     return quantities, np.array(table, dtype=np.int64).reshape(-1, 2)
 
 
-@njit(cache=True, _nrt=False)
+@jit
 def compute_outputs(A, W, y, tau, u, table, out):
     """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u;
     returns whether they are all finite."""
-    nq = 2 * A.n_free
-    phi_ref = y[2 * nq + 2:]
-    _, _, elastic = evaluate(A, W, tau, y[:nq], y[nq:2 * nq], u, phi_ref, True)
+    nf = A.n_free
+    _, _, elastic = evaluate(A, W, tau, positions(y, nf), velocities(y, nf), u,
+                             frame_angles(y, nf), True)
     kinetic = kinetic_energy(A, W)
     grav = gravity_energy(A, W)
     for r in range(table.shape[0]):
@@ -114,7 +122,7 @@ def compute_outputs(A, W, y, tau, u, table, out):
         elif kind == E_TOT:
             out[r] = kinetic + elastic + grav
         elif kind == E_IN:
-            out[r] = y[2 * nq]
+            out[r] = y[input_work(nf)]
         else:
-            out[r] = y[2 * nq + 1]
+            out[r] = y[dissipated(nf)]
     return all_finite(out)

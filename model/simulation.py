@@ -15,7 +15,7 @@ import numpy as np
 from .assembly import Model
 from .compiled import entry_point
 from .integrators import NOT_FINITE, OK, make_integrator
-from .outputs import compute_outputs, output_table
+from .outputs import ENERGIES, compute_outputs, output_table
 from .stability import omega_max, stable_step
 
 #: the energy balance E - E0 - W_in + W_diss may not exceed this fraction of the
@@ -39,15 +39,16 @@ class Simulation:
                     **options}
         self.integrator = make_integrator(method or solver.method,
                                           solver.dt if dt is None else dt, **settings)
-        self.work = model.new_work()
+        # the scratch the method declares (its stage vectors), sized for this model
+        self.work = model.new_work(stages=self.integrator.stages)
         self.quantities, self.table = output_table(model)
         self.output_names = [q.name for q in self.quantities]
         self.output_index = {n: i for i, n in enumerate(self.output_names)}
         self.input_names = list(model.input_names)
         self.input_index = {n: i for i, n in enumerate(self.input_names)}
         self.outputs = np.zeros(len(self.output_names))
-        # kinetic, elastic, gravity, total, input work, dissipated: the last six outputs
-        self._energies = slice(len(self.output_names) - 6, None)
+        # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
+        self._energies = np.array([self.output_index[name] for name in ENERGIES])
         self.u = model.hold_coefficients(model.default_inputs())
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch

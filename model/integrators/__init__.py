@@ -1,19 +1,59 @@
-"""Integrators by name (``solver.method``)."""
-from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
-from .dopri5 import Dopri5
-from .genalpha import NEWTON_FAILED, GenAlpha
-from .rk4 import RK4
-from .verlet import Verlet
+"""Integrators by name (``solver.method``); the contract a method follows is in
+:mod:`model.integrators.base`.
 
-METHODS = {cls.name: cls for cls in (RK4, Verlet, Dopri5, GenAlpha)}
+Importing this package imports no method, nor numba: ``METHODS`` knows the names,
+and a method's module (with its compiled loop) is imported when the method is
+first looked up, so a scene loads and validates without the compiler and a
+simulation compiles only its own method.
+"""
+import importlib
+from collections.abc import Mapping
+
+#: method name -> (module of this package, class)
+_MODULES = {"rk4": ("rk4", "RK4"), "verlet": ("verlet", "Verlet"),
+            "dopri5": ("dopri5", "Dopri5"), "genalpha": ("genalpha", "GenAlpha")}
+#: names this package exports lazily -> the module that defines them
+_LAZY = {"Integrator": "base", "OK": "base", "NOT_FINITE": "base", "STEP_UNDERFLOW": "base",
+         "NEWTON_FAILED": "genalpha",
+         **{cls: module for module, cls in _MODULES.values()}}
+
+
+class _Methods(Mapping):
+    """The registry: iterating gives the names, looking one up imports its class."""
+
+    def __getitem__(self, name):
+        module, cls = _MODULES[name]
+        return getattr(importlib.import_module(f".{module}", __name__), cls)
+
+    def __iter__(self):
+        return iter(_MODULES)
+
+    def __len__(self):
+        return len(_MODULES)
+
+    def __repr__(self):
+        return f"METHODS({', '.join(_MODULES)})"
+
+
+METHODS = _Methods()
 
 
 def make_integrator(method, dt, **options):
     """An integrator by name; ``options`` are solver settings (rtol, atol, rho_inf, ...),
     of which each method takes the ones it uses."""
-    try:
-        cls = METHODS[method]
-    except KeyError:
+    if method not in _MODULES:
         raise ValueError(f"solver.method = {method!r} is not one of "
-                         f"{', '.join(METHODS)}") from None
+                         f"{', '.join(METHODS)}")
+    cls = METHODS[method]
     return cls(dt, **{name: options[name] for name in cls.options})
+
+
+def __getattr__(name):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    return getattr(importlib.import_module(f".{module}", __name__), name)
+
+
+__all__ = ["METHODS", "make_integrator", *_LAZY]

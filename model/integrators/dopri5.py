@@ -14,11 +14,12 @@ is an energy error of the order of the motion's own; below that cap the error
 controller works as intended. The first step is that cap too.
 """
 import numpy as np
-from numba import njit
 
-from ..kernels import all_finite, evaluate, update_phi_ref
+from ..compiled import jit
+from ..kernels import all_finite, update_phi_ref
+from ..layout import frame_angles, motion, offsets
 from ..stability import SAFETY, omega_max
-from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator
+from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator, derivative
 
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 A21 = 1 / 5
@@ -32,33 +33,27 @@ E1, E3, E4, E5, E6, E7 = (71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 2
 STABILITY_BOUND = 3.3  # |h lambda| on the imaginary axis where DOPRI5 stays stable
 
 
-@njit(cache=True, _nrt=False)
-def _rhs(A, W, tau, z, u, phi_ref, out):
-    nq = 2 * A.n_free
-    p_in, p_diss, _ = evaluate(A, W, tau, z[:nq], z[nq:2 * nq], u, phi_ref, False)
-    for i in range(nq):
-        out[i] = z[nq + i]
-        out[nq + i] = W.acc[i]
-    out[2 * nq] = p_in
-    out[2 * nq + 1] = p_diss
-
-
-@njit(cache=True, _nrt=False)
-def dopri5_loop(A, W, y, duration, u, h_max, rtol, atol, control, counts):
-    """Advance y over ``duration``. control: the proposed step and the last accepted
-    error norm (in and out). counts: accepted, rejected steps, evaluations (out)."""
-    m = 4 * A.n_free + 2
-    nq2 = 4 * A.n_free  # error-controlled components: q and v
-    phi_ref = y[m:]
+@jit
+def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, control, counts):
+    """Advance y over the segment n h (called with n = 1), in steps of its own choice.
+    control: the proposed step and the last accepted error norm (in and out). counts:
+    accepted, rejected steps, evaluations (out)."""
+    duration = n * h
+    nf = A.n_free
+    nq2 = offsets(nf)[2]  # error-controlled components: q and v
+    phi_ref = frame_angles(y, nf)
+    z = motion(y, nf)
+    m = z.shape[0]
     S = W.stages
-    k1, k2, k3, k4, k5, k6, k7, tmp, ynew = (S[0, :m], S[1, :m], S[2, :m], S[3, :m],
-                                             S[4, :m], S[5, :m], S[6, :m], S[7, :m], S[8, :m])
-    z = y[:m]
+    k1, k2, k3, k4, k5, k6, k7, tmp, ynew = (
+        motion(S[0], nf), motion(S[1], nf), motion(S[2], nf), motion(S[3], nf),
+        motion(S[4], nf), motion(S[5], nf), motion(S[6], nf), motion(S[7], nf),
+        motion(S[8], nf))
     counts[0] = counts[1] = counts[2] = 0
     h = control[0]
     err_old = control[1]
     tau = 0.0
-    _rhs(A, W, 0.0, z, u, phi_ref, k1)
+    derivative(A, W, 0.0, z, u, phi_ref, k1)
     counts[2] += 1
     rejected = False
     while tau < duration:
@@ -70,24 +65,24 @@ def dopri5_loop(A, W, y, duration, u, h_max, rtol, atol, control, counts):
             return STEP_UNDERFLOW
         for i in range(m):
             tmp[i] = z[i] + hs * A21 * k1[i]
-        _rhs(A, W, tau + C2 * hs, tmp, u, phi_ref, k2)
+        derivative(A, W, tau + C2 * hs, tmp, u, phi_ref, k2)
         for i in range(m):
             tmp[i] = z[i] + hs * (A31 * k1[i] + A32 * k2[i])
-        _rhs(A, W, tau + C3 * hs, tmp, u, phi_ref, k3)
+        derivative(A, W, tau + C3 * hs, tmp, u, phi_ref, k3)
         for i in range(m):
             tmp[i] = z[i] + hs * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
-        _rhs(A, W, tau + C4 * hs, tmp, u, phi_ref, k4)
+        derivative(A, W, tau + C4 * hs, tmp, u, phi_ref, k4)
         for i in range(m):
             tmp[i] = z[i] + hs * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-        _rhs(A, W, tau + C5 * hs, tmp, u, phi_ref, k5)
+        derivative(A, W, tau + C5 * hs, tmp, u, phi_ref, k5)
         for i in range(m):
             tmp[i] = z[i] + hs * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
                                   A65 * k5[i])
-        _rhs(A, W, tau + hs, tmp, u, phi_ref, k6)
+        derivative(A, W, tau + hs, tmp, u, phi_ref, k6)
         for i in range(m):
             ynew[i] = z[i] + hs * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] +
                                    B6 * k6[i])
-        _rhs(A, W, tau + hs, ynew, u, phi_ref, k7)
+        derivative(A, W, tau + hs, ynew, u, phi_ref, k7)
         counts[2] += 6
         err = 0.0
         for i in range(nq2):
@@ -127,28 +122,22 @@ def dopri5_loop(A, W, y, duration, u, h_max, rtol, atol, control, counts):
 
 class Dopri5(Integrator):
     name = "dopri5"
-    order = 5
+    loop = dopri5_loop
+    options = ("rtol", "atol")
+    stages = 9  # k1 .. k7, the stage argument and the new solution
+    adaptive = True
+    evaluations_per_step = 7  # 6 per attempted step with FSAL; work_done counts exactly
     stability_bound = STABILITY_BOUND
     real_stability_bound = 3.3
-    adaptive = True
-    evaluations_per_step = 7
-    options = ("rtol", "atol")
-    loop = dopri5_loop
 
     def automatic_step(self, model, work, y):
         return 0.0  # no cap: the error controller chooses
 
-    def bind(self, model, work, y, u):
-        from ..compiled import entry_point
-        if self.automatic:
-            self.dt = self.automatic_step(model, work, y)
+    def loop_data(self, model, work, y, u):
         self.stable_step = SAFETY * STABILITY_BOUND / omega_max(model, work, y)
         self._control = np.zeros(2)
         self._counts = np.zeros(3, dtype=np.int64)
-        self.reset()
-        self._loop = entry_point(dopri5_loop, model.arrays, work, y, 1.0, u, 1.0, 1.0, 1.0,
-                                 self._control, self._counts)
-        self._arrays, self._work = model.arrays, work
+        return self.largest_step, self.rtol, self.atol, self._control, self._counts
 
     @property
     def largest_step(self):
@@ -159,11 +148,9 @@ class Dopri5(Integrator):
         self._control[1] = 1e-4
         self.rejected = 0
 
-    def advance(self, y, duration, u):
-        status = self._loop(self._arrays, self._work, y, duration, u, self.largest_step,
-                            self.rtol, self.atol, self._control, self._counts)
+    def work_done(self, n):
         self.rejected += int(self._counts[1])
-        return status, int(self._counts[0]), int(self._counts[2])
+        return int(self._counts[0]), int(self._counts[2])
 
     def get_state(self):
         return self._control.copy()

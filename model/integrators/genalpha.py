@@ -78,11 +78,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from ..banded import band_times_2, ldl_factor, ldl_solve
-from ..compiled import entry_point
+from ..compiled import jit, jit_inline, jit_inner
 from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
+from ..layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, omega_max, stable_step
 from .base import OK, Integrator
 
@@ -98,7 +98,7 @@ TRUST_REGION = 0.5       # largest correction beta' |x - predictor|, in element 
 AUTO_FACTOR = 10.0       # dt = 0: this many times the explicit RK4 step (see automatic_step)
 FD_EPS = 1.4901161193847656e-08  # sqrt(machine epsilon): forward-difference step
 
-# failure kinds (info, for the message)
+# failure kinds (G.counts[C_FAILKIND]), for the message
 FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE, FAIL_FAR = 1, 2, 3, 4, 5
 _KINDS = {FAIL_ITERATIONS: "had not converged after {it} iterations",
           FAIL_DIVERGED: "diverged after {it} iterations",
@@ -108,13 +108,34 @@ _KINDS = {FAIL_ITERATIONS: "had not converged after {it} iterations",
                     "{far:.3g} element lengths away from the explicit prediction (more than "
                     "TRUST_REGION = {trust:g})"}
 
-# counters (cumulative since bind/reset) and the hidden-state flags
-C_STEPS, C_ITER, C_JAC, C_FACT, C_EVAL, C_FAILKIND, C_FAILIT, C_SEGEVAL = range(8)
+# Indices into the arrays of the Newton data (the compiled code takes arrays, not
+# attributes), in small groups by array:
+#: G.counts, cumulative since bind/reset: steps, Newton iterations, Jacobians built,
+#: factorisations, force evaluations
+C_STEPS, C_ITER, C_JAC, C_FACT, C_EVAL = range(5)
+#: G.counts, of the last segment: failure kind (FAIL_*), its iteration, evaluations
+C_FAILKIND, C_FAILIT, C_SEGEVAL = range(5, 8)
+#: G.flags, what the carried state holds: a valid history, a Jacobian, its factors
 F_HIST, F_JAC, F_FACT = range(3)
-# float parameters / failure info
-P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_HS, P_AFLOOR, P_EMIN, P_H = range(10)
+#: G.hist rows, left at the end of the last segment: pseudo-acceleration a, qdd, q, qd
+H_A, H_QDD, H_Q, H_V = range(4)
+#: G.par, constants of the method and model: alpha_m, alpha_f, beta, gamma, Newton
+#: tolerance, length scale of the position differences, acceleration floor of the
+#: tolerance (|g|, 1 m/s2), shortest element
+P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_AFLOOR, P_EMIN = range(8)
+#: G.par, steps: the one S was formed for, the current segment's
+P_HS, P_H = range(8, 10)
+#: G.info, the last failure: time into the segment, residual, increment, tolerance,
+#: largest correction (element lengths, also the largest since bind/reset), step
 I_TAU, I_RES, I_INC, I_TOL, I_FAR, I_H = range(6)
+#: G.seg, the last segment: its duration, the input and dissipated powers at its end
 S_DURATION, S_PIN, S_PDISS = range(3)
+#: scratch vectors of the loop, rows of Work.stages (q-sized parts): predicted q, qd,
+#: pseudo-acceleration; iterate x, increment, residual; force, perturbed coordinates,
+#: perturbations of a Jacobian; a and qdd at the segment start (restored on failure)
+(V_QS, V_VS, V_ASTAR, V_X, V_DX, V_RES, V_F0, V_PERT, V_EPS, V_ASAVE,
+ V_QDDSAVE) = range(11)
+STAGES = 11
 
 
 def coefficients(rho_inf):
@@ -137,20 +158,25 @@ class Newton(NamedTuple):
     Lb: np.ndarray
     d: np.ndarray
     w: np.ndarray           # (kb + 1) scratch of the factorisation
-    hist: np.ndarray        # (4, nq): pseudo-acceleration a, qdd, q and qd left at the end
+    hist: np.ndarray        # (4, nq): H_* rows
     useg: np.ndarray        # input coefficients of the last segment
-    seg: np.ndarray         # S_*: its duration, and the powers at its end
-    vec: np.ndarray         # (12, nq) scratch
+    seg: np.ndarray         # S_*
     y0: np.ndarray          # state at the segment start (restored on failure)
-    par: np.ndarray         # float parameters, P_*
-    info: np.ndarray        # failure information, I_*
+    par: np.ndarray         # P_*
+    info: np.ndarray        # I_*
     counts: np.ndarray      # C_*
     flags: np.ndarray       # F_*
     damped: bool
 
 
+@jit_inline
+def _scratch(W, row, nf):
+    """Scratch vector ``row`` (V_*) of the loop."""
+    return positions(W.stages[row], nf)
+
+
 # -- Jacobian by coloured differences ------------------------------------------------
-@njit(cache=True, _nrt=False)
+@jit
 def _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, qp, eps):
     nq = 2 * A.n_free
     out = G.Kb
@@ -168,7 +194,7 @@ def _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, qp, eps):
         _scatter(A, W, G, c, f0, eps, out)
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, vp, eps):
     nq = 2 * A.n_free
     out = G.Cb
@@ -185,7 +211,7 @@ def _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, vp, eps):
         _scatter(A, W, G, c, f0, eps, out)
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def _scatter(A, W, G, c, f0, eps, out):
     """Add the symmetrised -df/dx of colour c into the lower band ``out``."""
     nq = 2 * A.n_free
@@ -202,7 +228,7 @@ def _scatter(A, W, G, c, f0, eps, out):
             out[j, j - r] += 0.5 * val
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def _ensure_factor(G, nq, h):
     """Make G.Lb, G.d the factors of S = M + beta' K + gamma' C for the step h; returns
     success. S is an iteration matrix: one formed for a step within 1e-3 of h (segments
@@ -231,7 +257,7 @@ def _ensure_factor(G, nq, h):
     return ok
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def _fail(G, kind, it, tau, res, inc, tol):
     G.counts[C_FAILKIND] = kind
     G.info[I_H] = G.par[P_H]
@@ -242,32 +268,66 @@ def _fail(G, kind, it, tau, res, inc, tol):
     G.info[I_TOL] = tol
 
 
-@njit(cache=True, _nrt=False)
+# -- the loop: segment start, predictor, Newton iteration, segment end ------------------
+@jit
 def genalpha_loop(A, W, y, n, h, u, G):
-    nq = 2 * A.n_free
-    m = 2 * nq + 2
-    nstate = y.shape[0]
-    phi_ref = y[m:]
-    q = y[:nq]
-    v = y[nq:2 * nq]
-    a = G.hist[0]
-    qdd = G.hist[1]
-    V = G.vec
-    qs, vs, astar, x, dx, res, f0, pert, eps, asave, qddsave = (
-        V[0], V[1], V[2], V[3], V[4], V[5], V[6], V[7], V[8], V[9], V[10])
-    am, af, beta, gamma = G.par[P_AM], G.par[P_AF], G.par[P_BETA], G.par[P_GAMMA]
-    c = (1.0 - af) / (1.0 - am)
-    bp = h * h * beta * c
-    gp = h * gamma * c
+    nf = A.n_free
+    nq = 2 * nf
+    phi_ref = frame_angles(y, nf)
+    q = positions(y, nf)
+    v = velocities(y, nf)
+    a = G.hist[H_A]
+    qdd = G.hist[H_QDD]
+    c = (1.0 - G.par[P_AF]) / (1.0 - G.par[P_AM])
+    bp = h * h * G.par[P_BETA] * c
+    gp = h * G.par[P_GAMMA] * c
     evals0 = G.counts[C_EVAL]
     G.par[P_H] = h
-    for i in range(nstate):
+    p_in, p_diss = _start_segment(A, W, G, y, u, phi_ref)
+    status = OK
+    for step in range(n):
+        tau1 = (step + 1) * h
+        tol = _predict(W, G, h, q, v, a, qdd, nf)
+        status, p_in1, p_diss1 = _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol)
+        if status != OK:
+            break
+        qs, vs, astar, x = (_scratch(W, V_QS, nf), _scratch(W, V_VS, nf),
+                            _scratch(W, V_ASTAR, nf), _scratch(W, V_X, nf))
+        for i in range(nq):
+            q[i] = qs[i] + bp * x[i]
+            v[i] = vs[i] + gp * x[i]
+            a[i] = astar[i] + c * x[i]
+            qdd[i] = x[i]
+        y[input_work(nf)] += 0.5 * h * (p_in + p_in1)
+        y[dissipated(nf)] += 0.5 * h * (p_diss + p_diss1)
+        p_in, p_diss = p_in1, p_diss1
+        update_phi_ref(A, W, q, phi_ref)
+        G.counts[C_STEPS] += 1
+    G.counts[C_SEGEVAL] = G.counts[C_EVAL] - evals0
+    if status != OK:
+        _restore_segment_start(W, G, y, nf)
+        return status
+    _end_segment(G, y, u, n * h, p_in, p_diss, nf)
+    return OK
+
+
+@jit_inner
+def _start_segment(A, W, G, y, u, phi_ref):
+    """Save the segment start; qdd (and a, unless the carried one is valid) and the
+    powers there: carried over if the segment continues the last one, else evaluated."""
+    nf = A.n_free
+    nq = 2 * nf
+    q = positions(y, nf)
+    v = velocities(y, nf)
+    a = G.hist[H_A]
+    qdd = G.hist[H_QDD]
+    for i in range(y.shape[0]):
         G.y0[i] = y[i]
     # the carried pseudo-acceleration is valid only at the state this loop left
     valid = G.flags[F_HIST] == 1
     if valid:
         for i in range(nq):
-            if q[i] != G.hist[2, i] or v[i] != G.hist[3, i]:
+            if q[i] != G.hist[H_Q, i] or v[i] != G.hist[H_V, i]:
                 valid = False
                 break
     if valid and _inputs_continue(u, G.useg, G.seg[S_DURATION]):
@@ -280,154 +340,175 @@ def genalpha_loop(A, W, y, n, h, u, G):
             qdd[i] = W.acc[i]
             if not valid:
                 a[i] = W.acc[i]
+    asave, qddsave = _scratch(W, V_ASAVE, nf), _scratch(W, V_QDDSAVE, nf)
     for i in range(nq):
         asave[i] = a[i]
         qddsave[i] = qdd[i]
+    return p_in, p_diss
+
+
+@jit_inner
+def _predict(W, G, h, q, v, a, qdd, nf):
+    """The explicit part of a step into V_ASTAR, V_QS, V_VS, and the predictor (constant
+    acceleration) into V_X; returns the Newton tolerance of the step."""
+    am, af, beta, gamma = G.par[P_AM], G.par[P_AF], G.par[P_BETA], G.par[P_GAMMA]
+    qs, vs, astar, x = (_scratch(W, V_QS, nf), _scratch(W, V_VS, nf),
+                        _scratch(W, V_ASTAR, nf), _scratch(W, V_X, nf))
+    nq = 2 * nf
+    for i in range(nq):
+        ast = (af * qdd[i] - am * a[i]) / (1.0 - am)
+        astar[i] = ast
+        qs[i] = q[i] + h * v[i] + h * h * ((0.5 - beta) * a[i] + beta * ast)
+        vs[i] = v[i] + h * ((1.0 - gamma) * a[i] + gamma * ast)
+        x[i] = qdd[i]
+    xnorm = 0.0
+    for i in range(nq):
+        xnorm = max(xnorm, abs(qdd[i]))
+    return G.par[P_TOL] * max(xnorm, G.par[P_AFLOOR])
+
+
+@jit_inner
+def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
+    """Newton's method on the end-of-step acceleration x (V_X, from the predictor), with
+    q, v set from it at every iterate; returns (status, input and dissipated power at
+    the converged iterate). A converged root beyond the trust region is a failure."""
+    nf = A.n_free
+    nq = 2 * nf
+    h = G.par[P_H]
+    qs, vs, x = _scratch(W, V_QS, nf), _scratch(W, V_VS, nf), _scratch(W, V_X, nf)
+    dx, res, f0 = _scratch(W, V_DX, nf), _scratch(W, V_RES, nf), _scratch(W, V_F0, nf)
+    pert, eps = _scratch(W, V_PERT, nf), _scratch(W, V_EPS, nf)
     status = OK
-    for step in range(n):
-        tau1 = (step + 1) * h
-        for i in range(nq):
-            ast = (af * qdd[i] - am * a[i]) / (1.0 - am)
-            astar[i] = ast
-            qs[i] = q[i] + h * v[i] + h * h * ((0.5 - beta) * a[i] + beta * ast)
-            vs[i] = v[i] + h * ((1.0 - gamma) * a[i] + gamma * ast)
-            x[i] = qdd[i]  # predictor: constant acceleration
-        xnorm = 0.0
-        for i in range(nq):
-            xnorm = max(xnorm, abs(qdd[i]))
-        tol = G.par[P_TOL] * max(xnorm, G.par[P_AFLOOR])
-        rebuilds = 0  # Jacobians built in this step
-        since = 0  # increments since the Jacobian was built (or the step began)
-        it = 0
-        prev = math.inf
-        converged = False
-        p_in1 = 0.0
-        p_diss1 = 0.0
-        rnorm = 0.0
-        inc = 0.0
-        while True:
-            for i in range(nq):
-                q[i] = qs[i] + bp * x[i]
-                v[i] = vs[i] + gp * x[i]
-            p_in1, p_diss1, _ = evaluate(A, W, tau1, q, v, u, phi_ref, False)
-            G.counts[C_EVAL] += 1
-            for i in range(nq):
-                dx[i] = x[i] - W.acc[i]
-            band_times_2(G.Mn, dx, res, A.n_free)  # residual M x - (f - M_fp a_p), in N
-            rnorm = 0.0
-            for i in range(nq):
-                rnorm = max(rnorm, abs(res[i]))
-            if not math.isfinite(rnorm):
-                _fail(G, FAIL_NOT_FINITE, it, tau1, rnorm, inc, tol)
-                status = NEWTON_FAILED
-                break
-            built = False
-            if G.flags[F_JAC] == 0:
-                for i in range(nq):
-                    f0[i] = W.force[i >> 1, i & 1]
-                _jacobian_q(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
-                if G.damped:
-                    _jacobian_v(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
-                G.counts[C_JAC] += 1
-                G.flags[F_JAC] = 1
-                rebuilds += 1
-                built = True
-                since = 0
-                prev = math.inf
-                G.flags[F_FACT] = 0
-                G.par[P_HS] = h
-            if not _ensure_factor(G, nq, h):
-                G.flags[F_JAC] = 0
-                if built or rebuilds >= MAX_JACOBIANS:
-                    _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc, tol)
-                    status = NEWTON_FAILED
-                    break
-                continue  # a K from an earlier state, at a new step size: rebuild
-            for i in range(nq):
-                dx[i] = -res[i]
-            ldl_solve(G.Lb, G.d, dx, nq)
-            it += 1
-            since += 1
-            inc = 0.0
-            for i in range(nq):
-                x[i] += dx[i]
-                inc = max(inc, abs(dx[i]))
-            if not math.isfinite(inc):
-                theta = math.inf
-            elif since >= 2:
-                theta = inc / prev  # contraction rate of this Jacobian
-            else:
-                theta = 0.5  # first increment with this matrix: the error taken as inc
-            # the error left after this increment is about theta / (1 - theta) inc; the
-            # increment itself must be small too (a big step after a huge one is no sign
-            # of convergence, though its ratio theta is small)
-            if theta < 1.0 and inc * theta <= tol * (1.0 - theta) and inc <= 100.0 * tol:
-                converged = True
-                break
-            if it >= MAX_ITERATIONS:
-                _fail(G, FAIL_ITERATIONS, it, tau1, rnorm, inc, tol)
-                status = NEWTON_FAILED
-                break
-            if not math.isfinite(inc) or (since >= 2 and theta > THETA_REBUILD) or \
-                    since >= SLOW_ITERATIONS:
-                if rebuilds < MAX_JACOBIANS:
-                    G.flags[F_JAC] = 0  # rebuild at the next iterate
-                    if not math.isfinite(inc):
-                        for i in range(nq):
-                            x[i] = qdd[i]  # start over from the predictor
-                elif theta >= 1.0:
-                    _fail(G, FAIL_DIVERGED, it, tau1, rnorm, inc, tol)
-                    status = NEWTON_FAILED
-                    break
-            prev = inc
-        G.counts[C_ITER] += it
-        if converged:
-            # the implicit correction of a step that follows the motion is a small
-            # fraction of an element: far larger means a spurious root (bars folded over)
-            far = 0.0
-            for i in range(nq):
-                far = max(far, abs(x[i] - qdd[i]))
-            far *= bp / G.par[P_EMIN]
-            G.info[I_FAR] = max(G.info[I_FAR], far)
-            if far > TRUST_REGION:
-                _fail(G, FAIL_FAR, it, tau1, rnorm, inc, tol)
-                G.info[I_FAR] = far
-                status = NEWTON_FAILED
-                converged = False
-        if not converged:
-            break
+    rebuilds = 0  # Jacobians built in this step
+    since = 0  # increments since the Jacobian was built (or the step began)
+    it = 0
+    prev = math.inf
+    converged = False
+    p_in1 = 0.0
+    p_diss1 = 0.0
+    rnorm = 0.0
+    inc = 0.0
+    while True:
         for i in range(nq):
             q[i] = qs[i] + bp * x[i]
             v[i] = vs[i] + gp * x[i]
-            a[i] = astar[i] + c * x[i]
-            qdd[i] = x[i]
-        y[2 * nq] += 0.5 * h * (p_in + p_in1)
-        y[2 * nq + 1] += 0.5 * h * (p_diss + p_diss1)
-        p_in, p_diss = p_in1, p_diss1
-        update_phi_ref(A, W, q, phi_ref)
-        G.counts[C_STEPS] += 1
-    G.counts[C_SEGEVAL] = G.counts[C_EVAL] - evals0
-    if status != OK:
-        for i in range(nstate):
-            y[i] = G.y0[i]
+        p_in1, p_diss1, _ = evaluate(A, W, tau1, q, v, u, phi_ref, False)
+        G.counts[C_EVAL] += 1
         for i in range(nq):
-            a[i] = asave[i]
-            qdd[i] = qddsave[i]
-        return status
-    for i in range(nq):
-        G.hist[2, i] = q[i]
-        G.hist[3, i] = v[i]
+            dx[i] = x[i] - W.acc[i]
+        band_times_2(G.Mn, dx, res, nf)  # residual M x - (f - M_fp a_p), in N
+        rnorm = 0.0
+        for i in range(nq):
+            rnorm = max(rnorm, abs(res[i]))
+        if not math.isfinite(rnorm):
+            _fail(G, FAIL_NOT_FINITE, it, tau1, rnorm, inc, tol)
+            status = NEWTON_FAILED
+            break
+        built = False
+        if G.flags[F_JAC] == 0:
+            for i in range(nq):
+                f0[i] = W.force[i >> 1, i & 1]
+            _jacobian_q(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
+            if G.damped:
+                _jacobian_v(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
+            G.counts[C_JAC] += 1
+            G.flags[F_JAC] = 1
+            rebuilds += 1
+            built = True
+            since = 0
+            prev = math.inf
+            G.flags[F_FACT] = 0
+            G.par[P_HS] = h
+        if not _ensure_factor(G, nq, h):
+            G.flags[F_JAC] = 0
+            if built or rebuilds >= MAX_JACOBIANS:
+                _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc, tol)
+                status = NEWTON_FAILED
+                break
+            continue  # a K from an earlier state, at a new step size: rebuild
+        for i in range(nq):
+            dx[i] = -res[i]
+        ldl_solve(G.Lb, G.d, dx, nq)
+        it += 1
+        since += 1
+        inc = 0.0
+        for i in range(nq):
+            x[i] += dx[i]
+            inc = max(inc, abs(dx[i]))
+        if not math.isfinite(inc):
+            theta = math.inf
+        elif since >= 2:
+            theta = inc / prev  # contraction rate of this Jacobian
+        else:
+            theta = 0.5  # first increment with this matrix: the error taken as inc
+        # the error left after this increment is about theta / (1 - theta) inc; the
+        # increment itself must be small too (a big step after a huge one is no sign
+        # of convergence, though its ratio theta is small)
+        if theta < 1.0 and inc * theta <= tol * (1.0 - theta) and inc <= 100.0 * tol:
+            converged = True
+            break
+        if it >= MAX_ITERATIONS:
+            _fail(G, FAIL_ITERATIONS, it, tau1, rnorm, inc, tol)
+            status = NEWTON_FAILED
+            break
+        if not math.isfinite(inc) or (since >= 2 and theta > THETA_REBUILD) or \
+                since >= SLOW_ITERATIONS:
+            if rebuilds < MAX_JACOBIANS:
+                G.flags[F_JAC] = 0  # rebuild at the next iterate
+                if not math.isfinite(inc):
+                    for i in range(nq):
+                        x[i] = qdd[i]  # start over from the predictor
+            elif theta >= 1.0:
+                _fail(G, FAIL_DIVERGED, it, tau1, rnorm, inc, tol)
+                status = NEWTON_FAILED
+                break
+        prev = inc
+    G.counts[C_ITER] += it
+    if converged:
+        # the implicit correction of a step that follows the motion is a small
+        # fraction of an element: far larger means a spurious root (bars folded over)
+        far = 0.0
+        for i in range(nq):
+            far = max(far, abs(x[i] - qdd[i]))
+        far *= bp / G.par[P_EMIN]
+        G.info[I_FAR] = max(G.info[I_FAR], far)
+        if far > TRUST_REGION:
+            _fail(G, FAIL_FAR, it, tau1, rnorm, inc, tol)
+            G.info[I_FAR] = far
+            status = NEWTON_FAILED
+    return status, p_in1, p_diss1
+
+
+@jit_inner
+def _restore_segment_start(W, G, y, nf):
+    """After a failure: the state and the carried accelerations of the segment start."""
+    for i in range(y.shape[0]):
+        y[i] = G.y0[i]
+    a, qdd = G.hist[H_A], G.hist[H_QDD]
+    asave, qddsave = _scratch(W, V_ASAVE, nf), _scratch(W, V_QDDSAVE, nf)
+    for i in range(2 * nf):
+        a[i] = asave[i]
+        qdd[i] = qddsave[i]
+
+
+@jit_inner
+def _end_segment(G, y, u, duration, p_in, p_diss, nf):
+    """Carry the end of a completed segment to the next: where it ended, its inputs, its
+    duration and the powers at its end."""
+    q, v = positions(y, nf), velocities(y, nf)
+    for i in range(2 * nf):
+        G.hist[H_Q, i] = q[i]
+        G.hist[H_V, i] = v[i]
     G.flags[F_HIST] = 1
     for ch in range(u.shape[0]):
         for k in range(3):
             G.useg[ch, k] = u[ch, k]
-    G.seg[S_DURATION] = n * h
+    G.seg[S_DURATION] = duration
     G.seg[S_PIN] = p_in
     G.seg[S_PDISS] = p_diss
-    return OK
 
 
-@njit(cache=True, _nrt=False)
+@jit_inner
 def _inputs_continue(u, uprev, duration):
     """True if every input channel starts this segment with the value, rate and
     acceleration the previous segment (coefficients uprev) ended with."""
@@ -492,8 +573,8 @@ def colouring(adj):
 
 
 def newton_data(model, rho_inf, u):
-    """The Newton data of a model: sparsity colouring, mass bands, scratch (for the input
-    coefficient array u of the simulation, whose shape the saved inputs take)."""
+    """The Newton data of a model: sparsity colouring, mass bands, carried state (for the
+    input coefficient array u of the simulation, whose shape the saved inputs take)."""
     A = model.arrays
     nf = A.n_free
     nq = 2 * nf
@@ -521,62 +602,56 @@ def newton_data(model, rho_inf, u):
             Mn[i, i - j] += val
             for a in range(2):
                 Mb[2 * i + a, 2 * (i - j)] += val
-    am, af, beta, gamma = coefficients(rho_inf)
-    lscale = float(np.max(A.beam_L))
-    par = np.array([am, af, beta, gamma, NEWTON_TOL, lscale, 0.0, max(abs(A.gravity), 1.0),
-                    float(np.min(A.beam_e)), 0.0])
+    par = np.zeros(10)
+    par[[P_AM, P_AF, P_BETA, P_GAMMA]] = coefficients(rho_inf)
+    par[P_TOL] = NEWTON_TOL
+    par[P_LSCALE] = float(np.max(A.beam_L))
+    par[P_AFLOOR] = max(abs(A.gravity), 1.0)
+    par[P_EMIN] = float(np.min(A.beam_e))
     damped = bool(np.any(A.beam_damp > 0) or
                   np.any((A.j_kind == SPRING) & (A.j_c > 0)))
     z = np.zeros
     return Newton(col_ptr=col_ptr, col_dofs=order.astype(np.int64), rec=rec,
                   Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
                   d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
-                  vec=z((12, nq)), y0=z(model.n_state), par=par, info=z(6),
+                  y0=z(model.n_state), par=par, info=z(6),
                   counts=z(8, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
 
 
 class GenAlpha(Integrator):
     name = "genalpha"
-    order = 2
-    stability_bound = math.inf
-    real_stability_bound = math.inf
-    #: typical (3-4 Newton iterations, Jacobian rebuilds amortised); advance returns the
-    #: actual count
+    loop = genalpha_loop
+    options = ("rho_inf",)
+    stages = STAGES  # V_*
+    #: typical (3-4 Newton iterations, Jacobian rebuilds amortised); work_done returns
+    #: the actual count
     evaluations_per_step = 4
     evaluations_per_segment = 1  # 0 when a segment continues the last one's inputs
-    options = ("rho_inf",)
-    loop = genalpha_loop
+    stability_bound = math.inf
+    real_stability_bound = math.inf
 
     def automatic_step(self, model, work, y):
         """dt = 0: AUTO_FACTOR = 10 times the automatic RK4 step (SAFETY x 2.83 / omega_max,
         damping-aware), i.e. omega_max dt = 25. omega_max is the axial or zig-zag mesh
         mode, which genalpha damps (rho_inf < 1) instead of resolving; modes below
-        omega_max / 50 get omega dt < 0.5 (12 steps per period or more). 10x is the
-        issue's target, keeps Newton at 3-4 iterations and Jacobian rebuilds rare, and
-        makes a run 5-8x cheaper than RK4 at its limit. On coarse meshes (4 elements)
-        it under-resolves the bending modes (omega dt = 0.45 for two_link's first):
-        there RK4 is cheap anyway, or give dt."""
+        omega_max / 50 get omega dt < 0.5 (12 steps per period or more). 10x keeps
+        Newton at 3-4 iterations and Jacobian rebuilds rare, and makes a run 5-8x
+        cheaper than RK4 at its limit. On coarse meshes (4 elements) it under-resolves
+        the bending modes (omega dt = 0.45 for two_link's first): there RK4 is cheap
+        anyway, or give dt."""
         from .rk4 import RK4
         omega = omega_max(model, work, y)
         rk4 = SAFETY * stable_step(RK4, omega, float(max(model.arrays.beam_damp)))
         return AUTO_FACTOR * rk4
 
-    def bind(self, model, work, y, u):
-        if self.automatic:
-            self.dt = self.automatic_step(model, work, y)
+    def loop_data(self, model, work, y, u):
         self._G = newton_data(model, self.rho_inf, u)
         self.n_colours = self._G.col_ptr.shape[0] - 1
         self.bandwidth = self._G.Kb.shape[1] - 1
-        self._loop = entry_point(genalpha_loop, model.arrays, work, y, 1, 1.0, u, self._G)
-        self._arrays = model.arrays
-        self._work = work
-        self.reset()
+        return (self._G,)
 
-    def advance(self, y, duration, u):
-        n = self.steps(duration)
-        G = self._G
-        status = self._loop(self._arrays, self._work, y, n, duration / n, u, G)
-        return status, n, int(G.counts[C_SEGEVAL])
+    def work_done(self, n):
+        return n, int(self._G.counts[C_SEGEVAL])
 
     # -- hidden state --------------------------------------------------------
     def reset(self):
@@ -589,8 +664,8 @@ class GenAlpha(Integrator):
 
     def get_state(self):
         G = self._G
-        return (G.hist.copy(), G.useg.copy(), G.seg.copy(), G.flags.copy(), G.Kb.copy(),
-                G.Cb.copy(), float(G.par[P_HS]))
+        return (G.hist.copy(), G.useg.copy(), G.seg.copy(), tuple(int(f) for f in G.flags),
+                G.Kb.copy(), G.Cb.copy(), float(G.par[P_HS]))
 
     def set_state(self, state):
         if state is None:
