@@ -376,8 +376,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
     nq = 2 * nf
     h = G.par[P_H]
     qs, vs, x = _scratch(W, V_QS, nf), _scratch(W, V_VS, nf), _scratch(W, V_X, nf)
-    dx, res, f0 = _scratch(W, V_DX, nf), _scratch(W, V_RES, nf), _scratch(W, V_F0, nf)
-    pert, eps = _scratch(W, V_PERT, nf), _scratch(W, V_EPS, nf)
+    dx, res = _scratch(W, V_DX, nf), _scratch(W, V_RES, nf)
     status = OK
     rebuilds = 0  # Jacobians built in this step
     since = 0  # increments since the Jacobian was built (or the step began)
@@ -406,19 +405,11 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
             break
         built = False
         if G.flags[F_JAC] == 0:
-            for i in range(nq):
-                f0[i] = W.force[i >> 1, i & 1]
-            _jacobian_q(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
-            if G.damped:
-                _jacobian_v(A, W, G, tau1, q, v, u, phi_ref, f0, pert, eps)
-            G.counts[C_JAC] += 1
-            G.flags[F_JAC] = 1
+            _rebuild_jacobian(A, W, G, tau1, q, v, u, phi_ref)
             rebuilds += 1
             built = True
             since = 0
             prev = math.inf
-            G.flags[F_FACT] = 0
-            G.par[P_HS] = h
         if not _ensure_factor(G, nq, h):
             G.flags[F_JAC] = 0
             if built or rebuilds >= MAX_JACOBIANS:
@@ -465,18 +456,43 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
         prev = inc
     G.counts[C_ITER] += it
     if converged:
-        # the implicit correction of a step that follows the motion is a small
-        # fraction of an element: far larger means a spurious root (bars folded over)
-        far = 0.0
-        for i in range(nq):
-            far = max(far, abs(x[i] - qdd[i]))
-        far *= bp / G.par[P_EMIN]
-        G.info[I_FAR] = max(G.info[I_FAR], far)
+        far = _correction(G, x, qdd, bp, nq)
         if far > TRUST_REGION:
             _fail(G, FAIL_FAR, it, tau1, rnorm, inc, tol)
             G.info[I_FAR] = far
             status = NEWTON_FAILED
     return status, p_in1, p_diss1
+
+
+@jit_inner
+def _rebuild_jacobian(A, W, G, tau, q, v, u, phi_ref):
+    """K (and C, if damped) at the current iterate, from the force W holds there; the
+    factors of S are then stale."""
+    nf = A.n_free
+    f0, pert, eps = _scratch(W, V_F0, nf), _scratch(W, V_PERT, nf), _scratch(W, V_EPS, nf)
+    for i in range(2 * nf):
+        f0[i] = W.force[i >> 1, i & 1]
+    _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, pert, eps)
+    if G.damped:
+        _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, pert, eps)
+    G.counts[C_JAC] += 1
+    G.flags[F_JAC] = 1
+    G.flags[F_FACT] = 0
+    G.par[P_HS] = G.par[P_H]
+
+
+@jit_inner
+def _correction(G, x, qdd, bp, nq):
+    """The implicit correction of a converged step, beta' |x - predictor|_inf, in
+    element lengths (also kept as the largest since bind/reset). A step that follows
+    the motion corrects by a small fraction of an element: far more means a spurious
+    root (bars folded over)."""
+    far = 0.0
+    for i in range(nq):
+        far = max(far, abs(x[i] - qdd[i]))
+    far *= bp / G.par[P_EMIN]
+    G.info[I_FAR] = max(G.info[I_FAR], far)
+    return far
 
 
 @jit_inner
