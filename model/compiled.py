@@ -5,11 +5,13 @@ Declaring. ``@jit`` compiles a function that Python calls (through
 :func:`entry_point`); ``@jit_inner`` one that only compiled code calls. Both run
 without numba's runtime (the kernels never allocate) and are cached on disk. A
 numba function normally also gets a CPython wrapper, which unboxes each of the
-kernels' named tuples of some sixty arrays, and a C-callable wrapper: for the
-dozen helpers that only compiled callers use, the wrappers were a third of the
-compile time of a first run with an empty cache, so ``jit_inner`` builds neither
-(nor does ``jit`` build the C one, which nothing uses). The compiled code itself
-is the same, so the results are bit for bit the same.
+kernels' named tuples of some sixty arrays, and a C-callable wrapper, each
+compiled and optimised like the function itself. ``jit_inner`` (for the helpers
+only compiled callers use) builds neither, and ``jit`` not the C one, which
+nothing uses: the first two_link run with an empty cache then takes 11 s of CPU
+instead of 19 s. The compiled functions themselves are unchanged, and so are
+the results, bit for bit. ``jit_inline`` is for the views of
+:mod:`model.layout`: numba inlines them into their callers.
 
 Nothing is compiled at import: a kernel is compiled (or loaded from the cache)
 for the one signature it is first used with, and only the kernels a scene's
@@ -29,10 +31,11 @@ sweep workers starting on a fresh cache did here.
 numba keys each cached function to its own file's modification time, not to the
 functions it calls: after an edit of massmatrix.py, a cached kernel in kernels.py
 that inlined the old solve would be loaded as is and compute with the old code.
-So on import, the digest of all the package's sources is compared with the one
-stored beside the cache, and every cache file of the package is dropped when
-they differ. (Installed copies and the FMU's content-addressed copy never
-change, so this costs one hash of ~100 kB of sources per process.)
+So when the first compiled module imports this one, the digest of all the
+package's sources is compared with the one stored beside the cache, and every
+cache file of the package is dropped when they differ. (Installed copies and the
+FMU's content-addressed copy never change, so this costs one hash of ~100 kB of
+sources per process.)
 """
 import contextlib
 import hashlib
