@@ -3,7 +3,9 @@
     python build_fmu.py [SCENE.toml] [-o OUT.fmu]
 
 Defaults: scenes/two_link.toml, build/<scene name>.fmu. The FMU carries the scene
-(resources/flexbeam_scene.toml), the ``model`` package (sources only) and the
+(resources/flexbeam_scene.toml), the ``model`` package with the kernels the scene's
+first step uses compiled (numba's cache: the first run on a machine of the same CPU
+loads them instead of compiling, see model/compiled.py) and the
 slave (fmu_src/flexbeam_slave.py, flexbeam_fmu.py); modelIdentifier and modelName are the scene
 name. It supports fmi2Get/SetFMUstate and state serialization. The linux64 binary
 is a status shim (fmu_src/status_shim.c, compiled here with the C compiler $CC,
@@ -48,16 +50,15 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
     if out.suffix != ".fmu":
         raise BuildError(f"{out}: the output file must end in .fmu")
     out.parent.mkdir(parents=True, exist_ok=True)
+    package = compiled_package(scene_path)
     with tempfile.TemporaryDirectory(prefix="flexbeam_build_") as tmp:
         staging = Path(tmp)
-        shutil.copytree(MODEL, staging / "model",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
         shutil.copy2(scene_path, staging / SCENE_FILE)
         built = FmuBuilder.build_FMU(SLAVE, dest=out,
-                                     project_files=[staging / "model", staging / SCENE_FILE,
-                                                    SLAVE_IMPL],
+                                     project_files=[package, staging / SCENE_FILE, SLAVE_IMPL],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
+    add_compiled_cache(built, package)
     install_status_shim(built, scene.name)
     if validate:
         problems = validate_fmu(built)
@@ -65,6 +66,51 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
             built.unlink()
             raise BuildError(f"{built} failed validation (removed):\n  " + "\n  ".join(problems))
     return built
+
+
+PRECOMPILE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import model
+sim = model.Simulation(model.assemble(model.load_scene(sys.argv[2])))
+sim.advance(sim.time + sim.model.scene.experiment.step)
+"""
+
+
+def compiled_package(scene_path):
+    """A copy of ``model`` under build/, named after the sources' digest, their times
+    pinned (model.compiled), with the kernels the scene's first step uses compiled into
+    its cache (kept for the next build from the same sources)."""
+    from model.compiled import pin_source_times, source_digest
+    root = ROOT / "build" / "fmu_model" / source_digest(MODEL)[:16]
+    package = root / "model"
+    if not (package / "__init__.py").is_file():
+        root.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".copy-", dir=root.parent))
+        shutil.copytree(MODEL, tmp / "model",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
+        pin_source_times(tmp / "model")
+        try:
+            os.rename(tmp, root)
+        except OSError:  # another build made it first
+            shutil.rmtree(tmp, ignore_errors=True)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}  # the in-tree cache
+    run = subprocess.run([sys.executable, "-c", PRECOMPILE, str(root),
+                          str(Path(scene_path).resolve())], env=env, capture_output=True, text=True)
+    if run.returncode != 0:
+        print(f"build_fmu: warning: the scene's first step failed, so the FMU carries no "
+              f"compiled kernels (its first run compiles them):\n{run.stderr[-2000:]}",
+              file=sys.stderr)
+    return package
+
+
+def add_compiled_cache(fmu, package):
+    """Add the package's compiled cache to the FMU's copy of it (pythonfmu leaves out
+    __pycache__ folders)."""
+    from model.compiled import cache_files
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as dst:
+        for path in cache_files(package):
+            dst.write(path, (Path("resources") / "model" / path.relative_to(package)).as_posix())
 
 
 def install_status_shim(fmu, identifier):

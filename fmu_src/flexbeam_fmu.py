@@ -62,14 +62,18 @@ BASE_UNITS = {
 
 
 # -- importing `model` from a content-addressed cache ------------------------------
-def source_digest(package_dir):
-    """model.compiled.source_digest, loaded from the file alone: the package itself
-    must not be imported before it is in its final place."""
+def compiled_tools(package_dir):
+    """model.compiled, loaded from the file alone: the package itself must not be
+    imported before it is in its final place."""
     spec = importlib.util.spec_from_file_location("flexbeam_compiled",
                                                   Path(package_dir) / "compiled.py")
     compiled = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compiled)
-    return compiled.source_digest(package_dir)
+    return compiled
+
+
+def source_digest(package_dir):
+    return compiled_tools(package_dir).source_digest(package_dir)
 
 
 def cache_root():
@@ -81,14 +85,17 @@ def cached_model_dir(package_dir):
     """A folder holding a copy of ``package_dir`` (as ``model/``) that stays put, so that
     numba's cache next to it stays valid. Written atomically (copy to a temporary folder,
     then rename); a concurrent process that renamed first wins, and its copy is used."""
-    final = cache_root() / f"model-{source_digest(package_dir)}"
+    compiled = compiled_tools(package_dir)
+    final = cache_root() / f"model-{compiled.source_digest(package_dir)}"
     if (final / "model" / "__init__.py").is_file():
         return final
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
     try:
+        # with the compiled cache the FMU carries: pinned source times make it loadable
         shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                        ignore=shutil.ignore_patterns("*.pyc", "compile.lock"))
+        compiled.pin_source_times(tmp / "model")
         try:
             os.rename(tmp, final)
         except OSError:

@@ -36,9 +36,17 @@ package's sources is compared with the one stored beside the cache, and every
 cache file of the package is dropped when they differ. (Installed copies and the
 FMU's content-addressed copy never change, so this costs one hash of ~100 kB of
 sources per process.)
+
+Carrying a cache. numba also keys a cached function to its file's size and
+modification time, so a cache compiled in one copy of the package loads in another
+copy only if the sources' times agree: :func:`pin_source_times` gives every source
+the same time, :func:`cache_files` lists what to carry. The FMU is built with the
+compiled cache of its scene, so that its first run on a machine with an empty cache
+loads instead of compiling (numba compiles afresh where the CPU differs).
 """
 import contextlib
 import hashlib
+import os
 from pathlib import Path
 
 from numba import njit, typeof
@@ -95,6 +103,24 @@ def cache_lock():
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+#: the modification time (s since the epoch) of every source of a copy that carries or
+#: receives a compiled cache
+SOURCE_TIME = 1_000_000_000
+
+
+def pin_source_times(package=PACKAGE):
+    """Give every source of a package SOURCE_TIME as its modification time."""
+    for path in Path(package).rglob("*.py"):
+        os.utime(path, (SOURCE_TIME, SOURCE_TIME))
+
+
+def cache_files(package=PACKAGE):
+    """The files of a package's compiled cache: numba's index and data files and the
+    digest of the sources they were compiled from."""
+    return sorted(p for p in Path(package).rglob("__pycache__/*")
+                  if p.suffix in (".nbi", ".nbc") or p.name == STAMP.name)
 
 
 def drop_stale_cache():

@@ -452,4 +452,5 @@ def test_model_cache_copy_is_atomic_under_concurrent_processes(tmp_path):
     for src in (ROOT / "model").rglob("*.py"):
         copy = final / "model" / src.relative_to(ROOT / "model")
         assert copy.read_bytes() == src.read_bytes()
-        assert copy.stat().st_mtime_ns == src.stat().st_mtime_ns  # numba keys on mtime
+        # numba keys its cache on mtime: pinned, so that the cache the FMU carries loads
+        assert copy.stat().st_mtime == flexbeam_fmu.compiled_tools(ROOT / "model").SOURCE_TIME

@@ -110,6 +110,8 @@ def test_loading_a_scene_imports_neither_numba_nor_an_integrator():
         "raw = tomllib.load(open('scenes/two_link.toml', 'rb'))\n"
         "scene = model.scene_from_dict(raw, overrides={'beam1.EI': 2e3})\n"
         "model.load_scene('scenes/four_bar.toml')\n"
+        "from model.integrators import METHODS\n"
+        "assert 'genalpha' in METHODS and list(METHODS)[0] == 'rk4'\n"
         "print(scene.beams['beam1'].EI, 'numba' in sys.modules,\n"
         "      any(m.startswith('model.integrators.') for m in sys.modules))\n")
     assert out == ["2000.0", "False", "False"]

@@ -25,6 +25,9 @@ class _Methods(Mapping):
         module, cls = _MODULES[name]
         return getattr(importlib.import_module(f".{module}", __name__), cls)
 
+    def __contains__(self, name):
+        return name in _MODULES  # without importing the method
+
     def __iter__(self):
         return iter(_MODULES)
 
@@ -41,7 +44,7 @@ METHODS = _Methods()
 def make_integrator(method, dt, **options):
     """An integrator by name; ``options`` are solver settings (rtol, atol, rho_inf, ...),
     of which each method takes the ones it uses."""
-    if method not in _MODULES:
+    if method not in METHODS:
         raise ValueError(f"solver.method = {method!r} is not one of "
                          f"{', '.join(METHODS)}")
     cls = METHODS[method]
