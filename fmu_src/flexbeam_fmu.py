@@ -31,7 +31,11 @@ FMU instance is unpacked to a new folder. So on import the ``model`` package of
 the resources is copied once to a per-user cache folder named after the sha256
 of its sources (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default
 ``~/.cache/flexbeam/...``) and imported from there: its numba cache then
-survives. If ``model`` is already imported in the process it is reused as is.
+survives. The copy keeps the compiled cache the FMU carries (build_fmu.py compiles
+the scene's first step) and its sources get ``model.compiled.SOURCE_TIME`` as their
+times, which that cache is keyed to: on a machine of the same CPU the first run
+loads the kernels instead of compiling them. If ``model`` is already imported in
+the process it is reused as is.
 """
 import ctypes
 import importlib.util

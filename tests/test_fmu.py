@@ -107,7 +107,12 @@ def test_fmu_carries_scene_model_and_slave():
     assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py", "resources/flexbeam_fmu.py",
             "resources/model/__init__.py", "resources/model/integrators/rk4.py",
             "binaries/linux64/two_link.so"} <= names
-    assert not [n for n in names if "__pycache__" in n or n.endswith((".pyc", ".nbi", ".nbc"))]
+    # no bytecode; in __pycache__ only the compiled kernels of the scene's first step
+    assert not [n for n in names if n.endswith(".pyc")]
+    cache = [n for n in names if "__pycache__" in n]
+    assert all(n.endswith((".nbi", ".nbc", "/sources.sha256")) for n in cache)
+    assert "resources/model/__pycache__/sources.sha256" in cache
+    assert any(n.startswith("resources/model/integrators/__pycache__/rk4.rk4_loop") for n in cache)
 
 
 # -- results ------------------------------------------------------------------------

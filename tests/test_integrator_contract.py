@@ -124,3 +124,47 @@ def test_a_simulation_imports_only_its_own_method():
         "print(sim.integrator.name, sorted(m.rsplit('.', 1)[1] for m in sys.modules\n"
         "                                  if m.startswith('model.integrators.')))\n")
     assert out == ["rk4", "['base',", "'rk4']"]
+
+
+FIRST_FMU_RUN = """
+import importlib.util, json, sys
+from numba.core import event
+compiles = []
+class Count(event.Listener):
+    def on_start(self, ev):
+        compiles.append(ev.data["dispatcher"].py_func.__name__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", Count())
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+assert importlib.util.find_spec("model") is None, "the project is importable"
+import fmpy
+from fmpy.fmi2 import FMU2Slave
+md = fmpy.read_model_description(sys.argv[1])
+s = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(sys.argv[1]),
+              modelIdentifier="two_link", instanceName="first")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+s.doStep(0.0, 1e-3)
+print(json.dumps(compiles), flush=True)
+import os
+os._exit(0)
+"""
+
+
+def test_first_fmu_run_with_an_empty_cache_loads_the_carried_kernels(tmp_path):
+    """The FMU carries its scene's compiled kernels: a first instance with an empty user
+    cache (fresh XDG_CACHE_HOME, no NUMBA_CACHE_DIR) compiles nothing on this machine."""
+    from fmu_helpers import fmu_path
+    fmu = tmp_path / "two_link.fmu"
+    fmu.write_bytes(fmu_path("two_link").read_bytes())
+    script = tmp_path / "first.py"
+    script.write_text(FIRST_FMU_RUN)
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "OPENBLAS_NUM_THREADS": "1",
+           "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    run = subprocess.run([sys.executable, str(script), str(fmu)], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.strip().splitlines()[-1] == "[]"
