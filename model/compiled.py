@@ -1,4 +1,22 @@
-"""Compiled kernels: calling them cheaply, and keeping their disk cache honest.
+"""Compiled kernels: how they are declared, calling them cheaply, and keeping their
+disk cache honest.
+
+Declaring. ``@jit`` compiles a function that Python calls (through
+:func:`entry_point`); ``@jit_inner`` one that only compiled code calls. Both run
+without numba's runtime (the kernels never allocate) and are cached on disk. A
+numba function normally also gets a CPython wrapper, which unboxes each of the
+kernels' named tuples of some sixty arrays, and a C-callable wrapper, each
+compiled and optimised like the function itself. ``jit_inner`` (for the helpers
+only compiled callers use) builds neither, and ``jit`` not the C one, which
+nothing uses: the first two_link run with an empty cache then takes 11 s of CPU
+instead of 19 s. The compiled functions themselves are unchanged, and so are
+the results, bit for bit. ``jit_inline`` is for the views of
+:mod:`model.layout`: numba inlines them into their callers.
+
+Nothing is compiled at import: a kernel is compiled (or loaded from the cache)
+for the one signature it is first used with, and only the kernels a scene's
+method reaches are (the integrators are imported by name, see
+:mod:`model.integrators`).
 
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
@@ -13,16 +31,34 @@ sweep workers starting on a fresh cache did here.
 numba keys each cached function to its own file's modification time, not to the
 functions it calls: after an edit of massmatrix.py, a cached kernel in kernels.py
 that inlined the old solve would be loaded as is and compute with the old code.
-So on import, the digest of all the package's sources is compared with the one
-stored beside the cache, and every cache file of the package is dropped when
-they differ. (Installed copies and the FMU's content-addressed copy never
-change, so this costs one hash of ~100 kB of sources per process.)
+So when the first compiled module imports this one, the digest of all the
+package's sources is compared with the one stored beside the cache, and every
+cache file of the package is dropped when they differ. (Installed copies and the
+FMU's content-addressed copy never change, so this costs one hash of ~100 kB of
+sources per process.)
+
+Carrying a cache. numba also keys a cached function to its file's size and
+modification time, so a cache compiled in one copy of the package loads in another
+copy only if the sources' times agree: :func:`pin_source_times` gives every source
+the same time, :func:`cache_files` lists what to carry. The FMU is built with the
+compiled cache of its scene, so that its first run on a machine with an empty cache
+loads instead of compiling (numba compiles afresh where the CPU differs).
 """
 import contextlib
 import hashlib
+import os
 from pathlib import Path
 
-from numba import typeof
+from numba import njit, typeof
+
+#: Python calls it (through entry_point): the CPython wrapper is needed
+jit = njit(cache=True, _nrt=False, no_cfunc_wrapper=True)
+#: only compiled code calls it: no wrappers at all
+jit_inner = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+#: a view of an argument (compiled without numba's runtime, a function may return an
+#: array only if it is an argument itself): inlined into its callers, never compiled alone
+jit_inline = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                  inline="always")
 
 
 def entry_point(dispatcher, *args):
@@ -69,7 +105,27 @@ def cache_lock():
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
+#: the modification time (s since the epoch) of every source of a copy that carries or
+#: receives a compiled cache
+SOURCE_TIME = 1_000_000_000
+
+
+def pin_source_times(package=PACKAGE):
+    """Give every source of a package SOURCE_TIME as its modification time."""
+    for path in Path(package).rglob("*.py"):
+        os.utime(path, (SOURCE_TIME, SOURCE_TIME))
+
+
+def cache_files(package=PACKAGE):
+    """The files of a package's compiled cache: numba's index and data files and the
+    digest of the sources they were compiled from."""
+    return sorted(p for p in Path(package).rglob("__pycache__/*")
+                  if p.suffix in (".nbi", ".nbc") or p.name == STAMP.name)
+
+
 def drop_stale_cache():
+    """Drop the package's numba cache files if any source changed since they were
+    written (see the module docstring)."""
     digest = source_digest()
     try:
         if STAMP.read_text() == digest:
@@ -83,3 +139,10 @@ def drop_stale_cache():
             STAMP.write_text(digest)
         except OSError:
             pass  # a read-only install: numba then caches in its user cache
+
+
+# Every compiled module imports this one, so this runs before any kernel loads its cache.
+# Not when a tool executes this file on its own (no package): the FMU loader does, to
+# hash the sources before the package is in place.
+if __package__:
+    drop_stale_cache()
