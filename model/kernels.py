@@ -7,7 +7,7 @@ preallocated in a :class:`~model.assembly.Arrays` (constant model data) and a
 
 An evaluation runs in three passes:
 
-1. geometry of every beam in its chord frame (METHOD.md eq. 11): local
+1. geometry of every beam in its chord frame (docs/method.md §4): local
    coordinates X, Y of its nodes, slopes theta from the slope stencils (the
    exact hub direction at a clamped end), and their rates;
 2. joint torques (inputs, springs) on the tangent angles at the joints;

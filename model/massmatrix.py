@@ -1,4 +1,4 @@
-"""The constant mass matrix (METHOD.md eq. 2) and its banded Cholesky solve.
+"""The constant mass matrix (docs/method.md §2) and its banded Cholesky solve.
 
 Every option is a node matrix M_n, the same in X and in Y (M = M_n (x) I2), so
 the kinetic energy is invariant under rotations and M stays constant:

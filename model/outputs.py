@@ -9,7 +9,7 @@ the torque the spring, the hub or the clamp applies to the child beam);
 ``energy.kinetic``, ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
-Definitions (METHOD.md): the flexural tip displacement of a beam is
+Definitions (docs/method.md §13): the flexural tip displacement of a beam is
 -theta_start * L and its flexural tip slope theta_end - theta_start: the far end
 relative to the tangent at the near end. Gravitational energy is zero with every
 beam hanging straight down from the ground (the paper's datum).

@@ -1,5 +1,5 @@
 """Slope stencils: the elastic slope theta_i at each node from the transverse
-coordinates w_y of the beam's nodes (METHOD.md eqs. 3-5).
+coordinates w_y of the beam's nodes (docs/method.md §5).
 
 ``paper``: a quadratic through three neighbouring nodes (the central difference
 inside the beam, the one-sided three-point formula at the ends), second order.

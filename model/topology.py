@@ -1,6 +1,6 @@
 """Nodes of a beam network: numbering, shared joint nodes, ground pins, initial placement.
 
-Joints are shared nodes (METHOD.md): all beam ends that a chain of revolute
+Joints are shared nodes (docs/method.md §3): all beam ends that a chain of revolute
 joints connects become one node. A node attached to the ground is prescribed
 (it is not an unknown): fixed at its ground point, or moving with a hub of
 non-zero radius. Free nodes come first in the numbering, ordered to keep the

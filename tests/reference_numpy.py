@@ -1,5 +1,5 @@
 """A plain numpy evaluation of one beam's elastic energy, written directly from
-METHOD.md (chord frame, w_x and w_y, finite-difference slopes, linear beam stiffness
+docs/method.md §4-§6 (chord frame, w_x and w_y, finite-difference slopes, linear beam stiffness
 K assembled from bar and Hermite elements), to cross-check the compiled kernels.
 Deliberately naive: dense matrices, no reuse."""
 import numpy as np

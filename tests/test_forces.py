@@ -1,6 +1,6 @@
-"""The elastic force is the exact gradient of the elastic energy (METHOD.md: the
+"""The elastic force is the exact gradient of the elastic energy (docs/method.md §7: the
 frame rotation included), carries no net force or moment on a free network, and
-the energy itself matches a plain numpy evaluation written from METHOD.md."""
+the energy itself matches a plain numpy evaluation written from docs/method.md §4-§6."""
 import numpy as np
 import pytest
 

@@ -11,7 +11,7 @@ per beam unless stated, where RK4's stability limit is 6.43e-5 s:
   limit cannot follow (omega h >> 1); there the error falls only ~2x per halving
   down to 1e-4 s (1.6e-4, 8.1e-5, 3.7e-5 m at 1e-3, 5e-4, 2.5e-4 s).
 - energy over 2 s at 10x the RK4 limit: rho_inf = 1 keeps |E - E0| within 6.6e-6 of
-  the swing energy (0.8357 J, FACTS.md); rho_inf = 0.5 dissipates 9.2e-4 of it, much
+  the swing energy (0.8357 J, docs/method.md §15); rho_inf = 0.5 dissipates 9.2e-4 of it, much
   of it in the first 0.1 s (the unresolved high modes the release excites).
 - Newton: 3.1-3.9 iterations per step, 3.1-4.5 force evaluations per step with the
   Jacobian rebuilds (22 evaluations each) included, 8-30 rebuilds per simulated second.
@@ -29,7 +29,7 @@ from model.integrators import RK4
 from model.integrators.genalpha import F_JAC, NEWTON_FAILED, _jacobian_q, coefficients
 from model.stability import omega_max
 
-SWING = 0.8357  # J: two_link's swing energy, the scale of its energy errors (FACTS.md)
+SWING = 0.8357  # J: two_link's swing energy, the scale of its energy errors (docs/method.md §15)
 MESH16 = {"beam1.elements": 16, "beam2.elements": 16}
 TIP = ("beam2.tip.x", "beam2.tip.y")
 

@@ -7,7 +7,7 @@ import pytest
 libcosimpy = pytest.importorskip("libcosimpy")
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 
-log_output_level(CosimLogLevel.WARNING)  # before anything is created (FACTS.md)
+log_output_level(CosimLogLevel.WARNING)  # before anything is created, or libcosim prints debug lines per FMU
 from libcosimpy.CosimEnums import CosimVariableType  # noqa: E402
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
@@ -47,7 +47,7 @@ def run_libcosim():
         assert obs.start_time_series(ip, vp[name], CosimVariableType.REAL)
     assert ex.simulate_until(N * STEP_NS) is True
     cols = []
-    for name in WATCH:  # from_step=1: step 0 drops the last sample (FACTS.md)
+    for name in WATCH:  # from_step=1: from step 0 libcosim drops the last sample
         times, steps, values = obs.time_series_real_samples(ip, vp[name], from_step=1,
                                                             sample_count=N + 10)
         assert list(steps) == list(range(1, N + 1))
