@@ -3,34 +3,41 @@
     python build_fmu.py [SCENE.toml] [-o OUT.fmu]
 
 Defaults: scenes/two_link.toml, build/<scene name>.fmu. The FMU carries the scene
-(resources/flexbeam_scene.toml), the ``model`` package (sources only) and the
-slave (fmu_src/flexbeam_slave.py, flexbeam_fmu.py); modelIdentifier and modelName are the scene
-name. It supports fmi2Get/SetFMUstate and state serialization. The linux64 binary
-is a status shim (fmu_src/status_shim.c, compiled here with the C compiler $CC,
-default cc) in front of pythonfmu's library, so that the FMU can return
-fmi2Error; without a compiler the build warns and keeps pythonfmu's binary, whose
-failures can only be fmi2Discard or fmi2Fatal. The build checks the result with
-fmpy.validation.validate_fmu and fails (exit 1, no FMU left behind) if it reports
-anything. A Python with numpy, scipy, numba and pythonfmu
-is still needed where the FMU runs: pythonfmu FMUs run in the host's interpreter.
+(resources/flexbeam_scene.toml), the ``model`` package (sources only), the slave
+package (fmu_src/flexbeam_fmu) with pythonfmu's entry script (fmu_src/flexbeam_slave.py),
+and resources/flexbeam_runtime.cfg; modelIdentifier and modelName are the scene name.
+It supports fmi2Get/SetFMUstate and state serialization.
+
+The linux64 binary is the project's runtime (fmu_src/runtime/*.c, compiled here with
+the C compiler $CC, default cc, against this Python's headers; it links no libpython).
+flexbeam_runtime.cfg records the slave package's unique name and this interpreter
+(its libpython, home and site-packages), which a host that runs no Python starts;
+$FLEXBEAM_PYTHON at run time names another. Without a compiler or Python headers the
+build warns and keeps pythonfmu's binary (fmi2Discard or fmi2Fatal for every failure;
+a native host then needs LD_PRELOAD and PYTHONHOME). The win64 binary is pythonfmu's.
+The build checks the result with fmpy.validation.validate_fmu and fails (exit 1, no
+FMU left behind) if it reports anything.
 """
 import argparse
+import hashlib
 import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-SLAVE = ROOT / "fmu_src" / "flexbeam_slave.py"    # pythonfmu's entry script
-SLAVE_IMPL = ROOT / "fmu_src" / "flexbeam_fmu.py"  # the slave class it imports
-SHIM = ROOT / "fmu_src" / "status_shim.c"
-PYTHONFMU_LIBRARY = "libpythonfmu-export.so"  # the name the shim loads it by
+SLAVE = ROOT / "fmu_src" / "flexbeam_slave.py"  # pythonfmu's entry script
+SLAVE_PACKAGE = ROOT / "fmu_src" / "flexbeam_fmu"  # the slave class and its helpers
+RUNTIME_SOURCES = sorted((ROOT / "fmu_src" / "runtime").glob("*.c"))
 MODEL = ROOT / "model"
 DEFAULT_SCENE = ROOT / "scenes" / "two_link.toml"
-SCENE_FILE = "flexbeam_scene.toml"  # the name the slave reads (flexbeam_slave.SCENE_FILE)
+SCENE_FILE = "flexbeam_scene.toml"  # the name the slave reads (flexbeam_fmu.slave.SCENE_FILE)
+RUNTIME_CONFIG = "flexbeam_runtime.cfg"  # read by fmu_src/runtime (embed.c, fmi2.c)
+SOURCES_ONLY = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
 
 
 class BuildError(RuntimeError):
@@ -39,7 +46,7 @@ class BuildError(RuntimeError):
 
 def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
     """Build the FMU of ``scene_path``; returns its path."""
-    sys.path.insert(0, str(ROOT))  # this checkout's `model`, also for the slave at build time
+    sys.path.insert(0, str(ROOT))  # this checkout's `model`
     import model
     from pythonfmu.builder import FmuBuilder
 
@@ -50,15 +57,17 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexbeam_build_") as tmp:
         staging = Path(tmp)
-        shutil.copytree(MODEL, staging / "model",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
+        shutil.copytree(MODEL, staging / "model", ignore=SOURCES_ONLY)
+        shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
         shutil.copy2(scene_path, staging / SCENE_FILE)
+        (staging / RUNTIME_CONFIG).write_text("\n".join(runtime_config(staging)) + "\n")
         built = FmuBuilder.build_FMU(SLAVE, dest=out,
                                      project_files=[staging / "model", staging / SCENE_FILE,
-                                                    SLAVE_IMPL],
+                                                    staging / SLAVE_PACKAGE.name,
+                                                    staging / RUNTIME_CONFIG],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
-    install_status_shim(built, scene.name)
+    install_runtime(built, scene.name)
     if validate:
         problems = validate_fmu(built)
         if problems:
@@ -67,32 +76,64 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
     return built
 
 
-def install_status_shim(fmu, identifier):
-    """Make the linux64 binary the status shim, pythonfmu's library beside it."""
+def package_name(folder):
+    """The slave package's import name in the FMU: unique to its sources, so that two
+    FMUs built from different sources can run in one process."""
+    h = hashlib.sha256()
+    for path in sorted(Path(folder).rglob("*.py")):
+        h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return f"flexbeam_fmu_{h.hexdigest()[:12]}"
+
+
+def runtime_config(staging):
+    """The lines of flexbeam_runtime.cfg: the slave, and the interpreter that builds."""
+    sys.path.insert(0, str(SLAVE_PACKAGE))
+    try:
+        from interpreter import record_lines
+    finally:
+        sys.path.remove(str(SLAVE_PACKAGE))
+    lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}",
+             "slave.class=FlexBeamSlave"]
+    try:
+        lines += record_lines()
+    except SystemExit as exc:  # no shared libpython: Python hosts only
+        print(f"build_fmu: warning: {exc}", file=sys.stderr)
+    return lines
+
+
+def compile_runtime(target):
+    """Compile fmu_src/runtime into ``target``; the compiler's message on failure."""
     import fmpy
+    command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+               f"-I{sysconfig.get_paths()['include']}",
+               f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(target),
+               *map(str, RUNTIME_SOURCES), "-ldl", "-lpthread",
+               "-Wl,-z,defs"]  # every Py* function is resolved at run time, none linked
+    try:
+        subprocess.run(command, check=True, capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        return getattr(exc, "stderr", "") or str(exc)
+    return None
+
+
+def install_runtime(fmu, identifier):
+    """Make the linux64 binary the project's runtime (pythonfmu's stays for win64)."""
     binary = f"binaries/linux64/{identifier}.so"
-    with tempfile.TemporaryDirectory(prefix="flexbeam_shim_") as tmp:
-        shim = Path(tmp) / "shim.so"
-        command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2",
-                   f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(shim), str(SHIM),
-                   "-ldl"]
-        try:
-            subprocess.run(command, check=True, capture_output=True, text=True)
-        except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", "") or exc
-            print(f"build_fmu: warning: cannot compile the status shim ({detail}); the FMU "
-                  f"keeps pythonfmu's binary and reports failures as fmi2Discard or fmi2Fatal",
-                  file=sys.stderr)
+    with tempfile.TemporaryDirectory(prefix="flexbeam_runtime_") as tmp:
+        runtime = Path(tmp) / "runtime.so"
+        problem = compile_runtime(runtime)
+        if problem:
+            print(f"build_fmu: warning: cannot compile the FMU runtime ({problem.strip()}); "
+                  f"the FMU keeps pythonfmu's binary, which reports failures as fmi2Discard or "
+                  f"fmi2Fatal", file=sys.stderr)
             return
         rebuilt = Path(tmp) / "fmu.zip"
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
             for item in src.infolist():
-                data = src.read(item)
                 if item.filename == binary:
-                    dst.writestr(f"binaries/linux64/{PYTHONFMU_LIBRARY}", data)
-                    dst.write(shim, binary)
+                    dst.write(runtime, binary)
                 else:
-                    dst.writestr(item, data)
+                    dst.writestr(item, src.read(item))
         shutil.move(rebuilt, fmu)
 
 

@@ -1,136 +1,53 @@
-"""The FMI 2.0 co-simulation slave of a flexbeam scene (pythonfmu): the implementation
-behind ``flexbeam_slave.py`` (the script pythonfmu builds from; see there why two files).
+"""The FMI 2.0 co-simulation slave of a flexbeam scene (pythonfmu ``Fmi2Slave``).
 
 A thin layer: scene (``flexbeam_scene.toml`` in the FMU resources) ->
 ``model.assemble`` -> ``model.Simulation`` -> FMU variables. No physics here.
 
 Value references follow registration order: outputs first (vr == index into
 ``Simulation.outputs``), then inputs (vr - n_outputs == index into
-``Simulation.inputs``), then parameters. ``get_real``/``set_real`` index those
-arrays directly; the getters/setters pythonfmu keeps per variable are never used.
+``Simulation.inputs``), then parameters. The getters/setters pythonfmu keeps per
+variable are never used.
 
-Statuses. pythonfmu 0.7.0 can report only three statuses from a slave callback:
-OK, fmi2Discard (``do_step`` returns False) and fmi2Fatal (any Python exception,
-which also tears the instance down). The FMU's binary is therefore a small shim
-(``status_shim.c``, compiled by build_fmu.py) in front of pythonfmu's library:
-the slave reports the status a call must return through
-``flexbeam_report_status`` and the shim returns it. With the shim:
+Two binaries drive this class:
 
-- invalid parameters: ``fmi2ExitInitializationMode`` returns fmi2Error (the
-  instance stays usable for ``fmi2Reset``);
-- a non-finite input, a doStep from the wrong time or before initialization, a
-  parameter set after initialization: fmi2Error, nothing changed;
-- a diverging step: fmi2Discard, the state left at the start of the step.
+- the project's runtime (``fmu_src/runtime``, linux64), which passes
+  ``runtime="flexbeam-fmu"``. It reads and writes the outputs, inputs and Real
+  parameters in three float64 arrays the slave keeps for its life
+  (``runtime_layout``), so a get or set costs no Python call; a doStep is one call
+  of ``do_step``. The status of a call is the one ``error`` recorded in
+  ``self._status`` (the runtime reads and clears it after each call), a warning
+  returned by ``Simulation.advance`` makes fmi2Warning, and any exception is
+  fmi2Error with its message logged, the instance left usable;
+- pythonfmu's own library (win64), which can report only fmi2OK, fmi2Discard
+  (``do_step`` returns False) and fmi2Fatal (an exception, see ``fail``).
 
-Without the shim (no C compiler at build time, or a platform it is not built
-for) invalid parameters give fmi2Fatal and the refused steps fmi2Discard. Every
-refusal is logged with ``Fmi2Status.error`` first: turn logging on to see it.
-
-Compiled code: numba caches are keyed to the source path and mtime, and every
-FMU instance is unpacked to a new folder. So on import the ``model`` package of
-the resources is copied once to a per-user cache folder named after the sha256
-of its sources (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default
-``~/.cache/flexbeam/...``) and imported from there: its numba cache then
-survives. If ``model`` is already imported in the process it is reused as is.
+With the runtime: invalid parameters make ``fmi2ExitInitializationMode`` return
+fmi2Error (``fmi2Reset`` brings the instance back); a non-finite input, a doStep
+from the wrong time, a parameter set after initialization are fmi2Error with
+nothing changed; a diverging step is fmi2Discard with the state left at the start
+of the step. Every refusal is logged with a message that says what to fix.
 """
 import ctypes
-import importlib.util
-import os
+import importlib
 import pickle
-import shutil
 import sys
-import tempfile
 from pathlib import Path
-from xml.etree.ElementTree import Element, SubElement
 
+import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.enums import Fmi2Status
+
+from .description import add_initial_unknowns, add_unit_definitions
+from .loader import import_model
 
 SCENE_FILE = "flexbeam_scene.toml"
-ERROR, DISCARD = int(Fmi2Status.error), int(Fmi2Status.discard)
+RUNTIME = "flexbeam-fmu"  # the ``runtime`` keyword the project's own binary passes
+OK, WARNING, DISCARD, ERROR = (int(Fmi2Status.ok), int(Fmi2Status.warning),
+                               int(Fmi2Status.discard), int(Fmi2Status.error))
 STATE_FORMAT = "flexbeam-fmu-state-1"
-HERE = Path(__file__).resolve().parent  # the FMU's resources folder at run time
-
-# SI exponents of the units the model uses (FMI UnitDefinitions/BaseUnit)
-BASE_UNITS = {
-    "m": dict(m=1), "kg": dict(kg=1), "s": dict(s=1), "rad": dict(rad=1),
-    "rad/s": dict(rad=1, s=-1), "rad/s2": dict(rad=1, s=-2), "m/s2": dict(m=1, s=-2),
-    "N": dict(kg=1, m=1, s=-2), "N.m": dict(kg=1, m=2, s=-2), "J": dict(kg=1, m=2, s=-2),
-    "N.m2": dict(kg=1, m=3, s=-2), "N.m/rad": dict(kg=1, m=2, s=-2, rad=-1),
-    "N.m.s/rad": dict(kg=1, m=2, s=-1, rad=-1),
-}
-
-
-# -- importing `model` from a content-addressed cache ------------------------------
-def source_digest(package_dir):
-    """model.compiled.source_digest, loaded from the file alone: the package itself
-    must not be imported before it is in its final place."""
-    spec = importlib.util.spec_from_file_location("flexbeam_compiled",
-                                                  Path(package_dir) / "compiled.py")
-    compiled = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(compiled)
-    return compiled.source_digest(package_dir)
-
-
-def cache_root():
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "flexbeam"
-
-
-def cached_model_dir(package_dir):
-    """A folder holding a copy of ``package_dir`` (as ``model/``) that stays put, so that
-    numba's cache next to it stays valid. Written atomically (copy to a temporary folder,
-    then rename); a concurrent process that renamed first wins, and its copy is used."""
-    final = cache_root() / f"model-{source_digest(package_dir)}"
-    if (final / "model" / "__init__.py").is_file():
-        return final
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
-    try:
-        shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        try:
-            os.rename(tmp, final)
-        except OSError:
-            if not (final / "model" / "__init__.py").is_file():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return final
-
-
-def import_model():
-    """The ``model`` package: the one already imported, else the cached copy of the
-    one in the FMU resources (else whatever ``import model`` finds)."""
-    if "model" in sys.modules:
-        return sys.modules["model"]
-    packaged = HERE / "model"
-    if (packaged / "__init__.py").is_file():
-        try:
-            where = cached_model_dir(packaged)
-        except OSError as exc:  # no writable cache: run from the resources (compiles cold)
-            print(f"flexbeam FMU: cannot use the cache {cache_root()} ({exc}); the compiled "
-                  f"kernels are rebuilt for every unpacked FMU", file=sys.stderr)
-            where = HERE
-        sys.path.insert(0, str(where))
-    import model
-    return model
-
-
-model = import_model()
-from model.parameters import model_parameters  # noqa: E402
-
-
-def status_reporter(resources, model_identifier):
-    """flexbeam_report_status of the FMU's status shim, or None if the binary is
-    pythonfmu's own (then failures can only be fmi2Discard or fmi2Fatal)."""
-    binary = Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so"
-    if not binary.is_file():
-        return None
-    try:
-        return ctypes.CDLL(str(binary)).flexbeam_report_status  # already loaded by the master
-    except (OSError, AttributeError):
-        return None
+# one letter per value reference in runtime_layout: Real output, Real input, Real,
+# Integer and String parameter
+KIND = {"output": "o", "input": "i", "Real": "r", "Integer": "n", "String": "s"}
 
 
 def _dedupe_sys_path():
@@ -158,9 +75,13 @@ class FlexBeamSlave(Fmi2Slave):
     version = "0.1.0"
 
     def __init__(self, **kwargs):
+        self.own_runtime = kwargs.pop("runtime", None) == RUNTIME
         super().__init__(**kwargs)
-        _dedupe_sys_path()
-        resources = Path(self.resources) if self.resources else HERE
+        self._status = OK
+        if not self.own_runtime:
+            _dedupe_sys_path()
+        resources = Path(self.resources) if self.resources else Path(__file__).resolve().parent.parent
+        self.model = model = import_model(resources)
         self.scene_path = resources / SCENE_FILE
         scene = model.load_scene(self.scene_path)
         self.modelName = scene.name
@@ -170,54 +91,92 @@ class FlexBeamSlave(Fmi2Slave):
                                                     step_size=ex.step)
         self.start_time = ex.start_time
         self.sim = model.Simulation(model.assemble(scene))
-        self.report = status_reporter(resources, scene.name)
         self.applied = {}          # the overrides the current Simulation was built with
         self.initialized = False
         self.units = {}            # vr -> unit, for to_xml
+        self.kinds = []            # vr -> KIND letter
 
         sim = self.sim
         self.n_out = len(sim.output_names)
         self.n_in = len(sim.input_names)
+        # the buffers shared with the runtime: the same arrays for the slave's life
+        self.outputs = sim.outputs.copy()
+        self.inputs = sim.inputs.copy()
         for q in sim.quantities:
             self._register(Real(q.name, causality=Fmi2Causality.output, description=q.description,
-                                variability=Fmi2Variability.continuous), q.unit)
+                                variability=Fmi2Variability.continuous), q.unit, "output")
         for q in sim.model.input_quantities:
             self._register(Real(q.name, causality=Fmi2Causality.input, description=q.description,
-                                variability=Fmi2Variability.continuous), q.unit)
+                                variability=Fmi2Variability.continuous), q.unit, "input")
         self.first_param = self.n_out + self.n_in
-        self.param_names, self.param_types, self.defaults, self.params = [], [], [], []
+        self.param_names, self.param_types, self.defaults = [], [], []
+        self._slot = []            # parameter -> index into real_parameters, or None
+        self._others = {}          # parameter index -> value, for Integer and String
+        reals = []
         kinds = {"Real": Real, "Integer": Integer, "String": String}
-        for p in model_parameters(sim.model):
+        for k, p in enumerate(
+                importlib.import_module(".parameters", model.__name__).model_parameters(sim.model)):
             self._register(kinds[p.type](p.name, causality=Fmi2Causality.parameter,
                                          variability=Fmi2Variability.fixed,
                                          description=p.description),
-                           p.unit if p.type == "Real" else None)
+                           p.unit if p.type == "Real" else None, p.type)
             self.param_names.append(p.name)
             self.param_types.append(p.type)
             self.defaults.append(p.value)
-            self.params.append(p.value)
+            if p.type == "Real":
+                self._slot.append(len(reals))
+                reals.append(p.value)
+            else:
+                self._slot.append(None)
+                self._others[k] = p.value
+        self.real_parameters = np.array(reals, dtype=float)
 
-    def _register(self, var, unit):
+    def _register(self, var, unit, kind):
         var.getter = var.setter = _unused
         self.register_variable(var, nested=False)
+        self.kinds.append(KIND[kind])
         if unit:
             self.units[var.value_reference] = unit
 
+    @property
+    def params(self):
+        """The parameter values, in registration order."""
+        return [float(self.real_parameters[s]) if s is not None else self._others[k]
+                for k, s in enumerate(self._slot)]
+
+    @params.setter
+    def params(self, values):
+        for k, (s, value) in enumerate(zip(self._slot, values)):
+            if s is not None:
+                self.real_parameters[s] = value
+            else:
+                self._others[k] = value
+
+    def runtime_layout(self):
+        """What the project's runtime shares with the slave: the outputs, inputs and Real
+        parameter buffers, one KIND letter per value reference, the variable names and
+        the log categories."""
+        return (self.outputs, self.inputs, self.real_parameters, "".join(self.kinds),
+                [v.name for v in self.vars.values()], list(self.log_categories))
+
+    def _publish(self):
+        np.copyto(self.outputs, self.sim.outputs)
+
     # -- errors -------------------------------------------------------------------
     def error(self, message, status=ERROR):
-        """Log an error; the current FMI call returns ``status`` (with the shim)."""
+        """Log an error; the current FMI call returns ``status`` (with the runtime)."""
         self.log(f"{self.modelName} '{self.instance_name}': {message}", Fmi2Status.error)
-        if self.report is not None:
-            self.report(status)
+        self._status = max(self._status, status)
 
     def fail(self, message, exc_type=RuntimeError):
-        """Log, then raise: pythonfmu returns fmi2Fatal. Its error path (0.7.0) releases
-        the instance, its log queue and the class once, and fmi2FreeInstance (or
-        fmi2Reset) releases them again: one extra reference on each, taken here, keeps
-        that from freeing live objects and crashing the master."""
+        """Log, then raise: the runtime returns fmi2Error, pythonfmu fmi2Fatal. pythonfmu's
+        error path (0.7.0) releases the instance, its log queue and the class once, and
+        fmi2FreeInstance (or fmi2Reset) releases them again: one extra reference on each,
+        taken here, keeps that from freeing live objects and crashing the master."""
         self.error(message)
-        for obj in (self, self.log_queue, type(self)):
-            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+        if not self.own_runtime:
+            for obj in (self, self.log_queue, type(self)):
+                ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
         raise exc_type(message)
 
     # -- life cycle ---------------------------------------------------------------
@@ -227,22 +186,25 @@ class FlexBeamSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         overrides = {n: v for n, v, d in zip(self.param_names, self.params, self.defaults)
                      if _differs(v, d)}
+        inputs = self.inputs if self.own_runtime else self.sim.inputs
         try:
             if overrides != self.applied:
-                self._build(overrides)
-            self.sim.reset(inputs=self.sim.inputs, start_time=self.start_time)
+                self._build(overrides, inputs)
+            self.sim.reset(inputs=inputs, start_time=self.start_time)
         except Exception as exc:
-            what = "invalid parameters" if isinstance(exc, model.SceneError) else \
+            what = "invalid parameters" if isinstance(exc, self.model.SceneError) else \
                 f"initialization failed ({type(exc).__name__})"
             message = f"fmi2ExitInitializationMode: {what}: {exc}"
-            if self.report is None:
-                self.fail(message)  # no way to say fmi2Error: fmi2Fatal
+            if not self.own_runtime:
+                self.fail(message)  # pythonfmu cannot say fmi2Error: fmi2Fatal
             self.error(message)  # fmi2Error; the instance stays uninitialised
             return
         self.initialized = True
+        self._publish()
 
-    def _build(self, overrides):
-        inputs = self.sim.inputs.copy()
+    def _build(self, overrides, inputs):
+        model = self.model
+        inputs = np.array(inputs, dtype=float)
         sim = model.Simulation(model.assemble(model.load_scene(self.scene_path, overrides=overrides)))
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
@@ -264,24 +226,47 @@ class FlexBeamSlave(Fmi2Slave):
                        f"{sim.time!r} s: step on from there, or restore a state with "
                        f"fmi2SetFMUstate to go back")
             return False
+        if self.own_runtime and self.n_in:
+            sim.inputs[:] = self.inputs
         try:
-            sim.advance(current_time + step_size)
+            warning = sim.advance(current_time + step_size)
         except Exception as exc:  # DivergenceError, ValueError (non-finite input), anything
-            diverged = isinstance(exc, model.DivergenceError)
+            diverged = isinstance(exc, self.model.DivergenceError)
             self.error(f"fmi2DoStep from t = {current_time:.9g} s by {step_size:.6g} s refused, "
                        f"state kept at t = {sim.time:.9g} s: {exc}",
                        DISCARD if diverged else ERROR)
+            self._publish()
             return False
+        np.copyto(self.outputs, sim.outputs)
+        if warning:
+            self.log(f"{self.modelName} '{self.instance_name}': fmi2DoStep to "
+                     f"t = {sim.time:.9g} s: {warning}", Fmi2Status.warning)
+            self._status = max(self._status, WARNING)
         return True
 
-    # -- variables ----------------------------------------------------------------
-    def get_real(self, vrs):
-        out = self.sim.outputs
+    # -- FMU state through the runtime ----------------------------------------------
+    def save_state(self):
+        """``_get_fmu_state`` with the inputs set since the last step included."""
+        self.sim.inputs[:] = self.inputs
+        return self._get_fmu_state()
+
+    def restore_state(self, state):
+        """``_set_fmu_state``, all or nothing: on any exception the instance is put back
+        as it was and the exception goes on to the runtime (fmi2Error)."""
+        backup = self.save_state()
         try:
-            if max(vrs, default=0) < self.n_out:
-                return out[vrs].tolist()
-        except TypeError:
-            pass
+            self._set_fmu_state(state)
+        except BaseException:
+            self._set_fmu_state(backup)
+            raise
+        self.inputs[:] = self.sim.inputs
+        self._publish()
+
+    def last_successful_time(self):
+        return float(self.sim.time)
+
+    # -- variables (pythonfmu's binary and the build; the runtime reads the buffers) ----
+    def get_real(self, vrs):
         return [self._real(vr) for vr in vrs]
 
     def _real(self, vr):
@@ -298,7 +283,7 @@ class FlexBeamSlave(Fmi2Slave):
         for vr, value in zip(vrs, values):
             if n_out <= vr < first_param:
                 inputs[vr - n_out] = value  # checked for being finite at the next doStep
-            elif vr < n_out:
+            elif 0 <= vr < n_out:
                 self.error(f"cannot set output {self.vars[vr].name}; ignored")
             else:
                 self._set_param(vr, "Real", float(value))
@@ -325,7 +310,7 @@ class FlexBeamSlave(Fmi2Slave):
 
     def _param(self, vr, kind):
         k = vr - self.first_param
-        if not 0 <= k < len(self.params) or self.param_types[k] != kind:
+        if not 0 <= k < len(self._slot) or self.param_types[k] != kind:
             self.fail(f"value reference {vr} is not a {kind} variable", TypeError)
         return self.params[k]
 
@@ -336,7 +321,9 @@ class FlexBeamSlave(Fmi2Slave):
             self.error(f"parameter {self.param_names[k]} is fixed: set it before "
                        f"fmi2ExitInitializationMode (or after fmi2Reset); ignored")
             return
-        self.params[k] = value
+        values = self.params
+        values[k] = value
+        self.params = values
 
     # -- FMU state ----------------------------------------------------------------
     def _get_fmu_state(self):
@@ -350,7 +337,7 @@ class FlexBeamSlave(Fmi2Slave):
                 raise ValueError(f"not a state of this FMU ({state.get('format')!r} of scene "
                                  f"{state.get('scene')!r})")
             if state["applied"] != self.applied:
-                self._build(state["applied"])
+                self._build(state["applied"], self.sim.inputs)
             self.sim.set_state(state["sim"])
         except Exception as exc:
             self.fail(f"fmi2SetFMUstate failed: {exc}")
@@ -380,27 +367,3 @@ class FlexBeamSlave(Fmi2Slave):
         add_unit_definitions(root, sorted(set(self.units.values())))
         add_initial_unknowns(root, self.vars.values())
         return root
-
-
-def add_unit_definitions(root, units):
-    """<UnitDefinitions> (after <CoSimulation>, as the schema orders it)."""
-    if not units:
-        return
-    node = Element("UnitDefinitions")
-    for unit in units:
-        u = SubElement(node, "Unit", name=unit)
-        if unit in BASE_UNITS:
-            SubElement(u, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[unit].items()})
-    root.insert(list(root).index(root.find("CoSimulation")) + 1, node)
-
-
-def add_initial_unknowns(root, variables):
-    """pythonfmu 0.7.0 writes ModelStructure/Outputs only; FMI 2.0 also wants every
-    output with initial="calculated" (the default for outputs) in InitialUnknowns."""
-    structure = root.find("ModelStructure")
-    indices = [i + 1 for i, v in enumerate(variables) if v.causality == Fmi2Causality.output
-               and v.initial in (None, Fmi2Initial.calculated)]
-    if indices:
-        node = SubElement(structure, "InitialUnknowns")
-        for i in indices:
-            SubElement(node, "Unknown", index=str(i))

@@ -1,0 +1,13 @@
+"""The FMI 2.0 co-simulation slave of a flexbeam scene and what it needs at run time
+(a package shipped in the FMU resources; the FMU's runtime imports it under a name
+unique to its sources, pythonfmu's binary as ``flexbeam_fmu``).
+
+- slave.py: the slave (pythonfmu ``Fmi2Slave``), a thin layer scene -> model ->
+  Simulation -> FMU variables;
+- loader.py: the ``model`` package from a content-addressed cache, under a unique name;
+- description.py: additions to modelDescription.xml (build time);
+- interpreter.py: the record of the Python a native host starts.
+"""
+from .slave import FlexBeamSlave
+
+__all__ = ["FlexBeamSlave"]

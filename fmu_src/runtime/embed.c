@@ -1,0 +1,305 @@
+/* Finding, loading and starting the Python interpreter the FMU runs in.
+ *
+ * 1. The host runs Python (FMPy, libcosimpy): its symbols are in the process
+ *    (dlsym(RTLD_DEFAULT)); the runtime uses that interpreter and takes the GIL
+ *    for each call.
+ * 2. Otherwise the interpreter recorded at build time in resources/flexbeam_runtime.cfg
+ *    (python.* lines, written by fmu_src/flexbeam_fmu/interpreter.py), or the one whose
+ *    executable $FLEXBEAM_PYTHON names (asked for the same lines by running that script),
+ *    is loaded with global symbols (extension modules such as numpy's resolve the Py*
+ *    symbols against it) and started isolated from the environment (no PYTHONPATH,
+ *    PYTHONHOME, user site), as if that executable ran: sys.executable, sys.prefix
+ *    and the venv's site-packages are its own. Then the GIL is released.
+ *
+ * The interpreter is never finalized: the host may still hold FMU instances, and
+ * numpy and numba do not survive a restart. Nothing here runs at unload or exit. */
+#define _GNU_SOURCE
+#include "python_api.h"
+
+#include <dlfcn.h>
+#include <pthread.h>
+#include <spawn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char **environ;
+
+PythonApi py;
+
+#define CONFIG_FILE "flexbeam_runtime.cfg"
+#define OVERRIDE "FLEXBEAM_PYTHON"
+#define MAX_SITE 8
+#define PATH_LEN 4096
+
+typedef struct {
+    char executable[PATH_LEN], version[32], library[PATH_LEN], home[PATH_LEN];
+    char site[MAX_SITE][PATH_LEN];
+    int n_site;
+} Record;
+
+static pthread_mutex_t start_lock = PTHREAD_MUTEX_INITIALIZER;
+static int started = 0;
+
+static void append(char *why, size_t size, const char *format, ...)
+{
+    size_t used = strlen(why);
+    if (used + 1 >= size)
+        return;
+    va_list args;
+    va_start(args, format);
+    vsnprintf(why + used, size - used, format, args);
+    va_end(args);
+}
+
+int python_alive(void)
+{
+    return started && py.Py_IsInitialized() && !(py.IsFinalizing && py.IsFinalizing());
+}
+
+/* Resolve every function from `lib`; 0, or -1 naming the first one missing. */
+static int resolve(void *lib, int with_start, char *why, size_t size)
+{
+    PythonApi api;
+    memset(&api, 0, sizeof api);
+#define FLEXBEAM_RESOLVE(name) \
+    if ((api.name = (__typeof__(api.name))dlsym(lib, #name)) == NULL) { \
+        append(why, size, "; its libpython lacks %s", #name); return -1; }
+    FLEXBEAM_PY_CALLS(FLEXBEAM_RESOLVE)
+    if (with_start) {
+        FLEXBEAM_PY_START(FLEXBEAM_RESOLVE)
+    }
+#undef FLEXBEAM_RESOLVE
+    api.IsFinalizing = (int (*)(void))dlsym(lib, "Py_IsFinalizing");
+    if (api.IsFinalizing == NULL)
+        api.IsFinalizing = (int (*)(void))dlsym(lib, "_Py_IsFinalizing");
+    py = api;
+    return 0;
+}
+
+static void parse_record(const char *text, Record *r)
+{
+    const char *line = text;
+    while (line && *line) {
+        const char *end = strchr(line, '\n');
+        size_t n = end ? (size_t)(end - line) : strlen(line);
+        const char *eq = memchr(line, '=', n);
+        if (eq) {
+            size_t k = (size_t)(eq - line), v = n - k - 1;
+            char *dest = NULL;
+            size_t cap = PATH_LEN;
+            if (k == 17 && !strncmp(line, "python.executable", k)) dest = r->executable;
+            else if (k == 14 && !strncmp(line, "python.version", k)) dest = r->version, cap = 32;
+            else if (k == 14 && !strncmp(line, "python.library", k)) dest = r->library;
+            else if (k == 11 && !strncmp(line, "python.home", k)) dest = r->home;
+            else if (k == 11 && !strncmp(line, "python.site", k) && r->n_site < MAX_SITE)
+                dest = r->site[r->n_site++];
+            if (dest && v < cap) {
+                memcpy(dest, eq + 1, v);
+                dest[v] = '\0';
+            }
+        }
+        line = end ? end + 1 : NULL;
+    }
+}
+
+static char *read_file(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return NULL;
+    size_t cap = 1 << 16, n = 0;
+    char *text = malloc(cap + 1);
+    if (text)
+        n = fread(text, 1, cap, f);
+    fclose(f);
+    if (text)
+        text[n] = '\0';
+    return text;
+}
+
+int runtime_setting(const char *resources, const char *key, char *value, size_t size)
+{
+    char path[PATH_LEN];
+    snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
+    char *text = read_file(path);
+    if (!text)
+        return -1;
+    size_t k = strlen(key);
+    int found = -1;
+    for (char *line = text; line && *line;) {
+        char *end = strchr(line, '\n');
+        if (end)
+            *end = '\0';
+        if (!strncmp(line, key, k) && line[k] == '=') {
+            snprintf(value, size, "%s", line + k + 1);
+            found = 0;
+            break;
+        }
+        line = end ? end + 1 : NULL;
+    }
+    free(text);
+    return found;
+}
+
+/* The python.* lines of another interpreter: EXE -I RESOURCES/flexbeam_fmu/interpreter.py */
+static int ask_interpreter(const char *exe, const char *resources, Record *r, char *why,
+                           size_t size)
+{
+    char script[PATH_LEN];
+    snprintf(script, sizeof script, "%s/flexbeam_fmu/interpreter.py", resources);
+    int fd[2];
+    if (pipe(fd) != 0) {
+        append(why, size, "; cannot run %s=%s (no pipe)", OVERRIDE, exe);
+        return -1;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, fd[1], 1);
+    posix_spawn_file_actions_addclose(&actions, fd[0]);
+    char *argv[] = {(char *)exe, "-I", script, NULL};
+    pid_t pid;
+    int failed = posix_spawn(&pid, exe, &actions, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(fd[1]);
+    if (failed) {
+        close(fd[0]);
+        append(why, size, "; cannot run %s=%s: %s", OVERRIDE, exe, strerror(failed));
+        return -1;
+    }
+    char text[1 << 15];
+    size_t n = 0;
+    ssize_t got;
+    while (n + 1 < sizeof text && (got = read(fd[0], text + n, sizeof text - 1 - n)) > 0)
+        n += (size_t)got;
+    text[n] = '\0';
+    close(fd[0]);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        append(why, size, "; %s=%s -I %s failed (exit status %d; its message is on stderr)",
+               OVERRIDE, exe, script, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+        return -1;
+    }
+    parse_record(text, r);
+    return 0;
+}
+
+static int status_failed(PyStatus status, const char *what, char *why, size_t size)
+{
+    if (!py.PyStatus_Exception(status))
+        return 0;
+    append(why, size, "; %s failed: %s%s%s", what, status.func ? status.func : "",
+           status.func ? ": " : "", status.err_msg ? status.err_msg : "(no message)");
+    return 1;
+}
+
+/* Start the interpreter of `r` (its functions resolved), add its package folders. */
+static int initialize(const Record *r, char *why, size_t size)
+{
+    char compiled[32];
+    snprintf(compiled, sizeof compiled, "%d.%d", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    if (strcmp(r->version, compiled) != 0) {
+        append(why, size, "; %s is Python %s, but this runtime was built against Python %s: "
+               "rebuild the FMU with that Python, or point %s at a Python %s",
+               r->executable, r->version, compiled, OVERRIDE, compiled);
+        return -1;
+    }
+    PyConfig config;
+    py.PyConfig_InitIsolatedConfig(&config);
+    config.install_signal_handlers = 0; /* the host's signals stay the host's */
+    int bad = 0;
+    if (access(r->executable, X_OK) == 0) /* its venv (pyvenv.cfg), prefix and sys.executable */
+        bad = status_failed(py.PyConfig_SetBytesString(&config, &config.executable,
+                                                       r->executable), "setting executable",
+                            why, size);
+    else
+        bad = status_failed(py.PyConfig_SetBytesString(&config, &config.home, r->home),
+                            "setting home", why, size);
+    if (!bad)
+        bad = status_failed(py.Py_InitializeFromConfig(&config), "Py_InitializeFromConfig",
+                            why, size);
+    py.PyConfig_Clear(&config);
+    if (bad)
+        return -1;
+    /* the recorded package folders, with their .pth files (a no-op for those the
+     * interpreter found itself) */
+    PyObject *site = py.PyImport_ImportModule("site");
+    for (int i = 0; site && i < r->n_site; i++) {
+        PyObject *folder = py.PyUnicode_FromString(r->site[i]);
+        PyObject *name = py.PyUnicode_InternFromString("addsitedir");
+        PyObject *done = folder && name ? py.PyObject_CallMethodObjArgs(site, name, folder, NULL)
+                                        : NULL;
+        if (!done) {
+            py.PyErr_Clear();
+            append(why, size, "; (warning: site.addsitedir(%s) failed)", r->site[i]);
+        }
+        py.Py_DecRef(done);
+        py.Py_DecRef(name);
+        py.Py_DecRef(folder);
+    }
+    if (!site)
+        py.PyErr_Clear();
+    py.Py_DecRef(site);
+    py.PyEval_SaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
+    return 0;
+}
+
+static int start_locked(const char *resources, char *why, size_t size)
+{
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) {
+        if (resolve(RTLD_DEFAULT, 0, why, size) == 0 && py.Py_IsInitialized())
+            return 0; /* the host's interpreter */
+        append(why, size, "; the process has libpython symbols but no running interpreter");
+    }
+    Record r;
+    memset(&r, 0, sizeof r);
+    const char *exe = getenv(OVERRIDE);
+    if (exe && *exe) {
+        append(why, size, "; %s=%s", OVERRIDE, exe);
+        if (ask_interpreter(exe, resources, &r, why, size) != 0)
+            return -1;
+    } else {
+        char path[PATH_LEN];
+        snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
+        char *text = read_file(path);
+        if (!text) {
+            append(why, size, "; no interpreter record %s", path);
+            return -1;
+        }
+        parse_record(text, &r);
+        free(text);
+        append(why, size, "; recorded Python %s", r.executable);
+    }
+    if (!r.library[0]) {
+        append(why, size, "; no python.library in the record");
+        return -1;
+    }
+    void *lib = dlopen(r.library, RTLD_NOW | RTLD_GLOBAL);
+    if (lib == NULL) {
+        append(why, size, "; cannot load %s: %s", r.library, dlerror());
+        return -1;
+    }
+    if (resolve(lib, 1, why, size) != 0)
+        return -1;
+    if (py.Py_IsInitialized())
+        return 0; /* that library was loaded and started already (by another FMU) */
+    return initialize(&r, why, size);
+}
+
+int python_start(const char *resources, char *why, size_t size)
+{
+    pthread_mutex_lock(&start_lock);
+    if (!started) {
+        why[0] = '\0';
+        started = start_locked(resources, why, size) == 0;
+    }
+    int ok = python_alive();
+    pthread_mutex_unlock(&start_lock);
+    if (!ok && !why[0])
+        append(why, size, "; the Python interpreter of this process is shutting down");
+    return ok ? 0 : -1;
+}
