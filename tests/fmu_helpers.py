@@ -142,6 +142,14 @@ class Slave:
             self.fmu.freeInstance()
 
 
+def slave_module():
+    """The slave package the FMUs built here run in this process (imported by the FMU's
+    runtime under a name unique to its sources)."""
+    found = [m for n, m in sys.modules.items() if n.startswith("flexbeam_fmu_") and "." not in n]
+    assert len(found) == 1, [m.__name__ for m in found]
+    return found[0]
+
+
 def output_names(md):
     return [v.name for v in md.modelVariables if v.causality == "output"]
 

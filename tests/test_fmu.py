@@ -18,7 +18,8 @@ from fmpy.validation import validate_fmu
 
 import model
 from model.parameters import model_parameters
-from fmu_helpers import CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path, run_loop
+from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path,
+                          run_loop, slave_module)
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 PY = sys.executable
@@ -104,9 +105,11 @@ def test_build_cli_defaults_and_bad_scene(tmp_path):
 def test_fmu_carries_scene_model_and_slave():
     with zipfile.ZipFile(fmu_path("two_link")) as z:
         names = set(z.namelist())
-    assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py", "resources/flexbeam_fmu.py",
-            "resources/model/__init__.py", "resources/model/integrators/rk4.py",
-            "binaries/linux64/two_link.so"} <= names
+    assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py",
+            "resources/flexbeam_fmu/slave.py", "resources/flexbeam_fmu/loader.py",
+            "resources/flexbeam_runtime.cfg", "resources/model/__init__.py",
+            "resources/model/integrators/rk4.py", "binaries/linux64/two_link.so",
+            "binaries/win64/two_link.dll"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith((".pyc", ".nbi", ".nbc"))]
 
 
@@ -269,8 +272,11 @@ def test_reset_returns_to_the_start():
     s.init(reals={"gravity": 5.0})
     first = run_loop(s, names, 1e-3, 200)
     s.fmu.reset()
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()  # values can be read from here on (FMI 2.0, 4.2.4)
     assert s.fmu.getReal([s.vr["gravity"]]) == [9.81]  # parameters back to their defaults
-    s.init(reals={"gravity": 5.0})
+    s.set(reals={"gravity": 5.0})
+    s.fmu.exitInitializationMode()
     again = run_loop(s, names, 1e-3, 200)
     assert np.array_equal(first, again)
     s.fmu.reset()
@@ -297,22 +303,19 @@ def test_instantiate_terminate_free_200_times_leaks_nothing():
 
     for i in range(20):  # warm-up: libraries, caches, allocator pools
         cycle(i)
-    flexbeam_fmu = sys.modules["flexbeam_fmu"]  # the FMUs' slave module (FMPy's interpreter)
-    entry_globals = sys.modules["flexbeam_slave"].__dict__
+    slave_class = slave_module().FlexBeamSlave  # the FMU's slave (FMPy's interpreter)
     gc.collect()
-    before, refs, path_len = _rss_mb(), sys.getrefcount(entry_globals), len(sys.path)
+    before, refs, path_len = _rss_mb(), sys.getrefcount(slave_class), len(sys.path)
     for i in range(200):
         cycle(i)
     gc.collect()
     growth = _rss_mb() - before
     print(f"RSS growth over 200 instantiate/init/step/terminate/free cycles: {growth:.2f} MB")
-    # work counts: no slave object survives its instance; pythonfmu's per-instance
-    # sys.path insertion is undone; the entry script's globals keep their reference count
-    # (pythonfmu releases one reference per instance that flexbeam_slave.py adds back)
-    assert [o for o in gc.get_objects() if isinstance(o, flexbeam_fmu.FlexBeamSlave)] == []
+    # work counts: no slave object survives its instance; sys.path does not grow; the
+    # class keeps its reference count
+    assert [o for o in gc.get_objects() if isinstance(o, slave_class)] == []
     assert len(sys.path) == path_len
-    assert sys.getrefcount(entry_globals) == refs
-    # measured 0.02 MB (before the fixes in flexbeam_slave.py: 8.6 MB, 44 kB per instance);
+    assert sys.getrefcount(slave_class) == refs
     # an instance's model and simulation take ~0.3 MB, so 200 leaked instances are > 50 MB
     assert growth < 2, growth
 
@@ -355,7 +358,8 @@ CHILD = textwrap.dedent("""
     second = time.perf_counter() - t
     s2.terminate()
     s2.freeInstance()
-    print(json.dumps({"out": out, "model": sys.modules["model"].__file__,
+    model = [m for n, m in sys.modules.items() if n.startswith("flexbeam_model_") and "." not in n]
+    print(json.dumps({"out": out, "model": model[0].__file__, "models": len(model),
                       "first_instance_s": first, "second_instance_s": second}))
 """)
 
@@ -385,6 +389,7 @@ def test_fmu_runs_where_the_project_is_not_importable(tmp_path):
     cold = _run_child(script, fmu, work, cache)
     copies = list((cache / "flexbeam").glob("model-*"))
     assert len(copies) == 1 and Path(cold["model"]).is_relative_to(copies[0])
+    assert cold["models"] == 1
     compiled = {p: p.stat().st_mtime_ns for p in copies[0].rglob("*.nb[ic]")}
     assert compiled  # the numba cache went next to the cached copy
     warm = _run_child(script, fmu, work, cache)
@@ -428,26 +433,28 @@ CACHE_RACE = textwrap.dedent("""
     import sys
     from pathlib import Path
     sys.path.insert(0, sys.argv[1])
-    import flexbeam_fmu
-    print(flexbeam_fmu.cached_model_dir(Path(sys.argv[2])))
+    import loader
+    print(loader.cached_model_dir(Path(sys.argv[2])))
 """)
 
 
 def test_model_cache_copy_is_atomic_under_concurrent_processes(tmp_path):
     import importlib.util
-    spec = importlib.util.spec_from_file_location("flexbeam_fmu_src", ROOT / "fmu_src" / "flexbeam_fmu.py")
-    flexbeam_fmu = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(flexbeam_fmu)  # reuses the imported `model`
+    spec = importlib.util.spec_from_file_location("flexbeam_loader_src",
+                                                  ROOT / "fmu_src" / "flexbeam_fmu" / "loader.py")
+    loader = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loader)
     script = tmp_path / "race.py"
     script.write_text(CACHE_RACE)
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    procs = [subprocess.Popen([PY, str(script), str(ROOT / "fmu_src"), str(ROOT / "model")],
+    procs = [subprocess.Popen([PY, str(script), str(ROOT / "fmu_src" / "flexbeam_fmu"),
+                               str(ROOT / "model")],
                               env=env, stdout=subprocess.PIPE, text=True) for _ in range(4)]
     outs = [p.communicate(timeout=300)[0].strip() for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert len(set(outs)) == 1
     final = Path(outs[0])
-    assert final.name == f"model-{flexbeam_fmu.source_digest(ROOT / 'model')}"
+    assert final.name == f"model-{loader.source_digest(ROOT / 'model')}"
     assert sorted(p.name for p in final.parent.iterdir()) == [final.name]  # no temp leftovers
     for src in (ROOT / "model").rglob("*.py"):
         copy = final / "model" / src.relative_to(ROOT / "model")

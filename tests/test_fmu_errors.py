@@ -15,7 +15,7 @@ import pytest
 
 import model
 from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, build_fmu, fmu_path, output_names,
-                         reclaim_logger, run_loop)
+                         reclaim_logger, run_loop, slave_module)
 
 H = 1e-3
 
@@ -99,7 +99,7 @@ def test_failed_initializations_leave_the_process_healthy():
             assert s.step(0.0, H) == OK
         s.free()
     gc.collect()
-    cls = sys.modules["flexbeam_fmu"].FlexBeamSlave
+    cls = slave_module().FlexBeamSlave
     assert [o for o in gc.get_objects() if isinstance(o, cls)] == []
     s = Slave(fmu_path("two_link"), "after_failures").init()
     assert s.step(0.0, H) == OK
