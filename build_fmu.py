@@ -44,8 +44,9 @@ class BuildError(RuntimeError):
     pass
 
 
-def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
-    """Build the FMU of ``scene_path``; returns its path."""
+def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL):
+    """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
+    default this checkout's); returns its path."""
     sys.path.insert(0, str(ROOT))  # this checkout's `model`
     import model
     from pythonfmu.builder import FmuBuilder
@@ -57,7 +58,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True):
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexbeam_build_") as tmp:
         staging = Path(tmp)
-        shutil.copytree(MODEL, staging / "model", ignore=SOURCES_ONLY)
+        shutil.copytree(model_package, staging / "model", ignore=SOURCES_ONLY)
         shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
         shutil.copy2(scene_path, staging / SCENE_FILE)
         (staging / RUNTIME_CONFIG).write_text("\n".join(runtime_config(staging)) + "\n")

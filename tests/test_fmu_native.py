@@ -1,61 +1,123 @@
 """A standalone, non-Python host (tests/native/fmu_harness.c, compiled with gcc here)
-runs the FMU: libpython preloaded, PYTHONHOME the interpreter with the dependencies."""
+runs the FMU in an empty environment: the FMU's runtime starts the Python recorded in
+the FMU itself (no LD_PRELOAD, PYTHONHOME or PYTHONPATH). Also: exits through exit()
+stay clean, and valgrind finds no invalid access in the runtime."""
 import os
 import shutil
 import subprocess
-import sys
-import sysconfig
 import zipfile
-from pathlib import Path
+import xml.etree.ElementTree as ET
 
-import numpy as np
 import pytest
 
 import model
-from fmu_helpers import CHILD_CACHE, ROOT, SCENES, fmu_path
+from fmu_helpers import ROOT, SCENES, fmu_path
 
 HARNESS = ROOT / "tests" / "native" / "fmu_harness.c"
+CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
+NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
+HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
+EXIT_RUNS = 6  # the full count (50) is in benchmarks/fmu_stress.py
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
-def _libpython():
-    name = sysconfig.get_config_var("INSTSONAME") or ""
-    for d in (sysconfig.get_config_var("LIBDIR"), sys.base_prefix + "/lib"):
-        if d and name and (Path(d) / name).is_file():
-            return Path(d) / name
-    return None
-
-
-@pytest.mark.skipif(shutil.which("gcc") is None or _libpython() is None,
-                    reason="needs gcc and a shared libpython")
-def test_c_host_runs_the_fmu(tmp_path):
-    exe = tmp_path / "fmu_harness"
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    """(harness executable, unpacked FMU folder, model description)."""
+    import fmpy
+    d = tmp_path_factory.mktemp("native")
+    exe = d / "fmu_harness"
     subprocess.run(["gcc", "-O1", "-Wall", "-o", str(exe), str(HARNESS), "-ldl"], check=True)
-    unzip = tmp_path / "two_link"
+    unzip = d / "two_link"
     with zipfile.ZipFile(fmu_path("two_link")) as z:
         z.extractall(unzip)
-    import fmpy
-    md = fmpy.read_model_description(str(unzip / "modelDescription.xml"))
+    return exe, unzip, fmpy.read_model_description(str(unzip / "modelDescription.xml"))
+
+
+def run_harness(host, steps, env=CLEAN_ENV, prefix=(), timeout=600):
+    exe, unzip, md = host
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    names = ["joint1.angle", "joint2.angle", "energy.total"]
-    site = sysconfig.get_paths()["purelib"]  # this venv's packages (numpy, numba, pythonfmu)
-    env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": os.environ.get("HOME", "/tmp"),
-           "LD_PRELOAD": str(_libpython()), "PYTHONHOME": sys.base_prefix, "PYTHONPATH": site,
-           "OPENBLAS_NUM_THREADS": "1"}
-    env["XDG_CACHE_HOME"] = str(CHILD_CACHE)  # shared with the clean-environment test
-    r = subprocess.run([str(exe), str(unzip), "two_link", md.guid, "500", "0.001"] +
-                       [str(vr[n]) for n in names], cwd=tmp_path, env=env, capture_output=True,
-                       text=True, timeout=600)
-    # exit code 0 with a normal exit(): the interpreter's exit-time cleanup does not abort
-    # (134 would be the pythonfmu heap corruption FACTS.md describes)
+    return subprocess.run([*prefix, str(exe), str(unzip), "two_link", md.guid, str(steps), "0.001"]
+                          + [str(vr[n]) for n in NAMES], cwd=unzip.parent, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def values(host, stdout):
+    vr = {v.name: v.valueReference for v in host[2].modelVariables}
+    got = {int(line.split()[1]): float(line.split()[2])
+           for line in stdout.splitlines() if line.startswith("value ")}
+    return {n: got[vr[n]] for n in NAMES}
+
+
+def test_c_host_runs_the_fmu_in_an_empty_environment(host):
+    r = run_harness(host, 500)
     assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
-    values = {int(line.split()[1]): float(line.split()[2])
-              for line in r.stdout.splitlines() if line.startswith("value ")}
-    m = model.assemble(model.load_scene(SCENES / "two_link.toml"))
-    sim = model.Simulation(m)
+    assert "done" in r.stdout
+    got = values(host, r.stdout)
+    sim = model.Simulation(model.assemble(model.load_scene(SCENES / "two_link.toml")))
     for k in range(500):
         sim.advance(k * 1e-3 + ((k + 1) * 1e-3 - k * 1e-3))  # the harness's t + h
     # same compiled code in another process: identical up to 1e-12 (guards a different
     # CPU feature set chosen by a cold compile)
-    for n in names:
-        assert values[vr[n]] == pytest.approx(sim.output(n), abs=1e-12), n
+    for n in NAMES:
+        assert got[n] == pytest.approx(sim.output(n), abs=1e-12), n
+
+
+def test_c_host_exits_cleanly_through_exit(host):
+    """The harness ends with exit(): every exit-time handler runs with the embedded
+    interpreter still alive (it is never finalized). No abort, no heap message."""
+    bad = []
+    for _ in range(EXIT_RUNS):
+        r = run_harness(host, 20)
+        if r.returncode != 0 or any(s in r.stderr for s in HEAP_CORRUPTION):
+            bad.append((r.returncode, r.stderr[-500:]))
+    assert bad == []
+
+
+def test_a_missing_interpreter_is_reported_and_instantiation_fails(host, tmp_path):
+    """FLEXBEAM_PYTHON naming no Python: fmi2Instantiate logs what it tried, returns NULL."""
+    env = dict(CLEAN_ENV, FLEXBEAM_PYTHON=str(tmp_path / "no-such-python"))
+    r = run_harness(host, 1, env=env)
+    assert r.returncode == 2 and "fmi2Instantiate failed" in r.stdout, r.stdout
+    assert "FLEXBEAM_PYTHON=" in r.stdout and "no-such-python" in r.stdout, r.stdout
+
+
+def test_flexbeam_python_points_the_fmu_at_another_interpreter(host):
+    import sys
+    env = dict(CLEAN_ENV, FLEXBEAM_PYTHON=sys.executable)
+    r = run_harness(host, 50, env=env)
+    assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-2000:])
+
+
+def _errors_in(xml_file, library):
+    """valgrind's invalid accesses whose faulting frame is in ``library`` (or in a libc
+    memory/string function called from it): Python's and numba's own reports are not
+    the runtime's."""
+    found = []
+    for error in ET.parse(xml_file).getroot().iter("error"):
+        kind = error.findtext("kind")
+        if kind not in ("InvalidRead", "InvalidWrite", "InvalidFree", "MismatchedFree"):
+            continue
+        frames = [(f.findtext("obj") or "", f.findtext("fn") or "") for f in error.find("stack")]
+        while frames and ("vgpreload" in frames[0][0] or "libc.so" in frames[0][0]):
+            frames = frames[1:]
+        if frames and frames[0][0].endswith(library):
+            found.append((kind, frames[:4]))
+    return found
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_valgrind_finds_no_invalid_access_in_the_runtime(host, tmp_path):
+    xml_file = tmp_path / "valgrind.xml"
+    env = dict(CLEAN_ENV, PYTHONMALLOC="malloc")
+    r = run_harness(host, 100, env=env, timeout=1500,
+                    prefix=["valgrind", "--xml=yes", f"--xml-file={xml_file}",
+                            "--error-limit=no"])
+    assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-2000:])
     assert "done" in r.stdout
+    library = f"{host[1]}/binaries/linux64/two_link.so"
+    errors = _errors_in(xml_file, library)
+    total = sum(1 for _ in ET.parse(xml_file).getroot().iter("error"))
+    print(f"valgrind: {total} reports in all, {len(errors)} invalid accesses in the runtime")
+    assert errors == []

@@ -9,7 +9,8 @@
  *    is loaded with global symbols (extension modules such as numpy's resolve the Py*
  *    symbols against it) and started isolated from the environment (no PYTHONPATH,
  *    PYTHONHOME, user site), as if that executable ran: sys.executable, sys.prefix
- *    and the venv's site-packages are its own. Then the GIL is released.
+ *    and the venv's site-packages are its own. PYTHONMALLOC=malloc is the one variable
+ *    honoured (to check the process with valgrind). Then the GIL is released.
  *
  * The interpreter is never finalized: the host may still hold FMU instances, and
  * numpy and numba do not survive a restart. Nothing here runs at unload or exit. */
@@ -208,6 +209,13 @@ static int initialize(const Record *r, char *why, size_t size)
                r->executable, r->version, compiled, OVERRIDE, compiled);
         return -1;
     }
+    PyPreConfig preconfig;
+    py.PyPreConfig_InitIsolatedConfig(&preconfig);
+    const char *allocator = getenv("PYTHONMALLOC");
+    if (allocator && !strcmp(allocator, "malloc"))
+        preconfig.allocator = PYMEM_ALLOCATOR_MALLOC;
+    if (status_failed(py.Py_PreInitialize(&preconfig), "Py_PreInitialize", why, size))
+        return -1;
     PyConfig config;
     py.PyConfig_InitIsolatedConfig(&config);
     config.install_signal_handlers = 0; /* the host's signals stay the host's */

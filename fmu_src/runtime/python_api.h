@@ -30,7 +30,7 @@
 
 /* Only to start an interpreter of the version the runtime was compiled for. */
 #define FLEXBEAM_PY_START(X) \
-    X(PyConfig_InitIsolatedConfig) X(PyConfig_SetBytesString) X(Py_InitializeFromConfig) \
+    X(PyPreConfig_InitIsolatedConfig) X(Py_PreInitialize) X(PyConfig_InitIsolatedConfig) X(PyConfig_SetBytesString) X(Py_InitializeFromConfig) \
     X(PyStatus_Exception) X(PyConfig_Clear)
 
 #define FLEXBEAM_PY_MEMBER(name) __typeof__(&name) name;

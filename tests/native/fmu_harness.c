@@ -5,11 +5,9 @@
  *
  * Prints "status <name> <code>" for every non-OK call, the FMU's log messages, and
  * "value <vr> <value>" lines at the end. Exits 0 on success, 2 on an FMI error.
- * It ends with a normal exit(), so that the interpreter's exit-time cleanup runs too
- * (FACTS.md saw pythonfmu abort there with 134; the flexbeam FMU compensates the
- * pythonfmu reference-count bug behind it, see fmu_src/flexbeam_slave.py). Build with
- * -DQUICK_EXIT to end with _exit() instead.
- * Needs LD_PRELOAD=libpython3.x.so and PYTHONHOME (+ PYTHONPATH to the packages).
+ * It ends with a normal exit(), so that every exit-time handler of the process runs
+ * too (build with -DQUICK_EXIT to end with _exit() instead). It needs no environment:
+ * the FMU's runtime starts the Python recorded in the FMU.
  * Build: gcc -O1 -o fmu_harness fmu_harness.c -ldl
  */
 #include <dlfcn.h>
