@@ -91,13 +91,13 @@ def test_flexbeam_python_points_the_fmu_at_another_interpreter(host):
 
 
 def _errors_in(xml_file, library):
-    """valgrind's invalid accesses whose faulting frame is in ``library`` (or in a libc
-    memory/string function called from it): Python's and numba's own reports are not
+    """valgrind's reports whose faulting frame is in ``library`` (or in a libc memory or
+    string function called from it): Python's, numba's and ld.so's own reports are not
     the runtime's."""
     found = []
     for error in ET.parse(xml_file).getroot().iter("error"):
         kind = error.findtext("kind")
-        if kind not in ("InvalidRead", "InvalidWrite", "InvalidFree", "MismatchedFree"):
+        if kind.startswith("Leak_"):  # the interpreter is never finalized: it holds memory
             continue
         frames = [(f.findtext("obj") or "", f.findtext("fn") or "") for f in error.find("stack")]
         while frames and ("vgpreload" in frames[0][0] or "libc.so" in frames[0][0]):
@@ -109,15 +109,21 @@ def _errors_in(xml_file, library):
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
 def test_valgrind_finds_no_invalid_access_in_the_runtime(host, tmp_path):
+    """100 steps of two_link under valgrind with Python's allocator off. valgrind
+    emulates a CPU of its own, for which numba would recompile (very slowly, under
+    valgrind): both runs compile for a generic CPU, the first one outside valgrind."""
+    env = dict(CLEAN_ENV, NUMBA_CPU_NAME="generic")
+    r = run_harness(host, 1, env=env)
+    assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-2000:])
     xml_file = tmp_path / "valgrind.xml"
-    env = dict(CLEAN_ENV, PYTHONMALLOC="malloc")
-    r = run_harness(host, 100, env=env, timeout=1500,
+    r = run_harness(host, 100, env=dict(env, PYTHONMALLOC="malloc"), timeout=1500,
                     prefix=["valgrind", "--xml=yes", f"--xml-file={xml_file}",
                             "--error-limit=no"])
     assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-2000:])
     assert "done" in r.stdout
-    library = f"{host[1]}/binaries/linux64/two_link.so"
-    errors = _errors_in(xml_file, library)
-    total = sum(1 for _ in ET.parse(xml_file).getroot().iter("error"))
-    print(f"valgrind: {total} reports in all, {len(errors)} invalid accesses in the runtime")
+    errors = _errors_in(xml_file, f"{host[1]}/binaries/linux64/two_link.so")
+    kinds = {}
+    for error in ET.parse(xml_file).getroot().iter("error"):
+        kinds[error.findtext("kind")] = kinds.get(error.findtext("kind"), 0) + 1
+    print(f"valgrind reports (all libraries): {kinds}; in the runtime: {len(errors)}")
     assert errors == []
