@@ -3,6 +3,7 @@ with a message that names the call and what is wrong, nothing changes, and the n
 on the instance works. Also: threads, memory, exits, and two FMUs of different sources
 in one process."""
 import ctypes
+import gc
 import json
 import os
 import subprocess
@@ -224,18 +225,30 @@ def test_two_instances_stepping_in_two_threads_match_serial_runs():
     assert not np.array_equal(serial["serial_a"], serial["serial_b"])
 
 
-def _rss_mb():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
+                                              "usmblks", "fsmblks", "uordblks", "fordblks",
+                                              "keepcost")]
 
 
-CYCLES, WARM_UP = 300, 300  # benchmarks/fmu_stress.py: 1000
+LIBC = ctypes.CDLL(None)
+if hasattr(LIBC, "mallinfo2"):
+    LIBC.mallinfo2.restype = _MallInfo2
 
 
+def heap_in_use_mb():
+    """Bytes malloc has handed out and not got back (glibc mallinfo2): unlike the RSS,
+    free of the allocator's own settling, which takes ~1000 cycles here."""
+    return LIBC.mallinfo2().uordblks / 2**20
+
+
+CYCLES, WARM_UP = 300, 100  # benchmarks/fmu_stress.py: 1000 cycles, and the RSS
+
+
+@pytest.mark.skipif(not hasattr(LIBC, "mallinfo2"), reason="needs glibc >= 2.33")
 def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     """Full cycles through FMPy (which also unloads the library each time), freed with
-    three FMU states still held: fmi2FreeInstance frees them. The RSS settles within
-    ~300 cycles (allocator pools, caches), then stays flat."""
+    three FMU states still held: fmi2FreeInstance frees them."""
     path = fmu_path("two_link")
     md, unzip = unpacked(path)
 
@@ -254,11 +267,14 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
 
     for _ in range(WARM_UP):
         cycle()
-    before = _rss_mb()
+    gc.collect()
+    before, objects = heap_in_use_mb(), len(gc.get_objects())
     for _ in range(CYCLES):
         cycle()
-    growth = _rss_mb() - before
-    print(f"RSS growth over {CYCLES} cycles: {growth:.3f} MB")
+    gc.collect()
+    growth, left = heap_in_use_mb() - before, len(gc.get_objects()) - objects
+    print(f"malloc'd memory growth over {CYCLES} cycles: {growth:.4f} MB")
+    assert left == 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
 
 
