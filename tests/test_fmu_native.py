@@ -17,7 +17,7 @@ HARNESS = ROOT / "tests" / "native" / "fmu_harness.c"
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
 NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
 HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
-EXIT_RUNS = 6  # the full count (50) is in benchmarks/fmu_stress.py
+EXIT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_HARNESS", 6))  # benchmarks/fmu_stress.py: 50
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -72,6 +72,7 @@ def test_c_host_exits_cleanly_through_exit(host):
         r = run_harness(host, 20)
         if r.returncode != 0 or any(s in r.stderr for s in HEAP_CORRUPTION):
             bad.append((r.returncode, r.stderr[-500:]))
+    print(f"STRESS harness={EXIT_RUNS} harness_failures={len(bad)}")
     assert bad == []
 
 
@@ -125,5 +126,5 @@ def test_valgrind_finds_no_invalid_access_in_the_runtime(host, tmp_path):
     kinds = {}
     for error in ET.parse(xml_file).getroot().iter("error"):
         kinds[error.findtext("kind")] = kinds.get(error.findtext("kind"), 0) + 1
-    print(f"valgrind reports (all libraries): {kinds}; in the runtime: {len(errors)}")
+    print(f"STRESS valgrind_in_runtime={len(errors)} valgrind_all={kinds}")
     assert errors == []

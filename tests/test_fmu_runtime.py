@@ -225,6 +225,11 @@ def test_two_instances_stepping_in_two_threads_match_serial_runs():
     assert not np.array_equal(serial["serial_a"], serial["serial_b"])
 
 
+def _rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 class _MallInfo2(ctypes.Structure):
     _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
                                               "usmblks", "fsmblks", "uordblks", "fordblks",
@@ -242,7 +247,10 @@ def heap_in_use_mb():
     return LIBC.mallinfo2().uordblks / 2**20
 
 
-CYCLES, WARM_UP = 300, 100  # benchmarks/fmu_stress.py: 1000 cycles, and the RSS
+# CI counts; benchmarks/fmu_stress.py sets the full ones through these variables
+CYCLES = int(os.environ.get("FLEXBEAM_STRESS_CYCLES", 300))
+SCRIPT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_SCRIPTS", 4))
+POOL_RUNS = int(os.environ.get("FLEXBEAM_STRESS_POOLS", 2))
 
 
 @pytest.mark.skipif(not hasattr(LIBC, "mallinfo2"), reason="needs glibc >= 2.33")
@@ -265,15 +273,15 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
         s.terminate()
         s.freeInstance()
 
-    for _ in range(WARM_UP):
+    for _ in range(max(100, CYCLES)):  # warm-up: caches, allocator pools
         cycle()
     gc.collect()
-    before, objects = heap_in_use_mb(), len(gc.get_objects())
+    before, objects, rss = heap_in_use_mb(), len(gc.get_objects()), _rss_mb()
     for _ in range(CYCLES):
         cycle()
     gc.collect()
     growth, left = heap_in_use_mb() - before, len(gc.get_objects()) - objects
-    print(f"malloc'd memory growth over {CYCLES} cycles: {growth:.4f} MB")
+    print(f"STRESS cycles={CYCLES} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
     assert left == 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
 
@@ -312,8 +320,8 @@ def test_fmus_of_different_sources_and_a_users_model_package_in_one_process(tmp_
     (user / "model" / "__init__.py").write_text("USERS_OWN = True\n")
     script = tmp_path / "collision.py"
     script.write_text(COLLISION)
-    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
+    env = dict(os.environ)  # the cache the build compiled the copy into
+    env.pop("PYTHONPATH", None)
     first = str(fmu_path("two_link"))
     r = subprocess.run([PY, str(script), str(user), first, str(other)], cwd=tmp_path, env=env,
                        capture_output=True, text=True, timeout=900)
@@ -360,9 +368,11 @@ def exit_failures(script, fmu, calls, runs, cwd):
 
 
 def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path):
-    """Counts for CI; benchmarks/fmu_stress.py runs 50 scripts and 20 pools."""
     (tmp_path / "runs.py").write_text(EXIT_SCRIPT)
     (tmp_path / "pool.py").write_text(POOL_SCRIPT)
     fmu = fmu_path("two_link")
-    assert exit_failures(tmp_path / "runs.py", fmu, 15, 4, tmp_path) == []
-    assert exit_failures(tmp_path / "pool.py", fmu, 10, 2, tmp_path) == []
+    scripts = exit_failures(tmp_path / "runs.py", fmu, 15, SCRIPT_RUNS, tmp_path)
+    pools = exit_failures(tmp_path / "pool.py", fmu, 10, POOL_RUNS, tmp_path)
+    print(f"STRESS scripts={SCRIPT_RUNS}x15 script_failures={len(scripts)} "
+          f"pools={POOL_RUNS}x2x10 pool_failures={len(pools)}")
+    assert scripts == [] and pools == []

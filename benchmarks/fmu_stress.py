@@ -1,0 +1,45 @@
+"""The FMU runtime's robustness tests at full counts, with the counts printed.
+
+    python benchmarks/fmu_stress.py
+
+Runs, through pytest, the tests that CI runs at smaller counts (tests/test_fmu_runtime.py,
+tests/test_fmu_native.py), with:
+
+- 50 scripts of 15 ``fmpy.simulate_fmu`` calls each, and 20 spawn pools of 2 workers x
+  10 calls: non-zero exits and heap-corruption messages (FLEXBEAM_STRESS_SCRIPTS,
+  FLEXBEAM_STRESS_POOLS);
+- 50 runs of the C harness ending through exit() (FLEXBEAM_STRESS_HARNESS);
+- 1000 instantiate/initialize/step/getFMUstate x 3/free cycles after as many warm-up
+  cycles: growth of the memory malloc has handed out and of the RSS
+  (FLEXBEAM_STRESS_CYCLES);
+- valgrind on the C harness (100 steps): reports in the runtime, and in all libraries.
+
+Takes ~15 min on 2 cores. Prints the STRESS lines of the tests, then pytest's result.
+"""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+COUNTS = {"FLEXBEAM_STRESS_SCRIPTS": 50, "FLEXBEAM_STRESS_POOLS": 20,
+          "FLEXBEAM_STRESS_HARNESS": 50, "FLEXBEAM_STRESS_CYCLES": 1000}
+TESTS = ["tests/test_fmu_runtime.py::test_scripts_of_many_runs_and_spawned_pools_exit_cleanly",
+         "tests/test_fmu_runtime.py::test_instantiate_free_cycles_and_unfreed_states_leak_nothing",
+         "tests/test_fmu_native.py::test_c_host_exits_cleanly_through_exit",
+         "tests/test_fmu_native.py::test_valgrind_finds_no_invalid_access_in_the_runtime"]
+
+
+def main():
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **{k: str(v) for k, v in COUNTS.items()})
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+                        *TESTS], cwd=ROOT, env=env, capture_output=True, text=True)
+    for line in r.stdout.splitlines():
+        if line.lstrip(".F").startswith("STRESS "):
+            print(line.lstrip(".F"))
+    print(r.stdout.strip().splitlines()[-1])
+    return r.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())
