@@ -9,8 +9,9 @@ communication step of 1e-3 s in this process. Prints one table:
   scene and settings, and their ratio (the stepping alone: a 2 s run minus a 1-step run);
 - the split of one doStep + getReal(all outputs) through FMPy's ``FMU2Slave``:
   ``Simulation.advance`` (the compiled loop and its Python wrapper, the same in the
-  direct run), the runtime and the slave besides it, the ctypes calls, FMPy's wrappers,
-  and FMPy's simulate_fmu loop (inputs, recorder).
+  direct run), the runtime and the slave besides it (also measured with ``advance``
+  stubbed), the ctypes calls, FMPy's wrappers, and FMPy's simulate_fmu loop (inputs,
+  recorder).
 
 Each part is a difference of loops timed in this process (the CPU time of this thread,
 best of several repeats, interleaved): bare ctypes calls into the FMU's library
@@ -53,14 +54,18 @@ def best(fn, repeats):
     return t_best
 
 
+def _advance_stub(self, t_end):
+    self.time = t_end
+
+
 def measure(fmu, repeats):
     md = fmpy.read_model_description(str(fmu))
     outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
     unzip = fmpy.extract(str(fmu))
     m = model.assemble(model.load_scene(SCENE))
 
-    def direct(stop=T_END):
-        model.simulate(m, stop, interval=H)
+    def direct(stop=T_END):  # as the FMU does: scene, model, Simulation, segments
+        model.simulate(model.assemble(model.load_scene(SCENE)), stop, interval=H)
 
     def via_fmpy(stop=T_END):
         fmpy.simulate_fmu(str(fmu), stop_time=stop, output_interval=H, validate=False)
@@ -111,11 +116,24 @@ def measure(fmu, repeats):
     def restart_only():
         restart()
 
+    def stubbed():
+        """raw() with the FMU's Simulation.advance replaced by a stub that only moves the
+        time on: what is left is the runtime and the slave."""
+        simulation = [mod for name, mod in sys.modules.items()
+                      if name.startswith("flexbeam_model_") and name.endswith(".simulation")]
+        cls = simulation[0].Simulation
+        original = cls.advance
+        cls.advance = _advance_stub
+        try:
+            raw()
+        finally:
+            cls.advance = original
+
     for fn in (direct, via_fmpy, wrapped, raw):
         fn()  # warm: compiled code, model copies in the FMU cache, imports
     keys = {"direct": direct, "direct_1": lambda: direct(H), "fmpy": via_fmpy,
             "fmpy_1": lambda: via_fmpy(H), "wrapped": wrapped, "raw": raw, "bare": bare,
-            "advance": advance_only, "restart": restart_only,
+            "advance": advance_only, "restart": restart_only, "stubbed": stubbed,
             "sim_new": lambda: model.Simulation(m)}
     t = {k: math.inf for k in keys}
     for _ in range(repeats):  # interleaved: the machine's load affects all alike
@@ -146,6 +164,8 @@ def table(t, n_out):
         ("split: Simulation.advance (compiled loop)", advance, "us/step", "the same in both"),
         ("split: runtime + slave besides advance", runtime, "us/step",
          f"doStep + getReal({n_out}) by ctypes, minus advance and bare calls"),
+        ("  the same, advance stubbed", us(t["stubbed"] - t["restart"] - t["bare"]), "us/step",
+         "advance replaced by a stub that sets the time"),
         ("split: ctypes (2 bare calls)", us(t["bare"]), "us/step", "fmi2GetVersion x 2"),
         ("split: FMPy FMU2Slave wrappers", wrapped - raw, "us/step", "doStep, getReal"),
         ("split: FMPy simulate_fmu loop", loop_fmpy - wrapped, "us/step", "inputs, recorder"),
