@@ -313,7 +313,8 @@ def test_instantiate_terminate_free_200_times_leaks_nothing():
     print(f"RSS growth over 200 instantiate/init/step/terminate/free cycles: {growth:.2f} MB")
     # work counts: no slave object survives its instance; sys.path does not grow; the
     # class keeps its reference count
-    assert [o for o in gc.get_objects() if isinstance(o, slave_class)] == []
+    assert [o for o in gc.get_objects()  # the sweeps' cached instance may live on
+            if isinstance(o, slave_class) and o.instance_name.startswith("leak")] == []
     assert len(sys.path) == path_len
     assert sys.getrefcount(slave_class) == refs
     # an instance's model and simulation take ~0.3 MB, so 200 leaked instances are > 50 MB

@@ -100,7 +100,8 @@ def test_failed_initializations_leave_the_process_healthy():
         s.free()
     gc.collect()
     cls = slave_module().FlexBeamSlave
-    assert [o for o in gc.get_objects() if isinstance(o, cls)] == []
+    assert [o for o in gc.get_objects()  # the sweeps' cached instance may live on
+            if isinstance(o, cls) and o.instance_name.startswith("fail_loop")] == []
     s = Slave(fmu_path("two_link"), "after_failures").init()
     assert s.step(0.0, H) == OK
     s.free()
