@@ -178,6 +178,18 @@ def test_calls_out_of_sequence_are_refused_with_the_state_named():
     s.free()
 
 
+def test_a_wrong_guid_fails_instantiation_with_a_message():
+    md, unzip = unpacked(fmu_path("two_link"))
+    seen = []
+    from fmu_helpers import _callbacks, _LOGS
+    _LOGS["wrong_guid"] = seen
+    s = FMU2Slave(guid="{not-this-fmu}", unzipDirectory=unzip, modelIdentifier="two_link",
+                  instanceName="wrong_guid")
+    with pytest.raises(Exception, match="nstantiate"):
+        s.instantiate(callbacks=_callbacks())
+    assert any("GUID {not-this-fmu} is not this FMU's" in m for _, _, m in seen), seen
+
+
 def test_a_second_free_and_calls_on_a_freed_instance_are_refused(capfd):
     s = stepped("freed")
     other = stepped("still_alive")

@@ -520,6 +520,26 @@ static char *uri_to_path(const char *uri)
     return path;
 }
 
+/* The guid attribute of RESOURCES/../modelDescription.xml into `guid` (0), or -1. */
+static int model_guid(const char *resources, char *guid, size_t size)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s/../modelDescription.xml", resources);
+    FILE *f = fopen(path, "rb");
+    if (f == NULL)
+        return -1;
+    char head[8192];
+    size_t n = fread(head, 1, sizeof head - 1, f);
+    fclose(f);
+    head[n] = '\0';
+    const char *start = strstr(head, " guid=\"");
+    const char *end = start ? strchr(start + 7, '"') : NULL;
+    if (end == NULL || (size_t)(end - start - 7) >= size)
+        return -1;
+    snprintf(guid, size, "%.*s", (int)(end - start - 7), start + 7);
+    return 0;
+}
+
 static void free_instance_memory(Instance *in)
 {
     for (int k = 0; k < in->n_categories; k++)
@@ -535,7 +555,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn)
 {
-    (void)fmuGUID;
     Instance *in = calloc(1, sizeof *in);
     if (in == NULL)
         return NULL;
@@ -557,6 +576,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         logf_status(in, fmi2Error, "fmi2Instantiate: the resource location %s is not a file URI "
                                    "of the unpacked FMU's resources folder",
                     fmuResourceLocation ? fmuResourceLocation : "(NULL)");
+        free_instance_memory(in);
+        return NULL;
+    }
+    char guid[128];
+    if (fmuGUID && model_guid(in->resources, guid, sizeof guid) == 0 && strcmp(guid, fmuGUID)) {
+        logf_status(in, fmi2Error, "fmi2Instantiate: GUID %s is not this FMU's (%s): the "
+                                   "model description and the binary are of different builds",
+                    fmuGUID, guid);
         free_instance_memory(in);
         return NULL;
     }
