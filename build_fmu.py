@@ -69,6 +69,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
     install_runtime(built, scene.name)
+    add_compiled_cache(built)
     if validate:
         problems = validate_fmu(built)
         if problems:
@@ -136,6 +137,29 @@ def install_runtime(fmu, identifier):
                 else:
                     dst.writestr(item, src.read(item))
         shutil.move(rebuilt, fmu)
+
+
+def add_compiled_cache(fmu):
+    """Ship the numba cache the build compiled (pythonfmu's builder instantiates the slave,
+    which compiles the kernels in the cached copy of these sources): a user's first run
+    then starts from it (fmu_src/flexbeam_fmu/loader.py)."""
+    sys.path.insert(0, str(SLAVE_PACKAGE))
+    try:
+        import loader
+    finally:
+        sys.path.remove(str(SLAVE_PACKAGE))
+    with zipfile.ZipFile(fmu) as z:
+        sources = {n[len("resources/model/"):]: z.read(n) for n in z.namelist()
+                   if n.startswith("resources/model/") and n.endswith(".py")}
+    with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
+        for name, data in sources.items():
+            (Path(tmp) / name).parent.mkdir(parents=True, exist_ok=True)
+            (Path(tmp) / name).write_bytes(data)
+        copy = loader.cache_root() / f"model-{loader.source_digest(tmp)}" / "model"
+    files = loader.compiled_cache(copy) if copy.is_dir() else []
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        for folder, path in files:
+            z.write(path, (Path("resources") / loader.SEED / folder / path.name).as_posix())
 
 
 def validate_fmu(path):

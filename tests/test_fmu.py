@@ -110,7 +110,10 @@ def test_fmu_carries_scene_model_and_slave():
             "resources/flexbeam_runtime.cfg", "resources/model/__init__.py",
             "resources/model/integrators/rk4.py", "binaries/linux64/two_link.so",
             "binaries/win64/two_link.dll"} <= names
-    assert not [n for n in names if "__pycache__" in n or n.endswith((".pyc", ".nbi", ".nbc"))]
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    # compiled code only as the build's numba cache, which the loader seeds a new cache from
+    assert not [n for n in names if n.endswith((".nbi", ".nbc"))
+                and not n.startswith("resources/flexbeam_numba_cache/")]
 
 
 # -- results ------------------------------------------------------------------------

@@ -388,3 +388,39 @@ def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path):
     print(f"STRESS scripts={SCRIPT_RUNS}x15 script_failures={len(scripts)} "
           f"pools={POOL_RUNS}x2x10 pool_failures={len(pools)}")
     assert scripts == [] and pools == []
+
+
+# -- a first run from the compiled cache the FMU carries ---------------------------------------
+FIRST_RUN = textwrap.dedent("""
+    import json, sys, time
+    import fmpy
+    t = time.perf_counter()
+    r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01)
+    print(json.dumps({"seconds": time.perf_counter() - t, "final": float(r["joint1.angle"][-1])}))
+""")
+
+
+def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_path):
+    """The FMU carries the numba cache of its build; with an empty user cache, a first
+    run on this machine (same CPU) compiles nothing: the cache files after it are the
+    shipped ones, byte for byte."""
+    import zipfile
+    fmu = fmu_path("two_link")
+    with zipfile.ZipFile(fmu) as z:
+        seed = {n.split("flexbeam_numba_cache/", 1)[1]: z.read(n) for n in z.namelist()
+                if "/flexbeam_numba_cache/" in n}
+    assert any(n.endswith(".nbc") for n in seed) and any(n.endswith(".nbi") for n in seed)
+    (tmp_path / "first.py").write_text(FIRST_RUN)
+    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
+           "XDG_CACHE_HOME": str(tmp_path / "empty-cache"), "OPENBLAS_NUM_THREADS": "1"}
+    r = subprocess.run([PY, str(tmp_path / "first.py"), str(fmu)], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    print(f"first run on an empty cache: {json.loads(r.stdout.splitlines()[-1])['seconds']:.2f} s")
+    (copy,) = (tmp_path / "empty-cache" / "flexbeam").glob("model-*")
+    after = {}
+    for path in (copy / "model").rglob("__pycache__/*"):
+        if path.suffix in (".nbi", ".nbc"):
+            folder = path.parent.parent.relative_to(copy / "model").as_posix()
+            after[path.name if folder == "." else f"{folder}/{path.name}"] = path.read_bytes()
+    assert after == {n: b for n, b in seed.items() if n.endswith((".nbi", ".nbc"))}

@@ -7,6 +7,12 @@ copied once to a per-user cache folder named after the sha256 of its sources
 (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default ``~/.cache/flexbeam/...``) and
 imported from there: its numba cache then survives.
 
+Seeding: numba keys its cache entries to each source file's mtime (and size), which
+unzipping and copying do not keep. So every cached copy gets the same fixed mtimes,
+and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache``,
+written by build_fmu.py): a new cached copy starts with it, and a machine whose CPU
+matches the build's compiles nothing (numba compiles what does not match).
+
 Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, never as
 ``model``. A user's own ``model`` package, the project checkout, or a second FMU built
 from other sources in the same process each keep their own code (every import inside
@@ -20,6 +26,8 @@ import tempfile
 from pathlib import Path
 
 PREFIX = "flexbeam_model_"
+SEED = "flexbeam_numba_cache"  # in the resources: <folder in model>/<numba cache file>
+FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
 _by_folder = {}  # resources/model folder -> its imported package (skips re-hashing)
 
 
@@ -38,18 +46,27 @@ def cache_root():
     return Path(base) / "flexbeam"
 
 
-def cached_model_dir(package_dir, digest=None):
+def cached_model_dir(package_dir, digest=None, seed=None):
     """A folder holding a copy of ``package_dir`` (as ``model/``) that stays put, so that
-    numba's cache next to it stays valid. Written atomically (copy to a temporary folder,
-    then rename); a concurrent process that renamed first wins, and its copy is used."""
+    numba's cache next to it stays valid, seeded from the compiled cache in ``seed``
+    (if any). Written atomically (copy to a temporary folder, then rename); a concurrent
+    process that renamed first wins, and its copy is used."""
     final = cache_root() / f"model-{digest or source_digest(package_dir)}"
     if (final / "model" / "__init__.py").is_file():
+        fix_mtimes(final / "model")  # a copy made before the mtimes were fixed
         return final
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
     try:
         shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        fix_mtimes(tmp / "model")
+        if seed is not None and Path(seed).is_dir():
+            for path in Path(seed).rglob("*"):
+                if path.is_file():
+                    target = tmp / "model" / path.parent.relative_to(seed) / "__pycache__"
+                    target.mkdir(exist_ok=True)
+                    shutil.copy2(path, target / path.name)
         try:
             os.rename(tmp, final)
         except OSError:
@@ -58,6 +75,22 @@ def cached_model_dir(package_dir, digest=None):
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return final
+
+
+def fix_mtimes(folder):
+    for path in Path(folder).rglob("*.py"):
+        if path.stat().st_mtime != FIXED_MTIME:
+            os.utime(path, (FIXED_MTIME, FIXED_MTIME))
+
+
+def compiled_cache(folder):
+    """(folder relative to the package, file) of the numba cache of a cached copy, if its
+    sources carry the fixed mtimes (else its entries would not match elsewhere)."""
+    folder = Path(folder)
+    if any(p.stat().st_mtime != FIXED_MTIME for p in folder.rglob("*.py")):
+        return []
+    return [(p.parent.parent.relative_to(folder), p) for p in sorted(folder.rglob("__pycache__/*"))
+            if p.suffix in (".nbi", ".nbc") or p.name == "sources.sha256"]
 
 
 def import_model(resources):
@@ -74,7 +107,7 @@ def import_model(resources):
     module = sys.modules.get(name)
     if module is None:
         try:
-            folder = cached_model_dir(package, digest) / "model"
+            folder = cached_model_dir(package, digest, Path(resources) / SEED) / "model"
         except OSError as exc:
             print(f"flexbeam FMU: cannot use the cache {cache_root()} ({exc}); the compiled "
                   f"kernels are rebuilt for every unpacked FMU", file=sys.stderr)
