@@ -12,7 +12,9 @@ The linux64 binary is the project's runtime (fmu_src/runtime/*.c, compiled here 
 the C compiler $CC, default cc, against this Python's headers; it links no libpython).
 flexbeam_runtime.cfg records the slave package's unique name and this interpreter
 (its libpython, home and site-packages), which a host that runs no Python starts;
-$FLEXBEAM_PYTHON at run time names another. Without a compiler or Python headers the
+$FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
+the build compiled (resources/flexbeam_numba_cache), which a user's empty cache
+starts from. Without a compiler or Python headers the
 build warns and keeps pythonfmu's binary (fmi2Discard or fmi2Fatal for every failure;
 a native host then needs LD_PRELOAD and PYTHONHOME). The win64 binary is pythonfmu's.
 The build checks the result with fmpy.validation.validate_fmu and fails (exit 1, no
