@@ -954,13 +954,12 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     PyGILState_STATE gil = py.PyGILState_Ensure();
     PyObject *values = get_values(in, "fmi2GetString", "get_string", vr, nvr, &status);
     if (values) { /* the strings stay valid until the next fmi2GetString on the instance */
-        PyObject *items[nvr];
         int ok = 1;
         for (size_t i = 0; i < nvr; i++) {
-            items[i] = py.PySequence_GetItem(values, (Py_ssize_t)i);
-            value[i] = items[i] ? py.PyUnicode_AsUTF8AndSize(items[i], NULL) : NULL;
+            PyObject *item = py.PySequence_GetItem(values, (Py_ssize_t)i);
+            value[i] = item ? py.PyUnicode_AsUTF8AndSize(item, NULL) : NULL;
             ok = ok && value[i] != NULL;
-            py.Py_DecRef(items[i]); /* the list holds them */
+            py.Py_DecRef(item); /* `values` holds it */
         }
         if (!ok)
             status = finish(in, NULL, "fmi2GetString");
