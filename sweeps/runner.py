@@ -174,7 +174,7 @@ class FMURunner:
         the reset fails, a new instance. Returns what went wrong, or None.
 
         The broken instance is abandoned, not freed. This project's FMUs return fmi2Error
-        (their status shim) and reset cleanly; but a plain pythonfmu 0.7.0 FMU reports any
+        (their own runtime) and reset cleanly; but a plain pythonfmu 0.7.0 FMU reports any
         Python exception in a slave callback as fmi2Fatal, and fmi2Reset or
         fmi2FreeInstance on such an instance crashes the process after two or three cases
         (measured: segfaults inside both calls, once a SystemError "returned a result with

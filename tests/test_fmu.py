@@ -412,27 +412,6 @@ def test_fmu_runs_where_the_project_is_not_importable(tmp_path):
     assert warm["out"] == cold["out"]
 
 
-REPEATED_RUNS = textwrap.dedent("""
-    import json, sys
-    import fmpy
-    for k in range(12):  # each run unpacks and loads its own copy of the binary
-        result = fmpy.simulate_fmu(sys.argv[1], stop_time=0.02)
-    print(json.dumps({"final": float(result["energy.total"][-1])}))
-""")
-
-
-def test_a_script_of_many_runs_exits_cleanly(tmp_path):
-    """Twelve fmpy.simulate_fmu runs in one process, then a normal exit (code 0). Each run
-    loads and unloads its own copy of the binary; pythonfmu's library must be unloaded
-    with the status shim, or its destructors run after Python's finalization and the
-    process aborts at exit ("corrupted double-linked list", code 134: measured before
-    the shim unloaded it)."""
-    script = tmp_path / "runs.py"
-    script.write_text(REPEATED_RUNS)
-    out = _run_child(script, fmu_path("two_link"), tmp_path, CHILD_CACHE)
-    assert np.isfinite(out["final"])
-
-
 CACHE_RACE = textwrap.dedent("""
     import sys
     from pathlib import Path

@@ -1,7 +1,7 @@
 """Bad input is refused clearly and loses nothing; the master never crashes.
 
-pythonfmu 0.7.0 alone lets a slave report only OK, fmi2Discard and fmi2Fatal; the FMU's
-status shim (fmu_src/status_shim.c) adds fmi2Error. So: an invalid parameter fails
+The FMU's runtime (fmu_src/runtime) returns the statuses the standard asks for: an
+invalid parameter fails
 fmi2ExitInitializationMode with fmi2Error (fmi2Reset brings the instance back); a
 non-finite input or a step from the wrong time is refused with fmi2Error, a diverging
 step with fmi2Discard, the state kept. Every refusal is logged (status error) with a
