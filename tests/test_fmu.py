@@ -442,4 +442,4 @@ def test_model_cache_copy_is_atomic_under_concurrent_processes(tmp_path):
     for src in (ROOT / "model").rglob("*.py"):
         copy = final / "model" / src.relative_to(ROOT / "model")
         assert copy.read_bytes() == src.read_bytes()
-        assert copy.stat().st_mtime_ns == src.stat().st_mtime_ns  # numba keys on mtime
+        assert copy.stat().st_mtime == loader.FIXED_MTIME  # numba keys on mtime: the same everywhere
