@@ -13,7 +13,7 @@ the C compiler $CC, default cc, against this Python's headers; it links no libpy
 flexbeam_runtime.cfg records the slave package's unique name and this interpreter
 (its libpython, home and site-packages), which a host that runs no Python starts;
 $FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
-the build compiled (resources/flexbeam_numba_cache), which a user's empty cache
+the build compiled (resources/flexbeam_numba_cache.zip), which a user's empty cache
 starts from. Without a compiler or Python headers the
 build warns and keeps pythonfmu's binary (fmi2Discard or fmi2Fatal for every failure;
 a native host then needs LD_PRELOAD and PYTHONHOME). The win64 binary is pythonfmu's.
@@ -159,9 +159,15 @@ def add_compiled_cache(fmu):
             (Path(tmp) / name).write_bytes(data)
         copy = loader.cache_root() / f"model-{loader.source_digest(tmp)}" / "model"
     files = loader.compiled_cache(copy) if copy.is_dir() else []
-    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
-        for folder, path in files:
-            z.write(path, (Path("resources") / loader.SEED / folder / path.name).as_posix())
+    if not files:
+        return
+    with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
+        seed = Path(tmp) / loader.SEED
+        with zipfile.ZipFile(seed, "w", zipfile.ZIP_DEFLATED) as z:
+            for folder, path in files:
+                z.write(path, (folder / path.name).as_posix())
+        with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
+            z.write(seed, f"resources/{loader.SEED}")
 
 
 def validate_fmu(path):

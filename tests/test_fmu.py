@@ -111,9 +111,9 @@ def test_fmu_carries_scene_model_and_slave():
             "resources/model/integrators/rk4.py", "binaries/linux64/two_link.so",
             "binaries/win64/two_link.dll"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
-    # compiled code only as the build's numba cache, which the loader seeds a new cache from
-    assert not [n for n in names if n.endswith((".nbi", ".nbc"))
-                and not n.startswith("resources/flexbeam_numba_cache/")]
+    assert not [n for n in names if n.endswith((".nbi", ".nbc"))]
+    # compiled code only as the build's numba cache (one file), for a new user cache
+    assert "resources/flexbeam_numba_cache.zip" in names
 
 
 # -- results ------------------------------------------------------------------------

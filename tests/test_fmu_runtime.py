@@ -4,6 +4,7 @@ on the instance works. Also: threads, memory, exits, and two FMUs of different s
 in one process."""
 import ctypes
 import gc
+import io
 import json
 import os
 import subprocess
@@ -406,9 +407,9 @@ def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_p
     shipped ones, byte for byte."""
     import zipfile
     fmu = fmu_path("two_link")
-    with zipfile.ZipFile(fmu) as z:
-        seed = {n.split("flexbeam_numba_cache/", 1)[1]: z.read(n) for n in z.namelist()
-                if "/flexbeam_numba_cache/" in n}
+    with zipfile.ZipFile(fmu) as z, z.open("resources/flexbeam_numba_cache.zip") as f:
+        with zipfile.ZipFile(io.BytesIO(f.read())) as inner:
+            seed = {n: inner.read(n) for n in inner.namelist()}
     assert any(n.endswith(".nbc") for n in seed) and any(n.endswith(".nbi") for n in seed)
     (tmp_path / "first.py").write_text(FIRST_RUN)
     env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),

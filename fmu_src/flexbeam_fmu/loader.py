@@ -9,8 +9,9 @@ imported from there: its numba cache then survives.
 
 Seeding: numba keys its cache entries to each source file's mtime (and size), which
 unzipping and copying do not keep. So every cached copy gets the same fixed mtimes,
-and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache``,
-written by build_fmu.py): a new cached copy starts with it, and a machine whose CPU
+and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.zip``,
+written by build_fmu.py; one file, so that unpacking the FMU stays cheap): a new
+cached copy starts with it, and a machine whose CPU
 matches the build's compiles nothing (numba compiles what does not match).
 
 Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, never as
@@ -23,10 +24,11 @@ import os
 import shutil
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 PREFIX = "flexbeam_model_"
-SEED = "flexbeam_numba_cache"  # in the resources: <folder in model>/<numba cache file>
+SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
 _by_folder = {}  # resources/model folder -> its imported package (skips re-hashing)
 
@@ -61,12 +63,13 @@ def cached_model_dir(package_dir, digest=None, seed=None):
         shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         fix_mtimes(tmp / "model")
-        if seed is not None and Path(seed).is_dir():
-            for path in Path(seed).rglob("*"):
-                if path.is_file():
-                    target = tmp / "model" / path.parent.relative_to(seed) / "__pycache__"
+        if seed is not None and Path(seed).is_file():
+            with zipfile.ZipFile(seed) as z:
+                for name in z.namelist():  # <folder in model>/<file>
+                    folder, _, file = name.rpartition("/")
+                    target = tmp / "model" / folder / "__pycache__"
                     target.mkdir(exist_ok=True)
-                    shutil.copy2(path, target / path.name)
+                    (target / file).write_bytes(z.read(name))
         try:
             os.rename(tmp, final)
         except OSError:
