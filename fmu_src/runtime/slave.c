@@ -2,7 +2,8 @@
  * creating it (the slave package imported by path under its unique name, the class
  * called with pythonfmu's keywords plus runtime="flexbeam-fmu"), taking its shared
  * buffers, calling its methods, turning its recorded status, exceptions and log
- * queue into FMI statuses and logger calls. Every function here runs with the GIL. */
+ * queue into FMI statuses and logger calls. All but the logging (logf_status) need the
+ * GIL held. */
 #define _GNU_SOURCE
 #include "instance.h"
 
