@@ -1,7 +1,7 @@
 """Bad input is refused clearly and loses nothing; the master never crashes.
 
-pythonfmu 0.7.0 alone lets a slave report only OK, fmi2Discard and fmi2Fatal; the FMU's
-status shim (fmu_src/status_shim.c) adds fmi2Error. So: an invalid parameter fails
+The FMU's runtime (fmu_src/runtime) returns the statuses the standard asks for: an
+invalid parameter fails
 fmi2ExitInitializationMode with fmi2Error (fmi2Reset brings the instance back); a
 non-finite input or a step from the wrong time is refused with fmi2Error, a diverging
 step with fmi2Discard, the state kept. Every refusal is logged (status error) with a
@@ -15,7 +15,7 @@ import pytest
 
 import model
 from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, build_fmu, fmu_path, output_names,
-                         reclaim_logger, run_loop)
+                         reclaim_logger, run_loop, slave_module)
 
 H = 1e-3
 
@@ -99,8 +99,9 @@ def test_failed_initializations_leave_the_process_healthy():
             assert s.step(0.0, H) == OK
         s.free()
     gc.collect()
-    cls = sys.modules["flexbeam_fmu"].FlexBeamSlave
-    assert [o for o in gc.get_objects() if isinstance(o, cls)] == []
+    cls = slave_module().FlexBeamSlave
+    assert [o for o in gc.get_objects()  # the sweeps' cached instance may live on
+            if isinstance(o, cls) and o.instance_name.startswith("fail_loop")] == []
     s = Slave(fmu_path("two_link"), "after_failures").init()
     assert s.step(0.0, H) == OK
     s.free()
