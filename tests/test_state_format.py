@@ -31,11 +31,16 @@ SCENE_DIGEST = b"\x11" * 32
 
 
 def _slave_module():
+    """The slave package of fmu_src, imported in this process as the FMU's runtime does
+    (it imports the model package of its resources under a name unique to its sources)."""
+    folder = ROOT / "fmu_src" / "flexbeam_fmu"
     spec = importlib.util.spec_from_file_location("flexbeam_fmu_state_tests",
-                                                  ROOT / "fmu_src" / "flexbeam_fmu.py")
+                                                  folder / "__init__.py",
+                                                  submodule_search_locations=[str(folder)])
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)  # reuses the imported `model`
-    return module
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.slave
 
 
 SLAVE = _slave_module()
@@ -45,7 +50,13 @@ SLAVE = _slave_module()
 def resources(tmp_path_factory):
     folder = tmp_path_factory.mktemp("resources")
     shutil.copy(SCENES / "two_link_torque.toml", folder / SLAVE.SCENE_FILE)
+    shutil.copytree(ROOT / "model", folder / "model", ignore=shutil.ignore_patterns("__pycache__"))
     return folder
+
+
+def slave_format(slave):
+    """The state format of the model package the slave runs (its own import of it)."""
+    return slave.model.state_format
 
 
 def new_slave(resources, name="s"):
@@ -157,9 +168,9 @@ def test_simulation_refuses_a_state_of_other_sizes_and_keeps_its_own():
 def test_pickle_payload_is_refused_and_never_runs(resources, tmp_path):
     marker = tmp_path / "marker"
     data = pickle.dumps(Payload(marker))
-    with pytest.raises(sf.StateFormatError, match="wrong magic"):
-        SLAVE.FlexBeamSlave._fmu_state_from_bytes(data)
     slave = new_slave(resources)
+    with pytest.raises(slave_format(slave).StateFormatError, match="wrong magic"):
+        slave._fmu_state_from_bytes(data)
     stepped(slave, 0.0, 5)
     before = snapshot(slave)
     # fmi2SetFMUstate with a foreign in-memory object, and with the pickle bytes
@@ -193,10 +204,10 @@ def test_nan_filled_state_is_refused_and_the_instance_kept(resources):
 def test_fmu_state_round_trip_including_parameters(resources):
     a = new_slave(resources, "a")
     stepped(a, 0.0, 20)
-    data = SLAVE.FlexBeamSlave._fmu_state_to_bytes(a._get_fmu_state())
+    data = a._fmu_state_to_bytes(a._get_fmu_state())
     reference = stepped(a, 20e-3, 30)
     fresh = SLAVE.FlexBeamSlave(instance_name="b", resources=str(resources))
-    fresh._set_fmu_state(SLAVE.FlexBeamSlave._fmu_state_from_bytes(data))
+    fresh._set_fmu_state(fresh._fmu_state_from_bytes(data))
     assert fresh.initialized and fresh.sim.time == pytest.approx(20e-3)
     assert np.array_equal(stepped(fresh, 20e-3, 30), reference)
 
@@ -253,8 +264,8 @@ def test_fuzzed_states_are_refused_or_give_finite_outputs(fuzzed, edits, reseal)
         mutated = _reseal(mutated)
     before = snapshot(slave)
     try:
-        slave._set_fmu_state(SLAVE.FlexBeamSlave._fmu_state_from_bytes(mutated))
-    except sf.StateFormatError:
+        slave._set_fmu_state(slave._fmu_state_from_bytes(mutated))
+    except slave_format(slave).StateFormatError:
         assert_unchanged(slave, before)  # refused by the layout check
         return
     except RuntimeError as exc:
