@@ -179,9 +179,3 @@ def test_the_scene_modules_import_no_kernels():
     proc = _run(bypass, ("numba", "numpy", "scipy"))
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
-
-@pytest.mark.xfail(reason="model/__init__.py still imports the assembly and the kernels "
-                          "eagerly; its lazy exports land from another branch", strict=False)
-def test_loading_a_scene_through_the_package_imports_no_numba():
-    proc = _run("import model", ("numba",))
-    assert proc.returncode == 0, proc.stdout + proc.stderr

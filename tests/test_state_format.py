@@ -34,7 +34,7 @@ def _slave_module():
     """The slave package of fmu_src, imported in this process as the FMU's runtime does
     (it imports the model package of its resources under a name unique to its sources)."""
     folder = ROOT / "fmu_src" / "flexbeam_fmu"
-    spec = importlib.util.spec_from_file_location("flexbeam_fmu_state_tests",
+    spec = importlib.util.spec_from_file_location("state_tests_slave_package",
                                                   folder / "__init__.py",
                                                   submodule_search_locations=[str(folder)])
     module = importlib.util.module_from_spec(spec)
