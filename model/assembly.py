@@ -14,13 +14,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
+from .kernels import CHORD, CLAMP, EXACT, FREE, MOTION, SPRING, STENCIL, STRETCH, TORQUE
 from .layout import python_slices
 from .limits import checked_model
 from .massmatrix import banded_cholesky, node_mass_matrix
 from .outputs import Quantity
 from .scene import Scene
-from .stencils import slope_stencil
+from .stencils import mass_slopes, slope_stencil
 from .topology import build_topology
 
 JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP}
@@ -32,6 +32,7 @@ class Arrays(NamedTuple):
     n_nodes: int
     gravity: float
     axial: int
+    bending: int            # STENCIL (Hermite elements on the slopes) or EXACT (turning angles)
     node_mass: np.ndarray   # row sums of the mass matrix (gravity loads, potential energy)
     m_row: np.ndarray       # the node mass matrix (all nodes), as triplets
     m_col: np.ndarray
@@ -118,7 +119,9 @@ class Model:
                     for b, e in zip(beams, spacing)]
         self.mass_matrix = node_mass_matrix(
             self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
-            self.topology.n_nodes, scene.mass_matrix, stencils, spacing)
+            self.topology.n_nodes, scene.mass_matrix,
+            [slope_stencil(b.elements + 1, e, mass_slopes(scene.bending))
+             for b, e in zip(beams, spacing)], spacing)
         j_channel = self._declare_inputs(joints)
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
                              **self._joint_arrays(joints, j_channel))
@@ -168,6 +171,7 @@ class Model:
         return dict(
             n_free=nf, n_nodes=topo.n_nodes, gravity=float(scene.gravity),
             axial=STRETCH if scene.axial == "stretch" else CHORD,
+            bending=EXACT if scene.bending == "exact" else STENCIL,
             # a uniform field (gravity) loads node i with row sum i of M: the load whose
             # work is consistent with the interpolation the mass matrix uses
             node_mass=np.asarray(M.sum(axis=1)).ravel(),

@@ -27,6 +27,8 @@ from .massmatrix import solve_mass
 FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
 # axial measures
 STRETCH, CHORD = 0, 1
+# bending measures: Hermite elements on the chord-frame slopes, or turning angles
+STENCIL, EXACT = 0, 1
 TWO_PI = 2.0 * math.pi
 
 
@@ -126,6 +128,8 @@ def beam_geometry(A, W, b, phi_ref):
             for m in range(S):
                 thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
             W.thd[o + k] = thd
+    if A.bending == EXACT:
+        exact_end_slopes(A, W, b, c0, c1, phid)
     # a clamped end: the slope is the hub direction relative to the chord
     for end in range(2):
         j = A.beam_clamp[b, end]
@@ -209,7 +213,11 @@ def beam_forces(A, W, b, want_energy):
     p_diss = 0.0
     # bending: Hermite cubic elements on (Y, theta)
     kb = EI / (e * e * e)
-    for k in range(o, o + n - 1):
+    if A.bending == EXACT:
+        eb, db = exact_bending(A, W, b, want_energy)
+        energy += eb
+        p_diss += db
+    for k in range(o, o + (0 if A.bending == EXACT else n - 1)):
         y0, y1, y2, y3 = W.Y[k], W.th[k] * e, W.Y[k + 1], W.th[k + 1] * e
         z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
         f0 = kb * (12.0 * y0 + 6.0 * y1 - 12.0 * y2 + 6.0 * y3)
@@ -305,7 +313,124 @@ def beam_forces(A, W, b, want_energy):
         j = A.beam_clamp[b, end]
         if j >= 0:
             W.hub_moment[j] = W.gth[o if end == 0 else o + n - 1]
+    if A.bending == EXACT:
+        exact_clamp_moments(A, W, b)
     return energy, p_diss
+
+
+# -- the geometrically exact bending energy (docs/method.md §6, Turning angles) --------
+@jit_inner
+def chord_angle_rate(W, ia, ib):
+    """Chord t = p_b - p_a of an element: (t_x, t_y, 1 / |t|^2, angular rate of t)."""
+    tx = W.x[ib, 0] - W.x[ia, 0]
+    ty = W.x[ib, 1] - W.x[ia, 1]
+    inv = 1.0 / (tx * tx + ty * ty)
+    return tx, ty, inv, (tx * (W.v[ib, 1] - W.v[ia, 1]) - ty * (W.v[ib, 0] - W.v[ia, 0])) * inv
+
+
+@jit_inner
+def push_chord_angle(W, ia, ib, tx, ty, inv, g):
+    """Pull dV/d(alpha) = g on the angle alpha of the chord t = p_b - p_a back onto the
+    nodes: dalpha = (-t_y, t_x).(dp_b - dp_a) / |t|^2."""
+    fx, fy = -ty * inv * g, tx * inv * g
+    W.force[ib, 0] -= fx
+    W.force[ib, 1] -= fy
+    W.force[ia, 0] += fx
+    W.force[ia, 1] += fy
+
+
+@jit_inner
+def exact_end_slopes(A, W, b, c0, c1, phid):
+    """The slopes at the ends of beam b are the directions of its end elements relative
+    to the chord (overwritten at a clamped end by the hub direction)."""
+    o = A.beam_off[b]
+    last = A.beam_off[b + 1] - 1
+    bn = A.beam_nodes
+    for k, ia, ib in ((o, bn[o], bn[o + 1]), (last, bn[last - 1], bn[last])):
+        tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
+        W.th[k] = math.atan2(c0 * ty - c1 * tx, c0 * tx + c1 * ty)
+        W.thd[k] = rate - phid
+
+
+@jit_inner
+def clamp_turn(A, W, b, end, j):
+    """Turning angle from the hub direction to the end element of beam b clamped by joint
+    j at ``end``, its rate, and the element's chord data (tx, ty, 1/|t|^2, nodes)."""
+    o = A.beam_off[b]
+    last = A.beam_off[b + 1] - 1
+    bn = A.beam_nodes
+    ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[last - 1], bn[last])
+    tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
+    # at a last node the hub direction points back into the beam (docs/method.md §8)
+    direction = W.psi[j] - (math.pi if end == 1 else 0.0)
+    beta = wrap(math.atan2(ty, tx) - direction)
+    return beta, rate - W.psid[j], tx, ty, inv, ia, ib
+
+
+@jit_inner
+def exact_bending(A, W, b, want_energy):
+    """Bending of beam b from the turning angles beta_k between consecutive element
+    chords, V = sum_k EI / (2 e) beta_k^2 (a clamped end: the turning from the hub
+    direction over half an element, EI / e beta^2), with its exact gradient put on the
+    nodes; the moments on the end tangents (joint torques) go onto the end elements'
+    directions. Returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    kb = A.beam_EI[b] / A.beam_e[b]
+    bd = A.beam_damp[b]
+    energy = 0.0
+    p_diss = 0.0
+    ax, ay, ainv, arate = chord_angle_rate(W, bn[o], bn[o + 1])
+    for k in range(1, n - 1):
+        ia, ib, ic = bn[o + k - 1], bn[o + k], bn[o + k + 1]
+        bx, by, binv, brate = chord_angle_rate(W, ib, ic)
+        beta = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+        m = kb * beta
+        if want_energy:
+            energy += 0.5 * m * beta
+        if bd > 0.0:
+            d = bd * kb * (brate - arate)
+            p_diss += d * (brate - arate)
+            m += d
+        # beta = alpha_b - alpha_a
+        push_chord_angle(W, ib, ic, bx, by, binv, m)
+        push_chord_angle(W, ia, ib, ax, ay, ainv, -m)
+        ax, ay, ainv, arate = bx, by, binv, brate
+    for end in range(2):
+        j = A.beam_clamp[b, end]
+        k = o if end == 0 else o + n - 1
+        if j >= 0:
+            beta, rate, tx, ty, inv, ia, ib = clamp_turn(A, W, b, end, j)
+            m = 2.0 * kb * beta
+            if want_energy:
+                energy += 0.5 * m * beta
+            if bd > 0.0:
+                d = 2.0 * bd * kb * rate
+                p_diss += d * rate
+                m += d
+            push_chord_angle(W, ia, ib, tx, ty, inv, m)
+        elif W.gth[k] != 0.0:
+            # theta_end = alpha_end - phi: onto the end element, and off the frame
+            g = W.gth[k]
+            ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[k - 1], bn[k])
+            tx, ty, inv, _ = chord_angle_rate(W, ia, ib)
+            push_chord_angle(W, ia, ib, tx, ty, inv, g)
+            W.gphi[b] -= g
+            W.gth[k] = 0.0  # taken: the slope stencils must not pass it on
+    return energy, p_diss
+
+
+@jit_inner
+def exact_clamp_moments(A, W, b):
+    """Add the bending moment at a clamped end of beam b to its hub's torque:
+    dV/dpsi = -(elastic + damping moment) on the clamped turning angle."""
+    kb = A.beam_EI[b] / A.beam_e[b]
+    for end in range(2):
+        j = A.beam_clamp[b, end]
+        if j >= 0:
+            beta, rate, _, _, _, _, _ = clamp_turn(A, W, b, end, j)
+            W.hub_moment[j] -= 2.0 * kb * (beta + A.beam_damp[b] * rate)
 
 
 @jit

@@ -266,7 +266,8 @@ SCENE = Section("", "the scene", (
     Key("bending", STRING, "slope stencils of the bending energy", default="five_point",
         parameter=1, choices={
             "paper": "three-point, second order, the paper's",
-            "five_point": "five-point, fourth order"}),
+            "five_point": "five-point, fourth order",
+            "exact": "turning angles between element chords, exact for large rotations"}),
     Key("solver", TABLE, SOLVER.description),
     Key("experiment", TABLE, EXPERIMENT.description),
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),

@@ -7,6 +7,11 @@ inside the beam, the one-sided three-point formula at the ends), second order.
 near the ends) on beams of at least five nodes; a shorter beam keeps the
 paper's stencils. The kernels apply any stencil given as (node indices,
 coefficients) per node, so a stencil needs no kernel change.
+
+``exact`` (turning angles between element chords) needs no slopes for its energy:
+it keeps the paper's three-point stencil, whose neighbourhood (a node and its two
+neighbours) is the one its energy couples, and the Hermite mass takes its slopes
+from the five-point stencils (:func:`mass_slopes`).
 """
 import numpy as np
 
@@ -14,6 +19,11 @@ import numpy as np
 _FIRST = np.array([-25.0, 48.0, -36.0, 16.0, -3.0])
 _SECOND = np.array([-3.0, -10.0, 18.0, -6.0, 1.0])
 _CENTRAL = np.array([1.0, -8.0, 0.0, 8.0, -1.0])
+
+
+def mass_slopes(bending):
+    """The stencil whose slopes the Hermite mass matrix uses under a bending measure."""
+    return "five_point" if bending == "exact" else bending
 
 
 def slope_stencil(n, e, kind="paper"):
