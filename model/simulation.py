@@ -9,6 +9,10 @@ at its end and checks that the integration stayed physical and accurate:
 - accuracy: the energy balance E - E0 - W_in + W_diss, relative to the largest
   energy seen (the energy scale), above ``solver.energy_tolerance`` makes the
   segment return a warning, once per run;
+- validity: with the chord-frame bending measures (``five_point``, ``paper``) a
+  largest transverse deflection in a beam's chord frame above
+  CHORD_DEFLECTION_BOUND of its length makes the segment return a warning, once
+  per run, pointing to ``bending = "exact"``;
 - divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
   where it was and :class:`DivergenceError` gives the cause and a stable step.
 """
@@ -42,6 +46,13 @@ ENERGY_FLOOR = 1e-9
 #: Measured: two_link_torque with the benchmark torques at 1 ms loses 0.041 of the
 #: scale at rho_inf = 0, 0.012 at 0.5, 0.003 at 0.8 (the default).
 DISSIPATIVE_ALLOWANCE = 5.0
+#: the chord-frame bending measures linearise the bending of a beam about its chord:
+#: their error grows with the transverse deflection in the chord frame (largest |Y|
+#: over the beam's nodes, relative to its length). Measured (python
+#: benchmarks/bending.py, five_point at 32 elements against the elastica): the tip
+#: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
+#: weight) and 0.090 (under a tip force); above this bound a run warns
+CHORD_DEFLECTION_BOUND = 0.05
 
 
 class DivergenceError(RuntimeError):
@@ -75,6 +86,10 @@ class Simulation:
         # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
         self._energies = np.array([self.output_index[name] for name in ENERGIES])
         self.u = model.hold_coefficients(model.default_inputs())
+        # 1 / length of each beam node's beam: the chord-frame deflections W.Y relative
+        A = model.arrays
+        self._chord_measure = model.scene.bending != "exact"
+        self._inverse_length = np.repeat(1.0 / A.beam_L, np.diff(A.beam_off))
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
         self.integrator.bind(model, self.work, self.state, self.u)
@@ -92,7 +107,8 @@ class Simulation:
         self.integrator.reset()
         self.steps = 0
         self.evaluations = 0
-        self.warnings = []  # the accuracy warning of this run, once tripped (re-arms here)
+        self.warnings = []  # the warnings of this run, each once tripped (re-arms here)
+        self._warned = set()
         self.model.hold_coefficients(self.inputs, self.u)
         self._restart()
 
@@ -111,6 +127,7 @@ class Simulation:
         self._update_outputs(0.0)
         self.energy0 = self.outputs[self.output_index["energy.total"]]
         self.energy_scale = self._energy_scale()
+        self.max_chord_deflection = self._chord_deflection()
 
     def get_state(self):
         """Everything needed to continue bit-identically (see set_state): plain numbers,
@@ -197,7 +214,9 @@ class Simulation:
         self.steps += n
         self.evaluations += evaluations
         self.time = t_end
-        return self._accuracy_warning()
+        self.max_chord_deflection = max(self.max_chord_deflection, self._chord_deflection())
+        tripped = [w for w in (self._accuracy_warning(), self._validity_warning()) if w]
+        return "\n".join(tripped) if tripped else None
 
     def _check_work(self, duration, t_end):
         """WorkLimitError if the segment needs more than solver.max_steps internal steps:
@@ -253,7 +272,7 @@ class Simulation:
     def _accuracy_warning(self):
         """The watchdog: a message the first time in a run that the energy balance
         exceeds solver.energy_tolerance of the energy scale, else None."""
-        if self.warnings:
+        if "energy" in self._warned:
             return None
         tolerance = self.model.scene.solver.energy_tolerance
         residual = self.energy_balance()
@@ -279,6 +298,29 @@ class Simulation:
                    f"{tolerance:g}{note}: "
                    f"'{integ.name}' is too coarse for this motion and the outputs are "
                    f"inaccurate. Fix: {fix}. (Warned once per run.)")
+        self._warned.add("energy")
+        self.warnings.append(message)
+        return message
+
+    def _chord_deflection(self):
+        """Largest transverse deflection of a beam node in its beam's chord frame,
+        relative to the beam's length, at the state the outputs were last computed."""
+        return float(np.max(np.abs(self.work.Y) * self._inverse_length))
+
+    def _validity_warning(self):
+        """A message the first time in a run that a chord-frame bending measure is used
+        beyond CHORD_DEFLECTION_BOUND, else None."""
+        if (not self._chord_measure or "validity" in self._warned
+                or self.max_chord_deflection <= CHORD_DEFLECTION_BOUND):
+            return None
+        bending = self.model.scene.bending
+        message = (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
+                   f"{self.max_chord_deflection:.3g} of its length from its chord, above "
+                   f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
+                   f"the chord frame) is more than about 1 % wrong and refining the mesh "
+                   f"does not help. Fix: bending = 'exact' (geometrically exact "
+                   f"turning angles). (Warned once per run.)")
+        self._warned.add("validity")
         self.warnings.append(message)
         return message
 

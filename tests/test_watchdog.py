@@ -12,6 +12,12 @@ from conftest import ROOT, SCENES, load
 from model.profiles import spin_up
 
 
+def energy_warnings(sim):
+    """The energy watchdog's warnings of a run (the chord-frame validity monitor's are
+    tested in test_bending_exact.py)."""
+    return [w for w in sim.warnings if w.startswith("accuracy")]
+
+
 def torque_step(torque=1e4, t_end=0.05):
     return model.InputSignals([0.0, t_end], {"joint1.torque": [torque, torque]})
 
@@ -39,22 +45,25 @@ def test_torque_step_at_the_default_step_warns_once():
     for k in range(1, 51):
         t = k * 1e-3
         returned.append(sim.advance(t, signals.coefficients(t - 1e-3, t, sim)))
-    warnings = [w for w in returned if w is not None]
-    assert len(warnings) == 1 and sim.warnings == warnings  # once per run
+    # the torque also bends the beams beyond the chord-frame validity bound: that
+    # warning comes separately, once, in its own segment
+    warnings = [w for w in returned if w is not None and w.startswith("accuracy")]
+    assert len(warnings) == 1 and energy_warnings(sim) == warnings  # once per run
+    assert len(sim.warnings) == 2 and sim.warnings[0].startswith("validity")
     message = warnings[0]
     assert "solver.energy_tolerance" in message and "solver.dt" in message
     assert "dopri5" in message and " J" in message
     work = sim.output("energy.input_work")
     assert abs(sim.energy_balance()) > 0.05 * work  # the error the warning is about
     sim.reset()  # re-arms
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
     assert any(sim.advance(k * 1e-3) is None for k in range(1, 3))
 
 
 def test_torque_step_at_a_fine_step_is_silent():
     t, rows, sim = model.simulate(load("two_link_torque", **{"solver.dt": 2.5e-6}), 0.05,
                                   signals=torque_step())
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
     assert abs(sim.energy_balance()) < 1e-6 * sim.output("energy.input_work")
 
 
@@ -74,12 +83,12 @@ def test_cli_prints_the_warning_on_stderr(tmp_path):
 def test_shipped_scenes_at_their_defaults_are_silent(scene):
     stop = model.load_scene(SCENES / f"{scene}.toml").experiment.stop_time
     t, rows, sim = model.simulate(load(scene), stop)
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
 
 
 def test_spin_up_manoeuvre_is_silent():
     t, rows, sim = model.simulate(load("spin_up"), 20.0, signals=spin(20.0))
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
 
 
 # the rows of the README's which-settings table (benchmarks/work_precision.py's inputs)
@@ -98,7 +107,7 @@ def test_recommended_settings_are_silent(scene, elements, method, dt):
                "spin_up": spin(10.0)}[scene]
     t_end = 10.0 if scene == "spin_up" else 2.0
     t, rows, sim = model.simulate(m, t_end, signals=signals)
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
 
 
 def test_genalpha_damping_is_allowed_for_but_not_unbounded(monkeypatch):
@@ -108,14 +117,14 @@ def test_genalpha_damping_is_allowed_for_but_not_unbounded(monkeypatch):
     settings = {"solver.method": "genalpha", "solver.dt": 1e-3, "solver.rho_inf": 0.0}
     t, rows, sim = model.simulate(load("two_link_torque", **settings), 2.0,
                                   signals=benchmark_torques())
-    assert sim.warnings == []
+    assert energy_warnings(sim) == []
     strict = load("two_link_torque", **settings, **{"solver.energy_tolerance": 4e-3})
     t, rows, sim = model.simulate(strict, 2.0, signals=benchmark_torques())
-    assert len(sim.warnings) == 1 and "numerical damping" in sim.warnings[0]
+    assert len(energy_warnings(sim)) == 1 and "numerical damping" in energy_warnings(sim)[0]
     monkeypatch.setattr(model.simulation, "DISSIPATIVE_ALLOWANCE", 1.0)
     t, rows, sim = model.simulate(load("two_link_torque", **settings), 2.0,
                                   signals=benchmark_torques())
-    assert len(sim.warnings) == 1  # judged like a gain, the same loss warns
+    assert len(energy_warnings(sim)) == 1  # judged like a gain, the same loss warns
 
 
 def test_a_much_larger_balance_error_is_a_divergence():
