@@ -31,8 +31,8 @@ CANTILEVER_ROOTS = [1.875104069, 4.694091133, 7.854757438, 10.99554073, 14.13716
                     17.27875953]
 
 
-def model_frequencies(omega, elements=16, count=2):
-    p = Probe(load("spin_up", **{"beam1.elements": elements}))
+def model_frequencies(omega, elements=16, count=2, **overrides):
+    p = Probe(load("spin_up", **{"beam1.elements": elements}, **overrides))
     M = p.mass()
     n = p.nq
     J = np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
