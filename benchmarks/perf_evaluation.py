@@ -3,8 +3,9 @@
 Inside the compiled fixed-step loops (RK4 and Verlet, called through their
 compiled entry points), at 8 and 32 elements per beam, for the paper's
 discretisation (three-point slopes, consistent mass, chord axial measure) and the
-default one (five-point slopes, Hermite mass, stretch); and one
-``kernels.evaluate`` called from Python. Times are the CPU time of the working
+default one (five-point slopes, Hermite mass, stretch), and the default with the
+geometrically exact bending (``bending = "exact"``, its cost relative to the
+default's: target at most 1.5); and one ``kernels.evaluate`` called from Python. Times are the CPU time of the working
 thread (the wall time is noted beside it).
 """
 import time
@@ -19,6 +20,7 @@ from model.integrators.verlet import verlet_loop
 from model.kernels import evaluate
 
 TARGET_US = {8: 1.5, 32: 2.7}  # us per evaluation at 8 and 32 elements per beam
+EXACT_RATIO = 1.5  # the exact bending's cost per evaluation at most this times the default's
 
 
 def loop_cost(m, loop_fn, dt, target_seconds=0.05, repeats=7):
@@ -78,4 +80,11 @@ def run(table, args, workdir):
             table.add("eval", f"Verlet loop, {el} el/beam, {disc}", verlet * 1e6, "us/eval")
             table.add("eval", f"evaluate() from Python, {el} el/beam, {disc}", py * 1e6,
                       "us/call", "one call through the entry point")
+        m = load(el, "default", bending="exact")
+        us = loop_cost(m, rk4_loop, 0.5 * limit(m), repeats=repeats)[0] / 4 * 1e6
+        out[(el, "exact")] = us
+        ratio = us / out[(el, "default")]
+        table.add("eval", f"RK4 loop, {el} el/beam, default with bending = exact", us, "us/eval",
+                  f"{ratio:.2f} x the default (target <= {EXACT_RATIO}: "
+                  f"{'met' if ratio <= EXACT_RATIO else 'MISSED'})")
     return out

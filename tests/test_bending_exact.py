@@ -183,7 +183,7 @@ def test_large_deflection_converges_without_floor():
     default stays 3.8e-3 m off there at 16 to 64 elements)."""
     diff = large_deflection_differences()
     order = np.log2(diff[32] / diff[64])
-    assert order > 1.7  # measured 2.1
+    assert order > 1.7  # measured 1.94
     assert diff[64] < 1.5e-3
 
 
