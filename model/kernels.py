@@ -14,6 +14,11 @@ An evaluation runs in three passes:
 3. per beam, the "stresses" g = dV/du (+ the Rayleigh damping term), pulled
    back exactly through u(q) (the frame rotation included) into nodal forces.
 
+With ``bending = "exact"`` the bending energy is that of the turning angles
+between element chords instead (docs/method.md §6, Turning angles): pass 1 then
+takes the end slopes from the end elements, pass 3 puts its gradient directly on
+the nodes (``exact_bending``).
+
 Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
 import math
