@@ -175,7 +175,7 @@ def test_small_deflection_matches_the_default():
     """two_link over 0.1 s: at 32 elements within 2e-5 m of the default at 32 elements
     (itself within 1.7e-7 m of the default at 128)."""
     reference = tip_path(32, "five_point", 0.1)
-    assert distance(tip_path(32, "exact", 0.1), reference) < 2e-5  # measured 8.4e-6
+    assert distance(tip_path(32, "exact", 0.1), reference) < 2e-5  # measured 8.3e-6
 
 
 def test_large_deflection_converges_without_floor():
