@@ -52,11 +52,13 @@ def test_damping_dissipates():
     assert np.max(np.abs(E - E[0] - W + D)) < 1e-6 * (np.max(np.abs(W)) + D[-1])
 
 
+@pytest.mark.parametrize("bending", ["five_point", "exact"])
 @pytest.mark.parametrize("radius", [0.0, 0.5])
-def test_driven_hub_work(radius):
+def test_driven_hub_work(radius, bending):
     """Spin-up to 2 rad/s: the hub's work equals the energy change, and the torque
     output is the one that does that work."""
-    m = load("spin_up", **{"beam1.elements": 8, "solver.dt": 1.5e-4, "joint1.hub_radius": radius})
+    m = load("spin_up", bending=bending,
+             **{"beam1.elements": 8, "solver.dt": 1.5e-4, "joint1.hub_radius": radius})
     times = np.arange(0.0, 8.0 + 1e-9, 1e-3)
     angle, rate, acc = spin_up(times, 2.0, period=6.0)
     signals = model.InputSignals(times, {"joint1.angle": angle, "joint1.rate": rate,
