@@ -28,6 +28,6 @@ single_thread_blas()
 
 PYTHON = sys.executable
 #: the clock of whole runs: CPU time of this thread. Everything measured runs in it
-#: (numba code, the FMU's Python through pythonfmu, Exudyn's C++ with one thread),
+#: (numba code, the FMU's runtime and Python slave, Exudyn's C++ with one thread),
 #: and on a loaded machine it leaves out the time spent waiting for a core
 CLOCK = time.thread_time

@@ -43,7 +43,7 @@ def build(elements, reduced=False):
     import exudyn as exu
     from exudyn.beams import GenerateBeamElementsAlongLine
     from exudyn.itemInterface import (CoordinateConstraint, MarkerNodeCoordinate,
-                                      NodePointGround, ObjectANCFCable2D, SensorNode)
+                                      ObjectANCFCable2D, SensorNode)
 
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()

@@ -22,27 +22,22 @@ same model.
 import argparse
 import ctypes
 import math
-import os
 import shutil
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+import fmpy
+from fmpy.fmi2 import FMU2Slave
 
-import fmpy  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
-
-import build_fmu  # noqa: E402
-import model  # noqa: E402
+import build_fmu
+import model
+from _setup import CLOCK, ROOT
 
 SCENE = ROOT / "scenes" / "two_link.toml"
 T_END, H = 2.0, 1e-3
 N = int(round(T_END / H))
-CLOCK = time.thread_time
 
 
 def best(fn, repeats):
@@ -145,7 +140,8 @@ def measure(fmu, repeats):
     return t, len(outputs)
 
 
-def table(t, n_out):
+def rows(t, n_out):
+    """(quantity, value, unit, note) rows of the times ``measure`` returned."""
     us = lambda seconds: seconds / N * 1e6  # noqa: E731
     advance = us(t["advance"] - t["sim_new"])
     raw = us(t["raw"] - t["restart"])
@@ -153,7 +149,7 @@ def table(t, n_out):
     loop_fmpy = us(t["fmpy"] - t["fmpy_1"])
     loop_direct = us(t["direct"] - t["direct_1"])
     runtime = raw - advance - us(t["bare"])
-    rows = [
+    return [
         ("fmpy.simulate_fmu, 2 s", t["fmpy"] * 1e3, "ms", "extract + instantiate + 2000 doStep"),
         ("direct model.simulate, 2 s", t["direct"] * 1e3, "ms", "Simulation + 2000 segments"),
         ("ratio simulate_fmu / direct (whole run)", t["fmpy"] / t["direct"], "", "goal <= 1.3"),
@@ -172,10 +168,14 @@ def table(t, n_out):
         ("overhead besides the compiled loop, FMPy's loop excluded", wrapped - advance, "us/step",
          "goal <= 3"),
     ]
-    w = max(len(r[0]) for r in rows)
-    lines = [f"{'quantity':<{w}}  {'value':>9}  {'unit':<7}  note", "-" * (w + 40)]
-    lines += [f"{q:<{w}}  {v:>9.3g}  {u:<7}  {note}".rstrip() for q, v, u, note in rows]
-    return "\n".join(lines)
+
+
+def table(t, n_out):
+    lines = rows(t, n_out)
+    w = max(len(r[0]) for r in lines)
+    text = [f"{'quantity':<{w}}  {'value':>9}  {'unit':<7}  note", "-" * (w + 40)]
+    text += [f"{q:<{w}}  {v:>9.3g}  {u:<7}  {note}".rstrip() for q, v, u, note in lines]
+    return "\n".join(text)
 
 
 def main(argv=None):

@@ -63,7 +63,7 @@ def run(table, args, workdir):
                          text=True, check=True, cwd=str(ROOT))
     r = json.loads(out.stdout.strip().splitlines()[-1])
     marks = {int(k): v for k, v in r["marks"].items()}
-    table.add("memory", f"FMU loop: RSS after 1 instance", marks[1] / 2 ** 20, "MiB",
+    table.add("memory", "FMU loop: RSS after 1 instance", marks[1] / 2 ** 20, "MiB",
               f"process with fmpy before: {r['base'] / 2 ** 20:.1f} MiB")
     table.add("memory", f"FMU loop: RSS after {n} instances", marks[n] / 2 ** 20, "MiB",
               f"peak (VmHWM) {r['peak'] / 2 ** 20:.1f} MiB")

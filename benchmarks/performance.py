@@ -6,7 +6,7 @@ FMPy, compilation, a peer code (Exudyn) at equal accuracy, memory.
 
 Runs the parts (one module each) and prints one table of everything they measured
 (and writes the scaling plot). Times are the CPU time of the one thread that does
-all the work (numba loops, the FMU's Python through pythonfmu, Exudyn's C++ with one
+all the work (numba loops, the FMU's runtime and Python slave, Exudyn's C++ with one
 thread): on a loaded machine that leaves out the time spent waiting for a core (the
 eval part notes the wall time too). Only ``compile`` (in fresh processes) is wall
 time. Every time is the best of several repeats, every ratio between times measured
@@ -19,7 +19,8 @@ Parts (``benchmarks/perf_<module>.py``; the environment is set up once, in
   loops and from Python, 8 and 32 elements per beam, both discretisations;
 - ``scaling`` (perf_scaling): 4 to 256 elements per beam, and the plot;
 - ``fmu`` (perf_fmu): two_link through ``fmpy.simulate_fmu`` against
-  ``model.simulate``, the per-doStep overhead and its split;
+  ``model.simulate``, the per-doStep overhead and its split (the measurement of
+  ``fmu_overhead.py``, which also runs alone);
 - ``compile`` (perf_compile): cold and warm numba cache, in process and in the FMU;
 - ``exudyn`` (perf_exudyn): the cheapest settings of each code per tip accuracy;
 - ``memory`` (perf_memory): bytes per instance, RSS over 200 FMU instances.
