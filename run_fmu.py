@@ -19,12 +19,6 @@ single_thread_blas()  # before numpy loads BLAS, here and in the FMU's model
 
 import numpy as np  # noqa: E402
 
-# Loaded here, before the FMU: when the FMU's model is the first to load scipy (and its
-# Fortran runtime), inside an FMI call, this process aborts at exit with a corrupted
-# heap ("corrupted double-linked list", exit code 134) after its work is done: 7 of 22
-# runs of this script did; with scipy loaded here first, none of 40.
-import scipy.linalg  # noqa: E402,F401
-
 ROOT = Path(__file__).resolve().parent
 
 
