@@ -16,12 +16,12 @@ COMPILE_PROBE = r'''
 import json, sys, time
 t0 = time.perf_counter()
 import model
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 m = model.assemble(model.load_scene(sys.argv[1]))
 sim = model.Simulation(m)
 sim.advance(1e-3)
-t2 = time.perf_counter()
-print(json.dumps({"import": t1 - t0, "first": t2 - t1}))
+t2, c2 = time.perf_counter(), time.process_time()
+print(json.dumps({"import": t1 - t0, "first": t2 - t1, "cpu": c2 - c1}))
 '''
 
 FMU_PROBE = r'''
@@ -31,7 +31,7 @@ import fmpy
 from fmpy.fmi2 import FMU2Slave
 md = fmpy.read_model_description(sys.argv[1])
 d = fmpy.extract(sys.argv[1])
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
               instanceName="probe")
 s.instantiate()
@@ -39,10 +39,8 @@ s.setupExperiment(startTime=0.0)
 s.enterInitializationMode()
 s.exitInitializationMode()
 s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-t2 = time.perf_counter()
-print(json.dumps({"import": t1 - t0, "first": t2 - t1}), flush=True)
-import os
-os._exit(0)
+t2, c2 = time.perf_counter(), time.process_time()
+print(json.dumps({"import": t1 - t0, "first": t2 - t1, "cpu": c2 - c1}))
 '''
 
 
@@ -72,16 +70,19 @@ def run(table, args, workdir):
     cold, warm = _cold_and_warm(COMPILE_PROBE, [str(SCENE)], env0, "NUMBA_CACHE_DIR",
                                 workdir / "numba_cache", repeats)
     pick = lambda runs, k: min(x[k] for x in runs)  # noqa: E731
+    # wall time is what a user waits for; the CPU time beside it shows what the
+    # machine's load added
+    cpu = lambda runs: f"CPU {pick(runs, 'cpu'):.2f} s; "  # noqa: E731
     table.add("compile", "import model", pick(warm, "import"), "s", "warm cache")
     table.add("compile", "first Simulation + advance, cold numba cache", pick(cold, "first"), "s",
-              "fresh NUMBA_CACHE_DIR: compiles every kernel")
+              cpu(cold) + "fresh NUMBA_CACHE_DIR: compiles what the scene's method needs")
     table.add("compile", "first Simulation + advance, warm numba cache", pick(warm, "first"), "s",
-              "kernels loaded from the cache")
+              cpu(warm) + "kernels loaded from the cache")
     fmu = two_link_fmu(workdir, args.fmu)
     fcold, fwarm = _cold_and_warm(FMU_PROBE, [str(fmu)], env0, "XDG_CACHE_HOME", workdir / "xdg",
                                   repeats)
     table.add("compile", "FMU: first instance to first doStep, cold cache", pick(fcold, "first"),
-              "s", "fresh XDG_CACHE_HOME: model copied, compiled")
+              "s", cpu(fcold) + "fresh XDG_CACHE_HOME: seeded from the kernels the FMU carries")
     table.add("compile", "FMU: first instance to first doStep, warm cache", pick(fwarm, "first"),
-              "s", "a new process, the cached compiled model")
+              "s", cpu(fwarm) + "a new process, the cached compiled model")
     return {"cold": cold, "warm": warm, "fmu_cold": fcold, "fmu_warm": fwarm}
