@@ -1,8 +1,9 @@
 """The FMI 2.0 callback functions an FMPy ``FMU2Slave`` is instantiated with.
 
 One helper for every master in this project that wants the FMU's log messages (the
-sweep runner, the tests' slaves): pythonfmu reports nothing, not even an exception
-at instantiation, unless logging is on and a logger is given.
+sweep runner, the tests' slaves). A plain pythonfmu FMU (such as the PD controller of
+examples/) reports nothing, not even an exception at instantiation, unless logging is
+on and a logger is given; this project's runtime passes errors to the logger always.
 """
 from __future__ import annotations
 
