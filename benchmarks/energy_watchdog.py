@@ -21,23 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import model  # noqa: E402
-from model.profiles import spin_up  # noqa: E402
+from model.profiles import spin_up_signals, swing_torques  # noqa: E402
 from model.simulation import ENERGY_FLOOR  # noqa: E402
 
 SCENES = ROOT / "scenes"
-
-
-def spin_signals(t_end, omega=4.0):
-    t = np.arange(0.0, t_end + 1e-9, 1e-3)
-    angle, rate, acc = spin_up(t, omega)
-    return model.InputSignals(t, {"joint1.angle": angle, "joint1.rate": rate,
-                                  "joint1.acceleration": acc})
-
-
-def benchmark_torques():
-    t = np.arange(0.0, 2.0 + 1e-9, 1e-3)
-    return model.InputSignals(t, {"joint1.torque": 20 * np.sin(3 * t),
-                                  "joint2.torque": -8 * np.cos(5 * t)})
 
 
 def torque_step(torque, t_end):
@@ -87,10 +74,10 @@ def main():
     for path in sorted(SCENES.glob("*.toml")):
         scene = model.load_scene(path)
         report(scene.name, scene.name, scene.experiment.stop_time)
-    report("spin_up, Omega = 4 rad/s", "spin_up", 20.0, spin_signals(20.0))
+    report("spin_up, Omega = 4 rad/s", "spin_up", 20.0, spin_up_signals(20.0, 4.0))
 
     print("\n-- README which-settings table")
-    torques, spin = benchmark_torques(), spin_signals(10.0)
+    torques, spin = swing_torques(), spin_up_signals(10.0, 4.0)
     for label, scene, t_end, signals, n, method, dt in (
             ("two_link, verlet, 2 el", "two_link", 2.0, None, 2, "verlet", 0.0),
             ("two_link, verlet, 8 el", "two_link", 2.0, None, 8, "verlet", 0.0),

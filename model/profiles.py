@@ -19,3 +19,23 @@ def spin_up(t, omega, period=15.0):
     rate = np.where(ramp, omega / period * (t - np.sin(w * t) / w), omega)
     acc = np.where(ramp, omega / period * (1 - np.cos(w * t)), 0.0)
     return angle, rate, acc
+
+
+def spin_up_signals(t_end, omega, period=15.0, joint="joint1", step=1e-3):
+    """The spin-up manoeuvre of a motion joint as input signals (angle, rate and
+    acceleration sampled every ``step``), for model.simulate."""
+    from .inputs import InputSignals
+    t = np.arange(0.0, t_end + 1e-9, step)
+    angle, rate, acc = spin_up(t, omega, period)
+    return InputSignals(t, {f"{joint}.angle": angle, f"{joint}.rate": rate,
+                            f"{joint}.acceleration": acc})
+
+
+def swing_torques(t_end=2.0, step=1e-3):
+    """two_link_torque's reference excitation (20 sin 3t and -8 cos 5t N m on its two
+    joints): the torques the README's which-settings figures and the accuracy
+    watchdog's checks are measured with."""
+    from .inputs import InputSignals
+    t = np.arange(0.0, t_end + 1e-9, step)
+    return InputSignals(t, {"joint1.torque": 20 * np.sin(3 * t),
+                            "joint2.torque": -8 * np.cos(5 * t)})

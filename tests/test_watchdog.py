@@ -4,12 +4,11 @@ fix; it stays silent on the shipped scenes and the README's recommended settings
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 import model
 from conftest import ROOT, SCENES, load
-from model.profiles import spin_up
+from model.profiles import spin_up_signals, swing_torques
 
 
 def energy_warnings(sim):
@@ -20,19 +19,6 @@ def energy_warnings(sim):
 
 def torque_step(torque=1e4, t_end=0.05):
     return model.InputSignals([0.0, t_end], {"joint1.torque": [torque, torque]})
-
-
-def spin(t_end, omega=4.0):
-    t = np.arange(0.0, t_end + 1e-9, 1e-3)
-    angle, rate, acc = spin_up(t, omega)
-    return model.InputSignals(t, {"joint1.angle": angle, "joint1.rate": rate,
-                                  "joint1.acceleration": acc})
-
-
-def benchmark_torques():
-    t = np.arange(0.0, 2.0 + 1e-9, 1e-3)
-    return model.InputSignals(t, {"joint1.torque": 20 * np.sin(3 * t),
-                                  "joint2.torque": -8 * np.cos(5 * t)})
 
 
 def test_torque_step_at_the_default_step_warns_once():
@@ -87,7 +73,7 @@ def test_shipped_scenes_at_their_defaults_are_silent(scene):
 
 
 def test_spin_up_manoeuvre_is_silent():
-    t, rows, sim = model.simulate(load("spin_up"), 20.0, signals=spin(20.0))
+    t, rows, sim = model.simulate(load("spin_up"), 20.0, signals=spin_up_signals(20.0, 4.0))
     assert energy_warnings(sim) == []
 
 
@@ -103,8 +89,8 @@ def test_recommended_settings_are_silent(scene, elements, method, dt):
     beams = model.load_scene(SCENES / f"{scene}.toml").beams
     m = load(scene, **{f"{b}.elements": elements for b in beams},
              **{"solver.method": method, "solver.dt": dt})
-    signals = {"two_link": None, "two_link_torque": benchmark_torques(),
-               "spin_up": spin(10.0)}[scene]
+    signals = {"two_link": None, "two_link_torque": swing_torques(),
+               "spin_up": spin_up_signals(10.0, 4.0)}[scene]
     t_end = 10.0 if scene == "spin_up" else 2.0
     t, rows, sim = model.simulate(m, t_end, signals=signals)
     assert energy_warnings(sim) == []
@@ -116,14 +102,14 @@ def test_genalpha_damping_is_allowed_for_but_not_unbounded(monkeypatch):
     damping, which still has a bound."""
     settings = {"solver.method": "genalpha", "solver.dt": 1e-3, "solver.rho_inf": 0.0}
     t, rows, sim = model.simulate(load("two_link_torque", **settings), 2.0,
-                                  signals=benchmark_torques())
+                                  signals=swing_torques())
     assert energy_warnings(sim) == []
     strict = load("two_link_torque", **settings, **{"solver.energy_tolerance": 4e-3})
-    t, rows, sim = model.simulate(strict, 2.0, signals=benchmark_torques())
+    t, rows, sim = model.simulate(strict, 2.0, signals=swing_torques())
     assert len(energy_warnings(sim)) == 1 and "numerical damping" in energy_warnings(sim)[0]
     monkeypatch.setattr(model.simulation, "DISSIPATIVE_ALLOWANCE", 1.0)
     t, rows, sim = model.simulate(load("two_link_torque", **settings), 2.0,
-                                  signals=benchmark_torques())
+                                  signals=swing_torques())
     assert len(energy_warnings(sim)) == 1  # judged like a gain, the same loss warns
 
 
