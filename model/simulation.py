@@ -24,7 +24,7 @@ import numpy as np
 
 from .assembly import Model
 from .compiled import entry_point
-from .integrators import NOT_FINITE, OK, make_integrator
+from .integrators import NOT_FINITE, OK, WORK_LIMIT, make_integrator
 from .outputs import ENERGIES, compute_outputs, output_table
 from .stability import omega_max, stable_step
 from .state_format import StateFormatError, check_like
@@ -72,7 +72,7 @@ class Simulation:
         self.model = model
         solver = model.scene.solver
         settings = {"rtol": solver.rtol, "atol": solver.atol, "rho_inf": solver.rho_inf,
-                    **options}
+                    "max_steps": solver.max_steps, **options}
         self.integrator = make_integrator(method or solver.method,
                                           solver.dt if dt is None else dt, **settings)
         # the scratch the method declares (its stage vectors), sized for this model
@@ -204,6 +204,12 @@ class Simulation:
             # message is estimated there, not at the state that blew up
             self.state[:] = before
             self._update_outputs(0.0, u)
+            if status == WORK_LIMIT:
+                raise WorkLimitError(
+                    f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s was stopped "
+                    f"and undone: {self.integrator.failure(status)}. Fix: a shorter "
+                    f"communication step, looser solver.rtol and solver.atol, or a higher "
+                    f"solver.max_steps.")
             if problem is not None:
                 message = self._divergence_message(problem, t_end)
             else:  # the integrator knows what went wrong (Newton, step control)

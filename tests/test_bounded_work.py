@@ -56,6 +56,22 @@ def test_the_adaptive_method_is_bounded_by_its_largest_step():
                     "solver.max_steps")
 
 
+def test_the_adaptive_loop_stops_after_max_steps_and_undoes_the_segment():
+    """The up-front count is a lower bound for dopri5: tight tolerances take more steps
+    than the step cap predicts, and the loop itself stops at solver.max_steps."""
+    sim = model.Simulation(load("two_link", **{"solver.method": "dopri5", "solver.rtol": 1e-11,
+                                               "solver.atol": 1e-14, "solver.max_steps": 30}))
+    assert 1e-3 / sim.integrator.largest_step <= 30  # passes the up-front count
+    state = sim.state.copy()
+    with pytest.raises(model.WorkLimitError, match="solver.max_steps = 30 steps") as exc:
+        sim.advance(1e-3)
+    assert "higher solver.max_steps" in str(exc.value)
+    assert sim.time == 0.0 and np.array_equal(sim.state, state)
+    relaxed = model.Simulation(load("two_link", **{"solver.method": "dopri5",
+                                                   "solver.max_steps": 30}))
+    relaxed.advance(1e-3)  # the default tolerances need fewer
+
+
 def test_max_steps_must_be_a_positive_integer():
     for bad in (0, -3, 2.5, "many"):
         with pytest.raises(model.SceneError, match="solver.max_steps"):

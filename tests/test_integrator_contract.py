@@ -15,7 +15,7 @@ from model.outputs import ENERGIES, Quantity
 from conftest import ROOT, load
 
 STEPS = {"rk4": 2.5e-4, "verlet": 1e-4, "dopri5": 0.0, "genalpha": 1e-3}
-SETTINGS = {"rtol": 1e-6, "atol": 1e-9, "rho_inf": 0.8}
+SETTINGS = {"rtol": 1e-6, "atol": 1e-9, "rho_inf": 0.8, "max_steps": 20_000_000}
 
 
 @pytest.mark.parametrize("method", list(METHODS))

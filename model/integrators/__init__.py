@@ -16,6 +16,7 @@ _MODULES = {"rk4": ("rk4", "RK4"), "verlet": ("verlet", "Verlet"),
             "dopri5": ("dopri5", "Dopri5"), "genalpha": ("genalpha", "GenAlpha")}
 #: names this package exports lazily -> the module that defines them
 _LAZY = {"Integrator": "base", "OK": "base", "NOT_FINITE": "base", "STEP_UNDERFLOW": "base",
+         "WORK_LIMIT": "base",
          "NEWTON_FAILED": "genalpha",
          **{cls: module for module, cls in _MODULES.values()}}
 

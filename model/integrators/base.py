@@ -58,6 +58,7 @@ from ..layout import dissipated, input_work, positions, velocities
 from ..stability import SAFETY, omega_max, stable_step
 
 OK, NOT_FINITE, STEP_UNDERFLOW = 0, 1, 2
+WORK_LIMIT = 4  # an adaptive loop took solver.max_steps steps short of the segment's end
 
 
 @jit_inner
@@ -157,7 +158,10 @@ class Integrator:
         the start of the failed segment, for messages that name when)."""
         return {NOT_FINITE: "the state became infinite or NaN",
                 STEP_UNDERFLOW: "the adaptive step fell below 1e-12 of the step, so the "
-                                "error could not be controlled"}[status]
+                                "error could not be controlled",
+                WORK_LIMIT: f"the adaptive method took solver.max_steps = "
+                            f"{getattr(self, 'max_steps', 0):.0f} steps (accepted and "
+                            f"rejected) without reaching the end of the segment"}[status]
 
     # -- carried state ----------------------------------------------------
     def reset(self):

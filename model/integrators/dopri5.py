@@ -19,7 +19,7 @@ from ..compiled import jit
 from ..kernels import all_finite, update_phi_ref
 from ..layout import frame_angles, motion, offsets
 from ..stability import SAFETY, omega_max
-from .base import NOT_FINITE, OK, STEP_UNDERFLOW, Integrator, derivative
+from .base import NOT_FINITE, OK, STEP_UNDERFLOW, WORK_LIMIT, Integrator, derivative
 
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 A21 = 1 / 5
@@ -34,10 +34,11 @@ STABILITY_BOUND = 3.3  # |h lambda| on the imaginary axis where DOPRI5 stays sta
 
 
 @jit
-def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, control, counts):
-    """Advance y over the segment n h (called with n = 1), in steps of its own choice.
-    control: the proposed step and the last accepted error norm (in and out). counts:
-    accepted, rejected steps, evaluations (out)."""
+def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, max_steps, control, counts):
+    """Advance y over the segment n h (called with n = 1), in steps of its own choice,
+    at most max_steps of them (accepted and rejected). control: the proposed step and
+    the last accepted error norm (in and out). counts: accepted, rejected steps,
+    evaluations (out)."""
     duration = n * h
     nf = A.n_free
     nq2 = offsets(nf)[2]  # error-controlled components: q and v
@@ -57,6 +58,8 @@ def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, control, counts):
     counts[2] += 1
     rejected = False
     while tau < duration:
+        if counts[0] + counts[1] >= max_steps:  # the up-front count is only a lower bound
+            return WORK_LIMIT
         if h_max > 0.0 and h > h_max:
             h = h_max
         last = tau + h >= duration * (1.0 - 1e-14)
@@ -123,7 +126,7 @@ def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, control, counts):
 class Dopri5(Integrator):
     name = "dopri5"
     loop = dopri5_loop
-    options = ("rtol", "atol")
+    options = ("rtol", "atol", "max_steps")
     stages = 9  # k1 .. k7, the stage argument and the new solution
     adaptive = True
     evaluations_per_step = 7  # 6 per attempted step with FSAL; work_done counts exactly
@@ -137,7 +140,8 @@ class Dopri5(Integrator):
         self.stable_step = SAFETY * STABILITY_BOUND / omega_max(model, work, y)
         self._control = np.zeros(2)
         self._counts = np.zeros(3, dtype=np.int64)
-        return self.largest_step, self.rtol, self.atol, self._control, self._counts
+        return (self.largest_step, self.rtol, self.atol, self.max_steps, self._control,
+                self._counts)
 
     @property
     def largest_step(self):
