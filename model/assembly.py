@@ -71,6 +71,8 @@ class Arrays(NamedTuple):
     j_rest: np.ndarray
     j_radius: np.ndarray
     j_channel: np.ndarray
+    l_node: np.ndarray      # per point load: the node it acts on
+    l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
 
 class Work(NamedTuple):
@@ -120,8 +122,10 @@ class Model:
             self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
             self.topology.n_nodes, scene.mass_matrix, stencils, spacing)
         j_channel = self._declare_inputs(joints)
+        l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
-                             **self._joint_arrays(joints, j_channel))
+                             **self._joint_arrays(joints, j_channel),
+                             **self._load_arrays(l_channel))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
 
@@ -154,6 +158,29 @@ class Model:
                 n_channels += 1
         self.n_channels = n_channels
         return j_channel
+
+    def _declare_load_inputs(self, loads):
+        """Inputs of the point loads, after the joints' so that a scene's joint inputs keep
+        their order: one channel per force component; returns each load's X channel."""
+        l_channel = []
+        for load in loads:
+            l_channel.append(self.n_channels)
+            for axis in ("x", "y"):
+                name = f"{load.name}.force.{axis}"
+                self.input_names.append(name)
+                self.channel_of_input.append((self.n_channels, 0))
+                self.input_quantities.append(Quantity(
+                    name, "N", f"{axis.upper()} component (global frame) of the point force "
+                    f"{load.name} on {load.at}, held over each step"))
+                self.n_channels += 1
+        return l_channel
+
+    def _load_arrays(self, l_channel):
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        nodes = [self.topology.beam_nodes[beam_index[load.at.beam]][0 if load.at.end == "start"
+                                                                     else -1]
+                 for load in self.scene.loads.values()]
+        return dict(l_node=_i64(nodes), l_channel=_i64(l_channel))
 
     def _mass_arrays(self):
         """The node counts, gravity loads and the mass matrix in the forms the kernels

@@ -1,9 +1,9 @@
 """Input signals from a CSV file: a ``time`` column and one column per input name
 (``joint1.torque``; ``joint1.angle``, ``joint1.rate``, ``joint1.acceleration`` for a
-motion joint), linearly interpolated; inputs without a column are zero (a motion
+motion joint; ``push.force.x``, ``push.force.y`` for a point load), linearly interpolated; inputs without a column are zero (a motion
 joint's angle then stays at its angle0).
 
-Over each segment between two sample or breakpoint times a torque is linear in
+Over each segment between two sample or breakpoint times a torque or force is linear in
 time; a hub angle follows angle + rate t + acceleration t^2 / 2 from the
 segment start, with rate and acceleration from their columns when given, else
 the slope of the interpolated angle and zero.
@@ -64,10 +64,12 @@ class InputSignals:
         h = tb - ta
         for (ch, order), name, default in zip(model.channel_of_input, model.input_names, defaults):
             joint, _, quantity = name.rpartition(".")
-            if quantity == "torque" or quantity == "angle":
+            # torques and point forces are linear over a segment
+            linear = quantity == "torque" or joint.endswith(".force")
+            if linear or quantity == "angle":
                 va, vb = self.value(name, ta, default), self.value(name, tb, default)
                 u[ch, 0] = va
-                if quantity == "torque" or f"{joint}.rate" not in self.columns:
+                if linear or f"{joint}.rate" not in self.columns:
                     u[ch, 1] = (vb - va) / h
             elif name in self.columns:
                 u[ch, order] = self.value(name, ta)

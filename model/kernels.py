@@ -192,6 +192,21 @@ def joint_torques(A, W, tau, u):
 
 
 @jit_inner
+def point_loads(A, W, tau, u):
+    """Point forces (global frame) on their nodes; returns their power. A force on a node
+    that moves with a hub is carried by the hub (its reaction includes it)."""
+    power = 0.0
+    for m in range(A.l_node.shape[0]):
+        i, ch = A.l_node[m], A.l_channel[m]
+        fx = channel(u, ch, tau)[0]
+        fy = channel(u, ch + 1, tau)[0]
+        W.force[i, 0] += fx
+        W.force[i, 1] += fy
+        power += fx * W.v[i, 0] + fy * W.v[i, 1]
+    return power
+
+
+@jit_inner
 def beam_forces(A, W, b, want_energy):
     """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
     (elastic energy, dissipated power)."""
@@ -328,6 +343,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)
     p_in, p_diss = joint_torques(A, W, tau, u)
+    p_in += point_loads(A, W, tau, u)
     energy = 0.0
     for b in range(nb):
         eb, db = beam_forces(A, W, b, want_energy)

@@ -23,10 +23,10 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, POINT, REAL,
+from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD, POINT, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
-__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Solver", "Experiment",
+__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Solver", "Experiment",
            "GROUND_ONLY_TYPES", "load_scene", "scene_from_dict"]
 
 GROUND_ONLY_TYPES = tuple(name for name, t in JOINT_TYPES.items() if t.ground_only)
@@ -71,6 +71,12 @@ class Joint:
 
 
 @dataclass
+class Load:
+    name: str
+    at: BeamEnd  # the force <name>.force.x, .y acts on this beam end's node
+
+
+@dataclass
 class Solver:
     method: str = SOLVER.default("method")
     dt: float = SOLVER.default("dt")  # 0: chosen from the highest natural frequency
@@ -101,6 +107,7 @@ class Scene:
     experiment: Experiment = field(default_factory=Experiment)
     description: str = SCENE.default("description")
     source: str = "<scene>"
+    loads: dict[str, Load] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------
@@ -352,14 +359,23 @@ class _Reader:
             self.fail("joints", f"must be tables [joints.<name>], got {show(joints_raw)}.",
                       "write each joint as a [joints.<name>] table.")
         joints = {n: self.joint(n, t, beams) for n, t in joints_raw.items()}
-        for name_ in list(beams) + list(joints):
+        loads_raw = raw.get("loads", {})
+        if not isinstance(loads_raw, dict):
+            self.fail("loads", f"must be tables [loads.<name>], got {show(loads_raw)}.",
+                      "write each load as a [loads.<name>] table.")
+        loads = {n: self.load(n, t, beams) for n, t in loads_raw.items()}
+        for name_ in list(beams) + list(joints) + list(loads):
             if not (isinstance(name_, str) and name_.isidentifier()):
                 self.fail("", f"name {quoted(name_)} is not an identifier.",
-                          "beam and joint names become FMU variable prefixes: use letters, "
-                          "digits and '_'.")
+                          "beam, joint and load names become FMU variable prefixes: use "
+                          "letters, digits and '_'.")
         clash = set(beams) & set(joints)
         if clash:
             self.fail("", f"{sorted(clash)} name both a beam and a joint.", "rename one of them.")
+        clash = set(loads) & (set(beams) | set(joints))
+        if clash:
+            self.fail("", f"{sorted(clash)} name both a load and a beam or joint.",
+                      "rename one of them.")
         self.network(beams, joints)
         solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
                                        "solver"))
@@ -367,7 +383,7 @@ class _Reader:
         return Scene(name=name, beams=beams, joints=joints, gravity=values["gravity"],
                      axial=values["axial"], mass_matrix=values["mass_matrix"],
                      bending=values["bending"], solver=solver, experiment=experiment,
-                     description=values["description"], source=self.source)
+                     description=values["description"], source=self.source, loads=loads)
 
     def beam(self, name, t) -> Beam:
         shown = printable(name)
@@ -412,6 +428,12 @@ class _Reader:
                               f"remove {key}.")
         del values["type"]
         return Joint(name, jtype, parent, child, **values)
+
+    def load(self, name, t, beams) -> Load:
+        shown = printable(name)
+        entry = f"loads.{shown}"
+        values = self.section(entry, t, LOAD, f"{shown}.", "load")
+        return Load(name, self.beam_end(entry, "at", values["at"], beams, "end"))
 
     def network(self, beams, joints):
         used = {j.child.beam for j in joints.values()} | \

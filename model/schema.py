@@ -242,6 +242,13 @@ JOINT = Section("joints.<joint>", "a joint: a node shared by beam ends, or a bea
 ))
 
 
+LOAD = Section("loads.<load>", "a point force at a beam end, given in the global frame by the "
+               "inputs <load>.force.x and <load>.force.y", (
+    Key("at", BEAM_END, "the beam end the force acts on", default=REQUIRED,
+        example="'<beam>.end'"),
+))
+
+
 def joint_section(joint_type) -> Section:
     """The keys a joint of this type may have."""
     return _JOINT_SECTIONS[joint_type]
@@ -271,7 +278,9 @@ SCENE = Section("", "the scene", (
     Key("experiment", TABLE, EXPERIMENT.description),
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),
     Key("joints", TABLE, JOINT.description),
+    Key("loads", TABLE, LOAD.description),
 ))
 
 # The sections of the top-level tables, by their key.
-TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT}
+TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT,
+          "loads": LOAD}
