@@ -71,6 +71,12 @@ class Arrays(NamedTuple):
     j_rest: np.ndarray
     j_radius: np.ndarray
     j_channel: np.ndarray
+    j_fv: np.ndarray        # per joint: viscous and Coulomb friction, Coulomb smoothing rate
+    j_fc: np.ndarray
+    j_fr: np.ndarray
+    r_joint: np.ndarray     # per rotor (a motor joint with rotor inertia): its joint ...
+    r_J: np.ndarray         # ... its inertia and gear ratio
+    r_n: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
@@ -102,6 +108,12 @@ class Work(NamedTuple):
     hub_moment: np.ndarray
     jtorque: np.ndarray
     stages: np.ndarray      # integrator scratch: rows laid out like the state
+    r_g: np.ndarray         # per rotor: gradient of its angle over all nodes ...
+    r_z: np.ndarray         # ... and M_ff^-1 times it
+    r_rate: np.ndarray      # per rotor: absolute rate, and the part of its angular
+    r_conv: np.ndarray      # acceleration that does not come from the free accelerations
+    r_S: np.ndarray         # the small Woodbury system and its right-hand side
+    r_x: np.ndarray
 
 
 class Model:
@@ -125,6 +137,7 @@ class Model:
         l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
                              **self._joint_arrays(joints, j_channel),
+                             **self._motor_arrays(joints),
                              **self._load_arrays(l_channel))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
@@ -247,6 +260,17 @@ class Model:
                          for k, j in enumerate(joints)]),
             j_radius=_f64([j.hub_radius for j in joints]), j_channel=j_channel)
 
+    def _motor_arrays(self, joints):
+        """Joint friction, and the rotors of motor joints that have rotor inertia."""
+        rotors = [k for k, j in enumerate(joints) if j.type in ("torque", "spring")
+                  and j.rotor_inertia > 0]
+        return dict(
+            j_fv=_f64([j.friction_viscous for j in joints]),
+            j_fc=_f64([j.friction_coulomb for j in joints]),
+            j_fr=_f64([j.friction_rate for j in joints]),
+            r_joint=_i64(rotors), r_J=_f64([joints[k].rotor_inertia for k in rotors]),
+            r_n=_f64([joints[k].gear_ratio for k in rotors]))
+
     # -- inputs ---------------------------------------------------------------
     def default_inputs(self):
         """Input values at rest: zero torques, motion joints at their angle0."""
@@ -300,7 +324,13 @@ class Model:
                     thd=z(nt), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
                     beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
                     psid=z(nj), psidd=z(nj), hub_moment=z(nj), jtorque=z(nj),
-                    stages=z((stages, self.n_state)))
+                    stages=z((stages, self.n_state)), **self._motor_work())
+
+    def _motor_work(self):
+        nr, nn = self.arrays.r_joint.shape[0], self.arrays.n_nodes
+        z = np.zeros
+        return dict(r_g=z((nr, nn, 2)), r_z=z((nr, nn, 2)), r_rate=z(nr), r_conv=z(nr),
+                    r_S=z((nr, nr)), r_x=z(nr))
 
 
 def assemble(scene: Scene) -> Model:

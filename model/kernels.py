@@ -207,6 +207,143 @@ def point_loads(A, W, tau, u):
 
 
 @jit_inner
+def joint_friction(A, W):
+    """Viscous and smoothed Coulomb friction of motor joints, a torque on the joint angle
+    like the input torque's; returns the power it dissipates."""
+    p_diss = 0.0
+    for j in range(A.j_kind.shape[0]):
+        if A.j_fv[j] == 0.0 and A.j_fc[j] == 0.0:
+            continue
+        rate = joint_angle(A, W, j)[1]
+        torque = -A.j_fv[j] * rate - A.j_fc[j] * math.tanh(rate / A.j_fr[j])
+        p_diss -= torque * rate
+        add_end_moment(A, W, A.j_cb[j], A.j_ce[j], -torque)
+        if A.j_pb[j] >= 0:
+            add_end_moment(A, W, A.j_pb[j], A.j_pe[j], torque)
+    return p_diss
+
+
+@jit_inner
+def add_tangent_gradient(A, W, b, end, w, g):
+    """Add w times the gradient of the tangent angle alpha = phi + theta_end of beam b
+    at an (unclamped) end over all nodes into g; returns w times the convective part of
+    alpha's second rate (alpha'' with all nodal accelerations zero)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    k = o if end == 0 else o + n - 1
+    i0, i1 = bn[o], bn[o + n - 1]
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
+    phid = W.beam_phid[b]
+    # phi'' = -2 phi' (c . d') / l for the chord d = p_n - p_0 without acceleration
+    phidd = -2.0 * phid * (c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])) / l
+    on_phi = 1.0  # d alpha / d phi, the frame's share
+    conv = 0.0
+    for m in range(A.st_idx.shape[1]):
+        cm = A.st_coef[k, m]
+        kk = o + A.st_idx[k, m]
+        i = bn[kk]
+        # dY = s.(dp_i - dp_0) - X dphi; Y'' = -2 phi' Xd + phi'^2 Y - phi'' X
+        g[i, 0] += w * cm * s0
+        g[i, 1] += w * cm * s1
+        g[i0, 0] -= w * cm * s0
+        g[i0, 1] -= w * cm * s1
+        on_phi -= cm * W.X[kk]
+        conv += cm * (-2.0 * phid * W.Xd[kk] + phid * phid * W.Y[kk])
+    # dphi = s.(dp_n - dp_0) / l
+    g[i1, 0] += w * on_phi * s0 / l
+    g[i1, 1] += w * on_phi * s1 / l
+    g[i0, 0] -= w * on_phi * s0 / l
+    g[i0, 1] -= w * on_phi * s1 / l
+    return w * (conv + on_phi * phidd)
+
+
+@jit_inner
+def rotor_loads(A, W):
+    """Rotors of motor joints, before the solve. A rotor turns at beta' with
+    beta = (1 - n) alpha_parent + n alpha_child, so its kinetic energy 1/2 J beta'^2 adds
+    J g g^T to the mass matrix (g = d beta / dq) and the force -J g (beta'' at zero free
+    accelerations). Stores each rotor's g, rate and that part of beta''."""
+    for r in range(A.r_joint.shape[0]):
+        j = A.r_joint[r]
+        n = A.r_n[r]
+        g = W.r_g[r]
+        g[:, :] = 0.0
+        conv = add_tangent_gradient(A, W, A.j_cb[j], A.j_ce[j], n, g)
+        if A.j_pb[j] >= 0:
+            conv += add_tangent_gradient(A, W, A.j_pb[j], A.j_pe[j], 1.0 - n, g)
+        rate = 0.0
+        for i in range(A.n_nodes):
+            rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
+        for i in range(A.n_free, A.n_nodes):  # nodes a hub moves
+            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        W.r_rate[r] = rate
+        W.r_conv[r] = conv
+        J = A.r_J[r]
+        for i in range(A.n_nodes):
+            W.force[i, 0] -= J * conv * g[i, 0]
+            W.force[i, 1] -= J * conv * g[i, 1]
+
+
+@jit_inner
+def rotor_correction(A, W):
+    """After the solve with the constant mass M: the accelerations with M + G J G^T
+    (Woodbury: a = a0 - Z (J^-1 + G^T Z)^-1 G^T a0, Z = M^-1 G), then the rotors'
+    inertial force on the nodes a hub moves (their share of the hub's reaction)."""
+    nr = A.r_joint.shape[0]
+    if nr == 0:
+        return
+    nf = A.n_free
+    for r in range(nr):
+        z, g = W.r_z[r], W.r_g[r]
+        for i in range(nf):
+            z[i, 0] = g[i, 0]
+            z[i, 1] = g[i, 1]
+        solve_mass(A.chol, z, nf)
+    for r in range(nr):
+        g = W.r_g[r]
+        y = 0.0
+        for i in range(nf):
+            y += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        W.r_x[r] = y
+        for s in range(nr):
+            z = W.r_z[s]
+            d = 0.0
+            for i in range(nf):
+                d += g[i, 0] * z[i, 0] + g[i, 1] * z[i, 1]
+            W.r_S[r, s] = d
+        W.r_S[r, r] += 1.0 / A.r_J[r]
+    # the small symmetric positive definite system by Gaussian elimination
+    S, x = W.r_S, W.r_x
+    for c in range(nr):
+        for r in range(c + 1, nr):
+            f = S[r, c] / S[c, c]
+            for s in range(c, nr):
+                S[r, s] -= f * S[c, s]
+            x[r] -= f * x[c]
+    for c in range(nr - 1, -1, -1):
+        for s in range(c + 1, nr):
+            x[c] -= S[c, s] * x[s]
+        x[c] /= S[c, c]
+    for r in range(nr):
+        z = W.r_z[r]
+        for i in range(nf):
+            W.a[i, 0] -= z[i, 0] * x[r]
+            W.a[i, 1] -= z[i, 1] * x[r]
+    for r in range(nr):
+        g = W.r_g[r]
+        beta_free = 0.0
+        for i in range(nf):
+            beta_free += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        J = A.r_J[r]
+        for i in range(nf, A.n_nodes):
+            W.force[i, 0] -= J * beta_free * g[i, 0]
+            W.force[i, 1] -= J * beta_free * g[i, 1]
+
+
+@jit_inner
 def beam_forces(A, W, b, want_energy):
     """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
     (elastic energy, dissipated power)."""
@@ -344,6 +481,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         beam_geometry(A, W, b, phi_ref)
     p_in, p_diss = joint_torques(A, W, tau, u)
     p_in += point_loads(A, W, tau, u)
+    p_diss += joint_friction(A, W)
     energy = 0.0
     for b in range(nb):
         eb, db = beam_forces(A, W, b, want_energy)
@@ -356,6 +494,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     g = A.gravity
     for i in range(A.n_nodes):
         W.force[i, 1] -= A.node_mass[i] * g
+    rotor_loads(A, W)
     # M_ff a_f = f_f - M_fp a_p
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
@@ -365,6 +504,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         W.a[i, 0] = W.force[i, 0]
         W.a[i, 1] = W.force[i, 1]
     solve_mass(A.chol, W.a, nf)
+    rotor_correction(A, W)
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
         W.force[i, 0] += A.cp_coef[m] * W.a[p, 0]
@@ -419,11 +559,14 @@ def update_phi_ref(A, W, q, phi_ref):
 
 @jit_inner
 def kinetic_energy(A, W):
-    """1/2 qd^T M qd over all nodes, prescribed ones included (W.v must be current)."""
+    """1/2 qd^T M qd over all nodes, prescribed ones included, plus the rotors' 1/2 J rate^2
+    (W.v and the rotor rates must be current: an evaluation at this state)."""
     T = 0.0
     for m in range(A.m_val.shape[0]):
         i, j = A.m_row[m], A.m_col[m]
         T += A.m_val[m] * (W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1])
+    for r in range(A.r_joint.shape[0]):  # rotor rates from the last evaluation
+        T += A.r_J[r] * W.r_rate[r] * W.r_rate[r]
     return 0.5 * T
 
 

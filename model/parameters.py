@@ -6,7 +6,9 @@ They are the scene keys :mod:`model.schema` marks as parameters: ``gravity``,
 ``solver.<key>``; per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``,
 ``.damping``, ``.elements``; per joint ``<joint>.angle0`` (not for a joint that
 closes a loop: the loop sets its angle), and the keys of its type (spring:
-``.stiffness``, ``.damping``, ``.rest_angle``; motion: ``.hub_radius``).
+``.stiffness``, ``.damping``, ``.rest_angle``; motion: ``.hub_radius``; a torque or
+spring joint that gives a motor key: ``.rotor_inertia``, ``.gear_ratio``,
+``.friction_viscous``, ``.friction_coulomb``, ``.friction_rate``).
 
 A parameter replaces the scene key it stands for (``<beam>.mass`` replaces a
 ``mass_per_length``, ``<joint>.angle0`` an ``angle0_deg``); the scene is then
@@ -16,7 +18,7 @@ import difflib
 from dataclasses import dataclass
 
 from .errors import SceneError, printable, quoted, show
-from .schema import BEAM, SCENE, SOLVER, joint_section
+from .schema import BEAM, MOTOR_GENERATION, SCENE, SOLVER, joint_section
 
 # The sections of scene-wide parameters and the prefix of their names.
 _GLOBAL = (("", SCENE), ("solver.", SOLVER))
@@ -53,6 +55,8 @@ def model_parameters(model):
         for key in _parameter_keys(joint_section(j.type)):
             if key.name == "angle0" and model.topology.closes_loop[k]:
                 continue
+            if key.parameter == MOTOR_GENERATION and not j.motor:
+                continue  # a plain torque or spring joint keeps the variables it had
             value = resolved[key.name] if key.name in resolved else getattr(j, key.name)
             listed.append((key.parameter, Parameter(
                 f"{j.name}.{key.name}", key.type, value, key.unit, key.describe(j.name))))

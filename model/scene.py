@@ -68,6 +68,12 @@ class Joint:
     damping: float = joint_section("spring").default("damping")
     rest_angle: float | None = joint_section("spring").default("rest_angle")  # None: angle0
     hub_radius: float = joint_section("motion").default("hub_radius")
+    rotor_inertia: float = joint_section("torque").default("rotor_inertia")
+    gear_ratio: float = joint_section("torque").default("gear_ratio")
+    friction_viscous: float = joint_section("torque").default("friction_viscous")
+    friction_coulomb: float = joint_section("torque").default("friction_coulomb")
+    friction_rate: float = joint_section("torque").default("friction_rate")
+    motor: bool = False  # the scene gives it a motor key: its motor parameters exist
 
 
 @dataclass
@@ -427,7 +433,8 @@ class _Reader:
                     self.fail(entry, f"'{key}' applies only to joints to the ground.",
                               f"remove {key}.")
         del values["type"]
-        return Joint(name, jtype, parent, child, **values)
+        motor = any(k.name in t for k in schema.MOTOR_KEYS)
+        return Joint(name, jtype, parent, child, **values, motor=motor)
 
     def load(self, name, t, beams) -> Load:
         shown = printable(name)
@@ -458,6 +465,14 @@ class _Reader:
                               f"beam end '{j.child}' is already clamped by '{clamped[str(j.child)]}'.",
                               "keep one clamp or motion joint per beam end.")
                 clamped[str(j.child)] = j.name
+        for j in joints.values():
+            ends = [str(j.child)] + ([str(j.parent)] if j.parent else [])
+            held = [e for e in ends if e in clamped]
+            if j.motor and held:
+                self.fail(f"joints.{j.name}", f"a motor joint at beam end '{held[0]}', which "
+                          f"'{clamped[held[0]]}' clamps: the rotor would turn with that hub.",
+                          "put the motor on the hub (a motion joint) or on a joint between "
+                          "unclamped beam ends.")
 
     def experiment(self, t) -> Experiment:
         values = self.section("experiment", t, EXPERIMENT, "experiment.", "experiment")

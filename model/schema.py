@@ -203,10 +203,33 @@ BEAM = Section("beams.<beam>", "a flexible beam", (
             "joints to the ground"),
 ))
 
+# A motor at a torque or spring joint: a rotor on the parent geared to the joint, and
+# friction at the joint. A joint that gives any of these keys is a motor joint; its
+# parameters are a later generation, so they follow a scene's older parameters.
+MOTOR_GENERATION = 3
+FRICTION_RATE = 0.01  # rad/s: below this joint rate Coulomb friction fades out (tanh)
+MOTOR_KEYS = (
+    Key("rotor_inertia", REAL, "moment of inertia of the rotor of motor joint {0} (motor side, "
+        "mounted on the parent, turning at the parent's rate + gear_ratio x the joint rate)",
+        "kg.m2", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("gear_ratio", REAL, "gear ratio of motor joint {0}: the motor rate over the joint rate",
+        "", 1.0, minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("friction_viscous", REAL, "viscous friction of motor joint {0} (joint side)",
+        "N.m.s/rad", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH,
+        parameter=MOTOR_GENERATION),
+    Key("friction_coulomb", REAL, "Coulomb friction torque of motor joint {0} (joint side), "
+        "smoothed as friction_coulomb x tanh(rate / friction_rate)", "N.m", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("friction_rate", REAL, "joint rate of motor joint {0} over which the Coulomb friction "
+        "builds up (its smoothing; it acts as a viscous friction_coulomb / friction_rate "
+        "near rest)", "rad/s", FRICTION_RATE, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=MOTOR_GENERATION),
+)
+
 JOINT_TYPES = {t.name: t for t in (
     JointType("free", "revolute joint"),
     JointType("torque", "revolute joint with an input torque <joint>.torque, positive "
-              "counter-clockwise on the child"),
+              "counter-clockwise on the child", keys=MOTOR_KEYS),
     JointType("spring", "revolute joint with a rotational spring and damper", keys=(
         Key("stiffness", REAL, "rotational stiffness of spring joint {0}", "N.m/rad", REQUIRED,
             minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=1),
@@ -214,6 +237,7 @@ JOINT_TYPES = {t.name: t for t in (
             minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=1),
         *_angle("rest_angle", "unloaded angle of spring joint {0} (default: its angle0)",
                 parameter=1),
+        *MOTOR_KEYS,
     )),
     JointType("motion", "a hub on the ground driven by the inputs <joint>.angle, .rate and "
               ".acceleration; the child is clamped to it", keys=(
