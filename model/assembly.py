@@ -13,6 +13,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 
 from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
 from .layout import python_slices
@@ -77,6 +79,14 @@ class Arrays(NamedTuple):
     r_joint: np.ndarray     # per rotor (a motor joint with rotor inertia): its joint ...
     r_J: np.ndarray         # ... its inertia and gear ratio
     r_n: np.ndarray
+    b_node: np.ndarray      # per body: its node, the beam end it turns with ...
+    b_beam: np.ndarray
+    b_end: np.ndarray
+    b_m: np.ndarray         # ... its mass, inertia and offset (along, normal)
+    b_I: np.ndarray
+    b_off: np.ndarray
+    iv_c: np.ndarray        # the inertia of the low-rank mass terms (rotors, bodies): the
+    iv_cinv: np.ndarray     # block-diagonal C of M + V C V^T, and its inverse
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
@@ -108,12 +118,16 @@ class Work(NamedTuple):
     hub_moment: np.ndarray
     jtorque: np.ndarray
     stages: np.ndarray      # integrator scratch: rows laid out like the state
-    r_g: np.ndarray         # per rotor: gradient of its angle over all nodes ...
-    r_z: np.ndarray         # ... and M_ff^-1 times it
+    iv: np.ndarray          # the vectors V of the low-rank mass terms over all nodes ...
+    iv_z: np.ndarray        # ... and M_ff^-1 V
+    iv_S: np.ndarray        # the small Woodbury system and its right-hand side
+    iv_x: np.ndarray
     r_rate: np.ndarray      # per rotor: absolute rate, and the part of its angular
     r_conv: np.ndarray      # acceleration that does not come from the free accelerations
-    r_S: np.ndarray         # the small Woodbury system and its right-hand side
-    r_x: np.ndarray
+    b_rate: np.ndarray      # per body: the same for its angle ...
+    b_conv: np.ndarray
+    b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
+    b_acc: np.ndarray
 
 
 class Model:
@@ -133,6 +147,7 @@ class Model:
         self.mass_matrix = node_mass_matrix(
             self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
             self.topology.n_nodes, scene.mass_matrix, stencils, spacing)
+        self.mass_matrix = self.mass_matrix + self._body_masses(beams)
         j_channel = self._declare_inputs(joints)
         l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
@@ -171,6 +186,15 @@ class Model:
                 n_channels += 1
         self.n_channels = n_channels
         return j_channel
+
+    def _body_masses(self, beams):
+        """The bodies' masses on their nodes: the constant part of their kinetic energy."""
+        beam_index = {b.name: i for i, b in enumerate(beams)}
+        diagonal = np.zeros(self.topology.n_nodes)
+        for body in self.scene.bodies.values():
+            nodes = self.topology.beam_nodes[beam_index[body.attach.beam]]
+            diagonal[nodes[0 if body.attach.end == "start" else -1]] += body.mass
+        return scipy.sparse.diags(diagonal).tocsr()
 
     def _declare_load_inputs(self, loads):
         """Inputs of the point loads, after the joints' so that a scene's joint inputs keep
@@ -269,7 +293,28 @@ class Model:
             j_fc=_f64([j.friction_coulomb for j in joints]),
             j_fr=_f64([j.friction_rate for j in joints]),
             r_joint=_i64(rotors), r_J=_f64([joints[k].rotor_inertia for k in rotors]),
-            r_n=_f64([joints[k].gear_ratio for k in rotors]))
+            r_n=_f64([joints[k].gear_ratio for k in rotors]), **self._body_arrays(rotors))
+
+    def _body_arrays(self, rotors):
+        """Bodies, and the low-rank mass terms: one vector per rotor (its angle's gradient,
+        inertia J), then two per body (see the kernels' body_loads)."""
+        bodies = list(self.scene.bodies.values())
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        blocks = [np.array([[J]]) for J in (self.scene.joints[self.joint_names[k]].rotor_inertia
+                                            for k in rotors)]
+        for b in bodies:
+            m, I, (a, n) = b.mass, b.inertia, b.offset
+            blocks.append(np.array([[0.0, m], [m, m * (a * a + n * n) + I]]))
+        C = scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
+        ends = [b.attach for b in bodies]
+        return dict(
+            b_node=_i64([self.topology.beam_nodes[beam_index[e.beam]][0 if e.end == "start"
+                                                                       else -1] for e in ends]),
+            b_beam=_i64([beam_index[e.beam] for e in ends]),
+            b_end=_i64([0 if e.end == "start" else 1 for e in ends]),
+            b_m=_f64([b.mass for b in bodies]), b_I=_f64([b.inertia for b in bodies]),
+            b_off=_f64([b.offset for b in bodies]).reshape(-1, 2),
+            iv_c=_f64(C), iv_cinv=_f64(np.linalg.inv(C) if blocks else C))
 
     # -- inputs ---------------------------------------------------------------
     def default_inputs(self):
@@ -327,10 +372,13 @@ class Model:
                     stages=z((stages, self.n_state)), **self._motor_work())
 
     def _motor_work(self):
-        nr, nn = self.arrays.r_joint.shape[0], self.arrays.n_nodes
+        A = self.arrays
+        nv, nn = A.iv_c.shape[0], A.n_nodes
+        nr, nb = A.r_joint.shape[0], A.b_node.shape[0]
         z = np.zeros
-        return dict(r_g=z((nr, nn, 2)), r_z=z((nr, nn, 2)), r_rate=z(nr), r_conv=z(nr),
-                    r_S=z((nr, nr)), r_x=z(nr))
+        return dict(iv=z((nv, nn, 2)), iv_z=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
+                    r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
+                    b_acc=z((nb, 2)))
 
 
 def assemble(scene: Scene) -> Model:

@@ -269,7 +269,7 @@ def rotor_loads(A, W):
     for r in range(A.r_joint.shape[0]):
         j = A.r_joint[r]
         n = A.r_n[r]
-        g = W.r_g[r]
+        g = W.iv[r]
         g[:, :] = 0.0
         conv = add_tangent_gradient(A, W, A.j_cb[j], A.j_ce[j], n, g)
         if A.j_pb[j] >= 0:
@@ -288,59 +288,124 @@ def rotor_loads(A, W):
 
 
 @jit_inner
-def rotor_correction(A, W):
-    """After the solve with the constant mass M: the accelerations with M + G J G^T
-    (Woodbury: a = a0 - Z (J^-1 + G^T Z)^-1 G^T a0, Z = M^-1 G), then the rotors'
-    inertial force on the nodes a hub moves (their share of the hub's reaction)."""
+def body_loads(A, W):
+    """Bodies, before the solve. A body's centre of mass is x_c = x_P + r, r = R(alpha) o,
+    so x_c' = x_P' + alpha' e (e = r turned by 90 deg) with alpha' = g . q'. Its kinetic
+    energy 1/2 m |x_c'|^2 + 1/2 I alpha'^2 is the node mass m (in the constant matrix)
+    plus V C V^T with V = [e on node P, g] and C = [[0, m], [m, m |o|^2 + I]]; its
+    inertial force is -m (e c - alpha'^2 r) on node P and -(m |o|^2 + I) c g, with c the
+    part of alpha'' not from the free accelerations; gravity on the offset adds
+    -m grav e_y g. Stores the vectors, the rate and c."""
     nr = A.r_joint.shape[0]
-    if nr == 0:
+    for k in range(A.b_node.shape[0]):
+        P, b, end = A.b_node[k], A.b_beam[k], A.b_end[k]
+        u, g = W.iv[nr + 2 * k], W.iv[nr + 2 * k + 1]
+        u[:, :] = 0.0
+        g[:, :] = 0.0
+        conv = add_tangent_gradient(A, W, b, end, 1.0, g)
+        rate = 0.0
+        for i in range(A.n_nodes):
+            rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
+        for i in range(A.n_free, A.n_nodes):
+            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        alpha = end_direction(A, W, b, end, 0.0)[0]
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        oa, on = A.b_off[k, 0], A.b_off[k, 1]
+        rx, ry = oa * ca - on * sa, oa * sa + on * ca
+        ex, ey = -ry, rx
+        u[P, 0] = ex
+        u[P, 1] = ey
+        W.b_r[k, 0] = rx
+        W.b_r[k, 1] = ry
+        W.b_rate[k] = rate
+        W.b_conv[k] = conv
+        m = A.b_m[k]
+        W.force[P, 0] -= m * (ex * conv - rate * rate * rx)
+        W.force[P, 1] -= m * (ey * conv - rate * rate * ry)
+        w = (m * (oa * oa + on * on) + A.b_I[k]) * conv + m * A.gravity * ey
+        for i in range(A.n_nodes):
+            W.force[i, 0] -= w * g[i, 0]
+            W.force[i, 1] -= w * g[i, 1]
+
+
+@jit_inner
+def inertia_correction(A, W):
+    """After the solve with the constant mass M: the accelerations with M + V C V^T
+    (Woodbury: a = a0 - Z (C^-1 + V^T Z)^-1 V^T a0, Z = M^-1 V), then the low-rank
+    terms' inertial force on the nodes a hub moves (their share of the hub's reaction)
+    and the bodies' accelerations."""
+    nv = A.iv_c.shape[0]
+    if nv == 0:
         return
     nf = A.n_free
-    for r in range(nr):
-        z, g = W.r_z[r], W.r_g[r]
+    for r in range(nv):
+        z, g = W.iv_z[r], W.iv[r]
         for i in range(nf):
             z[i, 0] = g[i, 0]
             z[i, 1] = g[i, 1]
         solve_mass(A.chol, z, nf)
-    for r in range(nr):
-        g = W.r_g[r]
+    S, x = W.iv_S, W.iv_x
+    for r in range(nv):
+        g = W.iv[r]
         y = 0.0
         for i in range(nf):
             y += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
-        W.r_x[r] = y
-        for s in range(nr):
-            z = W.r_z[s]
+        x[r] = y
+        for c in range(nv):
+            z = W.iv_z[c]
             d = 0.0
             for i in range(nf):
                 d += g[i, 0] * z[i, 0] + g[i, 1] * z[i, 1]
-            W.r_S[r, s] = d
-        W.r_S[r, r] += 1.0 / A.r_J[r]
-    # the small symmetric positive definite system by Gaussian elimination
-    S, x = W.r_S, W.r_x
-    for c in range(nr):
-        for r in range(c + 1, nr):
+            S[r, c] = A.iv_cinv[r, c] + d
+    # the small symmetric (indefinite with bodies) system: Gaussian elimination with
+    # partial pivoting
+    for c in range(nv):
+        p = c
+        for r in range(c + 1, nv):
+            if abs(S[r, c]) > abs(S[p, c]):
+                p = r
+        if p != c:
+            for s in range(nv):
+                S[c, s], S[p, s] = S[p, s], S[c, s]
+            x[c], x[p] = x[p], x[c]
+        for r in range(c + 1, nv):
             f = S[r, c] / S[c, c]
-            for s in range(c, nr):
+            for s in range(c, nv):
                 S[r, s] -= f * S[c, s]
             x[r] -= f * x[c]
-    for c in range(nr - 1, -1, -1):
-        for s in range(c + 1, nr):
+    for c in range(nv - 1, -1, -1):
+        for s in range(c + 1, nv):
             x[c] -= S[c, s] * x[s]
         x[c] /= S[c, c]
-    for r in range(nr):
-        z = W.r_z[r]
+    for r in range(nv):
+        z = W.iv_z[r]
         for i in range(nf):
             W.a[i, 0] -= z[i, 0] * x[r]
             W.a[i, 1] -= z[i, 1] * x[r]
-    for r in range(nr):
-        g = W.r_g[r]
-        beta_free = 0.0
+    # V^T a over the free nodes (x is free again), then the reactions C (V^T a_f)
+    for r in range(nv):
+        g = W.iv[r]
+        d = 0.0
         for i in range(nf):
-            beta_free += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
-        J = A.r_J[r]
+            d += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        x[r] = d
+    for r in range(nv):
+        w = 0.0
+        for c in range(nv):
+            w += A.iv_c[r, c] * x[c]
+        g = W.iv[r]
         for i in range(nf, A.n_nodes):
-            W.force[i, 0] -= J * beta_free * g[i, 0]
-            W.force[i, 1] -= J * beta_free * g[i, 1]
+            W.force[i, 0] -= w * g[i, 0]
+            W.force[i, 1] -= w * g[i, 1]
+    nr = A.r_joint.shape[0]
+    for k in range(A.b_node.shape[0]):
+        # x_c'' = a_P + alpha'' e - alpha'^2 r
+        P = A.b_node[k]
+        alpha_acc = x[nr + 2 * k + 1] + W.b_conv[k]
+        rate = W.b_rate[k]
+        rx, ry = W.b_r[k, 0], W.b_r[k, 1]
+        W.b_acc[k, 0] = W.a[P, 0] - alpha_acc * ry - rate * rate * rx
+        W.b_acc[k, 1] = W.a[P, 1] + alpha_acc * rx - rate * rate * ry
 
 
 @jit_inner
@@ -495,6 +560,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     for i in range(A.n_nodes):
         W.force[i, 1] -= A.node_mass[i] * g
     rotor_loads(A, W)
+    body_loads(A, W)
     # M_ff a_f = f_f - M_fp a_p
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
@@ -504,7 +570,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         W.a[i, 0] = W.force[i, 0]
         W.a[i, 1] = W.force[i, 1]
     solve_mass(A.chol, W.a, nf)
-    rotor_correction(A, W)
+    inertia_correction(A, W)
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
         W.force[i, 0] += A.cp_coef[m] * W.a[p, 0]
@@ -565,8 +631,14 @@ def kinetic_energy(A, W):
     for m in range(A.m_val.shape[0]):
         i, j = A.m_row[m], A.m_col[m]
         T += A.m_val[m] * (W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1])
-    for r in range(A.r_joint.shape[0]):  # rotor rates from the last evaluation
+    for r in range(A.r_joint.shape[0]):  # rotor and body rates from the last evaluation
         T += A.r_J[r] * W.r_rate[r] * W.r_rate[r]
+    for k in range(A.b_node.shape[0]):
+        P, rate, m = A.b_node[k], W.b_rate[k], A.b_m[k]
+        oa, on = A.b_off[k, 0], A.b_off[k, 1]
+        # m |x_P' + rate e|^2 + I rate^2, less m |x_P'|^2 (in M)
+        T += 2.0 * m * rate * (-W.b_r[k, 1] * W.v[P, 0] + W.b_r[k, 0] * W.v[P, 1])
+        T += (m * (oa * oa + on * on) + A.b_I[k]) * rate * rate
     return 0.5 * T
 
 
@@ -575,6 +647,9 @@ def gravity_energy(A, W):
     V = 0.0
     for i in range(A.n_nodes):
         V += A.node_mass[i] * (W.x[i, 1] - A.hanging_y[i])
+    for k in range(A.b_node.shape[0]):
+        # a body's centre of mass hangs at -offset_along below its node (last evaluation)
+        V += A.b_m[k] * (W.b_r[k, 1] + A.b_off[k, 0])
     return A.gravity * V
 
 

@@ -6,7 +6,9 @@ Names are the project's public contract (CLI columns, FMU variables, sweeps):
 ``<beam>.flex.slope``, ``<beam>.chord_angle``; ``<joint>.angle``, ``<joint>.rate``
 (free, torque, spring joints), ``<joint>.torque`` (spring, motion, clamp joints:
 the torque the spring, the hub or the clamp applies to the child beam);
-``energy.kinetic``, ``energy.elastic``, ``energy.gravity``, ``energy.total``,
+``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
+``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``energy.kinetic``,
+``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
 Definitions (METHOD.md): the flexural tip displacement of a beam is
@@ -19,11 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compiled import jit
-from .kernels import all_finite, evaluate, gravity_energy, joint_angle, kinetic_energy
+from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
+                      kinetic_energy)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
- E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS) = range(14)
+ E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY) = range(19)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
@@ -78,6 +81,15 @@ def output_table(model):
                     "clamp": "the clamp"}[jtype]
             add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
                 f"child beam (counter-clockwise)", J_TORQUE, j)
+    for k, name in enumerate(model.scene.bodies):
+        add(f"{name}.x", "m", f"X position of the centre of mass of body {name}", B_X, k)
+        add(f"{name}.y", "m", f"Y position of the centre of mass of body {name}", B_Y, k)
+        add(f"{name}.angle", "rad", f"angle of body {name} from the X axis: the tangent of the "
+            f"beam end it is fixed to (start to end), continuous", B_ANGLE, k)
+        add(f"{name}.acceleration.x", "m/s2", f"X acceleration of the centre of mass of body "
+            f"{name}", B_AX, k)
+        add(f"{name}.acceleration.y", "m/s2", f"Y acceleration of the centre of mass of body "
+            f"{name}", B_AY, k)
     # the energies come last (the CSV columns' order; Simulation finds them by name)
     for name, description, kind in ENERGY_OUTPUTS:
         add(name, "J", description, kind)
@@ -123,6 +135,13 @@ def compute_outputs(A, W, y, tau, u, table, out):
             out[r] = kinetic + elastic + grav
         elif kind == E_IN:
             out[r] = y[input_work(nf)]
-        else:
+        elif kind == E_DISS:
             out[r] = y[dissipated(nf)]
+        elif kind == B_ANGLE:
+            out[r] = end_direction(A, W, A.b_beam[i], A.b_end[i], 0.0)[0]
+        elif kind == B_X or kind == B_Y:
+            axis = 0 if kind == B_X else 1
+            out[r] = W.x[A.b_node[i], axis] + W.b_r[i, axis]
+        else:
+            out[r] = W.b_acc[i, 0 if kind == B_AX else 1]
     return all_finite(out)

@@ -8,7 +8,8 @@ They are the scene keys :mod:`model.schema` marks as parameters: ``gravity``,
 closes a loop: the loop sets its angle), and the keys of its type (spring:
 ``.stiffness``, ``.damping``, ``.rest_angle``; motion: ``.hub_radius``; a torque or
 spring joint that gives a motor key: ``.rotor_inertia``, ``.gear_ratio``,
-``.friction_viscous``, ``.friction_coulomb``, ``.friction_rate``).
+``.friction_viscous``, ``.friction_coulomb``, ``.friction_rate``); per body
+``<body>.mass``, ``.inertia``.
 
 A parameter replaces the scene key it stands for (``<beam>.mass`` replaces a
 ``mass_per_length``, ``<joint>.angle0`` an ``angle0_deg``); the scene is then
@@ -18,7 +19,7 @@ import difflib
 from dataclasses import dataclass
 
 from .errors import SceneError, printable, quoted, show
-from .schema import BEAM, MOTOR_GENERATION, SCENE, SOLVER, joint_section
+from .schema import BEAM, BODY, MOTOR_GENERATION, SCENE, SOLVER, joint_section
 
 # The sections of scene-wide parameters and the prefix of their names.
 _GLOBAL = (("", SCENE), ("solver.", SOLVER))
@@ -60,6 +61,11 @@ def model_parameters(model):
             value = resolved[key.name] if key.name in resolved else getattr(j, key.name)
             listed.append((key.parameter, Parameter(
                 f"{j.name}.{key.name}", key.type, value, key.unit, key.describe(j.name))))
+    for body in scene.bodies.values():
+        for key in _parameter_keys(BODY):
+            listed.append((key.parameter, Parameter(
+                f"{body.name}.{key.name}", key.type, getattr(body, key.name), key.unit,
+                key.describe(body.name))))
     listed.sort(key=lambda entry: entry[0])  # stable: the order within a generation stays
     return [p for _, p in listed]
 
@@ -97,6 +103,10 @@ def _target(raw, name):
     beams, joints = raw.get("beams"), raw.get("joints")
     if isinstance(beams, dict) and head in beams and key in BEAM and BEAM[key].parameter:
         return beams[head], BEAM, key
+    bodies = raw.get("bodies")
+    if isinstance(bodies, dict) and isinstance(bodies.get(head), dict) and key in BODY \
+            and BODY[key].parameter:
+        return bodies[head], BODY, key
     if isinstance(joints, dict) and isinstance(joints.get(head), dict):
         section = _joint_section(joints[head])
         if section is not None and key in section and section[key].parameter:
@@ -123,6 +133,10 @@ def scene_parameter_names(raw):
             section = _joint_section(t) if isinstance(t, dict) else None
             if section is not None:
                 known += [f"{printable(j)}.{k.name}" for k in _parameter_keys(section)]
+    bodies = raw.get("bodies")
+    if isinstance(bodies, dict):
+        for b in bodies:
+            known += [f"{printable(b)}.{k.name}" for k in _parameter_keys(BODY)]
     return known
 
 

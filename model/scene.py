@@ -23,10 +23,12 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD, POINT, REAL,
+from .schema import (BEAM, BEAM_END, BODY, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD, POINT,
+                     REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
-__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Solver", "Experiment",
+__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Body", "Solver",
+           "Experiment",
            "GROUND_ONLY_TYPES", "load_scene", "scene_from_dict"]
 
 GROUND_ONLY_TYPES = tuple(name for name, t in JOINT_TYPES.items() if t.ground_only)
@@ -83,6 +85,15 @@ class Load:
 
 
 @dataclass
+class Body:
+    name: str
+    attach: BeamEnd
+    mass: float
+    inertia: float = BODY.default("inertia")
+    offset: tuple = BODY.default("offset")  # (along the end's tangent, normal to it)
+
+
+@dataclass
 class Solver:
     method: str = SOLVER.default("method")
     dt: float = SOLVER.default("dt")  # 0: chosen from the highest natural frequency
@@ -114,6 +125,7 @@ class Scene:
     description: str = SCENE.default("description")
     source: str = "<scene>"
     loads: dict[str, Load] = field(default_factory=dict)
+    bodies: dict[str, Body] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------
@@ -370,10 +382,15 @@ class _Reader:
             self.fail("loads", f"must be tables [loads.<name>], got {show(loads_raw)}.",
                       "write each load as a [loads.<name>] table.")
         loads = {n: self.load(n, t, beams) for n, t in loads_raw.items()}
-        for name_ in list(beams) + list(joints) + list(loads):
+        bodies_raw = raw.get("bodies", {})
+        if not isinstance(bodies_raw, dict):
+            self.fail("bodies", f"must be tables [bodies.<name>], got {show(bodies_raw)}.",
+                      "write each body as a [bodies.<name>] table.")
+        bodies = {n: self.body(n, t, beams) for n, t in bodies_raw.items()}
+        for name_ in list(beams) + list(joints) + list(loads) + list(bodies):
             if not (isinstance(name_, str) and name_.isidentifier()):
                 self.fail("", f"name {quoted(name_)} is not an identifier.",
-                          "beam, joint and load names become FMU variable prefixes: use "
+                          "beam, joint, load and body names become FMU variable prefixes: use "
                           "letters, digits and '_'.")
         clash = set(beams) & set(joints)
         if clash:
@@ -382,14 +399,19 @@ class _Reader:
         if clash:
             self.fail("", f"{sorted(clash)} name both a load and a beam or joint.",
                       "rename one of them.")
-        self.network(beams, joints)
+        clash = set(bodies) & (set(beams) | set(joints) | set(loads))
+        if clash:
+            self.fail("", f"{sorted(clash)} name both a body and a beam, joint or load.",
+                      "rename one of them.")
+        self.network(beams, joints, bodies)
         solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
                                        "solver"))
         experiment = self.experiment(raw.get("experiment", {}))
         return Scene(name=name, beams=beams, joints=joints, gravity=values["gravity"],
                      axial=values["axial"], mass_matrix=values["mass_matrix"],
                      bending=values["bending"], solver=solver, experiment=experiment,
-                     description=values["description"], source=self.source, loads=loads)
+                     description=values["description"], source=self.source, loads=loads,
+                     bodies=bodies)
 
     def beam(self, name, t) -> Beam:
         shown = printable(name)
@@ -442,7 +464,14 @@ class _Reader:
         values = self.section(entry, t, LOAD, f"{shown}.", "load")
         return Load(name, self.beam_end(entry, "at", values["at"], beams, "end"))
 
-    def network(self, beams, joints):
+    def body(self, name, t, beams) -> Body:
+        shown = printable(name)
+        entry = f"bodies.{shown}"
+        values = self.section(entry, t, BODY, f"{shown}.", "body")
+        attach = self.beam_end(entry, "attach", values.pop("attach"), beams, "end")
+        return Body(name, attach, **values)
+
+    def network(self, beams, joints, bodies):
         used = {j.child.beam for j in joints.values()} | \
                {j.parent.beam for j in joints.values() if j.parent}
         for name in beams:
@@ -473,6 +502,11 @@ class _Reader:
                           f"'{clamped[held[0]]}' clamps: the rotor would turn with that hub.",
                           "put the motor on the hub (a motion joint) or on a joint between "
                           "unclamped beam ends.")
+        for body in bodies.values():
+            if str(body.attach) in clamped:
+                self.fail(f"bodies.{body.name}", f"attached to beam end '{body.attach}', which "
+                          f"'{clamped[str(body.attach)]}' holds (the ground or a hub carries it).",
+                          "attach it to a free beam end.")
 
     def experiment(self, t) -> Experiment:
         values = self.section("experiment", t, EXPERIMENT, "experiment.", "experiment")

@@ -273,6 +273,20 @@ LOAD = Section("loads.<load>", "a point force at a beam end, given in the global
 ))
 
 
+BODY = Section("bodies.<body>", "a rigid body fixed to a beam end: it moves with that end's "
+               "node and turns with the beam's tangent there", (
+    Key("attach", BEAM_END, "the beam end the body is fixed to", default=REQUIRED,
+        example="'<beam>.end'"),
+    Key("mass", REAL, "mass of body {0}", "kg", REQUIRED, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=3),
+    Key("inertia", REAL, "moment of inertia of body {0} about its centre of mass", "kg.m2", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=3),
+    Key("offset", POINT, "centre of mass of body {0} from the attachment point: along the "
+        "beam's direction (start to end) at that end, and 90 deg counter-clockwise from it",
+        "m", (0.0, 0.0), minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH),
+))
+
+
 def joint_section(joint_type) -> Section:
     """The keys a joint of this type may have."""
     return _JOINT_SECTIONS[joint_type]
@@ -303,8 +317,9 @@ SCENE = Section("", "the scene", (
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),
     Key("joints", TABLE, JOINT.description),
     Key("loads", TABLE, LOAD.description),
+    Key("bodies", TABLE, BODY.description),
 ))
 
 # The sections of the top-level tables, by their key.
 TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT,
-          "loads": LOAD}
+          "loads": LOAD, "bodies": BODY}

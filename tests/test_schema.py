@@ -29,7 +29,7 @@ def test_readme_key_reference_is_the_rendered_schema():
 def test_every_key_is_rendered_in_the_reference():
     text = schema_doc.markdown()
     sections = [schema.SCENE, schema.SOLVER, schema.EXPERIMENT, schema.BEAM, schema.JOINT,
-                schema.LOAD]
+                schema.LOAD, schema.BODY]
     keys = [k for s in sections for k in s.keys]
     keys += [k for t in schema.JOINT_TYPES.values() for k in t.keys]
     for k in keys:

@@ -1,0 +1,176 @@
+"""Bodies fixed to beam ends: their mass on the node (constant mass matrix), their
+rotary inertia and offset coupled to the end tangent (a low-rank, configuration-
+dependent mass term, solved with the constant factor and a Woodbury correction)."""
+import tomllib
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+import model
+from conftest import SCENES, Probe, from_dict
+from model.diagnostics import spin_and_shake
+
+
+def cantilever_frequencies(EI, rho_a, L, mass, inertia, count=3):
+    """Clamped-free Euler-Bernoulli beam with a tip mass and rotary inertia: the roots of
+    the determinant of w = A (cosh - cos) + B (sinh - sin) under the tip conditions
+    EI w'' = J omega^2 w', EI w''' = -M omega^2 w."""
+    def det(beta):
+        w2 = beta ** 4 * EI / rho_a
+        ch, sh, c, s = (f(beta * L) for f in (np.cosh, np.sinh, np.cos, np.sin))
+        w = np.array([ch - c, sh - s])
+        w1 = beta * np.array([sh + s, ch - c])
+        w2d = beta ** 2 * np.array([ch + c, sh + s])
+        w3 = beta ** 3 * np.array([sh - s, ch + c])
+        return np.linalg.det(np.array([EI * w2d - inertia * w2 * w1, EI * w3 + mass * w2 * w]))
+
+    grid = np.linspace(0.1 / L, 15.0 / L, 3000)
+    d = [det(b) for b in grid]
+    roots = [brentq(det, a, b) for a, b, da, db in zip(grid[:-1], grid[1:], d[:-1], d[1:])
+             if np.sign(da) != np.sign(db)]
+    return np.array(roots[:count]) ** 2 * np.sqrt(EI / rho_a)
+
+
+def linear_frequencies(m):
+    """Natural frequencies about the initial (equilibrium) state: omega^2 are the
+    eigenvalues of -d(qdd)/dq (central differences of the compiled accelerations)."""
+    p = Probe(m)
+    q = p.q0
+    D = np.empty((p.nq, p.nq))
+    for i in range(p.nq):
+        e = np.zeros(p.nq)
+        e[i] = 1e-7
+        D[:, i] = -(p.acceleration(q + e) - p.acceleration(q - e)) / 2e-7
+    w2 = np.sort(np.linalg.eigvals(D).real)
+    return np.sqrt(w2[w2 > 1e-6])
+
+
+def test_tip_body_frequencies_match_the_frequency_equation():
+    raw = tomllib.loads((SCENES / "cantilever.toml").read_text())
+    raw["bodies"] = {"tip": {"attach": "beam1.end", "mass": 0.5, "inertia": 0.01}}
+    m = from_dict(raw, gravity=0.0, **{"beam1.elements": 16})
+    b = m.scene.beams["beam1"]
+    reference = cantilever_frequencies(b.EI, b.mass / b.length, b.length, 0.5, 0.01)
+    # the characteristic equation in closed form (Blevins' tip mass and inertia) agrees
+    lam = np.sqrt(reference / np.sqrt(b.EI / (b.mass / b.length))) * b.length
+    mu, j = 0.5 / b.mass, 0.01 / (b.mass * b.length ** 2)
+    c, ch, s, sh = np.cos(lam), np.cosh(lam), np.sin(lam), np.sinh(lam)
+    closed = (1 + c * ch + mu * lam * (c * sh - s * ch) - j * lam ** 3 * (ch * s + sh * c)
+              + mu * j * lam ** 4 * (1 - c * ch))
+    assert np.all(np.abs(closed) < 1e-8 * np.cosh(lam))
+    omega = linear_frequencies(m)[:3]
+    # measured 2e-8, 1.8e-6, 1.2e-5 relative (14.054, 94.777, 228.71 rad/s)
+    np.testing.assert_allclose(omega, reference, rtol=1e-3)
+    # without the body's inertia the third frequency is far off: the test sees it
+    bare = from_dict({**raw, "bodies": {"tip": {"attach": "beam1.end", "mass": 0.5}}},
+                     gravity=0.0, **{"beam1.elements": 16})
+    assert abs(linear_frequencies(bare)[2] / reference[2] - 1) > 0.05
+
+
+PENDULUM = {"name": "pendulum", "gravity": 9.81,
+            "beams": {"link": {"length": 1.0, "mass": 1.0, "EI": 1e4, "EA": 1e7,
+                               "elements": 4}},
+            "joints": {"pin": {"type": "free", "at": [0.0, 0.0], "child": "link.start",
+                               "angle0": 0.0}},
+            "bodies": {"payload": {"attach": "link.end", "mass": 0.5, "inertia": 2e-3,
+                                   "offset": [0.1, 0.05]}}}
+
+
+def test_payload_with_offset_follows_the_compound_pendulum():
+    """A stiff link pinned at its start with an offset payload, released horizontal:
+    the rigid compound pendulum J0 theta'' = -g (moment of the weights)."""
+    m = from_dict(PENDULUM)
+    t, rows, sim = model.simulate(m, 1.0, dt=0.0, interval=1e-2)
+    o = sim.output_index
+    mb, L, mp, inertia, (a, b), g = 1.0, 1.0, 0.5, 2e-3, (0.1, 0.05), 9.81
+    J0 = mb * L ** 2 / 3 + inertia + mp * ((L + a) ** 2 + b ** 2)
+
+    def rhs(_, y):
+        th, w = y
+        return [w, -g * (mb * L / 2 * np.cos(th) + mp * ((L + a) * np.cos(th) -
+                                                          b * np.sin(th))) / J0]
+
+    th = solve_ivp(rhs, (0, 1), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-12).y[0]
+    assert np.max(np.abs(th)) > 3.0  # it swings through the bottom
+    # the stiff link's bending: measured 5.1e-5 rad, 6.8e-6 m
+    assert np.max(np.abs(rows[:, o["pin.angle"]] - th)) < 2e-4
+    assert np.max(np.abs(rows[:, o["payload.angle"]] - th)) < 2e-4
+    assert np.max(np.abs(rows[:, o["payload.x"]] - ((L + a) * np.cos(th) - b * np.sin(th)))) < 3e-5
+    assert np.max(np.abs(rows[:, o["payload.y"]] - ((L + a) * np.sin(th) + b * np.cos(th)))) < 3e-5
+    E = rows[:, o["energy.total"]]
+    assert np.max(np.abs(E - E[0])) < 1e-6 * abs(rows[0, o["energy.gravity"]])
+
+
+def test_body_acceleration_is_the_second_difference_of_its_position():
+    m = from_dict(PENDULUM)
+    h = 2e-5
+    t, rows, sim = model.simulate(m, 0.1, dt=h, interval=h)
+    o = sim.output_index
+    for axis in "xy":
+        x = rows[:, o[f"payload.{axis}"]]
+        second = (x[2:] - 2 * x[1:-1] + x[:-2]) / h ** 2
+        # measured 4.2e-3 of 9.75 m/s2 (the difference's own h^2 error on the vibration)
+        assert np.max(np.abs(second - rows[1:-1, o[f"payload.acceleration.{axis}"]])) < 2e-2
+    assert np.max(np.abs(rows[:, o["payload.acceleration.y"]])) > 5.0  # m/s2: it falls
+
+
+def generalised_momentum(m, q, v):
+    """p = dT/dv from the kinetic energy output (T is quadratic in v: the central
+    difference with a unit step is exact)."""
+    sim = model.Simulation(m)
+    p = np.empty_like(v)
+    for i in range(v.size):
+        e = np.zeros_like(v)
+        e[i] = 1.0
+        sim.set_initial_state(q=q, v=v + e)
+        plus = sim.output("energy.kinetic")
+        sim.set_initial_state(q=q, v=v - e)
+        p[i] = (plus - sim.output("energy.kinetic")) / 2.0
+    return p
+
+
+def momenta(m, state):
+    q, v = state[m.slice_q], state[m.slice_v]
+    p = generalised_momentum(m, q, v).reshape(-1, 2)
+    x = q.reshape(-1, 2)
+    return p.sum(axis=0), float(np.sum(x[:, 0] * p[:, 1] - x[:, 1] * p[:, 0]))
+
+
+def test_free_floating_arm_with_payload_and_rotor_conserves_momenta():
+    raw = tomllib.loads((SCENES / "free_network.toml").read_text())
+    raw["bodies"] = {"payload": {"attach": "b.end", "mass": 0.4, "inertia": 5e-3,
+                                 "offset": [0.08, -0.03]}}
+    raw["joints"]["ac"].update(rotor_inertia=2e-4, gear_ratio=15.0)
+    m = from_dict(raw)
+    drift = {}
+    for dt in (1e-4, 5e-5):
+        sim = model.Simulation(m, method="rk4", dt=dt)
+        spin_and_shake(m, sim)
+        P0, L0 = momenta(m, sim.state)
+        sim.advance(0.5)
+        P, L = momenta(m, sim.state)
+        drift[dt] = np.linalg.norm(P - P0) / np.linalg.norm(P0), abs(L - L0) / abs(L0)
+    assert abs(sim.output("ab.angle") - 1.0) > 1e-3  # the joints move
+    # the momenta are no longer linear in the state (the payload's and the rotor's depend
+    # on q), so RK4 conserves them to its order: measured 6.8e-10 and 7.8e-10 at 5e-5 s,
+    # 16x less than at 1e-4 s
+    assert max(drift[5e-5]) < 5e-9
+    assert drift[5e-5][0] < drift[1e-4][0] / 10 and drift[5e-5][1] < drift[1e-4][1] / 10
+    # the mass matrix alone misses the payload's and the rotor's momenta
+    from model.diagnostics import momenta as nodal_momenta
+    assert abs(nodal_momenta(m, sim.state)[1] - L) > 1e-3 * abs(L)
+
+
+def test_body_errors_and_parameters():
+    raw = dict(PENDULUM, bodies={"payload": {"attach": "link.middle", "mass": 0.5}})
+    with pytest.raises(model.SceneError, match=r"\[bodies.payload\]"):
+        model.scene_from_dict(raw)
+    raw = dict(PENDULUM, bodies={"payload": {"attach": "link.end", "mass": 0.0}})
+    with pytest.raises(model.SceneError, match="payload.mass must be > 0"):
+        model.scene_from_dict(raw)
+    m = from_dict(PENDULUM, **{"payload.mass": 0.7})
+    from model.parameters import model_parameters
+    values = {p.name: p.value for p in model_parameters(m)}
+    assert values["payload.mass"] == 0.7 and values["payload.inertia"] == 2e-3
