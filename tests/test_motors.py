@@ -73,3 +73,41 @@ def test_motor_on_a_clamped_end_is_refused():
                                "child": "beam2.start", "rotor_inertia": 1e-3}
     with pytest.raises(model.SceneError, match=r"\[joints.joint2\] a motor joint at beam end"):
         model.scene_from_dict(raw)
+
+
+def hub_beam_frequencies(EI, rho_a, L, hub, count=3):
+    """A beam clamped to a free hub of inertia J, free at its tip: the roots of the
+    determinant of w = A cosh + B sinh + C cos + D sin under w(0) = 0,
+    EI w''(0) = -J omega^2 w'(0), w''(L) = w'''(L) = 0 (the rigid mode omega = 0 aside)."""
+    from scipy.optimize import brentq
+
+    def det(beta):
+        w2 = beta ** 4 * EI / rho_a
+        ch, sh, c, s = (f(beta * L) for f in (np.cosh, np.sinh, np.cos, np.sin))
+        rows = [[1.0, 0.0, 1.0, 0.0],
+                [EI * beta ** 2 + 0.0, hub * w2 * beta, -EI * beta ** 2, hub * w2 * beta],
+                [ch, sh, -c, -s],
+                [sh, ch, s, -c]]
+        return np.linalg.det(np.array(rows))
+
+    grid = np.linspace(0.2 / L, 15.0 / L, 3000)
+    d = [det(b) for b in grid]
+    roots = [brentq(det, a, b) for a, b, da, db in zip(grid[:-1], grid[1:], d[:-1], d[1:])
+             if np.sign(da) != np.sign(db)]
+    return np.array(roots[:count]) ** 2 * np.sqrt(EI / rho_a)
+
+
+def test_hub_beam_frequencies_match_the_frequency_equation():
+    """The rotor as the hub: inertia 0.025 kg m^2 geared 2:1 is a hub of 0.1 kg m^2."""
+    from test_bodies import linear_frequencies
+    raw = {"name": "hub_beam", "gravity": 0.0,
+           "beams": {"link": {"length": 1.0, "mass": 1.0, "EI": 50.0, "EA": 1e5,
+                              "elements": 16}},
+           "joints": {"hub": {"type": "torque", "at": [0.0, 0.0], "child": "link.start",
+                              "angle0": 0.0, "rotor_inertia": 0.025, "gear_ratio": 2.0}}}
+    reference = hub_beam_frequencies(50.0, 1.0, 1.0, 0.1)
+    omega = linear_frequencies(from_dict(raw))[:3]
+    # measured 2.8e-7, 1.4e-5, 1.9e-4 relative (49.242, 162.50, 438.67 rad/s)
+    np.testing.assert_allclose(omega, reference, rtol=1e-3)
+    # between the pinned-free (hub 0) and clamped-free (hub infinite) first frequencies
+    assert 1.8751 ** 2 < reference[0] / np.sqrt(50.0) < 3.9266 ** 2
