@@ -5,13 +5,18 @@ compiled entry points), at 8 and 32 elements per beam, for the paper's
 discretisation (three-point slopes, consistent mass, chord axial measure) and the
 default one (five-point slopes, Hermite mass, stretch); and one
 ``kernels.evaluate`` called from Python. Times are the CPU time of the working
-thread (the wall time is noted beside it).
+thread (the wall time is noted beside it). Then the cost of the manipulator parts:
+a body (its rank-two mass term) and a rotor (rank one) on two_link_torque at 8
+elements per beam, from the difference to the same scene without them.
 """
+import copy
 import time
+import tomllib
 
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import model
 from _models import DISCRETISATIONS, limit, load
+from _setup import ROOT
 from _timing import best_cpu_of
 from model.compiled import entry_point
 from model.integrators.rk4 import rk4_loop
@@ -19,6 +24,7 @@ from model.integrators.verlet import verlet_loop
 from model.kernels import evaluate
 
 TARGET_US = {8: 1.5, 32: 2.7}  # us per evaluation at 8 and 32 elements per beam
+BODY_TARGET_US = 0.3  # us per body per evaluation at 8 elements per beam
 
 
 def loop_cost(m, loop_fn, dt, target_seconds=0.05, repeats=7):
@@ -58,9 +64,42 @@ def python_evaluate_cost(m, repeats=7, n=20000):
     return cpu / n
 
 
+def parts_models():
+    """two_link_torque at 8 elements per beam: bare, with a payload on beam2's end, and
+    with rotors on both joints."""
+    raw = tomllib.loads((ROOT / "scenes" / "two_link_torque.toml").read_text())
+    for beam in raw["beams"].values():
+        beam["elements"] = 8
+    body = copy.deepcopy(raw)
+    body["bodies"] = {"payload": {"attach": "beam2.end", "mass": 1.0, "inertia": 1e-3,
+                                  "offset": [0.05, 0.0]}}
+    rotors = copy.deepcopy(raw)
+    for joint in rotors["joints"].values():
+        joint.update(rotor_inertia=1e-4, gear_ratio=50.0)
+    return {name: model.assemble(model.scene_from_dict(r))
+            for name, r in (("bare", raw), ("body", body), ("rotors", rotors))}
+
+
+def parts_cost(table, repeats):
+    models = parts_models()
+    dt = 0.5 * limit(models["bare"])
+    # interleaved rounds, the best of each: the differences are a fraction of the whole
+    us = {name: float("inf") for name in models}
+    for _ in range(5):
+        for name, m in models.items():
+            us[name] = min(us[name], loop_cost(m, rk4_loop, dt, repeats=repeats)[0] / 4 * 1e6)
+    per_body = us["body"] - us["bare"]
+    table.add("eval", "RK4 loop, two_link_torque 8 el/beam, bare", us["bare"], "us/eval")
+    table.add("eval", "a body (payload with offset and inertia)", per_body, "us/body/eval",
+              f"target <= {BODY_TARGET_US} ({'met' if per_body <= BODY_TARGET_US else 'MISSED'})")
+    table.add("eval", "a motor rotor (two rotors / 2)", (us["rotors"] - us["bare"]) / 2,
+              "us/rotor/eval")
+
+
 def run(table, args, workdir):
     quick = args.quick
     repeats = 3 if quick else 15
+    parts_cost(table, repeats)
     out = {}
     for el in (8, 32):
         for disc in DISCRETISATIONS:
