@@ -30,6 +30,7 @@ def test_tip_force_gives_the_cantilever_deflection():
     assert np.max(np.abs(p.force(q))) < 1e-9
     p.sim.set_initial_state(q=q)
     b = m.scene.beams["beam1"]
+    # measured 1.2e-7, 9e-8 and 7e-8 relative
     assert p.sim.output("beam1.tip.y") == pytest.approx(force * b.length ** 3 / (3 * b.EI),
                                                         rel=1e-5)
     assert p.sim.output("beam1.flex.slope") == pytest.approx(force * b.length ** 2 / (2 * b.EI),
@@ -48,6 +49,7 @@ def test_point_force_power_balance():
     o = sim.output_index
     E, W = rows[:, o["energy.total"]], rows[:, o["energy.input_work"]]
     assert np.max(np.abs(W)) > 5.0  # J: the force does real work
+    # measured 1.6e-7 J of 19.8 J
     assert np.max(np.abs(E - E[0] - W)) < 1e-6 * np.max(np.abs(W))
 
 
