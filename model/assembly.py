@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 import scipy.sparse
+import scipy.sparse.linalg
 
 from .kernels import CHORD, CLAMP, FREE, MOTION, SPRING, STRETCH, TORQUE
 from .layout import python_slices
@@ -87,6 +88,11 @@ class Arrays(NamedTuple):
     b_off: np.ndarray
     iv_c: np.ndarray        # the inertia of the low-rank mass terms (rotors, bodies): the
     iv_cinv: np.ndarray     # block-diagonal C of M + V C V^T, and its inverse
+    iv_sup: np.ndarray      # the nodes the vectors V can be non-zero on ...
+    iv_minv: np.ndarray     # ... and the rows of M_ff^-1 (node matrix) there (0: prescribed)
+    iv_ptr: np.ndarray      # per vector: its nodes iv_node[iv_ptr[r]:iv_ptr[r + 1]] and
+    iv_node: np.ndarray     # their rows in iv_sup
+    iv_row: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
@@ -118,10 +124,10 @@ class Work(NamedTuple):
     hub_moment: np.ndarray
     jtorque: np.ndarray
     stages: np.ndarray      # integrator scratch: rows laid out like the state
-    iv: np.ndarray          # the vectors V of the low-rank mass terms over all nodes ...
-    iv_z: np.ndarray        # ... and M_ff^-1 V
+    iv: np.ndarray          # the vectors V of the low-rank mass terms over all nodes
     iv_S: np.ndarray        # the small Woodbury system and its right-hand side
     iv_x: np.ndarray
+    iv_w: np.ndarray        # V times its solution, on the support nodes
     r_rate: np.ndarray      # per rotor: absolute rate, and the part of its angular
     r_conv: np.ndarray      # acceleration that does not come from the free accelerations
     b_rate: np.ndarray      # per body: the same for its angle ...
@@ -152,7 +158,7 @@ class Model:
         l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
                              **self._joint_arrays(joints, j_channel),
-                             **self._motor_arrays(joints),
+                             **self._motor_arrays(joints, stencils),
                              **self._load_arrays(l_channel))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
@@ -284,7 +290,7 @@ class Model:
                          for k, j in enumerate(joints)]),
             j_radius=_f64([j.hub_radius for j in joints]), j_channel=j_channel)
 
-    def _motor_arrays(self, joints):
+    def _motor_arrays(self, joints, stencils):
         """Joint friction, and the rotors of motor joints that have rotor inertia."""
         rotors = [k for k, j in enumerate(joints) if j.type in ("torque", "spring")
                   and j.rotor_inertia > 0]
@@ -293,7 +299,46 @@ class Model:
             j_fc=_f64([j.friction_coulomb for j in joints]),
             j_fr=_f64([j.friction_rate for j in joints]),
             r_joint=_i64(rotors), r_J=_f64([joints[k].rotor_inertia for k in rotors]),
-            r_n=_f64([joints[k].gear_ratio for k in rotors]), **self._body_arrays(rotors))
+            r_n=_f64([joints[k].gear_ratio for k in rotors]),
+            **self._body_arrays(rotors), **self._support(joints, rotors, stencils))
+
+    def _support(self, joints, rotors, stencils):
+        """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
+        touches its end's stencil and the chord's ends; a body's first vector only its
+        node), their union, and M_ff^-1 on the union: with these the Woodbury correction
+        needs no solve per evaluation and works on a few nodes."""
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+
+        def tangent(end):
+            nodes = self.topology.beam_nodes[beam_index[end.beam]]
+            idx = stencils[beam_index[end.beam]][0][0 if end.end == "start" else -1]
+            return {int(i) for i in nodes[idx]} | {int(nodes[0]), int(nodes[-1])}
+
+        vectors = []
+        for j in (joints[k] for k in rotors):
+            vectors.append(tangent(j.child) | (tangent(j.parent) if j.parent else set()))
+        for body, node in zip(self.scene.bodies.values(), self._body_nodes()):
+            vectors += [{node}, tangent(body.attach)]
+        sup = np.array(sorted(set().union(*vectors)), dtype=np.int64)
+        row = {int(i): r for r, i in enumerate(sup)}
+        nf = self.topology.n_free
+        minv = np.zeros((sup.shape[0], nf))
+        free = sup < nf
+        if np.any(free):
+            rhs = np.zeros((nf, int(free.sum())))
+            rhs[sup[free], np.arange(rhs.shape[1])] = 1.0
+            solved = scipy.sparse.linalg.splu(self.mass_matrix[:nf][:, :nf].tocsc()).solve(rhs)
+            minv[free] = solved.T
+        nodes = [sorted(v) for v in vectors]
+        return dict(iv_sup=sup, iv_minv=minv,
+                    iv_ptr=_i64(np.cumsum([0] + [len(v) for v in nodes])),
+                    iv_node=_i64([i for v in nodes for i in v]),
+                    iv_row=_i64([row[i] for v in nodes for i in v]))
+
+    def _body_nodes(self):
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        return [int(self.topology.beam_nodes[beam_index[b.attach.beam]]
+                    [0 if b.attach.end == "start" else -1]) for b in self.scene.bodies.values()]
 
     def _body_arrays(self, rotors):
         """Bodies, and the low-rank mass terms: one vector per rotor (its angle's gradient,
@@ -308,8 +353,7 @@ class Model:
         C = scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
         ends = [b.attach for b in bodies]
         return dict(
-            b_node=_i64([self.topology.beam_nodes[beam_index[e.beam]][0 if e.end == "start"
-                                                                       else -1] for e in ends]),
+            b_node=_i64(self._body_nodes()),
             b_beam=_i64([beam_index[e.beam] for e in ends]),
             b_end=_i64([0 if e.end == "start" else 1 for e in ends]),
             b_m=_f64([b.mass for b in bodies]), b_I=_f64([b.inertia for b in bodies]),
@@ -376,7 +420,8 @@ class Model:
         nv, nn = A.iv_c.shape[0], A.n_nodes
         nr, nb = A.r_joint.shape[0], A.b_node.shape[0]
         z = np.zeros
-        return dict(iv=z((nv, nn, 2)), iv_z=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
+        return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
+                    iv_w=z((A.iv_sup.shape[0], 2)),
                     r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
                     b_acc=z((nb, 2)))
 

@@ -265,26 +265,45 @@ def rotor_loads(A, W):
     """Rotors of motor joints, before the solve. A rotor turns at beta' with
     beta = (1 - n) alpha_parent + n alpha_child, so its kinetic energy 1/2 J beta'^2 adds
     J g g^T to the mass matrix (g = d beta / dq) and the force -J g (beta'' at zero free
-    accelerations). Stores each rotor's g, rate and that part of beta''."""
+    accelerations). Stores each rotor's g, rate and that part of beta''. (The vectors
+    are non-zero only on the support nodes A.iv_sup.)"""
     for r in range(A.r_joint.shape[0]):
         j = A.r_joint[r]
         n = A.r_n[r]
         g = W.iv[r]
-        g[:, :] = 0.0
+        clear_support(A, r, g)
         conv = add_tangent_gradient(A, W, A.j_cb[j], A.j_ce[j], n, g)
         if A.j_pb[j] >= 0:
             conv += add_tangent_gradient(A, W, A.j_pb[j], A.j_pe[j], 1.0 - n, g)
-        rate = 0.0
-        for i in range(A.n_nodes):
-            rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
-        for i in range(A.n_free, A.n_nodes):  # nodes a hub moves
-            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        rate, conv = rate_and_convective(A, W, r, g, conv)
         W.r_rate[r] = rate
         W.r_conv[r] = conv
         J = A.r_J[r]
-        for i in range(A.n_nodes):
+        for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+            i = A.iv_node[m]
             W.force[i, 0] -= J * conv * g[i, 0]
             W.force[i, 1] -= J * conv * g[i, 1]
+
+
+@jit_inner
+def clear_support(A, r, g):
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        g[i, 0] = 0.0
+        g[i, 1] = 0.0
+
+
+@jit_inner
+def rate_and_convective(A, W, r, g, conv):
+    """The rate g . v of vector r and its convective second rate with the hubs'
+    accelerations."""
+    rate = 0.0
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
+        if i >= A.n_free:  # a node a hub moves
+            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+    return rate, conv
 
 
 @jit_inner
@@ -299,15 +318,10 @@ def body_loads(A, W):
     nr = A.r_joint.shape[0]
     for k in range(A.b_node.shape[0]):
         P, b, end = A.b_node[k], A.b_beam[k], A.b_end[k]
-        u, g = W.iv[nr + 2 * k], W.iv[nr + 2 * k + 1]
-        u[:, :] = 0.0
-        g[:, :] = 0.0
-        conv = add_tangent_gradient(A, W, b, end, 1.0, g)
-        rate = 0.0
-        for i in range(A.n_nodes):
-            rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
-        for i in range(A.n_free, A.n_nodes):
-            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+        vg = nr + 2 * k + 1
+        u, g = W.iv[vg - 1], W.iv[vg]
+        clear_support(A, vg, g)
+        rate, conv = rate_and_convective(A, W, vg, g, add_tangent_gradient(A, W, b, end, 1.0, g))
         alpha = end_direction(A, W, b, end, 0.0)[0]
         ca, sa = math.cos(alpha), math.sin(alpha)
         oa, on = A.b_off[k, 0], A.b_off[k, 1]
@@ -323,40 +337,54 @@ def body_loads(A, W):
         W.force[P, 0] -= m * (ex * conv - rate * rate * rx)
         W.force[P, 1] -= m * (ey * conv - rate * rate * ry)
         w = (m * (oa * oa + on * on) + A.b_I[k]) * conv + m * A.gravity * ey
-        for i in range(A.n_nodes):
+        for mm in range(A.iv_ptr[vg], A.iv_ptr[vg + 1]):
+            i = A.iv_node[mm]
             W.force[i, 0] -= w * g[i, 0]
             W.force[i, 1] -= w * g[i, 1]
 
 
 @jit_inner
+def free_dot(A, W, r, g, a):
+    """Vector r (g) times a over the free nodes."""
+    d = 0.0
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        if i < A.n_free:
+            d += g[i, 0] * a[i, 0] + g[i, 1] * a[i, 1]
+    return d
+
+
+@jit_inner
 def inertia_correction(A, W):
     """After the solve with the constant mass M: the accelerations with M + V C V^T
-    (Woodbury: a = a0 - Z (C^-1 + V^T Z)^-1 V^T a0, Z = M^-1 V), then the low-rank
-    terms' inertial force on the nodes a hub moves (their share of the hub's reaction)
-    and the bodies' accelerations."""
+    (Woodbury: a = a0 - M^-1 V (C^-1 + V^T M^-1 V)^-1 V^T a0). V lives on the support
+    nodes, where M_ff^-1 is stored, so no solve is needed. Then the low-rank terms'
+    inertial force on the nodes a hub moves (their share of the hub's reaction) and the
+    bodies' accelerations."""
     nv = A.iv_c.shape[0]
     if nv == 0:
         return
     nf = A.n_free
-    for r in range(nv):
-        z, g = W.iv_z[r], W.iv[r]
-        for i in range(nf):
-            z[i, 0] = g[i, 0]
-            z[i, 1] = g[i, 1]
-        solve_mass(A.chol, z, nf)
-    S, x = W.iv_S, W.iv_x
+    ns = A.iv_sup.shape[0]
+    sup, minv = A.iv_sup, A.iv_minv
+    S, x, w = W.iv_S, W.iv_x, W.iv_w
     for r in range(nv):
         g = W.iv[r]
-        y = 0.0
-        for i in range(nf):
-            y += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
-        x[r] = y
-        for c in range(nv):
-            z = W.iv_z[c]
+        x[r] = free_dot(A, W, r, g, W.a)
+        for c in range(r, nv):
+            h = W.iv[c]
             d = 0.0
-            for i in range(nf):
-                d += g[i, 0] * z[i, 0] + g[i, 1] * z[i, 1]
+            for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+                i = A.iv_node[m]
+                if i >= nf:
+                    continue
+                row = A.iv_row[m]
+                for mc in range(A.iv_ptr[c], A.iv_ptr[c + 1]):
+                    jn = A.iv_node[mc]
+                    if jn < nf:
+                        d += minv[row, jn] * (g[i, 0] * h[jn, 0] + g[i, 1] * h[jn, 1])
             S[r, c] = A.iv_cinv[r, c] + d
+            S[c, r] = A.iv_cinv[c, r] + d
     # the small symmetric (indefinite with bodies) system: Gaussian elimination with
     # partial pivoting
     for c in range(nv):
@@ -377,26 +405,34 @@ def inertia_correction(A, W):
         for s in range(c + 1, nv):
             x[c] -= S[c, s] * x[s]
         x[c] /= S[c, c]
+    # a -= M^-1 (V x): V x on the support, then one pass over the free nodes
+    w[:, :] = 0.0
     for r in range(nv):
-        z = W.iv_z[r]
+        for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+            i, row = A.iv_node[m], A.iv_row[m]
+            w[row, 0] += W.iv[r, i, 0] * x[r]
+            w[row, 1] += W.iv[r, i, 1] * x[r]
+    for s in range(ns):
+        if sup[s] >= nf:
+            continue
+        wx, wy = w[s, 0], w[s, 1]
         for i in range(nf):
-            W.a[i, 0] -= z[i, 0] * x[r]
-            W.a[i, 1] -= z[i, 1] * x[r]
+            W.a[i, 0] -= minv[s, i] * wx
+            W.a[i, 1] -= minv[s, i] * wy
     # V^T a over the free nodes (x is free again), then the reactions C (V^T a_f)
     for r in range(nv):
-        g = W.iv[r]
-        d = 0.0
-        for i in range(nf):
-            d += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
-        x[r] = d
-    for r in range(nv):
-        w = 0.0
-        for c in range(nv):
-            w += A.iv_c[r, c] * x[c]
-        g = W.iv[r]
-        for i in range(nf, A.n_nodes):
-            W.force[i, 0] -= w * g[i, 0]
-            W.force[i, 1] -= w * g[i, 1]
+        x[r] = free_dot(A, W, r, W.iv[r], W.a)
+    if A.n_nodes > nf:
+        for r in range(nv):
+            c_x = 0.0
+            for c in range(nv):
+                c_x += A.iv_c[r, c] * x[c]
+            g = W.iv[r]
+            for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+                i = A.iv_node[m]
+                if i >= nf:
+                    W.force[i, 0] -= c_x * g[i, 0]
+                    W.force[i, 1] -= c_x * g[i, 1]
     nr = A.r_joint.shape[0]
     for k in range(A.b_node.shape[0]):
         # x_c'' = a_P + alpha'' e - alpha'^2 r
