@@ -93,6 +93,9 @@ class Arrays(NamedTuple):
     iv_ptr: np.ndarray      # per vector: its nodes iv_node[iv_ptr[r]:iv_ptr[r + 1]] and
     iv_node: np.ndarray     # their rows in iv_sup
     iv_row: np.ndarray
+    g_beam: np.ndarray      # per strain gauge: its beam, the beam-array index of the first
+    g_k: np.ndarray         # node of its element, and its place in the element (0 to 1)
+    g_xi: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
@@ -159,7 +162,8 @@ class Model:
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
                              **self._joint_arrays(joints, j_channel),
                              **self._motor_arrays(joints, stencils),
-                             **self._load_arrays(l_channel))
+                             **self._load_arrays(l_channel),
+                             **self._gauge_arrays(beams, spacing))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
 
@@ -217,6 +221,17 @@ class Model:
                     f"{load.name} on {load.at}, held over each step"))
                 self.n_channels += 1
         return l_channel
+
+    def _gauge_arrays(self, beams, spacing):
+        offsets = np.cumsum([0] + [b.elements + 1 for b in beams])
+        g_beam, g_k, g_xi = [], [], []
+        for b, (beam, e) in enumerate(zip(beams, spacing)):
+            for position in beam.gauges:
+                element = min(int(position / e), beam.elements - 1)
+                g_beam.append(b)
+                g_k.append(offsets[b] + element)
+                g_xi.append(position / e - element)
+        return dict(g_beam=_i64(g_beam), g_k=_i64(g_k), g_xi=_f64(g_xi))
 
     def _load_arrays(self, l_channel):
         beam_index = {n: i for i, n in enumerate(self.beam_names)}

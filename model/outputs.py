@@ -7,7 +7,8 @@ Names are the project's public contract (CLI columns, FMU variables, sweeps):
 (free, torque, spring joints), ``<joint>.torque`` (spring, motion, clamp joints:
 the torque the spring, the hub or the clamp applies to the child beam);
 ``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
-``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``energy.kinetic``,
+``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
+``.moment`` (beams with gauges only); ``energy.kinetic``,
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
@@ -20,13 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compiled import jit
+from .compiled import jit, jit_inner
 from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
                       kinetic_energy)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
- E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY) = range(19)
+ E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY, G_CURV,
+ G_MOMENT) = range(21)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
@@ -90,10 +92,27 @@ def output_table(model):
             f"{name}", B_AX, k)
         add(f"{name}.acceleration.y", "m/s2", f"Y acceleration of the centre of mass of body "
             f"{name}", B_AY, k)
+    gauge = 0
+    for name, beam in model.scene.beams.items():
+        for k, position in enumerate(beam.gauges, start=1):
+            add(f"{name}.gauge{k}.curvature", "1/m", f"bending curvature of {name} at "
+                f"{position:g} m from its start (counter-clockwise positive)", G_CURV, gauge)
+            add(f"{name}.gauge{k}.moment", "N.m", f"bending moment of {name} at {position:g} m "
+                f"from its start (EI x curvature)", G_MOMENT, gauge)
+            gauge += 1
     # the energies come last (the CSV columns' order; Simulation finds them by name)
     for name, description, kind in ENERGY_OUTPUTS:
         add(name, "J", description, kind)
     return quantities, np.array(table, dtype=np.int64).reshape(-1, 2)
+
+
+@jit_inner
+def gauge_curvature(A, W, g):
+    """w'' of the Hermite cubic on (Y, theta) of the gauge's element, in the chord frame
+    (a rigid rotation of the frame adds a linear function: no curvature)."""
+    k, xi, e = A.g_k[g], A.g_xi[g], A.beam_e[A.g_beam[g]]
+    return ((-6.0 + 12.0 * xi) * W.Y[k] + (-4.0 + 6.0 * xi) * W.th[k] * e
+            + (6.0 - 12.0 * xi) * W.Y[k + 1] + (-2.0 + 6.0 * xi) * W.th[k + 1] * e) / (e * e)
 
 
 @jit
@@ -137,6 +156,10 @@ def compute_outputs(A, W, y, tau, u, table, out):
             out[r] = y[input_work(nf)]
         elif kind == E_DISS:
             out[r] = y[dissipated(nf)]
+        elif kind == G_CURV:
+            out[r] = gauge_curvature(A, W, i)
+        elif kind == G_MOMENT:
+            out[r] = A.beam_EI[A.g_beam[i]] * gauge_curvature(A, W, i)
         elif kind == B_ANGLE:
             out[r] = end_direction(A, W, A.b_beam[i], A.b_end[i], 0.0)[0]
         elif kind == B_X or kind == B_Y:

@@ -23,8 +23,8 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, BODY, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD, POINT,
-                     REAL,
+from .schema import (BEAM, BEAM_END, BODY, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
+                     MAX_GAUGES, POINT, POSITIONS, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
 __all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Body", "Solver",
@@ -55,6 +55,7 @@ class Beam:
     # Only for the first beam of a network that has no ground joint.
     position0: tuple | None = BEAM.default("position0")
     angle0: float | None = BEAM.default("angle0")
+    gauges: tuple = BEAM.default("gauges")  # strain gauge positions from the start [m]
 
 
 @dataclass
@@ -282,6 +283,8 @@ class _Reader:
             return self.integer(entry, key, value, qualified)
         if key.type == POINT:
             return self.point(entry, key, value, qualified)
+        if key.type == POSITIONS:
+            return self.positions(entry, key, value, qualified)
         if key.choices:
             return self.choice(entry, key, value)
         if key.type == STRING and not isinstance(value, str):
@@ -341,6 +344,14 @@ class _Reader:
         why = f" ({bound.why})" if bound.why else ""
         self.fail(entry, f"{problem} {qualified} must be {op} {_number(bound.value)}{why}.",
                   key.fix or fix)
+
+    def positions(self, entry, key, value, qualified):
+        if not isinstance(value, list) or len(value) > MAX_GAUGES:
+            self.fail(entry, f"{key.name} = {show(value)} must be a list of at most "
+                             f"{MAX_GAUGES} distances in metres.",
+                      f"e.g. {key.name} = {key.example}.")
+        return tuple(self.real(entry, key, f"{key.name}[{i}]", v, f"{qualified}[{i}]")
+                     for i, v in enumerate(value))
 
     def point(self, entry, key, value, qualified):
         if not isinstance(value, list) or len(value) != 2:
@@ -415,7 +426,13 @@ class _Reader:
 
     def beam(self, name, t) -> Beam:
         shown = printable(name)
-        return Beam(name, **self.section(f"beams.{shown}", t, BEAM, f"{shown}.", "beam"))
+        beam = Beam(name, **self.section(f"beams.{shown}", t, BEAM, f"{shown}.", "beam"))
+        beyond = [s for s in beam.gauges if s > beam.length]
+        if beyond:
+            self.fail(f"beams.{shown}", f"gauge at {beyond[0]:g} m is beyond the beam's length "
+                                        f"{beam.length:g} m.",
+                      "give gauge positions from 0 to the length, measured from the start.")
+        return beam
 
     def beam_end(self, entry, key, value, beams, default_end):
         if not isinstance(value, str):

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 # Types of a key's value.
 REAL, INTEGER, STRING = "Real", "Integer", "String"  # also the FMU variable types
 POINT = "Point"          # [x, y] in metres
+POSITIONS = "Positions"  # [s1, s2, ...]: places along a beam, in metres from its start
 BEAM_END = "BeamEnd"     # "<beam>.start" or "<beam>.end"
 TABLE = "Table"          # a sub-table ([solver]) or tables of named entries ([beams.<name>])
 
@@ -41,6 +42,8 @@ MAX_ELEMENTS = 4096
 # element formulas multiply up to three of them (EI / l^3, m l^2), which then
 # stays inside float64 (1.8e308).
 LARGEST = 1e100
+# Strain gauges per beam: each adds two outputs.
+MAX_GAUGES = 64
 # The largest value an FMI 2.0 Integer carries (a 32-bit int).
 FMI_INTEGER_MAX = 2**31 - 1
 # A scene file is a few kilobytes; parsing this much takes well under a second.
@@ -201,6 +204,9 @@ BEAM = Section("beams.<beam>", "a flexible beam", (
         minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH),
     *_angle("angle0", "direction of {0} at t = 0, for the first beam of a network without "
             "joints to the ground"),
+    Key("gauges", POSITIONS, "strain gauges on {0}, at these distances from its start (at "
+        f"most {MAX_GAUGES}): outputs <beam>.gauge1.curvature, .moment, ...", "m", (),
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, example="[0.1, 0.5]"),
 ))
 
 # A motor at a torque or spring joint: a rotor on the parent geared to the joint, and

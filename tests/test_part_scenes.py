@@ -16,6 +16,7 @@ def test_single_link_variables_and_balance():
     assert [n for n in names if n.startswith("payload.")] == [
         "payload.x", "payload.y", "payload.angle", "payload.acceleration.x",
         "payload.acceleration.y"]
+    assert "link.gauge1.moment" in names and "link.gauge2.curvature" in names
     params = [p.name for p in model_parameters(m)]
     assert params[-7:] == ["hub.rotor_inertia", "hub.gear_ratio", "hub.friction_viscous",
                            "hub.friction_coulomb", "hub.friction_rate", "payload.mass",
@@ -28,6 +29,22 @@ def test_single_link_variables_and_balance():
     b = m.scene.beams["link"]
     inertia = 5.86e-4 + b.mass * b.length ** 2 / 3 + 0.02 * b.length ** 2
     assert sim.output("hub.angle") == pytest.approx(0.05 / inertia * 0.2 ** 2 / 2, rel=0.05)
+
+
+
+def test_single_link_root_gauge_carries_the_link_torque():
+    """Under a constant hub torque the root moment oscillates about the share of the
+    torque that accelerates the link and payload (the rest turns the hub); the link
+    lags, bending clockwise: a negative moment."""
+    m = load("single_link")
+    signals = model.InputSignals(np.array([0.0, 1.0]), {"hub.torque": [0.05, 0.05]})
+    t, rows, sim = model.simulate(m, 1.0, signals=signals)
+    moment = rows[:, sim.output_index["link.gauge1.moment"]]
+    b = m.scene.beams["link"]
+    link = b.mass * b.length ** 2 / 3 + 0.02 * b.length ** 2
+    # measured mean -0.04952 N m (min -0.093: the vibration the torque step excites)
+    assert np.mean(moment) == pytest.approx(-0.05 * link / (link + 5.86e-4), rel=0.01)
+    assert np.min(moment) < 1.5 * np.mean(moment)
 
 
 def test_two_link_payload_runs_with_friction_and_gearing():
