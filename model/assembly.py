@@ -13,6 +13,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
 from .kernels import CHORD, CLAMP, EXACT, FREE, MOTION, SPRING, STENCIL, STRETCH, TORQUE
 from .layout import python_slices
@@ -72,6 +75,30 @@ class Arrays(NamedTuple):
     j_rest: np.ndarray
     j_radius: np.ndarray
     j_channel: np.ndarray
+    j_fv: np.ndarray        # per joint: viscous and Coulomb friction, Coulomb smoothing rate
+    j_fc: np.ndarray
+    j_fr: np.ndarray
+    r_joint: np.ndarray     # per rotor (a motor joint with rotor inertia): its joint ...
+    r_J: np.ndarray         # ... its inertia and gear ratio
+    r_n: np.ndarray
+    b_node: np.ndarray      # per body: its node, the beam end it turns with ...
+    b_beam: np.ndarray
+    b_end: np.ndarray
+    b_m: np.ndarray         # ... its mass, inertia and offset (along, normal)
+    b_I: np.ndarray
+    b_off: np.ndarray
+    iv_c: np.ndarray        # the inertia of the low-rank mass terms (rotors, bodies): the
+    iv_cinv: np.ndarray     # block-diagonal C of M + V C V^T, and its inverse
+    iv_sup: np.ndarray      # the nodes the vectors V can be non-zero on ...
+    iv_minv: np.ndarray     # ... and the rows of M_ff^-1 (node matrix) there (0: prescribed)
+    iv_ptr: np.ndarray      # per vector: its nodes iv_node[iv_ptr[r]:iv_ptr[r + 1]] and
+    iv_node: np.ndarray     # their rows in iv_sup
+    iv_row: np.ndarray
+    g_beam: np.ndarray      # per strain gauge: its beam, the beam-array index of the first
+    g_k: np.ndarray         # node of its element, and its place in the element (0 to 1)
+    g_xi: np.ndarray
+    l_node: np.ndarray      # per point load: the node it acts on
+    l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
 
 
 class Work(NamedTuple):
@@ -101,6 +128,16 @@ class Work(NamedTuple):
     hub_moment: np.ndarray
     jtorque: np.ndarray
     stages: np.ndarray      # integrator scratch: rows laid out like the state
+    iv: np.ndarray          # the vectors V of the low-rank mass terms over all nodes
+    iv_S: np.ndarray        # the small Woodbury system and its right-hand side
+    iv_x: np.ndarray
+    iv_w: np.ndarray        # V times its solution, on the support nodes
+    r_rate: np.ndarray      # per rotor: absolute rate, and the part of its angular
+    r_conv: np.ndarray      # acceleration that does not come from the free accelerations
+    b_rate: np.ndarray      # per body: the same for its angle ...
+    b_conv: np.ndarray
+    b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
+    b_acc: np.ndarray
 
 
 class Model:
@@ -122,9 +159,14 @@ class Model:
             self.topology.n_nodes, scene.mass_matrix,
             [slope_stencil(b.elements + 1, e, mass_slopes(scene.bending))
              for b, e in zip(beams, spacing)], spacing)
+        self.mass_matrix = self.mass_matrix + self._body_masses(beams)
         j_channel = self._declare_inputs(joints)
+        l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
-                             **self._joint_arrays(joints, j_channel))
+                             **self._joint_arrays(joints, j_channel),
+                             **self._motor_arrays(joints, stencils),
+                             **self._load_arrays(l_channel),
+                             **self._gauge_arrays(beams, spacing))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
 
@@ -157,6 +199,49 @@ class Model:
                 n_channels += 1
         self.n_channels = n_channels
         return j_channel
+
+    def _body_masses(self, beams):
+        """The bodies' masses on their nodes: the constant part of their kinetic energy."""
+        beam_index = {b.name: i for i, b in enumerate(beams)}
+        diagonal = np.zeros(self.topology.n_nodes)
+        for body in self.scene.bodies.values():
+            nodes = self.topology.beam_nodes[beam_index[body.attach.beam]]
+            diagonal[nodes[0 if body.attach.end == "start" else -1]] += body.mass
+        return scipy.sparse.diags(diagonal).tocsr()
+
+    def _declare_load_inputs(self, loads):
+        """Inputs of the point loads, after the joints' so that a scene's joint inputs keep
+        their order: one channel per force component; returns each load's X channel."""
+        l_channel = []
+        for load in loads:
+            l_channel.append(self.n_channels)
+            for axis in ("x", "y"):
+                name = f"{load.name}.force.{axis}"
+                self.input_names.append(name)
+                self.channel_of_input.append((self.n_channels, 0))
+                self.input_quantities.append(Quantity(
+                    name, "N", f"{axis.upper()} component (global frame) of the point force "
+                    f"{load.name} on {load.at}, held over each step"))
+                self.n_channels += 1
+        return l_channel
+
+    def _gauge_arrays(self, beams, spacing):
+        offsets = np.cumsum([0] + [b.elements + 1 for b in beams])
+        g_beam, g_k, g_xi = [], [], []
+        for b, (beam, e) in enumerate(zip(beams, spacing)):
+            for position in beam.gauges:
+                element = min(int(position / e), beam.elements - 1)
+                g_beam.append(b)
+                g_k.append(offsets[b] + element)
+                g_xi.append(position / e - element)
+        return dict(g_beam=_i64(g_beam), g_k=_i64(g_k), g_xi=_f64(g_xi))
+
+    def _load_arrays(self, l_channel):
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        nodes = [self.topology.beam_nodes[beam_index[load.at.beam]][0 if load.at.end == "start"
+                                                                     else -1]
+                 for load in self.scene.loads.values()]
+        return dict(l_node=_i64(nodes), l_channel=_i64(l_channel))
 
     def _mass_arrays(self):
         """The node counts, gravity loads and the mass matrix in the forms the kernels
@@ -224,6 +309,76 @@ class Model:
                          for k, j in enumerate(joints)]),
             j_radius=_f64([j.hub_radius for j in joints]), j_channel=j_channel)
 
+    def _motor_arrays(self, joints, stencils):
+        """Joint friction, and the rotors of motor joints that have rotor inertia."""
+        rotors = [k for k, j in enumerate(joints) if j.type in ("torque", "spring")
+                  and j.rotor_inertia > 0]
+        return dict(
+            j_fv=_f64([j.friction_viscous for j in joints]),
+            j_fc=_f64([j.friction_coulomb for j in joints]),
+            j_fr=_f64([j.friction_rate for j in joints]),
+            r_joint=_i64(rotors), r_J=_f64([joints[k].rotor_inertia for k in rotors]),
+            r_n=_f64([joints[k].gear_ratio for k in rotors]),
+            **self._body_arrays(rotors), **self._support(joints, rotors, stencils))
+
+    def _support(self, joints, rotors, stencils):
+        """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
+        touches its end's stencil and the chord's ends; a body's first vector only its
+        node), their union, and M_ff^-1 on the union: with these the Woodbury correction
+        needs no solve per evaluation and works on a few nodes."""
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+
+        def tangent(end):
+            nodes = self.topology.beam_nodes[beam_index[end.beam]]
+            idx = stencils[beam_index[end.beam]][0][0 if end.end == "start" else -1]
+            return {int(i) for i in nodes[idx]} | {int(nodes[0]), int(nodes[-1])}
+
+        vectors = []
+        for j in (joints[k] for k in rotors):
+            vectors.append(tangent(j.child) | (tangent(j.parent) if j.parent else set()))
+        for body, node in zip(self.scene.bodies.values(), self._body_nodes()):
+            vectors += [{node}, tangent(body.attach)]
+        sup = np.array(sorted(set().union(*vectors)), dtype=np.int64)
+        row = {int(i): r for r, i in enumerate(sup)}
+        nf = self.topology.n_free
+        minv = np.zeros((sup.shape[0], nf))
+        free = sup < nf
+        if np.any(free):
+            rhs = np.zeros((nf, int(free.sum())))
+            rhs[sup[free], np.arange(rhs.shape[1])] = 1.0
+            solved = scipy.sparse.linalg.splu(self.mass_matrix[:nf][:, :nf].tocsc()).solve(rhs)
+            minv[free] = solved.T
+        nodes = [sorted(v) for v in vectors]
+        return dict(iv_sup=sup, iv_minv=minv,
+                    iv_ptr=_i64(np.cumsum([0] + [len(v) for v in nodes])),
+                    iv_node=_i64([i for v in nodes for i in v]),
+                    iv_row=_i64([row[i] for v in nodes for i in v]))
+
+    def _body_nodes(self):
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        return [int(self.topology.beam_nodes[beam_index[b.attach.beam]]
+                    [0 if b.attach.end == "start" else -1]) for b in self.scene.bodies.values()]
+
+    def _body_arrays(self, rotors):
+        """Bodies, and the low-rank mass terms: one vector per rotor (its angle's gradient,
+        inertia J), then two per body (see the kernels' body_loads)."""
+        bodies = list(self.scene.bodies.values())
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        blocks = [np.array([[J]]) for J in (self.scene.joints[self.joint_names[k]].rotor_inertia
+                                            for k in rotors)]
+        for b in bodies:
+            m, I, (a, n) = b.mass, b.inertia, b.offset
+            blocks.append(np.array([[0.0, m], [m, m * (a * a + n * n) + I]]))
+        C = scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
+        ends = [b.attach for b in bodies]
+        return dict(
+            b_node=_i64(self._body_nodes()),
+            b_beam=_i64([beam_index[e.beam] for e in ends]),
+            b_end=_i64([0 if e.end == "start" else 1 for e in ends]),
+            b_m=_f64([b.mass for b in bodies]), b_I=_f64([b.inertia for b in bodies]),
+            b_off=_f64([b.offset for b in bodies]).reshape(-1, 2),
+            iv_c=_f64(C), iv_cinv=_f64(np.linalg.inv(C) if blocks else C))
+
     # -- inputs ---------------------------------------------------------------
     def default_inputs(self):
         """Input values at rest: zero torques, motion joints at their angle0."""
@@ -277,7 +432,17 @@ class Model:
                     thd=z(nt), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
                     beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
                     psid=z(nj), psidd=z(nj), hub_moment=z(nj), jtorque=z(nj),
-                    stages=z((stages, self.n_state)))
+                    stages=z((stages, self.n_state)), **self._motor_work())
+
+    def _motor_work(self):
+        A = self.arrays
+        nv, nn = A.iv_c.shape[0], A.n_nodes
+        nr, nb = A.r_joint.shape[0], A.b_node.shape[0]
+        z = np.zeros
+        return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
+                    iv_w=z((A.iv_sup.shape[0], 2)),
+                    r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
+                    b_acc=z((nb, 2)))
 
 
 def assemble(scene: Scene) -> Model:

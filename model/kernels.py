@@ -201,6 +201,259 @@ def joint_torques(A, W, tau, u):
 
 
 @jit_inner
+def point_loads(A, W, tau, u):
+    """Point forces (global frame) on their nodes; returns their power. A force on a node
+    that moves with a hub is carried by the hub (its reaction includes it)."""
+    power = 0.0
+    for m in range(A.l_node.shape[0]):
+        i, ch = A.l_node[m], A.l_channel[m]
+        fx = channel(u, ch, tau)[0]
+        fy = channel(u, ch + 1, tau)[0]
+        W.force[i, 0] += fx
+        W.force[i, 1] += fy
+        power += fx * W.v[i, 0] + fy * W.v[i, 1]
+    return power
+
+
+@jit_inner
+def joint_friction(A, W):
+    """Viscous and smoothed Coulomb friction of motor joints, a torque on the joint angle
+    like the input torque's; returns the power it dissipates."""
+    p_diss = 0.0
+    for j in range(A.j_kind.shape[0]):
+        if A.j_fv[j] == 0.0 and A.j_fc[j] == 0.0:
+            continue
+        rate = joint_angle(A, W, j)[1]
+        torque = -A.j_fv[j] * rate - A.j_fc[j] * math.tanh(rate / A.j_fr[j])
+        p_diss -= torque * rate
+        add_end_moment(A, W, A.j_cb[j], A.j_ce[j], -torque)
+        if A.j_pb[j] >= 0:
+            add_end_moment(A, W, A.j_pb[j], A.j_pe[j], torque)
+    return p_diss
+
+
+@jit_inner
+def add_tangent_gradient(A, W, b, end, w, g):
+    """Add w times the gradient of the tangent angle alpha = phi + theta_end of beam b
+    at an (unclamped) end over all nodes into g; returns w times the convective part of
+    alpha's second rate (alpha'' with all nodal accelerations zero)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    k = o if end == 0 else o + n - 1
+    i0, i1 = bn[o], bn[o + n - 1]
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
+    phid = W.beam_phid[b]
+    # phi'' = -2 phi' (c . d') / l for the chord d = p_n - p_0 without acceleration
+    phidd = -2.0 * phid * (c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])) / l
+    on_phi = 1.0  # d alpha / d phi, the frame's share
+    conv = 0.0
+    for m in range(A.st_idx.shape[1]):
+        cm = A.st_coef[k, m]
+        kk = o + A.st_idx[k, m]
+        i = bn[kk]
+        # dY = s.(dp_i - dp_0) - X dphi; Y'' = -2 phi' Xd + phi'^2 Y - phi'' X
+        g[i, 0] += w * cm * s0
+        g[i, 1] += w * cm * s1
+        g[i0, 0] -= w * cm * s0
+        g[i0, 1] -= w * cm * s1
+        on_phi -= cm * W.X[kk]
+        conv += cm * (-2.0 * phid * W.Xd[kk] + phid * phid * W.Y[kk])
+    # dphi = s.(dp_n - dp_0) / l
+    g[i1, 0] += w * on_phi * s0 / l
+    g[i1, 1] += w * on_phi * s1 / l
+    g[i0, 0] -= w * on_phi * s0 / l
+    g[i0, 1] -= w * on_phi * s1 / l
+    return w * (conv + on_phi * phidd)
+
+
+@jit_inner
+def rotor_loads(A, W):
+    """Rotors of motor joints, before the solve. A rotor turns at beta' with
+    beta = (1 - n) alpha_parent + n alpha_child, so its kinetic energy 1/2 J beta'^2 adds
+    J g g^T to the mass matrix (g = d beta / dq) and the force -J g (beta'' at zero free
+    accelerations). Stores each rotor's g, rate and that part of beta''. (The vectors
+    are non-zero only on the support nodes A.iv_sup.)"""
+    for r in range(A.r_joint.shape[0]):
+        j = A.r_joint[r]
+        n = A.r_n[r]
+        g = W.iv[r]
+        clear_support(A, r, g)
+        conv = add_tangent_gradient(A, W, A.j_cb[j], A.j_ce[j], n, g)
+        if A.j_pb[j] >= 0:
+            conv += add_tangent_gradient(A, W, A.j_pb[j], A.j_pe[j], 1.0 - n, g)
+        rate, conv = rate_and_convective(A, W, r, g, conv)
+        W.r_rate[r] = rate
+        W.r_conv[r] = conv
+        J = A.r_J[r]
+        for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+            i = A.iv_node[m]
+            W.force[i, 0] -= J * conv * g[i, 0]
+            W.force[i, 1] -= J * conv * g[i, 1]
+
+
+@jit_inner
+def clear_support(A, r, g):
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        g[i, 0] = 0.0
+        g[i, 1] = 0.0
+
+
+@jit_inner
+def rate_and_convective(A, W, r, g, conv):
+    """The rate g . v of vector r and its convective second rate with the hubs'
+    accelerations."""
+    rate = 0.0
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        rate += g[i, 0] * W.v[i, 0] + g[i, 1] * W.v[i, 1]
+        if i >= A.n_free:  # a node a hub moves
+            conv += g[i, 0] * W.a[i, 0] + g[i, 1] * W.a[i, 1]
+    return rate, conv
+
+
+@jit_inner
+def body_loads(A, W):
+    """Bodies, before the solve. A body's centre of mass is x_c = x_P + r, r = R(alpha) o,
+    so x_c' = x_P' + alpha' e (e = r turned by 90 deg) with alpha' = g . q'. Its kinetic
+    energy 1/2 m |x_c'|^2 + 1/2 I alpha'^2 is the node mass m (in the constant matrix)
+    plus V C V^T with V = [e on node P, g] and C = [[0, m], [m, m |o|^2 + I]]; its
+    inertial force is -m (e c - alpha'^2 r) on node P and -(m |o|^2 + I) c g, with c the
+    part of alpha'' not from the free accelerations; gravity on the offset adds
+    -m grav e_y g. Stores the vectors, the rate and c."""
+    nr = A.r_joint.shape[0]
+    for k in range(A.b_node.shape[0]):
+        P, b, end = A.b_node[k], A.b_beam[k], A.b_end[k]
+        vg = nr + 2 * k + 1
+        u, g = W.iv[vg - 1], W.iv[vg]
+        clear_support(A, vg, g)
+        rate, conv = rate_and_convective(A, W, vg, g, add_tangent_gradient(A, W, b, end, 1.0, g))
+        alpha = end_direction(A, W, b, end, 0.0)[0]
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        oa, on = A.b_off[k, 0], A.b_off[k, 1]
+        rx, ry = oa * ca - on * sa, oa * sa + on * ca
+        ex, ey = -ry, rx
+        u[P, 0] = ex
+        u[P, 1] = ey
+        W.b_r[k, 0] = rx
+        W.b_r[k, 1] = ry
+        W.b_rate[k] = rate
+        W.b_conv[k] = conv
+        m = A.b_m[k]
+        W.force[P, 0] -= m * (ex * conv - rate * rate * rx)
+        W.force[P, 1] -= m * (ey * conv - rate * rate * ry)
+        w = (m * (oa * oa + on * on) + A.b_I[k]) * conv + m * A.gravity * ey
+        for mm in range(A.iv_ptr[vg], A.iv_ptr[vg + 1]):
+            i = A.iv_node[mm]
+            W.force[i, 0] -= w * g[i, 0]
+            W.force[i, 1] -= w * g[i, 1]
+
+
+@jit_inner
+def free_dot(A, W, r, g, a):
+    """Vector r (g) times a over the free nodes."""
+    d = 0.0
+    for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+        i = A.iv_node[m]
+        if i < A.n_free:
+            d += g[i, 0] * a[i, 0] + g[i, 1] * a[i, 1]
+    return d
+
+
+@jit_inner
+def inertia_correction(A, W):
+    """After the solve with the constant mass M: the accelerations with M + V C V^T
+    (Woodbury: a = a0 - M^-1 V (C^-1 + V^T M^-1 V)^-1 V^T a0). V lives on the support
+    nodes, where M_ff^-1 is stored, so no solve is needed. Then the low-rank terms'
+    inertial force on the nodes a hub moves (their share of the hub's reaction) and the
+    bodies' accelerations."""
+    nv = A.iv_c.shape[0]
+    if nv == 0:
+        return
+    nf = A.n_free
+    ns = A.iv_sup.shape[0]
+    sup, minv = A.iv_sup, A.iv_minv
+    S, x, w = W.iv_S, W.iv_x, W.iv_w
+    for r in range(nv):
+        g = W.iv[r]
+        x[r] = free_dot(A, W, r, g, W.a)
+        for c in range(r, nv):
+            h = W.iv[c]
+            d = 0.0
+            for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+                i = A.iv_node[m]
+                if i >= nf:
+                    continue
+                row = A.iv_row[m]
+                for mc in range(A.iv_ptr[c], A.iv_ptr[c + 1]):
+                    jn = A.iv_node[mc]
+                    if jn < nf:
+                        d += minv[row, jn] * (g[i, 0] * h[jn, 0] + g[i, 1] * h[jn, 1])
+            S[r, c] = A.iv_cinv[r, c] + d
+            S[c, r] = A.iv_cinv[c, r] + d
+    # the small symmetric (indefinite with bodies) system: Gaussian elimination with
+    # partial pivoting
+    for c in range(nv):
+        p = c
+        for r in range(c + 1, nv):
+            if abs(S[r, c]) > abs(S[p, c]):
+                p = r
+        if p != c:
+            for s in range(nv):
+                S[c, s], S[p, s] = S[p, s], S[c, s]
+            x[c], x[p] = x[p], x[c]
+        for r in range(c + 1, nv):
+            f = S[r, c] / S[c, c]
+            for s in range(c, nv):
+                S[r, s] -= f * S[c, s]
+            x[r] -= f * x[c]
+    for c in range(nv - 1, -1, -1):
+        for s in range(c + 1, nv):
+            x[c] -= S[c, s] * x[s]
+        x[c] /= S[c, c]
+    # a -= M^-1 (V x): V x on the support, then one pass over the free nodes
+    w[:, :] = 0.0
+    for r in range(nv):
+        for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+            i, row = A.iv_node[m], A.iv_row[m]
+            w[row, 0] += W.iv[r, i, 0] * x[r]
+            w[row, 1] += W.iv[r, i, 1] * x[r]
+    for s in range(ns):
+        if sup[s] >= nf:
+            continue
+        wx, wy = w[s, 0], w[s, 1]
+        for i in range(nf):
+            W.a[i, 0] -= minv[s, i] * wx
+            W.a[i, 1] -= minv[s, i] * wy
+    # V^T a over the free nodes (x is free again), then the reactions C (V^T a_f)
+    for r in range(nv):
+        x[r] = free_dot(A, W, r, W.iv[r], W.a)
+    if A.n_nodes > nf:
+        for r in range(nv):
+            c_x = 0.0
+            for c in range(nv):
+                c_x += A.iv_c[r, c] * x[c]
+            g = W.iv[r]
+            for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+                i = A.iv_node[m]
+                if i >= nf:
+                    W.force[i, 0] -= c_x * g[i, 0]
+                    W.force[i, 1] -= c_x * g[i, 1]
+    nr = A.r_joint.shape[0]
+    for k in range(A.b_node.shape[0]):
+        # x_c'' = a_P + alpha'' e - alpha'^2 r
+        P = A.b_node[k]
+        alpha_acc = x[nr + 2 * k + 1] + W.b_conv[k]
+        rate = W.b_rate[k]
+        rx, ry = W.b_r[k, 0], W.b_r[k, 1]
+        W.b_acc[k, 0] = W.a[P, 0] - alpha_acc * ry - rate * rate * rx
+        W.b_acc[k, 1] = W.a[P, 1] + alpha_acc * rx - rate * rate * ry
+
+
+@jit_inner
 def beam_forces(A, W, b, want_energy):
     """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
     (elastic energy, dissipated power)."""
@@ -458,6 +711,8 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)
     p_in, p_diss = joint_torques(A, W, tau, u)
+    p_in += point_loads(A, W, tau, u)
+    p_diss += joint_friction(A, W)
     energy = 0.0
     for b in range(nb):
         eb, db = beam_forces(A, W, b, want_energy)
@@ -470,6 +725,8 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     g = A.gravity
     for i in range(A.n_nodes):
         W.force[i, 1] -= A.node_mass[i] * g
+    rotor_loads(A, W)
+    body_loads(A, W)
     # M_ff a_f = f_f - M_fp a_p
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
@@ -479,6 +736,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         W.a[i, 0] = W.force[i, 0]
         W.a[i, 1] = W.force[i, 1]
     solve_mass(A.chol, W.a, nf)
+    inertia_correction(A, W)
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
         W.force[i, 0] += A.cp_coef[m] * W.a[p, 0]
@@ -533,11 +791,20 @@ def update_phi_ref(A, W, q, phi_ref):
 
 @jit_inner
 def kinetic_energy(A, W):
-    """1/2 qd^T M qd over all nodes, prescribed ones included (W.v must be current)."""
+    """1/2 qd^T M qd over all nodes, prescribed ones included, plus the rotors' 1/2 J rate^2
+    (W.v and the rotor rates must be current: an evaluation at this state)."""
     T = 0.0
     for m in range(A.m_val.shape[0]):
         i, j = A.m_row[m], A.m_col[m]
         T += A.m_val[m] * (W.v[i, 0] * W.v[j, 0] + W.v[i, 1] * W.v[j, 1])
+    for r in range(A.r_joint.shape[0]):  # rotor and body rates from the last evaluation
+        T += A.r_J[r] * W.r_rate[r] * W.r_rate[r]
+    for k in range(A.b_node.shape[0]):
+        P, rate, m = A.b_node[k], W.b_rate[k], A.b_m[k]
+        oa, on = A.b_off[k, 0], A.b_off[k, 1]
+        # m |x_P' + rate e|^2 + I rate^2, less m |x_P'|^2 (in M)
+        T += 2.0 * m * rate * (-W.b_r[k, 1] * W.v[P, 0] + W.b_r[k, 0] * W.v[P, 1])
+        T += (m * (oa * oa + on * on) + A.b_I[k]) * rate * rate
     return 0.5 * T
 
 
@@ -546,6 +813,9 @@ def gravity_energy(A, W):
     V = 0.0
     for i in range(A.n_nodes):
         V += A.node_mass[i] * (W.x[i, 1] - A.hanging_y[i])
+    for k in range(A.b_node.shape[0]):
+        # a body's centre of mass hangs at -offset_along below its node (last evaluation)
+        V += A.b_m[k] * (W.b_r[k, 1] + A.b_off[k, 0])
     return A.gravity * V
 
 

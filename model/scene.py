@@ -23,10 +23,12 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, POINT, REAL,
+from .schema import (BEAM, BEAM_END, BODY, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
+                     MAX_GAUGES, POINT, POSITIONS, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
-__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Solver", "Experiment",
+__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Body", "Solver",
+           "Experiment",
            "GROUND_ONLY_TYPES", "load_scene", "scene_from_dict"]
 
 GROUND_ONLY_TYPES = tuple(name for name, t in JOINT_TYPES.items() if t.ground_only)
@@ -53,6 +55,7 @@ class Beam:
     # Only for the first beam of a network that has no ground joint.
     position0: tuple | None = BEAM.default("position0")
     angle0: float | None = BEAM.default("angle0")
+    gauges: tuple = BEAM.default("gauges")  # strain gauge positions from the start [m]
 
 
 @dataclass
@@ -68,6 +71,27 @@ class Joint:
     damping: float = joint_section("spring").default("damping")
     rest_angle: float | None = joint_section("spring").default("rest_angle")  # None: angle0
     hub_radius: float = joint_section("motion").default("hub_radius")
+    rotor_inertia: float = joint_section("torque").default("rotor_inertia")
+    gear_ratio: float = joint_section("torque").default("gear_ratio")
+    friction_viscous: float = joint_section("torque").default("friction_viscous")
+    friction_coulomb: float = joint_section("torque").default("friction_coulomb")
+    friction_rate: float = joint_section("torque").default("friction_rate")
+    motor: bool = False  # the scene gives it a motor key: its motor parameters exist
+
+
+@dataclass
+class Load:
+    name: str
+    at: BeamEnd  # the force <name>.force.x, .y acts on this beam end's node
+
+
+@dataclass
+class Body:
+    name: str
+    attach: BeamEnd
+    mass: float
+    inertia: float = BODY.default("inertia")
+    offset: tuple = BODY.default("offset")  # (along the end's tangent, normal to it)
 
 
 @dataclass
@@ -101,6 +125,8 @@ class Scene:
     experiment: Experiment = field(default_factory=Experiment)
     description: str = SCENE.default("description")
     source: str = "<scene>"
+    loads: dict[str, Load] = field(default_factory=dict)
+    bodies: dict[str, Body] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------
@@ -257,6 +283,8 @@ class _Reader:
             return self.integer(entry, key, value, qualified)
         if key.type == POINT:
             return self.point(entry, key, value, qualified)
+        if key.type == POSITIONS:
+            return self.positions(entry, key, value, qualified)
         if key.choices:
             return self.choice(entry, key, value)
         if key.type == STRING and not isinstance(value, str):
@@ -317,6 +345,14 @@ class _Reader:
         self.fail(entry, f"{problem} {qualified} must be {op} {_number(bound.value)}{why}.",
                   key.fix or fix)
 
+    def positions(self, entry, key, value, qualified):
+        if not isinstance(value, list) or len(value) > MAX_GAUGES:
+            self.fail(entry, f"{key.name} = {show(value)} must be a list of at most "
+                             f"{MAX_GAUGES} distances in metres.",
+                      f"e.g. {key.name} = {key.example}.")
+        return tuple(self.real(entry, key, f"{key.name}[{i}]", v, f"{qualified}[{i}]")
+                     for i, v in enumerate(value))
+
     def point(self, entry, key, value, qualified):
         if not isinstance(value, list) or len(value) != 2:
             self.fail(entry, f"{key.name} = {show(value)} must be a point [x, y] in metres.",
@@ -352,26 +388,51 @@ class _Reader:
             self.fail("joints", f"must be tables [joints.<name>], got {show(joints_raw)}.",
                       "write each joint as a [joints.<name>] table.")
         joints = {n: self.joint(n, t, beams) for n, t in joints_raw.items()}
-        for name_ in list(beams) + list(joints):
+        loads_raw = raw.get("loads", {})
+        if not isinstance(loads_raw, dict):
+            self.fail("loads", f"must be tables [loads.<name>], got {show(loads_raw)}.",
+                      "write each load as a [loads.<name>] table.")
+        loads = {n: self.load(n, t, beams) for n, t in loads_raw.items()}
+        bodies_raw = raw.get("bodies", {})
+        if not isinstance(bodies_raw, dict):
+            self.fail("bodies", f"must be tables [bodies.<name>], got {show(bodies_raw)}.",
+                      "write each body as a [bodies.<name>] table.")
+        bodies = {n: self.body(n, t, beams) for n, t in bodies_raw.items()}
+        for name_ in list(beams) + list(joints) + list(loads) + list(bodies):
             if not (isinstance(name_, str) and name_.isidentifier()):
                 self.fail("", f"name {quoted(name_)} is not an identifier.",
-                          "beam and joint names become FMU variable prefixes: use letters, "
-                          "digits and '_'.")
+                          "beam, joint, load and body names become FMU variable prefixes: use "
+                          "letters, digits and '_'.")
         clash = set(beams) & set(joints)
         if clash:
             self.fail("", f"{sorted(clash)} name both a beam and a joint.", "rename one of them.")
-        self.network(beams, joints)
+        clash = set(loads) & (set(beams) | set(joints))
+        if clash:
+            self.fail("", f"{sorted(clash)} name both a load and a beam or joint.",
+                      "rename one of them.")
+        clash = set(bodies) & (set(beams) | set(joints) | set(loads))
+        if clash:
+            self.fail("", f"{sorted(clash)} name both a body and a beam, joint or load.",
+                      "rename one of them.")
+        self.network(beams, joints, bodies)
         solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
                                        "solver"))
         experiment = self.experiment(raw.get("experiment", {}))
         return Scene(name=name, beams=beams, joints=joints, gravity=values["gravity"],
                      axial=values["axial"], mass_matrix=values["mass_matrix"],
                      bending=values["bending"], solver=solver, experiment=experiment,
-                     description=values["description"], source=self.source)
+                     description=values["description"], source=self.source, loads=loads,
+                     bodies=bodies)
 
     def beam(self, name, t) -> Beam:
         shown = printable(name)
-        return Beam(name, **self.section(f"beams.{shown}", t, BEAM, f"{shown}.", "beam"))
+        beam = Beam(name, **self.section(f"beams.{shown}", t, BEAM, f"{shown}.", "beam"))
+        beyond = [s for s in beam.gauges if s > beam.length]
+        if beyond:
+            self.fail(f"beams.{shown}", f"gauge at {beyond[0]:g} m is beyond the beam's length "
+                                        f"{beam.length:g} m.",
+                      "give gauge positions from 0 to the length, measured from the start.")
+        return beam
 
     def beam_end(self, entry, key, value, beams, default_end):
         if not isinstance(value, str):
@@ -411,9 +472,23 @@ class _Reader:
                     self.fail(entry, f"'{key}' applies only to joints to the ground.",
                               f"remove {key}.")
         del values["type"]
-        return Joint(name, jtype, parent, child, **values)
+        motor = any(k.name in t for k in schema.MOTOR_KEYS)
+        return Joint(name, jtype, parent, child, **values, motor=motor)
 
-    def network(self, beams, joints):
+    def load(self, name, t, beams) -> Load:
+        shown = printable(name)
+        entry = f"loads.{shown}"
+        values = self.section(entry, t, LOAD, f"{shown}.", "load")
+        return Load(name, self.beam_end(entry, "at", values["at"], beams, "end"))
+
+    def body(self, name, t, beams) -> Body:
+        shown = printable(name)
+        entry = f"bodies.{shown}"
+        values = self.section(entry, t, BODY, f"{shown}.", "body")
+        attach = self.beam_end(entry, "attach", values.pop("attach"), beams, "end")
+        return Body(name, attach, **values)
+
+    def network(self, beams, joints, bodies):
         used = {j.child.beam for j in joints.values()} | \
                {j.parent.beam for j in joints.values() if j.parent}
         for name in beams:
@@ -436,6 +511,19 @@ class _Reader:
                               f"beam end '{j.child}' is already clamped by '{clamped[str(j.child)]}'.",
                               "keep one clamp or motion joint per beam end.")
                 clamped[str(j.child)] = j.name
+        for j in joints.values():
+            ends = [str(j.child)] + ([str(j.parent)] if j.parent else [])
+            held = [e for e in ends if e in clamped]
+            if j.motor and held:
+                self.fail(f"joints.{j.name}", f"a motor joint at beam end '{held[0]}', which "
+                          f"'{clamped[held[0]]}' clamps: the rotor would turn with that hub.",
+                          "put the motor on the hub (a motion joint) or on a joint between "
+                          "unclamped beam ends.")
+        for body in bodies.values():
+            if str(body.attach) in clamped:
+                self.fail(f"bodies.{body.name}", f"attached to beam end '{body.attach}', which "
+                          f"'{clamped[str(body.attach)]}' holds (the ground or a hub carries it).",
+                          "attach it to a free beam end.")
 
     def experiment(self, t) -> Experiment:
         values = self.section("experiment", t, EXPERIMENT, "experiment.", "experiment")

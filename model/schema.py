@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 # Types of a key's value.
 REAL, INTEGER, STRING = "Real", "Integer", "String"  # also the FMU variable types
 POINT = "Point"          # [x, y] in metres
+POSITIONS = "Positions"  # [s1, s2, ...]: places along a beam, in metres from its start
 BEAM_END = "BeamEnd"     # "<beam>.start" or "<beam>.end"
 TABLE = "Table"          # a sub-table ([solver]) or tables of named entries ([beams.<name>])
 
@@ -41,6 +42,8 @@ MAX_ELEMENTS = 4096
 # element formulas multiply up to three of them (EI / l^3, m l^2), which then
 # stays inside float64 (1.8e308).
 LARGEST = 1e100
+# Strain gauges per beam: each adds two outputs.
+MAX_GAUGES = 64
 # The largest value an FMI 2.0 Integer carries (a 32-bit int).
 FMI_INTEGER_MAX = 2**31 - 1
 # A scene file is a few kilobytes; parsing this much takes well under a second.
@@ -201,12 +204,38 @@ BEAM = Section("beams.<beam>", "a flexible beam", (
         minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH),
     *_angle("angle0", "direction of {0} at t = 0, for the first beam of a network without "
             "joints to the ground"),
+    Key("gauges", POSITIONS, "strain gauges on {0}, at these distances from its start (at "
+        f"most {MAX_GAUGES}): outputs <beam>.gauge1.curvature, .moment, ...", "m", (),
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, example="[0.1, 0.5]"),
 ))
+
+# A motor at a torque or spring joint: a rotor on the parent geared to the joint, and
+# friction at the joint. A joint that gives any of these keys is a motor joint; its
+# parameters are a later generation, so they follow a scene's older parameters.
+MOTOR_GENERATION = 3
+FRICTION_RATE = 0.01  # rad/s: below this joint rate Coulomb friction fades out (tanh)
+MOTOR_KEYS = (
+    Key("rotor_inertia", REAL, "moment of inertia of the rotor of motor joint {0} (motor side, "
+        "mounted on the parent, turning at the parent's rate + gear_ratio x the joint rate)",
+        "kg.m2", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("gear_ratio", REAL, "gear ratio of motor joint {0}: the motor rate over the joint rate",
+        "", 1.0, minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("friction_viscous", REAL, "viscous friction of motor joint {0} (joint side)",
+        "N.m.s/rad", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH,
+        parameter=MOTOR_GENERATION),
+    Key("friction_coulomb", REAL, "Coulomb friction torque of motor joint {0} (joint side), "
+        "smoothed as friction_coulomb x tanh(rate / friction_rate)", "N.m", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=MOTOR_GENERATION),
+    Key("friction_rate", REAL, "joint rate of motor joint {0} over which the Coulomb friction "
+        "builds up (its smoothing; it acts as a viscous friction_coulomb / friction_rate "
+        "near rest)", "rad/s", FRICTION_RATE, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=MOTOR_GENERATION),
+)
 
 JOINT_TYPES = {t.name: t for t in (
     JointType("free", "revolute joint"),
     JointType("torque", "revolute joint with an input torque <joint>.torque, positive "
-              "counter-clockwise on the child"),
+              "counter-clockwise on the child", keys=MOTOR_KEYS),
     JointType("spring", "revolute joint with a rotational spring and damper", keys=(
         Key("stiffness", REAL, "rotational stiffness of spring joint {0}", "N.m/rad", REQUIRED,
             minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=1),
@@ -214,6 +243,7 @@ JOINT_TYPES = {t.name: t for t in (
             minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=1),
         *_angle("rest_angle", "unloaded angle of spring joint {0} (default: its angle0)",
                 parameter=1),
+        *MOTOR_KEYS,
     )),
     JointType("motion", "a hub on the ground driven by the inputs <joint>.angle, .rate and "
               ".acceleration; the child is clamped to it", keys=(
@@ -239,6 +269,27 @@ JOINT = Section("joints.<joint>", "a joint: a node shared by beam ends, or a bea
     *_angle("reference", "ground direction the joint angle is measured from, for joints to "
             "the ground", default=0.0),
     *_angle("angle0", "angle of joint {0} at t = 0 (beams straight)", parameter=1),
+))
+
+
+LOAD = Section("loads.<load>", "a point force at a beam end, given in the global frame by the "
+               "inputs <load>.force.x and <load>.force.y", (
+    Key("at", BEAM_END, "the beam end the force acts on", default=REQUIRED,
+        example="'<beam>.end'"),
+))
+
+
+BODY = Section("bodies.<body>", "a rigid body fixed to a beam end: it moves with that end's "
+               "node and turns with the beam's tangent there", (
+    Key("attach", BEAM_END, "the beam end the body is fixed to", default=REQUIRED,
+        example="'<beam>.end'"),
+    Key("mass", REAL, "mass of body {0}", "kg", REQUIRED, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=3),
+    Key("inertia", REAL, "moment of inertia of body {0} about its centre of mass", "kg.m2", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=3),
+    Key("offset", POINT, "centre of mass of body {0} from the attachment point: along the "
+        "beam's direction (start to end) at that end, and 90 deg counter-clockwise from it",
+        "m", (0.0, 0.0), minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH),
 ))
 
 
@@ -272,7 +323,10 @@ SCENE = Section("", "the scene", (
     Key("experiment", TABLE, EXPERIMENT.description),
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),
     Key("joints", TABLE, JOINT.description),
+    Key("loads", TABLE, LOAD.description),
+    Key("bodies", TABLE, BODY.description),
 ))
 
 # The sections of the top-level tables, by their key.
-TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT}
+TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT,
+          "loads": LOAD, "bodies": BODY}
