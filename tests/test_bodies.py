@@ -174,3 +174,8 @@ def test_body_errors_and_parameters():
     from model.parameters import model_parameters
     values = {p.name: p.value for p in model_parameters(m)}
     assert values["payload.mass"] == 0.7 and values["payload.inertia"] == 2e-3
+
+
+def test_exact_bending_refuses_bodies_with_the_fix():
+    with pytest.raises(model.SceneError, match="use bending = 'five_point' for scenes with bodies"):
+        model.load_scene(SCENES / "two_link_payload.toml", overrides={"bending": "exact"})
