@@ -323,13 +323,16 @@ class Model:
 
     def _support(self, joints, rotors, stencils):
         """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
-        touches its end's stencil and the chord's ends; a body's first vector only its
-        node), their union, and M_ff^-1 on the union: with these the Woodbury correction
-        needs no solve per evaluation and works on a few nodes."""
+        touches its end's stencil and the chord's ends, under the exact measure only the
+        end element's two nodes; a body's first vector only its node), their union, and
+        M_ff^-1 on the union: with these the Woodbury correction needs no solve per
+        evaluation and works on a few nodes."""
         beam_index = {n: i for i, n in enumerate(self.beam_names)}
 
         def tangent(end):
             nodes = self.topology.beam_nodes[beam_index[end.beam]]
+            if self.scene.bending == "exact":
+                return {int(i) for i in (nodes[:2] if end.end == "start" else nodes[-2:])}
             idx = stencils[beam_index[end.beam]][0][0 if end.end == "start" else -1]
             return {int(i) for i in nodes[idx]} | {int(nodes[0]), int(nodes[-1])}
 

@@ -236,7 +236,10 @@ def joint_friction(A, W):
 def add_tangent_gradient(A, W, b, end, w, g):
     """Add w times the gradient of the tangent angle alpha = phi + theta_end of beam b
     at an (unclamped) end over all nodes into g; returns w times the convective part of
-    alpha's second rate (alpha'' with all nodal accelerations zero)."""
+    alpha's second rate (alpha'' with all nodal accelerations zero). Under the exact
+    measure alpha is the end element's direction (the angle end_direction gives)."""
+    if A.bending == EXACT:
+        return add_end_element_gradient(A, W, b, end, w, g)
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -267,6 +270,25 @@ def add_tangent_gradient(A, W, b, end, w, g):
     g[i0, 0] -= w * on_phi * s0 / l
     g[i0, 1] -= w * on_phi * s1 / l
     return w * (conv + on_phi * phidd)
+
+
+@jit_inner
+def add_end_element_gradient(A, W, b, end, w, g):
+    """add_tangent_gradient for the exact measure, whose end tangent is the direction
+    alpha of the end element's chord t = p_b - p_a: dalpha = (-t_y, t_x).(dp_b - dp_a)
+    / |t|^2 and, without accelerations, alpha'' = -2 alpha' (t . t') / |t|^2."""
+    o = A.beam_off[b]
+    last = A.beam_off[b + 1] - 1
+    bn = A.beam_nodes
+    ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[last - 1], bn[last])
+    tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
+    gx, gy = -ty * inv * w, tx * inv * w
+    g[ib, 0] += gx
+    g[ib, 1] += gy
+    g[ia, 0] -= gx
+    g[ia, 1] -= gy
+    tdot = tx * (W.v[ib, 0] - W.v[ia, 0]) + ty * (W.v[ib, 1] - W.v[ia, 1])
+    return -2.0 * w * rate * tdot * inv
 
 
 @jit_inner

@@ -415,13 +415,6 @@ class _Reader:
             self.fail("", f"{sorted(clash)} name both a body and a beam, joint or load.",
                       "rename one of them.")
         self.network(beams, joints, bodies)
-        if bodies and values["bending"] == "exact":
-            # a body turns with its beam end's stencil slope, while the exact measure's end
-            # tangent is the end element's direction: measured, the two together leave the
-            # energy balance off by 7e-4 of the input work (two_link_payload, 0.2 s)
-            self.fail("bending", f"'exact' does not support bodies yet (this scene has "
-                                 f"{', '.join(sorted(bodies))}).",
-                      "use bending = 'five_point' for scenes with bodies.")
         solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
                                        "solver"))
         experiment = self.experiment(raw.get("experiment", {}))
