@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import model
-from conftest import SCENES, Probe, from_dict
+from conftest import SCENES, Probe, from_dict, load
 from model.diagnostics import spin_and_shake
 
 
@@ -78,10 +78,11 @@ PENDULUM = {"name": "pendulum", "gravity": 9.81,
                                    "offset": [0.1, 0.05]}}}
 
 
-def test_payload_with_offset_follows_the_compound_pendulum():
+@pytest.mark.parametrize("bending", ["five_point", "exact"])
+def test_payload_with_offset_follows_the_compound_pendulum(bending):
     """A stiff link pinned at its start with an offset payload, released horizontal:
     the rigid compound pendulum J0 theta'' = -g (moment of the weights)."""
-    m = from_dict(PENDULUM)
+    m = from_dict(PENDULUM, bending=bending)
     t, rows, sim = model.simulate(m, 1.0, dt=0.0, interval=1e-2)
     o = sim.output_index
     mb, L, mp, inertia, (a, b), g = 1.0, 1.0, 0.5, 2e-3, (0.1, 0.05), 9.81
@@ -94,7 +95,7 @@ def test_payload_with_offset_follows_the_compound_pendulum():
 
     th = solve_ivp(rhs, (0, 1), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-12).y[0]
     assert np.max(np.abs(th)) > 3.0  # it swings through the bottom
-    # the stiff link's bending: measured 5.1e-5 rad, 6.8e-6 m
+    # the stiff link's bending: measured 5.1e-5 rad, 6.8e-6 m (exact: 4.8e-5 rad, 6.8e-6 m)
     assert np.max(np.abs(rows[:, o["pin.angle"]] - th)) < 2e-4
     assert np.max(np.abs(rows[:, o["payload.angle"]] - th)) < 2e-4
     assert np.max(np.abs(rows[:, o["payload.x"]] - ((L + a) * np.cos(th) - b * np.sin(th)))) < 3e-5
@@ -138,12 +139,13 @@ def momenta(m, state):
     return p.sum(axis=0), float(np.sum(x[:, 0] * p[:, 1] - x[:, 1] * p[:, 0]))
 
 
-def test_free_floating_arm_with_payload_and_rotor_conserves_momenta():
+@pytest.mark.parametrize("bending", ["five_point", "exact"])
+def test_free_floating_arm_with_payload_and_rotor_conserves_momenta(bending):
     raw = tomllib.loads((SCENES / "free_network.toml").read_text())
     raw["bodies"] = {"payload": {"attach": "b.end", "mass": 0.4, "inertia": 5e-3,
                                  "offset": [0.08, -0.03]}}
     raw["joints"]["ac"].update(rotor_inertia=2e-4, gear_ratio=15.0)
-    m = from_dict(raw)
+    m = from_dict(raw, bending=bending)
     drift = {}
     for dt in (1e-4, 5e-5):
         sim = model.Simulation(m, method="rk4", dt=dt)
@@ -155,7 +157,8 @@ def test_free_floating_arm_with_payload_and_rotor_conserves_momenta():
     assert abs(sim.output("ab.angle") - 1.0) > 1e-3  # the joints move
     # the momenta are no longer linear in the state (the payload's and the rotor's depend
     # on q), so RK4 conserves them to its order: measured 6.8e-10 and 7.8e-10 at 5e-5 s,
-    # 16x less than at 1e-4 s
+    # 16x less than at 1e-4 s (exact: 1.2e-11 and 1.5e-9, 15x and 16x less; with the
+    # body on the stencil slope instead, 1.06 and 2e-3 at either step)
     assert max(drift[5e-5]) < 5e-9
     assert drift[5e-5][0] < drift[1e-4][0] / 10 and drift[5e-5][1] < drift[1e-4][1] / 10
     # the mass matrix alone misses the payload's and the rotor's momenta
@@ -176,6 +179,21 @@ def test_body_errors_and_parameters():
     assert values["payload.mass"] == 0.7 and values["payload.inertia"] == 2e-3
 
 
-def test_exact_bending_refuses_bodies_with_the_fix():
-    with pytest.raises(model.SceneError, match="use bending = 'five_point' for scenes with bodies"):
-        model.load_scene(SCENES / "two_link_payload.toml", overrides={"bending": "exact"})
+def test_exact_bending_with_a_payload_closes_the_power_balance():
+    """Under the exact measure the body turns with the end element's direction, the end
+    tangent the joint torques act on: a body on the stencil slope instead left the
+    balance off by 7e-4 of the input work."""
+    m = load("two_link_payload", bending="exact", **{"solver.dt": 2.5e-5})
+    sim = model.Simulation(m)
+    for name in m.input_names:
+        sim.set_input(name, 0.5)
+    E0 = sim.output("energy.total")
+    worst = 0.0
+    for k in range(1, 201):
+        sim.advance(k * 1e-3)
+        worst = max(worst, abs(sim.output("energy.total") - E0 - sim.output("energy.input_work")
+                               + sim.output("energy.dissipated")))
+    work = abs(sim.output("energy.input_work"))
+    assert work > 0.03  # J: the motors drive the arm
+    # measured 1.8e-10 J of 0.037 J (five_point: 1.8e-10 J)
+    assert worst < 1e-8 * work
