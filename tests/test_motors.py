@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import model
-from conftest import SCENES, from_dict
+from conftest import SCENES, from_dict, load
 
 HUB = {"name": "hub", "gravity": 0.0,
        "beams": {"link": {"length": 1.0, "mass": 1.0, "EI": 1e4, "EA": 1e7, "elements": 4}},
@@ -111,3 +111,28 @@ def test_hub_beam_frequencies_match_the_frequency_equation():
     np.testing.assert_allclose(omega, reference, rtol=1e-3)
     # between the pinned-free (hub 0) and clamped-free (hub infinite) first frequencies
     assert 1.8751 ** 2 < reference[0] / np.sqrt(50.0) < 3.9266 ** 2
+
+
+@pytest.mark.parametrize("bending", ["five_point", "exact"])
+def test_rotor_turns_with_the_joint_tangent_of_the_bending_measure(bending):
+    """The shoulder's rotor (parent: the ground) turns at n times the joint rate, the
+    rate of the end tangent the measure defines (under exact, the end element's
+    direction): more rotor inertia adds exactly 1/2 dJ (n rate)^2 to the kinetic energy
+    of a bent, moving arm."""
+    models = [load("two_link_payload", bending=bending, **{"shoulder.rotor_inertia": J})
+              for J in (2e-4, 6e-4)]
+    sim = model.Simulation(models[0])
+    for name in models[0].input_names:
+        sim.set_input(name, 0.5)
+    sim.advance(0.05)
+    q, v = sim.state[models[0].slice_q], sim.state[models[0].slice_v]
+    kinetic = []
+    for m in models:
+        s = model.Simulation(m)
+        s.set_initial_state(q=q, v=v)
+        kinetic.append(s.output("energy.kinetic"))
+    expected = 0.5 * 4e-4 * (50.0 * s.output("shoulder.rate")) ** 2
+    assert expected > 1e-3  # J: the shoulder turns
+    # measured 3e-15 relative under both measures; a rotor on the stencil slope under
+    # exact: 3.0 (the four-element links vibrate)
+    assert kinetic[1] - kinetic[0] == pytest.approx(expected, rel=1e-10)
