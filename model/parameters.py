@@ -5,7 +5,8 @@ They are the scene keys :mod:`model.schema` marks as parameters: ``gravity``,
 ``axial``, ``mass_matrix``, ``bending`` and the ``[solver]`` keys as
 ``solver.<key>``; per beam ``<beam>.length``, ``.mass``, ``.EI``, ``.EA``,
 ``.damping``, ``.elements``; per joint ``<joint>.angle0`` (not for a joint that
-closes a loop: the loop sets its angle), and the keys of its type (spring:
+closes a loop: the loop sets its angle; on a loop's free joints it is the guess
+that picks the assembly branch, see :mod:`model.loops`), and the keys of its type (spring:
 ``.stiffness``, ``.damping``, ``.rest_angle``; motion: ``.hub_radius``; a torque or
 spring joint that gives a motor key: ``.rotor_inertia``, ``.gear_ratio``,
 ``.friction_viscous``, ``.friction_coulomb``, ``.friction_rate``); per body

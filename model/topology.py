@@ -14,7 +14,9 @@ straight chain has joint angles 0 whichever ends are used. At t = 0 every beam
 is straight and the joint angles are the joints' ``angle0``; the network is
 placed outward from the ground joints (a network without ground joints starts
 from its first beam's ``position0`` and ``angle0``). A joint that closes a
-loop gets its angle from the placement, and its two ends must meet.
+loop gets its angle from the placement, and its two ends must meet: the angles
+of the loop's free joints are solved so that they do (:mod:`model.loops`), the
+given ones as the starting guess.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from .loops import solve_angles
 from .scene import GROUND_ONLY_TYPES, Scene, SceneError
 
 START, END = 0, 1
@@ -142,11 +145,14 @@ def build_topology(scene: Scene) -> Topology:
             node_hub[joint_node[k]] = k
 
     # 4. Placement, once with the joint angles and once hanging straight down.
-    beam_x, phi0, placed_by, placer = _place(scene, beams, joints, bidx, hanging=False)
+    angles = np.array([j.angle0 or 0.0 for j in joints])
+    placed_by, placer = _place(scene, beams, joints, bidx, angles, hanging=False)[2:]
+    angles = _close_loops(scene, beams, joints, bidx, angles, placed_by, placer)
+    beam_x, phi0 = _place(scene, beams, joints, bidx, angles, hanging=False)[:2]
     joint_angle0, joint_offset = _joint_angles(scene, beams, joints, bidx, beam_x, phi0,
-                                               placed_by)
+                                               placed_by, angles)
     x0 = _node_positions(beam_x, beam_nodes, n_nodes)
-    hanging_x = _node_positions(_place(scene, beams, joints, bidx, hanging=True)[0],
+    hanging_x = _node_positions(_place(scene, beams, joints, bidx, angles, hanging=True)[0],
                                 beam_nodes, n_nodes)
     return Topology(n_free=n_free, n_nodes=n_nodes, beam_nodes=beam_nodes, beam_phi0=phi0,
                     x0=x0, hanging_y=hanging_x[:, 1].copy(), node_hub=node_hub,
@@ -186,9 +192,10 @@ def _node_positions(beam_x, beam_nodes, n_nodes):
     return x
 
 
-def _place(scene, beams, joints, bidx, hanging):
-    """Node positions and chord angles of the straight beams at t = 0 (or hanging
-    straight down: the gravity datum), and which joint placed each beam from where."""
+def _place(scene, beams, joints, bidx, angles, hanging):
+    """Node positions and chord angles of the straight beams at t = 0 with the joint
+    angles ``angles`` (or hanging straight down: the gravity datum), and which joint
+    placed each beam from where."""
     src = scene.source
     beam_x = [None] * len(beams)  # per beam: its nodes, placed straight
     phi = np.full(len(beams), np.nan)
@@ -218,7 +225,7 @@ def _place(scene, beams, joints, bidx, hanging):
             bi = bidx[j.child.beam]
             if not np.isnan(phi[bi]):
                 continue
-            direction = down if hanging else j.reference + (j.angle0 or 0.0)
+            direction = down if hanging else j.reference + angles[k]
             point = np.array(j.at)
             if j.type == "motion" and j.hub_radius > 0:
                 point = point + j.hub_radius * np.array([math.cos(direction), math.sin(direction)])
@@ -233,7 +240,7 @@ def _place(scene, beams, joints, bidx, hanging):
                 if j.parent is None:
                     continue
                 p, c = bidx[j.parent.beam], bidx[j.child.beam]
-                angle0 = j.angle0 or 0.0
+                angle0 = angles[k]
                 if p == bi and np.isnan(phi[c]):
                     d = down if hanging else end_direction(p, "parent", j.parent.end) + angle0
                     put(c, j.child.end, end_point(p, j.parent.end), d)
@@ -262,30 +269,88 @@ def _place(scene, beams, joints, bidx, hanging):
     return beam_x, phi, placed_by, placer
 
 
-def _joint_angles(scene, beams, joints, bidx, beam_x, phi, placed_by):
+def _closure_gap(j, beam_x, bidx):
+    """Where a joint's child end is minus where its parent end (or ground point) is."""
+    def end_point(bi, end):
+        return beam_x[bi][0 if end == "start" else -1]
+
+    child = end_point(bidx[j.child.beam], j.child.end)
+    if j.parent is None:
+        if j.type == "motion" and j.hub_radius > 0:
+            return np.zeros(2)  # on the rim: placed by this joint
+        return child - np.array(j.at)
+    return child - end_point(bidx[j.parent.beam], j.parent.end)
+
+
+def _chain(bi, placed_by, placer):
+    """The joints that placed beam bi, from it back to the ground (or the first beam)."""
+    chain = []
+    while bi is not None and placed_by[bi] is not None:
+        chain.append(placed_by[bi])
+        bi = placer[bi]
+    return chain
+
+
+def _close_loops(scene, beams, joints, bidx, angles, placed_by, placer):
+    """The joint angles with those of the loops' free joints solved to close the loops."""
+    loops = {}  # closing joint -> the joints of its loop, in order round it
+    for k, j in enumerate(joints):
+        if k in placed_by:
+            continue
+        child = _chain(bidx[j.child.beam], placed_by, placer)
+        parent = _chain(bidx[j.parent.beam], placed_by, placer) if j.parent is not None else []
+        shared = set(child) & set(parent)  # the chains meet there: not part of the loop
+        loops[k] = [i for i in parent if i not in shared][::-1] + [k] + \
+                   [i for i in child if i not in shared]
+    unknown = sorted({i for loop in loops.values() for i in loop
+                      if i in placed_by and joints[i].type == "free"})
+    if not unknown:
+        return angles  # nothing to solve: _joint_angles checks that the loops close
+
+    def gaps(values):
+        trial = angles.copy()
+        trial[unknown] = values
+        beam_x = _place(scene, beams, joints, bidx, trial, hanging=False)[0]
+        return np.concatenate([_closure_gap(joints[k], beam_x, bidx) for k in loops])
+
+    solved, _ = solve_angles(gaps, angles[unknown])
+    result = angles.copy()
+    result[unknown] = solved
+    beam_x = _place(scene, beams, joints, bidx, result, hanging=False)[0]
+    for k, loop in loops.items():
+        gap = float(np.linalg.norm(_closure_gap(joints[k], beam_x, bidx)))
+        if gap > CLOSURE_TOL:
+            names = [joints[i].name for i in loop]
+            fixed = [joints[i].name for i in loop if i in placed_by and i not in unknown]
+            free = [joints[i].name for i in loop if i in unknown]
+            raise SceneError(
+                f"{scene.source}: [joints.{joints[k].name}] closes a loop, "
+                f"{' - '.join(names)}, whose ends cannot meet: whatever the angles of its free "
+                f"joints ({', '.join(free)}), the two ends stay at least {gap:.6g} m apart"
+                + (f" with the angles of {', '.join(fixed)} as given" if fixed else "") +
+                f". Fix: make the loop's beams fit together (a crank too long for the "
+                f"coupler, rocker and ground cannot turn to this angle), or change the angle0 "
+                f"of {', '.join(fixed) or 'a joint of the loop'}.")
+    return result
+
+
+def _joint_angles(scene, beams, joints, bidx, beam_x, phi, placed_by, angles):
     """Each joint's angle at t = 0 and the offset (a multiple of 2 pi) that makes the
     angle computed from chord angles equal it; checks that loops close."""
     src = scene.source
     angle0 = np.zeros(len(joints))
     offset = np.zeros(len(joints))
 
-    def end_point(bi, end):
-        return beam_x[bi][0 if end == "start" else -1]
-
     for k, j in enumerate(joints):
         c = bidx[j.child.beam]
         child_dir = phi[c] + direction_offset("child", j.child.end)
         if j.parent is None:
             parent_dir = j.reference
-            meet = np.array(j.at)
-            if j.type == "motion" and j.hub_radius > 0:
-                meet = end_point(c, j.child.end)  # on the rim: placed by this joint
         else:
             p = bidx[j.parent.beam]
             parent_dir = phi[p] + direction_offset("parent", j.parent.end)
-            meet = end_point(p, j.parent.end)
         raw = child_dir - parent_dir
-        gap = float(np.linalg.norm(end_point(c, j.child.end) - meet))
+        gap = float(np.linalg.norm(_closure_gap(j, beam_x, bidx)))
         if gap > CLOSURE_TOL:
             raise SceneError(
                 f"{src}: [joints.{j.name}] closes a loop, but with the given joint angles its two "
@@ -298,7 +363,7 @@ def _joint_angles(scene, beams, joints, bidx, beam_x, phi, placed_by):
                 f"{src}: [joints.{j.name}] closes a loop, so its angle is set by the other joints "
                 f"({math.degrees(math.remainder(raw, 2 * math.pi)):.6g} deg), not angle0 = "
                 f"{math.degrees(j.angle0):.6g} deg. Fix: remove angle0 from this joint.")
-        angle0[k] = math.remainder(raw, 2 * math.pi) if closes_loop else (j.angle0 or 0.0)
+        angle0[k] = math.remainder(raw, 2 * math.pi) if closes_loop else angles[k]
         offset[k] = angle0[k] - raw
     return angle0, offset
 
