@@ -8,7 +8,8 @@ Names are the project's public contract (CLI columns, FMU variables, sweeps):
 the torque the spring, the hub or the clamp applies to the child beam);
 ``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
 ``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
-``.moment`` (beams with gauges only); ``energy.kinetic``,
+``.moment`` (beams with gauges only); ``<beam>.tip.acceleration.x``, ``.y``
+(beams with ``tip_acceleration = true`` only); ``energy.kinetic``,
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
@@ -28,7 +29,7 @@ from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY, G_CURV,
- G_MOMENT) = range(21)
+ G_MOMENT, TIP_AX, TIP_AY) = range(23)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
@@ -100,6 +101,11 @@ def output_table(model):
             add(f"{name}.gauge{k}.moment", "N.m", f"bending moment of {name} at {position:g} m "
                 f"from its start (EI x curvature)", G_MOMENT, gauge)
             gauge += 1
+    for b, (name, beam) in enumerate(model.scene.beams.items()):
+        if beam.tip_acceleration:
+            for axis, kind in (("x", TIP_AX), ("y", TIP_AY)):
+                add(f"{name}.tip.acceleration.{axis}", "m/s2", f"{axis.upper()} acceleration "
+                    f"of the end of {name}", kind, b)
     # the energies come last (the CSV columns' order; Simulation finds them by name)
     for name, description, kind in ENERGY_OUTPUTS:
         add(name, "J", description, kind)
@@ -162,6 +168,9 @@ def compute_outputs(A, W, y, tau, u, table, out):
             out[r] = A.beam_EI[A.g_beam[i]] * gauge_curvature(A, W, i)
         elif kind == B_ANGLE:
             out[r] = end_direction(A, W, A.b_beam[i], A.b_end[i], 0.0)[0]
+        elif kind == TIP_AX or kind == TIP_AY:
+            # the end node's acceleration from the evaluation above (prescribed nodes: set)
+            out[r] = W.a[A.beam_nodes[A.beam_off[i + 1] - 1], 0 if kind == TIP_AX else 1]
         elif kind == B_X or kind == B_Y:
             axis = 0 if kind == B_X else 1
             out[r] = W.x[A.b_node[i], axis] + W.b_r[i, axis]

@@ -23,7 +23,7 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, BODY, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
+from .schema import (BEAM, BEAM_END, BODY, BOOLEAN, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
                      MAX_GAUGES, POINT, POSITIONS, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
@@ -56,6 +56,7 @@ class Beam:
     position0: tuple | None = BEAM.default("position0")
     angle0: float | None = BEAM.default("angle0")
     gauges: tuple = BEAM.default("gauges")  # strain gauge positions from the start [m]
+    tip_acceleration: bool = BEAM.default("tip_acceleration")  # an accelerometer at the end
 
 
 @dataclass
@@ -285,6 +286,11 @@ class _Reader:
             return self.point(entry, key, value, qualified)
         if key.type == POSITIONS:
             return self.positions(entry, key, value, qualified)
+        if key.type == BOOLEAN:
+            if not isinstance(value, bool):
+                self.fail(entry, f"{key.name} = {show(value)} is not true or false.",
+                          f"write {key.name} = true or {key.name} = false (no quotes).")
+            return value
         if key.choices:
             return self.choice(entry, key, value)
         if key.type == STRING and not isinstance(value, str):

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 # Types of a key's value.
 REAL, INTEGER, STRING = "Real", "Integer", "String"  # also the FMU variable types
+BOOLEAN = "Boolean"      # true or false
 POINT = "Point"          # [x, y] in metres
 POSITIONS = "Positions"  # [s1, s2, ...]: places along a beam, in metres from its start
 BEAM_END = "BeamEnd"     # "<beam>.start" or "<beam>.end"
@@ -207,6 +208,8 @@ BEAM = Section("beams.<beam>", "a flexible beam", (
     Key("gauges", POSITIONS, "strain gauges on {0}, at these distances from its start (at "
         f"most {MAX_GAUGES}): outputs <beam>.gauge1.curvature, .moment, ...", "m", (),
         minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, example="[0.1, 0.5]"),
+    Key("tip_acceleration", BOOLEAN, "true: an accelerometer at the end of {0}, outputs "
+        "<beam>.tip.acceleration.x, .y [m/s2] at each communication point", "", False),
 ))
 
 # A motor at a torque or spring joint: a rotor on the parent geared to the joint, and

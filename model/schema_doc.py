@@ -61,6 +61,8 @@ def _default(key):
         return key.default.text
     if key.default is None or key.type == TABLE:
         return ""
+    if isinstance(key.default, bool):
+        return f"`{str(key.default).lower()}`"  # as TOML writes it
     return f"`{key.default!r}`".replace("'", '"')
 
 
