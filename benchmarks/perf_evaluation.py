@@ -9,7 +9,8 @@ default's: target at most 1.5); and one ``kernels.evaluate`` called from Python.
 Times are the CPU time of the working thread (the wall time is noted beside it).
 Then the cost of the manipulator parts: a body (its rank-two mass term) and a rotor
 (rank one) on two_link_torque at 8 elements per beam, from the difference to the
-same scene without them.
+same scene without them; and the cost per evaluation of the manipulator scenes
+single_link and two_link_payload as shipped.
 """
 import copy
 import time
@@ -99,10 +100,20 @@ def parts_cost(table, repeats):
               "us/rotor/eval")
 
 
+def part_scenes_cost(table, repeats):
+    for name in ("single_link", "two_link_payload"):
+        m = model.assemble(model.load_scene(ROOT / "scenes" / f"{name}.toml"))
+        us, wall = loop_cost(m, rk4_loop, 0.5 * limit(m), repeats=repeats)
+        elements = "/".join(str(b.elements) for b in m.scene.beams.values())
+        table.add("eval", f"RK4 loop, {name} ({elements} el)", us / 4 * 1e6, "us/eval",
+                  f"wall {wall / 4 * 1e6:.3g}")
+
+
 def run(table, args, workdir):
     quick = args.quick
     repeats = 3 if quick else 15
     parts_cost(table, repeats)
+    part_scenes_cost(table, repeats)
     out = {}
     for el in (8, 32):
         for disc in DISCRETISATIONS:
