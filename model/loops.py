@@ -16,10 +16,9 @@ _STEP = 1e-7  # rad: central differences for the Jacobian of the gaps
 
 
 def solve_angles(gaps, guess):
-    """The angles (guess: the starting values) that make ``gaps(angles)`` vanish.
-
-    Returns (angles, largest remaining gap [m]); the caller decides whether that
-    remaining gap means the loop cannot close."""
+    """The angles (guess: the starting values) that make ``gaps(angles)`` vanish, or
+    the nearest miss Newton reaches: the caller decides whether what remains of the
+    gaps means the loop cannot close."""
     angles = np.array(guess, dtype=float)
     residual = gaps(angles)
     for _ in range(MAX_ITERATIONS):
@@ -41,4 +40,4 @@ def solve_angles(gaps, guess):
         else:
             break
         angles, residual = angles + step, trial
-    return angles, float(np.max(np.abs(residual)))
+    return angles

@@ -313,20 +313,19 @@ def _close_loops(scene, beams, joints, bidx, angles, placed_by, placer):
         beam_x = _place(scene, beams, joints, bidx, trial, hanging=False)[0]
         return np.concatenate([_closure_gap(joints[k], beam_x, bidx) for k in loops])
 
-    solved, _ = solve_angles(gaps, angles[unknown])
     result = angles.copy()
-    result[unknown] = solved
+    result[unknown] = solve_angles(gaps, angles[unknown])
     beam_x = _place(scene, beams, joints, bidx, result, hanging=False)[0]
     for k, loop in loops.items():
         gap = float(np.linalg.norm(_closure_gap(joints[k], beam_x, bidx)))
         if gap > CLOSURE_TOL:
             names = [joints[i].name for i in loop]
             fixed = [joints[i].name for i in loop if i in placed_by and i not in unknown]
-            free = [joints[i].name for i in loop if i in unknown]
+            free = [joints[i].name for i in loop if i in unknown] or ["none"]
             raise SceneError(
                 f"{scene.source}: [joints.{joints[k].name}] closes a loop, "
-                f"{' - '.join(names)}, whose ends cannot meet: whatever the angles of its free "
-                f"joints ({', '.join(free)}), the two ends stay at least {gap:.6g} m apart"
+                f"{' - '.join(names)}, whose ends cannot meet: turning its free joints "
+                f"({', '.join(free)}) brings them no closer than {gap:.6g} m apart"
                 + (f" with the angles of {', '.join(fixed)} as given" if fixed else "") +
                 f". Fix: make the loop's beams fit together (a crank too long for the "
                 f"coupler, rocker and ground cannot turn to this angle), or change the angle0 "
