@@ -23,8 +23,6 @@ Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
 import math
 
-import numpy as np
-
 from .compiled import jit, jit_inner
 from .massmatrix import solve_mass
 

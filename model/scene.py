@@ -23,7 +23,7 @@ from pathlib import Path
 from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
-from .schema import (BEAM, BEAM_END, BODY, BOOLEAN, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
+from .schema import (BEAM, BODY, BOOLEAN, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
                      MAX_GAUGES, POINT, POSITIONS, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 

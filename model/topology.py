@@ -29,7 +29,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .loops import solve_angles
-from .scene import GROUND_ONLY_TYPES, Scene, SceneError
+from .scene import Scene, SceneError
 
 START, END = 0, 1
 CLOSURE_TOL = 1e-6  # m: a loop whose ends miss by more than this is a scene error

@@ -7,13 +7,11 @@ non-finite input or a step from the wrong time is refused with fmi2Error, a dive
 step with fmi2Discard, the state kept. Every refusal is logged (status error) with a
 message that says what to fix."""
 import gc
-import sys
 
 import fmpy
 import numpy as np
 import pytest
 
-import model
 from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, build_fmu, fmu_path, output_names,
                          reclaim_logger, run_loop, slave_module)
 
@@ -147,7 +145,6 @@ def test_diverging_integration_is_refused_with_the_largest_stable_step():
     # the master can go back to a good state with smaller steps; here: a fresh run with a
     # stable solver.dt works (the message's value)
     s.free()
-    m = model.assemble(model.load_scene(SCENES / "two_link.toml"))
     limit = float(msgs[-1].split("solver.dt <= ")[1].split(",")[0])
     assert 0 < limit < 2e-3
     ok = Slave(fmu_path("two_link"), "diverge_fixed").init(reals={"solver.dt": limit * 0.9})
