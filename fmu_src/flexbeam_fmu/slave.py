@@ -249,14 +249,10 @@ class FlexBeamSlave(Fmi2Slave):
         return self._get_fmu_state()
 
     def restore_state(self, state):
-        """``_set_fmu_state``, all or nothing: on any exception the instance is put back
-        as it was and the exception goes on to the runtime (fmi2Error)."""
-        backup = self.save_state()
-        try:
-            self._set_fmu_state(state)
-        except BaseException:
-            self._set_fmu_state(backup)
-            raise
+        """``_set_fmu_state`` (all or nothing: it checks everything before it changes
+        anything, so a refused state leaves the instance as it was and the exception goes
+        on to the runtime as fmi2Error), then the shared buffers follow the state."""
+        self._set_fmu_state(state)
         self.inputs[:] = self.sim.inputs
         self._publish()
 
