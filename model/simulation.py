@@ -304,9 +304,7 @@ class Simulation:
                    f"{tolerance:g}{note}: "
                    f"'{integ.name}' is too coarse for this motion and the outputs are "
                    f"inaccurate. Fix: {fix}. (Warned once per run.)")
-        self._warned.add("energy")
-        self.warnings.append(message)
-        return message
+        return self._warn("energy", message)
 
     def _chord_deflection(self):
         """Largest transverse deflection of a beam node in its beam's chord frame,
@@ -326,7 +324,11 @@ class Simulation:
                    f"the chord frame) is more than about 1 % wrong and refining the mesh "
                    f"does not help. Fix: bending = 'exact' (geometrically exact "
                    f"turning angles). (Warned once per run.)")
-        self._warned.add("validity")
+        return self._warn("validity", message)
+
+    def _warn(self, kind, message):
+        """Record a warning of ``kind`` (given at most once per run) and return it."""
+        self._warned.add(kind)
         self.warnings.append(message)
         return message
 

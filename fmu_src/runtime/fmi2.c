@@ -483,10 +483,15 @@ static fmi2Status check_refs(Instance *in, const char *call, const char *type,
     return fmi2OK;
 }
 
-/* Parameters are fixed: settable only before fmi2ExitInitializationMode. */
-static fmi2Status check_settable(Instance *in, const char *call, const fmi2ValueReference vr[],
-                                 size_t n)
+/* check_refs, and then that every vr[i] may be set now: inputs always, parameters (fixed)
+ * only before fmi2ExitInitializationMode, outputs never. */
+static fmi2Status check_settable(Instance *in, const char *call, const char *type,
+                                 const fmi2ValueReference vr[], size_t n, const void *values,
+                                 const char *kinds)
 {
+    fmi2Status status = check_refs(in, call, type, vr, n, values, kinds);
+    if (status != fmi2OK)
+        return status;
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
         if (kind == OUTPUT)
@@ -525,9 +530,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[])
 {
     ENTER("fmi2SetReal", WRITABLE)
-    fmi2Status status = check_refs(in, "fmi2SetReal", "Real", vr, nvr, value, REAL_KINDS);
-    if (status == fmi2OK)
-        status = check_settable(in, "fmi2SetReal", vr, nvr);
+    fmi2Status status = check_settable(in, "fmi2SetReal", "Real", vr, nvr, value, REAL_KINDS);
     if (status != fmi2OK)
         return status;
     for (size_t i = 0; i < nvr; i++)
@@ -643,9 +646,8 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
                           const fmi2Integer value[])
 {
     ENTER("fmi2SetInteger", WRITABLE)
-    fmi2Status status = check_refs(in, "fmi2SetInteger", "Integer", vr, nvr, value, INTEGER_KINDS);
-    if (status == fmi2OK)
-        status = check_settable(in, "fmi2SetInteger", vr, nvr);
+    fmi2Status status = check_settable(in, "fmi2SetInteger", "Integer", vr, nvr, value,
+                                       INTEGER_KINDS);
     if (status != fmi2OK || nvr == 0)
         return status;
     PyGILState_STATE gil = py.PyGILState_Ensure();
@@ -661,9 +663,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
                          const fmi2String value[])
 {
     ENTER("fmi2SetString", WRITABLE)
-    fmi2Status status = check_refs(in, "fmi2SetString", "String", vr, nvr, value, STRING_KINDS);
-    if (status == fmi2OK)
-        status = check_settable(in, "fmi2SetString", vr, nvr);
+    fmi2Status status = check_settable(in, "fmi2SetString", "String", vr, nvr, value,
+                                       STRING_KINDS);
     if (status != fmi2OK || nvr == 0)
         return status;
     for (size_t i = 0; i < nvr; i++)
