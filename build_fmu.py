@@ -96,8 +96,7 @@ def runtime_config(staging):
         from interpreter import record_lines
     finally:
         sys.path.remove(str(SLAVE_PACKAGE))
-    lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}",
-             "slave.class=FlexBeamSlave"]
+    lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}"]
     try:
         lines += record_lines()
     except SystemExit as exc:  # no shared libpython: Python hosts only

@@ -46,17 +46,24 @@ compiling (numba compiles afresh where the CPU differs).
 """
 import contextlib
 import hashlib
+import os
 from pathlib import Path
 
 from numba import njit, typeof
 
-#: Python calls it (through entry_point): the CPython wrapper is needed
-jit = njit(cache=True, _nrt=False, no_cfunc_wrapper=True)
+#: numba refuses to compile a function with cache=True where it cannot write the cache;
+#: FLEXBEAM_NO_CACHE=1 (set by the FMU's loader where no folder is writable) compiles
+#: without caching instead
+CACHE = not os.environ.get("FLEXBEAM_NO_CACHE")
+#: Python calls it (through entry_point): the CPython wrapper is needed. It releases
+#: the GIL while it runs (the kernels touch no Python object), so that simulations in
+#: different threads compute in parallel
+jit = njit(cache=CACHE, _nrt=False, nogil=True, no_cfunc_wrapper=True)
 #: only compiled code calls it: no wrappers at all
-jit_inner = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+jit_inner = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 #: a view of an argument (compiled without numba's runtime, a function may return an
 #: array only if it is an argument itself): inlined into its callers, never compiled alone
-jit_inline = njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+jit_inline = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
                   inline="always")
 
 

@@ -173,6 +173,10 @@ SOLVER = Section("solver", "how the equations of motion are integrated", (
         "longer request is refused before it starts", default=20_000_000,
         minimum=Bound(1), maximum=Bound(FMI_INTEGER_MAX, why="the largest FMI Integer"),
         parameter=2),
+    Key("max_work", REAL, "largest number of force evaluations x degrees of freedom one "
+        "segment may take (about a minute of computing); a longer request is refused "
+        "before it starts", default=2e9, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=2),
     Key("energy_tolerance", REAL, "energy-balance residual, relative to the run's energy "
         "scale, above which a run warns once", default=2e-2, minimum=POSITIVE, parameter=2),
 ))

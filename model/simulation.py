@@ -1,10 +1,13 @@
 """A running simulation of an assembled model: state, time, inputs, outputs.
 
 :meth:`Simulation.advance` integrates one input segment (a co-simulation step,
-an output interval) in one call into compiled code, then computes the outputs
-at its end and checks that the integration stayed physical and accurate:
+an output interval) in one compiled call that also computes the outputs at its
+end and checks that the integration stayed physical and accurate
+(:mod:`model.segment`); this module turns what that call reports into results,
+exceptions and messages:
 
-- work: a segment that needs more than ``solver.max_steps`` internal steps is
+- work: a segment that needs more than ``solver.max_steps`` internal steps, or
+  more than ``solver.max_work`` force evaluations x degrees of freedom, is
   refused before it starts (:class:`WorkLimitError`);
 - accuracy: the energy balance E - E0 - W_in + W_diss, relative to the largest
   energy seen (the energy scale), above ``solver.energy_tolerance`` makes the
@@ -15,6 +18,9 @@ at its end and checks that the integration stayed physical and accurate:
   per run, pointing to ``bending = "exact"``;
 - divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
   where it was and :class:`DivergenceError` gives the cause and a stable step.
+
+The compiled call releases the GIL, so simulations in different threads run in
+parallel; :meth:`Simulation.step` is the same call without exceptions, for the FMU.
 """
 from __future__ import annotations
 
@@ -22,37 +28,15 @@ import math
 
 import numpy as np
 
+from . import segment as seg
 from .assembly import Model
 from .compiled import entry_point
-from .integrators import NOT_FINITE, OK, WORK_LIMIT, make_integrator
+from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
 from .outputs import ENERGIES, compute_outputs, output_table
+from .segment import (CHORD_DEFLECTION_BOUND, DISSIPATIVE_ALLOWANCE,  # noqa: F401
+                      DIVERGENCE_FRACTION, ENERGY_FLOOR)
 from .stability import omega_max, stable_step
 from .state_format import StateFormatError, check_like
-
-#: the energy balance may not exceed this fraction of the energy scale: an unstable
-#: explicit step makes it grow without bound, a stable one keeps it at the
-#: integrator's error. Measured (python benchmarks/energy_watchdog.py): below 5e-3 on
-#: the shipped scenes and the README's settings; 0.049 (warned) on two_link_torque
-#: with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4 step, 0.10
-#: after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
-DIVERGENCE_FRACTION = 0.2
-#: residuals below this are never judged [J]: when a run starts from rest its energy
-#: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off
-#: would be a large fraction of it
-ENERGY_FLOOR = 1e-9
-#: the generalized-alpha method damps the modes it does not resolve by design (the
-#: more, the lower rho_inf): it may lose this many times solver.energy_tolerance of
-#: the energy scale before the watchdog warns; gains are judged like any method's.
-#: Measured: two_link_torque with the benchmark torques at 1 ms loses 0.041 of the
-#: scale at rho_inf = 0, 0.012 at 0.5, 0.003 at 0.8 (the default).
-DISSIPATIVE_ALLOWANCE = 5.0
-#: the chord-frame bending measures linearise the bending of a beam about its chord:
-#: their error grows with the transverse deflection in the chord frame (largest |Y|
-#: over the beam's nodes, relative to its length). Measured (python
-#: benchmarks/bending.py, five_point at 32 elements against the elastica): the tip
-#: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
-#: weight) and 0.090 (under a tip force); above this bound a run warns
-CHORD_DEFLECTION_BOUND = 0.05
 
 
 class DivergenceError(RuntimeError):
@@ -60,55 +44,81 @@ class DivergenceError(RuntimeError):
 
 
 class WorkLimitError(ValueError):
-    """A segment would take more internal steps than solver.max_steps; the message gives
-    the count and the fixes. Raised before any work is done."""
+    """A segment would take more internal steps than solver.max_steps (or more work than
+    solver.max_work); the message gives the count and the fixes. Raised before any work
+    is done."""
 
 
 class Simulation:
     """``method``, ``dt`` and ``options`` (rtol, atol, rho_inf) default to the scene's
-    solver settings; dt = 0 chooses the step from the highest natural frequency."""
+    solver settings; dt = 0 chooses the step from the highest natural frequency.
+    ``inputs`` and ``outputs`` are arrays the simulation then uses as its own (the FMU
+    shares them with its runtime)."""
 
-    def __init__(self, model: Model, method=None, dt=None, **options):
+    def __init__(self, model: Model, method=None, dt=None, inputs=None, outputs=None,
+                 **options):
         self.model = model
         solver = model.scene.solver
         settings = {"rtol": solver.rtol, "atol": solver.atol, "rho_inf": solver.rho_inf,
                     "max_steps": solver.max_steps, **options}
-        self.integrator = make_integrator(method or solver.method,
-                                          solver.dt if dt is None else dt, **settings)
+        self.integrator = integ = make_integrator(method or solver.method,
+                                                  solver.dt if dt is None else dt, **settings)
         # the scratch the method declares (its stage vectors), sized for this model
-        self.work = model.new_work(stages=self.integrator.stages)
+        self.work = model.new_work(stages=integ.stages)
         self.quantities, self.table = output_table(model)
         self.output_names = [q.name for q in self.quantities]
         self.output_index = {n: i for i, n in enumerate(self.output_names)}
         self.input_names = list(model.input_names)
         self.input_index = {n: i for i, n in enumerate(self.input_names)}
-        self.outputs = np.zeros(len(self.output_names))
+        self.outputs = _own(outputs, len(self.output_names), "outputs")
+        self.inputs = _own(inputs, len(self.input_names), "inputs")
+        self.inputs[:] = model.default_inputs()
         # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
-        self._energies = np.array([self.output_index[name] for name in ENERGIES])
+        energies = [self.output_index[name] for name in ENERGIES]
         self.u = model.hold_coefficients(model.default_inputs())
-        # 1 / length of each beam node's beam: the chord-frame deflections W.Y relative
-        A = model.arrays
-        self._chord_measure = model.scene.bending != "exact"
-        self._inverse_length = np.repeat(1.0 / A.beam_L, np.diff(A.beam_off))
+        self.segment = S = seg.new_segment(model, self.u, self.inputs, self.outputs,
+                                           self.table, energies)
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
-        self.integrator.bind(model, self.work, self.state, self.u)
+        integ.bind(model, self.work, self.state, S)
+        P = S.par
+        P[seg.P_DT], P[seg.P_ADAPTIVE] = integ.dt, float(integ.adaptive)
+        P[seg.P_LARGEST] = integ.largest_step
+        P[seg.P_MAX_STEPS], P[seg.P_MAX_WORK] = solver.max_steps, solver.max_work
+        P[seg.P_EVALS_STEP] = integ.evaluations_per_step
+        P[seg.P_EVALS_SEGMENT] = integ.evaluations_per_segment
+        P[seg.P_DOF] = 2 * model.arrays.n_free
+        P[seg.P_TOLERANCE] = solver.energy_tolerance
+        P[seg.P_DISSIPATIVE] = float(getattr(integ, "rho_inf", 1.0) < 1.0)
+        P[seg.P_CHORD] = float(model.scene.bending != "exact")
+        P[seg.P_HOLD] = 1.0
         self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
                                     self.u, self.table, self.outputs)
+        self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
         self.reset()
+
+    # -- the run's record (model.segment keeps it in arrays) ----------------------
+    time = property(lambda self: float(self.segment.rec[seg.R_TIME]))
+    energy0 = property(lambda self: float(self.segment.rec[seg.R_ENERGY0]))
+    energy_scale = property(lambda self: float(self.segment.rec[seg.R_SCALE]))
+    #: largest chord-frame deflection of the run, relative to the beam's length
+    max_chord_deflection = property(lambda self: float(self.segment.rec[seg.R_CHORD]))
+    #: internal steps and force evaluations since the start of the run
+    steps = property(lambda self: int(self.segment.cnt[seg.C_STEPS]))
+    evaluations = property(lambda self: int(self.segment.cnt[seg.C_EVALS]))
 
     # -- state ------------------------------------------------------------
     def reset(self, inputs=None, start_time=None):
         """Back to the initial state; ``inputs`` are the input values at the start."""
-        self.time = self.model.scene.experiment.start_time if start_time is None else start_time
-        self.inputs = self.model.default_inputs() if inputs is None else \
-            np.array(inputs, dtype=float)
+        S = self.segment
+        S.rec[:] = 0.0
+        S.cnt[:] = 0
+        S.rec[seg.R_TIME] = self.model.scene.experiment.start_time if start_time is None \
+            else start_time
+        self.inputs[:] = self.model.default_inputs() if inputs is None else inputs
         self.state[:] = self.model.initial_state(self.inputs)
         self.integrator.reset()
-        self.steps = 0
-        self.evaluations = 0
         self.warnings = []  # the warnings of this run, each once tripped (re-arms here)
-        self._warned = set()
         self.model.hold_coefficients(self.inputs, self.u)
         self._restart()
 
@@ -124,16 +134,19 @@ class Simulation:
         self._restart()
 
     def _restart(self):
+        S = self.segment
         self._update_outputs(0.0)
-        self.energy0 = self.outputs[self.output_index["energy.total"]]
-        self.energy_scale = self._energy_scale()
-        self.max_chord_deflection = self._chord_deflection()
+        S.rec[seg.R_ENERGY0] = self.outputs[self.output_index["energy.total"]]
+        S.rec[seg.R_SCALE] = seg.energy_terms.py_func(S)[1]
+        S.rec[seg.R_CHORD] = seg.chord_deflection.py_func(self.work, S)
 
     def get_state(self):
         """Everything needed to continue bit-identically (see set_state): plain numbers,
         float arrays and the integrator's state, so that model.state_format can write it."""
+        S = self.segment
         return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
-                self.evaluations, self.energy0, self.energy_scale, self.integrator.get_state())
+                self.evaluations, self.energy0, self.energy_scale, self.max_chord_deflection,
+                int(S.cnt[seg.C_WARNED]), self.integrator.get_state())
 
     def set_state(self, saved):
         """Continue from a state of get_state. Refused (StateFormatError, nothing changed)
@@ -141,9 +154,9 @@ class Simulation:
         finite outputs."""
         current = self.get_state()
         check_like(saved, current, "simulation state")
-        if saved[3] < 0 or saved[4] < 0:
-            raise StateFormatError(f"wrong state: negative step or evaluation counts "
-                                   f"({saved[3]}, {saved[4]})")
+        if saved[3] < 0 or saved[4] < 0 or not 0 <= saved[8] <= seg.WARN_ALL:
+            raise StateFormatError(f"wrong state: negative step or evaluation counts, or "
+                                   f"unknown warnings ({saved[3]}, {saved[4]}, {saved[8]})")
         self._apply_state(saved)
         try:
             finite = self._update_outputs(0.0)
@@ -156,12 +169,15 @@ class Simulation:
                                    "zero length)")
 
     def _apply_state(self, saved):
-        time, state, inputs, steps, evaluations, energy0, scale, integrator = saved
-        self.time = float(time)
+        (time, state, inputs, steps, evaluations, energy0, scale, chord, warned,
+         integrator) = saved
+        S = self.segment
+        S.rec[seg.R_TIME] = time
         self.state[:] = state
         self.inputs[:] = inputs
-        self.steps, self.evaluations = int(steps), int(evaluations)
-        self.energy0, self.energy_scale = float(energy0), float(scale)
+        S.cnt[seg.C_STEPS], S.cnt[seg.C_EVALS], S.cnt[seg.C_WARNED] = steps, evaluations, warned
+        S.rec[seg.R_ENERGY0], S.rec[seg.R_SCALE], S.rec[seg.R_CHORD] = energy0, scale, chord
+        self.warnings = []
         self.integrator.set_state(integrator)
         self.model.hold_coefficients(self.inputs, self.u)
 
@@ -177,72 +193,119 @@ class Simulation:
         """Integrate to ``t_end``. The inputs are held over the segment (torques
         constant, hub angles extrapolated with their rate and acceleration) unless
         ``coefficients`` give the input polynomials of the segment. Returns the
-        accuracy warning the first time the energy balance exceeds
-        solver.energy_tolerance in this run (also kept in ``warnings``), else None."""
-        duration = t_end - self.time
-        if not duration > 0:
-            raise ValueError(f"cannot advance from t = {self.time!r} to t = {t_end!r}")
-        if self.input_names and not all(map(math.isfinite, self.inputs.tolist())):
-            bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
-            raise ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
-                             f"give finite values")
-        self._check_work(duration, t_end)
-        if coefficients is None:
-            self.model.hold_coefficients(self.inputs, self.u)
-        elif coefficients is not self.u:
+        warnings the segment tripped (the first time the energy balance exceeds
+        solver.energy_tolerance in this run, the first time a chord-frame measure is
+        used beyond its validity; also kept in ``warnings``), else None. Raises
+        ValueError (bad segment or inputs), WorkLimitError or DivergenceError; the
+        state is then left at the start of the segment."""
+        S = self.segment
+        if coefficients is not None and coefficients is not self.u:
             np.copyto(self.u, coefficients)  # the compiled loop is typed for self.u
-        u = self.u
-        before = self.state.copy()
-        status, n, evaluations = self.integrator.advance(self.state, duration, u)
-        problem = None
-        if status == OK:
-            problem = self._energy_problem(self._update_outputs(duration, u))
-        elif status == NOT_FINITE:
-            problem = self.integrator.failure(status)
-        if status != OK or problem is not None:
-            # back to the start of the segment first: the stability limit in the
-            # message is estimated there, not at the state that blew up
-            self.state[:] = before
-            self._update_outputs(0.0, u)
-            if status == WORK_LIMIT:
-                raise WorkLimitError(
-                    f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s was stopped "
-                    f"and undone: {self.integrator.failure(status)}. Fix: a shorter "
-                    f"communication step, looser solver.rtol and solver.atol, or a higher "
-                    f"solver.max_steps.")
-            if problem is not None:
-                message = self._divergence_message(problem, t_end)
-            else:  # the integrator knows what went wrong (Newton, step control)
-                message = (f"integration failed between t = {self.time:.6g} s and t = "
-                           f"{t_end:.6g} s: "
-                           f"{self.integrator.failure(status, start_time=self.time)}")
-            raise DivergenceError(message)
-        self.steps += n
-        self.evaluations += evaluations
-        self.time = t_end
-        self.max_chord_deflection = max(self.max_chord_deflection, self._chord_deflection())
-        tripped = [w for w in (self._accuracy_warning(), self._validity_warning()) if w]
+        S.par[seg.P_HOLD] = 1.0 if coefficients is None else 0.0
+        start = self.time
+        try:
+            status = self.run_segment(start, t_end)
+        finally:
+            S.par[seg.P_HOLD] = 1.0
+        failure = status & seg.FAILURE
+        if failure:
+            raise self.refusal(failure, start, t_end)
+        try:
+            warning = self.warning_text(status)
+        except BaseException:
+            self.undo()
+            raise
+        self.keep()
+        return warning
+
+    def run_segment(self, start, end):
+        """The segment [start, end] (start: the simulation's time), as advance does it but
+        without raising: returns the status code of model.segment (see refusal and
+        warning_text). A segment done stays open until the caller keeps it (keep) or
+        undoes it (undo); anything raised while it runs (a KeyboardInterrupt between two
+        chunks of a long segment) undoes it first."""
+        S = self.segment
+        S.rec[seg.R_START] = start
+        S.rec[seg.R_END] = end
+        try:
+            status = self.integrator.run()
+            while status == seg.CONTINUE:  # a long segment: signals are handled in between
+                status = self.integrator.run()
+        except BaseException:
+            self.undo()
+            raise
+        return status
+
+    def keep(self):
+        """Keep the segment just done (nothing to undo any more)."""
+        self.segment.cnt[seg.C_OPEN] = 0
+
+    def undo(self):
+        """Take back the open segment, if any (see run_segment)."""
+        if self._undo(self.model.arrays, self.work, self.state, self.segment):
+            self.integrator.undo()
+
+    def refusal(self, failure, start, end):
+        """The exception for a segment [start, end] the compiled call refused or undid
+        (``failure``: status & model.segment.FAILURE), with the message that says why and
+        what to fix."""
+        S = self.segment
+        if failure == seg.BAD_INPUT:
+            bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
+            return ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
+                              f"give finite values")
+        if failure == seg.NOT_POSITIVE:
+            return ValueError(f"cannot advance from t = {self.time!r} to t = {end!r}")
+        if failure == seg.WRONG_TIME:
+            return ValueError(f"the segment starts at t = {start!r} s, but the simulation is "
+                              f"at t = {self.time!r} s")
+        if failure == seg.TOO_MUCH_WORK:
+            return WorkLimitError(self._work_message(end))
+        integ = self.integrator
+        if failure == WORK_LIMIT:
+            return WorkLimitError(
+                f"the step from t = {self.time:.9g} s to t = {end:.9g} s was stopped "
+                f"and undone: {integ.failure(failure)}. Fix: a shorter "
+                f"communication step, looser solver.rtol and solver.atol, or a higher "
+                f"solver.max_steps.")
+        problem = {seg.OUTPUTS_NOT_FINITE: "the outputs became infinite or NaN",
+                   seg.DIVERGED: f"the energy balance is off by {S.rec[seg.R_RESIDUAL]:.3g} J "
+                                 f"(energy scale {self.energy_scale:.3g} J)",
+                   NOT_FINITE: integ.failure(NOT_FINITE)}.get(failure)
+        if problem is not None:
+            return DivergenceError(self._divergence_message(problem, end))
+        # the integrator knows what went wrong (Newton, step control)
+        return DivergenceError(f"integration failed between t = {self.time:.6g} s and t = "
+                               f"{end:.6g} s: {integ.failure(failure, start_time=self.time)}")
+
+    def warning_text(self, status):
+        """The messages of the warning bits of a status (each also kept in ``warnings``),
+        joined by newlines, or None."""
+        tripped = [message() for bit, message in ((seg.WARN_ENERGY, self._accuracy_warning),
+                                                  (seg.WARN_VALIDITY, self._validity_warning))
+                   if status & bit]
+        self.warnings += tripped
         return "\n".join(tripped) if tripped else None
 
-    def _check_work(self, duration, t_end):
-        """WorkLimitError if the segment needs more than solver.max_steps internal steps:
-        counted for fixed steps, a lower bound (the step cap) for the adaptive method."""
+    def _work_message(self, t_end):
+        S = self.segment
         integ = self.integrator
-        limit = self.model.scene.solver.max_steps
-        step = getattr(integ, "largest_step", 0.0) if integ.adaptive else integ.dt
-        if not 0 < step < math.inf:
-            return  # an adaptive method without a step cap: nothing to count by
-        ratio = duration / step
-        needed = integ.steps(duration) if not integ.adaptive and ratio <= 2 * limit else ratio
-        if needed <= limit:
-            return
+        solver = self.model.scene.solver
+        needed, step = S.rec[seg.R_NEEDED], S.par[seg.P_LARGEST if integ.adaptive else seg.P_DT]
         what = "at least " if integ.adaptive else ""
-        raise WorkLimitError(
-            f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s needs {what}"
-            f"{needed:.3g} internal steps of {step:.3g} s, more than solver.max_steps = "
-            f"{limit}; refused before starting. Fix: a shorter communication step "
-            f"(at most {limit * step:.3g} s), a larger solver.dt, or a higher "
-            f"solver.max_steps.")
+        where = f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s"
+        if needed > solver.max_steps:
+            return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, more "
+                    f"than solver.max_steps = {solver.max_steps}; refused before starting. "
+                    f"Fix: a shorter communication step (at most {solver.max_steps * step:.3g} "
+                    f"s), a larger solver.dt, or a higher solver.max_steps.")
+        work, dof = S.rec[seg.R_WORK], int(S.par[seg.P_DOF])
+        shortest = step * needed * solver.max_work / work
+        return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, "
+                f"{work:.3g} force evaluations x degrees of freedom ({dof} degrees of freedom), "
+                f"more than solver.max_work = {solver.max_work:g}; refused before starting. "
+                f"Fix: a shorter communication step (at most {shortest:.3g} s), fewer "
+                f"elements, a larger solver.dt, or a higher solver.max_work.")
 
     def _update_outputs(self, tau, u=None):
         """Outputs at ``tau`` into the segment; returns whether they are all finite."""
@@ -252,85 +315,42 @@ class Simulation:
     def output(self, name):
         return self.outputs[self.output_index[name]]
 
-    # -- divergence -------------------------------------------------------
-    def _energy_scale(self):
-        kinetic, elastic, gravity, _, work, dissipated = self.outputs[self._energies].tolist()
-        return abs(kinetic) + abs(elastic) + abs(gravity) + abs(work) + abs(dissipated)
-
+    # -- energy and validity ---------------------------------------------------
     def energy_balance(self):
         """E - E0 - input work + dissipated energy: zero up to the integrator's error."""
-        _, _, _, total, work, dissipated = self.outputs[self._energies].tolist()
-        return total - self.energy0 - work + dissipated
-
-    def _energy_problem(self, finite):
-        """Why the outputs just computed are unphysical, or None; if they are fine,
-        the largest energy seen (the scale the balance is judged against) follows."""
-        if not finite:
-            return "the outputs became infinite or NaN"
-        scale = max(self.energy_scale, self._energy_scale())
-        residual = abs(self.energy_balance())
-        if residual > DIVERGENCE_FRACTION * scale + ENERGY_FLOOR:
-            return (f"the energy balance is off by {residual:.3g} J "
-                    f"(energy scale {self.energy_scale:.3g} J)")
-        self.energy_scale = scale
-        return None
+        return float(seg.energy_terms.py_func(self.segment)[0])
 
     def _accuracy_warning(self):
-        """The watchdog: a message the first time in a run that the energy balance
-        exceeds solver.energy_tolerance of the energy scale, else None."""
-        if "energy" in self._warned:
-            return None
+        """The watchdog's message (its bit says it tripped at this step)."""
         tolerance = self.model.scene.solver.energy_tolerance
         residual = self.energy_balance()
-        allowed = tolerance * self.energy_scale
         integ = self.integrator
-        dissipative = getattr(integ, "rho_inf", 1.0) < 1.0
         note = ""
-        if residual < 0 and dissipative:
-            allowed *= DISSIPATIVE_ALLOWANCE
+        if residual < 0 and self.segment.par[seg.P_DISSIPATIVE]:
             note = f" x {DISSIPATIVE_ALLOWANCE:g} (the numerical damping of '{integ.name}')"
-        if abs(residual) <= allowed + ENERGY_FLOOR:
-            return None
         if integ.adaptive:
             fix = (f"tighter solver.rtol and solver.atol (now {integ.rtol:g} and "
                    f"{integ.atol:g})")
         else:
             fix = (f"a smaller solver.dt (now {integ.dt:.3g} s), or solver.method = "
                    f"'dopri5' (error-controlled)")
-        message = (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
-                   f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
-                   f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
-                   f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
-                   f"{tolerance:g}{note}: "
-                   f"'{integ.name}' is too coarse for this motion and the outputs are "
-                   f"inaccurate. Fix: {fix}. (Warned once per run.)")
-        return self._warn("energy", message)
-
-    def _chord_deflection(self):
-        """Largest transverse deflection of a beam node in its beam's chord frame,
-        relative to the beam's length, at the state the outputs were last computed."""
-        return float(np.max(np.abs(self.work.Y) * self._inverse_length))
+        return (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
+                f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
+                f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
+                f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
+                f"{tolerance:g}{note}: "
+                f"'{integ.name}' is too coarse for this motion and the outputs are "
+                f"inaccurate. Fix: {fix}. (Warned once per run.)")
 
     def _validity_warning(self):
-        """A message the first time in a run that a chord-frame bending measure is used
-        beyond CHORD_DEFLECTION_BOUND, else None."""
-        if (not self._chord_measure or "validity" in self._warned
-                or self.max_chord_deflection <= CHORD_DEFLECTION_BOUND):
-            return None
+        """The validity monitor's message (its bit says it tripped at this step)."""
         bending = self.model.scene.bending
-        message = (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
-                   f"{self.max_chord_deflection:.3g} of its length from its chord, above "
-                   f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
-                   f"the chord frame) is more than about 1 % wrong and refining the mesh "
-                   f"does not help. Fix: bending = 'exact' (geometrically exact "
-                   f"turning angles). (Warned once per run.)")
-        return self._warn("validity", message)
-
-    def _warn(self, kind, message):
-        """Record a warning of ``kind`` (given at most once per run) and return it."""
-        self._warned.add(kind)
-        self.warnings.append(message)
-        return message
+        return (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
+                f"{self.max_chord_deflection:.3g} of its length from its chord, above "
+                f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
+                f"the chord frame) is more than about 1 % wrong and refining the mesh "
+                f"does not help. Fix: bending = 'exact' (geometrically exact "
+                f"turning angles). (Warned once per run.)")
 
     def _divergence_message(self, problem, t_end):
         integ = self.integrator
@@ -366,6 +386,16 @@ class Simulation:
                 f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s "
                 f"(omega_max = {omega:.4g} rad/s). Check the inputs (torques, hub motion) for "
                 f"unphysically large values, or reduce solver.dt.")
+
+
+def _own(array, n, what):
+    """``array`` (float64, length n) to use as the simulation's own, or a new one."""
+    if array is None:
+        return np.zeros(n)
+    if not (isinstance(array, np.ndarray) and array.dtype == np.float64 and array.shape == (n,)
+            and array.flags.c_contiguous and array.flags.writeable):
+        raise ValueError(f"{what}: a writable float64 array of {n} values is needed")
+    return array
 
 
 def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,

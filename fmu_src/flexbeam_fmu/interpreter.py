@@ -2,10 +2,13 @@
 none (a C master): its shared library, home and package folders.
 
 build_fmu.py writes it, for the interpreter that builds, to
-resources/flexbeam_runtime.cfg; the runtime runs this file as a script with the
-executable named by $FLEXBEAM_PYTHON to get the same lines for another interpreter.
-One ``key=value`` per line (``python.site`` may repeat); no quoting, paths as they are.
+resources/flexbeam_runtime.cfg; the runtime runs this file as a script (``--check``)
+with another executable, $FLEXBEAM_PYTHON or a python3 on PATH, to get the same lines
+for it. One ``key=value`` per line (``python.site`` may repeat); no quoting, paths as
+they are. With ``--check`` the interpreter must also find the packages the FMU imports;
+else it prints ``flexbeam.problem=<what is missing and the fix>`` and exits 3.
 """
+import importlib.util
 import site
 import sys
 import sysconfig
@@ -37,5 +40,21 @@ def record_lines():
     return lines
 
 
+#: what the FMU imports at run time (the model's kernels and the slave)
+NEEDED = ("numpy", "scipy", "numba")
+
+
+def missing():
+    return [name for name in NEEDED if importlib.util.find_spec(name) is None]
+
+
 if __name__ == "__main__":
-    print("\n".join(record_lines()))
+    if "--check" in sys.argv[1:] and missing():
+        print(f"flexbeam.problem=this Python lacks {', '.join(missing())}: "
+              f"{sys.executable} -m pip install {' '.join(missing())}")
+        raise SystemExit(3)
+    try:
+        print("\n".join(record_lines()))
+    except SystemExit as exc:  # no shared libpython
+        print(f"flexbeam.problem={exc}")
+        raise SystemExit(3) from None

@@ -1,18 +1,30 @@
-"""Importing an FMU's ``model`` package: from a content-addressed cache folder, under a
-module name unique to its sources.
+"""The FMU's bootstrap and its imports: the slave package and the ``model`` package, each
+under a module name unique to its sources, once per process, from folders numba can
+cache in.
+
+Bootstrap. The runtime (fmu_src/runtime) runs this file by path and calls
+:func:`load_slave`, which imports the slave package of the resources under the name
+flexbeam_runtime.cfg gives and returns its ``Slave`` class. Both that import and
+:func:`import_model` run under one lock per process (kept in ``sys.modules``, so that
+every copy of this file, of every FMU in the process, shares it): threads that
+instantiate at once wait for the first, and never see a module half executed.
 
 Compiled code: numba caches are keyed to the source path and mtime, and every FMU
 instance is unpacked to a new folder. So the ``model`` package of the resources is
 copied once to a per-user cache folder named after the sha256 of its sources
 (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default ``~/.cache/flexbeam/...``) and
-imported from there: its numba cache then survives.
+imported from there: its numba cache then survives. Where that folder cannot be
+written (a read-only home, a container), a private one in the temporary folder
+(``<tmp>/flexbeam-<uid>/``) takes its place; where nothing can be written, the
+package is imported from the resources and numba compiles without caching. Which one
+was used is said once per process (:func:`take_notes`).
 
 Seeding: numba keys its cache entries to each source file's mtime (and size), which
 unzipping and copying do not keep. So every cached copy gets the same fixed mtimes,
 and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.zip``,
 written by build_fmu.py; one file, so that unpacking the FMU stays cheap): a new
-cached copy starts with it, and a machine whose CPU
-matches the build's compiles nothing (numba compiles what does not match).
+cached copy starts with it, and a machine whose CPU matches the build's compiles
+nothing (numba compiles what does not match).
 
 Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, never as
 ``model``. A user's own ``model`` package, the project checkout, or a second FMU built
@@ -24,13 +36,54 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
+import types
 import zipfile
 from pathlib import Path
 
 PREFIX = "flexbeam_model_"
 SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
-_by_folder = {}  # resources/model folder -> its imported package (skips re-hashing)
+SHARED = "flexbeam_fmu_process"  # the sys.modules entry of what this process shares
+
+
+def _shared():
+    """The process's one lock and notes, whichever copy of this file asks first."""
+    shared = sys.modules.get(SHARED)
+    if shared is None:
+        fresh = types.ModuleType(SHARED, "the flexbeam FMUs' import lock and notes")
+        fresh.lock = threading.RLock()
+        fresh.models = {}  # resources/model folder -> its imported package
+        fresh.notes = []  # what import_model has to say, until an instance says it
+        shared = sys.modules.setdefault(SHARED, fresh)  # atomic: one of them wins
+    return shared
+
+
+def load_slave(resources, package):
+    """The ``Slave`` class of the slave package in ``resources`` (imported once per process
+    as ``package``). ImportError with the fix if the Python lacks what the FMU needs."""
+    with _shared().lock:
+        module = sys.modules.get(package)
+        if module is None:
+            folder = Path(resources) / "flexbeam_fmu"
+            check = _requirements_check(folder)
+            if check is not None:
+                problem = check(resources)
+                if problem:
+                    raise ImportError(problem)
+            module = import_package(package, folder)
+        return module.Slave
+
+
+def _requirements_check(folder):
+    """requirements.check of the slave package, loaded by path (None if it has none)."""
+    path = Path(folder) / "requirements.py"
+    if not path.is_file():
+        return None
+    spec = importlib.util.spec_from_file_location("flexbeam_requirements", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.check
 
 
 def source_digest(package_dir):
@@ -48,35 +101,51 @@ def cache_root():
     return Path(base) / "flexbeam"
 
 
-def cached_model_dir(package_dir, digest=None, seed=None):
-    """A folder holding a copy of ``package_dir`` (as ``model/``) that stays put, so that
-    numba's cache next to it stays valid, seeded from the compiled cache in ``seed``
-    (if any). Written atomically (copy to a temporary folder, then rename); a concurrent
-    process that renamed first wins, and its copy is used."""
-    final = cache_root() / f"model-{digest or source_digest(package_dir)}"
-    if (final / "model" / "__init__.py").is_file():
-        fix_mtimes(final / "model")  # a copy made before the mtimes were fixed
-        return final
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
+def private_root():
+    """<tmp>/flexbeam-<uid>: made for this user only; None if it cannot be (not ours, or
+    a link someone else placed there)."""
+    root = Path(tempfile.gettempdir()) / f"flexbeam-{os.getuid()}"
     try:
-        shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        fix_mtimes(tmp / "model")
-        if seed is not None and Path(seed).is_file():
-            with zipfile.ZipFile(seed) as z:
-                for name in z.namelist():  # <folder in model>/<file>
-                    folder, _, file = name.rpartition("/")
-                    target = tmp / "model" / folder / "__pycache__"
-                    target.mkdir(exist_ok=True)
-                    (target / file).write_bytes(z.read(name))
+        root.mkdir(mode=0o700, exist_ok=True)
+        info = os.lstat(root)
+    except OSError:
+        return None
+    if not root.is_dir() or root.is_symlink() or info.st_uid != os.getuid():
+        return None
+    return root
+
+
+def cached_model_dir(package_dir, digest=None, seed=None, root=None):
+    """A folder under ``root`` (default cache_root()) holding a copy of ``package_dir``
+    (as ``model/``) that stays put, so that numba's cache next to it stays valid, seeded
+    from the compiled cache in ``seed`` (if any). Written atomically (copy to a temporary
+    folder, then rename); a concurrent process that renamed first wins, and its copy is
+    used. OSError if the copy cannot be made, or numba could not write its cache there."""
+    final = (cache_root() if root is None else Path(root)) / \
+        f"model-{digest or source_digest(package_dir)}"
+    if not (final / "model" / "__init__.py").is_file():
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
         try:
-            os.rename(tmp, final)
-        except OSError:
-            if not (final / "model" / "__init__.py").is_file():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+            fix_mtimes(tmp / "model")
+            if seed is not None and Path(seed).is_file():
+                with zipfile.ZipFile(seed) as z:
+                    for name in z.namelist():  # <folder in model>/<file>
+                        folder, _, file = name.rpartition("/")
+                        target = tmp / "model" / folder / "__pycache__"
+                        target.mkdir(exist_ok=True)
+                        (target / file).write_bytes(z.read(name))
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                if not (final / "model" / "__init__.py").is_file():
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    fix_mtimes(final / "model")  # a copy made before the mtimes were fixed
+    _check_cache_writable(final / "model")
     return final
 
 
@@ -84,6 +153,16 @@ def fix_mtimes(folder):
     for path in Path(folder).rglob("*.py"):
         if path.stat().st_mtime != FIXED_MTIME:
             os.utime(path, (FIXED_MTIME, FIXED_MTIME))
+
+
+def _check_cache_writable(folder):
+    """OSError unless numba can write its cache files beside every source folder of the
+    package (it refuses to compile a cached function it cannot cache)."""
+    for sub in {p.parent for p in Path(folder).rglob("*.py")}:
+        cache = sub / "__pycache__"
+        cache.mkdir(exist_ok=True)
+        with tempfile.TemporaryFile(dir=cache):
+            pass
 
 
 def compiled_cache(folder):
@@ -96,28 +175,57 @@ def compiled_cache(folder):
             if p.suffix in (".nbi", ".nbc") or p.name == "sources.sha256"]
 
 
-def import_model(resources):
-    """The ``model`` package shipped in ``resources``, imported (once per process and
-    source digest) from its cached copy, or from ``resources`` itself when no cache folder
-    can be written (then numba compiles for every unpacked FMU)."""
-    package = Path(resources) / "model"
-    if package in _by_folder:
-        return _by_folder[package]
-    if not (package / "__init__.py").is_file():
-        raise ImportError(f"{package} holds no model package: the FMU is incomplete")
-    digest = source_digest(package)
-    name = PREFIX + digest[:12]
-    module = sys.modules.get(name)
-    if module is None:
+def model_folder(package, digest, seed):
+    """(the folder to import the model package from, a note on the cache or None): the
+    per-user cache, else the private temporary one, else the resources themselves with
+    numba's caching off (FLEXBEAM_NO_CACHE, read by model.compiled)."""
+    tried = []
+    for root in (cache_root(), private_root()):
+        if root is None:
+            continue
         try:
-            folder = cached_model_dir(package, digest, Path(resources) / SEED) / "model"
+            folder = cached_model_dir(package, digest, seed, root) / "model"
         except OSError as exc:
-            print(f"flexbeam FMU: cannot use the cache {cache_root()} ({exc}); the compiled "
-                  f"kernels are rebuilt for every unpacked FMU", file=sys.stderr)
-            folder = package
-        module = import_package(name, folder)
-    _by_folder[package] = module
-    return module
+            tried.append(f"{root} ({exc.strerror or exc})")
+            continue
+        if not tried:
+            return folder, None
+        return folder, (f"the compiled kernels are cached in {root}, since {tried[0]} cannot "
+                        f"be written")
+    os.environ["FLEXBEAM_NO_CACHE"] = "1"
+    return package, (f"no folder to cache the compiled kernels in ({'; '.join(tried)}): "
+                     f"they are compiled afresh in every process (about 20 s). Fix: make "
+                     f"{cache_root()} or the temporary folder writable")
+
+
+def import_model(resources):
+    """The ``model`` package shipped in ``resources``, imported (once per process and source
+    digest) from its cached copy (see model_folder)."""
+    shared = _shared()
+    package = Path(resources) / "model"
+    with shared.lock:
+        if package in shared.models:
+            return shared.models[package]
+        if not (package / "__init__.py").is_file():
+            raise ImportError(f"{package} holds no model package: the FMU is incomplete")
+        digest = source_digest(package)
+        name = PREFIX + digest[:12]
+        module = sys.modules.get(name)
+        if module is None:
+            folder, note = model_folder(package, digest, Path(resources) / SEED)
+            module = import_package(name, folder)
+            if note is not None:
+                shared.notes.append(note)
+        shared.models[package] = module
+        return module
+
+
+def take_notes():
+    """What import_model had to say (about the cache), each once per process."""
+    with _shared().lock:
+        notes = _shared().notes
+        taken, notes[:] = list(notes), []
+    return taken
 
 
 def import_package(name, folder):

@@ -3,14 +3,19 @@
  * 1. The host runs Python (FMPy, libcosimpy): its symbols are in the process
  *    (dlsym(RTLD_DEFAULT)); the runtime uses that interpreter and takes the GIL
  *    for each call.
- * 2. Otherwise the interpreter recorded at build time in resources/flexbeam_runtime.cfg
- *    (python.* lines, written by fmu_src/flexbeam_fmu/interpreter.py), or the one whose
- *    executable $FLEXBEAM_PYTHON names (asked for the same lines by running that script),
- *    is loaded with global symbols (extension modules such as numpy's resolve the Py*
- *    symbols against it) and started isolated from the environment (no PYTHONPATH,
- *    PYTHONHOME, user site), as if that executable ran: sys.executable, sys.prefix
- *    and the venv's site-packages are its own. PYTHONMALLOC=malloc is the one variable
- *    honoured (to check the process with valgrind). Then the GIL is released.
+ * 2. Otherwise an interpreter is looked for, in this order: the one whose executable
+ *    $FLEXBEAM_PYTHON names; the one recorded at build time in
+ *    resources/flexbeam_runtime.cfg (python.* lines, written by
+ *    fmu_src/flexbeam_fmu/interpreter.py), if its library is still there; a python3.X
+ *    (X: the build's minor version), then a python3, on PATH. An executable is asked
+ *    for the same lines by running that script (with --check: it must import numpy,
+ *    scipy and numba), killed after ASK_SECONDS. The interpreter found is loaded with
+ *    global symbols (extension modules such as numpy's resolve the Py* symbols against
+ *    it) and started isolated from the environment (no PYTHONPATH, PYTHONHOME, user
+ *    site), as if that executable ran: sys.executable, sys.prefix and the venv's
+ *    site-packages are its own. PYTHONMALLOC=malloc is the one variable honoured (to
+ *    check the process with valgrind). Then the GIL is released. What was tried is
+ *    said when nothing is found.
  *
  * The interpreter is never finalized: the host may still hold FMU instances, and
  * numpy and numba do not survive a restart. Nothing here runs at unload or exit. */
@@ -18,7 +23,11 @@
 #include "python_api.h"
 
 #include <dlfcn.h>
+#include <errno.h>
+#include <poll.h>
 #include <pthread.h>
+#include <signal.h>
+#include <time.h>
 #include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -35,6 +44,8 @@ PythonApi py;
 #define OVERRIDE "FLEXBEAM_PYTHON"
 #define MAX_SITE 8
 #define PATH_LEN 4096
+/* a healthy interpreter prints its record in 0.05-0.3 s; one that hangs is killed */
+#define ASK_SECONDS 30
 
 typedef struct {
     char executable[PATH_LEN], version[32], library[PATH_LEN], home[PATH_LEN];
@@ -77,6 +88,10 @@ static int resolve(void *lib, int with_start, char *why, size_t size)
     api.IsFinalizing = (int (*)(void))dlsym(lib, "Py_IsFinalizing");
     if (api.IsFinalizing == NULL)
         api.IsFinalizing = (int (*)(void))dlsym(lib, "_Py_IsFinalizing");
+    if ((api.None = (PyObject *)dlsym(lib, "_Py_NoneStruct")) == NULL) {
+        append(why, size, "; its libpython lacks _Py_NoneStruct");
+        return -1;
+    }
     py = api;
     return 0;
 }
@@ -107,9 +122,19 @@ static void parse_record(const char *text, Record *r)
     }
 }
 
+/* RESOURCES/NAME, allocated (NULL: out of memory). */
+static char *resource_path(const char *resources, const char *name)
+{
+    size_t n = strlen(resources) + strlen(name) + 2;
+    char *path = malloc(n);
+    if (path)
+        snprintf(path, n, "%s/%s", resources, name);
+    return path;
+}
+
 static char *read_file(const char *path)
 {
-    FILE *f = fopen(path, "rb");
+    FILE *f = path ? fopen(path, "rb") : NULL;
     if (!f)
         return NULL;
     size_t cap = 1 << 16, n = 0;
@@ -124,9 +149,9 @@ static char *read_file(const char *path)
 
 int runtime_setting(const char *resources, const char *key, char *value, size_t size)
 {
-    char path[PATH_LEN];
-    snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
+    char *path = resource_path(resources, CONFIG_FILE);
     char *text = read_file(path);
+    free(path);
     if (!text)
         return -1;
     size_t k = strlen(key);
@@ -146,47 +171,123 @@ int runtime_setting(const char *resources, const char *key, char *value, size_t 
     return found;
 }
 
-/* The python.* lines of another interpreter: EXE -I RESOURCES/flexbeam_fmu/interpreter.py */
+static double seconds_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Read the child's stdout until EOF or the deadline; the bytes read. */
+static size_t read_until(int fd, char *text, size_t cap, double deadline)
+{
+    size_t n = 0;
+    while (n + 1 < cap) {
+        int left = (int)((deadline - seconds_now()) * 1000.0);
+        if (left <= 0)
+            break;
+        struct pollfd p = {fd, POLLIN, 0};
+        int ready = poll(&p, 1, left);
+        if (ready < 0 && errno == EINTR)
+            continue;
+        if (ready <= 0)
+            break;
+        ssize_t got = read(fd, text + n, cap - 1 - n);
+        if (got < 0 && errno == EINTR)
+            continue;
+        if (got <= 0)
+            break;
+        n += (size_t)got;
+    }
+    text[n] = '\0';
+    return n;
+}
+
+/* The child's exit status, waiting until the deadline; -2 if it had to be killed. */
+static int reap(pid_t pid, double deadline)
+{
+    int status = 0;
+    for (;;) {
+        pid_t done = waitpid(pid, &status, WNOHANG);
+        if (done == pid)
+            return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+        if (done < 0 && errno != EINTR)
+            return -1;
+        if (seconds_now() > deadline) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &status, 0);
+            return -2;
+        }
+        struct timespec pause = {0, 10 * 1000 * 1000};
+        nanosleep(&pause, NULL);
+    }
+}
+
+/* The python.* lines of another interpreter, `EXE -I RESOURCES/flexbeam_fmu/interpreter.py
+ * --check`, within ASK_SECONDS; 0, or -1 with what happened appended to `why`. */
 static int ask_interpreter(const char *exe, const char *resources, Record *r, char *why,
                            size_t size)
 {
-    char script[PATH_LEN];
-    snprintf(script, sizeof script, "%s/flexbeam_fmu/interpreter.py", resources);
+    char *script = resource_path(resources, "flexbeam_fmu/interpreter.py");
     int fd[2];
-    if (pipe(fd) != 0) {
-        append(why, size, "; cannot run %s=%s (no pipe)", OVERRIDE, exe);
+    if (script == NULL || pipe(fd) != 0) {
+        free(script);
+        append(why, size, "; cannot run %.500s (no memory or pipe)", exe);
         return -1;
     }
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_adddup2(&actions, fd[1], 1);
     posix_spawn_file_actions_addclose(&actions, fd[0]);
-    char *argv[] = {(char *)exe, "-I", script, NULL};
+    char *argv[] = {(char *)exe, "-I", script, "--check", NULL};
     pid_t pid;
-    int failed = posix_spawn(&pid, exe, &actions, NULL, argv, environ);
+    int failed = posix_spawnp(&pid, exe, &actions, NULL, argv, environ);
     posix_spawn_file_actions_destroy(&actions);
     close(fd[1]);
+    free(script);
     if (failed) {
         close(fd[0]);
-        append(why, size, "; cannot run %s=%s: %s", OVERRIDE, exe, strerror(failed));
+        append(why, size, "; cannot run %.500s: %s", exe, strerror(failed));
         return -1;
     }
+    double deadline = seconds_now() + ASK_SECONDS;
     char text[1 << 15];
-    size_t n = 0;
-    ssize_t got;
-    while (n + 1 < sizeof text && (got = read(fd[0], text + n, sizeof text - 1 - n)) > 0)
-        n += (size_t)got;
-    text[n] = '\0';
+    read_until(fd[0], text, sizeof text, deadline);
     close(fd[0]);
-    int status = 0;
-    waitpid(pid, &status, 0);
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        append(why, size, "; %s=%s -I %s failed (exit status %d; its message is on stderr)",
-               OVERRIDE, exe, script, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+    int code = reap(pid, deadline);
+    if (code == -2) {
+        append(why, size, "; %.500s did not answer within %d s (killed): is it a Python "
+               "executable?", exe, ASK_SECONDS);
+        return -1;
+    }
+    if (code != 0) {
+        const char *reason = strstr(text, "flexbeam.problem=");
+        append(why, size, "; %.500s: %s", exe,
+               reason ? reason + 17 : "failed (its message is on stderr)");
+        char *nl = strchr(why, '\n');
+        if (nl)
+            *nl = '\0';
         return -1;
     }
     parse_record(text, r);
     return 0;
+}
+
+/* An executable NAME on PATH, into `out` (0), or -1. */
+static int on_path(const char *name, char *out, size_t size)
+{
+    const char *path = getenv("PATH");
+    while (path && *path) {
+        const char *end = strchr(path, ':');
+        size_t n = end ? (size_t)(end - path) : strlen(path);
+        if (n > 0 && n + strlen(name) + 2 <= size) {
+            snprintf(out, size, "%.*s/%s", (int)n, path, name);
+            if (access(out, X_OK) == 0)
+                return 0;
+        }
+        path = end ? end + 1 : NULL;
+    }
+    return -1;
 }
 
 static int status_failed(PyStatus status, const char *what, char *why, size_t size)
@@ -256,6 +357,51 @@ static int initialize(const Record *r, char *why, size_t size)
     return 0;
 }
 
+/* The interpreter to load into `r`, in the order of the file comment; -1 if none. */
+static int find_interpreter(const char *resources, Record *r, char *why, size_t size)
+{
+    const char *exe = getenv(OVERRIDE);
+    if (exe && *exe) {
+        append(why, size, "; %s=%.500s", OVERRIDE, exe);
+        return ask_interpreter(exe, resources, r, why, size);
+    }
+    char *path = resource_path(resources, CONFIG_FILE);
+    char *text = read_file(path);
+    if (text) {
+        parse_record(text, r);
+        free(text);
+        if (r->library[0] && access(r->library, R_OK) == 0) {
+            append(why, size, "; recorded Python %.500s", r->executable);
+            free(path);
+            return 0;
+        }
+        append(why, size, "; the recorded Python %.500s (its library %.500s is gone)",
+               r->executable[0] ? r->executable : "(none)",
+               r->library[0] ? r->library : "(none)");
+    } else {
+        append(why, size, "; no interpreter record %.1000s", path ? path : CONFIG_FILE);
+    }
+    free(path);
+    char names[2][32], found[PATH_LEN];
+    snprintf(names[0], sizeof names[0], "python%d.%d", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    snprintf(names[1], sizeof names[1], "python%d", PY_MAJOR_VERSION);
+    for (int k = 0; k < 2; k++) {
+        if (on_path(names[k], found, sizeof found) != 0) {
+            append(why, size, "; no %s on PATH", names[k]);
+            continue;
+        }
+        memset(r, 0, sizeof *r);
+        if (ask_interpreter(found, resources, r, why, size) == 0) {
+            char compiled[32];
+            snprintf(compiled, sizeof compiled, "%d.%d", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+            if (strcmp(r->version, compiled) == 0)
+                return 0;
+            append(why, size, "; %.500s is Python %s, not %s", found, r->version, compiled);
+        }
+    }
+    return -1;
+}
+
 static int start_locked(const char *resources, char *why, size_t size)
 {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) {
@@ -265,30 +411,15 @@ static int start_locked(const char *resources, char *why, size_t size)
     }
     Record r;
     memset(&r, 0, sizeof r);
-    const char *exe = getenv(OVERRIDE);
-    if (exe && *exe) {
-        append(why, size, "; %s=%s", OVERRIDE, exe);
-        if (ask_interpreter(exe, resources, &r, why, size) != 0)
-            return -1;
-    } else {
-        char path[PATH_LEN];
-        snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
-        char *text = read_file(path);
-        if (!text) {
-            append(why, size, "; no interpreter record %s", path);
-            return -1;
-        }
-        parse_record(text, &r);
-        free(text);
-        append(why, size, "; recorded Python %s", r.executable);
-    }
+    if (find_interpreter(resources, &r, why, size) != 0)
+        return -1;
     if (!r.library[0]) {
         append(why, size, "; no python.library in the record");
         return -1;
     }
     void *lib = dlopen(r.library, RTLD_NOW | RTLD_GLOBAL);
     if (lib == NULL) {
-        append(why, size, "; cannot load %s: %s", r.library, dlerror());
+        append(why, size, "; cannot load %.500s: %.500s", r.library, dlerror());
         return -1;
     }
     if (resolve(lib, 1, why, size) != 0)

@@ -26,7 +26,8 @@
     X(PyList_GetItem) X(PyList_SetSlice) X(PySequence_GetItem) X(PySequence_Size) \
     X(PyObject_GetBuffer) X(PyBuffer_Release) X(PyBytes_FromStringAndSize) \
     X(PyBytes_AsStringAndSize) X(PyDict_New) X(PyDict_SetItemString) X(PyDict_GetItemString) \
-    X(PyEval_GetBuiltins) X(PyRun_StringFlags) X(PyEval_SaveThread)
+    X(PyObject_CallMethod) X(PyObject_CallFunction) X(Py_VaBuildValue) X(PyErr_SetInterrupt) \
+    X(PyEval_SaveThread)
 
 /* Only to start an interpreter of the version the runtime was compiled for. */
 #define FLEXBEAM_PY_START(X) \
@@ -38,6 +39,7 @@ typedef struct {
     FLEXBEAM_PY_CALLS(FLEXBEAM_PY_MEMBER)
     FLEXBEAM_PY_START(FLEXBEAM_PY_MEMBER)
     int (*IsFinalizing)(void); /* Py_IsFinalizing (3.13+) or _Py_IsFinalizing */
+    PyObject *None;            /* _Py_NoneStruct: Py_None would link the symbol */
 } PythonApi;
 #undef FLEXBEAM_PY_MEMBER
 

@@ -12,29 +12,43 @@ for writing one (in the manner of scipy's ``OdeSolver``):
    name), ``stages`` (how many scratch vectors of the state's size its loop uses;
    :class:`~model.simulation.Simulation` allocates them as ``Work.stages`` before
    binding, and :meth:`Integrator.bind` refuses a smaller ``Work``), and its work
-   counts ``evaluations_per_step`` and ``evaluations_per_segment``.
-2. **The loop.** ``loop(A, W, y, n, h, u, *data) -> status`` advances the state y
-   in place over the segment [0, n h] (time measured from its start), with the
-   model's arrays A, the work arrays W (scratch in ``W.stages``; nothing is
-   allocated: the loops compile without numba's runtime) and the input segment
-   coefficients u. A fixed-step method takes n steps of h (:meth:`steps` chooses
-   n); an adaptive one (``adaptive = True``) is called with n = 1 and chooses its
-   own steps. ``data`` are the method's own arrays and settings, made once by
-   :meth:`loop_data`. The loop reads and writes the state only through the views
-   of :mod:`model.layout` (positions, velocities, motion, frame_angles, the
-   energy indices), and takes accelerations from :func:`derivative` or
+   counts ``evaluations_per_step`` and ``evaluations_per_segment`` (by which a
+   segment's work is judged before it starts; the loop counts what it did).
+2. **The loop.** ``loop(A, W, y, S, *data) -> status`` is compiled with ``jit``
+   (``nogil``: it touches no Python object) and does a whole input segment: it
+   starts with ``status = begin_chunk(A, W, y, S)`` (:mod:`model.segment`: the
+   checks, the held inputs in ``S.u``, the undo buffer; a refusal is returned as
+   is), advances the state y in place, and returns ``end_chunk(A, W, y, S,
+   status, finished, steps, evaluations)`` (the outputs, the energy balance, the
+   monitors, the undo on failure). A and W are the model's arrays and the work
+   arrays (scratch in ``W.stages``; nothing is allocated: the loops compile
+   without numba's runtime), S the segment (:class:`model.segment.Segment`: the
+   input coefficients ``S.u`` as polynomials in the time since the segment
+   start, the record of the run). A fixed-step method takes the steps k0 .. k1 of
+   ``chunk(S)`` of the segment's ``S.cnt[C_N]`` steps of h = ``S.rec[R_H]`` and is
+   finished when k1 reaches them; an adaptive one (``adaptive = True``) chooses
+   its own steps, at most ``S.cnt[C_CHUNK]`` per call, with its progress in
+   ``S.rec[R_TAU]``. Whatever a method must carry from one chunk to the next
+   lives in its data or in ``S.rec[R_CARRY0]``, ``S.rec[R_CARRY1]``; a later
+   chunk must compute exactly what the same steps compute in one call. ``data``
+   are the method's own arrays and settings, made once by :meth:`loop_data`. The
+   loop reads and writes the state only through the views of
+   :mod:`model.layout` (positions, velocities, motion, frame_angles, the energy
+   indices), and takes accelerations from :func:`derivative` or
    ``kernels.evaluate``: the physics has one implementation.
-3. **One call per segment.** :meth:`advance` is the whole hot path: one call of
-   the compiled entry point that :meth:`bind` resolved for this model's argument
+3. **One call per segment.** :meth:`run` is the whole hot path: one call of the
+   compiled entry point that :meth:`bind` resolved for this model's argument
    types (a numba dispatcher would re-derive the types of some sixty arrays on
-   every call), then :meth:`work_done`, which returns (internal steps, force
-   evaluations) of the segment.
-4. **Status.** The loop returns OK (0) or a failure code: NOT_FINITE (the state
-   became infinite or NaN), STEP_UNDERFLOW (an adaptive step collapsed), or codes
-   of its own above 2 (as ``genalpha.NEWTON_FAILED``). It never raises.
-   :meth:`failure` turns a code into a message that says what went wrong and
-   how to fix it. The simulation restores the state of the segment start on any
-   failure; a method that carries state of its own restores that itself.
+   every call), repeated only while it returns CONTINUE (long segments).
+4. **Status.** The loop's integration gives OK (0) or a failure code:
+   NOT_FINITE (the state became infinite or NaN), STEP_UNDERFLOW (an adaptive
+   step collapsed), WORK_LIMIT (an adaptive method took solver.max_steps steps),
+   or codes of its own between 2 and 16 (as ``genalpha.NEWTON_FAILED``); the
+   segment adds its own (model.segment). It never raises. :meth:`failure` turns
+   an integrator code into a message that says what went wrong and how to fix
+   it. The segment restores the state of its start on any failure; a method that
+   carries state of its own restores that itself, and :meth:`undo` does the same
+   for a segment abandoned between chunks.
 5. **Carried state.** What a method carries from one segment to the next (an
    adaptive step proposal, a pseudo-acceleration, a Jacobian) is reset by
    :meth:`reset`, returned by :meth:`get_state` as None or a tuple of floats,
@@ -81,7 +95,7 @@ def derivative(A, W, tau, z, u, phi_ref, out):
 class Integrator:
     """Base of every method (see the module docstring for the rules)."""
     name = ""
-    #: the compiled loop: loop(A, W, y, n, h, u, *data) -> status (rule 2)
+    #: the compiled loop: loop(A, W, y, S, *data) -> status (rule 2)
     loop = None
     #: the solver settings (Solver fields) the method uses besides dt
     options = ()
@@ -106,10 +120,10 @@ class Integrator:
             setattr(self, name, float(options[name]))
 
     # -- binding to a model -----------------------------------------------
-    def bind(self, model, work, y, u):
+    def bind(self, model, work, y, segment):
         """Once per simulation: the automatic step if dt = 0, the method's loop data,
         and the compiled loop for this model's argument types (compiled, or loaded
-        from the cache, on first use)."""
+        from the cache, on first use), with the segment data it works on."""
         if work.stages.shape[0] < self.stages or work.stages.shape[1] < y.shape[0]:
             raise ValueError(f"'{self.name}' needs {self.stages} stage vectors of the "
                              f"state's size {y.shape[0]}; the work arrays have "
@@ -117,14 +131,14 @@ class Integrator:
                              f"model.new_work(stages={self.stages})")
         if self.automatic:
             self.dt = self.automatic_step(model, work, y)
-        self._data = self.loop_data(model, work, y, u)
-        self._loop = entry_point(type(self).loop, model.arrays, work, y, 1, 1.0, u, *self._data)
-        self._arrays = model.arrays
+        self._data = self.loop_data(model, work, y, segment.u)
         self._work = work
+        self._args = (model.arrays, work, y, segment, *self._data)
+        self._loop = entry_point(type(self).loop, *self._args)
         self.reset()
 
     def loop_data(self, model, work, y, u):
-        """The loop's arguments after u (rule 2): none by default."""
+        """The loop's arguments after the segment (rule 2): none by default."""
         return ()
 
     def automatic_step(self, model, work, y):
@@ -132,26 +146,20 @@ class Integrator:
         omega = omega_max(model, work, y)
         return SAFETY * stable_step(self, omega, float(max(model.arrays.beam_damp)))
 
+    @property
+    def largest_step(self):
+        """The longest internal step the method takes (dt; an adaptive method: its cap, 0
+        for none), by which a segment's work is counted before it starts."""
+        return self.dt
+
     # -- stepping ---------------------------------------------------------
-    def steps(self, duration):
-        """Number of equal internal steps of at most dt that cover ``duration`` (one
-        call of the loop for an adaptive method)."""
-        if self.adaptive:
-            return 1
-        return max(1, math.ceil(duration / self.dt * (1.0 - 1e-12)))
+    def run(self):
+        """One call of the compiled loop: the whole segment, or its next chunk (CONTINUE)."""
+        return self._loop(*self._args)
 
-    def advance(self, y, duration, u):
-        """Advance state y (in place) by ``duration`` with input coefficients u;
-        returns (status, internal steps taken, force evaluations)."""
-        n = self.steps(duration)
-        status = self._loop(self._arrays, self._work, y, n, duration / n, u, *self._data)
-        steps, evaluations = self.work_done(n)
-        return status, steps, evaluations
-
-    def work_done(self, n):
-        """(internal steps, force evaluations) of the segment the loop just took, called
-        with n."""
-        return n, n * self.evaluations_per_step + self.evaluations_per_segment
+    def undo(self):
+        """What the method carries, back to the start of a segment abandoned between chunks
+        (the segment restores the state itself): nothing by default."""
 
     def failure(self, status, start_time=None):
         """What went wrong, for a status other than OK (``start_time``: the time at

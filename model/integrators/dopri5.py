@@ -15,10 +15,11 @@ controller works as intended. The first step is that cap too.
 """
 import numpy as np
 
-from ..compiled import jit
+from ..compiled import jit, jit_inner
 from ..kernels import all_finite, update_phi_ref
 from ..layout import frame_angles, motion, offsets
 from ..stability import SAFETY, omega_max
+from ..segment import C_CHUNK, R_H, R_TAU, begin_chunk, end_chunk
 from .base import NOT_FINITE, OK, STEP_UNDERFLOW, WORK_LIMIT, Integrator, derivative
 
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -34,38 +35,54 @@ STABILITY_BOUND = 3.3  # |h lambda| on the imaginary axis where DOPRI5 stays sta
 
 
 @jit
-def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, max_steps, control, counts):
-    """Advance y over the segment n h (called with n = 1), in steps of its own choice,
-    at most max_steps of them (accepted and rejected). control: the proposed step and
-    the last accepted error norm (in and out). counts: accepted, rejected steps,
-    evaluations (out)."""
-    duration = n * h
+def dopri5_loop(A, W, y, S, h_max, rtol, atol, max_steps, control, counts):
+    """Advance y over the segment in steps of its own choice, at most max_steps of them
+    (accepted and rejected) and at most S.cnt[C_CHUNK] per call. control: the proposed
+    step, the last accepted error norm and whether the last attempt was rejected (in and
+    out). counts: accepted and rejected steps and evaluations of the segment, rejected
+    steps since the start of the run."""
+    status = begin_chunk(A, W, y, S)
+    if status != OK:
+        return status
+    duration = S.rec[R_H]
+    tau = S.rec[R_TAU]
+    u = S.u
     nf = A.n_free
     nq2 = offsets(nf)[2]  # error-controlled components: q and v
     phi_ref = frame_angles(y, nf)
     z = motion(y, nf)
     m = z.shape[0]
-    S = W.stages
+    st = W.stages
     k1, k2, k3, k4, k5, k6, k7, tmp, ynew = (
-        motion(S[0], nf), motion(S[1], nf), motion(S[2], nf), motion(S[3], nf),
-        motion(S[4], nf), motion(S[5], nf), motion(S[6], nf), motion(S[7], nf),
-        motion(S[8], nf))
-    counts[0] = counts[1] = counts[2] = 0
+        motion(st[0], nf), motion(st[1], nf), motion(st[2], nf), motion(st[3], nf),
+        motion(st[4], nf), motion(st[5], nf), motion(st[6], nf), motion(st[7], nf),
+        motion(st[8], nf))
     h = control[0]
     err_old = control[1]
-    tau = 0.0
-    derivative(A, W, 0.0, z, u, phi_ref, k1)
-    counts[2] += 1
-    rejected = False
+    rejected = control[2] != 0.0
+    accepted0, rejected0, evals0 = counts[0], counts[1], counts[2]
+    if tau == 0.0:  # the first chunk of the segment (a later one carries k1)
+        counts[0] = counts[1] = counts[2] = 0
+        accepted0 = rejected0 = evals0 = 0
+        control[3] = h
+        control[4] = err_old
+        derivative(A, W, 0.0, z, u, phi_ref, k1)
+        counts[2] += 1
+        rejected = False
+    budget = S.cnt[C_CHUNK]
     while tau < duration:
         if counts[0] + counts[1] >= max_steps:  # the up-front count is only a lower bound
-            return WORK_LIMIT
+            status = WORK_LIMIT
+            break
+        if counts[0] + counts[1] - accepted0 - rejected0 >= budget:
+            break  # the chunk is done, the segment is not
         if h_max > 0.0 and h > h_max:
             h = h_max
         last = tau + h >= duration * (1.0 - 1e-14)
         hs = duration - tau if last else h
         if hs <= 1e-12 * duration:
-            return STEP_UNDERFLOW
+            status = STEP_UNDERFLOW
+            break
         for i in range(m):
             tmp[i] = z[i] + hs * A21 * k1[i]
         derivative(A, W, tau + C2 * hs, tmp, u, phi_ref, k2)
@@ -97,11 +114,13 @@ def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, max_steps, control, counts)
         if not err <= 1.0:  # also catches NaN
             if not np.isfinite(err):
                 if hs <= 1e-12 * duration:
-                    return NOT_FINITE
+                    status = NOT_FINITE
+                    break
                 h = 0.25 * hs
             else:
                 h = hs * max(0.2, 0.9 * err ** -0.2)
             counts[1] += 1
+            counts[3] += 1
             rejected = True
             continue
         # PI control (Hairer's DOPRI5, beta = 0.04): fewer rejections at the
@@ -118,9 +137,27 @@ def dopri5_loop(A, W, y, n, h, u, h_max, rtol, atol, max_steps, control, counts)
         counts[0] += 1
         tau = duration if last else tau + hs
         h = hs * factor if not last else max(h, hs * factor)
-    control[0] = h
-    control[1] = err_old
-    return OK if all_finite(y) else NOT_FINITE
+    finished = status != OK or tau >= duration
+    if status == OK:
+        control[0] = h
+        control[1] = err_old
+        control[2] = 0.0 if finished or not rejected else 1.0
+        if finished and not all_finite(y):
+            status = NOT_FINITE
+        if not finished:
+            S.rec[R_TAU] = tau  # the segment goes on in the next chunk
+    if status != OK:
+        restore_control(control)
+    return end_chunk(A, W, y, S, status, finished, counts[0] - accepted0,
+                     counts[2] - evals0)
+
+
+@jit_inner
+def restore_control(control):
+    """The step controller as it was at the start of the segment (a failed segment)."""
+    control[0] = control[3]
+    control[1] = control[4]
+    control[2] = 0.0
 
 
 class Dopri5(Integrator):
@@ -129,7 +166,7 @@ class Dopri5(Integrator):
     options = ("rtol", "atol", "max_steps")
     stages = 9  # k1 .. k7, the stage argument and the new solution
     adaptive = True
-    evaluations_per_step = 7  # 6 per attempted step with FSAL; work_done counts exactly
+    evaluations_per_step = 7  # 6 per attempted step with FSAL; the loop counts exactly
     stability_bound = STABILITY_BOUND
     real_stability_bound = 3.3
 
@@ -138,8 +175,8 @@ class Dopri5(Integrator):
 
     def loop_data(self, model, work, y, u):
         self.stable_step = SAFETY * STABILITY_BOUND / omega_max(model, work, y)
-        self._control = np.zeros(2)
-        self._counts = np.zeros(3, dtype=np.int64)
+        self._control = np.zeros(5)
+        self._counts = np.zeros(4, dtype=np.int64)
         return (self.largest_step, self.rtol, self.atol, self.max_steps, self._control,
                 self._counts)
 
@@ -147,14 +184,17 @@ class Dopri5(Integrator):
     def largest_step(self):
         return min(self.dt, self.stable_step) if self.dt > 0 else self.stable_step
 
-    def reset(self):
-        self._control[0] = self.largest_step
-        self._control[1] = 1e-4
-        self.rejected = 0
+    @property
+    def rejected(self):
+        """Rejected steps since the start of the run."""
+        return int(self._counts[3])
 
-    def work_done(self, n):
-        self.rejected += int(self._counts[1])
-        return int(self._counts[0]), int(self._counts[2])
+    def reset(self):
+        self._control[:] = (self.largest_step, 1e-4, 0.0, self.largest_step, 1e-4)
+        self._counts[:] = 0
+
+    def undo(self):
+        restore_control.py_func(self._control)
 
     def get_state(self):
         return self._control.copy()

@@ -84,6 +84,7 @@ from ..compiled import jit, jit_inline, jit_inner
 from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
 from ..layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, omega_max, stable_step
+from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
 from .base import OK, Integrator
 
 #: the Newton iteration of an implicit step did not converge (state left unchanged)
@@ -113,8 +114,8 @@ _KINDS = {FAIL_ITERATIONS: "had not converged after {it} iterations",
 #: G.counts, cumulative since bind/reset: steps, Newton iterations, Jacobians built,
 #: factorisations, force evaluations
 C_STEPS, C_ITER, C_JAC, C_FACT, C_EVAL = range(5)
-#: G.counts, of the last segment: failure kind (FAIL_*), its iteration, evaluations
-C_FAILKIND, C_FAILIT, C_SEGEVAL = range(5, 8)
+#: G.counts, of the last segment: failure kind (FAIL_*), its iteration
+C_FAILKIND, C_FAILIT = range(5, 7)
 #: G.flags, what the carried state holds: a valid history, a Jacobian, its factors
 F_HIST, F_JAC, F_FACT = range(3)
 #: G.hist rows, left at the end of the last segment: pseudo-acceleration a, qdd, q, qd
@@ -270,7 +271,12 @@ def _fail(G, kind, it, tau, res, inc, tol):
 
 # -- the loop: segment start, predictor, Newton iteration, segment end ------------------
 @jit
-def genalpha_loop(A, W, y, n, h, u, G):
+def genalpha_loop(A, W, y, S, G):
+    status = begin_chunk(A, W, y, S)
+    if status != OK:
+        return status
+    first, last, h = chunk(S)
+    u = S.u
     nf = A.n_free
     nq = 2 * nf
     phi_ref = frame_angles(y, nf)
@@ -283,9 +289,12 @@ def genalpha_loop(A, W, y, n, h, u, G):
     gp = h * G.par[P_GAMMA] * c
     evals0 = G.counts[C_EVAL]
     G.par[P_H] = h
-    p_in, p_diss = _start_segment(A, W, G, y, u, phi_ref)
-    status = OK
-    for step in range(n):
+    if first == 0:
+        p_in, p_diss = _start_segment(A, W, G, y, u, phi_ref)
+    else:  # a later chunk: where the last one left off
+        p_in, p_diss = S.rec[R_CARRY0], S.rec[R_CARRY1]
+    done = first
+    for step in range(first, last):
         tau1 = (step + 1) * h
         tol = _predict(W, G, h, q, v, a, qdd, nf)
         status, p_in1, p_diss1 = _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol)
@@ -303,12 +312,16 @@ def genalpha_loop(A, W, y, n, h, u, G):
         p_in, p_diss = p_in1, p_diss1
         update_phi_ref(A, W, q, phi_ref)
         G.counts[C_STEPS] += 1
-    G.counts[C_SEGEVAL] = G.counts[C_EVAL] - evals0
+        done = step + 1
+    S.rec[R_CARRY0] = p_in
+    S.rec[R_CARRY1] = p_diss
+    S.cnt[C_NEXT] = last
+    finished = status != OK or last == S.cnt[C_N]
     if status != OK:
         _restore_segment_start(W, G, y, nf)
-        return status
-    _end_segment(G, y, u, n * h, p_in, p_diss, nf)
-    return OK
+    elif finished:
+        _end_segment(G, y, u, S.cnt[C_N] * h, p_in, p_diss, nf)
+    return end_chunk(A, W, y, S, status, finished, done - first, G.counts[C_EVAL] - evals0)
 
 
 @jit_inner
@@ -631,7 +644,7 @@ def newton_data(model, rho_inf, u):
                   Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
                   d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
                   y0=z(model.n_state), par=par, info=z(6),
-                  counts=z(8, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
+                  counts=z(7, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
 
 
 class GenAlpha(Integrator):
@@ -639,8 +652,8 @@ class GenAlpha(Integrator):
     loop = genalpha_loop
     options = ("rho_inf",)
     stages = STAGES  # V_*
-    #: typical (3-4 Newton iterations, Jacobian rebuilds amortised); work_done returns
-    #: the actual count
+    #: typical (3-4 Newton iterations, Jacobian rebuilds amortised), for the work check
+    #: before a segment; the loop counts the actual ones
     evaluations_per_step = 4
     evaluations_per_segment = 1  # 0 when a segment continues the last one's inputs
     stability_bound = math.inf
@@ -666,9 +679,6 @@ class GenAlpha(Integrator):
         self.bandwidth = self._G.Kb.shape[1] - 1
         return (self._G,)
 
-    def work_done(self, n):
-        return n, int(self._G.counts[C_SEGEVAL])
-
     # -- hidden state --------------------------------------------------------
     def reset(self):
         """Back to the state right after bind: no carried acceleration, no Jacobian."""
@@ -682,6 +692,13 @@ class GenAlpha(Integrator):
         G = self._G
         return (G.hist.copy(), G.useg.copy(), G.seg.copy(), tuple(int(f) for f in G.flags),
                 G.Kb.copy(), G.Cb.copy(), float(G.par[P_HS]))
+
+    def undo(self):
+        """The carried accelerations of the segment start (saved by _start_segment)."""
+        G, W = self._G, self._work
+        nq = G.hist.shape[1]
+        G.hist[H_A] = W.stages[V_ASAVE, :nq]
+        G.hist[H_QDD] = W.stages[V_QDDSAVE, :nq]
 
     def set_state(self, state):
         if state is None:

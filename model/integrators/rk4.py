@@ -2,19 +2,25 @@
 from ..compiled import jit
 from ..kernels import all_finite, update_phi_ref
 from ..layout import frame_angles, motion
+from ..segment import C_N, C_NEXT, begin_chunk, chunk, end_chunk
 from .base import NOT_FINITE, OK, Integrator, derivative
 
 
 @jit
-def rk4_loop(A, W, y, n, h, u):
+def rk4_loop(A, W, y, S):
+    status = begin_chunk(A, W, y, S)
+    if status != OK:
+        return status
+    first, last, h = chunk(S)
+    u = S.u
     nf = A.n_free
     phi_ref = frame_angles(y, nf)
     z = motion(y, nf)
     m = z.shape[0]
-    S = W.stages
-    k1, k2, k3, k4, tmp = (motion(S[0], nf), motion(S[1], nf), motion(S[2], nf),
-                           motion(S[3], nf), motion(S[4], nf))
-    for step in range(n):
+    st = W.stages
+    k1, k2, k3, k4, tmp = (motion(st[0], nf), motion(st[1], nf), motion(st[2], nf),
+                           motion(st[3], nf), motion(st[4], nf))
+    for step in range(first, last):
         tau = step * h
         derivative(A, W, tau, z, u, phi_ref, k1)
         for i in range(m):
@@ -29,7 +35,9 @@ def rk4_loop(A, W, y, n, h, u):
         for i in range(m):
             z[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         update_phi_ref(A, W, z, phi_ref)
-    return OK if all_finite(y) else NOT_FINITE
+    S.cnt[C_NEXT] = last
+    return end_chunk(A, W, y, S, OK if all_finite(y) else NOT_FINITE, last == S.cnt[C_N],
+                     last - first, 4 * (last - first))
 
 
 class RK4(Integrator):

@@ -5,16 +5,24 @@ predicted velocity qd + h qdd, which keeps second order; without damping the
 method is the exact symplectic Stoermer-Verlet scheme, which conserves the
 angular momentum of a free network exactly. The acceleration at the start of
 each segment is evaluated afresh (the inputs may have changed there), so a
-segment of n steps costs n + 1 evaluations and carries no hidden state.
+segment of n steps costs n + 1 evaluations and carries no hidden state (between
+the chunks of a long segment it carries the acceleration in its first stage
+vector and the last powers in the segment's carry slots).
 """
 from ..compiled import jit
 from ..kernels import all_finite, evaluate, update_phi_ref
 from ..layout import dissipated, frame_angles, input_work, positions, velocities
+from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
 from .base import NOT_FINITE, OK, Integrator
 
 
 @jit
-def verlet_loop(A, W, y, n, h, u):
+def verlet_loop(A, W, y, S):
+    status = begin_chunk(A, W, y, S)
+    if status != OK:
+        return status
+    first, last, h = chunk(S)
+    u = S.u
     nf = A.n_free
     nq = 2 * nf
     phi_ref = frame_angles(y, nf)
@@ -23,10 +31,15 @@ def verlet_loop(A, W, y, n, h, u):
     iw, idiss = input_work(nf), dissipated(nf)
     a = positions(W.stages[0], nf)
     vp = positions(W.stages[1], nf)
-    p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
-    for i in range(nq):
-        a[i] = W.acc[i]
-    for step in range(n):
+    evaluations = last - first
+    if first == 0:
+        p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
+        for i in range(nq):
+            a[i] = W.acc[i]
+        evaluations += 1
+    else:  # a later chunk: where the last one left off
+        p_in, p_diss = S.rec[R_CARRY0], S.rec[R_CARRY1]
+    for step in range(first, last):
         for i in range(nq):
             v[i] += 0.5 * h * a[i]
             q[i] += h * v[i]
@@ -39,7 +52,11 @@ def verlet_loop(A, W, y, n, h, u):
         y[iw] += 0.5 * h * (p_in + p_in1)
         y[idiss] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
-    return OK if all_finite(y) else NOT_FINITE
+    S.rec[R_CARRY0] = p_in
+    S.rec[R_CARRY1] = p_diss
+    S.cnt[C_NEXT] = last
+    return end_chunk(A, W, y, S, OK if all_finite(y) else NOT_FINITE, last == S.cnt[C_N],
+                     last - first, evaluations)
 
 
 class Verlet(Integrator):

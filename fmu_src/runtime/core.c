@@ -1,0 +1,919 @@
+/* The runtime's core (core.h): handles, the log, instances and their slave, FMU states,
+ * value references. Every formatted write is bounded (snprintf into fixed buffers whose
+ * length is tracked), and what a master passes in (names, paths) is cut to a bound in
+ * messages. */
+#define _GNU_SOURCE
+#include "core.h"
+
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* -- handles ---------------------------------------------------------------------------- */
+#define HANDLE_LIVE 0x666c7868616e646cULL /* "flxhandl" */
+#define HANDLE_DEAD 0x666c78646561642eULL /* "flxdead." */
+
+typedef struct Handle {
+    uint64_t magic;
+    void *object;
+    struct Handle *next;
+} Handle;
+
+static pthread_mutex_t handle_lock = PTHREAD_MUTEX_INITIALIZER;
+static Handle *live_handles = NULL;
+/* Released handles stay allocated (24 bytes each, reachable from here), so that malloc
+ * never gives their address to a new one: a stale handle cannot alias a live object. */
+static Handle *retired_handles = NULL;
+
+void *handle_new(void *object)
+{
+    Handle *h = calloc(1, sizeof *h);
+    if (h == NULL)
+        return NULL;
+    h->magic = HANDLE_LIVE;
+    h->object = object;
+    pthread_mutex_lock(&handle_lock);
+    h->next = live_handles;
+    live_handles = h;
+    pthread_mutex_unlock(&handle_lock);
+    return h;
+}
+
+/* The live handle equal to `handle` (compared as a pointer, never read first), or NULL. */
+static Handle *find_live(const void *handle)
+{
+    Handle *h = live_handles;
+    while (h && (const void *)h != handle)
+        h = h->next;
+    return h;
+}
+
+void *handle_object(const void *handle)
+{
+    pthread_mutex_lock(&handle_lock);
+    Handle *h = find_live(handle);
+    void *object = h && h->magic == HANDLE_LIVE ? h->object : NULL;
+    pthread_mutex_unlock(&handle_lock);
+    return object;
+}
+
+void *handle_release(void *handle)
+{
+    void *object = NULL;
+    pthread_mutex_lock(&handle_lock);
+    for (Handle **p = &live_handles; *p; p = &(*p)->next)
+        if ((void *)*p == handle) {
+            Handle *h = *p;
+            *p = h->next;
+            object = h->object;
+            h->magic = HANDLE_DEAD;
+            h->object = NULL;
+            h->next = retired_handles;
+            retired_handles = h;
+            break;
+        }
+    pthread_mutex_unlock(&handle_lock);
+    return object;
+}
+
+/* -- the log ---------------------------------------------------------------------------- */
+static const char *status_category(int status)
+{
+    static const char *const names[] = {"logAll", "logStatusWarning", "logStatusDiscard",
+                                        "logStatusError", "logStatusFatal"};
+    return names[status < 0 || status > FATAL ? 0 : status];
+}
+
+void bounded_copy(char *out, size_t size, const char *text)
+{
+    size_t n = strlen(text);
+    if (n < size) {
+        memcpy(out, text, n + 1);
+        return;
+    }
+    /* cut, and say so: "...<n bytes>" at the end */
+    char tail[48];
+    int t = snprintf(tail, sizeof tail, "... (%zu bytes)", n);
+    size_t keep = size - 1 > (size_t)t ? size - 1 - (size_t)t : 0;
+    memcpy(out, text, keep);
+    snprintf(out + keep, size - keep, "%s", tail);
+}
+
+static void deliver(Instance *in, int status, const char *category, const char *message)
+{
+    if (in->emit == NULL || in->logger == NULL)
+        return;
+    int enabled = 1;
+    for (int k = 0; k < in->n_categories; k++)
+        if (!strcmp(in->category_names[k], category))
+            enabled = (in->categories >> k) & 1u;
+    if (status >= ERROR || (in->logging_on && enabled))
+        in->emit(in, status, category, message);
+}
+
+void logf_status(Instance *in, int status, const char *format, ...)
+{
+    char message[MESSAGE_LEN];
+    int n = snprintf(message, sizeof message, "%s: ", in->label);
+    size_t used = n < 0 ? 0 : (size_t)n >= sizeof message ? sizeof message - 1 : (size_t)n;
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message + used, sizeof message - used, format, args);
+    va_end(args);
+    deliver(in, status, status_category(status), message);
+}
+
+int set_categories(Instance *in, int logging_on, size_t n, const char *const categories[])
+{
+    if (n > 0 && categories == NULL)
+        return refuse(in, "%s: %zu categories but no array", in->call, n);
+    uint32_t bits = 0;
+    for (size_t i = 0; i < n; i++) {
+        int k = 0;
+        while (k < in->n_categories &&
+               (categories[i] == NULL || strcmp(categories[i], in->category_names[k]) != 0))
+            k++;
+        if (k == in->n_categories) {
+            char known[1024] = "";
+            size_t used = 0;
+            for (int j = 0; j < in->n_categories && used < sizeof known; j++) {
+                int w = snprintf(known + used, sizeof known - used, "%s%s", j ? ", " : "",
+                                 in->category_names[j]);
+                used += w > 0 ? (size_t)w : 0;
+            }
+            return refuse(in, "%s: unknown log category '%.200s' (categories: %s)", in->call,
+                          categories[i] ? categories[i] : "(NULL)", known);
+        }
+        bits |= 1u << k;
+    }
+    if (n == 0) {
+        in->logging_on = logging_on;
+        in->categories = ~0u;
+    } else if (logging_on) {
+        in->logging_on = 1;
+        in->categories |= bits;
+    } else {
+        in->categories &= ~bits;
+    }
+    return OK;
+}
+
+/* -- instances -------------------------------------------------------------------------- */
+/* "file:///a/b" (also "file:/a/b", "file://localhost/a/b", a plain "/a/b"), %-decoded,
+ * without trailing slashes; NULL if not a file URI */
+static char *uri_to_path(const char *uri)
+{
+    if (uri == NULL)
+        return NULL;
+    const char *p = uri;
+    if (!strncmp(p, "file://localhost/", 17))
+        p += 16;
+    else if (!strncmp(p, "file:///", 8))
+        p += 7;
+    else if (!strncmp(p, "file:/", 6))
+        p += 5;
+    else if (p[0] != '/')
+        return NULL;
+    char *path = malloc(strlen(p) + 1), *q = path;
+    if (path == NULL)
+        return NULL;
+    for (; *p; p++) {
+        unsigned hex;
+        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &hex) == 1) {
+            *q++ = (char)hex;
+            p += 2;
+        } else {
+            *q++ = *p;
+        }
+    }
+    *q = '\0';
+    size_t n = strlen(path);
+    while (n > 1 && path[n - 1] == '/')
+        path[--n] = '\0';
+    return path;
+}
+
+static void set_label(Instance *in, const char *model)
+{
+    char name[LABEL_NAME_LEN + 1];
+    bounded_copy(name, sizeof name, in->name);
+    if (model)
+        snprintf(in->label, sizeof in->label, "%.100s '%s'", model, name);
+    else
+        snprintf(in->label, sizeof in->label, "'%s'", name);
+}
+
+Instance *instance_new(const char *name, const char *resource_uri, Emit emit, void *logger,
+                       void *environment, int logging_on)
+{
+    Instance *in = calloc(1, sizeof *in);
+    if (in == NULL)
+        return NULL;
+    in->name = strdup(name ? name : "");
+    in->emit = emit;
+    in->logger = (void (*)(void))logger;
+    in->environment = environment;
+    in->logging_on = logging_on;
+    in->categories = ~0u;
+    in->call = "fmiInstantiate";
+    if (in->name == NULL) {
+        free(in);
+        return NULL;
+    }
+    set_label(in, NULL);
+    in->resources = uri_to_path(resource_uri);
+    return in;
+}
+
+void instance_free(Instance *in)
+{
+    for (int k = 0; k < in->n_categories; k++)
+        free(in->category_names[k]);
+    free(in->name);
+    free(in->resources);
+    free(in);
+}
+
+/* "TypeName: message" of the pending exception, which is cleared (GIL held). */
+static void exception_text(char *out, size_t size)
+{
+    PyObject *type = NULL, *value = NULL, *tb = NULL;
+    py.PyErr_Fetch(&type, &value, &tb);
+    py.PyErr_NormalizeException(&type, &value, &tb);
+    PyObject *name = type ? py.PyObject_GetAttrString(type, "__name__") : NULL;
+    PyObject *text = value ? py.PyObject_Str(value) : NULL;
+    const char *n = name ? py.PyUnicode_AsUTF8AndSize(name, NULL) : NULL;
+    const char *t = text ? py.PyUnicode_AsUTF8AndSize(text, NULL) : NULL;
+    snprintf(out, size, "%s: %s", n ? n : "exception", t ? t : "(no message)");
+    py.PyErr_Clear();
+    py.Py_DecRef(name);
+    py.Py_DecRef(text);
+    py.Py_DecRef(type);
+    py.Py_DecRef(value);
+    py.Py_DecRef(tb);
+}
+
+static const char *utf8(PyObject *obj, const char *fallback)
+{
+    const char *s = obj ? py.PyUnicode_AsUTF8AndSize(obj, NULL) : NULL;
+    if (s == NULL) {
+        py.PyErr_Clear();
+        return fallback;
+    }
+    return s;
+}
+
+/* The slave's messages, (status, category, text), into the log; the list emptied. */
+static void drain(Instance *in)
+{
+    PyObject *list = in->slave.messages;
+    Py_ssize_t n = list ? py.PyList_Size(list) : 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = py.PyList_GetItem(list, i); /* borrowed */
+        PyObject *s = item ? py.PySequence_GetItem(item, 0) : NULL;
+        PyObject *category = item ? py.PySequence_GetItem(item, 1) : NULL;
+        PyObject *text = item ? py.PySequence_GetItem(item, 2) : NULL;
+        long status = s ? py.PyLong_AsLong(s) : ERROR;
+        if (status < OK || status > FATAL)
+            status = ERROR;
+        py.PyErr_Clear();
+        deliver(in, (int)status, utf8(category, status_category((int)status)),
+                utf8(text, "(no text)"));
+        py.Py_DecRef(s);
+        py.Py_DecRef(category);
+        py.Py_DecRef(text);
+    }
+    if (n > 0)
+        py.PyList_SetSlice(list, 0, n, NULL);
+    py.PyErr_Clear();
+}
+
+/* The status of a slave method's result (NULL: it raised, which the slave never should:
+ * logged as an error), its messages logged; a KeyboardInterrupt is passed to the host's
+ * interpreter (raised there once the FMI call has returned). GIL held. */
+static int finish(Instance *in, PyObject *result)
+{
+    char text[MESSAGE_LEN / 2] = "";
+    long status = ERROR;
+    if (result == NULL)
+        exception_text(text, sizeof text);
+    else if ((status = py.PyLong_AsLong(result)) == -1 && py.PyErr_Occurred())
+        exception_text(text, sizeof text);
+    drain(in);
+    if (text[0]) {
+        logf_status(in, ERROR, "%s failed in the slave: %s", in->call, text);
+        return ERROR;
+    }
+    if (status & INTERRUPTED)
+        py.PyErr_SetInterrupt();
+    status &= 0xFF;
+    return status < OK || status > FATAL ? ERROR : (int)status;
+}
+
+/* The interpreter is gone (the host's is finalizing): nothing can run any more. */
+static int gone(Instance *in)
+{
+    if (python_alive())
+        return 0;
+    in->state = STATE_FATAL;
+    logf_status(in, FATAL, "%s: the Python interpreter of this process is gone (finalized); "
+                           "the instance cannot run any more", in->call);
+    return 1;
+}
+
+int slave_call(Instance *in, const char *method, const char *format, ...)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *callable = py.PyObject_GetAttrString(in->slave.obj, method);
+    va_list ap;
+    va_start(ap, format);
+    PyObject *args = callable ? py.Py_VaBuildValue(format, ap) : NULL; /* "(...)": a tuple */
+    va_end(ap);
+    PyObject *result = args ? py.PyObject_Call(callable, args, NULL) : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    py.Py_DecRef(args);
+    py.Py_DecRef(callable);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+int slave_step(Instance *in, double start, double size)
+{
+    return slave_call(in, "step", "(dd)", start, size);
+}
+
+int slave_reset(Instance *in)
+{
+    return slave_call(in, "reset", "()");
+}
+
+double slave_time(Instance *in)
+{
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *t = py.PyObject_CallMethod(in->slave.obj, "last_successful_time", NULL);
+    double value = t ? py.PyFloat_AsDouble(t) : 0.0;
+    py.Py_DecRef(t);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    return value;
+}
+
+/* A list of the value references (GIL held). */
+static PyObject *ref_list(const uint32_t vr[], size_t n)
+{
+    PyObject *list = py.PyList_New((Py_ssize_t)n);
+    for (size_t i = 0; list && i < n; i++)
+        py.PyList_SetItem(list, (Py_ssize_t)i, py.PyLong_FromUnsignedLong(vr[i]));
+    return list;
+}
+
+/* slave.<method>(refs, out) with `out` a list of n placeholders it fills: the values, or
+ * NULL with the status in *status (GIL held). */
+static PyObject *get_values(Instance *in, const char *method, const uint32_t vr[], size_t n,
+                            int *status)
+{
+    PyObject *refs = ref_list(vr, n), *out = py.PyList_New((Py_ssize_t)n), *result = NULL;
+    for (size_t i = 0; out && i < n; i++) {
+        py.Py_IncRef(py.None);
+        py.PyList_SetItem(out, (Py_ssize_t)i, py.None);
+    }
+    if (refs && out)
+        result = py.PyObject_CallMethod(in->slave.obj, method, "(OO)", refs, out);
+    *status = finish(in, result);
+    py.Py_DecRef(result);
+    py.Py_DecRef(refs);
+    if (*status >= ERROR || py.PyList_Size(out) != (Py_ssize_t)n) {
+        py.Py_DecRef(out);
+        py.PyErr_Clear();
+        if (*status < ERROR)
+            *status = refuse(in, "%s: the slave returned a wrong number of values", in->call);
+        return NULL;
+    }
+    return out;
+}
+
+int slave_get_ints(Instance *in, const uint32_t vr[], size_t n, int32_t out[])
+{
+    if (gone(in))
+        return FATAL;
+    int status;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *values = get_values(in, "get_integer", vr, n, &status);
+    for (size_t i = 0; values && i < n; i++)
+        out[i] = (int32_t)py.PyLong_AsLong(py.PyList_GetItem(values, (Py_ssize_t)i));
+    if (values && py.PyErr_Occurred()) {
+        char text[512];
+        exception_text(text, sizeof text);
+        status = refuse(in, "%s: %s", in->call, text);
+    }
+    py.Py_DecRef(values);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+int slave_get_strings(Instance *in, const uint32_t vr[], size_t n, const char *out[])
+{
+    if (gone(in))
+        return FATAL;
+    int status;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *values = get_values(in, "get_string", vr, n, &status);
+    if (values) { /* the strings stay valid until the next string get on the instance */
+        for (size_t i = 0; i < n; i++) {
+            out[i] = py.PyUnicode_AsUTF8AndSize(py.PyList_GetItem(values, (Py_ssize_t)i), NULL);
+            if (out[i] == NULL) {
+                char text[512];
+                exception_text(text, sizeof text);
+                status = refuse(in, "%s: %s", in->call, text);
+                break;
+            }
+        }
+        py.Py_DecRef(in->strings);
+        in->strings = values;
+    }
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+/* slave.<method>(refs, values) with `values` a list the caller built (stolen). */
+static int set_values(Instance *in, const char *method, const uint32_t vr[], size_t n,
+                      PyObject *values)
+{
+    PyObject *refs = ref_list(vr, n);
+    PyObject *result = refs && values ? py.PyObject_CallMethod(in->slave.obj, method, "(OO)",
+                                                               refs, values)
+                                      : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    py.Py_DecRef(refs);
+    py.Py_DecRef(values);
+    return status;
+}
+
+int slave_set_ints(Instance *in, const uint32_t vr[], size_t n, const int32_t values[])
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *list = py.PyList_New((Py_ssize_t)n);
+    for (size_t i = 0; list && i < n; i++)
+        py.PyList_SetItem(list, (Py_ssize_t)i, py.PyLong_FromLong(values[i]));
+    int status = set_values(in, "set_integer", vr, n, list);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+int slave_set_strings(Instance *in, const uint32_t vr[], size_t n, const char *const values[])
+{
+    for (size_t i = 0; i < n; i++)
+        if (values[i] == NULL)
+            return refuse(in, "%s: the value for %s is a NULL pointer; nothing set", in->call,
+                          in->slave.names[vr[i]]);
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *list = py.PyList_New((Py_ssize_t)n);
+    for (size_t i = 0; list && i < n; i++) {
+        PyObject *s = py.PyUnicode_DecodeUTF8(values[i], (Py_ssize_t)strlen(values[i]), "strict");
+        if (s == NULL) {
+            char text[512];
+            exception_text(text, sizeof text);
+            py.Py_DecRef(list);
+            py.PyGILState_Release(gil);
+            return refuse(in, "%s: the value for %s is not valid UTF-8 (%s); nothing set",
+                          in->call, in->slave.names[vr[i]], text);
+        }
+        py.PyList_SetItem(list, (Py_ssize_t)i, s);
+    }
+    int status = set_values(in, "set_string", vr, n, list);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+/* -- creating the slave ----------------------------------------------------------------- */
+/* The slave class: resources/flexbeam_fmu/loader.py run by path, its load_slave called
+ * with the package name of flexbeam_runtime.cfg (GIL held). */
+static PyObject *slave_class(Instance *in, char *why, size_t size)
+{
+    char package[256];
+    if (runtime_setting(in->resources, "slave.package", package, sizeof package) != 0) {
+        snprintf(why, size, "%.2000s/flexbeam_runtime.cfg names no slave.package",
+                 in->resources);
+        return NULL;
+    }
+    size_t n = strlen(in->resources) + 64;
+    char *path = malloc(n);
+    if (path == NULL) {
+        snprintf(why, size, "out of memory");
+        return NULL;
+    }
+    snprintf(path, n, "%s/flexbeam_fmu/loader.py", in->resources);
+    PyObject *util = py.PyImport_ImportModule("importlib.util"), *spec = NULL, *module = NULL;
+    PyObject *ran = NULL, *cls = NULL;
+    if (util)
+        spec = py.PyObject_CallMethod(util, "spec_from_file_location", "(ss)",
+                                      "flexbeam_fmu_bootstrap", path);
+    if (spec && spec != py.None)
+        module = py.PyObject_CallMethod(util, "module_from_spec", "(O)", spec);
+    if (module) {
+        PyObject *loader = py.PyObject_GetAttrString(spec, "loader");
+        ran = loader ? py.PyObject_CallMethod(loader, "exec_module", "(O)", module) : NULL;
+        py.Py_DecRef(loader);
+    }
+    if (ran)
+        cls = py.PyObject_CallMethod(module, "load_slave", "(ss)", in->resources, package);
+    if (cls == NULL) {
+        char text[MESSAGE_LEN / 2] = "the file is missing or not a loader";
+        if (py.PyErr_Occurred())
+            exception_text(text, sizeof text);
+        snprintf(why, size, "cannot load the slave from %.2000s: %s", path, text);
+    }
+    free(path);
+    py.Py_DecRef(ran);
+    py.Py_DecRef(module);
+    py.Py_DecRef(spec);
+    py.Py_DecRef(util);
+    return cls;
+}
+
+/* The C memory of a slave (no GIL needed). */
+static void free_slave_memory(Slave *s)
+{
+    if (s->names)
+        for (size_t i = 0; i < s->n_vars; i++)
+            free(s->names[i]);
+    free(s->names);
+    free(s->kinds);
+    free(s->slot);
+    memset(s, 0, sizeof *s);
+}
+
+static void release_slave(Slave *s)
+{
+    for (int i = 0; i < s->n_views; i++)
+        py.PyBuffer_Release(&s->views[i]);
+    py.Py_DecRef(s->messages);
+    py.Py_DecRef(s->obj);
+    free_slave_memory(s);
+}
+
+/* A float64 vector view of `obj` into s->views[k]. */
+static int take_buffer(Slave *s, int k, PyObject *obj)
+{
+    Py_buffer *view = &s->views[k];
+    if (py.PyObject_GetBuffer(obj, view, PyBUF_WRITABLE | PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) != 0)
+        return -1;
+    s->n_views = k + 1;
+    if (view->itemsize != sizeof(double) || view->ndim != 1 || view->format == NULL ||
+        strcmp(view->format, "d") != 0)
+        return -1;
+    s->buffer[k] = (double *)view->buf;
+    s->length[k] = (size_t)view->len / sizeof(double);
+    return 0;
+}
+
+/* The slave's layout(): the shared buffers, variable kinds and names, log categories. */
+static int take_layout(Instance *in, Slave *s)
+{
+    PyObject *layout = py.PyObject_CallMethod(s->obj, "layout", NULL);
+    PyObject *item[6] = {NULL};
+    int ok = layout != NULL && py.PySequence_Size(layout) == 6;
+    for (int i = 0; ok && i < 6; i++)
+        ok = (item[i] = py.PySequence_GetItem(layout, i)) != NULL;
+    for (int k = 0; ok && k < N_BUFFERS; k++)
+        ok = take_buffer(s, k, item[k]) == 0;
+    Py_ssize_t n_kinds = 0;
+    const char *kinds = ok ? py.PyUnicode_AsUTF8AndSize(item[3], &n_kinds) : NULL;
+    ok = ok && kinds && py.PySequence_Size(item[4]) == n_kinds;
+    if (ok) {
+        s->n_vars = (size_t)n_kinds;
+        s->kinds = malloc(s->n_vars + 1);
+        s->slot = calloc(s->n_vars + 1, sizeof *s->slot);
+        s->names = calloc(s->n_vars + 1, sizeof *s->names);
+        ok = s->kinds && s->slot && s->names;
+    }
+    size_t count[N_BUFFERS] = {0}, others = 0;
+    for (size_t vr = 0; ok && vr < s->n_vars; vr++) {
+        char kind = kinds[vr];
+        int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : kind == REAL_PARAMETER ? REALS : -1;
+        s->kinds[vr] = kind;
+        s->slot[vr] = (uint32_t)(b >= 0 ? count[b]++ : others++);
+        PyObject *name = py.PySequence_GetItem(item[4], (Py_ssize_t)vr);
+        s->names[vr] = strdup(utf8(name, "?"));
+        py.Py_DecRef(name);
+        ok = s->names[vr] != NULL;
+    }
+    for (int k = 0; ok && k < N_BUFFERS; k++)
+        ok = count[k] == s->length[k];
+    Py_ssize_t n_categories = ok ? py.PySequence_Size(item[5]) : 0;
+    for (Py_ssize_t k = 0; ok && in->n_categories == 0 && k < n_categories && k < MAX_CATEGORIES; k++) {
+        PyObject *name = py.PySequence_GetItem(item[5], k);
+        in->category_names[k] = strdup(utf8(name, "?"));
+        py.Py_DecRef(name);
+        if (k + 1 == n_categories || k + 1 == MAX_CATEGORIES)
+            in->n_categories = (int)k + 1;
+    }
+    for (int i = 0; i < 6; i++)
+        py.Py_DecRef(item[i]);
+    py.Py_DecRef(layout);
+    return ok ? 0 : -1;
+}
+
+/* A new slave for `in` into *s (0), or -1 with the reason in `why` (GIL held). */
+static int create_slave(Instance *in, Slave *s, char *why, size_t size)
+{
+    memset(s, 0, sizeof *s);
+    PyObject *cls = slave_class(in, why, size);
+    if (cls == NULL)
+        return -1;
+    s->obj = py.PyObject_CallFunction(cls, "(ss)", in->resources, in->name);
+    py.Py_DecRef(cls);
+    if (s->obj && (s->messages = py.PyObject_GetAttrString(s->obj, "messages")) != NULL &&
+        take_layout(in, s) == 0) {
+        PyObject *name = py.PyObject_GetAttrString(s->obj, "name");
+        set_label(in, utf8(name, "flexbeam FMU"));
+        py.Py_DecRef(name);
+        drain(in); /* what the slave said on its way (a cache note) */
+        return 0;
+    }
+    char text[MESSAGE_LEN / 2] = "the slave's layout() does not match the runtime";
+    if (py.PyErr_Occurred())
+        exception_text(text, sizeof text);
+    snprintf(why, size, "%s", text);
+    py.PyErr_Clear();
+    if (s->messages)
+        drain(in);
+    release_slave(s);
+    return -1;
+}
+
+int instance_start(Instance *in)
+{
+    char why[MESSAGE_LEN];
+    if (python_start(in->resources, why, sizeof why) != 0) {
+        logf_status(in, ERROR, "%s: no Python to run in (tried%s). A host that does not run "
+                               "Python itself needs the interpreter recorded in "
+                               "%.1000s/flexbeam_runtime.cfg, or FLEXBEAM_PYTHON=<a python "
+                               "executable with numpy, scipy and numba>",
+                    in->call, why, in->resources);
+        return -1;
+    }
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    int failed = create_slave(in, &in->slave, why, sizeof why) != 0;
+    py.PyGILState_Release(gil);
+    if (failed)
+        logf_status(in, ERROR, "%s failed: %s", in->call, why);
+    return failed ? -1 : 0;
+}
+
+/* Release the slave and the states (the handles stay retired). Without a live
+ * interpreter only the C memory is freed: the interpreter owned (and dropped) the rest. */
+void instance_stop(Instance *in)
+{
+    int alive = python_alive();
+    PyGILState_STATE gil = alive ? py.PyGILState_Ensure() : PyGILState_UNLOCKED;
+    while (in->states) {
+        FmuState *state = in->states;
+        in->states = state->next;
+        if (alive)
+            py.Py_DecRef(state->bytes);
+        free(state);
+    }
+    if (alive) {
+        py.Py_DecRef(in->strings);
+        release_slave(&in->slave);
+        py.PyErr_Clear();
+        py.PyGILState_Release(gil);
+    } else {
+        free_slave_memory(&in->slave);
+    }
+}
+
+/* -- FMU states ------------------------------------------------------------------------- */
+FmuState *state_owned(Instance *in, void *handle)
+{
+    FmuState *state = handle ? handle_object(handle) : NULL;
+    for (FmuState *p = in->states; state && p; p = p->next)
+        if (p == state)
+            return state;
+    return NULL;
+}
+
+/* A new state of `in` holding `bytes` (stolen), with a new handle into *handle. */
+static int state_add(Instance *in, PyObject *bytes, void **handle)
+{
+    FmuState *state = calloc(1, sizeof *state);
+    void *h = state ? handle_new(state) : NULL;
+    if (h == NULL) {
+        free(state);
+        py.Py_DecRef(bytes);
+        return refuse(in, "%s: out of memory", in->call);
+    }
+    state->bytes = bytes;
+    state->next = in->states;
+    in->states = state;
+    *handle = h;
+    return OK;
+}
+
+int state_save(Instance *in, void **handle)
+{
+    if (gone(in))
+        return FATAL;
+    FmuState *reuse = *handle ? state_owned(in, *handle) : NULL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *out = py.PyList_New(0);
+    PyObject *result = out ? py.PyObject_CallMethod(in->slave.obj, "save_state", "(O)", out)
+                           : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    PyObject *bytes = status < ERROR && py.PyList_Size(out) == 1 ? py.PyList_GetItem(out, 0)
+                                                                 : NULL;
+    if (status < ERROR && bytes == NULL)
+        status = refuse(in, "%s: the slave returned no state", in->call);
+    if (bytes) {
+        py.Py_IncRef(bytes);
+        if (reuse) { /* the master passed one of its states to be overwritten */
+            py.Py_DecRef(reuse->bytes);
+            reuse->bytes = bytes;
+        } else {
+            status = state_add(in, bytes, handle) == OK ? status : ERROR;
+        }
+    }
+    py.Py_DecRef(out);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+int state_restore(Instance *in, FmuState *state)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *result = py.PyObject_CallMethod(in->slave.obj, "restore_state", "(O)",
+                                              state->bytes);
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+int state_free(Instance *in, void **handle)
+{
+    FmuState *state = state_owned(in, *handle);
+    if (state == NULL)
+        return refuse(in, "%s: %p is not a state of this instance (freed already, or from "
+                          "another instance)", in->call, *handle);
+    for (FmuState **p = &in->states; *p; p = &(*p)->next)
+        if (*p == state) {
+            *p = state->next;
+            break;
+        }
+    handle_release(*handle);
+    if (python_alive()) {
+        PyGILState_STATE gil = py.PyGILState_Ensure();
+        py.Py_DecRef(state->bytes);
+        py.PyGILState_Release(gil);
+    }
+    free(state);
+    *handle = NULL;
+    return OK;
+}
+
+int state_size(Instance *in, FmuState *state, size_t *size)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    char *data;
+    Py_ssize_t n = 0;
+    int failed = py.PyBytes_AsStringAndSize(state->bytes, &data, &n) != 0;
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    if (failed)
+        return refuse(in, "%s: the state holds no bytes", in->call);
+    *size = (size_t)n;
+    return OK;
+}
+
+int state_serialize(Instance *in, FmuState *state, char *out, size_t size)
+{
+    size_t n;
+    int status = state_size(in, state, &n);
+    if (status != OK)
+        return status;
+    if (n > size)
+        return refuse(in, "%s: a buffer of %zu bytes, the state needs %zu (ask its size "
+                          "first)", in->call, size, n);
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    char *data;
+    Py_ssize_t got = 0;
+    py.PyBytes_AsStringAndSize(state->bytes, &data, &got);
+    memcpy(out, data, n);
+    py.PyGILState_Release(gil);
+    return OK;
+}
+
+int state_deserialize(Instance *in, const char *data, size_t size, void **handle)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *bytes = py.PyBytes_FromStringAndSize(data ? data : "", (Py_ssize_t)size);
+    PyObject *result = bytes ? py.PyObject_CallMethod(in->slave.obj, "check_state_bytes", "(O)",
+                                                      bytes)
+                             : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    if (status < ERROR)
+        status = state_add(in, bytes, handle);
+    else
+        py.Py_DecRef(bytes);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
+/* -- value references ------------------------------------------------------------------- */
+const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, 0};
+const char INTEGER_KINDS[] = {INTEGER_PARAMETER, 0};
+const char STRING_KINDS[] = {STRING_PARAMETER, 0};
+
+static const char *kind_name(char kind)
+{
+    switch (kind) {
+    case OUTPUT: return "a Real output";
+    case INPUT: return "a Real input";
+    case REAL_PARAMETER: return "a Real parameter";
+    case INTEGER_PARAMETER: return "an Integer parameter";
+    case STRING_PARAMETER: return "a String parameter";
+    default: return "a variable of another kind";
+    }
+}
+
+int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
+               const void *values, const char *kinds)
+{
+    if (n > 0 && (vr == NULL || values == NULL))
+        return refuse(in, "%s: %zu value references, but a NULL array", in->call, n);
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= in->slave.n_vars)
+            return refuse(in, "%s: value reference %u does not exist (the FMU has value "
+                              "references 0 to %zu)", in->call, (unsigned)vr[i],
+                          in->slave.n_vars - 1);
+        if (strchr(kinds, in->slave.kinds[vr[i]]) == NULL)
+            return refuse(in, "%s: value reference %u (%s) is %s, not %s %s variable", in->call,
+                          (unsigned)vr[i], in->slave.names[vr[i]],
+                          kind_name(in->slave.kinds[vr[i]]),
+                          strchr("AEIOU", type[0]) ? "an" : "a", type);
+    }
+    return OK;
+}
+
+int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n,
+                   const void *values, const char *kinds, int parameters_open)
+{
+    int status = check_refs(in, type, vr, n, values, kinds);
+    if (status != OK)
+        return status;
+    for (size_t i = 0; i < n; i++) {
+        char kind = in->slave.kinds[vr[i]];
+        if (kind == OUTPUT)
+            return refuse(in, "%s: cannot set output %s: outputs are computed by the FMU; "
+                              "nothing set", in->call, in->slave.names[vr[i]]);
+        if (kind != INPUT && !parameters_open)
+            return refuse(in, "%s: parameter %s is fixed: set it before the end of "
+                              "initialization (or after a reset); nothing set", in->call,
+                          in->slave.names[vr[i]]);
+    }
+    return OK;
+}
+
+double *real_cell(Instance *in, uint32_t vr)
+{
+    char kind = in->slave.kinds[vr];
+    int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : REALS;
+    return &in->slave.buffer[b][in->slave.slot[vr]];
+}
+
+int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
+{
+    int status = check_refs(in, "Real", vr, n, out, REAL_KINDS);
+    for (size_t i = 0; status == OK && i < n; i++)
+        out[i] = *real_cell(in, vr[i]);
+    return status;
+}
+
+int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
+              int parameters_open)
+{
+    int status = check_settable(in, "Real", vr, n, values, REAL_KINDS, parameters_open);
+    for (size_t i = 0; status == OK && i < n; i++)
+        *real_cell(in, vr[i]) = values[i]; /* inputs are checked for being finite at a step */
+    return status;
+}
