@@ -1,7 +1,10 @@
 """The models the benchmarks measure: the paper's example (two_link) in the paper's
 and in the default discretisation, steps placed relative to the stability limit,
-the compiled loops warmed up before any timing, and the two_link FMU."""
+the compiled loops warmed up before any timing, and the two_link FMU, of this
+checkout and of an older revision (``--baseline REV``)."""
+import io
 import subprocess
+import tarfile
 from pathlib import Path
 
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
@@ -53,4 +56,38 @@ def two_link_fmu(workdir, given=None):
     if not fmu.exists():
         subprocess.run([PYTHON, str(ROOT / "build_fmu.py"), str(SCENE), "-o", str(fmu)],
                        check=True, capture_output=True, text=True)
+    return fmu
+
+
+def baseline_tree(rev, workdir):
+    """(commit, folder): the sources of git revision ``rev`` of this checkout, exported
+    (git archive) into a folder of workdir."""
+    found = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", "--quiet",
+                            f"{rev}^{{commit}}"], capture_output=True, text=True)
+    if found.returncode != 0:
+        raise ValueError(f"--baseline {rev}: not a commit of {ROOT}. Fix: give a revision "
+                         f"that `git rev-parse` knows (a hash, a branch, HEAD~3)")
+    commit = found.stdout.strip()
+    tree = Path(workdir) / f"baseline_{commit[:10]}"
+    if not tree.exists():
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", commit],
+                                 capture_output=True, check=True).stdout
+        with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+            tar.extractall(tree, filter="data")
+    return commit, tree
+
+
+def baseline_fmu(rev, workdir):
+    """The two_link FMU built by revision ``rev``'s own build_fmu.py from its own sources
+    (in a folder of workdir, once), for timing beside this checkout's in one run."""
+    commit, tree = baseline_tree(rev, workdir)
+    fmu = tree / "build" / "two_link.fmu"
+    if not fmu.exists():
+        built = subprocess.run([PYTHON, str(tree / "build_fmu.py"),
+                                str(tree / "scenes" / "two_link.toml"), "-o", str(fmu)],
+                               cwd=tree, capture_output=True, text=True)
+        if built.returncode != 0 or not fmu.exists():
+            raise RuntimeError(f"--baseline {rev} ({commit[:10]}): its build_fmu.py failed "
+                               f"(exit {built.returncode}):\n{built.stdout[-1500:]}"
+                               f"{built.stderr[-1500:]}")
     return fmu
