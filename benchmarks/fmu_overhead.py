@@ -1,177 +1,173 @@
-"""What a doStep of the two_link FMU costs besides its compiled loop, through FMPy.
+"""What a doStep of the two_link FMU costs besides its compiled work, host by host.
 
-    python benchmarks/fmu_overhead.py [--repeats N]
+    python benchmarks/fmu_overhead.py [--repeats N] [--fmu FMU] [--baseline REV]
 
-Builds the FMU of scenes/two_link.toml (build_fmu.py) and runs it 2 s with a
-communication step of 1e-3 s in this process. Prints one table:
+Builds the FMU of scenes/two_link.toml (build_fmu.py; or takes ``--fmu``) and runs it
+2 s at a communication step of 1e-3 s, each step a doStep and a getReal of all its
+outputs, in three hosts, against the compiled work alone:
 
-- whole runs: ``fmpy.simulate_fmu`` against the direct ``model.simulate`` of the same
-  scene and settings, and their ratio (the stepping alone: a 2 s run minus a 1-step run);
-- the split of one doStep + getReal(all outputs) through FMPy's ``FMU2Slave``:
-  ``Simulation.advance`` (the compiled loop and its Python wrapper, the same in the
-  direct run), the runtime and the slave besides it (also measured with ``advance``
-  stubbed), the ctypes calls, FMPy's wrappers, and FMPy's simulate_fmu loop (inputs,
-  recorder).
+(a) ``fmpy.simulate_fmu`` (per step: a 2 s run minus a 1-step run, which leaves out
+    extracting and instantiating);
+(b) FMPy's ``FMU2Slave.doStep`` and ``getReal`` in a tight Python loop;
+(c) a C host (benchmarks/native/step_timer.c) that times the steps with clock_gettime;
+(d) the compiled work: ``model.Simulation.advance`` over the 2 s in one segment,
+    divided per 1 ms of simulated time (the integration alone, with no communication
+    point in between).
 
-Each part is a difference of loops timed in this process (the CPU time of this thread,
-best of several repeats, interleaved): bare ctypes calls into the FMU's library
-(fmi2GetVersion), the same doStep/getReal through ctypes with prepared arguments,
-through FMU2Slave, and inside simulate_fmu; ``advance`` alone on a Simulation of the
-same model.
+The differences are what each layer adds: (c) - (d) the FMU's own cost per step
+besides its compiled work (runtime, slave, outputs, checks), (b) - (c) FMPy's
+wrappers and ctypes, (a) - (b) FMPy's simulation loop and recorder. The FMPy floor,
+a native C FMU with as many outputs that does no work (benchmarks/native/floor_fmu.c),
+runs in the same hosts: what the host itself costs. Also the whole runs: simulate_fmu
+against the direct ``model.simulate`` of the same scene.
+
+``--baseline REV`` builds the FMU of an older revision (its own build_fmu.py and
+sources, exported with git archive) and measures it beside this checkout's, its
+compiled work in a process of its own with that revision's ``model``, so that a
+speed-up compares two builds measured together.
+
+Times are the CPU time of the working thread (best of several repeats, the runs
+interleaved); the C host reports its thread's CPU time too.
 """
 import argparse
-import ctypes
 import math
-import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import fmpy
-from fmpy.fmi2 import FMU2Slave
 
-import build_fmu
 import model
-from _setup import CLOCK, ROOT
+from _models import SCENE, baseline_fmu, baseline_tree, two_link_fmu
+from _setup import BENCHMARKS, CLOCK, PYTHON
+from compiled_work import compiled_work
+from fmu_threads import Instance
+from native_fmus import build_floor, c_host_step
 
-SCENE = ROOT / "scenes" / "two_link.toml"
 T_END, H = 2.0, 1e-3
 N = int(round(T_END / H))
 
-
-def best(fn, repeats):
-    t_best = math.inf
-    for _ in range(repeats):
-        t = CLOCK()
-        fn()
-        t_best = min(t_best, CLOCK() - t)
-    return t_best
-
-
-def _advance_stub(self, t_end):
-    self.time = t_end
+def baseline_compiled_work(rev, workdir, repeats):
+    _, tree = baseline_tree(rev, workdir)
+    r = subprocess.run([PYTHON, str(BENCHMARKS / "compiled_work.py"), str(tree),
+                        str(tree / "scenes" / "two_link.toml"), repr(T_END), str(repeats)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"the compiled work of --baseline {rev} failed:\n{r.stderr[-1500:]}")
+    return float(r.stdout.split()[-1])
 
 
-def measure(fmu, repeats):
-    md = fmpy.read_model_description(str(fmu))
-    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
-    unzip = fmpy.extract(str(fmu))
-    m = model.assemble(model.load_scene(SCENE))
+def measure(fmu, repeats, workdir, baseline=None):
+    """Seconds per run of every measurement, keyed by (label, what); labels "current",
+    "floor" and, with ``baseline``, "baseline"."""
+    fmus = {"current": Path(fmu)}
+    if baseline:
+        fmus["baseline"] = baseline_fmu(baseline, workdir)
+    n_outputs = sum(v.causality == "output" for v in fmpy.read_model_description(str(fmu)).modelVariables)
+    fmus["floor"] = build_floor(workdir, n_outputs)
+    instances = {label: Instance(path, f"overhead_{label}") for label, path in fmus.items()}
 
-    def direct(stop=T_END):  # as the FMU does: scene, model, Simulation, segments
-        model.simulate(model.assemble(model.load_scene(SCENE)), stop, interval=H)
+    def simulate_fmu(path, stop):
+        return lambda: fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=H,
+                                         validate=False)
 
-    def via_fmpy(stop=T_END):
-        fmpy.simulate_fmu(str(fmu), stop_time=stop, output_interval=H, validate=False)
+    def stepping(inst):
+        def run():
+            inst.restart()
+            t = CLOCK()
+            inst.run(N)
+            return CLOCK() - t  # the steps only
+        return run
 
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="overhead")
-    slave.instantiate()
-    lib = slave.dll
-    do_step, get_real, get_version = lib.fmi2DoStep, lib.fmi2GetReal, lib.fmi2GetVersion
-    do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
-    get_real.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
-    vr = (ctypes.c_uint * len(outputs))(*outputs)
-    values = (ctypes.c_double * len(outputs))()
-    component = slave.component
+    def direct(stop):  # as the FMU does: scene, model, Simulation, segments
+        return lambda: model.simulate(model.assemble(model.load_scene(SCENE)), stop, interval=H)
 
-    def restart():
-        slave.reset()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-
-    def wrapped():
-        restart()
-        t = 0.0
-        for k in range(N):
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=(k + 1) * H - t)
-            t = (k + 1) * H
-            slave.getReal(outputs)
-
-    def raw():
-        restart()
-        n_out = len(outputs)
-        for k in range(N):
-            t = k * H
-            assert do_step(component, t, (k + 1) * H - t, 1) == 0
-            get_real(component, vr, n_out, values)
-
-    def bare():
-        for _ in range(N):
-            get_version()
-            get_version()
-
-    def advance_only():
-        sim = model.Simulation(m)
-        for k in range(N):
-            sim.advance((k + 1) * H)
-
-    def restart_only():
-        restart()
-
-    def stubbed():
-        """raw() with the FMU's Simulation.advance replaced by a stub that only moves the
-        time on: what is left is the runtime and the slave."""
-        simulation = [mod for name, mod in sys.modules.items()
-                      if name.startswith("flexbeam_model_") and name.endswith(".simulation")]
-        cls = simulation[0].Simulation
-        original = cls.advance
-        cls.advance = _advance_stub
-        try:
-            raw()
-        finally:
-            cls.advance = original
-
-    for fn in (direct, via_fmpy, wrapped, raw):
-        fn()  # warm: compiled code, model copies in the FMU cache, imports
-    keys = {"direct": direct, "direct_1": lambda: direct(H), "fmpy": via_fmpy,
-            "fmpy_1": lambda: via_fmpy(H), "wrapped": wrapped, "raw": raw, "bare": bare,
-            "advance": advance_only, "restart": restart_only, "stubbed": stubbed,
-            "sim_new": lambda: model.Simulation(m)}
-    t = {k: math.inf for k in keys}
+    runs = {("current", "direct"): direct(T_END), ("current", "direct_1"): direct(H)}
+    for label, path in fmus.items():
+        runs[(label, "simulate_fmu")] = simulate_fmu(path, T_END)
+        runs[(label, "simulate_fmu_1")] = simulate_fmu(path, H)
+        runs[(label, "fmu2slave")] = stepping(instances[label])
+    for fn in runs.values():
+        fn()  # warm: compiled code, the FMU's model copies, imports
+    t = {key: math.inf for key in runs}
     for _ in range(repeats):  # interleaved: the machine's load affects all alike
-        for k, fn in keys.items():
-            t[k] = min(t[k], best(fn, 1))
-    slave.terminate()
-    slave.freeInstance()
-    shutil.rmtree(unzip, ignore_errors=True)
-    return t, len(outputs)
+        for key, fn in runs.items():
+            start = CLOCK()
+            inner = fn()
+            t[key] = min(t[key], inner if isinstance(inner, float) else CLOCK() - start)
+    for inst in instances.values():
+        inst.free()
+    for label, path in fmus.items():
+        try:
+            t[(label, "c_host")] = c_host_step(workdir, path, N, H, repeats)[0] * N
+        except RuntimeError as exc:  # a revision whose linux64 binary needs libpython loaded
+            if label != "baseline":
+                raise
+            print(f"fmu_overhead: the baseline's FMU does not run in the C host: {exc}",
+                  file=sys.stderr)
+    t[("current", "compiled")] = compiled_work(model, SCENE, T_END, repeats)
+    if baseline:
+        t[("baseline", "compiled")] = baseline_compiled_work(baseline, workdir, repeats)
+    return t
 
 
-def rows(t, n_out):
+def rows(t):
     """(quantity, value, unit, note) rows of the times ``measure`` returned."""
-    us = lambda seconds: seconds / N * 1e6  # noqa: E731
-    advance = us(t["advance"] - t["sim_new"])
-    raw = us(t["raw"] - t["restart"])
-    wrapped = us(t["wrapped"] - t["restart"])
-    loop_fmpy = us(t["fmpy"] - t["fmpy_1"])
-    loop_direct = us(t["direct"] - t["direct_1"])
-    runtime = raw - advance - us(t["bare"])
-    return [
-        ("fmpy.simulate_fmu, 2 s", t["fmpy"] * 1e3, "ms", "extract + instantiate + 2000 doStep"),
-        ("direct model.simulate, 2 s", t["direct"] * 1e3, "ms", "Simulation + 2000 segments"),
-        ("ratio simulate_fmu / direct (whole run)", t["fmpy"] / t["direct"], "", "goal <= 1.3"),
-        ("ratio simulate_fmu / direct (stepping)", loop_fmpy / loop_direct, "",
-         "2 s run minus a 1-step run"),
-        ("per step: simulate_fmu", loop_fmpy, "us", ""),
-        ("per step: direct", loop_direct, "us", ""),
-        ("split: Simulation.advance (compiled loop)", advance, "us/step", "the same in both"),
-        ("split: runtime + slave besides advance", runtime, "us/step",
-         f"doStep + getReal({n_out}) by ctypes, minus advance and bare calls"),
-        ("  the same, advance stubbed", us(t["stubbed"] - t["restart"] - t["bare"]), "us/step",
-         "advance replaced by a stub that sets the time"),
-        ("split: ctypes (2 bare calls)", us(t["bare"]), "us/step", "fmi2GetVersion x 2"),
-        ("split: FMPy FMU2Slave wrappers", wrapped - raw, "us/step", "doStep, getReal"),
-        ("split: FMPy simulate_fmu loop", loop_fmpy - wrapped, "us/step", "inputs, recorder"),
-        ("overhead besides the compiled loop, FMPy's loop excluded", wrapped - advance, "us/step",
-         "goal <= 3"),
-    ]
+    us = lambda seconds, steps=N: seconds / steps * 1e6  # noqa: E731
+
+    def per_step(label):
+        s = {"a": us(t[(label, "simulate_fmu")] - t[(label, "simulate_fmu_1")], N - 1),
+             "b": us(t[(label, "fmu2slave")])}
+        s.update({k: us(t[(label, key)]) for k, key in (("c", "c_host"), ("d", "compiled"))
+                  if (label, key) in t})
+        return s
+
+    out = [("fmpy.simulate_fmu, 2 s", t[("current", "simulate_fmu")] * 1e3, "ms",
+            "extract + instantiate + 2000 doStep"),
+           ("direct model.simulate, 2 s", t[("current", "direct")] * 1e3, "ms",
+            "Simulation + 2000 segments"),
+           ("ratio simulate_fmu / direct (whole run)",
+            t[("current", "simulate_fmu")] / t[("current", "direct")], "", "goal <= 1.3"),
+           ("ratio simulate_fmu / direct (stepping)",
+            (t[("current", "simulate_fmu")] - t[("current", "simulate_fmu_1")])
+            / (t[("current", "direct")] - t[("current", "direct_1")]), "",
+            "2 s run minus a 1-step run")]
+    floor = per_step("floor")
+    for label in ("current", "baseline"):
+        if (label, "simulate_fmu") not in t:
+            continue
+        s = per_step(label)
+        out += [(f"{label}: per step (a) simulate_fmu", s["a"], "us", "doStep + getReal(all)"),
+                (f"{label}: per step (b) FMU2Slave loop", s["b"], "us", "doStep + getReal(all)")]
+        if "c" in s:
+            out.append((f"{label}: per step (c) C host", s["c"], "us", "doStep + getReal(all)"))
+        out.append((f"{label}: per step (d) compiled work", s["d"], "us/ms",
+                    "Simulation.advance(2 s) in one segment / 2000"))
+        if "c" in s:
+            out += [(f"{label}: split (c) - (d) besides the compiled work, C host",
+                     s["c"] - s["d"], "us", "goal <= 2"),
+                    (f"{label}: split (b) - (c) FMPy FMU2Slave + ctypes", s["b"] - s["c"], "us",
+                     "")]
+        out += [(f"{label}: split (b) - (d) besides the compiled work, FMU2Slave loop",
+                 s["b"] - s["d"], "us", ""),
+                (f"{label}: split (a) - (b) FMPy simulate_fmu loop", s["a"] - s["b"], "us", ""),
+                (f"{label}: (a) minus the floor's (a)", s["a"] - floor["a"], "us",
+                 "what this FMU costs in simulate_fmu beyond an FMU that does nothing")]
+    out += [(f"floor: per step ({k}) {name}", floor[k], "us", "native C FMU, no work")
+            for k, name in (("a", "simulate_fmu"), ("b", "FMU2Slave loop"), ("c", "C host"))]
+    if ("baseline", "simulate_fmu") in t:
+        out.append(("baseline: fmpy.simulate_fmu, 2 s", t[("baseline", "simulate_fmu")] * 1e3,
+                    "ms", "extract + instantiate + 2000 doStep"))
+        out.append(("ratio simulate_fmu 2 s, current / baseline",
+                    t[("current", "simulate_fmu")] / t[("baseline", "simulate_fmu")], "",
+                    "both measured in this run"))
+    return out
 
 
-def table(t, n_out):
-    lines = rows(t, n_out)
+def table(t):
+    lines = rows(t)
     w = max(len(r[0]) for r in lines)
     text = [f"{'quantity':<{w}}  {'value':>9}  {'unit':<7}  note", "-" * (w + 40)]
     text += [f"{q:<{w}}  {v:>9.3g}  {u:<7}  {note}".rstrip() for q, v, u, note in lines]
@@ -181,11 +177,12 @@ def table(t, n_out):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--fmu", help="use this two_link FMU instead of building one")
+    p.add_argument("--baseline", help="also measure the FMU built from this git revision")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="flexbeam_overhead_") as tmp:
-        fmu = build_fmu.build_fmu(SCENE, Path(tmp) / "two_link.fmu")
-        t, n_out = measure(fmu, args.repeats)
-    print(table(t, n_out))
+        t = measure(two_link_fmu(tmp, args.fmu), args.repeats, tmp, args.baseline)
+    print(table(t))
 
 
 if __name__ == "__main__":
