@@ -1,8 +1,10 @@
 """Performance benchmark: cost per evaluation, scaling with the mesh, the FMU through
-FMPy, compilation, a peer code (Exudyn) at equal accuracy, memory.
+FMPy and a C host, compilation, a peer code (Exudyn) at equal accuracy with free steps
+and on the co-simulation grid, instances in parallel threads, memory.
 
-    python benchmarks/performance.py [--quick] [--parts eval,scaling,fmu,compile,exudyn,memory]
-                                     [--fmu FMU] [--json OUT.json] [--plot docs/scaling.png]
+    python benchmarks/performance.py [--quick]
+        [--parts eval,scaling,fmu,compile,exudyn,grid,threads,memory]
+        [--fmu FMU] [--baseline REV] [--json OUT.json] [--plot docs/scaling.png]
 
 Runs the parts (one module each) and prints one table of everything they measured
 (and writes the scaling plot). Times are the CPU time of the one thread that does
@@ -19,11 +21,23 @@ Parts (``benchmarks/perf_<module>.py``; the environment is set up once, in
   loops and from Python, 8 and 32 elements per beam, both discretisations;
 - ``scaling`` (perf_scaling): 4 to 256 elements per beam, and the plot;
 - ``fmu`` (perf_fmu): two_link through ``fmpy.simulate_fmu`` against
-  ``model.simulate``, the per-doStep overhead and its split (the measurement of
-  ``fmu_overhead.py``, which also runs alone);
+  ``model.simulate``, and a doStep's cost in simulate_fmu, FMPy's FMU2Slave and a C
+  host against the compiled work alone, beside the FMPy floor (a native FMU that
+  does no work) (the measurement of ``fmu_overhead.py``, which also runs alone);
 - ``compile`` (perf_compile): cold and warm numba cache, in process and in the FMU;
-- ``exudyn`` (perf_exudyn): the cheapest settings of each code per tip accuracy;
+- ``exudyn`` (perf_exudyn): the cheapest settings of each code per tip accuracy,
+  Exudyn with free steps;
+- ``grid`` (perf_grid): the same on the co-simulation grid (outputs every 1 ms, no
+  step longer than 1 ms for either code), with the FMPy floor;
+- ``threads`` (perf_threads): throughput of 1, 2, 4 FMU instances in threads (FMPy)
+  and of 2 slaves in one libcosim execution, and threaded results against
+  sequential ones (the measurement of ``fmu_threads.py``, which also runs alone);
 - ``memory`` (perf_memory): bytes per instance, RSS over 200 FMU instances.
+
+``--baseline REV`` exports git revision REV of this checkout (git archive) into the
+run's temporary folder, builds its two_link FMU with its own build_fmu.py, and the
+``fmu`` and ``threads`` parts measure it beside this checkout's FMU, interleaved in
+the same run: a speed-up is then the ratio of two builds measured together.
 """
 import argparse
 import importlib
@@ -40,7 +54,8 @@ from _timing import Table
 
 #: part name -> its module; each module's run(table, args, workdir) adds its rows
 PARTS = {"eval": "perf_evaluation", "scaling": "perf_scaling", "fmu": "perf_fmu",
-         "compile": "perf_compile", "exudyn": "perf_exudyn", "memory": "perf_memory"}
+         "compile": "perf_compile", "exudyn": "perf_exudyn", "grid": "perf_grid",
+         "threads": "perf_threads", "memory": "perf_memory"}
 
 
 def main(argv=None):
@@ -48,6 +63,9 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="fewer repeats, smaller meshes and searches")
     p.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated: {','.join(PARTS)}")
     p.add_argument("--fmu", help="use this two_link FMU instead of building one")
+    p.add_argument("--baseline", metavar="REV",
+                   help="also build the two_link FMU of this git revision and measure it "
+                        "beside this checkout's (parts fmu, threads)")
     p.add_argument("--plot", default=str(ROOT / "docs" / "scaling.png"),
                    help="scaling plot ('' for none)")
     p.add_argument("--cache", default=str(ROOT / "build" / "benchmarks"),
