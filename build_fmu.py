@@ -104,10 +104,11 @@ def runtime_config(staging):
     return lines
 
 
-def compile_runtime(target):
-    """Compile fmu_src/runtime into ``target``; the compiler's message on failure."""
+def compile_runtime(target, flags=()):
+    """Compile fmu_src/runtime into ``target`` (with extra compiler ``flags``, e.g. for
+    AddressSanitizer); the compiler's message on failure."""
     import fmpy
-    command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+    command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", *flags, "-fvisibility=hidden",
                f"-I{sysconfig.get_paths()['include']}",
                f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(target),
                *map(str, RUNTIME_SOURCES), "-ldl", "-lpthread",

@@ -97,11 +97,12 @@ N_REC = 13
 N_CNT = 11
 # S.par: the integrator's dt; 1 for an adaptive method; its largest step; the work
 # limits; evaluations per step and per segment; degrees of freedom (positions);
-# the watchdog's tolerance; 1 for a method that damps by design; 1 to monitor the
+# the watchdog's tolerance; the factor on it for a loss (DISSIPATIVE_ALLOWANCE for a
+# method that damps by design, else 1); 1 to monitor the
 # chord-frame deflection; 1 to hold the inputs (0: the caller gave u); the work of a
 # chunk (CHUNK_WORK)
 (P_DT, P_ADAPTIVE, P_LARGEST, P_MAX_STEPS, P_MAX_WORK, P_EVALS_STEP, P_EVALS_SEGMENT,
- P_DOF, P_TOLERANCE, P_DISSIPATIVE, P_CHORD, P_HOLD, P_CHUNK_WORK) = range(13)
+ P_DOF, P_TOLERANCE, P_LOSS_ALLOWANCE, P_CHORD, P_HOLD, P_CHUNK_WORK) = range(13)
 N_PAR = 13
 
 
@@ -294,8 +295,8 @@ def watchdog(S):
         return 0
     balance, _ = energy_terms(S)
     allowed = S.par[P_TOLERANCE] * S.rec[R_SCALE]
-    if balance < 0.0 and S.par[P_DISSIPATIVE] != 0.0:
-        allowed *= DISSIPATIVE_ALLOWANCE
+    if balance < 0.0:
+        allowed *= S.par[P_LOSS_ALLOWANCE]
     if abs(balance) <= allowed + ENERGY_FLOOR:
         return 0
     S.rec[R_RESIDUAL] = balance

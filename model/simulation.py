@@ -33,8 +33,7 @@ from .assembly import Model
 from .compiled import entry_point
 from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
 from .outputs import ENERGIES, compute_outputs, output_table
-from .segment import (CHORD_DEFLECTION_BOUND, DISSIPATIVE_ALLOWANCE,  # noqa: F401
-                      DIVERGENCE_FRACTION, ENERGY_FLOOR)
+from .segment import CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, ENERGY_FLOOR  # noqa: F401
 from .stability import omega_max, stable_step
 from .state_format import StateFormatError, check_like
 
@@ -89,7 +88,8 @@ class Simulation:
         P[seg.P_EVALS_SEGMENT] = integ.evaluations_per_segment
         P[seg.P_DOF] = 2 * model.arrays.n_free
         P[seg.P_TOLERANCE] = solver.energy_tolerance
-        P[seg.P_DISSIPATIVE] = float(getattr(integ, "rho_inf", 1.0) < 1.0)
+        P[seg.P_LOSS_ALLOWANCE] = seg.DISSIPATIVE_ALLOWANCE if getattr(integ, "rho_inf", 1.0) < 1.0 \
+            else 1.0
         P[seg.P_CHORD] = float(model.scene.bending != "exact")
         P[seg.P_HOLD] = 1.0
         self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
@@ -326,8 +326,9 @@ class Simulation:
         residual = self.energy_balance()
         integ = self.integrator
         note = ""
-        if residual < 0 and self.segment.par[seg.P_DISSIPATIVE]:
-            note = f" x {DISSIPATIVE_ALLOWANCE:g} (the numerical damping of '{integ.name}')"
+        allowance = self.segment.par[seg.P_LOSS_ALLOWANCE]
+        if residual < 0 and allowance != 1.0:
+            note = f" x {allowance:g} (the numerical damping of '{integ.name}')"
         if integ.adaptive:
             fix = (f"tighter solver.rtol and solver.atol (now {integ.rtol:g} and "
                    f"{integ.atol:g})")

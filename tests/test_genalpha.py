@@ -27,6 +27,7 @@ from conftest import Probe, load
 from model.banded import band_times, band_times_2, ldl_factor, ldl_solve
 from model.integrators import RK4
 from model.integrators.genalpha import F_JAC, NEWTON_FAILED, _jacobian_q, coefficients
+from model.segment import C_OPEN, C_SEG_EVALS, R_END, R_START, R_TIME
 from model.stability import omega_max
 
 SWING = 0.8357  # J: two_link's swing energy, the scale of its energy errors (docs/method.md §15)
@@ -255,11 +256,10 @@ def test_non_convergence_is_an_error_and_leaves_the_state(dt, torque, why):
     sim = model.Simulation(m, method="genalpha", dt=dt, rho_inf=0.8)
     sim.set_input("joint1.torque", torque)
     sim.set_input("joint2.torque", -torque)
-    sim.model.hold_coefficients(sim.inputs, sim.u)
     y = sim.state.copy()
-    status, n, evaluations = sim.integrator.advance(y, dt, sim.u)
+    status = sim.run_segment(0.0, dt)
     assert status == NEWTON_FAILED
-    assert np.array_equal(y, sim.state) and evaluations > 0
+    assert np.array_equal(y, sim.state) and sim.segment.cnt[C_SEG_EVALS] > 0
     message = sim.integrator.failure(status, start_time=0.0)
     assert "Newton iteration" in message and "did not converge" in message and why in message
     assert "t = " + f"{dt:.6g} s" in message and "residual" in message
@@ -297,15 +297,23 @@ def test_compiled_loop_allocates_nothing():
     m = load("two_link", **{"beam1.elements": 8, "beam2.elements": 8})
     sim = model.Simulation(m, method="genalpha", dt=1e-3)
     g = sim.integrator
-    loop, A, W, y, u, G = g._loop, g._arrays, g._work, sim.state, sim.u, g._G
-    loop(A, W, y, 10, 1e-3, u, G)  # warm
+    G, S = g._G, sim.segment
+
+    def segment():  # 10 steps of 1 ms, the compiled loop alone
+        S.rec[R_START] = S.rec[R_TIME]
+        S.rec[R_END] = S.rec[R_TIME] + 1e-2
+        status = g._loop(*g._args)
+        S.cnt[C_OPEN] = 0
+        return status
+
+    assert segment() == 0  # warm
     tracemalloc.start()
     try:
         before, _ = tracemalloc.get_traced_memory()
         tracemalloc.reset_peak()
         for _ in range(20):
             G.flags[F_JAC] = 0  # force a Jacobian rebuild and a factorisation every call
-            loop(A, W, y, 10, 1e-3, u, G)
+            segment()
         after, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

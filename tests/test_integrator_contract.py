@@ -32,16 +32,15 @@ def test_loop_stays_inside_its_declared_scratch(method):
     """A row of canaries right after the declared rows survives a run: a loop that used
     more stage vectors than it declares would overwrite it."""
     m = load("two_link_torque")
-    integ = make_integrator(method, STEPS[method], **SETTINGS)
-    work = m.new_work(stages=integ.stages + 1)
+    sim = model.Simulation(m, method, STEPS[method], **SETTINGS)
+    work = m.new_work(stages=sim.integrator.stages + 1)
     work.stages[-1] = 12345.0
-    narrow = work._replace(stages=work.stages[:integ.stages])
-    y = m.initial_state()
-    u = m.hold_coefficients(np.full(len(m.input_names), 2.0))
-    integ.bind(m, narrow, y, u)
-    for _ in range(5):
-        status, steps, evaluations = integ.advance(y, 1e-3, u)
-        assert status == 0 and steps >= 1 and evaluations >= steps
+    sim.work = work._replace(stages=work.stages[:sim.integrator.stages])
+    sim.integrator.bind(m, sim.work, sim.state, sim.segment)
+    sim.reset(np.full(len(m.input_names), 2.0))
+    for k in range(5):
+        sim.advance((k + 1) * 1e-3)
+    assert sim.steps >= 5 and sim.evaluations >= sim.steps
     assert np.all(work.stages[-1] == 12345.0)
 
 
@@ -51,7 +50,7 @@ def test_bind_refuses_too_little_scratch(method):
     integ = make_integrator(method, STEPS[method], **SETTINGS)
     work = m.new_work(stages=integ.stages - 1)
     with pytest.raises(ValueError, match="stage vectors"):
-        integ.bind(m, work, m.initial_state(), m.hold_coefficients(m.default_inputs()))
+        integ.bind(m, work, m.initial_state(), model.Simulation(m).segment)
 
 
 def _plain(value):

@@ -8,6 +8,7 @@ import pytest
 
 import model
 from model.kernels import evaluate
+from model.segment import C_OPEN, R_END, R_START, R_TIME
 
 from conftest import load
 
@@ -40,12 +41,20 @@ def _allocated(fn, repeats):
 def test_compiled_loop_allocates_nothing(method):
     m = load("two_link", **{"beam1.elements": 8, "beam2.elements": 8})
     sim = model.Simulation(m, method, 1e-5)
-    integ = sim.integrator
-    loop, A, W, y, u = integ._loop, integ._arrays, integ._work, sim.state, sim.u
-    net, peak = _allocated(lambda: loop(A, W, y, 100, 1e-5, u), 100)
+    integ, S = sim.integrator, sim.segment
+
+    def segment():  # 100 steps of 1e-5 s, the compiled loop alone (checks and outputs in)
+        S.rec[R_START] = S.rec[R_TIME]
+        S.rec[R_END] = S.rec[R_TIME] + 1e-3
+        integ._loop(*integ._args)
+        S.cnt[C_OPEN] = 0
+
+    net, peak = _allocated(segment, 100)
     # the loops are compiled without numba's runtime (_nrt=False): they cannot allocate
-    # arrays; the status int coming back is a small cached Python int
+    # arrays; the status int coming back is a small cached Python int (and the request's
+    # numpy scalars come and go)
     assert net == 0 and peak < 256
+    assert sim.steps == 100 * 101
 
 
 def test_evaluate_allocates_nothing():

@@ -31,6 +31,7 @@ Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, neve
 from other sources in the same process each keep their own code (every import inside
 the package is relative, so it runs under any name).
 """
+import importlib
 import importlib.util
 import os
 import shutil
@@ -71,8 +72,8 @@ def load_slave(resources, package):
                 problem = check(resources)
                 if problem:
                     raise ImportError(problem)
-            module = import_package(package, folder)
-        return module.Slave
+            import_package(package, folder)
+        return importlib.import_module(package + ".slave").Slave
 
 
 def _requirements_check(folder):

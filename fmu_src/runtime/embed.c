@@ -44,7 +44,8 @@ PythonApi py;
 #define OVERRIDE "FLEXBEAM_PYTHON"
 #define MAX_SITE 8
 #define PATH_LEN 4096
-/* a healthy interpreter prints its record in 0.05-0.3 s; one that hangs is killed */
+/* a healthy interpreter prints its record in 0.05-0.3 s; one that hangs is killed after
+ * this many seconds ($FLEXBEAM_PYTHON_TIMEOUT, seconds, sets another bound) */
 #define ASK_SECONDS 30
 
 typedef struct {
@@ -250,14 +251,16 @@ static int ask_interpreter(const char *exe, const char *resources, Record *r, ch
         append(why, size, "; cannot run %.500s: %s", exe, strerror(failed));
         return -1;
     }
-    double deadline = seconds_now() + ASK_SECONDS;
+    const char *bound = getenv("FLEXBEAM_PYTHON_TIMEOUT");
+    int seconds = bound && atoi(bound) > 0 ? atoi(bound) : ASK_SECONDS;
+    double deadline = seconds_now() + seconds;
     char text[1 << 15];
     read_until(fd[0], text, sizeof text, deadline);
     close(fd[0]);
     int code = reap(pid, deadline);
     if (code == -2) {
         append(why, size, "; %.500s did not answer within %d s (killed): is it a Python "
-               "executable?", exe, ASK_SECONDS);
+               "executable?", exe, seconds);
         return -1;
     }
     if (code != 0) {

@@ -1,0 +1,104 @@
+/* fmi2Instantiate with an instance name of NAME_LENGTH characters on every path that
+ * refuses it before a slave exists (a wrong GUID, an unknown fmuType, a resource location
+ * that is no file URI, no Python to run in), then, if WITH_PYTHON is 1, a successful
+ * instantiation under that name and a call it refuses (doStep before initialization)
+ * instead of the "no Python" case.
+ *
+ *   early_refusals UNZIPDIR MODEL_IDENTIFIER GUID NAME_LENGTH WITH_PYTHON
+ *
+ * Prints "case <name> <returned handle is NULL: 1/0> <longest message>" per case and
+ * "done"; exits 0 if every refusal returned NULL and every message reached the logger.
+ * Run it under AddressSanitizer (built with -fsanitize=address, the FMU's binary too):
+ * an unbounded formatted write of the name is a stack-buffer-overflow report. The "no
+ * Python" case (WITH_PYTHON 0) needs FLEXBEAM_PYTHON pointing at no executable. */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef int fmi2Status;
+typedef void (*fmi2Logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
+typedef struct {
+    fmi2Logger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(void *, fmi2Status);
+    void *componentEnvironment;
+} fmi2CallbackFunctions;
+typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *,
+                                     const fmi2CallbackFunctions *, int, int);
+typedef fmi2Status (*DoStep)(fmi2Component, double, double, int);
+typedef void (*FreeInstance)(fmi2Component);
+
+static size_t longest, count;
+
+static void logger(void *env, const char *name, fmi2Status status, const char *category,
+                   const char *message, ...)
+{
+    (void)env, (void)name, (void)status, (void)category;
+    static char text[1 << 17];
+    va_list args;
+    va_start(args, message);
+    int n = vsnprintf(text, sizeof text, message, args);
+    va_end(args);
+    if (n > 0 && (size_t)n > longest)
+        longest = (size_t)n;
+    count++;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s UNZIPDIR MODEL_IDENTIFIER GUID NAME_LENGTH WITH_PYTHON\n",
+                argv[0]);
+        return 1;
+    }
+    const char *dir = argv[1], *id = argv[2], *guid = argv[3];
+    size_t length = (size_t)atol(argv[4]);
+    int with_python = atoi(argv[5]);
+    char *name = malloc(length + 1);
+    memset(name, 'n', length);
+    name[length] = '\0';
+    char path[8192], uri[8192];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
+    snprintf(uri, sizeof uri, "file://%s/resources", dir);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        printf("dlopen failed: %s\n", dlerror());
+        return 3;
+    }
+    Instantiate instantiate = (Instantiate)dlsym(lib, "fmi2Instantiate");
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    struct { const char *what; int type; const char *guid, *uri; } cases[] = {
+        {"wrong_guid", 1, "{not-this-fmu}", uri},
+        {"wrong_type", 7, guid, uri},
+        {"not_a_file_uri", 1, guid, "http://example.org/resources"},
+        {"no_python", 1, guid, uri},
+    };
+    int ok = 1;
+    size_t n_cases = sizeof cases / sizeof cases[0] - (with_python ? 1 : 0);
+    for (size_t k = 0; k < n_cases; k++) {
+        longest = count = 0;
+        fmi2Component c = instantiate(name, cases[k].type, cases[k].guid, cases[k].uri, &cb, 0, 1);
+        printf("case %s %d %zu\n", cases[k].what, c == NULL, longest);
+        ok = ok && c == NULL && count > 0;
+    }
+    if (with_python) {
+        longest = count = 0;
+        fmi2Component c = instantiate(name, 1, guid, uri, &cb, 0, 1);
+        if (c) {
+            fmi2Status s = ((DoStep)dlsym(lib, "fmi2DoStep"))(c, 0.0, 1e-3, 1);
+            ((FreeInstance)dlsym(lib, "fmi2FreeInstance"))(c);
+            printf("case refused_call %d %zu\n", s == 3, longest);
+            ok = ok && s == 3 && count > 0;
+        } else {
+            printf("case instantiate failed\n");
+            ok = 0;
+        }
+    }
+    printf("done\n");
+    fflush(stdout);
+    _exit(ok ? 0 : 2);
+}
