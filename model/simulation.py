@@ -52,7 +52,7 @@ class Simulation:
     """``method``, ``dt`` and ``options`` (rtol, atol, rho_inf) default to the scene's
     solver settings; dt = 0 chooses the step from the highest natural frequency.
     ``inputs`` and ``outputs`` are arrays the simulation then uses as its own (the FMU
-    shares them with its runtime)."""
+    shares them with its runtime); the run starts from the values ``inputs`` holds."""
 
     def __init__(self, model: Model, method=None, dt=None, inputs=None, outputs=None,
                  **options):
@@ -71,7 +71,8 @@ class Simulation:
         self.input_index = {n: i for i, n in enumerate(self.input_names)}
         self.outputs = _own(outputs, len(self.output_names), "outputs")
         self.inputs = _own(inputs, len(self.input_names), "inputs")
-        self.inputs[:] = model.default_inputs()
+        initial = model.default_inputs() if inputs is None else inputs.copy()
+        self.inputs[:] = initial
         # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
         energies = [self.output_index[name] for name in ENERGIES]
         self.u = model.hold_coefficients(model.default_inputs())
@@ -95,7 +96,7 @@ class Simulation:
         self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
                                     self.u, self.table, self.outputs)
         self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
-        self.reset()
+        self.reset(inputs=initial)
 
     # -- the run's record (model.segment keeps it in arrays) ----------------------
     time = property(lambda self: float(self.segment.rec[seg.R_TIME]))

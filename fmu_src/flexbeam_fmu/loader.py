@@ -45,7 +45,7 @@ from pathlib import Path
 PREFIX = "flexbeam_model_"
 SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
-SHARED = "flexbeam_fmu_process"  # the sys.modules entry of what this process shares
+SHARED = "flexbeam_process"  # the sys.modules entry of what this process shares
 
 
 def _shared():

@@ -26,6 +26,7 @@ becomes fmi2Error with its message, and leaves the instance as it was before the
 """
 import functools
 import importlib
+import math
 
 import numpy as np
 
@@ -140,10 +141,10 @@ class Slave:
     # -- life cycle ------------------------------------------------------------------
     @call("fmi2SetupExperiment")
     def setup(self, start_time, tolerance):
-        """The experiment's start time and the master's relative tolerance (None: none),
-        which sets solver.rtol of the adaptive method (see exit_initialization)."""
+        """The experiment's start time and the master's relative tolerance (NaN or None:
+        none), which sets solver.rtol of the adaptive method (see exit_initialization)."""
         self.start_time = float(start_time)
-        self.tolerance = None if tolerance is None else float(tolerance)
+        self.tolerance = None if tolerance is None or math.isnan(tolerance) else float(tolerance)
         return OK
 
     @call("fmi2ExitInitializationMode")
