@@ -1,8 +1,10 @@
 """Build an FMI 2.0 co-simulation FMU of a scene with pythonfmu.
 
-    python build_fmu.py [SCENE.toml] [-o OUT.fmu]
+    flexbeam-build [SCENE.toml] [-o OUT.fmu]        (python build_fmu.py ... in a checkout)
 
-Defaults: scenes/two_link.toml, build/<scene name>.fmu. The FMU carries the scene
+Defaults: the checkout's scenes/two_link.toml, build/<scene name>.fmu in the working
+folder. The build reads fmu_src/ beside this file, so it runs from a checkout
+(installed with ``pip install -e``). The FMU carries the scene
 (resources/flexbeam_scene.toml), the ``model`` package (sources only), the slave
 package (fmu_src/flexbeam_fmu) with pythonfmu's entry script (fmu_src/flexbeam_slave.py),
 and resources/flexbeam_runtime.cfg; modelIdentifier and modelName are the scene name.
@@ -22,6 +24,7 @@ FMU left behind) if it reports anything.
 """
 import argparse
 import hashlib
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -49,12 +52,15 @@ class BuildError(RuntimeError):
 def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL):
     """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
     default this checkout's); returns its path."""
-    sys.path.insert(0, str(ROOT))  # this checkout's `model`
     import model
     from pythonfmu.builder import FmuBuilder
 
+    if not SLAVE.is_file():
+        raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
+                         f"(fmu_src/ beside build_fmu.py). Install it with pip install -e "
+                         f"<checkout>, or run python build_fmu.py in the checkout")
     scene = model.load_scene(scene_path)  # SceneError: the message says what to fix
-    out = Path(out) if out else ROOT / "build" / f"{scene.name}.fmu"
+    out = Path(out) if out else Path("build") / f"{scene.name}.fmu"
     if out.suffix != ".fmu":
         raise BuildError(f"{out}: the output file must end in .fmu")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -80,6 +86,17 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     return built
 
 
+def slave_module(name):
+    """The slave package's module ``name`` (fmu_src/flexbeam_fmu/<name>.py), loaded from
+    its file alone: in an FMU the package runs under another name, and these modules
+    import nothing of it."""
+    spec = importlib.util.spec_from_file_location(f"flexbeam_build_{name}",
+                                                  SLAVE_PACKAGE / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def package_name(folder):
     """The slave package's import name in the FMU: unique to its sources, so that two
     FMUs built from different sources can run in one process."""
@@ -91,11 +108,7 @@ def package_name(folder):
 
 def runtime_config(staging):
     """The lines of flexbeam_runtime.cfg: the slave, and the interpreter that builds."""
-    sys.path.insert(0, str(SLAVE_PACKAGE))
-    try:
-        from interpreter import record_lines
-    finally:
-        sys.path.remove(str(SLAVE_PACKAGE))
+    record_lines = slave_module("interpreter").record_lines
     lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}",
              "slave.class=FlexBeamSlave"]
     try:
@@ -145,11 +158,7 @@ def add_compiled_cache(fmu):
     """Ship the numba cache the build compiled (pythonfmu's builder instantiates the slave,
     which compiles the kernels in the cached copy of these sources): a user's first run
     then starts from it (fmu_src/flexbeam_fmu/loader.py)."""
-    sys.path.insert(0, str(SLAVE_PACKAGE))
-    try:
-        import loader
-    finally:
-        sys.path.remove(str(SLAVE_PACKAGE))
+    loader = slave_module("loader")
     with zipfile.ZipFile(fmu) as z:
         sources = {n[len("resources/model/"):]: z.read(n) for n in z.namelist()
                    if n.startswith("resources/model/") and n.endswith(".py")}
@@ -181,7 +190,6 @@ def main(argv=None):
     parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="scene file (TOML)")
     parser.add_argument("-o", "--output", help="FMU file (default build/<scene name>.fmu)")
     args = parser.parse_args(argv)
-    sys.path.insert(0, str(ROOT))
     import model
     try:
         path = build_fmu(args.scene, args.output)

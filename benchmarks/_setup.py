@@ -22,7 +22,7 @@ for _path in (BENCHMARKS, ROOT):
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-from blas_threads import single_thread_blas  # noqa: E402
+from flexbeam_tools.blas_threads import single_thread_blas  # noqa: E402
 
 single_thread_blas()
 

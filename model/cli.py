@@ -1,4 +1,5 @@
-"""Command line: ``python -m model simulate SCENE ...`` and ``python -m model spin-profile ...``."""
+"""Command line: ``flexbeam simulate SCENE ...`` and ``flexbeam spin-profile ...`` (or
+``python -m model simulate ...``)."""
 import argparse
 import csv
 import math
@@ -144,8 +145,8 @@ def positive(text):
     return value
 
 
-def build_parser():
-    p = argparse.ArgumentParser(prog="python -m model",
+def build_parser(prog=None):
+    p = argparse.ArgumentParser(prog=prog,
                                 description="Planar flexible-beam networks (Lee's method).")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="simulate a scene and write its outputs")
@@ -176,8 +177,10 @@ def build_parser():
     return p
 
 
-def main(argv=None):
-    args = build_parser().parse_args(argv)
+def main(argv=None, prog=None):
+    """The command line; ``prog`` names it in usage and errors (default: the program's
+    own name, ``flexbeam`` for the installed command)."""
+    args = build_parser(prog).parse_args(argv)
     try:
         return args.run(args)
     except SceneError as exc:  # a bad scene or --set: one line, never a traceback

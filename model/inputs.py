@@ -26,10 +26,10 @@ class InputSignals:
 
     @classmethod
     def from_csv(cls, path):
-        # the signal file format is shared with the FMU clients (run_fmu.py, sweeps), so
-        # its reader lives beside them at the project's top level; imported here, on use,
+        # the signal file format is shared with the FMU clients (flexbeam-run, sweeps),
+        # so its reader lives with them in flexbeam_tools; imported here, on use,
         # because the FMU carries only this package and never reads a CSV
-        from signal_csv import read_columns
+        from flexbeam_tools.signal_csv import read_columns
         columns = read_columns(path)
         return cls(columns.pop("time"), columns, source=str(path))
 

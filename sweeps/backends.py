@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 
-from blas_threads import SINGLE_THREAD, single_thread_blas
+from flexbeam_tools.blas_threads import SINGLE_THREAD, single_thread_blas
 
 from .runner import FMUBlob, cached_runner, empty_result
 

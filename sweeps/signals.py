@@ -1,10 +1,10 @@
-"""Input signals for FMPy from the project's signal CSV (``signal_csv``): a ``time``
-column and one column per FMU input. FMPy sets the inputs at every communication
+"""Input signals for FMPy from the project's signal CSV
+(``flexbeam_tools.signal_csv``): a ``time`` column and one column per FMU input. FMPy sets the inputs at every communication
 point, interpolating linearly; a repeated time is a jump."""
 from __future__ import annotations
 
 import numpy as np
-from signal_csv import read_columns
+from flexbeam_tools.signal_csv import read_columns
 
 
 def read_input_csv(path):

@@ -1,4 +1,4 @@
-from blas_threads import single_thread_blas
+from flexbeam_tools.blas_threads import single_thread_blas
 
 single_thread_blas()  # before numpy loads BLAS; the FMUs' child processes inherit it
 

@@ -8,15 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
+import build_fmu
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from sweeps.fmi import fmi2_callbacks
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
-sys.path.insert(0, str(ROOT))  # build_fmu.py and examples/ are not part of the installed package
-
-import build_fmu  # noqa: E402
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
-from sweeps.fmi import fmi2_callbacks  # noqa: E402
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -38,7 +37,7 @@ def fmu_path(scene="two_link"):
 
 def pd_controller_path():
     if "PDController" not in _built:
-        sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))
+        sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))  # not installed
         from build import build_pd_controller
         _built["PDController"] = build_pd_controller(_BUILD_DIR / "PDController.fmu")
     return _built["PDController"]

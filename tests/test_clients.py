@@ -1,17 +1,11 @@
-"""The helpers the command line, run_fmu.py and sweeps share: the signal CSV reader
-and the BLAS thread setting."""
-import sys
-from pathlib import Path
-
+"""The helpers the command line, flexbeam-run and sweeps share (flexbeam_tools): the
+signal CSV reader and the BLAS thread setting."""
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the top-level modules beside build_fmu.py
-
-import model  # noqa: E402
-from blas_threads import SINGLE_THREAD, single_thread_blas  # noqa: E402
-from signal_csv import read_columns  # noqa: E402
-from sweeps import read_input_csv  # noqa: E402
+import model
+from flexbeam_tools.blas_threads import SINGLE_THREAD, single_thread_blas
+from flexbeam_tools.signal_csv import read_columns
+from sweeps import read_input_csv
 
 
 def write(tmp_path, text):

@@ -20,7 +20,7 @@ import model
 from model.parameters import model_parameters
 from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path,
                           run_loop, slave_module)
-from blas_threads import SINGLE_THREAD
+from flexbeam_tools.blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 PY = sys.executable

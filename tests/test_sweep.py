@@ -11,11 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # sweeps/ and sweep.py live beside build_fmu.py
+from sweeps import SpecError, make_cases, parse_spec, read_csv, read_npz, run_sweep
+from sweeps.results import STATS
 
-from sweeps import SpecError, make_cases, parse_spec, read_csv, read_npz, run_sweep  # noqa: E402
-from sweeps.results import STATS  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _build(scene, out):

@@ -2,11 +2,12 @@
 ``time``, then one row of numbers per sample time.
 
 One reader for every program that takes such a file: the simulator's command line
-(``python -m model simulate --input``), ``run_fmu.py --input`` and sweeps
-(``sweep.py --input``). It stands apart from both the ``model`` package and the
-FMU clients so that neither imports the other for it; each then checks what it
-needs on top (the simulator: strictly increasing times; FMPy: a repeated time is
-a jump).
+(``flexbeam simulate --input``), ``flexbeam-run --input`` and sweeps
+(``flexbeam-sweep --input``). It lives with the FMU clients, not in ``model``, which
+they need not import (an FMU carries its own); the model's command line imports it
+only when it reads a file (an FMU never does).
+Each then checks what it needs on top (the simulator: strictly increasing times;
+FMPy: a repeated time is a jump).
 """
 import csv
 import math
