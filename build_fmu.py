@@ -2,13 +2,14 @@
 
     flexbeam-build [SCENE.toml] [-o OUT.fmu]        (python build_fmu.py ... in a checkout)
 
-Defaults: the checkout's scenes/two_link.toml, build/<scene name>.fmu in the working
-folder. The build reads fmu_src/ beside this file, so it runs from a checkout
-(installed with ``pip install -e``). The FMU carries the scene
-(resources/flexbeam_scene.toml), the ``model`` package (sources only), the slave
-package (fmu_src/flexbeam_fmu) with pythonfmu's entry script (fmu_src/flexbeam_slave.py),
-and resources/flexbeam_runtime.cfg; modelIdentifier and modelName are the scene name.
-It supports fmi2Get/SetFMUstate and state serialization.
+Defaults: the checkout's scenes/two_link.toml, build/<model identifier>.fmu in the
+working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
+package (sources only), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
+script (fmu_src/flexbeam_slave.py) and resources/flexbeam_runtime.cfg. Its modelName is the
+scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
+shipped scene). It supports fmi2Get/SetFMUstate and state serialization. The build
+reads fmu_src/ beside this file, so it runs from a checkout (installed with
+``pip install -e``).
 
 The linux64 binary is the project's runtime (fmu_src/runtime/*.c, compiled here with
 the C compiler $CC, default cc, against this Python's headers; it links no libpython).
@@ -26,11 +27,14 @@ import argparse
 import hashlib
 import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import unicodedata
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -43,6 +47,12 @@ DEFAULT_SCENE = ROOT / "scenes" / "two_link.toml"
 SCENE_FILE = "flexbeam_scene.toml"  # the name the slave reads (flexbeam_fmu.slave.SCENE_FILE)
 RUNTIME_CONFIG = "flexbeam_runtime.cfg"  # read by fmu_src/runtime (embed.c, fmi2.c)
 SOURCES_ONLY = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+#: the longest modelIdentifier. It names the binaries (binaries/linux64/<id>.so), and
+#: hosts build file names and C function prefixes from it: a 300-character scene name
+#: gave a binary file name longer than a file name may be (255 bytes), and FMPy could
+#: not unpack the FMU ("[Errno 36] File name too long"). 64 leaves room to spare.
+MAX_IDENTIFIER = 64
+C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # ASCII only, as C has it
 
 
 class BuildError(RuntimeError):
@@ -60,7 +70,8 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
                          f"(fmu_src/ beside build_fmu.py). Install it with pip install -e "
                          f"<checkout>, or run python build_fmu.py in the checkout")
     scene = model.load_scene(scene_path)  # SceneError: the message says what to fix
-    out = Path(out) if out else Path("build") / f"{scene.name}.fmu"
+    identifier = model_identifier(scene.name)
+    out = Path(out) if out else Path("build") / f"{identifier}.fmu"
     if out.suffix != ".fmu":
         raise BuildError(f"{out}: the output file must end in .fmu")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -76,7 +87,8 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
                                                     staging / RUNTIME_CONFIG],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
-    install_runtime(built, scene.name)
+    set_model_identifier(built, scene.name, identifier)
+    install_runtime(built, identifier)
     add_compiled_cache(built)
     if validate:
         problems = validate_fmu(built)
@@ -84,6 +96,58 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             built.unlink()
             raise BuildError(f"{built} failed validation (removed):\n  " + "\n  ".join(problems))
     return built
+
+
+def model_identifier(scene_name):
+    """The FMU's modelIdentifier for a scene name: the name itself if it is an ASCII C
+    identifier of at most MAX_IDENTIFIER characters (every shipped scene). Otherwise
+    its ASCII letters and digits (accents dropped: ``ü`` -> ``u``), every other run of
+    characters one ``_``, cut to fit, then ``_`` and 8 hex digits of the name's sha256,
+    so that names that differ keep different identifiers: ``ß_ünï`` -> ``uni_<hex>``.
+    The name itself stays the modelName."""
+    if C_IDENTIFIER.fullmatch(scene_name) and len(scene_name) <= MAX_IDENTIFIER:
+        return scene_name
+    letters = "".join(c for c in unicodedata.normalize("NFKD", scene_name)
+                      if not unicodedata.combining(c))
+    stem = re.sub(r"[^A-Za-z0-9]+", "_", letters).strip("_")
+    if not stem or stem[0].isdigit():
+        stem = f"scene_{stem}".rstrip("_")
+    digest = hashlib.sha256(scene_name.encode("utf-8")).hexdigest()[:8]
+    return f"{stem[:MAX_IDENTIFIER - len(digest) - 1].rstrip('_')}_{digest}"
+
+
+def set_model_identifier(fmu, name, identifier):
+    """pythonfmu names the modelIdentifier and the binaries after the slave's modelName
+    (the scene name): give them ``identifier`` instead; the name stays the modelName."""
+    if identifier == name:
+        return
+
+    def renamed(filename, data):
+        if filename == "modelDescription.xml":
+            root = ET.fromstring(data)
+            root.find("CoSimulation").set("modelIdentifier", identifier)
+            return filename, ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        folder, _, file = filename.rpartition("/")
+        stem, dot, suffix = file.rpartition(".")
+        if folder.startswith("binaries/") and stem == name:
+            return f"{folder}/{identifier}{dot}{suffix}", data
+        return filename, data
+
+    rewrite_zip(fmu, renamed)
+
+
+def rewrite_zip(fmu, edit):
+    """Rewrite the archive ``fmu`` with ``edit(filename, data) -> (filename, data)``
+    applied to every file (each keeps its date, attributes and compression)."""
+    with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
+        rebuilt = Path(tmp) / "fmu.zip"
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+            for item in src.infolist():
+                filename, data = edit(item.filename, src.read(item))
+                info = zipfile.ZipInfo(filename, item.date_time)
+                info.compress_type, info.external_attr = item.compress_type, item.external_attr
+                dst.writestr(info, data)
+        shutil.move(rebuilt, fmu)
 
 
 def slave_module(name):
@@ -144,14 +208,8 @@ def install_runtime(fmu, identifier):
                   f"the FMU keeps pythonfmu's binary, which reports failures as fmi2Discard or "
                   f"fmi2Fatal", file=sys.stderr)
             return
-        rebuilt = Path(tmp) / "fmu.zip"
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
-            for item in src.infolist():
-                if item.filename == binary:
-                    dst.write(runtime, binary)
-                else:
-                    dst.writestr(item, src.read(item))
-        shutil.move(rebuilt, fmu)
+        compiled = runtime.read_bytes()
+        rewrite_zip(fmu, lambda filename, data: (filename, compiled if filename == binary else data))
 
 
 def add_compiled_cache(fmu):
@@ -188,7 +246,8 @@ def validate_fmu(path):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="scene file (TOML)")
-    parser.add_argument("-o", "--output", help="FMU file (default build/<scene name>.fmu)")
+    parser.add_argument("-o", "--output",
+                        help="FMU file (default build/<model identifier>.fmu)")
     args = parser.parse_args(argv)
     import model
     try:

@@ -381,7 +381,8 @@ class _Reader:
             name = Path(self.source).stem
         if not name.isidentifier():
             self.fail("", f"name = {show(name)} must be an identifier (letters, digits, '_').",
-                      "it becomes the FMU's model identifier.")
+                      "rename it with letters, digits and '_' (not starting with a digit): "
+                      "it names the FMU.")
         beams_raw = raw.get("beams")
         if not beams_raw:
             self.fail("beams", "the scene has no beams.", "add a [beams.<name>] table.")

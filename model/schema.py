@@ -305,7 +305,8 @@ _JOINT_SECTIONS = {name: Section(JOINT.entry, t.description, JOINT.keys + t.keys
                    for name, t in JOINT_TYPES.items()}
 
 SCENE = Section("", "the scene", (
-    Key("name", STRING, "scene name, an identifier: the FMU's model identifier",
+    Key("name", STRING, "scene name, an identifier (letters, digits, '_'): the FMU's "
+        "modelName and, if short and ASCII, its modelIdentifier (else an ASCII form of it)",
         default=Derived("the file name without .toml")),
     Key("description", STRING, "one line on the scene, the FMU's description", default=""),
     Key("gravity", REAL, "gravitational acceleration, along -Y", "m/s2", 9.81,
