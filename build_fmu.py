@@ -5,7 +5,9 @@
 Defaults: the checkout's scenes/two_link.toml, build/<model identifier>.fmu in the
 working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
 package (sources only), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
-script (fmu_src/flexbeam_slave.py) and resources/flexbeam_runtime.cfg. Its modelName is the
+script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
+resources/requirements.txt (the packages it imports where it runs, with the versions
+it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
 scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
 shipped scene). It supports fmi2Get/SetFMUstate and state serialization. The build
 reads fmu_src/ beside this file, so it runs from a checkout (installed with
@@ -33,6 +35,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import tomllib
 import unicodedata
 import xml.etree.ElementTree as ET
 import zipfile
@@ -81,10 +84,14 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
         shutil.copy2(scene_path, staging / SCENE_FILE)
         (staging / RUNTIME_CONFIG).write_text("\n".join(runtime_config(staging)) + "\n")
+        requirements = slave_module("requirements")
+        (staging / requirements.FILE).write_text(
+            "\n".join(requirements.requirement_lines(supported_minimums())) + "\n")
         built = FmuBuilder.build_FMU(SLAVE, dest=out,
                                      project_files=[staging / "model", staging / SCENE_FILE,
                                                     staging / SLAVE_PACKAGE.name,
-                                                    staging / RUNTIME_CONFIG],
+                                                    staging / RUNTIME_CONFIG,
+                                                    staging / requirements.FILE],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
     set_model_identifier(built, scene.name, identifier)
@@ -148,6 +155,15 @@ def rewrite_zip(fmu, edit):
                 info.compress_type, info.external_attr = item.compress_type, item.external_attr
                 dst.writestr(info, data)
         shutil.move(rebuilt, fmu)
+
+
+def supported_minimums():
+    """{package: the lowest version pyproject.toml requires} for the FMU's run-time
+    packages (``"numpy>=1.26"`` -> ``{"numpy": "1.26"}``)."""
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        dependencies = tomllib.load(f)["project"]["dependencies"]
+    found = (re.fullmatch(r"([A-Za-z0-9_.-]+)>=([0-9.]+)", d.replace(" ", "")) for d in dependencies)
+    return dict(m.groups() for m in found if m)
 
 
 def slave_module(name):

@@ -6,7 +6,9 @@ unique to its sources, pythonfmu's binary as ``flexbeam_fmu``).
   Simulation -> FMU variables;
 - loader.py: the ``model`` package from a content-addressed cache, under a unique name;
 - description.py: additions to modelDescription.xml (build time);
-- interpreter.py: the record of the Python a native host starts.
+- interpreter.py: the record of the Python a native host starts;
+- requirements.py: the packages the FMU imports where it runs (resources/requirements.txt,
+  build time) and the check of a Python against them (run time, before the model).
 """
 from .slave import FlexBeamSlave
 
