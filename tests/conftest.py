@@ -2,7 +2,10 @@ from flexbeam_tools.blas_threads import single_thread_blas
 
 single_thread_blas()  # before numpy loads BLAS; the FMUs' child processes inherit it
 
+import contextlib
 import copy
+import faulthandler
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,45 @@ from model.kernels import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
+#: seconds: a refusal takes milliseconds; this bound only ends a run that hangs
+HANG_GUARD = 120.0
+
+
+@contextlib.contextmanager
+def hang_guard(seconds=HANG_GUARD):
+    """Ends the test process, printing every thread's traceback, if the block runs
+    longer than ``seconds``: also inside compiled code or a blocking call, where no
+    Python signal handler would run. Tests assert work counts; this is only a guard."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+class PythonCalls:
+    """A work count of Python code: the Python and builtin function calls made in this
+    thread inside the ``with`` block (``.calls``). Compiled kernels count their own
+    work (``Simulation.steps``, ``.evaluations``)."""
+
+    def __enter__(self):
+        self.calls = 0
+        sys.setprofile(self._count)
+        return self
+
+    def __exit__(self, *exc):
+        sys.setprofile(None)
+
+    def _count(self, frame, event, arg):
+        if event in ("call", "c_call"):
+            self.calls += 1
+
+
+def python_calls(fn):
+    """The Python calls of ``fn()``, which must succeed."""
+    with PythonCalls() as work:
+        fn()
+    return work.calls
 
 
 def load(name, **overrides):

@@ -1,59 +1,87 @@
 """Runaway work is refused up front, with the count and the fix: segments of more
 than solver.max_steps internal steps, element counts above the limit, numbers that
-would overflow the kernels. The Hermite mass is assembled banded, in O(n)."""
-import time
+would overflow the kernels. The Hermite mass is assembled banded, in O(n).
+
+"Up front" is asserted as work counts: a refused segment leaves Simulation.steps and
+.evaluations as they were (nothing compiled ran); a refused scene costs about the
+Python calls of loading it (conftest.PythonCalls), far fewer than assembling it. A
+wall-time bound only guards against a hang (conftest.hang_guard)."""
+import copy
+import gc
 import tracemalloc
 
 import numpy as np
 import pytest
 
 import model
-from conftest import SCENES, load
-from fmu_helpers import OK, Slave, fmu_path
+from conftest import SCENES, PythonCalls, hang_guard, load, python_calls
+from fmu_helpers import OK, Slave, fmu_path, output_names, slave_module
 from model.limits import MAX_ELEMENTS
 from model.massmatrix import hermite_beam_mass
 from model.stencils import slope_stencil
 
+#: a refused scene may cost this many times the Python calls of loading the scene it
+#: came from. Measured: 0.78-1.04 times for the refusals below (1146 calls for
+#: elements = 4097, 1530 for beam1.mass = 1e-300, against 1476 to load two_link), and
+#: 1.0001 for 257 beams; assembling two_link costs 5.2 times its load
+LOAD_FACTOR = 1.5
 
-def refused_quickly(call, error, *fixes):
-    start = time.perf_counter()
-    with pytest.raises(error) as exc:
+
+def refused(call, error, *fixes, budget=None):
+    """``call()`` raises ``error`` with every fix in its message, in at most ``budget``
+    Python calls (if given); returns the message."""
+    with hang_guard(), pytest.raises(error) as exc, PythonCalls() as work:
         call()
-    assert time.perf_counter() - start < 2.0  # generous: the refusal does no work
+    if budget is not None:
+        assert work.calls <= budget, f"{work.calls} Python calls, more than {budget}"
     message = str(exc.value)
     for fix in fixes:
         assert fix in message, message
     return message
 
 
+def refused_segment(sim, t_end, *fixes):
+    """``sim.advance(t_end)`` is a WorkLimitError with the fixes, and no step ran."""
+    work = (sim.time, sim.steps, sim.evaluations)
+    message = refused(lambda: sim.advance(t_end), model.WorkLimitError, *fixes)
+    assert (sim.time, sim.steps, sim.evaluations) == work
+    return message
+
+
+@pytest.fixture(scope="module")
+def load_budget():
+    """LOAD_FACTOR times the Python calls of loading two_link, once everything a load and
+    an assembly import is imported."""
+    load("two_link")
+    return LOAD_FACTOR * python_calls(lambda: model.load_scene(SCENES / "two_link.toml"))
+
+
 # -- solver.max_steps -----------------------------------------------------------------
 def test_a_million_second_step_is_refused_before_it_starts():
     sim = model.Simulation(load("two_link"))
-    message = refused_quickly(lambda: sim.advance(1e6), model.WorkLimitError,
-                              "solver.max_steps", "shorter communication step",
+    message = refused_segment(sim, 1e6, "solver.max_steps", "shorter communication step",
                               "larger solver.dt")
     assert "4e+09 internal steps" in message  # 1e6 s / 2.5e-4 s
     assert sim.time == 0.0 and sim.steps == 0  # nothing ran
     sim.advance(1e-3)  # and the simulation goes on
+    assert sim.steps == 4
 
 
 def test_a_tiny_dt_is_refused_the_same_way():
     sim = model.Simulation(load("two_link", **{"solver.dt": 1e-12}))
-    refused_quickly(lambda: sim.advance(1e-3), model.WorkLimitError, "1e+09 internal steps",
-                    "solver.max_steps")
+    refused_segment(sim, 1e-3, "1e+09 internal steps", "solver.max_steps")
 
 
 def test_max_steps_is_a_setting():
     sim = model.Simulation(load("two_link", **{"solver.max_steps": 10}))
     sim.advance(2.5e-3)  # 10 steps of 2.5e-4 s: allowed
-    refused_quickly(lambda: sim.advance(sim.time + 2.6e-3), model.WorkLimitError,
-                    "11 internal steps", "solver.max_steps = 10")
+    assert sim.steps == 10
+    refused_segment(sim, sim.time + 2.6e-3, "11 internal steps", "solver.max_steps = 10")
 
 
 def test_the_adaptive_method_is_bounded_by_its_largest_step():
     sim = model.Simulation(load("two_link", **{"solver.method": "dopri5"}))
-    refused_quickly(lambda: sim.advance(1e6), model.WorkLimitError, "at least",
-                    "solver.max_steps")
+    refused_segment(sim, 1e6, "at least", "solver.max_steps")
 
 
 def test_the_adaptive_loop_stops_after_max_steps_and_undoes_the_segment():
@@ -78,13 +106,24 @@ def test_max_steps_must_be_a_positive_integer():
             load("two_link", **{"solver.max_steps": bad})
 
 
+def running_slave(instance_name):
+    """The FMU's slave object of the instance of this name (FMPy runs it in this process)."""
+    cls = slave_module().FlexBeamSlave
+    found = [o for o in gc.get_objects()
+             if isinstance(o, cls) and o.instance_name == instance_name]
+    assert len(found) == 1, found
+    return found[0]
+
+
 def test_fmu_refuses_a_million_second_step_and_stays_usable():
     s = Slave(fmu_path("two_link"), "work_limit")
     s.init()
-    start = time.perf_counter()
-    status = s.step(0.0, 1e6)
-    assert time.perf_counter() - start < 2.0
+    names = output_names(s.md)
+    before, sim = s.get(names), running_slave("work_limit").sim
+    with hang_guard():
+        status = s.step(0.0, 1e6)
     assert status != OK
+    assert sim.steps == sim.evaluations == 0 and np.array_equal(s.get(names), before)
     assert any("solver.max_steps" in m and "shorter communication step" in m
                for m in s.errors())
     assert s.step(0.0, 1e-3) == OK
@@ -93,10 +132,10 @@ def test_fmu_refuses_a_million_second_step_and_stays_usable():
 
 # -- element limit and magnitudes -------------------------------------------------------
 @pytest.mark.parametrize("count", [MAX_ELEMENTS + 1, 10 ** 9, 1e20])
-def test_element_counts_above_the_limit_are_refused(count):
-    refused_quickly(lambda: model.assemble(model.load_scene(
+def test_element_counts_above_the_limit_are_refused(count, load_budget):
+    refused(lambda: model.assemble(model.load_scene(
         SCENES / "two_link.toml", overrides={"beam1.elements": count})), model.SceneError,
-        "beam1.elements", str(MAX_ELEMENTS))
+        "beam1.elements", str(MAX_ELEMENTS), budget=load_budget)
 
 
 def test_networks_of_too_many_beams_are_refused():
@@ -107,8 +146,11 @@ def test_networks_of_too_many_beams_are_refused():
     joints = {f"j{i}": {"type": "free", "parent": f"b{i - 1}.end", "child": f"b{i}.start"}
               for i in range(1, MAX_BEAMS + 1)}
     joints["pin"] = {"type": "free", "parent": "ground", "at": [0.0, 0.0], "child": "b0.start"}
-    refused_quickly(lambda: from_dict({"name": "chain", "beams": beams, "joints": joints}),
-                    model.SceneError, f"more than {MAX_BEAMS}")
+    raw = {"name": "chain", "beams": beams, "joints": joints}
+    # the loader takes the network; assembly refuses it before building anything
+    loaded = python_calls(lambda: model.scene_from_dict(copy.deepcopy(raw)))
+    refused(lambda: from_dict(raw), model.SceneError, f"more than {MAX_BEAMS}",
+            budget=LOAD_FACTOR * loaded)
 
 
 def test_a_beam_at_the_limit_assembles():
@@ -122,9 +164,9 @@ def test_a_beam_at_the_limit_assembles():
                                         ("beam1.length", 1e300), ("beam1.length", 1e308),
                                         ("beam1.mass", 1e-300), ("beam2.mass", 1e300),
                                         ("gravity", 1e300)])
-def test_numbers_that_overflow_the_kernels_name_their_key(key, value):
-    message = refused_quickly(lambda: load("two_link", **{key: value}), model.SceneError,
-                              key, "float64")
+def test_numbers_that_overflow_the_kernels_name_their_key(key, value, load_budget):
+    message = refused(lambda: load("two_link", **{key: value}), model.SceneError, key, "float64",
+                      budget=load_budget)
     assert "Fix:" in message
 
 

@@ -1,16 +1,15 @@
 """Property-based tests of the scene loader: whatever a file or a dict holds, it
-gives a scene or one SceneError line naming the file, within a second; never
-another exception."""
+gives a scene or one SceneError line naming the file, never another exception, and
+costs about what loading a shipped scene costs (a work count: Python calls)."""
 import copy
 import tomllib
-from datetime import timedelta
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import model
-from conftest import SCENES
+from conftest import SCENES, PythonCalls, hang_guard, python_calls
 from model import schema
 from model.parameters import scene_parameter_names
 
@@ -18,8 +17,13 @@ NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 FILES = {n: (SCENES / f"{n}.toml").read_bytes() for n in NAMES}
 RAWS = {n: tomllib.loads(FILES[n].decode()) for n in NAMES}
 
-FUZZ = settings(max_examples=300, deadline=timedelta(seconds=1), database=None,
+# no deadline: the work of each example is counted instead (scene_or_error)
+FUZZ = settings(max_examples=300, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow])
+#: an example may cost this many times the Python calls of loading the costliest shipped
+#: scene (2121 calls). Measured over the 1200 examples of this file, three runs: at most
+#: 1.01 times (2143 calls); assembling a scene costs about 5 times its load
+FUZZ_FACTOR = 4.0
 
 # Every key the schema knows, so that mutations hit real keys as well as unknown ones.
 KEYS = sorted({k.name for s in (schema.SCENE, schema.SOLVER, schema.EXPERIMENT, schema.BEAM,
@@ -38,16 +42,29 @@ VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4)
                       | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=6)
 
 
+def _shipped_load_calls():
+    for name in NAMES:  # what a load imports, imported
+        model.load_scene(SCENES / f"{name}.toml")
+    return max(python_calls(lambda: model.load_scene(SCENES / f"{name}.toml")) for name in NAMES)
+
+
+BUDGET = FUZZ_FACTOR * _shipped_load_calls()
+
+
 def scene_or_error(load, source):
-    """``load()`` gives a scene, or a SceneError in one line that starts with the source."""
+    """``load()`` gives a scene, or a SceneError in one line that starts with the source,
+    within BUDGET Python calls."""
     try:
-        scene = load()
+        with hang_guard(), PythonCalls() as work:
+            scene = load()
     except model.SceneError as exc:
         message = str(exc)
         assert message.startswith(f"{source}:"), message
         assert "\n" not in message and "\r" not in message, message
-        return None
-    assert isinstance(scene, model.Scene)
+        scene = None
+    else:
+        assert isinstance(scene, model.Scene)
+    assert work.calls <= BUDGET, f"{work.calls} Python calls, more than {BUDGET}"
     return scene
 
 

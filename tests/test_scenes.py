@@ -2,14 +2,13 @@
 that names the file, the entry and the fix."""
 import copy
 import os
-import time
 import tomllib
 
 import numpy as np
 import pytest
 
 import model
-from conftest import SCENES, load
+from conftest import SCENES, PythonCalls, hang_guard, load, python_calls
 from model import schema
 
 GOOD = {
@@ -202,36 +201,51 @@ FILE_CASES = {
 }
 
 
-def refused_quickly(path, fragments):
-    start = time.perf_counter()
-    with pytest.raises(model.SceneError) as err:
+#: a refused file may cost this many times the Python calls of loading two_link: it is
+#: read and parsed at most once. Measured: 45 calls (too large: refused by its size)
+#: to 3028 (5000 nested brackets), 2.05 times the 1476 of a load; assembling two_link
+#: costs 5.2 times its load
+FILE_FACTOR = 3.0
+
+
+@pytest.fixture(scope="module")
+def file_budget():
+    model.load_scene(SCENES / "two_link.toml")  # what a load imports, imported
+    return FILE_FACTOR * python_calls(lambda: model.load_scene(SCENES / "two_link.toml"))
+
+
+def refused_quickly(path, fragments, budget):
+    """One SceneError line naming the file, with the fragments and a fix, in at most
+    ``budget`` Python calls."""
+    with hang_guard(), pytest.raises(model.SceneError) as err, PythonCalls() as work:
         model.load_scene(path)
-    elapsed = time.perf_counter() - start
     message = str(err.value)
     assert message.startswith(f"{path}:") and "\n" not in message and "Fix:" in message, message
     for fragment in fragments:
         assert fragment in message, message
-    assert elapsed < 1.0
+    assert work.calls <= budget, f"{work.calls} Python calls, more than {budget}"
 
 
 @pytest.mark.parametrize("case", list(FILE_CASES))
-def test_malformed_file_is_one_line_with_the_fix(case, tmp_path):
+def test_malformed_file_is_one_line_with_the_fix(case, tmp_path, file_budget):
     content, fragments = FILE_CASES[case]
     path = tmp_path / "bad.toml"
     if isinstance(content, str):
         path.write_text(content, encoding="utf-8")
     else:
         path.write_bytes(content)
-    refused_quickly(path, fragments)
+    refused_quickly(path, fragments, file_budget)
 
 
-def test_what_is_not_a_scene_file_is_one_line(tmp_path, monkeypatch):
-    refused_quickly(tmp_path, ["is a directory", "Fix: give the path of a .toml scene file"])
-    refused_quickly(tmp_path / "none.toml", ["no such scene file", "Fix: check the path"])
-    refused_quickly(tmp_path / "none.toml" / "x.toml", ["no such scene file"])
+def test_what_is_not_a_scene_file_is_one_line(tmp_path, monkeypatch, file_budget):
+    refused_quickly(tmp_path, ["is a directory", "Fix: give the path of a .toml scene file"],
+                    file_budget)
+    refused_quickly(tmp_path / "none.toml", ["no such scene file", "Fix: check the path"],
+                    file_budget)
+    refused_quickly(tmp_path / "none.toml" / "x.toml", ["no such scene file"], file_budget)
     fifo = tmp_path / "pipe.toml"
-    os.mkfifo(fifo)  # opening it would block until a writer comes
-    refused_quickly(fifo, ["not a regular file"])
+    os.mkfifo(fifo)  # opening it would block until a writer comes: the hang guard's case
+    refused_quickly(fifo, ["not a regular file"], file_budget)
     locked = tmp_path / "locked.toml"
     locked.write_text(TWO_LINK)
     real_open = open
@@ -242,7 +256,8 @@ def test_what_is_not_a_scene_file_is_one_line(tmp_path, monkeypatch):
         return real_open(file, *args, **kwargs)
 
     monkeypatch.setattr("builtins.open", no_permission)
-    refused_quickly(locked, ["cannot read the scene file: permission denied", "Fix: make it"])
+    refused_quickly(locked, ["cannot read the scene file: permission denied", "Fix: make it"],
+                    file_budget)
 
 
 def test_a_utf8_file_with_a_byte_order_mark_loads(tmp_path):
