@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import build_fmu
 from fmu_helpers import fmu_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,3 +94,11 @@ def test_no_package_code_edits_sys_path():
              for n, line in enumerate(path.read_text().splitlines(), 1)
              if re.search(r"sys\.path\.(insert|append|extend)|sys\.path\[:0\]", line)]
     assert edits == []
+
+
+def test_a_build_without_the_checkouts_fmu_src_says_what_it_needs(monkeypatch, tmp_path):
+    """As from a plain (not editable) install, where build_fmu.py has no fmu_src/ beside it."""
+    monkeypatch.setattr(build_fmu, "SLAVE", tmp_path / "fmu_src" / "flexbeam_slave.py")
+    with pytest.raises(build_fmu.BuildError, match=r"needs the project's checkout .*pip install -e"):
+        build_fmu.build_fmu(out=tmp_path / "x.fmu")
+    assert not (tmp_path / "x.fmu").exists()

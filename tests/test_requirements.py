@@ -64,6 +64,19 @@ def test_the_fmu_records_numpy_scipy_and_numba_and_this_python_meets_them():
     assert requirements.check_requirements(f"{folder}/resources") is None
 
 
+@pytest.mark.parametrize("built, expected", [
+    ({"numpy": "2.4.6", "scipy": "1.17.1", "numba": "0.68.1"},
+     ["numpy>=2.0,<3", "scipy>=1.11,<2", "numba==0.68.*"]),
+    ({"numpy": "1.26.4", "scipy": "1.11.4", "numba": "0.59.1"},
+     ["numpy>=1.26,<2", "scipy>=1.11,<2", "numba==0.59.*"])])
+def test_the_record_is_the_builds_major_release_from_the_minimum_and_numbas_minor(built,
+                                                                                   expected):
+    lines = requirements.requirement_lines({"numpy": "1.26", "scipy": "1.11", "numba": "0.59"},
+                                           versions=built)
+    assert [line for line in lines if not line.startswith("#")] == expected
+    assert f"numpy {built['numpy']}, scipy {built['scipy']}, numba {built['numba']}." in lines[2]
+
+
 RUN = textwrap.dedent("""
     import importlib.metadata, json, sys
     import fmpy

@@ -7,9 +7,11 @@ pythonfmu travels inside the FMU), each with the versions it is compatible with:
 
 - numba: the build's major.minor release (``numba==0.68.*``). The kernels use numba
   options and internals outside its public API (``_nrt``, ``no_cfunc_wrapper``, a
-  dispatcher's ``overloads[...].entry_point``, model/compiled.py), which change between
-  its minor releases; and the compiled cache the FMU carries is numba's (it loads only
-  with the build's exact numba version: another patch release recompiles once);
+  dispatcher's ``overloads[...].entry_point``, model/compiled.py), which numba does
+  not promise to keep from one minor release to the next; within one, its patch
+  releases fix bugs. The compiled cache the FMU carries loads only with the build's
+  exact numba (numba's cache index records ``numba.__version__`` and drops entries of
+  another): with another patch release numba compiles once;
 - numpy, scipy: the build's major release, from the lowest version the project
   supports (its pyproject.toml) on (``numpy>=2.0,<3``, ``scipy>=1.11,<2``): the model
   uses their public API only, which a major release may change.
