@@ -1,12 +1,17 @@
 """Build an FMI 2.0 co-simulation FMU of a scene with pythonfmu.
 
-    python build_fmu.py [SCENE.toml] [-o OUT.fmu]
+    flexbeam-build [SCENE.toml] [-o OUT.fmu]        (python build_fmu.py ... in a checkout)
 
-Defaults: scenes/two_link.toml, build/<scene name>.fmu. The FMU carries the scene
-(resources/flexbeam_scene.toml), the ``model`` package (sources only), the slave
-package (fmu_src/flexbeam_fmu) with pythonfmu's entry script (fmu_src/flexbeam_slave.py),
-and resources/flexbeam_runtime.cfg; modelIdentifier and modelName are the scene name.
-It supports fmi2Get/SetFMUstate and state serialization.
+Defaults: the checkout's scenes/two_link.toml, build/<model identifier>.fmu in the
+working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
+package (sources only), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
+script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
+resources/requirements.txt (the packages it imports where it runs, with the versions
+it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
+scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
+shipped scene). It supports fmi2Get/SetFMUstate and state serialization. The build
+reads fmu_src/ beside this file, so it runs from a checkout (installed with
+``pip install -e``).
 
 The linux64 binary is the project's runtime (fmu_src/runtime/*.c, compiled here with
 the C compiler $CC, default cc, against this Python's headers; it links no libpython).
@@ -22,12 +27,17 @@ FMU left behind) if it reports anything.
 """
 import argparse
 import hashlib
+import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import tomllib
+import unicodedata
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -40,6 +50,12 @@ DEFAULT_SCENE = ROOT / "scenes" / "two_link.toml"
 SCENE_FILE = "flexbeam_scene.toml"  # the name the slave reads (flexbeam_fmu.slave.SCENE_FILE)
 RUNTIME_CONFIG = "flexbeam_runtime.cfg"  # read by fmu_src/runtime (embed.c, fmi2.c)
 SOURCES_ONLY = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+#: the longest modelIdentifier. It names the binaries (binaries/linux64/<id>.so), and
+#: hosts build file names and C function prefixes from it: a 300-character scene name
+#: gave a binary file name longer than a file name may be (255 bytes), and FMPy could
+#: not unpack the FMU ("[Errno 36] File name too long"). 64 leaves room to spare.
+MAX_IDENTIFIER = 64
+C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # ASCII only, as C has it
 
 
 class BuildError(RuntimeError):
@@ -49,12 +65,16 @@ class BuildError(RuntimeError):
 def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL):
     """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
     default this checkout's); returns its path."""
-    sys.path.insert(0, str(ROOT))  # this checkout's `model`
     import model
     from pythonfmu.builder import FmuBuilder
 
+    if not SLAVE.is_file():
+        raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
+                         f"(fmu_src/ beside build_fmu.py). Install it with pip install -e "
+                         f"<checkout>, or run python build_fmu.py in the checkout")
     scene = model.load_scene(scene_path)  # SceneError: the message says what to fix
-    out = Path(out) if out else ROOT / "build" / f"{scene.name}.fmu"
+    identifier = model_identifier(scene.name)
+    out = Path(out) if out else Path("build") / f"{identifier}.fmu"
     if out.suffix != ".fmu":
         raise BuildError(f"{out}: the output file must end in .fmu")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -64,13 +84,18 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
         shutil.copy2(scene_path, staging / SCENE_FILE)
         (staging / RUNTIME_CONFIG).write_text("\n".join(runtime_config(staging)) + "\n")
+        requirements = slave_module("requirements")
+        (staging / requirements.FILE).write_text(
+            "\n".join(requirements.requirement_lines(supported_minimums())) + "\n")
         built = FmuBuilder.build_FMU(SLAVE, dest=out,
                                      project_files=[staging / "model", staging / SCENE_FILE,
                                                     staging / SLAVE_PACKAGE.name,
-                                                    staging / RUNTIME_CONFIG],
+                                                    staging / RUNTIME_CONFIG,
+                                                    staging / requirements.FILE],
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(built)
-    install_runtime(built, scene.name)
+    set_model_identifier(built, scene.name, identifier)
+    install_runtime(built, identifier)
     add_compiled_cache(built)
     if validate:
         problems = validate_fmu(built)
@@ -78,6 +103,78 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             built.unlink()
             raise BuildError(f"{built} failed validation (removed):\n  " + "\n  ".join(problems))
     return built
+
+
+def model_identifier(scene_name):
+    """The FMU's modelIdentifier for a scene name: the name itself if it is an ASCII C
+    identifier of at most MAX_IDENTIFIER characters (every shipped scene). Otherwise
+    its ASCII letters and digits (accents dropped: ``ü`` -> ``u``), every other run of
+    characters one ``_``, cut to fit, then ``_`` and 8 hex digits of the name's sha256,
+    so that names that differ keep different identifiers: ``ß_ünï`` -> ``uni_<hex>``.
+    The name itself stays the modelName."""
+    if C_IDENTIFIER.fullmatch(scene_name) and len(scene_name) <= MAX_IDENTIFIER:
+        return scene_name
+    letters = "".join(c for c in unicodedata.normalize("NFKD", scene_name)
+                      if not unicodedata.combining(c))
+    stem = re.sub(r"[^A-Za-z0-9]+", "_", letters).strip("_")
+    if not stem or stem[0].isdigit():
+        stem = f"scene_{stem}".rstrip("_")
+    digest = hashlib.sha256(scene_name.encode("utf-8")).hexdigest()[:8]
+    return f"{stem[:MAX_IDENTIFIER - len(digest) - 1].rstrip('_')}_{digest}"
+
+
+def set_model_identifier(fmu, name, identifier):
+    """pythonfmu names the modelIdentifier and the binaries after the slave's modelName
+    (the scene name): give them ``identifier`` instead; the name stays the modelName."""
+    if identifier == name:
+        return
+
+    def renamed(filename, data):
+        if filename == "modelDescription.xml":
+            root = ET.fromstring(data)
+            root.find("CoSimulation").set("modelIdentifier", identifier)
+            return filename, ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        folder, _, file = filename.rpartition("/")
+        stem, dot, suffix = file.rpartition(".")
+        if folder.startswith("binaries/") and stem == name:
+            return f"{folder}/{identifier}{dot}{suffix}", data
+        return filename, data
+
+    rewrite_zip(fmu, renamed)
+
+
+def rewrite_zip(fmu, edit):
+    """Rewrite the archive ``fmu`` with ``edit(filename, data) -> (filename, data)``
+    applied to every file (each keeps its date, attributes and compression)."""
+    with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
+        rebuilt = Path(tmp) / "fmu.zip"
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+            for item in src.infolist():
+                filename, data = edit(item.filename, src.read(item))
+                info = zipfile.ZipInfo(filename, item.date_time)
+                info.compress_type, info.external_attr = item.compress_type, item.external_attr
+                dst.writestr(info, data)
+        shutil.move(rebuilt, fmu)
+
+
+def supported_minimums():
+    """{package: the lowest version pyproject.toml requires} for the FMU's run-time
+    packages (``"numpy>=1.26"`` -> ``{"numpy": "1.26"}``)."""
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        dependencies = tomllib.load(f)["project"]["dependencies"]
+    found = (re.fullmatch(r"([A-Za-z0-9_.-]+)>=([0-9.]+)", d.replace(" ", "")) for d in dependencies)
+    return dict(m.groups() for m in found if m)
+
+
+def slave_module(name):
+    """The slave package's module ``name`` (fmu_src/flexbeam_fmu/<name>.py), loaded from
+    its file alone: in an FMU the package runs under another name, and these modules
+    import nothing of it."""
+    spec = importlib.util.spec_from_file_location(f"flexbeam_build_{name}",
+                                                  SLAVE_PACKAGE / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def package_name(folder):
@@ -91,11 +188,7 @@ def package_name(folder):
 
 def runtime_config(staging):
     """The lines of flexbeam_runtime.cfg: the slave, and the interpreter that builds."""
-    sys.path.insert(0, str(SLAVE_PACKAGE))
-    try:
-        from interpreter import record_lines
-    finally:
-        sys.path.remove(str(SLAVE_PACKAGE))
+    record_lines = slave_module("interpreter").record_lines
     lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}"]
     try:
         lines += record_lines()
@@ -131,25 +224,15 @@ def install_runtime(fmu, identifier):
                   f"the FMU keeps pythonfmu's binary, which reports failures as fmi2Discard or "
                   f"fmi2Fatal", file=sys.stderr)
             return
-        rebuilt = Path(tmp) / "fmu.zip"
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
-            for item in src.infolist():
-                if item.filename == binary:
-                    dst.write(runtime, binary)
-                else:
-                    dst.writestr(item, src.read(item))
-        shutil.move(rebuilt, fmu)
+        compiled = runtime.read_bytes()
+        rewrite_zip(fmu, lambda filename, data: (filename, compiled if filename == binary else data))
 
 
 def add_compiled_cache(fmu):
     """Ship the numba cache the build compiled (pythonfmu's builder instantiates the slave,
     which compiles the kernels in the cached copy of these sources): a user's first run
     then starts from it (fmu_src/flexbeam_fmu/loader.py)."""
-    sys.path.insert(0, str(SLAVE_PACKAGE))
-    try:
-        import loader
-    finally:
-        sys.path.remove(str(SLAVE_PACKAGE))
+    loader = slave_module("loader")
     with zipfile.ZipFile(fmu) as z:
         sources = {n[len("resources/model/"):]: z.read(n) for n in z.namelist()
                    if n.startswith("resources/model/") and n.endswith(".py")}
@@ -179,9 +262,9 @@ def validate_fmu(path):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="scene file (TOML)")
-    parser.add_argument("-o", "--output", help="FMU file (default build/<scene name>.fmu)")
+    parser.add_argument("-o", "--output",
+                        help="FMU file (default build/<model identifier>.fmu)")
     args = parser.parse_args(argv)
-    sys.path.insert(0, str(ROOT))
     import model
     try:
         path = build_fmu(args.scene, args.output)

@@ -84,7 +84,7 @@ def _requirements_check(folder):
     spec = importlib.util.spec_from_file_location("flexbeam_requirements", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.check
+    return module.check_requirements
 
 
 def source_digest(package_dir):
