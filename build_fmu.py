@@ -1,6 +1,7 @@
-"""Build an FMI 2.0 co-simulation FMU of a scene with pythonfmu.
+"""Build an FMI 2.0 FMU of a scene: co-simulation and Model Exchange in one.
 
-    flexbeam-build [SCENE.toml] [-o OUT.fmu]        (python build_fmu.py ... in a checkout)
+    flexbeam-build [SCENE.toml] [-o OUT.fmu] [--set NAME=VALUE ...] [--interfaces cs]
+                                                    (python build_fmu.py ... in a checkout)
 
 Defaults: the checkout's scenes/two_link.toml, build/<model identifier>.fmu in the
 working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
@@ -28,6 +29,7 @@ FMU left behind) if it reports anything.
 import argparse
 import hashlib
 import importlib.util
+import json
 import os
 import re
 import shutil
@@ -62,9 +64,15 @@ class BuildError(RuntimeError):
     pass
 
 
-def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL):
+INTERFACES = ("cs", "me")  # co-simulation, Model Exchange
+
+
+def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL,
+              settings=None, interfaces=INTERFACES):
     """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
-    default this checkout's); returns its path."""
+    default this checkout's) with the parameters ``settings`` ({name: value}, as the
+    command line's --set: the FMU's scene, its parameters' start values) and the FMI
+    ``interfaces`` (of INTERFACES; co-simulation is always one); returns its path."""
     import model
     from pythonfmu.builder import FmuBuilder
 
@@ -72,7 +80,12 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
                          f"(fmu_src/ beside build_fmu.py). Install it with pip install -e "
                          f"<checkout>, or run python build_fmu.py in the checkout")
-    scene = model.load_scene(scene_path)  # SceneError: the message says what to fix
+    settings = dict(settings or {})
+    scene = model.load_scene(scene_path, overrides=settings)  # SceneError: says what to fix
+    unknown = set(interfaces) - set(INTERFACES)
+    if unknown or "cs" not in interfaces:
+        raise BuildError(f"interfaces {', '.join(interfaces)}: give cs (co-simulation only) "
+                         f"or cs,me (with Model Exchange)")
     identifier = model_identifier(scene.name)
     out = Path(out) if out else Path("build") / f"{identifier}.fmu"
     if out.suffix != ".fmu":
@@ -83,7 +96,8 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         shutil.copytree(model_package, staging / "model", ignore=SOURCES_ONLY)
         shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
         shutil.copy2(scene_path, staging / SCENE_FILE)
-        (staging / RUNTIME_CONFIG).write_text("\n".join(runtime_config(staging)) + "\n")
+        (staging / RUNTIME_CONFIG).write_text(
+            "\n".join(runtime_config(staging, settings, interfaces)) + "\n")
         requirements = slave_module("requirements")
         (staging / requirements.FILE).write_text(
             "\n".join(requirements.requirement_lines(supported_minimums())) + "\n")
@@ -132,7 +146,9 @@ def set_model_identifier(fmu, name, identifier):
     def renamed(filename, data):
         if filename == "modelDescription.xml":
             root = ET.fromstring(data)
-            root.find("CoSimulation").set("modelIdentifier", identifier)
+            for interface in ("CoSimulation", "ModelExchange"):
+                if root.find(interface) is not None:
+                    root.find(interface).set("modelIdentifier", identifier)
             return filename, ET.tostring(root, encoding="UTF-8", xml_declaration=True)
         folder, _, file = filename.rpartition("/")
         stem, dot, suffix = file.rpartition(".")
@@ -186,10 +202,13 @@ def package_name(folder):
     return f"flexbeam_fmu_{h.hexdigest()[:12]}"
 
 
-def runtime_config(staging):
-    """The lines of flexbeam_runtime.cfg: the slave, and the interpreter that builds."""
+def runtime_config(staging, settings, interfaces):
+    """The lines of flexbeam_runtime.cfg: the slave, the interfaces, the scene's --set,
+    and the interpreter that builds."""
     record_lines = slave_module("interpreter").record_lines
-    lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}"]
+    lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}",
+             f"fmu.interfaces={' '.join(i for i in INTERFACES if i in interfaces)}",
+             f"scene.set={json.dumps(settings, sort_keys=True)}"]
     try:
         lines += record_lines()
     except SystemExit as exc:  # no shared libpython: Python hosts only
@@ -264,10 +283,17 @@ def main(argv=None):
     parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="scene file (TOML)")
     parser.add_argument("-o", "--output",
                         help="FMU file (default build/<model identifier>.fmu)")
+    parser.add_argument("--set", action="append", metavar="NAME=VALUE",
+                        help="set a parameter in the FMU's scene, e.g. --set "
+                             "beam1.elements=16 (repeatable)")
+    parser.add_argument("--interfaces", default="cs,me", metavar="LIST",
+                        help="cs: co-simulation only; cs,me (default): with Model Exchange")
     args = parser.parse_args(argv)
     import model
+    from model.cli import parse_settings
     try:
-        path = build_fmu(args.scene, args.output)
+        path = build_fmu(args.scene, args.output, settings=parse_settings(args.set),
+                         interfaces=tuple(i.strip() for i in args.interfaces.split(",")))
     except (model.SceneError, BuildError) as exc:
         print(f"build_fmu: {exc}", file=sys.stderr)
         return 1

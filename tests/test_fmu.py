@@ -307,7 +307,7 @@ def test_instantiate_terminate_free_200_times_leaks_nothing():
 
     for i in range(20):  # warm-up: libraries, caches, allocator pools
         cycle(i)
-    slave_class = slave_module().FlexBeamSlave  # the FMU's slave (FMPy's interpreter)
+    slave_class = slave_module().slave.Slave  # the FMU's slave (FMPy's interpreter)
     gc.collect()
     before, refs, path_len = _rss_mb(), sys.getrefcount(slave_class), len(sys.path)
     for i in range(200):

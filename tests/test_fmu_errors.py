@@ -97,7 +97,7 @@ def test_failed_initializations_leave_the_process_healthy():
             assert s.step(0.0, H) == OK
         s.free()
     gc.collect()
-    cls = slave_module().FlexBeamSlave
+    cls = slave_module().slave.Slave
     assert [o for o in gc.get_objects()  # the sweeps' cached instance may live on
             if isinstance(o, cls) and o.instance_name.startswith("fail_loop")] == []
     s = Slave(fmu_path("two_link"), "after_failures").init()

@@ -17,8 +17,7 @@ from fmpy.fmi1 import FMICallException
 
 import build_fmu
 import model
-from fmu_helpers import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, fmu_path, output_names,
-                         run_loop, unpacked)
+from fmu_helpers import CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, run_loop, unpacked
 
 PY = sys.executable
 HAVE_GCC = shutil.which("gcc") is not None

@@ -40,7 +40,7 @@ def _slave_module():
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
-    return module.slave
+    return importlib.import_module(f"{spec.name}.slave")
 
 
 SLAVE = _slave_module()
@@ -54,15 +54,9 @@ def resources(tmp_path_factory):
     return folder
 
 
-def slave_format(slave):
-    """The state format of the model package the slave runs (its own import of it)."""
-    return slave.model.state_format
-
-
 def new_slave(resources, name="s"):
-    slave = SLAVE.FlexBeamSlave(instance_name=name, resources=str(resources))
-    slave.setup_experiment(0.0)
-    slave.exit_initialization_mode()
+    slave = SLAVE.Slave(str(resources), name)
+    assert slave.setup(0.0, None) == SLAVE.OK and slave.exit_initialization() == SLAVE.OK
     assert slave.initialized
     return slave
 
@@ -70,9 +64,25 @@ def new_slave(resources, name="s"):
 def stepped(slave, t0, n, h=1e-3):
     rows = []
     for k in range(n):
-        assert slave.do_step(t0 + k * h, h)
+        assert slave.step(t0 + k * h, h) == SLAVE.OK
         rows.append(slave.sim.outputs.copy())
     return np.array(rows)
+
+
+def saved(slave):
+    """fmi2GetFMUstate's bytes."""
+    out = []
+    assert slave.save_state(out) == SLAVE.OK
+    return out[0]
+
+
+def refused(call, *args, why):
+    """The slave call is refused with fmi2Error, its last message saying ``why``."""
+    slave = call.__self__
+    status = call(*args)
+    message = slave.messages[-1][2] if slave.messages else ""
+    slave.messages.clear()
+    return status == SLAVE.ERROR and why in message
 
 
 class Payload:
@@ -169,15 +179,11 @@ def test_pickle_payload_is_refused_and_never_runs(resources, tmp_path):
     marker = tmp_path / "marker"
     data = pickle.dumps(Payload(marker))
     slave = new_slave(resources)
-    with pytest.raises(slave_format(slave).StateFormatError, match="wrong magic"):
-        slave._fmu_state_from_bytes(data)
+    assert refused(slave.check_state_bytes, data, why="wrong magic")
     stepped(slave, 0.0, 5)
     before = snapshot(slave)
-    # fmi2SetFMUstate with a foreign in-memory object, and with the pickle bytes
-    for state in (data, {"sim": Payload(marker)}, Payload(marker)):
-        with pytest.raises(Exception, match="fmi2SetFMUstate refused"):
-            slave._set_fmu_state(state)
-        assert_unchanged(slave, before)
+    assert refused(slave.restore_state, data, why="fmi2SetFMUstate refused")
+    assert_unchanged(slave, before)
     assert not marker.exists()
     stepped(slave, 5e-3, 3)  # still usable
 
@@ -185,29 +191,28 @@ def test_pickle_payload_is_refused_and_never_runs(resources, tmp_path):
 def test_nan_filled_state_is_refused_and_the_instance_kept(resources):
     slave = new_slave(resources)
     stepped(slave, 0.0, 5)
-    saved = sf.decode(slave._get_fmu_state(), sf.file_digest(slave.scene_path))
-    time, state, *rest = saved["sim"]
-    forged = {**saved, "sim": (time, np.full_like(state, np.nan), *rest)}
+    state_dict = sf.decode(saved(slave), sf.file_digest(slave.scene_path))
+    time, state, *rest = state_dict["sim"]
+    forged = {**state_dict, "sim": (time, np.full_like(state, np.nan), *rest)}
     before = snapshot(slave)
     # written by this FMU's own writer, so the checksum and digests are right
     data = sf.encode(forged, sf.file_digest(slave.scene_path))
-    with pytest.raises(Exception, match="non-finite"):
-        slave._set_fmu_state(data)
+    assert refused(slave.restore_state, data, why="non-finite")
     assert_unchanged(slave, before)
     # finite but absurd: positions of 1e300 m give infinite energies
-    forged = {**saved, "sim": (time, np.full_like(state, 1e300), *rest)}
-    with pytest.raises(Exception, match="infinite or NaN outputs"):
-        slave._set_fmu_state(sf.encode(forged, sf.file_digest(slave.scene_path)))
+    forged = {**state_dict, "sim": (time, np.full_like(state, 1e300), *rest)}
+    assert refused(slave.restore_state, sf.encode(forged, sf.file_digest(slave.scene_path)),
+                   why="infinite or NaN outputs")
     assert_unchanged(slave, before)
 
 
 def test_fmu_state_round_trip_including_parameters(resources):
     a = new_slave(resources, "a")
     stepped(a, 0.0, 20)
-    data = a._fmu_state_to_bytes(a._get_fmu_state())
+    data = saved(a)
     reference = stepped(a, 20e-3, 30)
-    fresh = SLAVE.FlexBeamSlave(instance_name="b", resources=str(resources))
-    fresh._set_fmu_state(fresh._fmu_state_from_bytes(data))
+    fresh = SLAVE.Slave(str(resources), "b")
+    assert fresh.check_state_bytes(data) == SLAVE.OK and fresh.restore_state(data) == SLAVE.OK
     assert fresh.initialized and fresh.sim.time == pytest.approx(20e-3)
     assert np.array_equal(stepped(fresh, 20e-3, 30), reference)
 
@@ -215,7 +220,7 @@ def test_fmu_state_round_trip_including_parameters(resources):
 def _valid_state(resources, name):
     slave = new_slave(resources, name)
     stepped(slave, 0.0, 10)
-    return slave, slave._get_fmu_state()
+    return slave, saved(slave)
 
 
 @pytest.fixture(scope="module")
@@ -263,19 +268,20 @@ def test_fuzzed_states_are_refused_or_give_finite_outputs(fuzzed, edits, reseal)
     if reseal:
         mutated = _reseal(mutated)
     before = snapshot(slave)
-    try:
-        slave._set_fmu_state(slave._fmu_state_from_bytes(mutated))
-    except slave_format(slave).StateFormatError:
+    if slave.check_state_bytes(mutated) != SLAVE.OK:
+        assert "fmi2DeSerializeFMUstate refused" in slave.messages.pop()[2]
         assert_unchanged(slave, before)  # refused by the layout check
         return
-    except RuntimeError as exc:
-        assert "fmi2SetFMUstate refused" in str(exc)
+    if slave.restore_state(mutated) != SLAVE.OK:
+        assert "fmi2SetFMUstate refused" in slave.messages.pop()[2]
         assert_unchanged(slave, before)
         return
     assert np.all(np.isfinite(slave.sim.outputs))
-    assert slave.do_step(slave.sim.time, 1e-3) in (True, False)
+    assert slave.step(slave.sim.time, 1e-3) in (SLAVE.OK, SLAVE.WARNING, SLAVE.DISCARD,
+                                                  SLAVE.ERROR)
+    slave.messages.clear()
     assert np.all(np.isfinite(slave.sim.outputs))
-    slave._set_fmu_state(data)  # back to the valid state for the next example
+    assert slave.restore_state(data) == SLAVE.OK  # back to the valid state for the next example
 
 
 # -- the built FMU through FMPy (child process) ------------------------------------------
@@ -297,7 +303,7 @@ FMPY_CHILD = textwrap.dedent("""
         except FMICallException as exc:
             results.append(exc.status)  # the instance may be gone: never touched again
     print(json.dumps(results), flush=True)
-    os._exit(0)  # a refused instance is not freed (pythonfmu's own binary tears it down)
+    os._exit(0)
 """)
 
 

@@ -13,12 +13,12 @@ from pathlib import Path
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .description import add_initial_unknowns, add_unit_definitions
+from .description import add_initial_unknowns, add_model_exchange, add_unit_definitions
 from .slave import DISCARD, ERROR, LOG_CATEGORIES, Slave
 
 _TYPES = {"Real": Real, "Integer": Integer, "String": String}
 _CAUSALITY = {"output": Fmi2Causality.output, "input": Fmi2Causality.input,
-              "parameter": Fmi2Causality.parameter}
+              "parameter": Fmi2Causality.parameter, "local": Fmi2Causality.local}
 _VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variability.fixed}
 
 
@@ -50,6 +50,8 @@ class FlexBeamSlave(Fmi2Slave):
         s = self.slave
         if v.kind == "o":
             return (lambda: float(s.outputs[vr])), None
+        if v.kind in "xd":  # Model Exchange's: not run by pythonfmu's binary
+            return (lambda: 0.0), None
         if v.kind == "i":
             k = vr - len(s.outputs)
             return (lambda: float(s.inputs[k])), (lambda x: s.inputs.__setitem__(k, x))
@@ -138,4 +140,6 @@ class FlexBeamSlave(Fmi2Slave):
                     typed.set("unit", v.unit)
         add_unit_definitions(root, sorted({v.unit for v in table if v.unit and v.type == "Real"}))
         add_initial_unknowns(root, table)
+        if self.slave.exchange:
+            add_model_exchange(root, table)
         return root

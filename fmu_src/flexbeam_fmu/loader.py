@@ -76,6 +76,20 @@ def load_slave(resources, package):
         return importlib.import_module(package + ".slave").Slave
 
 
+def runtime_setting(resources, key, default=None):
+    """The value of ``key=value`` in resources/flexbeam_runtime.cfg (build_fmu.py writes
+    it), or ``default``."""
+    try:
+        text = (Path(resources) / "flexbeam_runtime.cfg").read_text(encoding="utf-8")
+    except OSError:
+        return default
+    for line in text.splitlines():
+        name, sep, value = line.partition("=")
+        if sep and name == key:
+            return value
+    return default
+
+
 def _requirements_check(folder):
     """requirements.check of the slave package, loaded by path (None if it has none)."""
     path = Path(folder) / "requirements.py"

@@ -25,13 +25,15 @@ becomes fmi2Error with its message, and leaves the instance as it was before the
 (an interrupted step is undone like any refused step).
 """
 import functools
+import hashlib
 import importlib
+import json
 import math
 
 import numpy as np
 
 from .description import variables
-from .loader import import_model, take_notes
+from .loader import import_model, runtime_setting, take_notes
 
 SCENE_FILE = "flexbeam_scene.toml"
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -45,6 +47,12 @@ LOG_CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
+
+
+def build_settings(resources):
+    """The parameters build_fmu.py --set fixed in the FMU (flexbeam_runtime.cfg lines
+    ``scene.set=<JSON object>``), {name: value}."""
+    return json.loads(runtime_setting(resources, "scene.set", "{}"))
 
 
 def _differs(value, default):
@@ -76,27 +84,40 @@ def call(name):
 
 
 class Slave:
-    def __init__(self, resources, instance_name):
+    """``interface``: "cs" (co-simulation: step) or "me" (Model Exchange: the master's
+    integrator sets the states and asks for their derivatives)."""
+
+    def __init__(self, resources, instance_name, interface="cs"):
         self.messages = []
         self.instance_name = instance_name
+        self.interface = interface
         self.model = model = import_model(resources)
         self.scene_path = f"{resources}/{SCENE_FILE}"
-        scene = model.load_scene(self.scene_path)
+        # the build's --set: the scene as the FMU has it, what its parameters start from
+        self.base = build_settings(resources)
+        scene = self._load({})
+        fmt = model.state_format
+        self.scene_digest = hashlib.sha256(fmt.file_digest(self.scene_path) +
+                                           repr(sorted(self.base.items())).encode()).digest()
         self.name = scene.name
         for note in take_notes():
             self.log(WARNING, note)
         self.scene = scene
-        self.sim = model.Simulation(model.assemble(scene))
-        self.variables = variables(self.sim, importlib.import_module(
-            ".parameters", model.__name__).model_parameters(self.sim.model))
-        sim = self.sim
+        self.sim = sim = model.Simulation(model.assemble(scene))
+        #: the FMU offers Model Exchange: its variables include the states
+        self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
+        states = importlib.import_module(".states", model.__name__)
+        self.state_names = states.state_names(sim.model) if self.exchange else []
+        self.variables = variables(sim, importlib.import_module(
+            ".parameters", model.__name__).model_parameters(sim.model),
+            self.state_names)
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
         self.param_names = [v.name for v in parameters]
         self.param_types = [v.type for v in parameters]
         self.defaults = [v.start for v in parameters]
-        self.first_param = len(self.variables) - len(parameters)
+        self.first_param = len(self.outputs) + len(self.inputs)
         self.real_parameters = np.array([v.start for v in parameters if v.type == "Real"])
         self._slot = []    # parameter -> index into real_parameters, or None
         self._others = {}  # parameter index -> value, for Integer and String
@@ -106,19 +127,46 @@ class Slave:
             else:
                 self._slot.append(None)
                 self._others[k] = p.start
+        # the continuous states, their derivatives and nominals, and the time of Model
+        # Exchange (the runtime writes the states and the time)
+        n = len(self.state_names)
+        self.states, self.derivatives, self.time = np.zeros(n), np.zeros(n), np.zeros(1)
+        self.nominals = np.ones(n)
+        if n:
+            nq = sim.model.arrays.n_free * 2
+            self.nominals[:2 * nq] = float(np.max(sim.model.arrays.beam_L))  # m, m/s
+            self.states[:] = sim.state[:n]
         self.start_time = scene.experiment.start_time
         self.tolerance = None
         self.applied = {}  # the overrides the current Simulation was built with
         self.initialized = False
+        self._bind()
+
+    def _bind(self):
+        """The compiled calls of Model Exchange for the current simulation."""
+        if not len(self.states):
+            return
+        sim = self.sim
+        exchange = importlib.import_module(".exchange", self.model.__name__)
+        entry = importlib.import_module(".compiled", self.model.__name__).entry_point
+        args = (sim.model.arrays, sim.work, sim.state, sim.segment, self.states)
+        self._derivatives = (entry(exchange.state_derivatives, *args, self.derivatives),
+                             args + (self.derivatives,))
+        self._outputs = entry(exchange.state_outputs, *args), args
+        self._completed = entry(exchange.completed_step, *args), args
 
     # -- what the runtime shares -----------------------------------------------------
     def layout(self):
-        """(outputs, inputs, Real parameters: float64 buffers; one letter per value
-        reference: o output, i input, r Real, n Integer, s String parameter; the names;
-        the log categories)."""
-        return (self.outputs, self.inputs, self.real_parameters,
-                "".join(v.kind for v in self.variables), [v.name for v in self.variables],
-                list(LOG_CATEGORIES))
+        """The float64 buffers the runtime reads and writes (outputs, inputs, Real
+        parameters; with Model Exchange variables also the states, derivatives, nominals
+        and time), one letter per value reference (o output, i input, r Real, n
+        Integer, s String parameter, x state, d derivative), the names, the log
+        categories."""
+        return {"outputs": self.outputs, "inputs": self.inputs, "reals": self.real_parameters,
+                "states": self.states, "derivatives": self.derivatives,
+                "nominals": self.nominals, "time": self.time, "state_names": self.state_names,
+                "kinds": "".join(v.kind for v in self.variables),
+                "names": [v.name for v in self.variables], "categories": list(LOG_CATEGORIES)}
 
     def log(self, status, text):
         self.messages.append((status, _CATEGORY.get(status, "logAll"),
@@ -153,8 +201,14 @@ class Slave:
         defaults) and start the run; fmi2Error if they are invalid (the instance stays
         uninitialised: fmi2Reset brings it back)."""
         status = self._apply_tolerance()
-        overrides = {n: v for n, v, d in zip(self.param_names, self.params, self.defaults)
-                     if _differs(v, d)}
+        if not self._start(self._overrides(), "fmi2ExitInitializationMode"):
+            return ERROR
+        self.initialized = True
+        return status
+
+    def _start(self, overrides, call):
+        """The simulation of these parameter overrides at its start (rebuilt if they
+        changed); False, with the reason logged, if they are invalid."""
         try:
             if overrides != self.applied:
                 self._build(overrides)
@@ -162,10 +216,21 @@ class Slave:
         except Exception as exc:
             what = "invalid parameters" if isinstance(exc, self.model.SceneError) else \
                 f"initialization failed ({type(exc).__name__})"
-            self.log(ERROR, f"fmi2ExitInitializationMode: {what}: {exc}")
-            return ERROR
-        self.initialized = True
-        return status
+            self.log(ERROR, f"{call}: {what}: {exc}")
+            return False
+        self._follow_simulation()
+        return True
+
+    def _overrides(self):
+        return {n: v for n, v, d in zip(self.param_names, self.params, self.defaults)
+                if _differs(v, d)}
+
+    def _follow_simulation(self):
+        """The Model Exchange states and time from the simulation (after a start, reset
+        or restored state)."""
+        n = len(self.states)
+        self.states[:] = self.sim.state[:n]
+        self.time[0] = self.sim.time
 
     def _apply_tolerance(self):
         """The master's tolerance as solver.rtol (and solver.atol, in the scene's ratio to
@@ -197,13 +262,20 @@ class Slave:
             self.real_parameters[self._slot[k[name]]] = value
         return OK
 
+    def _load(self, overrides):
+        """The FMU's scene with parameter ``overrides`` (on top of the build's --set)."""
+        return self.model.load_scene(self.scene_path, overrides={**self.base, **overrides})
+
     def _build(self, overrides):
         model = self.model
-        scene = model.load_scene(self.scene_path, overrides=overrides)
+        scene = self._load(overrides)
         sim = model.Simulation(model.assemble(scene), inputs=self.inputs, outputs=self.outputs)
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
+        if len(self.states) and sim.state.shape != self.sim.state.shape:
+            raise RuntimeError("the parameters changed the number of continuous states")
         self.sim, self.applied, self.scene = sim, dict(overrides), scene
+        self._bind()
 
     @call("fmi2DoStep")
     def step(self, start, size):
@@ -238,10 +310,11 @@ class Slave:
         """Back to the state after instantiation: default parameters, no run."""
         self.params = self.defaults
         self.tolerance = None
-        self.start_time = self.model.load_scene(self.scene_path).experiment.start_time
         if self.applied:
             self._build({})
+        self.start_time = self.scene.experiment.start_time
         self.sim.reset()
+        self._follow_simulation()
         self.initialized = False
         return OK
 
@@ -272,6 +345,16 @@ class Slave:
 
     @call("fmi2SetInteger")
     def set_integer(self, vrs, values):
+        if self.interface == "me":
+            for vr, value in zip(vrs, values):
+                k = vr - self.first_param
+                name = self.param_names[k]
+                if name.endswith(".elements") and int(value) != self.params[k]:
+                    self.log(ERROR, f"fmi2SetInteger: {name} = {value} would change the number "
+                             f"of continuous states, which a Model Exchange FMU fixes when it "
+                             f"is built. Fix: build the FMU with --set {name}={value}; nothing "
+                             f"set")
+                    return ERROR
         return self._set(vrs, [int(v) for v in values])
 
     @call("fmi2SetString")
@@ -285,11 +368,14 @@ class Slave:
         can execute), so that in memory and serialized it takes one validation; appended
         to the list ``out``."""
         fmt = self.model.state_format
+        if self.interface == "me":  # the master's states and time are the simulation's
+            self.sim.state[:len(self.states)] = self.states
+            self.sim.segment.rec[self.model.segment.R_TIME] = self.time[0]
         out.append(fmt.encode(
             {"scene": self.name, "params": list(self.params),
              "applied": dict(self.applied), "initialized": self.initialized,
              "start_time": float(self.start_time), "sim": self.sim.get_state()},
-            fmt.file_digest(self.scene_path)))
+            self.scene_digest))
         return OK
 
     @call("fmi2SetFMUstate")
@@ -313,6 +399,7 @@ class Slave:
         self.params = list(saved["params"])
         self.initialized = saved["initialized"]
         self.start_time = saved["start_time"]
+        self._follow_simulation()
         return OK
 
     def _checked(self, state):
@@ -322,7 +409,7 @@ class Slave:
             scene = saved.get("scene") if isinstance(saved, dict) else None
             raise fmt.StateFormatError(f"not a state of this FMU (a state of scene {scene!r}, "
                                        f"this is {self.name!r})")
-        fmt.check_digests(scene_digest, sources_digest, fmt.file_digest(self.scene_path))
+        fmt.check_digests(scene_digest, sources_digest, self.scene_digest)
         kinds = {"Real": float, "Integer": int, "String": str}
         kind_of = {n: kinds[k]() for n, k in zip(self.param_names, self.param_types)}
         applied = saved.get("applied")
@@ -343,3 +430,51 @@ class Slave:
             self.log(ERROR, f"fmi2DeSerializeFMUstate refused: {exc}")
             return ERROR
         return OK
+
+    # -- Model Exchange and the local variables -------------------------------------
+    STALE_OUTPUTS, STALE_DERIVATIVES, STALE_STATES = 1, 2, 4
+
+    @call("fmi2GetReal")
+    def refresh(self, what):
+        """Bring the buffers the runtime reads up to date (``what``: STALE_* bits): the
+        outputs and derivatives at the states and time of Model Exchange; the states of a
+        co-simulation instance (the simulation's)."""
+        if what & self.STALE_STATES:
+            self._follow_simulation()
+        if what & self.STALE_OUTPUTS and self.interface == "me":
+            status = self._compiled(self._outputs)
+            if status:
+                return status
+        if what & self.STALE_DERIVATIVES:
+            return self._compiled(self._derivatives)
+        return OK
+
+    @call("fmi2GetContinuousStates")
+    def initial_states(self):
+        """The states at the start, with the parameters set so far (initialization mode:
+        they are applied at its end)."""
+        return OK if self._start(self._overrides(), "fmi2GetContinuousStates") else ERROR
+
+    @call("fmi2CompletedIntegratorStep")
+    def completed_step(self):
+        return self._compiled(self._completed)
+
+    def _compiled(self, call):
+        """A compiled call of model.exchange: OK, or fmi2Error saying what is not finite."""
+        status = call[0](*call[1])
+        if status == 0:
+            return OK
+        exchange = importlib.import_module(".exchange", self.model.__name__)
+        which = int(self.sim.segment.cnt[self.model.segment.C_DETAIL])
+        if status == exchange.BAD_STATE:
+            name = self.state_names[which]
+            text = (f"continuous state {name} = {self.states[which]!r} is not finite; give "
+                    f"finite states")
+        elif status == self.model.segment.BAD_INPUT:
+            text = (f"input {self.sim.input_names[which]} is not finite at t = "
+                    f"{self.time[0]:g}; give finite values")
+        else:
+            text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite "
+                    f"(the states are far from any physical motion)")
+        self.log(ERROR, text)
+        return ERROR

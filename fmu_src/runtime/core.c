@@ -227,6 +227,13 @@ Instance *instance_new(const char *name, const char *resource_uri, Emit emit, vo
     return in;
 }
 
+int offers_exchange(const Instance *in)
+{
+    char interfaces[64];
+    return runtime_setting(in->resources, "fmu.interfaces", interfaces, sizeof interfaces) == 0 &&
+           strstr(interfaces, "me") != NULL;
+}
+
 void instance_free(Instance *in)
 {
     for (int k = 0; k < in->n_categories; k++)
@@ -350,6 +357,14 @@ int slave_step(Instance *in, double start, double size)
 int slave_reset(Instance *in)
 {
     return slave_call(in, "reset", "()");
+}
+
+int slave_refresh(Instance *in, int stale)
+{
+    int status = slave_call(in, "refresh", "(i)", stale);
+    if (status < ERROR)
+        in->stale &= ~stale;
+    return status;
 }
 
 double slave_time(Instance *in)
@@ -547,6 +562,10 @@ static void free_slave_memory(Slave *s)
     if (s->names)
         for (size_t i = 0; i < s->n_vars; i++)
             free(s->names[i]);
+    if (s->state_names)
+        for (size_t i = 0; i < s->length[STATES]; i++)
+            free(s->state_names[i]);
+    free(s->state_names);
     free(s->names);
     free(s->kinds);
     free(s->slot);
@@ -577,19 +596,36 @@ static int take_buffer(Slave *s, int k, PyObject *obj)
     return 0;
 }
 
+/* The buffer of each kind of Real value reference (-1: not a Real). */
+static int buffer_of(char kind)
+{
+    switch (kind) {
+    case OUTPUT: return OUTPUTS;
+    case INPUT: return INPUTS;
+    case REAL_PARAMETER: return REALS;
+    case STATE: return STATES;
+    case DERIVATIVE: return DERIVATIVES;
+    default: return -1;
+    }
+}
+
 /* The slave's layout(): the shared buffers, variable kinds and names, log categories. */
 static int take_layout(Instance *in, Slave *s)
 {
+    static const char *const BUFFERS[N_BUFFERS] = {"outputs", "inputs", "reals", "states",
+                                                   "derivatives", "nominals", "time"};
     PyObject *layout = py.PyObject_CallMethod(s->obj, "layout", NULL);
-    PyObject *item[6] = {NULL};
-    int ok = layout != NULL && py.PySequence_Size(layout) == 6;
-    for (int i = 0; ok && i < 6; i++)
-        ok = (item[i] = py.PySequence_GetItem(layout, i)) != NULL;
-    for (int k = 0; ok && k < N_BUFFERS; k++)
-        ok = take_buffer(s, k, item[k]) == 0;
+    int ok = layout != NULL;
+    for (int k = 0; ok && k < N_BUFFERS; k++) {
+        PyObject *buffer = py.PyDict_GetItemString(layout, BUFFERS[k]); /* borrowed */
+        ok = buffer != NULL && take_buffer(s, k, buffer) == 0;
+    }
+    PyObject *kinds_obj = ok ? py.PyDict_GetItemString(layout, "kinds") : NULL;
+    PyObject *names = ok ? py.PyDict_GetItemString(layout, "names") : NULL;
+    PyObject *categories = ok ? py.PyDict_GetItemString(layout, "categories") : NULL;
     Py_ssize_t n_kinds = 0;
-    const char *kinds = ok ? py.PyUnicode_AsUTF8AndSize(item[3], &n_kinds) : NULL;
-    ok = ok && kinds && py.PySequence_Size(item[4]) == n_kinds;
+    const char *kinds = kinds_obj ? py.PyUnicode_AsUTF8AndSize(kinds_obj, &n_kinds) : NULL;
+    ok = ok && kinds && names && categories && py.PySequence_Size(names) == n_kinds;
     if (ok) {
         s->n_vars = (size_t)n_kinds;
         s->kinds = malloc(s->n_vars + 1);
@@ -600,26 +636,39 @@ static int take_layout(Instance *in, Slave *s)
     size_t count[N_BUFFERS] = {0}, others = 0;
     for (size_t vr = 0; ok && vr < s->n_vars; vr++) {
         char kind = kinds[vr];
-        int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : kind == REAL_PARAMETER ? REALS : -1;
+        int b = buffer_of(kind);
         s->kinds[vr] = kind;
         s->slot[vr] = (uint32_t)(b >= 0 ? count[b]++ : others++);
-        PyObject *name = py.PySequence_GetItem(item[4], (Py_ssize_t)vr);
+        PyObject *name = py.PySequence_GetItem(names, (Py_ssize_t)vr);
         s->names[vr] = strdup(utf8(name, "?"));
         py.Py_DecRef(name);
         ok = s->names[vr] != NULL;
     }
+    /* every buffer matches its value references (a state that is an output, the energies,
+     * has the output's value reference) */
     for (int k = 0; ok && k < N_BUFFERS; k++)
-        ok = count[k] == s->length[k];
-    Py_ssize_t n_categories = ok ? py.PySequence_Size(item[5]) : 0;
+        ok = k >= NOMINALS ? s->length[k] == (k == TIME ? 1 : s->length[STATES])
+           : k == STATES ? count[k] <= s->length[k] : count[k] == s->length[k];
+    PyObject *state_names = ok ? py.PyDict_GetItemString(layout, "state_names") : NULL;
+    ok = ok && state_names && py.PySequence_Size(state_names) == (Py_ssize_t)s->length[STATES];
+    if (ok && s->length[STATES]) {
+        s->state_names = calloc(s->length[STATES], sizeof *s->state_names);
+        ok = s->state_names != NULL;
+    }
+    for (size_t i = 0; ok && i < s->length[STATES]; i++) {
+        PyObject *name = py.PySequence_GetItem(state_names, (Py_ssize_t)i);
+        s->state_names[i] = strdup(utf8(name, "?"));
+        py.Py_DecRef(name);
+        ok = s->state_names[i] != NULL;
+    }
+    Py_ssize_t n_categories = ok ? py.PySequence_Size(categories) : 0;
     for (Py_ssize_t k = 0; ok && in->n_categories == 0 && k < n_categories && k < MAX_CATEGORIES; k++) {
-        PyObject *name = py.PySequence_GetItem(item[5], k);
+        PyObject *name = py.PySequence_GetItem(categories, k);
         in->category_names[k] = strdup(utf8(name, "?"));
         py.Py_DecRef(name);
         if (k + 1 == n_categories || k + 1 == MAX_CATEGORIES)
             in->n_categories = (int)k + 1;
     }
-    for (int i = 0; i < 6; i++)
-        py.Py_DecRef(item[i]);
     py.Py_DecRef(layout);
     return ok ? 0 : -1;
 }
@@ -631,7 +680,8 @@ static int create_slave(Instance *in, Slave *s, char *why, size_t size)
     PyObject *cls = slave_class(in, why, size);
     if (cls == NULL)
         return -1;
-    s->obj = py.PyObject_CallFunction(cls, "(ss)", in->resources, in->name);
+    s->obj = py.PyObject_CallFunction(cls, "(sss)", in->resources, in->name,
+                                      in->exchange ? "me" : "cs");
     py.Py_DecRef(cls);
     if (s->obj && (s->messages = py.PyObject_GetAttrString(s->obj, "messages")) != NULL &&
         take_layout(in, s) == 0) {
@@ -840,7 +890,7 @@ int state_deserialize(Instance *in, const char *data, size_t size, void **handle
 }
 
 /* -- value references ------------------------------------------------------------------- */
-const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, 0};
+const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, STATE, DERIVATIVE, 0};
 const char INTEGER_KINDS[] = {INTEGER_PARAMETER, 0};
 const char STRING_KINDS[] = {STRING_PARAMETER, 0};
 
@@ -852,6 +902,8 @@ static const char *kind_name(char kind)
     case REAL_PARAMETER: return "a Real parameter";
     case INTEGER_PARAMETER: return "an Integer parameter";
     case STRING_PARAMETER: return "a String parameter";
+    case STATE: return "a continuous state";
+    case DERIVATIVE: return "a state derivative";
     default: return "a variable of another kind";
     }
 }
@@ -883,9 +935,10 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
         return status;
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
-        if (kind == OUTPUT)
-            return refuse(in, "%s: cannot set output %s: outputs are computed by the FMU; "
-                              "nothing set", in->call, in->slave.names[vr[i]]);
+        if (kind == OUTPUT || kind == STATE || kind == DERIVATIVE)
+            return refuse(in, "%s: cannot set %s %s: it is computed by the FMU%s; nothing set",
+                          in->call, kind_name(kind), in->slave.names[vr[i]],
+                          kind == STATE ? " (set states with fmi2SetContinuousStates)" : "");
         if (kind != INPUT && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call,
@@ -896,15 +949,28 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
 
 double *real_cell(Instance *in, uint32_t vr)
 {
-    char kind = in->slave.kinds[vr];
-    int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : REALS;
-    return &in->slave.buffer[b][in->slave.slot[vr]];
+    return &in->slave.buffer[buffer_of(in->slave.kinds[vr])][in->slave.slot[vr]];
+}
+
+/* What reading these value references needs brought up to date (STALE_* bits). */
+static int stale_for(Instance *in, const uint32_t vr[], size_t n)
+{
+    int needed = 0;
+    for (size_t i = 0; i < n && needed != in->stale; i++) {
+        char kind = in->slave.kinds[vr[i]];
+        needed |= kind == OUTPUT ? STALE_OUTPUTS : kind == DERIVATIVE ? STALE_DERIVATIVES
+                : kind == STATE ? STALE_STATES : 0;
+    }
+    return needed & in->stale;
 }
 
 int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 {
     int status = check_refs(in, "Real", vr, n, out, REAL_KINDS);
-    for (size_t i = 0; status == OK && i < n; i++)
+    int stale = status == OK ? stale_for(in, vr, n) : 0;
+    if (stale)
+        status = slave_refresh(in, stale);
+    for (size_t i = 0; status < ERROR && i < n; i++)
         out[i] = *real_cell(in, vr[i]);
     return status;
 }

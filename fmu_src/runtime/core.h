@@ -26,8 +26,12 @@ enum { OK, WARNING, DISCARD, ERROR, FATAL };
 
 /* what a value reference is (the slave's layout letters) */
 enum { OUTPUT = 'o', INPUT = 'i', REAL_PARAMETER = 'r', INTEGER_PARAMETER = 'n',
-       STRING_PARAMETER = 's' };
-enum { OUTPUTS, INPUTS, REALS, N_BUFFERS };
+       STRING_PARAMETER = 's', STATE = 'x', DERIVATIVE = 'd' };
+/* the slave's float64 buffers; a value reference of kind STATE and DERIVATIVE indexes
+ * STATES and DERIVATIVES */
+enum { OUTPUTS, INPUTS, REALS, STATES, DERIVATIVES, NOMINALS, TIME, N_BUFFERS };
+/* what a buffer of the slave may lag behind (Instance.stale; slave.refresh brings it up) */
+enum { STALE_OUTPUTS = 1, STALE_DERIVATIVES = 2, STALE_STATES = 4 };
 
 typedef struct {
     PyObject *obj, *messages;
@@ -39,6 +43,7 @@ typedef struct {
     char *kinds;    /* per value reference */
     uint32_t *slot; /* per value reference: index into its buffer */
     char **names;   /* per value reference */
+    char **state_names; /* per continuous state */
 } Slave;
 
 typedef struct Instance Instance;
@@ -61,6 +66,8 @@ struct Instance {
     int n_categories;
     char *category_names[MAX_CATEGORIES];
     int state;             /* the FMI version's state machine */
+    int exchange;          /* a Model Exchange instance (else co-simulation) */
+    int stale;             /* STALE_* bits */
     const char *call;      /* the FMI function running (for messages) */
     Slave slave;
     FmuState *states;
@@ -85,6 +92,8 @@ FLEXBEAM_HIDDEN void bounded_copy(char *out, size_t size, const char *text);
 /* -- instances -- */
 FLEXBEAM_HIDDEN Instance *instance_new(const char *name, const char *resource_uri, Emit emit,
                                        void *logger, void *environment, int logging_on);
+/* The FMU offers Model Exchange (flexbeam_runtime.cfg: fmu.interfaces). */
+FLEXBEAM_HIDDEN int offers_exchange(const Instance *in);
 /* Start Python and create the slave; -1 with the reason logged. */
 FLEXBEAM_HIDDEN int instance_start(Instance *in);
 /* Release the slave and the states (quietly, and only the C memory, once the interpreter
@@ -98,6 +107,8 @@ FLEXBEAM_HIDDEN int slave_call(Instance *in, const char *method, const char *for
 FLEXBEAM_HIDDEN int slave_step(Instance *in, double start, double size);
 FLEXBEAM_HIDDEN int slave_reset(Instance *in);
 FLEXBEAM_HIDDEN double slave_time(Instance *in);
+/* bring the buffers of `stale` bits up to date (slave.refresh) */
+FLEXBEAM_HIDDEN int slave_refresh(Instance *in, int stale);
 /* Integer and String parameters: vr, n checked by the caller */
 FLEXBEAM_HIDDEN int slave_get_ints(Instance *in, const uint32_t vr[], size_t n, int32_t out[]);
 FLEXBEAM_HIDDEN int slave_set_ints(Instance *in, const uint32_t vr[], size_t n,
@@ -126,7 +137,8 @@ FLEXBEAM_HIDDEN int check_settable(Instance *in, const char *type, const uint32_
                                    size_t n, const void *values, const char *kinds,
                                    int parameters_open);
 FLEXBEAM_HIDDEN double *real_cell(Instance *in, uint32_t vr);
-/* fmi2/3 Get/Set of Reals: the one loop over the shared buffers */
+/* fmi2/3 Get/Set of Reals: the one loop over the shared buffers (a Get first brings
+ * what it reads up to date) */
 FLEXBEAM_HIDDEN int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[]);
 FLEXBEAM_HIDDEN int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
                               int parameters_open);

@@ -1,12 +1,14 @@
-/* The FMI 2.0 co-simulation functions of the flexbeam FMU.
+/* The FMI 2.0 functions of the flexbeam FMU: co-simulation and Model Exchange.
  *
- * One state machine (FMI 2.0, 4.2.4): the states each function is allowed in are one
- * mask per function (MASK_fmi2X below); BEGIN(fmi2X) names the call once, finds the
- * instance behind the handle (a stale or foreign handle is refused without being read)
- * and refuses the call in any other state with fmi2Error, naming the call and the
- * state. A refusal changes nothing, and the instance stays usable. The model is the
- * Python slave behind core.c's calls; Reals are read and written straight from the
- * slave's float64 buffers, without Python. */
+ * One state machine (FMI 2.0, 3.2.3 and 4.2.4): the states each function is allowed in
+ * are one mask per function (MASK_fmi2X below), with a bit for the functions of only
+ * one interface; BEGIN(fmi2X) names the call once, finds the instance behind the
+ * handle (a stale or foreign handle is refused without being read) and refuses the
+ * call in any other state with fmi2Error, naming the call and the state. A refusal
+ * changes nothing, and the instance stays usable. The model is the Python slave behind
+ * core.c's calls; Reals, states and derivatives are read and written straight from the
+ * slave's float64 buffers, without Python (a derivative or output read after the
+ * states or inputs changed asks the slave to evaluate once). */
 #define _GNU_SOURCE
 #include "core.h"
 
@@ -19,23 +21,30 @@
 #include "fmi2Functions.h"
 
 /* -- the state machine ------------------------------------------------------------------ */
-enum { INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE, STEP_FAILED, TERMINATED,
-       ERROR_STATE, N_STATES, FATAL_STATE = STATE_FATAL };
+enum { INSTANTIATED, INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, STEP_COMPLETE,
+       STEP_FAILED, TERMINATED, ERROR_STATE, N_STATES, FATAL_STATE = STATE_FATAL };
 static const char *const STATE_NAMES[N_STATES] = {
-    "instantiated", "initializationMode", "stepComplete", "stepFailed", "terminated", "error"};
+    "instantiated", "initializationMode", "eventMode", "continuousTimeMode", "stepComplete",
+    "stepFailed", "terminated", "error"};
 
 #define BIT(s) (1u << (s))
-#define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | BIT(STEP_COMPLETE) | \
-              BIT(STEP_FAILED) | BIT(TERMINATED) | BIT(ERROR_STATE))
+#define CS_ONLY (1u << 29) /* the function belongs to co-simulation */
+#define ME_ONLY (1u << 30) /* the function belongs to Model Exchange */
+#define RUNNING (BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | BIT(STEP_COMPLETE))
+#define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING | BIT(STEP_FAILED) | \
+              BIT(TERMINATED) | BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
-#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | BIT(STEP_COMPLETE))
-#define STATUS_QUERY (BIT(STEP_COMPLETE) | BIT(STEP_FAILED) | BIT(TERMINATED))
+#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING)
+#define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+#define STATUS_QUERY (CS_ONLY | BIT(STEP_COMPLETE) | BIT(STEP_FAILED) | BIT(TERMINATED))
+#define ME_AFTER_INIT (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | \
+                       BIT(TERMINATED) | BIT(ERROR_STATE))
 
 #define MASK_fmi2SetDebugLogging LIVE
 #define MASK_fmi2SetupExperiment BIT(INSTANTIATED)
 #define MASK_fmi2EnterInitializationMode BIT(INSTANTIATED)
 #define MASK_fmi2ExitInitializationMode BIT(INITIALIZATION_MODE)
-#define MASK_fmi2Terminate (BIT(STEP_COMPLETE) | BIT(STEP_FAILED))
+#define MASK_fmi2Terminate (RUNNING | BIT(STEP_FAILED))
 #define MASK_fmi2Reset LIVE
 #define MASK_fmi2GetReal READABLE
 #define MASK_fmi2GetInteger READABLE
@@ -52,10 +61,20 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi2SerializeFMUstate LIVE
 #define MASK_fmi2DeSerializeFMUstate LIVE
 #define MASK_fmi2GetDirectionalDerivative READABLE
-#define MASK_fmi2SetRealInputDerivatives WRITABLE
-#define MASK_fmi2GetRealOutputDerivatives READABLE
-#define MASK_fmi2DoStep BIT(STEP_COMPLETE)
-#define MASK_fmi2CancelStep LIVE
+#define MASK_fmi2SetRealInputDerivatives (CS_ONLY | WRITABLE)
+#define MASK_fmi2GetRealOutputDerivatives (CS_ONLY | READABLE)
+#define MASK_fmi2DoStep (CS_ONLY | BIT(STEP_COMPLETE))
+#define MASK_fmi2CancelStep (CS_ONLY | LIVE)
+#define MASK_fmi2EnterEventMode (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2NewDiscreteStates (ME_ONLY | BIT(EVENT_MODE))
+#define MASK_fmi2EnterContinuousTimeMode (ME_ONLY | BIT(EVENT_MODE))
+#define MASK_fmi2CompletedIntegratorStep (ME_ONLY | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2SetTime (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2SetContinuousStates (ME_ONLY | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2GetDerivatives ME_AFTER_INIT
+#define MASK_fmi2GetEventIndicators (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
+#define MASK_fmi2GetContinuousStates (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
+#define MASK_fmi2GetNominalsOfContinuousStates (ME_AFTER_INIT | BIT(INSTANTIATED))
 #define MASK_fmi2GetStatus STATUS_QUERY
 #define MASK_fmi2GetRealStatus STATUS_QUERY
 #define MASK_fmi2GetIntegerStatus STATUS_QUERY
@@ -96,6 +115,12 @@ static Instance *begin(fmi2Component c, const char *call, unsigned allowed, int 
         logf_status(in, FATAL, "%s: the instance failed fatally before (its Python "
                                "interpreter is gone): free it", call);
         *status = FATAL;
+        return NULL;
+    }
+    if ((allowed & (in->exchange ? CS_ONLY : ME_ONLY)) != 0) {
+        logf_status(in, ERROR, "%s is a function of %s, and this is a %s instance", call,
+                    in->exchange ? "co-simulation" : "Model Exchange",
+                    in->exchange ? "Model Exchange" : "co-simulation");
         return NULL;
     }
     if (!(allowed & BIT(in->state))) {
@@ -162,9 +187,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     in->call = "fmi2Instantiate";
     char guid[128];
-    if (fmuType != fmi2CoSimulation)
-        logf_status(in, ERROR, "fmi2Instantiate: this FMU is for co-simulation only (fmuType "
-                               "%d is not fmi2CoSimulation)", (int)fmuType);
+    in->exchange = fmuType == fmi2ModelExchange;
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
+        logf_status(in, ERROR, "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange nor "
+                               "fmi2CoSimulation", (int)fmuType);
     else if (in->resources == NULL)
         logf_status(in, ERROR, "fmi2Instantiate: the resource location %.1000s is not a file "
                                "URI of the unpacked FMU's resources folder",
@@ -174,6 +200,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         logf_status(in, ERROR, "fmi2Instantiate: GUID %.200s is not this FMU's (%s): the model "
                                "description and the binary are of different builds",
                     fmuGUID, guid);
+    else if (in->exchange && !offers_exchange(in))
+        logf_status(in, ERROR, "fmi2Instantiate: this FMU was built for co-simulation only; "
+                               "build it with Model Exchange (build_fmu.py without "
+                               "--interfaces cs)");
     else if (instance_start(in) == 0) {
         void *handle = handle_new(in);
         if (handle) {
@@ -225,8 +255,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN(fmi2ExitInitializationMode)
     int status = slave_call(in, "exit_initialization", "()");
-    if (in->state != FATAL_STATE)
-        in->state = status < ERROR ? STEP_COMPLETE : ERROR_STATE; /* fmi2Reset recovers */
+    if (in->state != FATAL_STATE) /* fmi2Reset recovers from the error state */
+        in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_COMPLETE;
+    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
     return (fmi2Status)status;
 }
 
@@ -248,6 +279,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     int status = slave_reset(in);
     if (status < ERROR)
         in->state = INSTANTIATED;
+    in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
     return (fmi2Status)status;
 }
 
@@ -262,6 +294,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (communicationStepSize == 0)
         return fmi2OK;
     int status = slave_step(in, currentCommunicationPoint, communicationStepSize);
+    in->stale |= STALE_STATES | STALE_DERIVATIVES;
     if (status == DISCARD)
         in->state = STEP_FAILED; /* fmi2SetFMUstate goes back, fmi2Reset starts over */
     return (fmi2Status)status;
@@ -286,7 +319,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[])
 {
     BEGIN(fmi2SetReal)
-    return (fmi2Status)set_reals(in, vr, nvr, value, in->state != STEP_COMPLETE);
+    int status = set_reals(in, vr, nvr, value, (PARAMETERS_OPEN & BIT(in->state)) != 0);
+    if (in->exchange && status == OK && nvr > 0)
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -302,7 +338,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 {
     BEGIN(fmi2SetInteger)
     int status = check_settable(in, "Integer", vr, nvr, value, INTEGER_KINDS,
-                                in->state != STEP_COMPLETE);
+                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
     return (fmi2Status)(status != OK || nvr == 0 ? status : slave_set_ints(in, vr, nvr, value));
 }
 
@@ -320,7 +356,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     BEGIN(fmi2SetString)
     int status = check_settable(in, "String", vr, nvr, value, STRING_KINDS,
-                                in->state != STEP_COMPLETE);
+                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
     return (fmi2Status)(status != OK || nvr == 0 ? status
                                                  : slave_set_strings(in, vr, nvr, value));
 }
@@ -367,7 +403,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         py.Py_DecRef(flag);
         py.PyErr_Clear();
         py.PyGILState_Release(gil);
-        in->state = initialized ? STEP_COMPLETE : INSTANTIATED;
+        in->state = !initialized ? INSTANTIATED : in->exchange ? EVENT_MODE : STEP_COMPLETE;
+        in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
     }
     return (fmi2Status)status;
 }
@@ -479,4 +516,124 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)value;
     BEGIN(fmi2GetStringStatus)
     return refuse(in, "fmi2GetStringStatus(%d): no asynchronous step is ever pending", (int)s);
+}
+
+/* -- Model Exchange ------------------------------------------------------------------------ */
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    BEGIN(fmi2EnterEventMode)
+    in->state = EVENT_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
+{
+    BEGIN(fmi2NewDiscreteStates)
+    if (info == NULL)
+        return refuse(in, "fmi2NewDiscreteStates: NULL pointer for the event info");
+    /* no discrete states, no events: nothing changes, ever */
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    BEGIN(fmi2EnterContinuousTimeMode)
+    in->state = CONTINUOUS_TIME_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN(fmi2CompletedIntegratorStep)
+    if (enterEventMode == NULL || terminateSimulation == NULL)
+        return refuse(in, "fmi2CompletedIntegratorStep: NULL pointer for the results");
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return (fmi2Status)slave_call(in, "completed_step", "()");
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    BEGIN(fmi2SetTime)
+    if (!isfinite(time))
+        return refuse(in, "fmi2SetTime: time %g is not finite; nothing set", time);
+    in->slave.buffer[TIME][0] = time;
+    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    return fmi2OK;
+}
+
+/* nx is the number of continuous states; else fmi2Error (logged). */
+static int check_count(Instance *in, size_t nx, const void *values, const char *what)
+{
+    if (nx != in->slave.length[STATES])
+        return refuse(in, "%s: %zu %s, but the FMU has %zu continuous states (the "
+                          "ModelExchange states of its model description)", in->call, nx, what,
+                      in->slave.length[STATES]);
+    if (nx > 0 && values == NULL)
+        return refuse(in, "%s: NULL array for %zu %s", in->call, nx, what);
+    return OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    BEGIN(fmi2SetContinuousStates)
+    int status = check_count(in, nx, x, "states");
+    for (size_t i = 0; status == OK && i < nx; i++)
+        if (!isfinite(x[i]))
+            return refuse(in, "fmi2SetContinuousStates: state %zu (%s) is %g; give finite "
+                              "states; nothing set", i, in->slave.state_names[i], x[i]);
+    if (status == OK) {
+        memcpy(in->slave.buffer[STATES], x, nx * sizeof *x);
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    }
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    BEGIN(fmi2GetDerivatives)
+    int status = check_count(in, nx, derivatives, "derivatives");
+    if (status == OK && (in->stale & STALE_DERIVATIVES))
+        status = slave_refresh(in, STALE_DERIVATIVES);
+    if (status < ERROR)
+        memcpy(derivatives, in->slave.buffer[DERIVATIVES], nx * sizeof *derivatives);
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    (void)eventIndicators;
+    BEGIN(fmi2GetEventIndicators)
+    if (ni != 0)
+        return refuse(in, "fmi2GetEventIndicators: %zu event indicators asked for; the FMU "
+                          "has none (numberOfEventIndicators is 0)", ni);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    BEGIN(fmi2GetContinuousStates)
+    int status = check_count(in, nx, x, "states");
+    if (status == OK && in->state == INITIALIZATION_MODE) /* with the parameters set so far */
+        status = slave_call(in, "initial_states", "()");
+    if (status < ERROR)
+        memcpy(x, in->slave.buffer[STATES], nx * sizeof *x);
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    BEGIN(fmi2GetNominalsOfContinuousStates)
+    int status = check_count(in, nx, x_nominal, "nominals");
+    if (status == OK)
+        memcpy(x_nominal, in->slave.buffer[NOMINALS], nx * sizeof *x_nominal);
+    return (fmi2Status)status;
 }
