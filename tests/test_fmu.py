@@ -72,6 +72,8 @@ def test_variables_are_the_model_names_with_units_and_descriptions(scene):
     units.update({p.name: p.unit for p in params})
     for v in md.modelVariables:
         assert v.description, v.name
+        if v.causality == "local":  # Model Exchange's states (tests/test_model_exchange.py)
+            continue
         if v.type == "Real":  # dimensionless Reals (unit "" in the model) have no unit
             assert (v.unit or "") == units[v.name], v.name
             assert v.unit or v.causality == "parameter", v.name

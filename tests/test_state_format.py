@@ -191,17 +191,17 @@ def test_pickle_payload_is_refused_and_never_runs(resources, tmp_path):
 def test_nan_filled_state_is_refused_and_the_instance_kept(resources):
     slave = new_slave(resources)
     stepped(slave, 0.0, 5)
-    state_dict = sf.decode(saved(slave), sf.file_digest(slave.scene_path))
+    state_dict = sf.decode(saved(slave), slave.scene_digest)
     time, state, *rest = state_dict["sim"]
     forged = {**state_dict, "sim": (time, np.full_like(state, np.nan), *rest)}
     before = snapshot(slave)
     # written by this FMU's own writer, so the checksum and digests are right
-    data = sf.encode(forged, sf.file_digest(slave.scene_path))
+    data = sf.encode(forged, slave.scene_digest)
     assert refused(slave.restore_state, data, why="non-finite")
     assert_unchanged(slave, before)
     # finite but absurd: positions of 1e300 m give infinite energies
     forged = {**state_dict, "sim": (time, np.full_like(state, 1e300), *rest)}
-    assert refused(slave.restore_state, sf.encode(forged, sf.file_digest(slave.scene_path)),
+    assert refused(slave.restore_state, sf.encode(forged, slave.scene_digest),
                    why="infinite or NaN outputs")
     assert_unchanged(slave, before)
 
