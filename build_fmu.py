@@ -1,10 +1,10 @@
-"""Build an FMI 2.0 FMU of a scene: co-simulation and Model Exchange in one.
+"""Build an FMI 2.0 or 3.0 FMU of a scene: co-simulation and Model Exchange in one.
 
     flexbeam-build [SCENE.toml] [-o OUT.fmu] [--set NAME=VALUE ...] [--interfaces cs]
-                                                    (python build_fmu.py ... in a checkout)
+                   [--fmi-version 3]                (python build_fmu.py ... in a checkout)
 
-Defaults: the checkout's scenes/two_link.toml, build/<model identifier>.fmu in the
-working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
+Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
+(FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
 package (sources only), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
 script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
 resources/requirements.txt (the packages it imports where it runs, with the versions
@@ -25,6 +25,12 @@ build warns and keeps pythonfmu's binary (fmi2Discard or fmi2Fatal for every fai
 a native host then needs LD_PRELOAD and PYTHONHOME). The win64 binary is pythonfmu's.
 The build checks the result with fmpy.validation.validate_fmu and fails (exit 1, no
 FMU left behind) if it reports anything.
+
+FMI 3.0: the same resources (the staged files above, without pythonfmu's entry script
+and package), a modelDescription.xml the project writes from the same variable table
+(flexbeam_fmu/description.py: fmi3_model_description) and the runtime as
+binaries/x86_64-linux/<model identifier>.so, which needs the compiler (there is no
+fallback binary: pythonfmu has none for FMI 3.0).
 """
 import argparse
 import hashlib
@@ -39,8 +45,10 @@ import sysconfig
 import tempfile
 import tomllib
 import unicodedata
+import uuid
 import xml.etree.ElementTree as ET
 import zipfile
+from datetime import datetime, timezone
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -65,16 +73,19 @@ class BuildError(RuntimeError):
 
 
 INTERFACES = ("cs", "me")  # co-simulation, Model Exchange
+FMI_VERSIONS = (2, 3)
+#: the folder of the runtime in an FMU, by FMI version
+BINARIES = {2: "binaries/linux64", 3: "binaries/x86_64-linux"}
 
 
 def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL,
-              settings=None, interfaces=INTERFACES):
+              settings=None, interfaces=INTERFACES, fmi_version=2):
     """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
     default this checkout's) with the parameters ``settings`` ({name: value}, as the
-    command line's --set: the FMU's scene, its parameters' start values) and the FMI
-    ``interfaces`` (of INTERFACES; co-simulation is always one); returns its path."""
+    command line's --set: the FMU's scene, its parameters' start values), the FMI
+    ``interfaces`` (of INTERFACES; co-simulation is always one) and ``fmi_version`` (2
+    or 3); returns its path."""
     import model
-    from pythonfmu.builder import FmuBuilder
 
     if not SLAVE.is_file():
         raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
@@ -86,30 +97,27 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     if unknown or "cs" not in interfaces:
         raise BuildError(f"interfaces {', '.join(interfaces)}: give cs (co-simulation only) "
                          f"or cs,me (with Model Exchange)")
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version}: give 2 (FMI 2.0) or 3 (FMI 3.0)")
     identifier = model_identifier(scene.name)
-    out = Path(out) if out else Path("build") / f"{identifier}.fmu"
+    default = f"{identifier}.fmu" if fmi_version == 2 else f"{identifier}-fmi3.fmu"
+    out = Path(out) if out else Path("build") / default
     if out.suffix != ".fmu":
         raise BuildError(f"{out}: the output file must end in .fmu")
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexbeam_build_") as tmp:
         staging = Path(tmp)
-        shutil.copytree(model_package, staging / "model", ignore=SOURCES_ONLY)
-        shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
-        shutil.copy2(scene_path, staging / SCENE_FILE)
-        (staging / RUNTIME_CONFIG).write_text(
-            "\n".join(runtime_config(staging, settings, interfaces)) + "\n")
-        requirements = slave_module("requirements")
-        (staging / requirements.FILE).write_text(
-            "\n".join(requirements.requirement_lines(supported_minimums())) + "\n")
-        built = FmuBuilder.build_FMU(SLAVE, dest=out,
-                                     project_files=[staging / "model", staging / SCENE_FILE,
-                                                    staging / SLAVE_PACKAGE.name,
-                                                    staging / RUNTIME_CONFIG,
-                                                    staging / requirements.FILE],
-                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    built = Path(built)
-    set_model_identifier(built, scene.name, identifier)
-    install_runtime(built, identifier)
+        files = stage(staging, scene_path, settings, interfaces, model_package)
+        if fmi_version == 2:
+            from pythonfmu.builder import FmuBuilder
+            built = Path(FmuBuilder.build_FMU(SLAVE, dest=out, project_files=files,
+                                              canGetAndSetFMUstate=True,
+                                              canSerializeFMUstate=True))
+        else:
+            built = package_fmi3(staging, files, out, identifier)
+    if fmi_version == 2:
+        set_model_identifier(built, scene.name, identifier)
+        install_runtime(built, identifier)
     add_compiled_cache(built)
     if validate:
         problems = validate_fmu(built)
@@ -117,6 +125,65 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             built.unlink()
             raise BuildError(f"{built} failed validation (removed):\n  " + "\n  ".join(problems))
     return built
+
+
+def stage(staging, scene_path, settings, interfaces, model_package):
+    """The FMU's resources in the folder ``staging``: the model sources, the slave package,
+    the scene, flexbeam_runtime.cfg and requirements.txt; returns their paths."""
+    shutil.copytree(model_package, staging / "model", ignore=SOURCES_ONLY)
+    shutil.copytree(SLAVE_PACKAGE, staging / SLAVE_PACKAGE.name, ignore=SOURCES_ONLY)
+    shutil.copy2(scene_path, staging / SCENE_FILE)
+    (staging / RUNTIME_CONFIG).write_text(
+        "\n".join(runtime_config(staging, settings, interfaces)) + "\n")
+    requirements = slave_module("requirements")
+    (staging / requirements.FILE).write_text(
+        "\n".join(requirements.requirement_lines(supported_minimums())) + "\n")
+    return [staging / "model", staging / SCENE_FILE, staging / SLAVE_PACKAGE.name,
+            staging / RUNTIME_CONFIG, staging / requirements.FILE]
+
+
+def package_fmi3(staging, files, out, identifier):
+    """The FMI 3.0 FMU ``out``: the staged ``files`` as its resources, the model
+    description written from the slave's variable table, the runtime as its binary."""
+    resources = sorted(p for f in files for p in ([f] if f.is_file() else f.rglob("*"))
+                       if p.is_file())  # before the slave runs (it writes bytecode there)
+    slave, description, categories = staged_slave(staging)
+    xml = description.fmi3_model_description(
+        slave.variables, slave.scene, identifier, f"{{{uuid.uuid4()}}}",
+        {name: text.replace("fmi2", "fmi3") for name, text in categories.items()},
+        datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), exchange=slave.exchange)
+    with tempfile.TemporaryDirectory(prefix="flexbeam_runtime_") as tmp:
+        runtime = Path(tmp) / "runtime.so"
+        problem = compile_runtime(runtime)
+        if problem:
+            raise BuildError(f"cannot compile the FMU runtime, the binary of an FMI 3.0 FMU: "
+                             f"{problem.strip()}. Fix: a C compiler (cc, or $CC) and this "
+                             f"Python's headers (python3-dev)")
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", xml)
+            binary = zipfile.ZipInfo(f"{BINARIES[3]}/{identifier}.so",
+                                     datetime.now().timetuple()[:6])
+            binary.compress_type, binary.external_attr = zipfile.ZIP_DEFLATED, 0o755 << 16
+            z.writestr(binary, runtime.read_bytes())
+            for path in resources:
+                z.write(path, f"resources/{path.relative_to(staging).as_posix()}")
+    return out
+
+
+def staged_slave(staging):
+    """(slave, its description module, its log categories) of the staged resources, made as
+    the runtime makes one: its model package imported as the FMU imports it (so that the
+    kernels it compiles are the ones add_compiled_cache ships), the slave package under a
+    name of the build's own, dropped again."""
+    name = "flexbeam_build_slave"
+    slave_module("loader").import_package(name, staging / SLAVE_PACKAGE.name)
+    try:
+        module = importlib.import_module(f"{name}.slave")
+        return (module.Slave(str(staging), "build", "cs", 3),
+                importlib.import_module(f"{name}.description"), module.LOG_CATEGORIES)
+    finally:
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
 
 
 def model_identifier(scene_name):
@@ -234,7 +301,7 @@ def compile_runtime(target, flags=()):
 
 def install_runtime(fmu, identifier):
     """Make the linux64 binary the project's runtime (pythonfmu's stays for win64)."""
-    binary = f"binaries/linux64/{identifier}.so"
+    binary = f"{BINARIES[2]}/{identifier}.so"
     with tempfile.TemporaryDirectory(prefix="flexbeam_runtime_") as tmp:
         runtime = Path(tmp) / "runtime.so"
         problem = compile_runtime(runtime)
@@ -288,16 +355,19 @@ def main(argv=None):
                              "beam1.elements=16 (repeatable)")
     parser.add_argument("--interfaces", default="cs,me", metavar="LIST",
                         help="cs: co-simulation only; cs,me (default): with Model Exchange")
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2,
+                        help="the FMI version of the FMU: 2 (default, FMI 2.0) or 3 (FMI 3.0)")
     args = parser.parse_args(argv)
     import model
     from model.cli import parse_settings
     try:
         path = build_fmu(args.scene, args.output, settings=parse_settings(args.set),
-                         interfaces=tuple(i.strip() for i in args.interfaces.split(",")))
+                         interfaces=tuple(i.strip() for i in args.interfaces.split(",")),
+                         fmi_version=args.fmi_version)
     except (model.SceneError, BuildError) as exc:
         print(f"build_fmu: {exc}", file=sys.stderr)
         return 1
-    print(f"built {path} (validate_fmu: no problems)")
+    print(f"built {path} (FMI {args.fmi_version}.0, validate_fmu: no problems)")
     return 0
 
 

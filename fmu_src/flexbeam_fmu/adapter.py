@@ -13,7 +13,8 @@ from pathlib import Path
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .description import add_initial_unknowns, add_model_exchange, add_unit_definitions
+from .description import (AUTHOR, LICENSE, VERSION, add_initial_unknowns, add_model_exchange,
+                          add_unit_definitions, summary)
 from .slave import DISCARD, ERROR, LOG_CATEGORIES, Slave
 
 _TYPES = {"Real": Real, "Integer": Integer, "String": String}
@@ -23,9 +24,7 @@ _VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variabili
 
 
 class FlexBeamSlave(Fmi2Slave):
-    author = "flexbeam-fmu"
-    license = "MIT"
-    version = "0.1.0"
+    author, license, version = AUTHOR, LICENSE, VERSION
     log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs):
@@ -35,7 +34,7 @@ class FlexBeamSlave(Fmi2Slave):
         self.slave = slave = Slave(str(resources), self.instance_name)
         scene = slave.scene
         self.modelName = scene.name
-        self.description = scene.description or f"flexbeam scene {scene.name}"
+        self.description = summary(scene)
         ex = scene.experiment
         self.default_experiment = DefaultExperiment(start_time=ex.start_time,
                                                     stop_time=ex.stop_time, step_size=ex.step)

@@ -29,9 +29,11 @@ import hashlib
 import importlib
 import json
 import math
+import re
 
 import numpy as np
 
+from . import description
 from .description import variables
 from .loader import import_model, runtime_setting, take_notes
 
@@ -47,6 +49,14 @@ LOG_CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
+#: the messages name the FMI calls as FMI 2.0 does; under FMI 3.0 they say its name
+#: (these, and fmi3X for any other fmi2X)
+FMI3_CALLS = {"fmi2SetupExperiment": "fmi3EnterInitializationMode", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2GetInteger": "fmi3GetInt32", "fmi2SetInteger": "fmi3SetInt32",
+              "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
+              "fmi2DeSerializeFMUstate": "fmi3DeserializeFMUState",
+              "fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives"}
+_FMI2_CALL = re.compile(r"\bfmi2[A-Za-z]+")
 
 
 def build_settings(resources):
@@ -85,12 +95,14 @@ def call(name):
 
 class Slave:
     """``interface``: "cs" (co-simulation: step) or "me" (Model Exchange: the master's
-    integrator sets the states and asks for their derivatives)."""
+    integrator sets the states and asks for their derivatives); ``fmi_version``: 2 or 3,
+    the FMI version of the functions that call it (the names its messages give them)."""
 
-    def __init__(self, resources, instance_name, interface="cs"):
+    def __init__(self, resources, instance_name, interface="cs", fmi_version=2):
         self.messages = []
         self.instance_name = instance_name
         self.interface = interface
+        self.fmi_version = fmi_version
         self.model = model = import_model(resources)
         self.scene_path = f"{resources}/{SCENE_FILE}"
         # the build's --set: the scene as the FMU has it, what its parameters start from
@@ -169,6 +181,8 @@ class Slave:
                 "names": [v.name for v in self.variables], "categories": list(LOG_CATEGORIES)}
 
     def log(self, status, text):
+        if self.fmi_version == 3:
+            text = _FMI2_CALL.sub(lambda m: FMI3_CALLS.get(m[0], "fmi3" + m[0][4:]), text)
         self.messages.append((status, _CATEGORY.get(status, "logAll"),
                               f"{self.name} '{self.instance_name}': {text}"))
 
@@ -429,6 +443,26 @@ class Slave:
         except self.model.state_format.StateFormatError as exc:
             self.log(ERROR, f"fmi2DeSerializeFMUstate refused: {exc}")
             return ERROR
+        return OK
+
+    # -- variable dependencies (FMI 3.0) --------------------------------------------
+    @call("fmi3GetVariableDependencies")
+    def dependencies(self, vr, out, call):
+        """The value references ``vr`` depends on, as ModelStructure declares them
+        (:func:`description.dependencies`), appended to ``out``; fmi3Error for a
+        variable that is neither an output nor a state derivative (``call``: the FMI
+        call, for the message)."""
+        found = description.dependencies(self.variables).get(vr)
+        if found is None:
+            kind = {"input": "an input", "parameter": "a parameter", "local": "a continuous state"}
+            what = f"{self.variables[vr].name} (value reference {vr}) is " \
+                   f"{kind[self.variables[vr].causality]}" if vr < len(self.variables) \
+                else f"value reference {vr} is the independent variable time" \
+                if vr == len(self.variables) else f"value reference {vr} does not exist"
+            self.log(ERROR, f"{call}: {what}; the FMU declares the dependencies of its "
+                     f"outputs and state derivatives only")
+            return ERROR
+        out.extend(found)
         return OK
 
     # -- Model Exchange and the local variables -------------------------------------

@@ -5,6 +5,7 @@
 #define _GNU_SOURCE
 #include "core.h"
 
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -160,6 +161,68 @@ int set_categories(Instance *in, int logging_on, size_t n, const char *const cat
     return OK;
 }
 
+/* -- the state machines ----------------------------------------------------------------- */
+static void allowed_states(unsigned allowed, const char *const names[], int n_states, char *out,
+                           size_t size)
+{
+    size_t used = 0;
+    out[0] = '\0';
+    for (int s = 0; s < n_states && used < size; s++)
+        if (allowed & BIT(s)) {
+            int n = snprintf(out + used, size - used, "%s%s", used ? ", " : "", names[s]);
+            used += n > 0 ? (size_t)n : 0;
+        }
+}
+
+Instance *instance_begin(void *c, const char *call, unsigned allowed, const char *const names[],
+                         int n_states, int *status)
+{
+    Instance *in = handle_object(c);
+    *status = ERROR;
+    if (in == NULL) {
+        fprintf(stderr, "flexbeam FMU: %s on %p, which is not a live instance of this FMU "
+                        "(freed, or never instantiated): refused\n", call, c);
+        return NULL;
+    }
+    in->call = call;
+    if (in->state != STATE_FATAL && !python_alive()) {
+        in->state = STATE_FATAL;
+        logf_status(in, FATAL, "%s: the Python interpreter of this process is gone "
+                               "(finalized); the instance cannot run any more", call);
+        *status = FATAL;
+        return NULL;
+    }
+    if (in->state == STATE_FATAL) {
+        logf_status(in, FATAL, "%s: the instance failed fatally before (its Python "
+                               "interpreter is gone): free it", call);
+        *status = FATAL;
+        return NULL;
+    }
+    if ((allowed & (in->exchange ? CS_ONLY : ME_ONLY)) != 0) {
+        logf_status(in, ERROR, "%s is a function of %s, and this is a %s instance", call,
+                    in->exchange ? "co-simulation" : "Model Exchange",
+                    in->exchange ? "Model Exchange" : "co-simulation");
+        return NULL;
+    }
+    if (!(allowed & BIT(in->state))) {
+        char states[256];
+        allowed_states(allowed, names, n_states, states, sizeof states);
+        logf_status(in, ERROR, "%s is not allowed in state %s (only in: %s)", call,
+                    names[in->state], states);
+        return NULL;
+    }
+    return in;
+}
+
+int terminated_at_exit(void *c, int terminated)
+{
+    Instance *ending = handle_object(c);
+    if (ending == NULL || python_alive())
+        return 0;
+    ending->state = terminated;
+    return 1;
+}
+
 /* -- instances -------------------------------------------------------------------------- */
 /* "file:///a/b" (also "file:/a/b", "file://localhost/a/b", a plain "/a/b"), %-decoded,
  * without trailing slashes; NULL if not a file URI */
@@ -225,6 +288,42 @@ Instance *instance_new(const char *name, const char *resource_uri, Emit emit, vo
     set_label(in, NULL);
     in->resources = uri_to_path(resource_uri);
     return in;
+}
+
+int set_resource_path(Instance *in, const char *path)
+{
+    free(in->resources);
+    in->resources = path && path[0] ? strdup(path) : NULL;
+    if (in->resources == NULL)
+        return -1;
+    size_t n = strlen(in->resources);
+    while (n > 1 && in->resources[n - 1] == '/')
+        in->resources[--n] = '\0';
+    return 0;
+}
+
+int model_attribute(const char *resources, const char *name, char *value, size_t size)
+{
+    size_t n = strlen(resources) + 32;
+    char *path = malloc(n);
+    if (path == NULL)
+        return -1;
+    snprintf(path, n, "%s/../modelDescription.xml", resources);
+    FILE *f = fopen(path, "rb");
+    free(path);
+    if (f == NULL)
+        return -1;
+    char head[8192], key[128];
+    size_t got = fread(head, 1, sizeof head - 1, f);
+    fclose(f);
+    head[got] = '\0';
+    int k = snprintf(key, sizeof key, " %s=\"", name);
+    const char *start = k > 0 && (size_t)k < sizeof key ? strstr(head, key) : NULL;
+    const char *end = start ? strchr(start + k, '"') : NULL;
+    if (end == NULL || (size_t)(end - start - k) >= size)
+        return -1;
+    snprintf(value, size, "%.*s", (int)(end - start - k), start + k);
+    return 0;
 }
 
 int offers_exchange(const Instance *in)
@@ -364,6 +463,38 @@ int slave_refresh(Instance *in, int stale)
     int status = slave_call(in, "refresh", "(i)", stale);
     if (status < ERROR)
         in->stale &= ~stale;
+    return status;
+}
+
+int slave_initialized(Instance *in)
+{
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *flag = py.PyObject_GetAttrString(in->slave.obj, "initialized");
+    int initialized = flag ? py.PyObject_IsTrue(flag) == 1 : 0;
+    py.Py_DecRef(flag);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    return initialized;
+}
+
+int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room, size_t *n)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *list = py.PyList_New(0);
+    PyObject *result = list ? py.PyObject_CallMethod(in->slave.obj, "dependencies", "(kOs)",
+                                                     (unsigned long)vr, list, in->call)
+                            : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    Py_ssize_t count = status < ERROR ? py.PyList_Size(list) : 0;
+    *n = count > 0 ? (size_t)count : 0;
+    for (size_t i = 0; out && i < *n && i < room; i++)
+        out[i] = (uint32_t)py.PyLong_AsUnsignedLong(py.PyList_GetItem(list, (Py_ssize_t)i));
+    py.Py_DecRef(list);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
     return status;
 }
 
@@ -680,8 +811,8 @@ static int create_slave(Instance *in, Slave *s, char *why, size_t size)
     PyObject *cls = slave_class(in, why, size);
     if (cls == NULL)
         return -1;
-    s->obj = py.PyObject_CallFunction(cls, "(sss)", in->resources, in->name,
-                                      in->exchange ? "me" : "cs");
+    s->obj = py.PyObject_CallFunction(cls, "(sssi)", in->resources, in->name,
+                                      in->exchange ? "me" : "cs", in->version == 3 ? 3 : 2);
     py.Py_DecRef(cls);
     if (s->obj && (s->messages = py.PyObject_GetAttrString(s->obj, "messages")) != NULL &&
         take_layout(in, s) == 0) {
@@ -801,7 +932,7 @@ int state_save(Instance *in, void **handle)
     return status;
 }
 
-int state_restore(Instance *in, FmuState *state)
+int state_restore(Instance *in, FmuState *state, int *initialized)
 {
     if (gone(in))
         return FATAL;
@@ -811,6 +942,10 @@ int state_restore(Instance *in, FmuState *state)
     int status = finish(in, result);
     py.Py_DecRef(result);
     py.PyGILState_Release(gil);
+    if (status < ERROR) {
+        *initialized = slave_initialized(in);
+        in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
+    }
     return status;
 }
 
@@ -894,13 +1029,20 @@ const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, STATE, DERIVATIVE, 0};
 const char INTEGER_KINDS[] = {INTEGER_PARAMETER, 0};
 const char STRING_KINDS[] = {STRING_PARAMETER, 0};
 
-static const char *kind_name(char kind)
+/* the FMI functions' prefix of the instance's version */
+static const char *api(const Instance *in)
 {
+    return in->version == 3 ? "fmi3" : "fmi2";
+}
+
+static const char *kind_name(const Instance *in, char kind)
+{
+    int v3 = in->version == 3;
     switch (kind) {
-    case OUTPUT: return "a Real output";
-    case INPUT: return "a Real input";
-    case REAL_PARAMETER: return "a Real parameter";
-    case INTEGER_PARAMETER: return "an Integer parameter";
+    case OUTPUT: return v3 ? "a Float64 output" : "a Real output";
+    case INPUT: return v3 ? "a Float64 input" : "a Real input";
+    case REAL_PARAMETER: return v3 ? "a Float64 parameter" : "a Real parameter";
+    case INTEGER_PARAMETER: return v3 ? "an Int32 parameter" : "an Integer parameter";
     case STRING_PARAMETER: return "a String parameter";
     case STATE: return "a continuous state";
     case DERIVATIVE: return "a state derivative";
@@ -921,7 +1063,7 @@ int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
         if (strchr(kinds, in->slave.kinds[vr[i]]) == NULL)
             return refuse(in, "%s: value reference %u (%s) is %s, not %s %s variable", in->call,
                           (unsigned)vr[i], in->slave.names[vr[i]],
-                          kind_name(in->slave.kinds[vr[i]]),
+                          kind_name(in, in->slave.kinds[vr[i]]),
                           strchr("AEIOU", type[0]) ? "an" : "a", type);
     }
     return OK;
@@ -936,9 +1078,11 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
         if (kind == OUTPUT || kind == STATE || kind == DERIVATIVE)
-            return refuse(in, "%s: cannot set %s %s: it is computed by the FMU%s; nothing set",
-                          in->call, kind_name(kind), in->slave.names[vr[i]],
-                          kind == STATE ? " (set states with fmi2SetContinuousStates)" : "");
+            return refuse(in, "%s: cannot set %s %s: it is computed by the FMU%s%s%s; nothing "
+                              "set", in->call, kind_name(in, kind), in->slave.names[vr[i]],
+                          kind == STATE ? " (set states with " : "",
+                          kind == STATE ? api(in) : "",
+                          kind == STATE ? "SetContinuousStates)" : "");
         if (kind != INPUT && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call,
@@ -978,8 +1122,93 @@ int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
               int parameters_open)
 {
-    int status = check_settable(in, "Real", vr, n, values, REAL_KINDS, parameters_open);
+    int status = check_settable(in, in->version == 3 ? "Float64" : "Real", vr, n, values,
+                                REAL_KINDS, parameters_open);
     for (size_t i = 0; status == OK && i < n; i++)
         *real_cell(in, vr[i]) = values[i]; /* inputs are checked for being finite at a step */
+    if (in->exchange && status == OK && n > 0)
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
     return status;
+}
+
+/* -- co-simulation and Model Exchange ---------------------------------------------------- */
+int cs_step(Instance *in, double start, double size)
+{
+    if (!(size >= 0))
+        return refuse(in, "%s: communication step %g s is negative (or NaN)", in->call, size);
+    if (size == 0)
+        return OK;
+    int status = slave_step(in, start, size);
+    in->stale |= STALE_STATES | STALE_DERIVATIVES;
+    return status;
+}
+
+int me_set_time(Instance *in, double time)
+{
+    if (!isfinite(time))
+        return refuse(in, "%s: time %g is not finite; nothing set", in->call, time);
+    in->slave.buffer[TIME][0] = time;
+    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    return OK;
+}
+
+/* nx is the number of continuous states; else fmiXError (logged). */
+static int check_count(Instance *in, size_t nx, const void *values, const char *what)
+{
+    if (nx != in->slave.length[STATES])
+        return refuse(in, "%s: %zu %s, but the FMU has %zu continuous states (the "
+                          "ModelExchange states of its model description)", in->call, nx, what,
+                      in->slave.length[STATES]);
+    if (nx > 0 && values == NULL)
+        return refuse(in, "%s: NULL array for %zu %s", in->call, nx, what);
+    return OK;
+}
+
+int me_set_states(Instance *in, const double x[], size_t nx)
+{
+    int status = check_count(in, nx, x, "states");
+    for (size_t i = 0; status == OK && i < nx; i++)
+        if (!isfinite(x[i]))
+            return refuse(in, "%s: state %zu (%s) is %g; give finite states; nothing set",
+                          in->call, i, in->slave.state_names[i], x[i]);
+    if (status == OK) {
+        memcpy(in->slave.buffer[STATES], x, nx * sizeof *x);
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    }
+    return status;
+}
+
+int me_get_derivatives(Instance *in, double dx[], size_t nx)
+{
+    int status = check_count(in, nx, dx, "derivatives");
+    if (status == OK && (in->stale & STALE_DERIVATIVES))
+        status = slave_refresh(in, STALE_DERIVATIVES);
+    if (status < ERROR)
+        memcpy(dx, in->slave.buffer[DERIVATIVES], nx * sizeof *dx);
+    return status;
+}
+
+int me_get_states(Instance *in, double x[], size_t nx, int initializing)
+{
+    int status = check_count(in, nx, x, "states");
+    if (status == OK && initializing) /* with the parameters set so far */
+        status = slave_call(in, "initial_states", "()");
+    if (status < ERROR)
+        memcpy(x, in->slave.buffer[STATES], nx * sizeof *x);
+    return status;
+}
+
+int me_get_nominals(Instance *in, double x[], size_t nx)
+{
+    int status = check_count(in, nx, x, "nominals");
+    if (status == OK)
+        memcpy(x, in->slave.buffer[NOMINALS], nx * sizeof *x);
+    return status;
+}
+
+int me_event_indicators(Instance *in, size_t ni)
+{
+    if (ni != 0)
+        return refuse(in, "%s: %zu event indicators asked for; the FMU has none", in->call, ni);
+    return OK;
 }

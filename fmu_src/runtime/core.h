@@ -66,6 +66,8 @@ struct Instance {
     int n_categories;
     char *category_names[MAX_CATEGORIES];
     int state;             /* the FMI version's state machine */
+    int version;           /* 3: created by the FMI 3.0 functions (else 2.0): the type and
+                              function names of its messages */
     int exchange;          /* a Model Exchange instance (else co-simulation) */
     int stale;             /* STALE_* bits */
     const char *call;      /* the FMI function running (for messages) */
@@ -89,9 +91,31 @@ FLEXBEAM_HIDDEN int set_categories(Instance *in, int logging_on, size_t n,
                                    const char *const categories[]);
 FLEXBEAM_HIDDEN void bounded_copy(char *out, size_t size, const char *text);
 
+/* -- the state machines (fmi2.c, fmi3.c): the states each function is allowed in are a
+ *    mask of BIT(state), with a bit for the functions of only one interface -- */
+#define BIT(s) (1u << (s))
+#define CS_ONLY (1u << 29) /* the function belongs to co-simulation */
+#define ME_ONLY (1u << 30) /* the function belongs to Model Exchange */
+/* The instance behind handle `c` if `call` is allowed in its state; else NULL and
+ * *status says why (logged; `names`: the names of the version's n_states states). A
+ * stale or foreign handle is refused without being read. */
+FLEXBEAM_HIDDEN Instance *instance_begin(void *c, const char *call, unsigned allowed,
+                                         const char *const names[], int n_states,
+                                         int *status);
+/* Terminate at the host's exit (its interpreter finalized): nothing is left to finish,
+ * the instance only takes the state `terminated`. 1 if that was the case. */
+FLEXBEAM_HIDDEN int terminated_at_exit(void *c, int terminated);
+
 /* -- instances -- */
 FLEXBEAM_HIDDEN Instance *instance_new(const char *name, const char *resource_uri, Emit emit,
                                        void *logger, void *environment, int logging_on);
+/* A plain folder path (FMI 3.0's resourcePath) as the instance's resources, trailing
+ * slashes dropped; 0, or -1 (no path) */
+FLEXBEAM_HIDDEN int set_resource_path(Instance *in, const char *path);
+/* The value of attribute `name` of RESOURCES/../modelDescription.xml's root element (its
+ * first 8 KB) into `value` (0), or -1 */
+FLEXBEAM_HIDDEN int model_attribute(const char *resources, const char *name, char *value,
+                                    size_t size);
 /* The FMU offers Model Exchange (flexbeam_runtime.cfg: fmu.interfaces). */
 FLEXBEAM_HIDDEN int offers_exchange(const Instance *in);
 /* Start Python and create the slave; -1 with the reason logged. */
@@ -109,6 +133,12 @@ FLEXBEAM_HIDDEN int slave_reset(Instance *in);
 FLEXBEAM_HIDDEN double slave_time(Instance *in);
 /* bring the buffers of `stale` bits up to date (slave.refresh) */
 FLEXBEAM_HIDDEN int slave_refresh(Instance *in, int stale);
+/* slave.initialized: the instance was initialized (after a state was restored) */
+FLEXBEAM_HIDDEN int slave_initialized(Instance *in);
+/* The value references vr depends on (its ModelStructure dependencies) into `out` (at
+ * most `room` of them; NULL: none, count only), their number into *n (slave.dependencies) */
+FLEXBEAM_HIDDEN int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room,
+                                       size_t *n);
 /* Integer and String parameters: vr, n checked by the caller */
 FLEXBEAM_HIDDEN int slave_get_ints(Instance *in, const uint32_t vr[], size_t n, int32_t out[]);
 FLEXBEAM_HIDDEN int slave_set_ints(Instance *in, const uint32_t vr[], size_t n,
@@ -121,7 +151,9 @@ FLEXBEAM_HIDDEN int slave_set_strings(Instance *in, const uint32_t vr[], size_t 
 /* -- FMU states -- */
 FLEXBEAM_HIDDEN FmuState *state_owned(Instance *in, void *handle);
 FLEXBEAM_HIDDEN int state_save(Instance *in, void **handle); /* new, or overwrite *handle's */
-FLEXBEAM_HIDDEN int state_restore(Instance *in, FmuState *state);
+/* the state restored, every buffer marked stale; *initialized: the state is of an
+ * initialized instance */
+FLEXBEAM_HIDDEN int state_restore(Instance *in, FmuState *state, int *initialized);
 FLEXBEAM_HIDDEN int state_free(Instance *in, void **handle);
 FLEXBEAM_HIDDEN int state_size(Instance *in, FmuState *state, size_t *size);
 FLEXBEAM_HIDDEN int state_serialize(Instance *in, FmuState *state, char *out, size_t size);
@@ -138,10 +170,24 @@ FLEXBEAM_HIDDEN int check_settable(Instance *in, const char *type, const uint32_
                                    int parameters_open);
 FLEXBEAM_HIDDEN double *real_cell(Instance *in, uint32_t vr);
 /* fmi2/3 Get/Set of Reals: the one loop over the shared buffers (a Get first brings
- * what it reads up to date) */
+ * what it reads up to date; a Set on Model Exchange marks the outputs and derivatives
+ * stale) */
 FLEXBEAM_HIDDEN int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[]);
 FLEXBEAM_HIDDEN int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
                               int parameters_open);
 FLEXBEAM_HIDDEN extern const char REAL_KINDS[], INTEGER_KINDS[], STRING_KINDS[];
+
+/* -- co-simulation and Model Exchange, the same in both versions (in->call names the
+ *    function in messages) -- */
+/* One communication step (size >= 0; 0 does nothing); the states and derivatives stale */
+FLEXBEAM_HIDDEN int cs_step(Instance *in, double start, double size);
+FLEXBEAM_HIDDEN int me_set_time(Instance *in, double time);
+FLEXBEAM_HIDDEN int me_set_states(Instance *in, const double x[], size_t nx);
+FLEXBEAM_HIDDEN int me_get_derivatives(Instance *in, double dx[], size_t nx);
+/* the states (in initialization mode: the start, with the parameters set so far) */
+FLEXBEAM_HIDDEN int me_get_states(Instance *in, double x[], size_t nx, int initializing);
+FLEXBEAM_HIDDEN int me_get_nominals(Instance *in, double x[], size_t nx);
+/* there are no event indicators: only ni == 0 is fine */
+FLEXBEAM_HIDDEN int me_event_indicators(Instance *in, size_t ni);
 
 #endif

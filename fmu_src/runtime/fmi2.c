@@ -4,7 +4,8 @@
  * are one mask per function (MASK_fmi2X below), with a bit for the functions of only
  * one interface; BEGIN(fmi2X) names the call once, finds the instance behind the
  * handle (a stale or foreign handle is refused without being read) and refuses the
- * call in any other state with fmi2Error, naming the call and the state. A refusal
+ * call in any other state with fmi2Error, naming the call and the state (core.c's
+ * instance_begin). A refusal
  * changes nothing, and the instance stays usable. The model is the Python slave behind
  * core.c's calls; Reals, states and derivatives are read and written straight from the
  * slave's float64 buffers, without Python (a derivative or output read after the
@@ -27,9 +28,6 @@ static const char *const STATE_NAMES[N_STATES] = {
     "instantiated", "initializationMode", "eventMode", "continuousTimeMode", "stepComplete",
     "stepFailed", "terminated", "error"};
 
-#define BIT(s) (1u << (s))
-#define CS_ONLY (1u << 29) /* the function belongs to co-simulation */
-#define ME_ONLY (1u << 30) /* the function belongs to Model Exchange */
 #define RUNNING (BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | BIT(STEP_COMPLETE))
 #define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING | BIT(STEP_FAILED) | \
               BIT(TERMINATED) | BIT(ERROR_STATE))
@@ -81,61 +79,9 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi2GetBooleanStatus STATUS_QUERY
 #define MASK_fmi2GetStringStatus STATUS_QUERY
 
-static void allowed_states(unsigned allowed, char *out, size_t size)
-{
-    size_t used = 0;
-    out[0] = '\0';
-    for (int s = 0; s < N_STATES && used < size; s++)
-        if (allowed & BIT(s)) {
-            int n = snprintf(out + used, size - used, "%s%s", used ? ", " : "", STATE_NAMES[s]);
-            used += n > 0 ? (size_t)n : 0;
-        }
-}
-
-/* The instance behind handle `c` if `call` is allowed in its state; else NULL and
- * *status says why (logged). */
-static Instance *begin(fmi2Component c, const char *call, unsigned allowed, int *status)
-{
-    Instance *in = handle_object(c);
-    *status = ERROR;
-    if (in == NULL) {
-        fprintf(stderr, "flexbeam FMU: %s on %p, which is not a live instance of this FMU "
-                        "(freed, or never instantiated): refused\n", call, c);
-        return NULL;
-    }
-    in->call = call;
-    if (in->state != FATAL_STATE && !python_alive()) {
-        in->state = FATAL_STATE;
-        logf_status(in, FATAL, "%s: the Python interpreter of this process is gone "
-                               "(finalized); the instance cannot run any more", call);
-        *status = FATAL;
-        return NULL;
-    }
-    if (in->state == FATAL_STATE) {
-        logf_status(in, FATAL, "%s: the instance failed fatally before (its Python "
-                               "interpreter is gone): free it", call);
-        *status = FATAL;
-        return NULL;
-    }
-    if ((allowed & (in->exchange ? CS_ONLY : ME_ONLY)) != 0) {
-        logf_status(in, ERROR, "%s is a function of %s, and this is a %s instance", call,
-                    in->exchange ? "co-simulation" : "Model Exchange",
-                    in->exchange ? "Model Exchange" : "co-simulation");
-        return NULL;
-    }
-    if (!(allowed & BIT(in->state))) {
-        char states[256];
-        allowed_states(allowed, states, sizeof states);
-        logf_status(in, ERROR, "%s is not allowed in state %s (only in: %s)", call,
-                    STATE_NAMES[in->state], states);
-        return NULL;
-    }
-    return in;
-}
-
 #define BEGIN(F) \
     int refused_; \
-    Instance *in = begin(c, #F, MASK_##F, &refused_); \
+    Instance *in = instance_begin(c, #F, MASK_##F, STATE_NAMES, N_STATES, &refused_); \
     if (in == NULL) \
         return (fmi2Status)refused_;
 
@@ -148,30 +94,6 @@ static void emit(Instance *in, int status, const char *category, const char *mes
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
-
-/* The guid attribute of RESOURCES/../modelDescription.xml into `guid` (0), or -1. */
-static int model_guid(const char *resources, char *guid, size_t size)
-{
-    size_t n = strlen(resources) + 32;
-    char *path = malloc(n);
-    if (path == NULL)
-        return -1;
-    snprintf(path, n, "%s/../modelDescription.xml", resources);
-    FILE *f = fopen(path, "rb");
-    free(path);
-    if (f == NULL)
-        return -1;
-    char head[8192];
-    size_t got = fread(head, 1, sizeof head - 1, f);
-    fclose(f);
-    head[got] = '\0';
-    const char *start = strstr(head, " guid=\"");
-    const char *end = start ? strchr(start + 7, '"') : NULL;
-    if (end == NULL || (size_t)(end - start - 7) >= size)
-        return -1;
-    snprintf(guid, size, "%.*s", (int)(end - start - 7), start + 7);
-    return 0;
-}
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
@@ -195,7 +117,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         logf_status(in, ERROR, "fmi2Instantiate: the resource location %.1000s is not a file "
                                "URI of the unpacked FMU's resources folder",
                     fmuResourceLocation ? fmuResourceLocation : "(NULL)");
-    else if (fmuGUID && model_guid(in->resources, guid, sizeof guid) == 0 &&
+    else if (fmuGUID && model_attribute(in->resources, "guid", guid, sizeof guid) == 0 &&
              strcmp(guid, fmuGUID))
         logf_status(in, ERROR, "fmi2Instantiate: GUID %.200s is not this FMU's (%s): the model "
                                "description and the binary are of different builds",
@@ -263,11 +185,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    Instance *ending = handle_object(c);
-    if (ending && !python_alive()) { /* at the host's exit: nothing left to finish */
-        ending->state = TERMINATED;
+    if (terminated_at_exit(c, TERMINATED))
         return fmi2OK;
-    }
     BEGIN(fmi2Terminate)
     in->state = TERMINATED;
     return fmi2OK;
@@ -288,13 +207,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN(fmi2DoStep)
-    if (!(communicationStepSize >= 0))
-        return refuse(in, "fmi2DoStep: communication step %g s is negative (or NaN)",
-                      communicationStepSize);
-    if (communicationStepSize == 0)
-        return fmi2OK;
-    int status = slave_step(in, currentCommunicationPoint, communicationStepSize);
-    in->stale |= STALE_STATES | STALE_DERIVATIVES;
+    int status = cs_step(in, currentCommunicationPoint, communicationStepSize);
     if (status == DISCARD)
         in->state = STEP_FAILED; /* fmi2SetFMUstate goes back, fmi2Reset starts over */
     return (fmi2Status)status;
@@ -319,10 +232,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[])
 {
     BEGIN(fmi2SetReal)
-    int status = set_reals(in, vr, nvr, value, (PARAMETERS_OPEN & BIT(in->state)) != 0);
-    if (in->exchange && status == OK && nvr > 0)
-        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
-    return (fmi2Status)status;
+    return (fmi2Status)set_reals(in, vr, nvr, value, (PARAMETERS_OPEN & BIT(in->state)) != 0);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -394,18 +304,10 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
     if (state == NULL)
         return refuse(in, "fmi2SetFMUstate: %p is not a state of this instance (freed, or "
                           "from another instance); nothing changed", FMUstate);
-    int status = state_restore(in, state);
-    if (status < ERROR) {
-        int32_t initialized = 0;
-        PyGILState_STATE gil = py.PyGILState_Ensure();
-        PyObject *flag = py.PyObject_GetAttrString(in->slave.obj, "initialized");
-        initialized = flag ? py.PyObject_IsTrue(flag) == 1 : 0;
-        py.Py_DecRef(flag);
-        py.PyErr_Clear();
-        py.PyGILState_Release(gil);
+    int initialized;
+    int status = state_restore(in, state, &initialized);
+    if (status < ERROR)
         in->state = !initialized ? INSTANTIATED : in->exchange ? EVENT_MODE : STEP_COMPLETE;
-        in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
-    }
     return (fmi2Status)status;
 }
 
@@ -563,77 +465,36 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
 {
     BEGIN(fmi2SetTime)
-    if (!isfinite(time))
-        return refuse(in, "fmi2SetTime: time %g is not finite; nothing set", time);
-    in->slave.buffer[TIME][0] = time;
-    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
-    return fmi2OK;
-}
-
-/* nx is the number of continuous states; else fmi2Error (logged). */
-static int check_count(Instance *in, size_t nx, const void *values, const char *what)
-{
-    if (nx != in->slave.length[STATES])
-        return refuse(in, "%s: %zu %s, but the FMU has %zu continuous states (the "
-                          "ModelExchange states of its model description)", in->call, nx, what,
-                      in->slave.length[STATES]);
-    if (nx > 0 && values == NULL)
-        return refuse(in, "%s: NULL array for %zu %s", in->call, nx, what);
-    return OK;
+    return (fmi2Status)me_set_time(in, time);
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
     BEGIN(fmi2SetContinuousStates)
-    int status = check_count(in, nx, x, "states");
-    for (size_t i = 0; status == OK && i < nx; i++)
-        if (!isfinite(x[i]))
-            return refuse(in, "fmi2SetContinuousStates: state %zu (%s) is %g; give finite "
-                              "states; nothing set", i, in->slave.state_names[i], x[i]);
-    if (status == OK) {
-        memcpy(in->slave.buffer[STATES], x, nx * sizeof *x);
-        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
-    }
-    return (fmi2Status)status;
+    return (fmi2Status)me_set_states(in, x, nx);
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
 {
     BEGIN(fmi2GetDerivatives)
-    int status = check_count(in, nx, derivatives, "derivatives");
-    if (status == OK && (in->stale & STALE_DERIVATIVES))
-        status = slave_refresh(in, STALE_DERIVATIVES);
-    if (status < ERROR)
-        memcpy(derivatives, in->slave.buffer[DERIVATIVES], nx * sizeof *derivatives);
-    return (fmi2Status)status;
+    return (fmi2Status)me_get_derivatives(in, derivatives, nx);
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
     (void)eventIndicators;
     BEGIN(fmi2GetEventIndicators)
-    if (ni != 0)
-        return refuse(in, "fmi2GetEventIndicators: %zu event indicators asked for; the FMU "
-                          "has none (numberOfEventIndicators is 0)", ni);
-    return fmi2OK;
+    return (fmi2Status)me_event_indicators(in, ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 {
     BEGIN(fmi2GetContinuousStates)
-    int status = check_count(in, nx, x, "states");
-    if (status == OK && in->state == INITIALIZATION_MODE) /* with the parameters set so far */
-        status = slave_call(in, "initial_states", "()");
-    if (status < ERROR)
-        memcpy(x, in->slave.buffer[STATES], nx * sizeof *x);
-    return (fmi2Status)status;
+    return (fmi2Status)me_get_states(in, x, nx, in->state == INITIALIZATION_MODE);
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
 {
     BEGIN(fmi2GetNominalsOfContinuousStates)
-    int status = check_count(in, nx, x_nominal, "nominals");
-    if (status == OK)
-        memcpy(x_nominal, in->slave.buffer[NOMINALS], nx * sizeof *x_nominal);
-    return (fmi2Status)status;
+    return (fmi2Status)me_get_nominals(in, x_nominal, nx);
 }

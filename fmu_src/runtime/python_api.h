@@ -21,7 +21,7 @@
     X(PyObject_CallObject) X(Py_BuildValue) X(PyUnicode_InternFromString) \
     X(PyUnicode_FromString) X(PyUnicode_DecodeUTF8) X(PyUnicode_AsUTF8AndSize) X(PyObject_Str) \
     X(PyFloat_FromDouble) X(PyFloat_AsDouble) X(PyLong_FromLong) X(PyLong_FromUnsignedLong) \
-    X(PyLong_AsLong) X(PyBool_FromLong) X(PyObject_IsTrue) X(PyErr_Occurred) X(PyErr_Fetch) \
+    X(PyLong_AsLong) X(PyLong_AsUnsignedLong) X(PyBool_FromLong) X(PyObject_IsTrue) X(PyErr_Occurred) X(PyErr_Fetch) \
     X(PyErr_NormalizeException) X(PyErr_Clear) X(PyList_New) X(PyList_SetItem) X(PyList_Size) \
     X(PyList_GetItem) X(PyList_SetSlice) X(PySequence_GetItem) X(PySequence_Size) \
     X(PyObject_GetBuffer) X(PyBuffer_Release) X(PyBytes_FromStringAndSize) \
