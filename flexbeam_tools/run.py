@@ -1,4 +1,4 @@
-"""Simulate an FMU of a scene with FMPy, print the result, save a plot.
+"""Simulate an FMU of a scene (FMI 2.0 or 3.0) with FMPy, print the result, save a plot.
 
     flexbeam-run [FMU] [--stop-time T] [--step H] [--set NAME=VALUE ...]
                  [--input signals.csv] [--out result.csv] [--plot result.png]
@@ -66,9 +66,9 @@ def main(argv=None):
     try:
         result = fmpy.simulate_fmu(args.fmu, stop_time=args.stop_time, output_interval=step,
                                    start_values=values, input=signals,
-                                   debug_logging=True,
-                                   logger=lambda *a: messages.append(a[4].decode()))
-    except Exception as exc:  # FMPy raises on fmi2Error; the FMU logged why
+                                   debug_logging=True,  # the message is the last argument
+                                   logger=lambda *a: messages.append(a[-1].decode()))
+    except Exception as exc:  # FMPy raises on an error status; the FMU logged why
         print(f"{parser.prog}: {exc}", file=sys.stderr)
         for message in messages:
             print(f"  {message}", file=sys.stderr)

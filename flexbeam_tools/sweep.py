@@ -1,4 +1,4 @@
-"""Parameter sweeps over an FMI 2.0 co-simulation FMU (FMPy), one row per case.
+"""Parameter sweeps over an FMI 2.0 or 3.0 co-simulation FMU (FMPy), one row per case.
 
     flexbeam-sweep FMU --param NAME=SPEC [--param ...] --outputs A,B --t-end T
                    [--workers N] [--backend serial|processes|dask] [--scheduler ADDRESS]
@@ -35,7 +35,7 @@ def build_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="SPEC: a list (0,0.1,0.26 or rk4,verlet) or a range start:stop:count[:lin|log] "
                "(1e2:1e4:9:log). Several --param make a grid (the first varies slowest).")
-    p.add_argument("fmu", help="the FMU (FMI 2.0 co-simulation)")
+    p.add_argument("fmu", help="the FMU (FMI 2.0 or 3.0 co-simulation)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=SPEC",
                    help="a swept parameter (repeatable)")
     p.add_argument("--cases", metavar="CSV",

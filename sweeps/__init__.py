@@ -1,4 +1,4 @@
-"""Parameter sweeps over an FMI 2.0 co-simulation FMU with FMPy.
+"""Parameter sweeps over an FMI 2.0 or 3.0 co-simulation FMU with FMPy.
 
     from sweeps import run_sweep
     result = run_sweep("build/two_link.fmu", {"beam1.EI": "1e2:1e4:5:log"},

@@ -1,4 +1,4 @@
-"""The FMI 2.0 callback functions an FMPy ``FMU2Slave`` is instantiated with.
+"""FMPy's co-simulation slaves of FMI 2.0 and 3.0 FMUs, instantiated with a logger.
 
 One helper for every master in this project that wants the FMU's log messages (the
 sweep runner, the tests' slaves). A plain pythonfmu FMU (such as the PD controller of
@@ -40,3 +40,36 @@ def fmi2_callbacks(logger):
 
 def _text(raw):
     return raw.decode("utf-8", "replace") if raw else ""
+
+
+def fmi3_log_message(logger, instance):
+    """The ``logMessage`` function of ``FMU3Slave.instantiate``: calls ``logger(instance,
+    status, category, message)`` as :func:`fmi2_callbacks` does (FMI 3.0 passes no
+    instance name: it is ``instance``). FMPy keeps the callback on the slave."""
+    def log(env, status, category, message):
+        logger(instance, int(status), _text(category), _text(message))
+    return log
+
+
+def cs_slave(model_description, unzipdir, instance_name):
+    """FMPy's co-simulation slave (FMU2Slave or FMU3Slave, not instantiated) of an extracted
+    FMI 2.0 or 3.0 FMU; ValueError for any other FMU."""
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    md = model_description
+    cls = {"2.0": FMU2Slave, "3.0": FMU3Slave}.get(md.fmiVersion)
+    if cls is None or md.coSimulation is None:
+        raise ValueError(f"{md.modelName}: not an FMI 2.0 or 3.0 co-simulation FMU (FMI "
+                         f"{md.fmiVersion}{', no co-simulation' if md.coSimulation is None else ''})")
+    return cls(guid=md.guid, unzipDirectory=unzipdir,
+               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+
+
+def instantiate(slave, logger):
+    """Instantiate FMPy's ``slave`` (FMU2Slave or FMU3Slave) with logging on, the FMU's
+    messages to ``logger(instance, status, category, message)``."""
+    from fmpy.fmi3 import FMU3Slave
+    if isinstance(slave, FMU3Slave):
+        slave.instantiate(loggingOn=True, logMessage=fmi3_log_message(logger, slave.instanceName))
+    else:
+        slave.instantiate(callbacks=fmi2_callbacks(logger), loggingOn=True)

@@ -1,7 +1,7 @@
 """Running sweep cases on one FMU instance.
 
-A :class:`FMURunner` extracts the FMU once, instantiates one ``FMU2Slave``
-with a logger callback, and runs each case through FMPy's ``simulate_fmu``
+A :class:`FMURunner` extracts the FMU once, instantiates one ``FMU2Slave`` (an FMI
+3.0 FMU: ``FMU3Slave``) with a logger, and runs each case through FMPy's ``simulate_fmu``
 with ``fmu_instance=`` (and the extracted directory, so nothing is extracted
 again), then ``reset()`` s the instance. A case that fails (invalid parameters:
 fmi2ExitInitializationMode fails; a diverged integration: fmi2DoStep returns
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmi import fmi2_callbacks
+from .fmi import cs_slave, instantiate
 
 #: outputs recorded in addition to the requested ones, to compute ``energy.error``
 ENERGY_BALANCE = ("energy.total", "energy.input_work", "energy.dissipated")
@@ -51,9 +51,10 @@ class Settings:
 def make_settings(model_description, outputs=None, t_end=None, start_time=None,
                   output_interval=None, start_values=None, input=None, keep_series=False):
     """Settings checked against the FMU; defaults from its DefaultExperiment."""
-    from .spec import SpecError, check_name, resolve_values
+    from .spec import SpecError, check_name, resolve_values, variable_types
     md = model_description
     names = {v.name: v for v in md.modelVariables}
+    types = variable_types(md)
     if outputs is None:
         outputs = [v.name for v in md.modelVariables if v.causality == "output"]
     elif isinstance(outputs, str):
@@ -69,7 +70,7 @@ def make_settings(model_description, outputs=None, t_end=None, start_time=None,
                             (f" Did you mean {', '.join(close)}?" if close else "") +
                             " Outputs: " + ", ".join(v.name for v in md.modelVariables
                                                      if v.causality == "output"))
-        if names[name].type not in ("Real", "Integer", "Boolean", "Enumeration"):
+        if types[name] not in ("Real", "Integer", "Boolean", "Enumeration"):
             raise SpecError(f"'{name}' is a {names[name].type} variable; outputs must be numeric")
     ex = md.defaultExperiment
     t0 = start_time if start_time is not None else (
@@ -102,7 +103,8 @@ def empty_result(index, values):
 
 
 class FMURunner:
-    """One extracted FMU and one FMU2Slave instance, reused for many cases."""
+    """One extracted FMU and one FMU2Slave (FMI 3.0: FMU3Slave) instance, reused for many
+    cases."""
 
     def __init__(self, fmu_path, instance_name="sweep"):
         from fmpy import extract, read_model_description
@@ -120,7 +122,6 @@ class FMURunner:
         self.instantiations = 0
         self.resets = 0
         self.abandoned = 0
-        self._callbacks = fmi2_callbacks(self._log)
         self._lock = threading.Lock()
         self._instantiate()
 
@@ -129,15 +130,11 @@ class FMURunner:
         self.log.append((status, category, message))
 
     def _instantiate(self):
-        from fmpy.fmi2 import FMU2Slave
-        md = self.model_description
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise ValueError(f"{self.path}: sweeps need an FMI 2.0 co-simulation FMU "
-                             f"(this one is FMI {md.fmiVersion})")
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                        modelIdentifier=md.coSimulation.modelIdentifier,
-                        instanceName=self.instance_name)
-        fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        try:
+            fmu = cs_slave(self.model_description, self.unzipdir, self.instance_name)
+        except ValueError as exc:
+            raise ValueError(f"{self.path}: sweeps need a co-simulation FMU: {exc}") from None
+        instantiate(fmu, self._log)
         self.fmu = fmu
         self.instantiations += 1
 
@@ -153,7 +150,7 @@ class FMURunner:
         an exception set"); abandoning it was stable over 200 fatal cases, at ~70 kB each.
         The library stays loaded and the new instance is created from it."""
         if fatal:
-            problem = "the FMU returned fmi2Fatal; continuing on a new instance"
+            problem = "the FMU returned fatal; continuing on a new instance"
         else:
             try:
                 self.fmu.reset()
@@ -163,7 +160,7 @@ class FMURunner:
                 problem = f"reset failed ({exc}); continuing on a new instance"
         self.abandoned += 1
         try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            instantiate(self.fmu, self._log)
             self.instantiations += 1
         except Exception as exc:
             self.fmu = None
@@ -239,7 +236,7 @@ class FMURunner:
                 step_finished=step_finished, terminate=True)
         except FMICallException as exc:
             fatal = getattr(exc, "status", None) == 4
-            where = f"step from t = {reached[0]:.6g} s failed" if "fmi2DoStep" in str(exc) \
+            where = f"step from t = {reached[0]:.6g} s failed" if "DoStep" in str(exc) \
                 else "initialization failed"
             result["message"] = self._message(f"{where}: {exc}")
         except Exception as exc:
@@ -248,7 +245,7 @@ class FMURunner:
             ended = float(res["time"][-1])
             if not math.isclose(ended, settings.stop_time, rel_tol=1e-9, abs_tol=1e-12):
                 result["message"] = self._message(
-                    f"fmi2DoStep from t = {reached[0]:.6g} s returned discard (the FMU "
+                    f"the step from t = {reached[0]:.6g} s returned discard (the FMU "
                     f"stopped before t_end = {settings.stop_time:g} s)")
                 res = res[res["time"] <= reached[0] + 1e-12]
             else:

@@ -24,9 +24,15 @@ class SpecError(ValueError):
     """A SPEC string, a parameter name or a value is invalid; the message says why."""
 
 
+#: FMI 3.0's numeric types as the FMI 2.0 type their values take here
+FMI2_TYPES = {"Float32": "Real", "Float64": "Real", **{f"{u}Int{n}": "Integer"
+                                                        for u in ("", "U") for n in (8, 16, 32, 64)}}
+
+
 def variable_types(model_description):
-    """``{name: type}`` of the FMU's variables (``Real``, ``Integer``, ...)."""
-    return {v.name: v.type for v in model_description.modelVariables}
+    """``{name: type}`` of the FMU's variables (``Real``, ``Integer``, ``Boolean``,
+    ``String``, ``Enumeration``; FMI 3.0's Float64 is Real, its Int32 Integer, ...)."""
+    return {v.name: FMI2_TYPES.get(v.type, v.type) for v in model_description.modelVariables}
 
 
 def settable_names(model_description):

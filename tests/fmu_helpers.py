@@ -28,11 +28,15 @@ _built = {}
 _extracted = {}
 
 
-def fmu_path(scene="two_link"):
-    """The FMU of scenes/<scene>.toml, built once per process (build_fmu.py, validated)."""
-    if scene not in _built:
-        _built[scene] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / f"{scene}.fmu")
-    return _built[scene]
+def fmu_path(scene="two_link", fmi_version=2):
+    """The FMU (FMI 2.0 or 3.0) of scenes/<scene>.toml, built once per process
+    (build_fmu.py, validated)."""
+    key = scene if fmi_version == 2 else (scene, fmi_version)
+    if key not in _built:
+        name = f"{scene}.fmu" if fmi_version == 2 else f"{scene}-fmi{fmi_version}.fmu"
+        _built[key] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / name,
+                                          fmi_version=fmi_version)
+    return _built[key]
 
 
 def pd_controller_path():

@@ -1056,15 +1056,19 @@ int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
     if (n > 0 && (vr == NULL || values == NULL))
         return refuse(in, "%s: %zu value references, but a NULL array", in->call, n);
     for (size_t i = 0; i < n; i++) {
+        if (vr[i] == in->slave.n_vars && in->version == 3) /* fmi3GetFloat64 reads it */
+            return refuse(in, "%s: value reference %u is the independent variable time, not "
+                              "%s %s variable", in->call, (unsigned)vr[i],
+                          strchr("AEIO", type[0]) ? "an" : "a", type);
         if (vr[i] >= in->slave.n_vars)
             return refuse(in, "%s: value reference %u does not exist (the FMU has value "
                               "references 0 to %zu)", in->call, (unsigned)vr[i],
-                          in->slave.n_vars - 1);
+                          in->slave.n_vars - (in->version == 3 ? 0 : 1));
         if (strchr(kinds, in->slave.kinds[vr[i]]) == NULL)
             return refuse(in, "%s: value reference %u (%s) is %s, not %s %s variable", in->call,
                           (unsigned)vr[i], in->slave.names[vr[i]],
                           kind_name(in, in->slave.kinds[vr[i]]),
-                          strchr("AEIOU", type[0]) ? "an" : "a", type);
+                          strchr("AEIO", type[0]) ? "an" : "a", type);
     }
     return OK;
 }
@@ -1108,9 +1112,15 @@ static int stale_for(Instance *in, const uint32_t vr[], size_t n)
     return needed & in->stale;
 }
 
+/* the FMI type of the Real buffers */
+static const char *real_type(const Instance *in)
+{
+    return in->version == 3 ? "Float64" : "Real";
+}
+
 int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 {
-    int status = check_refs(in, "Real", vr, n, out, REAL_KINDS);
+    int status = check_refs(in, real_type(in), vr, n, out, REAL_KINDS);
     int stale = status == OK ? stale_for(in, vr, n) : 0;
     if (stale)
         status = slave_refresh(in, stale);
@@ -1122,8 +1132,7 @@ int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
               int parameters_open)
 {
-    int status = check_settable(in, in->version == 3 ? "Float64" : "Real", vr, n, values,
-                                REAL_KINDS, parameters_open);
+    int status = check_settable(in, real_type(in), vr, n, values, REAL_KINDS, parameters_open);
     for (size_t i = 0; status == OK && i < n; i++)
         *real_cell(in, vr[i]) = values[i]; /* inputs are checked for being finite at a step */
     if (in->exchange && status == OK && n > 0)
