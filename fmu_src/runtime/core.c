@@ -935,10 +935,14 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
         return status;
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
-        if (kind == OUTPUT || kind == STATE || kind == DERIVATIVE)
-            return refuse(in, "%s: cannot set %s %s: it is computed by the FMU%s; nothing set",
-                          in->call, kind_name(kind), in->slave.names[vr[i]],
-                          kind == STATE ? " (set states with fmi2SetContinuousStates)" : "");
+        if (kind == OUTPUT || kind == DERIVATIVE)
+            return refuse(in, "%s: cannot set %s %s: %s are computed by the FMU; nothing set",
+                          in->call, kind == OUTPUT ? "output" : "derivative",
+                          in->slave.names[vr[i]], kind == OUTPUT ? "outputs" : "derivatives");
+        if (kind == STATE)
+            return refuse(in, "%s: cannot set continuous state %s as a variable: set the "
+                              "states with the version's SetContinuousStates; nothing set",
+                          in->call, in->slave.names[vr[i]]);
         if (kind != INPUT && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call,
