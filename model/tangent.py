@@ -1,0 +1,707 @@
+"""The tangent of the compiled force: K = -df/dq and C = -df/dqdot, in closed form
+(docs/method.md §17 The tangent stiffness).
+
+The force of :func:`model.kernels.evaluate` is a pull-back of stresses through
+measures of the configuration (chord-frame coordinates, element lengths, element
+chord angles, joint angles). Its derivative has two parts per measure m with
+stress sigma = dV/dm: the *material* part, the measures' gradients through the
+Hessian of the energy in the measures, and the *geometric* part sigma times the
+measure's own Hessian. Both are written here once per measure, reading the
+stresses the evaluation left in the work arrays, so no physics is implemented
+twice:
+
+- ``frame_part``: a beam's chord-frame measures (Hermite bending on the stencil
+  slopes, the paper's chord axial), with the frame's rotation: a banded material
+  part in the beam's frame plus rank-two terms on its end nodes (docs §17.2);
+- ``stretch_part``: the true element lengths (bars);
+- ``exact_part``: the turning angles between element chords, and a clamp's;
+- ``joint_part``: springs and their dampers, joint friction (viscous and the
+  smoothed Coulomb law), and, under the turning-angle measure, the joint torques
+  on the end elements' directions;
+- ``body_part``: a body's weight on its offset, a moment on its beam end's tangent.
+
+Velocity-dependent forces (Rayleigh damping, spring dampers, friction) contribute to
+C and, where the velocities are not zero, to K (their stresses turn with the
+measures). Gravity on the nodes, point loads and input torques' magnitudes are
+constant; the rotors' and bodies' inertial terms (kernels.rotor_loads, body_loads)
+are not part of this tangent: they vanish at rest, and model.linearize differences
+them where they do not (see docs).
+
+Storage: ``K`` and ``C`` are either dense (nq x nq, entry (r, c) = -df_r/dq_c) or,
+with ``band`` true, the lower band of their symmetric part (entry (i, j) at [i, i - j],
+as model.banded stores it), where entries outside the band are left out.
+
+Adding a measure means one more function of this kind, called from :func:`tangent`.
+"""
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .compiled import jit, jit_inner
+from .kernels import (EXACT, SPRING, STRETCH, TORQUE, add_tangent_gradient, body_loads,
+                      chord_angle_rate, evaluate, joint_angle, rotor_loads)
+
+# The Hermite bending element's stiffness on (Y_k, e theta_k, Y_k+1, e theta_k+1), over
+# EI / e^3 (docs/method.md (6.1))
+KE = ((12.0, 6.0, -12.0, 6.0), (6.0, 4.0, -6.0, 2.0), (-12.0, -6.0, 12.0, -6.0),
+      (6.0, 2.0, -6.0, 4.0))
+#: rows of Tangent.vec: the frame's vectors h = H w and hdot = H wdot (X, Y parts), the
+#: stresses on X and Y, and a global vector (x, y) over a beam's nodes
+V_HX, V_HY, V_HDX, V_HDY, V_GX, V_GY, V_UX, V_UY = range(8)
+
+
+class Tangent(NamedTuple):
+    """Scratch and support data of the tangent (made once per model by tangent_data)."""
+    hY: np.ndarray       # (beam nodes, bw + 1): a beam's energy Hessian in its Y, upper band
+    hX: np.ndarray       # (beam nodes, 2): in its X (chord axial), tridiagonal
+    hYphi: np.ndarray    # (beam nodes,): mixed in Y and the frame angle (clamped ends)
+    vec: np.ndarray      # (8, beam nodes): rows V_*
+    g: np.ndarray        # (nodes, 2): gradient of a joint angle
+    gr: np.ndarray       # (nodes, 2): gradient of its rate at fixed velocities
+    moment: np.ndarray   # (beams, 2): moments on the end tangents the beam stresses lack
+    j_ptr: np.ndarray    # per joint: the nodes its angle depends on,
+    j_node: np.ndarray   # j_node[j_ptr[j]:j_ptr[j + 1]]
+
+
+def tangent_data(model):
+    """The scratch of the tangent for a model, and each joint's angle support: its ends'
+    stencil nodes and chord ends (under the turning-angle measure the end elements)."""
+    A = model.arrays
+    n_beam = int(np.max(np.diff(A.beam_off)))
+    bw = 0
+    for b in range(A.beam_e.shape[0]):
+        o, n = int(A.beam_off[b]), int(A.beam_off[b + 1] - A.beam_off[b])
+        for k in range(n - 1):
+            nodes = set(A.st_idx[o + k]) | set(A.st_idx[o + k + 1]) | {k, k + 1}
+            bw = max(bw, max(nodes) - min(nodes))
+
+    def end_nodes(b, end):
+        if b < 0 or A.beam_clamp[b, end] >= 0:
+            return set()
+        o, last = int(A.beam_off[b]), int(A.beam_off[b + 1]) - 1
+        if A.bending == EXACT:
+            local = (0, 1) if end == 0 else (last - o - 1, last - o)
+        else:
+            k = o if end == 0 else last
+            local = {int(i) for i in A.st_idx[k]} | {0, last - o}
+        return {int(A.beam_nodes[o + i]) for i in local}
+
+    supports = [sorted(end_nodes(A.j_cb[j], A.j_ce[j]) | end_nodes(A.j_pb[j], A.j_pe[j]))
+                for j in range(A.j_kind.shape[0])]
+    z = np.zeros
+    return Tangent(hY=z((n_beam, bw + 1)), hX=z((n_beam, 2)), hYphi=z(n_beam),
+                   vec=z((8, n_beam)), g=z((A.n_nodes, 2)), gr=z((A.n_nodes, 2)),
+                   moment=z((A.beam_e.shape[0], 2)),
+                   j_ptr=np.cumsum([0] + [len(s) for s in supports]).astype(np.int64),
+                   j_node=np.array([i for s in supports for i in s], dtype=np.int64))
+
+
+# -- storage ---------------------------------------------------------------------------
+@jit_inner
+def add(K, band, r, c, val):
+    """K[r, c] += val (dense), or its symmetric part into the lower band."""
+    if not band:
+        K[r, c] += val
+    elif r == c:
+        K[r, 0] += val
+    elif r > c:
+        if r - c < K.shape[1]:
+            K[r, r - c] += 0.5 * val
+    elif c - r < K.shape[1]:
+        K[c, c - r] += 0.5 * val
+
+
+@jit_inner
+def add_block(K, band, nf, i, j, m00, m01, m10, m11):
+    """The 2 x 2 block of nodes i, j (prescribed nodes are no unknowns: skipped)."""
+    if i >= nf or j >= nf:
+        return
+    add(K, band, 2 * i, 2 * j, m00)
+    add(K, band, 2 * i, 2 * j + 1, m01)
+    add(K, band, 2 * i + 1, 2 * j, m10)
+    add(K, band, 2 * i + 1, 2 * j + 1, m11)
+
+
+@jit_inner
+def add_outer(K, band, nf, i, ax, ay, j, bx, by, w):
+    """w a b^T on the block of nodes i, j."""
+    add_block(K, band, nf, i, j, w * ax * bx, w * ax * by, w * ay * bx, w * ay * by)
+
+
+@jit_inner
+def add_pair(K, band, nf, i, j, ax, ay, bx, by, w):
+    """w a b^T for a vector a on the difference p_j - p_i... more precisely: the
+    vector that is a on node j and -a on node i, times the one that is b on node j and
+    -b on node i (the derivatives of a function of p_j - p_i)."""
+    add_outer(K, band, nf, j, ax, ay, j, bx, by, w)
+    add_outer(K, band, nf, i, ax, ay, i, bx, by, w)
+    add_outer(K, band, nf, j, ax, ay, i, bx, by, -w)
+    add_outer(K, band, nf, i, ax, ay, j, bx, by, -w)
+
+
+@jit_inner
+def add_chord_hessian(K, band, nf, i, j, tx, ty, w):
+    """w times the Hessian of the angle of the chord t = p_j - p_i:
+    -(t t_perp^T + t_perp t^T) / |t|^4."""
+    inv = 1.0 / (tx * tx + ty * ty)
+    f = -w * inv * inv
+    px, py = -ty, tx
+    m00, m01, m11 = 2.0 * f * tx * px, f * (tx * py + px * ty), 2.0 * f * ty * py
+    add_block(K, band, nf, j, j, m00, m01, m01, m11)
+    add_block(K, band, nf, i, i, m00, m01, m01, m11)
+    add_block(K, band, nf, j, i, -m00, -m01, -m01, -m11)
+    add_block(K, band, nf, i, j, -m00, -m01, -m01, -m11)
+
+
+# -- the chord frame of a beam -----------------------------------------------------------
+@jit_inner
+def element_measure(A, o, n, clamp0, clamp1, k, a, m, e):
+    """Entry m of measure a of Hermite element k (Y_k, e theta_k, Y_k+1, e theta_k+1) as
+    a combination of the beam's Y: (local node, coefficient); node -1 stands for the
+    frame angle (a clamped slope is psi - phi), -2 for no entry."""
+    node = k if a < 2 else k + 1
+    if a == 0 or a == 2:
+        return (node, 1.0) if m == 0 else (-2, 0.0)
+    if (node == 0 and clamp0) or (node == n - 1 and clamp1):
+        return (-1, -e) if m == 0 else (-2, 0.0)
+    cf = A.st_coef[o + node, m]
+    if cf == 0.0:
+        return -2, 0.0
+    return A.st_idx[o + node, m], e * cf
+
+
+@jit_inner
+def frame_hessian(A, T, b):
+    """The Hessian of beam b's chord-frame energy in its measures (X_i, Y_i, phi):
+    T.hY, T.hX, T.hYphi; returns its (phi, phi) entry."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    e = A.beam_e[b]
+    bw = T.hY.shape[1]
+    for p in range(n):
+        for d in range(bw):
+            T.hY[p, d] = 0.0
+        T.hX[p, 0] = 0.0
+        T.hX[p, 1] = 0.0
+        T.hYphi[p] = 0.0
+    hpp = 0.0
+    if A.bending != EXACT:
+        kb = A.beam_EI[b] / (e * e * e)
+        clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
+        S = A.st_idx.shape[1]
+        for k in range(n - 1):
+            for a in range(4):
+                for ma in range(S):
+                    p, cp = element_measure(A, o, n, clamp0, clamp1, k, a, ma, e)
+                    if p == -2:
+                        continue
+                    for c in range(4):
+                        w = kb * KE[a][c] * cp
+                        for mc in range(S):
+                            r, cr = element_measure(A, o, n, clamp0, clamp1, k, c, mc, e)
+                            if r == -2:
+                                continue
+                            if p == -1 and r == -1:
+                                hpp += w * cr
+                            elif p == -1:
+                                T.hYphi[r] += w * cr
+                            elif r >= p:
+                                T.hY[p, r - p] += w * cr
+    if A.axial != STRETCH:
+        ka = A.beam_EA[b] / e
+        for k in range(n - 1):
+            T.hX[k, 0] += ka
+            T.hX[k + 1, 0] += ka
+            T.hX[k, 1] -= ka
+    return hpp
+
+
+@jit_inner
+def band_product(T, n, xr, yr, o, sign_y, outx, outy):
+    """(outx, outy) = H (xr, sign_y yr) over the beam's nodes (xr, yr from offset o):
+    the X part through T.hX, the Y part through T.hY."""
+    bw = T.hY.shape[1]
+    for p in range(n):
+        outx[p] = 0.0
+        outy[p] = 0.0
+    for p in range(n):
+        outx[p] += T.hX[p, 0] * xr[o + p]
+        if p + 1 < n:
+            outx[p] += T.hX[p, 1] * xr[o + p + 1]
+            outx[p + 1] += T.hX[p, 1] * xr[o + p]
+        for d in range(bw):
+            r = p + d
+            if r >= n:
+                break
+            h = T.hY[p, d] * sign_y
+            outy[p] += h * yr[o + r]
+            if d > 0:
+                outy[r] += h * yr[o + p]
+
+
+@jit_inner
+def frame_part(A, W, T, b, K, C, band, want_c):
+    """Beam b's chord-frame measures (docs §17.2). With dxi = B dq + w dphi,
+    w_i = (Y_i, -X_i), dphi = z.dq, and H the energy's Hessian in (xi, phi):
+    material R H R^T + (R h) z^T + z (R h)^T + kappa z z^T (h = H w, kappa = w^T H w);
+    geometric z F^T + F z^T - P z z^T + G_phi Hess(phi) from the stresses; Rayleigh
+    damping d times the material part into C, and its stresses' rates into K."""
+    nf = A.n_free
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    i0, i1 = bn[o], bn[o + n - 1]
+    hpp = frame_hessian(A, T, b)
+    bd = A.beam_damp[b]
+    damped = bd > 0.0
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
+    phid = W.beam_phid[b]
+    X, Y = W.X, W.Y
+    hx, hy = T.vec[V_HX], T.vec[V_HY]
+    gx, gy = T.vec[V_GX], T.vec[V_GY]
+    ux, uy = T.vec[V_UX], T.vec[V_UY]
+    # the stresses: the evaluation's, and the moments it applies to the nodes directly
+    # (bodies' weights) through the end stencils
+    gphi = W.gphi[b]
+    for end in range(2):
+        if A.beam_clamp[b, end] >= 0:
+            gphi -= W.gth[o if end == 0 else o + n - 1]
+    for p in range(n):
+        gx[p] = W.gX[o + p] if A.axial != STRETCH else 0.0
+        gy[p] = W.gY[o + p]
+    for end in range(2):
+        sig = T.moment[b, end] if A.bending != EXACT else 0.0
+        if sig != 0.0:
+            k = o if end == 0 else o + n - 1
+            for m in range(A.st_idx.shape[1]):
+                gy[A.st_idx[k, m]] += A.st_coef[k, m] * sig
+            gphi += sig
+    # material, in the frame: block (p, r) = hXX c c^T + hYY s s^T (and its damping)
+    bw = T.hY.shape[1]
+    for p in range(n):
+        for d in range(bw):
+            r = p + d
+            if r >= n:
+                break
+            hxx = T.hX[p, d] if d < 2 else 0.0
+            hyy = T.hY[p, d]
+            if hxx == 0.0 and hyy == 0.0:
+                continue
+            m00 = hxx * c0 * c0 + hyy * s0 * s0
+            m01 = hxx * c0 * c1 + hyy * s0 * s1
+            m11 = hxx * c1 * c1 + hyy * s1 * s1
+            ip, ir = bn[o + p], bn[o + r]
+            add_block(K, band, nf, ip, ir, m00, m01, m01, m11)
+            if d > 0:
+                add_block(K, band, nf, ir, ip, m00, m01, m01, m11)
+            if damped:
+                if want_c:
+                    add_block(C, band, nf, ip, ir, bd * m00, bd * m01, bd * m01, bd * m11)
+                    if d > 0:
+                        add_block(C, band, nf, ir, ip, bd * m00, bd * m01, bd * m01,
+                                  bd * m11)
+                # the damping stresses' rate: phid (hXX c s^T - hYY s c^T)
+                f = bd * phid
+                v00 = f * (hxx * c0 * s0 - hyy * s0 * c0)
+                v01 = f * (hxx * c0 * s1 - hyy * s0 * c1)
+                v10 = f * (hxx * c1 * s0 - hyy * s1 * c0)
+                v11 = f * (hxx * c1 * s1 - hyy * s1 * c1)
+                add_block(K, band, nf, ip, ir, v00, v01, v10, v11)
+                if d > 0:
+                    add_block(K, band, nf, ir, ip, v00, v01, v10, v11)
+    # h = H w, w = (Y, -X, 1); kappa = w^T H w
+    band_product(T, n, Y, X, o, -1.0, hx, hy)
+    h_phi = hpp
+    for p in range(n):
+        hy[p] += T.hYphi[p]
+        h_phi -= T.hYphi[p] * X[o + p]
+    kappa = h_phi
+    for p in range(n):
+        kappa += Y[o + p] * hx[p] - X[o + p] * hy[p]
+    # geometric: F_i = gX_i s - gY_i c (node 0: minus their sum), P, G_phi
+    P = 0.0
+    G = gphi
+    fx0, fy0 = 0.0, 0.0
+    for p in range(n):
+        P += gx[p] * X[o + p] + gy[p] * Y[o + p]
+        G += gx[p] * Y[o + p] - gy[p] * X[o + p]
+    # u = R h + F on the beam's nodes: u z^T + z u^T
+    zx, zy = s0 / l, s1 / l
+    for p in range(n):
+        fx = gx[p] * s0 - gy[p] * c0
+        fy = gx[p] * s1 - gy[p] * c1
+        fx0 -= fx
+        fy0 -= fy
+        ux[p] = c0 * hx[p] + s0 * hy[p] + fx
+        uy[p] = c1 * hx[p] + s1 * hy[p] + fy
+    ux[0] += fx0
+    uy[0] += fy0
+    add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, 1.0, 2)
+    add_end_outer(K, band, nf, i0, i1, zx, zy, zx, zy, kappa - P)
+    add_end_hessian(K, band, nf, i0, i1, c0, c1, s0, s1, l, G)
+    if not damped:
+        return
+    # Rayleigh damping: C = d x material; its stresses' rates: K += d T^T H N, with
+    # N = phid B_perp + wdot z^T + w grad(phid)^T (the measures' rates' gradients)
+    vr = W.v
+    ldot = c0 * (vr[i1, 0] - vr[i0, 0]) + c1 * (vr[i1, 1] - vr[i0, 1])
+    gpx = -(phid * c0 + ldot / l * s0) / l  # grad(phid) on node n (minus on node 0)
+    gpy = -(phid * c1 + ldot / l * s1) / l
+    for p in range(n):
+        ux[p] = c0 * hx[p] + s0 * hy[p]
+        uy[p] = c1 * hx[p] + s1 * hy[p]
+    if want_c:
+        add_frame_outer(C, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd, 2)
+        add_end_outer(C, band, nf, i0, i1, zx, zy, zx, zy, bd * kappa)
+    add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, gpx, gpy, bd, 0)
+    add_end_outer(K, band, nf, i0, i1, zx, zy, gpx, gpy, bd * kappa)
+    for p in range(n):  # R_perp h: node p gets s h_X - c h_Y
+        ux[p] = s0 * hx[p] - c0 * hy[p]
+        uy[p] = s1 * hx[p] - c1 * hy[p]
+    add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd * phid, 1)
+    # hdot = H wdot, wdot = (Yd, -Xd, 0)
+    hdx, hdy = T.vec[V_HDX], T.vec[V_HDY]
+    band_product(T, n, W.Yd, W.Xd, o, -1.0, hdx, hdy)
+    kd = 0.0
+    for p in range(n):
+        kd -= T.hYphi[p] * W.Xd[o + p]
+        kd += Y[o + p] * hdx[p] - X[o + p] * hdy[p]
+        ux[p] = c0 * hdx[p] + s0 * hdy[p]
+        uy[p] = c1 * hdx[p] + s1 * hdy[p]
+    add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd, 0)
+    add_end_outer(K, band, nf, i0, i1, zx, zy, zx, zy, bd * kd)
+
+
+@jit_inner
+def add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, wx, wy, f, side):
+    """f u w^T (side 0), f w u^T (side 1) or both (2), u over the beam's nodes, w the
+    vector that is (wx, wy) on its last node i1 and minus that on its first i0."""
+    for p in range(n):
+        i = bn[o + p]
+        if side != 1:
+            add_outer(K, band, nf, i, ux[p], uy[p], i1, wx, wy, f)
+            add_outer(K, band, nf, i, ux[p], uy[p], i0, wx, wy, -f)
+        if side != 0:
+            add_outer(K, band, nf, i1, wx, wy, i, ux[p], uy[p], f)
+            add_outer(K, band, nf, i0, wx, wy, i, ux[p], uy[p], -f)
+
+
+@jit_inner
+def add_end_outer(K, band, nf, i0, i1, ax, ay, bx, by, f):
+    """f a b^T, a and b vectors on the chord p_i1 - p_i0 (a on i1, -a on i0)."""
+    add_pair(K, band, nf, i0, i1, ax, ay, bx, by, f)
+
+
+@jit_inner
+def add_end_hessian(K, band, nf, i0, i1, c0, c1, s0, s1, l, f):
+    """f times the Hessian of the frame angle phi (the chord's angle)."""
+    add_chord_hessian(K, band, nf, i0, i1, l * c0, l * c1, f)
+
+
+# -- bars ---------------------------------------------------------------------------------
+@jit_inner
+def stretch_part(A, W, b, K, C, band, want_c):
+    """The true element lengths l_k: material EA/e u u^T, geometric N (I - u u^T) / l_k,
+    damping d EA/e u u^T, and the damping force's rate d EA/e u ((I - u u^T) dv / l_k)^T."""
+    nf = A.n_free
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    e = A.beam_e[b]
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    for k in range(n - 1):
+        ia, ib = bn[o + k], bn[o + k + 1]
+        tx = W.x[ib, 0] - W.x[ia, 0]
+        ty = W.x[ib, 1] - W.x[ia, 1]
+        lk = math.sqrt(tx * tx + ty * ty)
+        ux, uy = tx / lk, ty / lk
+        dvx = W.v[ib, 0] - W.v[ia, 0]
+        dvy = W.v[ib, 1] - W.v[ia, 1]
+        rate = ux * dvx + uy * dvy
+        N = ka * (lk - e) + bd * ka * rate
+        g = N / lk
+        add_pair(K, band, nf, ia, ib, 1.0, 0.0, 1.0, 0.0, g)
+        add_pair(K, band, nf, ia, ib, 0.0, 1.0, 0.0, 1.0, g)
+        add_pair(K, band, nf, ia, ib, ux, uy, ux, uy, ka - g)
+        if bd > 0.0:
+            if want_c:
+                add_pair(C, band, nf, ia, ib, ux, uy, ux, uy, bd * ka)
+            px, py = (dvx - rate * ux) / lk, (dvy - rate * uy) / lk
+            add_pair(K, band, nf, ia, ib, ux, uy, px, py, bd * ka)
+
+
+# -- turning angles -----------------------------------------------------------------------
+@jit_inner
+def chord_gradient(W, ia, ib):
+    """(t_x, t_y, gradient of the chord angle on node ib (minus on ia), the gradient of
+    its rate at fixed velocities on ib (minus on ia), rate)."""
+    tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
+    dvx = W.v[ib, 0] - W.v[ia, 0]
+    dvy = W.v[ib, 1] - W.v[ia, 1]
+    tdot = tx * dvx + ty * dvy
+    pdot = -ty * dvx + tx * dvy
+    f = -inv * inv
+    return (tx, ty, -ty * inv, tx * inv, f * (tx * pdot - ty * tdot),
+            f * (ty * pdot + tx * tdot), rate)
+
+
+@jit_inner
+def exact_part(A, W, T, b, K, C, band, want_c):
+    """The turning angles beta_k = alpha_k - alpha_k-1 (V = EI / (2e) beta_k^2), a clamped
+    end's turning from the hub (EI / e beta^2) and the end moments the joints and bodies
+    put on the end elements' directions (T.moment): material k grad(beta) grad(beta)^T,
+    geometric sigma Hess(beta), damping d k grad(beta) grad(beta)^T and its rate."""
+    nf = A.n_free
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    kb = A.beam_EI[b] / A.beam_e[b]
+    bd = A.beam_damp[b]
+    for k in range(1, n - 1):
+        ia, ib, ic = bn[o + k - 1], bn[o + k], bn[o + k + 1]
+        ax, ay, gax, gay, rax, ray, arate = chord_gradient(W, ia, ib)
+        bx, by, gbx, gby, rbx, rby, brate = chord_gradient(W, ib, ic)
+        beta = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+        sigma = kb * beta + bd * kb * (brate - arate)
+        add_chord_hessian(K, band, nf, ib, ic, bx, by, sigma)
+        add_chord_hessian(K, band, nf, ia, ib, ax, ay, -sigma)
+        # grad(beta): +ga on ia, -ga - gb on ib, +gb on ic (and its rate's gradient)
+        turn_outer(K, band, nf, ia, ib, ic, gax, gay, gbx, gby, gax, gay, gbx, gby, kb)
+        if bd > 0.0:
+            if want_c:
+                turn_outer(C, band, nf, ia, ib, ic, gax, gay, gbx, gby, gax, gay, gbx, gby,
+                           bd * kb)
+            turn_outer(K, band, nf, ia, ib, ic, gax, gay, gbx, gby, rax, ray, rbx, rby,
+                       bd * kb)
+    for end in range(2):
+        j = A.beam_clamp[b, end]
+        last = o + n - 1
+        ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[last - 1], bn[last])
+        tx, ty, gx, gy, rx, ry, rate = chord_gradient(W, ia, ib)
+        if j >= 0:
+            direction = W.psi[j] - (math.pi if end == 1 else 0.0)
+            beta = math.atan2(ty, tx) - direction
+            beta -= 2.0 * math.pi * math.floor(beta / (2.0 * math.pi) + 0.5)
+            sigma = 2.0 * kb * (beta + bd * (rate - W.psid[j]))
+            add_chord_hessian(K, band, nf, ia, ib, tx, ty, sigma)
+            add_pair(K, band, nf, ia, ib, gx, gy, gx, gy, 2.0 * kb)
+            if bd > 0.0:
+                if want_c:
+                    add_pair(C, band, nf, ia, ib, gx, gy, gx, gy, 2.0 * kb * bd)
+                add_pair(K, band, nf, ia, ib, gx, gy, rx, ry, 2.0 * kb * bd)
+        elif T.moment[b, end] != 0.0:
+            add_chord_hessian(K, band, nf, ia, ib, tx, ty, T.moment[b, end])
+
+
+@jit_inner
+def turn_outer(K, band, nf, ia, ib, ic, gax, gay, gbx, gby, hax, hay, hbx, hby, f):
+    """f a b^T for a = grad of a turning angle from chord gradients (ga, gb), b the same
+    from (ha, hb): +g_a on ia, -g_a - g_b on ib, +g_b on ic."""
+    nodes = (ia, ib, ic)
+    for r in range(3):
+        i = nodes[r]
+        px = gax if r == 0 else (-gax - gbx if r == 1 else gbx)
+        py = gay if r == 0 else (-gay - gby if r == 1 else gby)
+        for c in range(3):
+            jn = nodes[c]
+            qx = hax if c == 0 else (-hax - hbx if c == 1 else hbx)
+            qy = hay if c == 0 else (-hay - hby if c == 1 else hby)
+            add_outer(K, band, nf, i, px, py, jn, qx, qy, f)
+
+
+# -- joints and bodies ----------------------------------------------------------------------
+@jit_inner
+def add_rate_gradient(A, W, b, end, w, gr):
+    """Add w times the gradient, at fixed velocities, of the rate of the tangent angle of
+    beam b at an (unclamped) end into gr: Hess(alpha) qdot. Stencil measures, with
+    alpha = phi + sum_m c_m Y_m: (1 - sum c_m X_m) grad(phid) - (sum c_m Xd_m) z
+    - phid sum_m c_m c (on node m, minus on node 0); turning angles: the end element's
+    chord angle's (chord_gradient)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    if A.bending == EXACT:
+        ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[o + n - 2], bn[o + n - 1])
+        _, _, _, _, rx, ry, _ = chord_gradient(W, ia, ib)
+        gr[ib, 0] += w * rx
+        gr[ib, 1] += w * ry
+        gr[ia, 0] -= w * rx
+        gr[ia, 1] -= w * ry
+        return
+    k = o if end == 0 else o + n - 1
+    i0, i1 = bn[o], bn[o + n - 1]
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
+    phid = W.beam_phid[b]
+    ldot = c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])
+    on_phi = 1.0
+    on_z = 0.0
+    for m in range(A.st_idx.shape[1]):
+        cm = A.st_coef[k, m]
+        kk = o + A.st_idx[k, m]
+        i = bn[kk]
+        on_phi -= cm * W.X[kk]
+        on_z -= cm * W.Xd[kk]
+        gr[i, 0] -= w * phid * cm * c0
+        gr[i, 1] -= w * phid * cm * c1
+        gr[i0, 0] += w * phid * cm * c0
+        gr[i0, 1] += w * phid * cm * c1
+    gx = on_phi * (-(phid * c0 + ldot / l * s0) / l) + on_z * s0 / l
+    gy = on_phi * (-(phid * c1 + ldot / l * s1) / l) + on_z * s1 / l
+    gr[i1, 0] += w * gx
+    gr[i1, 1] += w * gy
+    gr[i0, 0] -= w * gx
+    gr[i0, 1] -= w * gy
+
+
+@jit_inner
+def joint_part(A, W, T, K, C, band, want_c):
+    """Springs (k g g^T; the damper: c g g^T into C and c g grad(rate)^T into K) and
+    friction (its slope d tau / d rate times the same) on the joint angle, g its gradient;
+    under the turning-angle measure, the joints' torques onto T.moment (the beams'
+    stresses do not keep them)."""
+    nf = A.n_free
+    g, gr = T.g, T.gr
+    for j in range(A.j_kind.shape[0]):
+        kind = A.j_kind[j]
+        spring = kind == SPRING
+        friction = A.j_fv[j] != 0.0 or A.j_fc[j] != 0.0
+        if not (spring or friction or kind == TORQUE):
+            continue
+        rate = joint_angle(A, W, j)[1]
+        torque = W.jtorque[j] if (spring or kind == TORQUE) else 0.0
+        slope = 0.0  # - d(tau) / d(rate) of the rate-dependent torques
+        if spring:
+            slope += A.j_c[j]
+        if friction:
+            th = math.tanh(rate / A.j_fr[j])
+            torque += -A.j_fv[j] * rate - A.j_fc[j] * th
+            slope += A.j_fv[j] + A.j_fc[j] / A.j_fr[j] * (1.0 - th * th)
+        if A.bending == EXACT:
+            if A.beam_clamp[A.j_cb[j], A.j_ce[j]] < 0:
+                T.moment[A.j_cb[j], A.j_ce[j]] -= torque
+            if A.j_pb[j] >= 0 and A.beam_clamp[A.j_pb[j], A.j_pe[j]] < 0:
+                T.moment[A.j_pb[j], A.j_pe[j]] += torque
+        stiff = A.j_k[j] if spring else 0.0
+        if stiff == 0.0 and slope == 0.0:
+            continue
+        for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            i = T.j_node[m]
+            g[i, 0] = g[i, 1] = gr[i, 0] = gr[i, 1] = 0.0
+        for side in range(2):
+            bb = A.j_cb[j] if side == 0 else A.j_pb[j]
+            end = A.j_ce[j] if side == 0 else A.j_pe[j]
+            if bb < 0 or A.beam_clamp[bb, end] >= 0:
+                continue
+            w = 1.0 if side == 0 else -1.0
+            add_tangent_gradient(A, W, bb, end, w, g)
+            add_rate_gradient(A, W, bb, end, w, gr)
+        for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            i = T.j_node[m]
+            for mm in range(T.j_ptr[j], T.j_ptr[j + 1]):
+                jn = T.j_node[mm]
+                add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], stiff)
+                if slope != 0.0:
+                    if want_c:
+                        add_outer(C, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1],
+                                  slope)
+                    add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, gr[jn, 0], gr[jn, 1],
+                              slope)
+
+
+@jit_inner
+def body_part(A, W, T, K, band):
+    """A body's weight on its offset: V = m g r_y(alpha) on the tangent angle alpha of its
+    beam end, so -m g r_y grad(alpha) grad(alpha)^T here and the moment m g r_x, whose
+    geometric part the beam's measures add (T.moment)."""
+    nf = A.n_free
+    nr = A.r_joint.shape[0]
+    for k in range(A.b_node.shape[0]):
+        mg = A.b_m[k] * A.gravity
+        if mg == 0.0:
+            continue
+        vg = nr + 2 * k + 1
+        g = W.iv[vg]  # grad(alpha), as body_loads left it
+        f = -mg * W.b_r[k, 1]
+        for m in range(A.iv_ptr[vg], A.iv_ptr[vg + 1]):
+            i = A.iv_node[m]
+            for mm in range(A.iv_ptr[vg], A.iv_ptr[vg + 1]):
+                jn = A.iv_node[mm]
+                add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], f)
+        T.moment[A.b_beam[k], A.b_end[k]] += mg * W.b_r[k, 0]
+
+
+# -- all of it ------------------------------------------------------------------------------
+@jit_inner
+def tangent(A, W, T, K, C, band, want_c):
+    """K = -df/dq and (if want_c) C = -df/dqdot of the force of the evaluation W holds
+    (kernels.evaluate at the state wanted; its inertial terms of rotors and bodies
+    left out)."""
+    K[:, :] = 0.0
+    if want_c:
+        C[:, :] = 0.0
+    T.moment[:, :] = 0.0
+    joint_part(A, W, T, K, C, band, want_c)
+    body_part(A, W, T, K, band)
+    frame = A.bending != EXACT or A.axial != STRETCH
+    for b in range(A.beam_e.shape[0]):
+        if frame:
+            frame_part(A, W, T, b, K, C, band, want_c)
+        if A.axial == STRETCH:
+            stretch_part(A, W, b, K, C, band, want_c)
+        if A.bending == EXACT:
+            exact_part(A, W, T, b, K, C, band, want_c)
+
+
+@jit
+def tangent_at(A, W, T, tau, q, v, u, phi_ref, K, C, band):
+    """Evaluate at (q, v) and fill K and C (dense, or lower bands with ``band``)."""
+    evaluate(A, W, tau, q, v, u, phi_ref, False)
+    tangent(A, W, T, K, C, band, True)
+
+
+# -- what the tangent leaves out ------------------------------------------------------------
+@jit
+def inertial_force(A, W, tau, q, v, u, phi_ref, a, out):
+    """The force terms of the rotors' and bodies' inertia at (q, v) for the free
+    accelerations a: -(V C V^T) a plus their part of the force (kernels.rotor_loads,
+    body_loads) without the bodies' weights (which the tangent has); into out (free
+    coordinates). Zero at rest with a = 0; its derivatives are what the tangent leaves
+    out of the equations of motion (M + V C V^T) qdd = f."""
+    evaluate(A, W, tau, q, v, u, phi_ref, False)
+    nf = A.n_free
+    W.force[:, :] = 0.0
+    rotor_loads(A, W)
+    body_loads(A, W)
+    nr = A.r_joint.shape[0]
+    for k in range(A.b_node.shape[0]):
+        vg = nr + 2 * k + 1
+        w = A.b_m[k] * A.gravity * W.b_r[k, 0]
+        for m in range(A.iv_ptr[vg], A.iv_ptr[vg + 1]):
+            i = A.iv_node[m]
+            W.force[i, 0] += w * W.iv[vg, i, 0]
+            W.force[i, 1] += w * W.iv[vg, i, 1]
+    for i in range(nf):
+        out[2 * i] = W.force[i, 0]
+        out[2 * i + 1] = W.force[i, 1]
+    nv = A.iv_c.shape[0]
+    for r in range(nv):
+        x = 0.0
+        for m in range(A.iv_ptr[r], A.iv_ptr[r + 1]):
+            i = A.iv_node[m]
+            if i < nf:
+                x += W.iv[r, i, 0] * a[2 * i] + W.iv[r, i, 1] * a[2 * i + 1]
+        for c in range(nv):
+            f = A.iv_c[c, r] * x
+            if f == 0.0:
+                continue
+            for m in range(A.iv_ptr[c], A.iv_ptr[c + 1]):
+                i = A.iv_node[m]
+                if i < nf:
+                    out[2 * i] -= f * W.iv[c, i, 0]
+                    out[2 * i + 1] -= f * W.iv[c, i, 1]
