@@ -52,10 +52,12 @@ V_HX, V_HY, V_HDX, V_HDY, V_GX, V_GY, V_UX, V_UY = range(8)
 
 
 class Tangent(NamedTuple):
-    """Scratch and support data of the tangent (made once per model by tangent_data)."""
-    hY: np.ndarray       # (beam nodes, bw + 1): a beam's energy Hessian in its Y, upper band
-    hX: np.ndarray       # (beam nodes, 2): in its X (chord axial), tridiagonal
-    hYphi: np.ndarray    # (beam nodes,): mixed in Y and the frame angle (clamped ends)
+    """Constant, scratch and support data of the tangent (made once per model by
+    tangent_data)."""
+    hY: np.ndarray       # (all beam nodes, bw + 1): the beams' energy Hessians in their
+    hX: np.ndarray       # chord-frame Y (upper band), X (tridiagonal), mixed in Y and
+    hYphi: np.ndarray    # the frame angle (clamped ends) and in the frame angle
+    hpp: np.ndarray      # alone (per beam): constant
     vec: np.ndarray      # (8, beam nodes): rows V_*
     g: np.ndarray        # (nodes, 2): gradient of a joint angle
     gr: np.ndarray       # (nodes, 2): gradient of its rate at fixed velocities
@@ -90,11 +92,14 @@ def tangent_data(model):
     supports = [sorted(end_nodes(A.j_cb[j], A.j_ce[j]) | end_nodes(A.j_pb[j], A.j_pe[j]))
                 for j in range(A.j_kind.shape[0])]
     z = np.zeros
-    return Tangent(hY=z((n_beam, bw + 1)), hX=z((n_beam, 2)), hYphi=z(n_beam),
+    nt = A.beam_nodes.shape[0]
+    T = Tangent(hY=z((nt, bw + 1)), hX=z((nt, 2)), hYphi=z(nt), hpp=z(A.beam_e.shape[0]),
                    vec=z((8, n_beam)), g=z((A.n_nodes, 2)), gr=z((A.n_nodes, 2)),
                    moment=z((A.beam_e.shape[0], 2)),
                    j_ptr=np.cumsum([0] + [len(s) for s in supports]).astype(np.int64),
                    j_node=np.array([i for s in supports for i in s], dtype=np.int64))
+    frame_hessians(A, T)
+    return T
 
 
 # -- storage ---------------------------------------------------------------------------
@@ -171,20 +176,21 @@ def element_measure(A, o, n, clamp0, clamp1, k, a, m, e):
     return A.st_idx[o + node, m], e * cf
 
 
+@jit
+def frame_hessians(A, T):
+    """The Hessians of the beams' chord-frame energies in their measures (X_i, Y_i, phi):
+    T.hY, T.hX, T.hYphi (rows of the beams' nodes), T.hpp. The energy is quadratic in
+    the measures, so they are constant."""
+    for b in range(A.beam_e.shape[0]):
+        T.hpp[b] = frame_hessian(A, T, b)
+
+
 @jit_inner
 def frame_hessian(A, T, b):
-    """The Hessian of beam b's chord-frame energy in its measures (X_i, Y_i, phi):
-    T.hY, T.hX, T.hYphi; returns its (phi, phi) entry."""
+    """frame_hessians for beam b; returns its (phi, phi) entry."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     e = A.beam_e[b]
-    bw = T.hY.shape[1]
-    for p in range(n):
-        for d in range(bw):
-            T.hY[p, d] = 0.0
-        T.hX[p, 0] = 0.0
-        T.hX[p, 1] = 0.0
-        T.hYphi[p] = 0.0
     hpp = 0.0
     if A.bending != EXACT:
         kb = A.beam_EI[b] / (e * e * e)
@@ -205,12 +211,12 @@ def frame_hessian(A, T, b):
                             if p == -1 and r == -1:
                                 hpp += w * cr
                             elif p == -1:
-                                T.hYphi[r] += w * cr
+                                T.hYphi[o + r] += w * cr
                             elif r >= p:
-                                T.hY[p, r - p] += w * cr
+                                T.hY[o + p, r - p] += w * cr
     if A.axial != STRETCH:
         ka = A.beam_EA[b] / e
-        for k in range(n - 1):
+        for k in range(o, o + n - 1):
             T.hX[k, 0] += ka
             T.hX[k + 1, 0] += ka
             T.hX[k, 1] -= ka
@@ -226,15 +232,15 @@ def band_product(T, n, xr, yr, o, sign_y, outx, outy):
         outx[p] = 0.0
         outy[p] = 0.0
     for p in range(n):
-        outx[p] += T.hX[p, 0] * xr[o + p]
+        outx[p] += T.hX[o + p, 0] * xr[o + p]
         if p + 1 < n:
-            outx[p] += T.hX[p, 1] * xr[o + p + 1]
-            outx[p + 1] += T.hX[p, 1] * xr[o + p]
+            outx[p] += T.hX[o + p, 1] * xr[o + p + 1]
+            outx[p + 1] += T.hX[o + p, 1] * xr[o + p]
         for d in range(bw):
             r = p + d
             if r >= n:
                 break
-            h = T.hY[p, d] * sign_y
+            h = T.hY[o + p, d] * sign_y
             outy[p] += h * yr[o + r]
             if d > 0:
                 outy[r] += h * yr[o + p]
@@ -252,7 +258,7 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
     i0, i1 = bn[o], bn[o + n - 1]
-    hpp = frame_hessian(A, T, b)
+    hpp = T.hpp[b]
     bd = A.beam_damp[b]
     damped = bd > 0.0
     l = W.beam_l[b]
@@ -286,8 +292,8 @@ def frame_part(A, W, T, b, K, C, band, want_c):
             r = p + d
             if r >= n:
                 break
-            hxx = T.hX[p, d] if d < 2 else 0.0
-            hyy = T.hY[p, d]
+            hxx = T.hX[o + p, d] if d < 2 else 0.0
+            hyy = T.hY[o + p, d]
             if hxx == 0.0 and hyy == 0.0:
                 continue
             m00 = hxx * c0 * c0 + hyy * s0 * s0
@@ -316,8 +322,8 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     band_product(T, n, Y, X, o, -1.0, hx, hy)
     h_phi = hpp
     for p in range(n):
-        hy[p] += T.hYphi[p]
-        h_phi -= T.hYphi[p] * X[o + p]
+        hy[p] += T.hYphi[o + p]
+        h_phi -= T.hYphi[o + p] * X[o + p]
     kappa = h_phi
     for p in range(n):
         kappa += Y[o + p] * hx[p] - X[o + p] * hy[p]
@@ -367,7 +373,7 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     band_product(T, n, W.Yd, W.Xd, o, -1.0, hdx, hdy)
     kd = 0.0
     for p in range(n):
-        kd -= T.hYphi[p] * W.Xd[o + p]
+        kd -= T.hYphi[o + p] * W.Xd[o + p]
         kd += Y[o + p] * hdx[p] - X[o + p] * hdy[p]
         ux[p] = c0 * hdx[p] + s0 * hdy[p]
         uy[p] = c1 * hdx[p] + s1 * hdy[p]

@@ -13,8 +13,8 @@ per beam unless stated, where RK4's stability limit is 6.43e-5 s:
 - energy over 2 s at 10x the RK4 limit: rho_inf = 1 keeps |E - E0| within 6.6e-6 of
   the swing energy (0.8357 J, docs/method.md §15); rho_inf = 0.5 dissipates 9.2e-4 of it, much
   of it in the first 0.1 s (the unresolved high modes the release excites).
-- Newton: 3.1-3.9 iterations per step, 3.1-4.5 force evaluations per step with the
-  Jacobian rebuilds (22 evaluations each) included, 8-30 rebuilds per simulated second.
+- Newton: 2.0-3.0 iterations per step and as many force evaluations (the Jacobians
+  are analytic: no evaluations of their own), 40-100 rebuilds per simulated second.
 - EA = 1e9 (EA/EI = 1e6, 4 elements): stable and physical at 1e-3 s, 65x the RK4 limit.
 """
 import pickle
@@ -26,8 +26,9 @@ import model
 from conftest import Probe, load
 from model.banded import band_times, band_times_2, ldl_factor, ldl_solve
 from model.integrators import RK4
-from model.integrators.genalpha import F_JAC, NEWTON_FAILED, _jacobian_q, coefficients
+from model.integrators.genalpha import F_JAC, NEWTON_FAILED, coefficients
 from model.stability import omega_max
+from model.tangent import tangent_at
 
 SWING = 0.8357  # J: two_link's swing energy, the scale of its energy errors (docs/method.md §15)
 MESH16 = {"beam1.elements": 16, "beam2.elements": 16}
@@ -114,31 +115,31 @@ def test_spectral_radius_is_rho_inf(rho):
     assert radius(1.0) <= 1 + 1e-12
 
 
-def test_coloured_jacobian_matches_dense_stiffness():
-    """22 colours whatever the mesh; the banded K equals the dense central-difference
-    stiffness on its pattern, and what it leaves out (the chord-frame couplings of a
-    beam's far nodes) is below 1e-6 of the largest entry."""
+def test_iteration_matrix_is_the_band_of_the_tangent():
+    """The K of S is the band (half bandwidth 11 with five-point stencils, whatever the
+    mesh) of the stiffness -df/dq at the state where it was built: it equals the dense
+    central-difference stiffness there, and what it leaves out (the chord-frame
+    couplings of a beam's far nodes) is below 1e-6 of the largest entry."""
     m = load("two_link", **MESH16)
     rows, sim = run(m, "genalpha", 1e-3, np.linspace(0, 0.3, 4), rho_inf=0.8)
     g = sim.integrator
-    assert (g.n_colours, g.bandwidth) == (22, 11)
+    assert g.bandwidth == 11
     m32 = load("two_link", **{"beam1.elements": 32, "beam2.elements": 32})
-    assert model.Simulation(m32, method="genalpha", dt=1e-3).integrator.n_colours == 22
+    assert model.Simulation(m32, method="genalpha", dt=1e-3).integrator.bandwidth == 11
     G = g._G
     p = Probe(m)
     p.phi = sim.state[m.slice_phi].copy()
     q = sim.state[m.slice_q].copy()
     K = p.stiffness(q)
     nq = K.shape[0]
-    p.evaluate(q)
-    f0 = p.sim.work.force[:m.arrays.n_free].ravel().copy()
-    _jacobian_q(m.arrays, p.sim.work, G, 0.0, q, np.zeros(nq), p.u, p.phi, f0, np.zeros(nq),
-                np.zeros(nq))
+    Kband, Cband = np.zeros_like(G.Kb), np.zeros_like(G.Cb)
+    tangent_at(m.arrays, p.sim.work, G.tangent, 0.0, q, np.zeros(nq), p.u, p.phi, Kband,
+               Cband, True)
     Kb = np.zeros_like(K)
     for i in range(nq):
         for k in range(min(i, g.bandwidth) + 1):
-            Kb[i, i - k] = Kb[i - k, i] = G.Kb[i, k]
-    pattern = Kb != 0
+            Kb[i, i - k] = Kb[i - k, i] = Kband[i, k]
+    pattern = np.abs(np.subtract.outer(np.arange(nq), np.arange(nq))) <= g.bandwidth
     scale = np.abs(K).max()
     assert np.abs(K - Kb)[pattern].max() < 1e-7 * scale
     assert np.abs(K[~pattern]).max() < 1e-6 * scale
@@ -242,7 +243,7 @@ def test_torque_work_balances():
 
 
 # -- failure -------------------------------------------------------------------------
-@pytest.mark.parametrize("dt, torque, why", [(0.02, 1e4, "diverged"), (0.1, 0.0, "diverged"),
+@pytest.mark.parametrize("dt, torque, why", [(0.02, 1e4, "spurious root"), (0.1, 0.0, "diverged"),
                                              (0.05, 1e4, "spurious root")])
 def test_non_convergence_is_an_error_and_leaves_the_state(dt, torque, why):
     """A violent torque at a large step, or a step far too large for the swing: Newton
@@ -281,13 +282,14 @@ def test_work_counts_in_a_smooth_run():
     g = sim.integrator
     steps = g.steps_taken
     assert steps == sim.steps == 2000  # 1 ms segments of two steps
-    assert g.newton_iterations / steps < 4.0  # measured 3.7
-    assert g.jacobian_builds < 40  # per simulated second; measured 16
+    # measured 2.54 iterations and 74 Jacobians (3.7 and 16 with the rebuild bound 0.5)
+    assert g.newton_iterations / steps < 3.0
+    assert g.jacobian_builds < 120  # per simulated second
     assert g.factorizations <= g.jacobian_builds + 2
     assert g.evaluations == sim.evaluations
-    # evaluations: one per iteration, one per colour per Jacobian, none at segment
+    # evaluations: one per iteration (the Jacobians are analytic), none at segment
     # starts (the inputs stay at rest), except the first
-    assert g.evaluations == g.newton_iterations + g.n_colours * g.jacobian_builds + 1
+    assert g.evaluations == g.newton_iterations + 1
     assert g.largest_correction < 0.01  # element lengths
 
 

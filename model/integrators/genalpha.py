@@ -26,26 +26,30 @@ beta' = h^2 beta c, gamma' = h gamma c, c = (1 - alpha_f) / (1 - alpha_m), so th
 iteration matrix is S = M + beta' K + gamma' C, K = -df/dq, C = -df/dqd, and the
 residual M x - (f - M_fp a_p) = M (x - qdd(x)) is in newtons.
 
-- K (and C, only if the model has beam damping or damped spring joints) come
-  from forward differences of the compiled force with the columns coloured by
-  the known sparsity: two free nodes couple when they share a bending element's
-  slope stencils (up to 5 nodes apart with the five-point stencils), an axial
-  element, a torque/spring joint's end stencils or a mass-matrix entry. A
-  Jacobian costs one evaluation per colour (22 for chains of beams with
-  five-point stencils, whatever the number of elements), not 2 n.
+- K and C come from the analytic tangent of the compiled force (model.tangent:
+  the elastic, gravity, joint and damping forces in closed form; C only if the model
+  has beam damping, damped spring joints or joint friction). The rotors' and bodies'
+  inertial terms are left out of S (they vanish at rest). A Jacobian costs 1.6, 1.9,
+  2.8, 3.5 force evaluations on two_link at 2, 4, 8, 16 elements per beam (22 for the
+  coloured differences it replaces).
 - The couplings between a beam's end nodes and its far nodes through the chord
   frame are left out of S: the elastic energy is invariant under rigid motions of
-  the frame, so these entries are geometric (proportional to the stresses),
-  below 1e-7 of the entries kept (measured on two_link). They slow Newton's
-  contraction by about that much, and never change the converged step.
+  the frame, so these entries are geometric (proportional to the stresses), below
+  1e-6 of the entries kept (measured on two_link, tests/test_genalpha.py). They slow
+  Newton's contraction by about that much, and never change the converged step.
 - S is symmetrised, stored in band form (free nodes are in reverse Cuthill-McKee
-  order; the half bandwidth is 2 (node reach) + 1 degrees of freedom) and
-  factorised by the banded LDL^T of model.banded (no pivoting). S is reused across
-  steps and segments and refactorised when the step changes by more than 1e-3.
-  The Jacobian is rebuilt, at the current iterate, only when convergence slows: a
-  contraction rate above THETA_REBUILD, or SLOW_ITERATIONS increments with one
-  matrix. That is necessary, not optional: the axial stiffness turns with the
-  beams, so a frozen S diverges once they have rotated a few degrees.
+  order; the half bandwidth is 2 (node reach) + 1 degrees of freedom, the node reach
+  that of the bending elements' slope stencils, the joints' end stencils and the
+  mass matrix) and factorised by the banded LDL^T of model.banded (no pivoting). S
+  is reused across steps and segments and refactorised when the step changes by
+  more than 1e-3. The Jacobian is rebuilt, at the current iterate, when convergence
+  slows: a contraction rate above THETA_REBUILD, or SLOW_ITERATIONS increments with
+  one matrix. That is necessary, not optional: the axial stiffness turns with the
+  beams, so a frozen S diverges once they have rotated a few degrees. Since a
+  Jacobian is cheap, the rate allowed is low: on two_link at 1 ms (2, 4, 8 elements,
+  benchmarks/genalpha_cost.py) a bound of 0.5 costs 3.6-3.8 iterations per step with
+  10-21 Jacobians per 1000 steps, 0.1 costs 3.0-3.1 with 30-83, 0.03 costs 2.7 with
+  50-118, 0.01 no fewer iterations than 0.03.
 - Convergence is measured on the increment of the accelerations, the unknowns:
   the error left after an increment dx is estimated as theta / (1 - theta)
   |dx|_inf (theta the contraction rate; 1 for the first increment of a matrix) and
@@ -71,8 +75,8 @@ continues bit-identically. It is used only if the state is still the one this
 integrator left (anything else, e.g. set_initial_state, restarts from a = qdd).
 A segment whose inputs continue the last one's (held inputs that did not change)
 starts from the end of the last; otherwise qdd and the powers are evaluated afresh
-at its start: a segment costs (0 or 1) + (Newton iterations) + (colours per
-Jacobian rebuild) force evaluations.
+at its start: a segment costs (0 or 1) + (Newton iterations) force evaluations,
+and its Jacobian rebuilds.
 """
 import math
 from typing import NamedTuple
@@ -84,19 +88,19 @@ from ..compiled import jit, jit_inline, jit_inner
 from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
 from ..layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, omega_max, stable_step
+from ..tangent import Tangent, tangent, tangent_data
 from .base import OK, Integrator
 
 #: the Newton iteration of an implicit step did not converge (state left unchanged)
 NEWTON_FAILED = 3
 
 NEWTON_TOL = 1e-5        # acceleration error, relative to max(|qdd|_inf, |g|, 1 m/s2)
-THETA_REBUILD = 0.5      # contraction rate above which the Jacobian is rebuilt
+THETA_REBUILD = 0.03     # contraction rate above which the Jacobian is rebuilt (measured: above)
 SLOW_ITERATIONS = 5      # increments with one matrix after which it is rebuilt
 MAX_ITERATIONS = 15      # per step, all Jacobians included
 MAX_JACOBIANS = 4        # Jacobians built per step at most
 TRUST_REGION = 0.5       # largest correction beta' |x - predictor|, in element lengths
 AUTO_FACTOR = 10.0       # dt = 0: this many times the explicit RK4 step (see automatic_step)
-FD_EPS = 1.4901161193847656e-08  # sqrt(machine epsilon): forward-difference step
 
 # failure kinds (G.counts[C_FAILKIND]), for the message
 FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE, FAIL_FAR = 1, 2, 3, 4, 5
@@ -120,22 +124,20 @@ F_HIST, F_JAC, F_FACT = range(3)
 #: G.hist rows, left at the end of the last segment: pseudo-acceleration a, qdd, q, qd
 H_A, H_QDD, H_Q, H_V = range(4)
 #: G.par, constants of the method and model: alpha_m, alpha_f, beta, gamma, Newton
-#: tolerance, length scale of the position differences, acceleration floor of the
-#: tolerance (|g|, 1 m/s2), shortest element
-P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_LSCALE, P_AFLOOR, P_EMIN = range(8)
+#: tolerance, acceleration floor of the tolerance (|g|, 1 m/s2), shortest element
+P_AM, P_AF, P_BETA, P_GAMMA, P_TOL, P_AFLOOR, P_EMIN = range(7)
 #: G.par, steps: the one S was formed for, the current segment's
-P_HS, P_H = range(8, 10)
+P_HS, P_H = range(7, 9)
 #: G.info, the last failure: time into the segment, residual, increment, tolerance,
 #: largest correction (element lengths, also the largest since bind/reset), step
 I_TAU, I_RES, I_INC, I_TOL, I_FAR, I_H = range(6)
 #: G.seg, the last segment: its duration, the input and dissipated powers at its end
 S_DURATION, S_PIN, S_PDISS = range(3)
 #: scratch vectors of the loop, rows of Work.stages (q-sized parts): predicted q, qd,
-#: pseudo-acceleration; iterate x, increment, residual; force, perturbed coordinates,
-#: perturbations of a Jacobian; a and qdd at the segment start (restored on failure)
-(V_QS, V_VS, V_ASTAR, V_X, V_DX, V_RES, V_F0, V_PERT, V_EPS, V_ASAVE,
- V_QDDSAVE) = range(11)
-STAGES = 11
+#: pseudo-acceleration; iterate x, increment, residual; a and qdd at the segment start
+#: (restored on failure)
+V_QS, V_VS, V_ASTAR, V_X, V_DX, V_RES, V_ASAVE, V_QDDSAVE = range(8)
+STAGES = 8
 
 
 def coefficients(rho_inf):
@@ -148,9 +150,7 @@ def coefficients(rho_inf):
 
 class Newton(NamedTuple):
     """Data of the compiled loop besides the model (A) and the work arrays (W)."""
-    col_ptr: np.ndarray     # colour c holds the columns col_dofs[col_ptr[c]:col_ptr[c+1]]
-    col_dofs: np.ndarray
-    rec: np.ndarray         # (nq, n_colours): column of the pattern entry in row r, colour c
+    tangent: Tangent        # scratch of the analytic tangent
     Mn: np.ndarray          # node mass matrix M_n (M = M_n (x) I2): lower band, as Mb
     Mb: np.ndarray          # M, K, C, S = L D L^T: lower bands, entry (i, j) at [i, i - j]
     Kb: np.ndarray
@@ -173,59 +173,6 @@ class Newton(NamedTuple):
 def _scratch(W, row, nf):
     """Scratch vector ``row`` (V_*) of the loop."""
     return positions(W.stages[row], nf)
-
-
-# -- Jacobian by coloured differences ------------------------------------------------
-@jit
-def _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, qp, eps):
-    nq = 2 * A.n_free
-    out = G.Kb
-    out[:, :] = 0.0
-    scale = G.par[P_LSCALE]
-    for c in range(G.col_ptr.shape[0] - 1):
-        for i in range(nq):
-            qp[i] = q[i]
-        for m in range(G.col_ptr[c], G.col_ptr[c + 1]):
-            j = G.col_dofs[m]
-            qp[j] = q[j] + FD_EPS * max(abs(q[j]), scale)
-            eps[j] = qp[j] - q[j]
-        evaluate(A, W, tau, qp, v, u, phi_ref, False)
-        G.counts[C_EVAL] += 1
-        _scatter(A, W, G, c, f0, eps, out)
-
-
-@jit_inner
-def _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, vp, eps):
-    nq = 2 * A.n_free
-    out = G.Cb
-    out[:, :] = 0.0
-    for c in range(G.col_ptr.shape[0] - 1):
-        for i in range(nq):
-            vp[i] = v[i]
-        for m in range(G.col_ptr[c], G.col_ptr[c + 1]):
-            j = G.col_dofs[m]
-            vp[j] = v[j] + FD_EPS * max(abs(v[j]), 1.0)
-            eps[j] = vp[j] - v[j]
-        evaluate(A, W, tau, q, vp, u, phi_ref, False)
-        G.counts[C_EVAL] += 1
-        _scatter(A, W, G, c, f0, eps, out)
-
-
-@jit_inner
-def _scatter(A, W, G, c, f0, eps, out):
-    """Add the symmetrised -df/dx of colour c into the lower band ``out``."""
-    nq = 2 * A.n_free
-    for r in range(nq):
-        j = G.rec[r, c]
-        if j < 0:
-            continue
-        val = -(W.force[r >> 1, r & 1] - f0[r]) / eps[j]
-        if r == j:
-            out[r, 0] += val
-        elif r > j:
-            out[r, r - j] += 0.5 * val
-        else:
-            out[j, j - r] += 0.5 * val
 
 
 @jit_inner
@@ -405,7 +352,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
             break
         built = False
         if G.flags[F_JAC] == 0:
-            _rebuild_jacobian(A, W, G, tau1, q, v, u, phi_ref)
+            _rebuild_jacobian(A, W, G)
             rebuilds += 1
             built = True
             since = 0
@@ -465,16 +412,10 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
 
 
 @jit_inner
-def _rebuild_jacobian(A, W, G, tau, q, v, u, phi_ref):
-    """K (and C, if damped) at the current iterate, from the force W holds there; the
-    factors of S are then stale."""
-    nf = A.n_free
-    f0, pert, eps = _scratch(W, V_F0, nf), _scratch(W, V_PERT, nf), _scratch(W, V_EPS, nf)
-    for i in range(2 * nf):
-        f0[i] = W.force[i >> 1, i & 1]
-    _jacobian_q(A, W, G, tau, q, v, u, phi_ref, f0, pert, eps)
-    if G.damped:
-        _jacobian_v(A, W, G, tau, q, v, u, phi_ref, f0, pert, eps)
+def _rebuild_jacobian(A, W, G):
+    """K (and C, if damped) at the current iterate, the tangent of the evaluation W
+    holds there, in band form; the factors of S are then stale."""
+    tangent(A, W, G.tangent, G.Kb, G.Cb, True, G.damped)
     G.counts[C_JAC] += 1
     G.flags[F_JAC] = 1
     G.flags[F_FACT] = 0
@@ -537,9 +478,12 @@ def _inputs_continue(u, uprev, duration):
     return True
 
 
-# -- sparsity and colouring (Python, once per model) ------------------------------------
+# -- sparsity (Python, once per model) ---------------------------------------------------
 def coupling(A, mass_matrix):
-    """Free-node adjacency (list of sets, each node included) of the iteration matrix."""
+    """Free-node adjacency (list of sets, each node included) of the iteration matrix:
+    two free nodes couple when they share a bending element's slope stencils (up to 5
+    nodes apart with the five-point stencils), an axial element, a torque/spring joint's
+    end stencils or a mass-matrix entry."""
     nf = A.n_free
     adj = [{i} for i in range(nf)]
 
@@ -575,41 +519,16 @@ def coupling(A, mass_matrix):
     return adj
 
 
-def colouring(adj):
-    """Greedy distance-2 colouring of the nodes: no two nodes of a colour share a row."""
-    nf = len(adj)
-    colour = -np.ones(nf, dtype=np.int64)
-    for i in range(nf):
-        taken = {colour[k] for j in adj[i] for k in adj[j]}
-        c = 0
-        while c in taken:
-            c += 1
-        colour[i] = c
-    return colour
-
-
 def newton_data(model, rho_inf, u):
-    """The Newton data of a model: sparsity colouring, mass bands, carried state (for the
-    input coefficient array u of the simulation, whose shape the saved inputs take)."""
+    """The Newton data of a model: band width, mass bands, tangent scratch, carried state
+    (for the input coefficient array u of the simulation, whose shape the saved inputs
+    take)."""
     A = model.arrays
     nf = A.n_free
     nq = 2 * nf
     adj = coupling(A, model.mass_matrix)
     node_band = max(abs(i - j) for i in range(nf) for j in adj[i])
     kb = 2 * node_band + 1
-    node_colour = colouring(adj)
-    nc = 2 * int(node_colour.max() + 1)
-    dof_colour = np.empty(nq, dtype=np.int64)
-    dof_colour[0::2] = 2 * node_colour
-    dof_colour[1::2] = 2 * node_colour + 1
-    order = np.argsort(dof_colour, kind="stable")
-    col_ptr = np.searchsorted(dof_colour[order], np.arange(nc + 1)).astype(np.int64)
-    rec = -np.ones((nq, nc), dtype=np.int64)
-    for i in range(nf):
-        for j in adj[i]:
-            for a in range(2):
-                for b in range(2):
-                    rec[2 * i + a, 2 * node_colour[j] + b] = 2 * j + b
     Mc = model.mass_matrix[:nf][:, :nf].tocoo()
     Mb = np.zeros((nq, kb + 1))
     Mn = np.zeros((nf, node_band + 1))
@@ -618,17 +537,15 @@ def newton_data(model, rho_inf, u):
             Mn[i, i - j] += val
             for a in range(2):
                 Mb[2 * i + a, 2 * (i - j)] += val
-    par = np.zeros(10)
+    par = np.zeros(9)
     par[[P_AM, P_AF, P_BETA, P_GAMMA]] = coefficients(rho_inf)
     par[P_TOL] = NEWTON_TOL
-    par[P_LSCALE] = float(np.max(A.beam_L))
     par[P_AFLOOR] = max(abs(A.gravity), 1.0)
     par[P_EMIN] = float(np.min(A.beam_e))
-    damped = bool(np.any(A.beam_damp > 0) or
-                  np.any((A.j_kind == SPRING) & (A.j_c > 0)))
+    damped = bool(np.any(A.beam_damp > 0) or np.any((A.j_kind == SPRING) & (A.j_c > 0))
+                  or np.any(A.j_fv > 0) or np.any(A.j_fc > 0))
     z = np.zeros
-    return Newton(col_ptr=col_ptr, col_dofs=order.astype(np.int64), rec=rec,
-                  Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
+    return Newton(tangent=tangent_data(model), Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
                   d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
                   y0=z(model.n_state), par=par, info=z(6),
                   counts=z(8, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
@@ -662,7 +579,6 @@ class GenAlpha(Integrator):
 
     def loop_data(self, model, work, y, u):
         self._G = newton_data(model, self.rho_inf, u)
-        self.n_colours = self._G.col_ptr.shape[0] - 1
         self.bandwidth = self._G.Kb.shape[1] - 1
         return (self._G,)
 
