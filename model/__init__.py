@@ -15,7 +15,8 @@ _EXPORTS = {"Model": "assembly", "assemble": "assembly", "InputSignals": "inputs
             "Scene": "scene", "SceneError": "scene", "load_scene": "scene",
             "scene_from_dict": "scene", "DivergenceError": "simulation",
             "Simulation": "simulation", "WorkLimitError": "simulation",
-            "simulate": "simulation", "stability": None, "state_format": None}
+            "simulate": "simulation", "linearize": "linear", "LinearModel": "linear",
+            "LinearizeError": "linear", "stability": None, "state_format": None}
 
 __all__ = [name for name, module in _EXPORTS.items() if module is not None]
 

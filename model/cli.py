@@ -1,4 +1,5 @@
-"""Command line: ``python -m model simulate SCENE ...`` and ``python -m model spin-profile ...``."""
+"""Command line: ``python -m model simulate SCENE ...``, ``python -m model linearize SCENE
+...`` and ``python -m model spin-profile ...``."""
 import argparse
 import csv
 import math
@@ -116,6 +117,71 @@ def cmd_simulate(args):
     return 0
 
 
+def names(text):
+    """An argparse type: comma-separated names."""
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def pair(text):
+    """An argparse type: INPUT:OUTPUT."""
+    u, sep, y = text.partition(":")
+    if not sep or not u.strip() or not y.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not INPUT:OUTPUT, e.g. "
+                                         f"hub.torque:link.tip.y")
+    return u.strip(), y.strip()
+
+
+def cmd_linearize(args):
+    from .linear import LinearizeError, linearize, plot_bode, plot_modes
+    scene = load_scene(args.scene, overrides=parse_settings(args.set))
+    model = assemble(scene)
+    signals = None
+    if args.input:
+        signals = InputSignals.from_csv(args.input)
+        signals.check_names(model.input_names)
+    if args.bode and not args.pair:
+        raise SystemExit("error: --bode needs at least one --pair INPUT:OUTPUT. Fix: e.g. "
+                         "--pair hub.torque:link.tip.y")
+    start = time.perf_counter()
+    try:
+        lm = linearize(model, inputs=args.inputs, outputs=args.outputs,
+                       equilibrium=args.equilibrium, at=args.at, signals=signals)
+        for u, y in args.pair or []:
+            for name, have, what in ((u, lm.input_names, "inputs"),
+                                     (y, lm.output_names, "outputs")):
+                if name not in have:
+                    raise LinearizeError(f"--pair {u}:{y}: {name} is not among the linear "
+                                         f"model's {what} ({', '.join(have) or 'none'})")
+    except (DivergenceError, WorkLimitError, LinearizeError) as exc:
+        raise SystemExit(f"error: {exc}") from None
+    wall = time.perf_counter() - start
+    where = "the static equilibrium" if args.equilibrium else f"t = {lm.time:g} s"
+    print(f"{scene.name}: linear model at {where}: {len(lm.state_names)} states, "
+          f"{len(lm.input_names)} inputs, {len(lm.output_names)} outputs "
+          f"({wall:.3f} s wall)")
+    if args.modes:
+        print(f"  {'mode':>4s} {'frequency [Hz]':>15s} {'damping ratio':>14s}  "
+              f"largest-moving node")
+        for k, m in enumerate(lm.modes(args.modes), start=1):
+            kind = "  (rigid-body mode)" if m.frequency_hz == 0 else \
+                ("  (real eigenvalue)" if m.eigenvalue.imag == 0 else "")
+            print(f"  {k:4d} {m.frequency_hz:15.6g} {m.damping_ratio:14.4g}  {m.node}{kind}")
+    try:
+        if args.out:
+            lm.save(args.out)
+            print(f"wrote {args.out}")
+        if args.plot_modes:
+            plot_modes(args.plot_modes, model, lm, args.modes or 4)
+            print(f"wrote {args.plot_modes}")
+        if args.bode:
+            plot_bode(args.bode, lm, args.pair,
+                      title=f"{scene.name}: frequency response at {where}")
+            print(f"wrote {args.bode}")
+    except LinearizeError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    return 0
+
+
 def cmd_spin_profile(args):
     n = int(round(args.t_end / args.dt))
     t = np.linspace(0.0, args.t_end, n + 1)
@@ -165,6 +231,35 @@ def build_parser():
     s.add_argument("--plot", help="save a plot of tip paths, flexural displacements and "
                                   "energies (PNG)")
     s.set_defaults(run=cmd_simulate)
+    li = sub.add_parser("linearize", help="linear model (A, B, C, D), modes and Bode plots "
+                                          "of a scene at an operating point")
+    li.add_argument("scene", help="scene file (TOML)")
+    li.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="set a parameter, e.g. --set beam1.EI=2e3 (repeatable)")
+    li.add_argument("--inputs", type=names, metavar="NAMES",
+                    help="comma-separated input names (default: all)")
+    li.add_argument("--outputs", type=names, metavar="NAMES",
+                    help="comma-separated output names (default: all)")
+    point = li.add_mutually_exclusive_group()
+    point.add_argument("--equilibrium", action="store_true",
+                       help="about the static equilibrium under the held inputs and gravity")
+    point.add_argument("--at", type=finite, default=None, metavar="T",
+                       help="about the state of a run to T [s] (default: the start time)")
+    li.add_argument("--input", help="CSV of input signals: a time column and one column per "
+                                    "input (the run to T; with --equilibrium, the values at "
+                                    "the start are held)")
+    li.add_argument("--out", help="write A, B, C, D, the names, x0, u0, y0 and the modes "
+                                  "(.npz or .mat)")
+    li.add_argument("--modes", type=int, default=0, metavar="N",
+                    help="print the N lowest modes: frequency, damping ratio, largest-moving "
+                         "node")
+    li.add_argument("--plot-modes", metavar="FILE.png",
+                    help="draw the mode shapes on the arm (the --modes N lowest, default 4)")
+    li.add_argument("--bode", metavar="FILE.png",
+                    help="plot magnitude and phase of the --pair responses")
+    li.add_argument("--pair", type=pair, action="append", metavar="INPUT:OUTPUT",
+                    help="an input-output pair of the Bode plot (repeatable)")
+    li.set_defaults(run=cmd_linearize)
     sp = sub.add_parser("spin-profile", help="write the spin-up hub motion as an input CSV")
     sp.add_argument("--omega", type=float, default=4.0, help="final hub rate [rad/s]")
     sp.add_argument("--period", type=float, default=15.0, help="spin-up time T [s]")
