@@ -171,7 +171,7 @@ def cmd_linearize(args):
             lm.save(args.out)
             print(f"wrote {args.out}")
         if args.plot_modes:
-            plot_modes(args.plot_modes, model, lm, args.modes or 4)
+            plot_modes(args.plot_modes, model, lm, args.modes or 4, where)
             print(f"wrote {args.plot_modes}")
         if args.bode:
             plot_bode(args.bode, lm, args.pair,

@@ -403,9 +403,10 @@ def _select(names, available, what):
 
 
 # -- pictures ------------------------------------------------------------------------------
-def plot_modes(path, model, lm, count=4):
-    """The arm at the operating point and its ``count`` slowest flexible modes (rigid-body
-    modes left out), each drawn as the arm displaced along its shape."""
+def plot_modes(path, model, lm, count=4, where=None):
+    """The arm at the operating point (``where`` names it in the title) and its ``count``
+    slowest flexible modes (rigid-body modes left out), each drawn as the arm displaced
+    along its shape."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -429,7 +430,8 @@ def plot_modes(path, model, lm, count=4):
                      fontsize=9)
         ax.set_aspect("equal", adjustable="datalim")
         ax.axis("off")
-    fig.suptitle(f"{model.scene.name}: mode shapes at t = {lm.time:g} s (grey: at rest)")
+    fig.suptitle(f"{model.scene.name}: mode shapes at {where or f't = {lm.time:g} s'} "
+                 f"(grey: the operating point)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

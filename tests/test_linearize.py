@@ -164,8 +164,8 @@ def test_equilibrium_is_refused_where_there_is_none():
 def test_moving_operating_point_with_rotors_and_a_body():
     """two_link_payload at t = 0.3 s of its swing (rotors, friction, payload, moving):
     A's lower blocks are the derivatives of the compiled accelerations (central
-    differences of the whole evaluation, inertia included), to 1e-5 of their scale
-    (the differences' own noise; the analytic part is exact)."""
+    differences of the whole evaluation, inertia included), to 1e-6 of their scale
+    (measured 4.6e-11 for d/dq, 2.9e-8 for d/dv: the differences' own noise)."""
     m = load("two_link_payload")
     lm = model.linearize(m, at=0.3)
     nq = lm.A.shape[0] // 2
@@ -184,7 +184,7 @@ def test_moving_operating_point_with_rotors_and_a_body():
             else:
                 D[:, i] = (p.acceleration(q, v + e) - p.acceleration(q, v - e)) / (2 * h)
         err = np.abs(lm.A[nq:, block] - D).max() / np.abs(D).max()
-        assert err < 1e-5, err
+        assert err < 1e-6, err
 
 
 def test_energy_states_for_model_exchange():
