@@ -136,9 +136,8 @@ def add_outer(K, band, nf, i, ax, ay, j, bx, by, w):
 
 @jit_inner
 def add_pair(K, band, nf, i, j, ax, ay, bx, by, w):
-    """w a b^T for a vector a on the difference p_j - p_i... more precisely: the
-    vector that is a on node j and -a on node i, times the one that is b on node j and
-    -b on node i (the derivatives of a function of p_j - p_i)."""
+    """w a b^T for vectors on the difference p_j - p_i: a on node j and -a on node i,
+    times b on node j and -b on node i (the derivatives of a function of p_j - p_i)."""
     add_outer(K, band, nf, j, ax, ay, j, bx, by, w)
     add_outer(K, band, nf, i, ax, ay, i, bx, by, w)
     add_outer(K, band, nf, j, ax, ay, i, bx, by, -w)
@@ -346,8 +345,8 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     ux[0] += fx0
     uy[0] += fy0
     add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, 1.0, 2)
-    add_end_outer(K, band, nf, i0, i1, zx, zy, zx, zy, kappa - P)
-    add_end_hessian(K, band, nf, i0, i1, c0, c1, s0, s1, l, G)
+    add_pair(K, band, nf, i0, i1, zx, zy, zx, zy, kappa - P)
+    add_chord_hessian(K, band, nf, i0, i1, l * c0, l * c1, G)  # Hess(phi)
     if not damped:
         return
     # Rayleigh damping: C = d x material; its stresses' rates: K += d T^T H N, with
@@ -361,9 +360,9 @@ def frame_part(A, W, T, b, K, C, band, want_c):
         uy[p] = c1 * hx[p] + s1 * hy[p]
     if want_c:
         add_frame_outer(C, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd, 2)
-        add_end_outer(C, band, nf, i0, i1, zx, zy, zx, zy, bd * kappa)
+        add_pair(C, band, nf, i0, i1, zx, zy, zx, zy, bd * kappa)
     add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, gpx, gpy, bd, 0)
-    add_end_outer(K, band, nf, i0, i1, zx, zy, gpx, gpy, bd * kappa)
+    add_pair(K, band, nf, i0, i1, zx, zy, gpx, gpy, bd * kappa)
     for p in range(n):  # R_perp h: node p gets s h_X - c h_Y
         ux[p] = s0 * hx[p] - c0 * hy[p]
         uy[p] = s1 * hx[p] - c1 * hy[p]
@@ -378,7 +377,7 @@ def frame_part(A, W, T, b, K, C, band, want_c):
         ux[p] = c0 * hdx[p] + s0 * hdy[p]
         uy[p] = c1 * hdx[p] + s1 * hdy[p]
     add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd, 0)
-    add_end_outer(K, band, nf, i0, i1, zx, zy, zx, zy, bd * kd)
+    add_pair(K, band, nf, i0, i1, zx, zy, zx, zy, bd * kd)
 
 
 @jit_inner
@@ -393,18 +392,6 @@ def add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, wx, wy, f, side):
         if side != 0:
             add_outer(K, band, nf, i1, wx, wy, i, ux[p], uy[p], f)
             add_outer(K, band, nf, i0, wx, wy, i, ux[p], uy[p], -f)
-
-
-@jit_inner
-def add_end_outer(K, band, nf, i0, i1, ax, ay, bx, by, f):
-    """f a b^T, a and b vectors on the chord p_i1 - p_i0 (a on i1, -a on i0)."""
-    add_pair(K, band, nf, i0, i1, ax, ay, bx, by, f)
-
-
-@jit_inner
-def add_end_hessian(K, band, nf, i0, i1, c0, c1, s0, s1, l, f):
-    """f times the Hessian of the frame angle phi (the chord's angle)."""
-    add_chord_hessian(K, band, nf, i0, i1, l * c0, l * c1, f)
 
 
 # -- bars ---------------------------------------------------------------------------------

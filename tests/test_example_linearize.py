@@ -5,7 +5,6 @@ damping gives the mode the ratio d omega / 2."""
 import math
 import sys
 
-import numpy as np
 
 from conftest import ROOT
 

@@ -20,7 +20,6 @@ largest entry.
 import numpy as np
 import pytest
 
-import model
 from conftest import Probe, from_dict, load
 from model.tangent import inertial_force, tangent_at, tangent_data
 
