@@ -173,6 +173,10 @@ SOLVER = Section("solver", "how the equations of motion are integrated", (
         "longer request is refused before it starts", default=20_000_000,
         minimum=Bound(1), maximum=Bound(FMI_INTEGER_MAX, why="the largest FMI Integer"),
         parameter=2),
+    Key("max_work", REAL, "largest number of force evaluations x degrees of freedom one "
+        "segment may take (about a minute of computing); a longer request is refused "
+        "before it starts", default=2e9, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=2),
     Key("energy_tolerance", REAL, "energy-balance residual, relative to the run's energy "
         "scale, above which a run warns once", default=2e-2, minimum=POSITIVE, parameter=2),
 ))
@@ -305,7 +309,8 @@ _JOINT_SECTIONS = {name: Section(JOINT.entry, t.description, JOINT.keys + t.keys
                    for name, t in JOINT_TYPES.items()}
 
 SCENE = Section("", "the scene", (
-    Key("name", STRING, "scene name, an identifier: the FMU's model identifier",
+    Key("name", STRING, "scene name, an identifier (letters, digits, '_'): the FMU's "
+        "modelName and, if short and ASCII, its modelIdentifier (else an ASCII form of it)",
         default=Derived("the file name without .toml")),
     Key("description", STRING, "one line on the scene, the FMU's description", default=""),
     Key("gravity", REAL, "gravitational acceleration, along -Y", "m/s2", 9.81,
