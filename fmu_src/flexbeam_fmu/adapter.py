@@ -140,6 +140,7 @@ class FlexBeamSlave(Fmi2Slave):
                     typed.set("unit", v.unit)
         add_unit_definitions(root, sorted({v.unit for v in table if v.unit and v.type == "Real"}))
         add_initial_unknowns(root, table)
+        root.find("CoSimulation").set("providesDirectionalDerivative", "true")
         if self.slave.exchange:
             add_model_exchange(root, table)
         return root

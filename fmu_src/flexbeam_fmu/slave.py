@@ -478,3 +478,57 @@ class Slave:
                     f"(the states are far from any physical motion)")
         self.log(ERROR, text)
         return ERROR
+
+    # -- directional derivatives (model.linear.jacobians) -----------------------------
+    @call("fmi2GetDirectionalDerivative")
+    def directional(self, unknowns, knowns, seed, out):
+        """out = J seed, J the Jacobian of the ``unknowns`` (state derivatives and outputs,
+        by value reference) with respect to the ``knowns`` (states, among them the energy
+        outputs, and inputs) at the current states and inputs: the numbers of
+        model.linearize."""
+        rows, cols = self._jacobian_index()
+        bad = [vr for vr in unknowns if vr not in rows] + [vr for vr in knowns if vr not in cols]
+        if bad:
+            v = self.variables[bad[0]]
+            what = "state derivative or output" if bad[0] in unknowns else \
+                "continuous state or input"
+            self.log(ERROR, f"fmi2GetDirectionalDerivative: {v.name} (value reference "
+                     f"{bad[0]}) is not a {what}: the derivatives are of the state "
+                     f"derivatives and outputs with respect to the states and inputs")
+            return ERROR
+        J = self._jacobian()
+        out[:] = (J[np.ix_([rows[vr] for vr in unknowns], [cols[vr] for vr in knowns])]
+                  @ np.asarray(seed, dtype=float)).tolist()
+        return OK
+
+    def _jacobian_index(self):
+        """{value reference: row} of the unknowns and {value reference: column} of the
+        knowns of the full Jacobian [[A, B], [C, D]] (rows: derivatives, outputs; columns:
+        states, inputs)."""
+        if not hasattr(self, "_index"):
+            # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
+            n, n_out = 4 * self.sim.model.arrays.n_free + 2, len(self.outputs)
+            kinds = [v.kind for v in self.variables]
+            rows = {vr: n + vr for vr in range(n_out)}
+            rows.update({vr: k for k, vr in enumerate(i for i, c in enumerate(kinds) if c == "d")})
+            state_vr = [self.variables[v.derivative - 1] for v in self.variables if v.kind == "d"]
+            by_name = {v.name: vr for vr, v in enumerate(self.variables)}
+            cols = {by_name[v.name]: k for k, v in enumerate(state_vr)}
+            cols.update({n_out + k: n + k for k in range(len(self.inputs))})
+            self._index = rows, cols
+        return self._index
+
+    def _jacobian(self):
+        """[[A, B], [C, D]] at the current states (Model Exchange: the master's) and inputs,
+        kept while they stay the same."""
+        sim = self.sim
+        state = sim.state.copy()
+        if self.interface == "me":
+            state[:len(self.states)] = self.states
+        key = (state.tobytes(), self.inputs.tobytes(), id(sim))
+        if getattr(self, "_jacobian_key", None) != key:
+            linear = importlib.import_module(".linear", self.model.__name__)
+            A, B, C, D = linear.jacobians(sim.model, state, self.inputs.copy(), energies=True)
+            self._jacobian_value = np.block([[A, B], [C, D]])
+            self._jacobian_key = key
+        return self._jacobian_value

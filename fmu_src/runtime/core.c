@@ -510,6 +510,35 @@ int slave_set_strings(Instance *in, const uint32_t vr[], size_t n, const char *c
     return status;
 }
 
+int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
+                      const uint32_t known[], size_t n_known, const double seed[], double out[])
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *unknowns = ref_list(unknown, n_unknown), *knowns = ref_list(known, n_known);
+    PyObject *seeds = py.PyList_New((Py_ssize_t)n_known);
+    for (size_t i = 0; seeds && i < n_known; i++)
+        py.PyList_SetItem(seeds, (Py_ssize_t)i, py.PyFloat_FromDouble(seed[i]));
+    PyObject *values = py.PyList_New((Py_ssize_t)n_unknown), *result = NULL;
+    for (size_t i = 0; values && i < n_unknown; i++)
+        py.PyList_SetItem(values, (Py_ssize_t)i, py.PyFloat_FromDouble(0.0));
+    if (unknowns && knowns && seeds && values)
+        result = py.PyObject_CallMethod(in->slave.obj, "directional", "(OOOO)", unknowns,
+                                        knowns, seeds, values);
+    int status = finish(in, result);
+    for (size_t i = 0; status < ERROR && i < n_unknown; i++)
+        out[i] = py.PyFloat_AsDouble(py.PyList_GetItem(values, (Py_ssize_t)i));
+    py.PyErr_Clear();
+    py.Py_DecRef(result);
+    py.Py_DecRef(unknowns);
+    py.Py_DecRef(knowns);
+    py.Py_DecRef(seeds);
+    py.Py_DecRef(values);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
 /* -- creating the slave ----------------------------------------------------------------- */
 /* The slave class: resources/flexbeam_fmu/loader.py run by path, its load_slave called
  * with the package name of flexbeam_runtime.cfg (GIL held). */

@@ -107,6 +107,11 @@ FLEXBEAM_HIDDEN int slave_call(Instance *in, const char *method, const char *for
 FLEXBEAM_HIDDEN int slave_step(Instance *in, double start, double size);
 FLEXBEAM_HIDDEN int slave_reset(Instance *in);
 FLEXBEAM_HIDDEN double slave_time(Instance *in);
+/* out = J seed: the Jacobian of the unknowns (derivatives, outputs) with respect to the
+ * knowns (states, inputs), by value reference (refs checked to exist by the caller) */
+FLEXBEAM_HIDDEN int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
+                                      const uint32_t known[], size_t n_known,
+                                      const double seed[], double out[]);
 /* bring the buffers of `stale` bits up to date (slave.refresh) */
 FLEXBEAM_HIDDEN int slave_refresh(Instance *in, int stale);
 /* Integer and String parameters: vr, n checked by the caller */

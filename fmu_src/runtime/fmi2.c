@@ -452,11 +452,14 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown,
-        (void)dvUnknown;
     BEGIN(fmi2GetDirectionalDerivative)
-    return refuse(in, "fmi2GetDirectionalDerivative: not provided "
-                      "(providesDirectionalDerivative is false)");
+    int status = check_refs(in, "Real", vUnknown_ref, nUnknown, dvUnknown, REAL_KINDS);
+    if (status == OK)
+        status = check_refs(in, "Real", vKnown_ref, nKnown, dvKnown, REAL_KINDS);
+    if (status != OK || nUnknown == 0)
+        return (fmi2Status)status;
+    return (fmi2Status)slave_directional(in, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                         dvUnknown);
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
