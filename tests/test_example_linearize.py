@@ -29,3 +29,22 @@ def test_bode_example(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["bode.py", "--plot", str(png)])
     example.main()
     assert png.stat().st_size > 10000
+
+
+def test_the_fmu_alone_gives_the_same_matrices():
+    """examples/linearize/from_fmu.py: A, B, C, D from the FMU's directional derivatives at
+    its initial state equal model.linearize's (both are the analytic tangent and the same
+    central differences, at the same state): within 1e-9 of the largest entry."""
+    import numpy as np
+
+    import model
+    from fmu_helpers import fmu_path
+    import from_fmu
+    A, B, C, D, names = from_fmu.fmu_matrices(fmu_path("single_link"))
+    lm = model.linearize(model.assemble(model.load_scene(ROOT / "scenes" / "single_link.toml")),
+                         inputs=[from_fmu.INPUT], outputs=from_fmu.OUTPUTS)
+    n = len(lm.state_names)
+    assert names[:n] == lm.state_names and names[n:] == ["energy.input_work",
+                                                          "energy.dissipated"]
+    for ours, theirs in ((A[:n, :n], lm.A), (B[:n], lm.B), (C[:, :n], lm.C), (D, lm.D)):
+        assert np.max(np.abs(ours - theirs)) <= 1e-9 * max(np.max(np.abs(theirs)), 1e-300)

@@ -216,8 +216,13 @@ def test_debug_logging_categories():
 
 
 # -- threads, memory --------------------------------------------------------------------------
-def test_two_instances_stepping_in_two_threads_match_serial_runs():
+@pytest.mark.parametrize("n", [2, 4])
+def test_instances_stepping_in_threads_match_serial_runs(n):
+    """n instances (each its own gravity) stepping in n threads at once give exactly the
+    rows of stepping them one after the other: the compiled steps run without the GIL
+    and share nothing."""
     names = output_names(fmpy.read_model_description(str(fmu_path("two_link"))))
+    gravities = [9.81, 3.0, 1.6, 24.8][:n]
 
     def run(name, gravity, out):
         s = Slave(fmu_path("two_link"), name).init(reals={"gravity": gravity})
@@ -225,17 +230,17 @@ def test_two_instances_stepping_in_two_threads_match_serial_runs():
         s.free()
 
     serial, threaded = {}, {}
-    run("serial_a", 9.81, serial)
-    run("serial_b", 3.0, serial)
-    threads = [threading.Thread(target=run, args=(n, g, threaded))
-               for n, g in (("thread_a", 9.81), ("thread_b", 3.0))]
+    for k, g in enumerate(gravities):
+        run(f"serial{n}_{k}", g, serial)
+    threads = [threading.Thread(target=run, args=(f"thread{n}_{k}", g, threaded))
+               for k, g in enumerate(gravities)]
     for t in threads:
         t.start()
     for t in threads:
         t.join(timeout=300)
-    assert np.array_equal(threaded["thread_a"], serial["serial_a"])
-    assert np.array_equal(threaded["thread_b"], serial["serial_b"])
-    assert not np.array_equal(serial["serial_a"], serial["serial_b"])
+    for k in range(n):
+        assert np.array_equal(threaded[f"thread{n}_{k}"], serial[f"serial{n}_{k}"])
+    assert not np.array_equal(serial[f"serial{n}_0"], serial[f"serial{n}_1"])
 
 
 def _rss_mb():

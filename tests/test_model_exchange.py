@@ -192,7 +192,9 @@ def test_misuse_is_refused_and_the_instance_goes_on():
     assert any("fmi2SetTime is not allowed in state instantiated" in m for m in s.errors())
     s.start()
     x = s.states()
-    assert status_of(s.fmu.fmi2DoStep, s.fmu.component, 0.0, 1e-3, 1) == ERROR
+    do_step = s.fmu.dll.fmi2DoStep  # FMPy's FMU2Model has no wrapper for it
+    do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    assert do_step(s.fmu.component, 0.0, 1e-3, 1) == ERROR
     assert any("a function of co-simulation, and this is a Model Exchange instance" in m
                for m in s.errors())
     # the wrong number of states, NaN states

@@ -17,8 +17,8 @@ The scene has no structural damping; the example gives the link a little
 (stiffness-proportional, ``link.damping``), so that the resonances are finite: a mode
 at omega gets the damping ratio damping x omega / 2.
 
-(The same matrices can be had from the FMU alone, through its Model Exchange interface
-and its directional derivatives; that script belongs here beside this one.)
+from_fmu.py beside this file gets the same matrices from the FMU alone, through its Model
+Exchange interface and its directional derivatives.
 """
 import argparse
 from pathlib import Path
