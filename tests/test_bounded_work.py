@@ -100,6 +100,21 @@ def test_the_adaptive_loop_stops_after_max_steps_and_undoes_the_segment():
     relaxed.advance(1e-3)  # the default tolerances need fewer
 
 
+def test_fine_meshes_are_bounded_by_the_work_in_steps_times_degrees_of_freedom():
+    """solver.max_work: a segment within max_steps but of more force evaluations x degrees
+    of freedom is refused, with the count and the fixes; a shorter one runs."""
+    sim = model.Simulation(load("two_link", **{"beam1.elements": 128, "beam2.elements": 128,
+                                               "solver.dt": 1e-7, "solver.max_work": 1e8}))
+    dof = 2 * sim.model.arrays.n_free
+    assert dof == 512  # 257 nodes, the pinned one prescribed
+    # 0.01 s: 1e5 RK4 steps of 4 evaluations x 512 = 2.05e8 > 1e8 (max_steps 2e7 allows it)
+    message = refused_segment(sim, 0.01, "solver.max_work = 1e+08", "512 degrees of freedom",
+                              "fewer elements", "shorter communication step (at most 0.00488 s)")
+    assert "2.05e+08 force evaluations x degrees of freedom" in message
+    sim.advance(1e-5)
+    assert sim.steps == 100
+
+
 def test_max_steps_must_be_a_positive_integer():
     for bad in (0, -3, 2.5, "many"):
         with pytest.raises(model.SceneError, match="solver.max_steps"):
@@ -108,7 +123,7 @@ def test_max_steps_must_be_a_positive_integer():
 
 def running_slave(instance_name):
     """The FMU's slave object of the instance of this name (FMPy runs it in this process)."""
-    cls = slave_module().FlexBeamSlave
+    cls = slave_module().slave.Slave
     found = [o for o in gc.get_objects()
              if isinstance(o, cls) and o.instance_name == instance_name]
     assert len(found) == 1, found

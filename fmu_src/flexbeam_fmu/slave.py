@@ -297,9 +297,10 @@ class Slave:
             else:
                 text = (f"fmi2DoStep from t = {start:.9g} s by {size:.6g} s refused, state "
                         f"kept at t = {sim.time:.9g} s: {exc}")
-            diverged = isinstance(exc, self.model.DivergenceError)
-            self.log(DISCARD if diverged else ERROR, text)
-            return DISCARD if diverged else ERROR
+            # logged as an error, so that it reaches the master's logger with logging off
+            # too; a diverged step is fmi2Discard (the state is where the step began)
+            self.log(ERROR, text)
+            return DISCARD if isinstance(exc, self.model.DivergenceError) else ERROR
         warning = sim.warning_text(status)
         self.log(WARNING, f"fmi2DoStep to t = {sim.time:.9g} s: {warning}")
         sim.keep()
