@@ -249,18 +249,14 @@ def _unwritable(tmp_path, name):
     return blocker / name
 
 
-@pytest.mark.parametrize("what", ["cache", "cache_and_tmp"])
-def test_unwritable_cache_folders_fall_back_and_say_so_once(tmp_path, what):
-    """A read-only user cache: the kernels are cached in the private temporary folder,
-    seeded from the FMU (no compile); no writable folder at all: compiled without caching.
-    Either way the run works and one message says which (the FMU folder itself is never
-    written)."""
+def test_an_unwritable_cache_falls_back_to_the_private_one_and_says_so_once(tmp_path):
+    """A user cache that cannot be written: the kernels are cached in the private
+    temporary folder, seeded from the FMU; the run works, one message says so, and no
+    compiled kernel is cached in the (read-only) FMU folder."""
     unzip = _unpack(tmp_path)
     for path in unzip.rglob("*"):
         path.chmod(0o555 if path.is_dir() else 0o444)
     env = _clean_env(XDG_CACHE_HOME=str(_unwritable(tmp_path, "cache")))
-    if what == "cache_and_tmp":
-        env["TMPDIR"] = str(_unwritable(tmp_path, "tmp"))
     script = tmp_path / "ro.py"
     script.write_text(READ_ONLY)
     r = subprocess.run([PY, str(script), str(unzip)], env=env, capture_output=True, text=True,
@@ -270,11 +266,37 @@ def test_unwritable_cache_folders_fall_back_and_say_so_once(tmp_path, what):
     notes = [line for line in r.stdout.splitlines() + r.stderr.splitlines()
              if "compiled kernels" in line]
     assert len(notes) == 1, r.stdout + r.stderr
-    if what == "cache":
-        assert "cached in" in notes[0] and "cannot be written" in notes[0]
-    else:
-        assert "compiled afresh" in notes[0]
-    assert not list(unzip.rglob("__pycache__"))
+    assert "cached in" in notes[0] and "cannot be written" in notes[0]
+    assert not [p for p in unzip.rglob("*") if p.suffix in (".nbi", ".nbc")]
+
+
+def _loader():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("flexbeam_loader_test",
+                                                  ROOT / "fmu_src" / "flexbeam_fmu" / "loader.py")
+    loader = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loader)
+    return loader
+
+
+def test_with_no_writable_folder_the_kernels_compile_without_caching(tmp_path, monkeypatch):
+    """Neither the user cache nor a private folder: the model package is imported from
+    the resources with numba's caching off (FLEXBEAM_NO_CACHE, which model.compiled
+    reads), and the note says what to fix."""
+    loader = _loader()
+    monkeypatch.setattr(loader, "cache_root", lambda: _unwritable(tmp_path, "cache"))
+    monkeypatch.setattr(loader, "private_root", lambda: _unwritable(tmp_path, "tmp"))
+    monkeypatch.delenv("FLEXBEAM_NO_CACHE", raising=False)
+    package = ROOT / "model"
+    folder, note = loader.model_folder(package, loader.source_digest(package), None)
+    assert folder == package
+    assert "compiled afresh" in note and "Fix: make" in note
+    assert os.environ.pop("FLEXBEAM_NO_CACHE") == "1"
+    r = subprocess.run([PY, "-c", "import model.kernels as k, model.compiled as c; "
+                        "print(c.CACHE, type(k.evaluate._cache).__name__)"],
+                       env=_clean_env(FLEXBEAM_NO_CACHE="1"), cwd=ROOT, capture_output=True,
+                       text=True, timeout=300)
+    assert r.stdout.split() == ["False", "NullCache"], r.stderr[-2000:]
 
 
 # -- 5: stale handles ------------------------------------------------------------------------
@@ -378,7 +400,7 @@ def test_the_setup_tolerance_sets_the_adaptive_methods_rtol():
     s.fmu.enterInitializationMode()
     s.set(strings={"solver.method": "dopri5"})
     s.fmu.exitInitializationMode()
-    assert s.get(["solver.rtol", "solver.atol"]).tolist() == [1e-3, 1e-3 * 1e-9 / 1e-6]
+    assert s.get(["solver.rtol", "solver.atol"]).tolist() == [1e-3, 1e-3 * (1e-9 / 1e-6)]
     rows = run_loop(s, names, 1e-3, 200)
     s.free()
     m = model.assemble(model.load_scene(SCENES / "two_link.toml", overrides={

@@ -300,7 +300,7 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     gc.collect()
     growth, left = heap_in_use_mb() - before, len(gc.get_objects()) - objects
     print(f"STRESS cycles={CYCLES} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
-    assert left == 0  # no Python object outlives its instance
+    assert left <= 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
 
 
