@@ -326,6 +326,24 @@ def validity(W, S):
     return WARN_VALIDITY
 
 
+def configure(S, integrator, model):
+    """S.par from the simulation's bound integrator (its step, once dt = 0 is resolved)
+    and its model's scene."""
+    solver = model.scene.solver
+    P = S.par
+    P[P_DT], P[P_ADAPTIVE] = integrator.dt, float(integrator.adaptive)
+    P[P_LARGEST] = integrator.largest_step
+    P[P_MAX_STEPS], P[P_MAX_WORK] = solver.max_steps, solver.max_work
+    P[P_EVALS_STEP] = integrator.evaluations_per_step
+    P[P_EVALS_SEGMENT] = integrator.evaluations_per_segment
+    P[P_DOF] = 2 * model.arrays.n_free
+    P[P_TOLERANCE] = solver.energy_tolerance
+    damps = getattr(integrator, "rho_inf", 1.0) < 1.0
+    P[P_LOSS_ALLOWANCE] = DISSIPATIVE_ALLOWANCE if damps else 1.0
+    P[P_CHORD] = float(model.scene.bending != "exact")
+    P[P_HOLD] = 1.0
+
+
 def new_segment(model, u, inputs, outputs, table, energy):
     """The segment data of a simulation (its settings are filled in by the Simulation)."""
     A = model.arrays

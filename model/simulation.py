@@ -81,18 +81,7 @@ class Simulation:
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
         integ.bind(model, self.work, self.state, S)
-        P = S.par
-        P[seg.P_DT], P[seg.P_ADAPTIVE] = integ.dt, float(integ.adaptive)
-        P[seg.P_LARGEST] = integ.largest_step
-        P[seg.P_MAX_STEPS], P[seg.P_MAX_WORK] = solver.max_steps, solver.max_work
-        P[seg.P_EVALS_STEP] = integ.evaluations_per_step
-        P[seg.P_EVALS_SEGMENT] = integ.evaluations_per_segment
-        P[seg.P_DOF] = 2 * model.arrays.n_free
-        P[seg.P_TOLERANCE] = solver.energy_tolerance
-        P[seg.P_LOSS_ALLOWANCE] = seg.DISSIPATIVE_ALLOWANCE if getattr(integ, "rho_inf", 1.0) < 1.0 \
-            else 1.0
-        P[seg.P_CHORD] = float(model.scene.bending != "exact")
-        P[seg.P_HOLD] = 1.0
+        seg.configure(S, integ, model)
         self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
                                     self.u, self.table, self.outputs)
         self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
