@@ -413,13 +413,13 @@ def test_bad_value_references_and_value_counts_are_refused():
         assert status_of(getter, [angle]) == ERROR
         assert any(f"is a Float64 output, not {name} variable" in m for m in s.errors()), name
     assert status_of(s.fmu.setFloat64, [angle], [1.0]) == ERROR
-    assert any("cannot set a Float64 output joint1.angle" in m for m in s.errors())
+    assert any("cannot set output joint1.angle" in m for m in s.errors())
     assert status_of(s.fmu.setFloat64, [s.vr["time"]], [1.0]) == ERROR
     assert any("is the independent variable time, which fmi3DoStep sets" in m
                for m in s.errors())
     assert status_of(s.fmu.getInt32, [s.vr["time"]]) == ERROR
-    assert any("is the independent variable time, not an Int32 variable" in m
-               for m in s.errors())
+    assert any("is the independent variable time (a Float64 variable that only "
+               "fmi3GetFloat64 reads)" in m for m in s.errors())
     assert status_of(s.fmu.setFloat64, [gravity], [1.0]) == ERROR
     assert any("parameter gravity is fixed" in m for m in s.errors())
     # nValues must be the number of values (every variable is a scalar)
@@ -474,7 +474,7 @@ def test_a_diverging_step_asks_to_terminate_with_the_message():
             break
     assert (status, event, terminate, early) == (DISCARD, False, True, False)
     assert last == k * H  # the diverged step is undone: the FMU is at its start
-    text = [m for st, m in s.messages if st == DISCARD][-1]
+    text = s.errors()[-1]  # at error level: it reaches the master with logging off too
     assert "fmi3DoStep from t = " in text and "largest stable step" in text
     assert "solver.dt <=" in text
     # the next calls work: the outputs are those before the step, and the FMU terminates
@@ -542,8 +542,6 @@ def test_what_the_fmu_does_not_declare_is_refused_with_a_message():
         "fmi3ExitConfigurationMode": lambda: f.fmi3ExitConfigurationMode(c),
         "fmi3EvaluateDiscreteStates": lambda: f.fmi3EvaluateDiscreteStates(c),
         "fmi3GetOutputDerivatives": lambda: f.getOutputDerivatives([s.vr["joint1.angle"]], [1]),
-        "fmi3GetDirectionalDerivative":
-            lambda: f.getDirectionalDerivative([s.vr["joint1.angle"]], [s.vr["gravity"]], [1.0]),
         "fmi3GetAdjointDerivative":
             lambda: f.getAdjointDerivative([s.vr["joint1.angle"]], [s.vr["gravity"]], [1.0]),
     }
@@ -589,6 +587,72 @@ def test_variable_dependencies_are_those_of_the_model_structure():
     s.init()
     assert_goes_on(s, k0=0, scene="two_link_torque")
     s.free()
+
+
+# -- directional derivatives ------------------------------------------------------------------
+def test_directional_derivatives_are_the_fmi2_fmus():
+    """The outputs (co-simulation) and the state derivatives (Model Exchange, at the
+    master's states) with respect to states and inputs. The same
+    slave computes them for both versions (tests/test_model_exchange.py checks its
+    numbers against central differences and model.linearize)."""
+    s2 = Slave(fmu_path("two_link_torque"), "jacobian2").init()
+    s3 = Slave3(fmu_path("two_link_torque", 3), "jacobian3").init()
+    names = output_names(s2.md)
+    run_loop(s2, names, H, 10)
+    run_loop(s3, names, H, 10)
+    outputs = [s3.vr[n] for n in names]
+    knowns = [u.variable.derivative.valueReference for u in s3.md.derivatives[:4]] + \
+        [s3.vr["joint1.torque"], s3.vr["joint2.torque"]]
+    columns = [s3.fmu.getDirectionalDerivative(outputs, [k], [1.0]) for k in knowns]
+    assert columns == [s2.fmu.getDirectionalDerivative(outputs, [k], [1.0]) for k in knowns]
+    assert any(any(c) for c in columns)
+    # nSeed and nSensitivity count the values; a known must be a state or an input
+    f, c = s3.fmu, s3.fmu.component
+    refs = (fmi3ValueReference * 1)(outputs[0])
+    seed, out = (fmi3Float64 * 1)(1.0), (fmi3Float64 * 1)()
+    assert status_of(f.fmi3GetDirectionalDerivative, c, refs, 1, refs, 1, seed, 2, out, 1) == ERROR
+    assert any("nSeed is 2 for 1 knowns" in m for m in s3.errors()), s3.errors()
+    gravity = s3.vr["gravity"]
+    assert status_of(f.getDirectionalDerivative, outputs[:1], [gravity], [1.0]) == ERROR
+    assert any(f"fmi3GetDirectionalDerivative: gravity (value reference {gravity}) is not a "
+               "continuous state or input" in m for m in s3.errors()), s3.errors()
+    assert np.array_equal(run_loop(s3, names, H, 5, k0=10), run_loop(s2, names, H, 5, k0=10))
+    s2.free()
+    s3.free()
+
+    md, folder = unpacked(fmu_path("two_link_torque", 3))
+    md2, folder2 = unpacked(fmu_path("two_link_torque"))
+    m3 = FMU3Model(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.modelExchange.modelIdentifier,
+                   instanceName="jacobian_me3")
+    m3.instantiate()
+    m2 = fmpy.fmi2.FMU2Model(guid=md2.guid, unzipDirectory=folder2,
+                             modelIdentifier=md2.modelExchange.modelIdentifier,
+                             instanceName="jacobian_me2")
+    m2.instantiate()
+    m2.setupExperiment(startTime=0.0)
+    m3.enterInitializationMode(startTime=0.0)
+    m2.enterInitializationMode()
+    m3.exitInitializationMode()
+    m2.exitInitializationMode()
+    m3.updateDiscreteStates()
+    m2.newDiscreteStates()
+    m3.enterContinuousTimeMode()
+    m2.enterContinuousTimeMode()
+    nx = md.numberOfContinuousStates
+    x = (fmi3Float64 * nx)()
+    m3.getContinuousStates(x, nx)
+    x[0] += 1e-3  # off the rest position, the same in both
+    m3.setContinuousStates(x, nx)
+    m2.setContinuousStates(x, nx)
+    ders = [u.variable.valueReference for u in md.derivatives]
+    known = [u.variable.derivative.valueReference for u in md.derivatives[:4]] + \
+        [v.valueReference for v in md.modelVariables if v.causality == "input"]
+    for k in known:
+        d3 = m3.getDirectionalDerivative(ders, [k], [1.0])
+        assert d3 == m2.getDirectionalDerivative(ders, [k], [1.0]) and any(d3)
+    for m in (m3, m2):
+        m.terminate()
+        m.freeInstance()
 
 
 # -- Model Exchange ---------------------------------------------------------------------------

@@ -177,7 +177,7 @@ def fmi3_model_description(table, scene, identifier, token, categories, generate
         "variableNamingConvention": "structured"})
     common = {"modelIdentifier": identifier, "needsExecutionTool": "true",
               "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
-              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false"}
+              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "true"}
     if exchange:
         SubElement(root, "ModelExchange", {**common, "needsCompletedIntegratorStep": "true"})
     SubElement(root, "CoSimulation", {

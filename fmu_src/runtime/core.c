@@ -641,6 +641,35 @@ int slave_set_strings(Instance *in, const uint32_t vr[], size_t n, const char *c
     return status;
 }
 
+int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
+                      const uint32_t known[], size_t n_known, const double seed[], double out[])
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *unknowns = ref_list(unknown, n_unknown), *knowns = ref_list(known, n_known);
+    PyObject *seeds = py.PyList_New((Py_ssize_t)n_known);
+    for (size_t i = 0; seeds && i < n_known; i++)
+        py.PyList_SetItem(seeds, (Py_ssize_t)i, py.PyFloat_FromDouble(seed[i]));
+    PyObject *values = py.PyList_New((Py_ssize_t)n_unknown), *result = NULL;
+    for (size_t i = 0; values && i < n_unknown; i++)
+        py.PyList_SetItem(values, (Py_ssize_t)i, py.PyFloat_FromDouble(0.0));
+    if (unknowns && knowns && seeds && values)
+        result = py.PyObject_CallMethod(in->slave.obj, "directional", "(OOOO)", unknowns,
+                                        knowns, seeds, values);
+    int status = finish(in, result);
+    for (size_t i = 0; status < ERROR && i < n_unknown; i++)
+        out[i] = py.PyFloat_AsDouble(py.PyList_GetItem(values, (Py_ssize_t)i));
+    py.PyErr_Clear();
+    py.Py_DecRef(result);
+    py.Py_DecRef(unknowns);
+    py.Py_DecRef(knowns);
+    py.Py_DecRef(seeds);
+    py.Py_DecRef(values);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
 /* -- creating the slave ----------------------------------------------------------------- */
 /* The slave class: resources/flexbeam_fmu/loader.py run by path, its load_slave called
  * with the package name of flexbeam_runtime.cfg (GIL held). */
@@ -1056,10 +1085,10 @@ int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
     if (n > 0 && (vr == NULL || values == NULL))
         return refuse(in, "%s: %zu value references, but a NULL array", in->call, n);
     for (size_t i = 0; i < n; i++) {
-        if (vr[i] == in->slave.n_vars && in->version == 3) /* fmi3GetFloat64 reads it */
-            return refuse(in, "%s: value reference %u is the independent variable time, not "
-                              "%s %s variable", in->call, (unsigned)vr[i],
-                          strchr("AEIO", type[0]) ? "an" : "a", type);
+        if (vr[i] == in->slave.n_vars && in->version == 3)
+            return refuse(in, "%s: value reference %u is the independent variable time (a "
+                              "Float64 variable that only fmi3GetFloat64 reads)", in->call,
+                          (unsigned)vr[i]);
         if (vr[i] >= in->slave.n_vars)
             return refuse(in, "%s: value reference %u does not exist (the FMU has value "
                               "references 0 to %zu)", in->call, (unsigned)vr[i],
@@ -1081,12 +1110,14 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
         return status;
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
-        if (kind == OUTPUT || kind == STATE || kind == DERIVATIVE)
-            return refuse(in, "%s: cannot set %s %s: it is computed by the FMU%s%s%s; nothing "
-                              "set", in->call, kind_name(in, kind), in->slave.names[vr[i]],
-                          kind == STATE ? " (set states with " : "",
-                          kind == STATE ? api(in) : "",
-                          kind == STATE ? "SetContinuousStates)" : "");
+        if (kind == OUTPUT || kind == DERIVATIVE)
+            return refuse(in, "%s: cannot set %s %s: %s are computed by the FMU; nothing set",
+                          in->call, kind == OUTPUT ? "output" : "derivative",
+                          in->slave.names[vr[i]], kind == OUTPUT ? "outputs" : "derivatives");
+        if (kind == STATE)
+            return refuse(in, "%s: cannot set continuous state %s as a variable: set the "
+                              "states with %sSetContinuousStates; nothing set",
+                          in->call, in->slave.names[vr[i]], api(in));
         if (kind != INPUT && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call,

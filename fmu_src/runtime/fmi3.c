@@ -13,10 +13,11 @@
  * co-simulation without event mode, intermediate update or early return (fmi3DoStep
  * returns when the whole step is done, or refused); Model Exchange without event
  * indicators; FMU states and their serialization; the variable dependencies of
- * ModelStructure. What it does not declare is refused with fmi3Error and a message
- * saying what the FMU has instead: the other variable types (any value reference),
- * clocks, Scheduled Execution, configuration mode, event mode in co-simulation, adjoint
- * and directional derivatives, output derivatives, fmi3EvaluateDiscreteStates. */
+ * ModelStructure; directional derivatives (the slave's Jacobian, as in FMI 2.0). What it
+ * does not declare is refused with fmi3Error and a message saying what the FMU has
+ * instead: the other variable types (any value reference), clocks, Scheduled Execution,
+ * configuration mode, event mode in co-simulation, adjoint derivatives, output
+ * derivatives, fmi3EvaluateDiscreteStates. */
 #define _GNU_SOURCE
 #include "core.h"
 
@@ -568,11 +569,18 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference
                                         size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                                         fmi3Float64 sensitivity[], size_t nSensitivity)
 {
-    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed,
-        (void)sensitivity, (void)nSensitivity;
     BEGIN(fmi3GetDirectionalDerivative)
-    return refuse(in, "fmi3GetDirectionalDerivative: not provided "
-                      "(providesDirectionalDerivatives is false)");
+    if (nSeed != nKnowns || nSensitivity != nUnknowns)
+        return refuse(in, "fmi3GetDirectionalDerivative: nSeed is %zu for %zu knowns and "
+                          "nSensitivity %zu for %zu unknowns; every variable of the FMU is a "
+                          "scalar: one value each", nSeed, nKnowns, nSensitivity, nUnknowns);
+    int status = check_refs(in, "Float64", unknowns, nUnknowns, sensitivity, REAL_KINDS);
+    if (status == OK)
+        status = check_refs(in, "Float64", knowns, nKnowns, seed, REAL_KINDS);
+    if (status != OK || nUnknowns == 0)
+        return (fmi3Status)status;
+    return (fmi3Status)slave_directional(in, unknowns, nUnknowns, knowns, nKnowns, seed,
+                                         sensitivity);
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[],
