@@ -158,6 +158,9 @@ METHODS = {
     "genalpha": "implicit generalized-alpha, for steps far above the explicit limit",
 }
 
+#: solver.max_work came after the motors' keys (MOTOR_GENERATION = 3)
+WORK_GENERATION = 4
+
 SOLVER = Section("solver", "how the equations of motion are integrated", (
     Key("method", STRING, "integrator", default="rk4", choices=METHODS, parameter=1),
     Key("dt", REAL, "largest internal integration step (0: automatic, from the highest "
@@ -173,12 +176,12 @@ SOLVER = Section("solver", "how the equations of motion are integrated", (
         "longer request is refused before it starts", default=20_000_000,
         minimum=Bound(1), maximum=Bound(FMI_INTEGER_MAX, why="the largest FMI Integer"),
         parameter=2),
+    Key("energy_tolerance", REAL, "energy-balance residual, relative to the run's energy "
+        "scale, above which a run warns once", default=2e-2, minimum=POSITIVE, parameter=2),
     Key("max_work", REAL, "largest number of force evaluations x degrees of freedom one "
         "segment may take (about a minute of computing); a longer request is refused "
         "before it starts", default=2e9, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
-        parameter=2),
-    Key("energy_tolerance", REAL, "energy-balance residual, relative to the run's energy "
-        "scale, above which a run warns once", default=2e-2, minimum=POSITIVE, parameter=2),
+        parameter=WORK_GENERATION),
 ))
 
 EXPERIMENT = Section("experiment", "the FMU's DefaultExperiment and the command line's run", (

@@ -107,7 +107,8 @@ def test_parameters_keep_their_order_and_new_ones_come_last():
     params = model_parameters(load("two_link"))
     names = [p.name for p in params]
     assert names[:len(TWO_LINK_PARAMETERS)] == TWO_LINK_PARAMETERS
-    assert names[len(TWO_LINK_PARAMETERS):] == ["solver.max_steps", "solver.energy_tolerance"]
+    assert names[len(TWO_LINK_PARAMETERS):] == ["solver.max_steps", "solver.energy_tolerance",
+                                               "solver.max_work"]
     types = {p.name: p.type for p in params}
     assert types["beam1.elements"] == types["solver.max_steps"] == "Integer"
     assert types["solver.method"] == "String" and types["solver.energy_tolerance"] == "Real"

@@ -142,9 +142,15 @@ class Slave:
         self.initialized = False
         self._bind()
 
+    @property
+    def _states_match(self):
+        """The simulation has the FMU's continuous states: a co-simulation instance may run
+        another mesh (its <beam>.elements set), whose states the FMU's variables are not."""
+        return len(self.states) == 4 * self.sim.model.arrays.n_free + 2
+
     def _bind(self):
         """The compiled calls of Model Exchange for the current simulation."""
-        if not len(self.states):
+        if not len(self.states) or not self._states_match:
             return
         sim = self.sim
         exchange = importlib.import_module(".exchange", self.model.__name__)
@@ -228,8 +234,8 @@ class Slave:
     def _follow_simulation(self):
         """The Model Exchange states and time from the simulation (after a start, reset
         or restored state)."""
-        n = len(self.states)
-        self.states[:] = self.sim.state[:n]
+        if self._states_match:
+            self.states[:] = self.sim.state[:len(self.states)]
         self.time[0] = self.sim.time
 
     def _apply_tolerance(self):
@@ -272,7 +278,7 @@ class Slave:
         sim = model.Simulation(model.assemble(scene), inputs=self.inputs, outputs=self.outputs)
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
-        if len(self.states) and sim.state.shape != self.sim.state.shape:
+        if self.interface == "me" and sim.state.shape != self.sim.state.shape:
             raise RuntimeError("the parameters changed the number of continuous states")
         self.sim, self.applied, self.scene = sim, dict(overrides), scene
         self._bind()
@@ -440,6 +446,12 @@ class Slave:
         """Bring the buffers the runtime reads up to date (``what``: STALE_* bits): the
         outputs and derivatives at the states and time of Model Exchange; the states of a
         co-simulation instance (the simulation's)."""
+        if what & (self.STALE_STATES | self.STALE_DERIVATIVES) and not self._states_match:
+            self.log(ERROR, f"fmi2GetReal: the continuous states and derivatives of this FMU "
+                     f"are those of the mesh it was built with; this co-simulation instance "
+                     f"runs another ({', '.join(k for k in self.applied if k.endswith('.elements'))} "
+                     f"set): read the outputs, or build the FMU with --set for that mesh")
+            return ERROR
         if what & self.STALE_STATES:
             self._follow_simulation()
         if what & self.STALE_OUTPUTS and self.interface == "me":
@@ -505,19 +517,17 @@ class Slave:
     def _jacobian_index(self):
         """{value reference: row} of the unknowns and {value reference: column} of the
         knowns of the full Jacobian [[A, B], [C, D]] (rows: derivatives, outputs; columns:
-        states, inputs)."""
-        if not hasattr(self, "_index"):
-            # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
-            n, n_out = 4 * self.sim.model.arrays.n_free + 2, len(self.outputs)
-            kinds = [v.kind for v in self.variables]
-            rows = {vr: n + vr for vr in range(n_out)}
-            rows.update({vr: k for k, vr in enumerate(i for i, c in enumerate(kinds) if c == "d")})
-            state_vr = [self.variables[v.derivative - 1] for v in self.variables if v.kind == "d"]
-            by_name = {v.name: vr for vr, v in enumerate(self.variables)}
-            cols = {by_name[v.name]: k for k, v in enumerate(state_vr)}
-            cols.update({n_out + k: n + k for k in range(len(self.inputs))})
-            self._index = rows, cols
-        return self._index
+        states, inputs). A co-simulation instance of another mesh than the FMU's has no
+        states of the FMU's: outputs and inputs only."""
+        # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
+        n, n_out = 4 * self.sim.model.arrays.n_free + 2, len(self.outputs)
+        rows = {vr: n + vr for vr in range(n_out)}
+        cols = {n_out + k: n + k for k in range(len(self.inputs))}
+        if self._states_match:
+            derivatives = [vr for vr, v in enumerate(self.variables) if v.kind == "d"]
+            rows.update({vr: k for k, vr in enumerate(derivatives)})
+            cols.update({self.variables[vr].derivative - 1: k for k, vr in enumerate(derivatives)})
+        return rows, cols
 
     def _jacobian(self):
         """[[A, B], [C, D]] at the current states (Model Exchange: the master's) and inputs,
