@@ -10,7 +10,6 @@ import ctypes
 import math
 import shutil
 import subprocess
-import sys
 import zipfile
 from ctypes import byref
 
@@ -659,8 +658,8 @@ def test_directional_derivatives_are_the_fmi2_fmus():
 def test_model_exchange_gives_the_fmi2_results_and_the_co_simulations():
     """FMPy's own integrator (CVode) on the 3.0 FMU's states and derivatives: the same as
     on the 2.0 FMU's, and the co-simulation's adaptive method at tight tolerances to
-    1e-6 rad (CVode at rtol 1e-8 and dopri5 at 1e-10 agree to 1e-8 here: measured
-    with these settings, max 1.2e-8 rad on the joint angles)."""
+    1e-6 rad (CVode at rtol 1e-8 and dopri5 at 1e-10 agree to a few 1e-8 here:
+    measured with these settings, max 2.4e-8 rad on the joint angles)."""
     kw = dict(stop_time=0.05, output_interval=H)
     me = dict(fmi_type="ModelExchange", relative_tolerance=1e-8, **kw)
     me2 = fmpy.simulate_fmu(str(fmu_path("two_link")), **me)
