@@ -103,8 +103,8 @@ class Solver:
     atol: float = SOLVER.default("atol")
     rho_inf: float = SOLVER.default("rho_inf")  # generalized-alpha
     max_steps: int = SOLVER.default("max_steps")
-    max_work: float = SOLVER.default("max_work")
     energy_tolerance: float = SOLVER.default("energy_tolerance")
+    max_work: float = SOLVER.default("max_work")
 
 
 @dataclass
