@@ -125,6 +125,12 @@ class Segment(NamedTuple):
     par: np.ndarray        # P_*
 
 
+@jit_inner
+def copy_into(dst, src):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
 # -- before ------------------------------------------------------------------------------
 @jit_inner
 def begin_chunk(A, W, y, S):
@@ -147,12 +153,9 @@ def begin_chunk(A, W, y, S):
         return status
     if S.par[P_HOLD] != 0.0:
         hold_inputs(S)
-    for i in range(y.shape[0]):
-        S.backup[i] = y[i]
-    for i in range(N_REC):
-        S.rec0[i] = S.rec[i]
-    for i in range(N_CNT):
-        S.cnt0[i] = S.cnt[i]
+    copy_into(S.backup, y)
+    copy_into(S.rec0, S.rec)
+    copy_into(S.cnt0, S.cnt)
     S.cnt[C_OPEN] = 1
     S.cnt[C_SEG_STEPS] = 0
     S.cnt[C_SEG_EVALS] = 0
@@ -226,8 +229,7 @@ def end_chunk(A, W, y, S, status, finished, steps, evaluations):
         status = check_energy(S, compute_outputs(A, W, y, duration, S.u, S.table, S.outputs))
     if status != 0:
         # back to the start of the segment, outputs included
-        for i in range(y.shape[0]):
-            y[i] = S.backup[i]
+        copy_into(y, S.backup)
         compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs)
         S.cnt[C_OPEN] = 0
         return status
@@ -246,12 +248,9 @@ def undo_segment(A, W, y, S):
     anything to undo; the integrator undoes what it carries itself."""
     if S.cnt[C_OPEN] == 0:
         return False  # not started, or refused, undone or kept already
-    for i in range(y.shape[0]):
-        y[i] = S.backup[i]
-    for i in range(N_REC):
-        S.rec[i] = S.rec0[i]
-    for i in range(N_CNT):
-        S.cnt[i] = S.cnt0[i]
+    copy_into(y, S.backup)
+    copy_into(S.rec, S.rec0)
+    copy_into(S.cnt, S.cnt0)
     S.cnt[C_NEXT] = 0
     S.rec[R_TAU] = 0.0
     compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs)

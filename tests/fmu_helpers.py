@@ -130,6 +130,15 @@ class Slave:
             self.fmu.freeInstance()
 
 
+def status_of(call, *args):
+    """The FMI status of an FMPy call (its exception turned into the code)."""
+    try:
+        call(*args)
+        return OK
+    except FMICallException as exc:
+        return exc.status
+
+
 def slave_module():
     """The slave package the FMUs built here run in this process (imported by the FMU's
     runtime under a name unique to its sources)."""

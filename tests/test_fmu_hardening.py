@@ -10,6 +10,7 @@ import subprocess
 import sys
 import textwrap
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,6 +39,16 @@ def _clean_env(**extra):
     return env
 
 
+def _compiled(folder, program, *flags):
+    """tests/native/<program>.c compiled into ``folder`` (with FMPy's FMI headers)."""
+    import fmpy
+    exe = folder / program
+    subprocess.run(["gcc", "-O1", "-Wall", *flags, f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    "-o", str(exe), str(ROOT / "tests" / "native" / f"{program}.c"), "-ldl"],
+                   check=True)
+    return exe
+
+
 # -- 1: long names on the early refusals ---------------------------------------------------------
 @pytest.fixture(scope="module")
 def refusals(tmp_path_factory):
@@ -45,11 +56,8 @@ def refusals(tmp_path_factory):
     if not HAVE_GCC:
         pytest.skip("needs gcc")
     d = tmp_path_factory.mktemp("refusals")
-    exe = d / "early_refusals"
-    subprocess.run(["gcc", "-O1", "-Wall", "-o", str(exe),
-                    str(ROOT / "tests" / "native" / "early_refusals.c"), "-ldl"], check=True)
     md, _ = unpacked(fmu_path("two_link"))
-    return exe, _unpack(d), md.guid
+    return _compiled(d, "early_refusals"), _unpack(d), md.guid
 
 
 def _cases(stdout):
@@ -97,9 +105,7 @@ def test_the_early_refusals_are_clean_under_address_sanitizer(refusals, tmp_path
     copy = tmp_path / "fmu"
     shutil.copytree(unzip, copy)
     shutil.copy(asan, copy / "binaries" / "linux64" / "two_link.so")
-    harness = tmp_path / "early_refusals_asan"
-    subprocess.run(["gcc", "-fsanitize=address", "-g", "-O1", "-o", str(harness),
-                    str(ROOT / "tests" / "native" / "early_refusals.c"), "-ldl"], check=True)
+    harness = _compiled(tmp_path, "early_refusals", "-fsanitize=address", "-g")
     for length in (9000, 30000, 50000):
         r = subprocess.run([str(harness), str(copy), "two_link", guid, str(length), "0"],
                            env={"PATH": "/usr/bin:/bin", "FLEXBEAM_PYTHON": "/nonexistent/py",
@@ -345,11 +351,7 @@ def test_a_libcosim_execution_alive_at_exit_ends_quietly(tmp_path):
 def harness(tmp_path_factory):
     if not HAVE_GCC:
         pytest.skip("needs gcc")
-    d = tmp_path_factory.mktemp("harness")
-    exe = d / "fmu_harness"
-    subprocess.run(["gcc", "-O1", "-Wall", "-DQUICK_EXIT", "-o", str(exe),
-                    str(ROOT / "tests" / "native" / "fmu_harness.c"), "-ldl"], check=True)
-    return exe
+    return _compiled(tmp_path_factory.mktemp("harness"), "fmu_harness", "-DQUICK_EXIT")
 
 
 def _harness(exe, unzip, env, timeout=600):

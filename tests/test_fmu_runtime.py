@@ -20,7 +20,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2String, fmi2ValueReference
 
 import build_fmu
 from fmu_helpers import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, fmu_path, output_names,
-                         run_loop, unpacked)
+                         run_loop, status_of, unpacked)
 
 H = 1e-3
 PY = sys.executable
@@ -30,14 +30,6 @@ def stepped(name, n=20, reals=None):
     s = Slave(fmu_path("two_link"), name).init(reals=reals)
     run_loop(s, ["joint1.angle"], H, n)
     return s
-
-
-def status_of(call, *args):
-    try:
-        call(*args)
-        return OK
-    except FMICallException as exc:
-        return exc.status
 
 
 def assert_goes_on(s, k0=20, n=5):

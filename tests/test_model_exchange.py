@@ -7,12 +7,11 @@ import ctypes
 import fmpy
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model
 
 import build_fmu
 import model
-from fmu_helpers import ERROR, OK, SCENES, _LOGS, _callbacks, fmu_path, unpacked
+from fmu_helpers import ERROR, SCENES, _LOGS, _callbacks, fmu_path, status_of, unpacked
 from model.states import state_names
 
 class Model:
@@ -64,14 +63,6 @@ class Model:
     def free(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
-
-
-def status_of(call, *args):
-    try:
-        call(*args)
-        return OK
-    except FMICallException as exc:
-        return exc.status
 
 
 def test_the_model_description_has_both_interfaces_and_the_states():

@@ -10,32 +10,20 @@
  * "done"; exits 0 if every refusal returned NULL and every message reached the logger.
  * Run it under AddressSanitizer (built with -fsanitize=address, the FMU's binary too):
  * an unbounded formatted write of the name is a stack-buffer-overflow report. The "no
- * Python" case (WITH_PYTHON 0) needs FLEXBEAM_PYTHON pointing at no executable. */
+ * Python" case (WITH_PYTHON 0) needs FLEXBEAM_PYTHON pointing at no executable.
+ * Build: gcc -I<fmpy>/c-code -o early_refusals early_refusals.c -ldl */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef int fmi2Status;
-typedef void (*fmi2Logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-typedef struct {
-    fmi2Logger logger;
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
-typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *,
-                                     const fmi2CallbackFunctions *, int, int);
-typedef fmi2Status (*DoStep)(fmi2Component, double, double, int);
-typedef void (*FreeInstance)(fmi2Component);
+#include "fmi2Functions.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
 
 static size_t longest, count;
 
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *message, ...)
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
 {
     (void)env, (void)name, (void)status, (void)category;
     static char text[1 << 17];
@@ -69,7 +57,7 @@ int main(int argc, char **argv)
         printf("dlopen failed: %s\n", dlerror());
         return 3;
     }
-    Instantiate instantiate = (Instantiate)dlsym(lib, "fmi2Instantiate");
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     struct { const char *what; int type; const char *guid, *uri; } cases[] = {
         {"wrong_guid", 1, "{not-this-fmu}", uri},
@@ -81,16 +69,17 @@ int main(int argc, char **argv)
     size_t n_cases = sizeof cases / sizeof cases[0] - (with_python ? 1 : 0);
     for (size_t k = 0; k < n_cases; k++) {
         longest = count = 0;
-        fmi2Component c = instantiate(name, cases[k].type, cases[k].guid, cases[k].uri, &cb, 0, 1);
+        fmi2Component c = instantiate(name, (fmi2Type)cases[k].type, cases[k].guid, cases[k].uri,
+                                      &cb, fmi2False, fmi2True);
         printf("case %s %d %zu\n", cases[k].what, c == NULL, longest);
         ok = ok && c == NULL && count > 0;
     }
     if (with_python) {
         longest = count = 0;
-        fmi2Component c = instantiate(name, 1, guid, uri, &cb, 0, 1);
+        fmi2Component c = instantiate(name, fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2True);
         if (c) {
-            fmi2Status s = ((DoStep)dlsym(lib, "fmi2DoStep"))(c, 0.0, 1e-3, 1);
-            ((FreeInstance)dlsym(lib, "fmi2FreeInstance"))(c);
+            fmi2Status s = ((fmi2DoStepTYPE *)dlsym(lib, "fmi2DoStep"))(c, 0.0, 1e-3, fmi2True);
+            ((fmi2FreeInstanceTYPE *)dlsym(lib, "fmi2FreeInstance"))(c);
             printf("case refused_call %d %zu\n", s == 3, longest);
             ok = ok && s == 3 && count > 0;
         } else {
