@@ -21,8 +21,9 @@ from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3Boolean, fmi3DependencyKind, fm
                        fmi3ValueReference)
 
 import build_fmu
-from fmu_helpers import (DISCARD, ERROR, OK, ROOT, SCENES, Slave, fmu_path, output_names,
-                         run_loop, unpacked)
+from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, fmu_path, output_names, run_loop,
+                         status_of, unpacked)
+from test_fmu_hardening import _compiled as compiled_native
 from test_fmu_runtime import EXIT_SCRIPT, POOL_RUNS, POOL_SCRIPT, SCRIPT_RUNS, exit_failures
 
 SCENE_NAMES = ["two_link", "two_link_torque", "single_link", "two_link_payload", "four_bar"]
@@ -89,14 +90,6 @@ class Slave3:
             except FMICallException:
                 pass
             self.fmu.freeInstance()
-
-
-def status_of(call, *args, **kwargs):
-    try:
-        call(*args, **kwargs)
-        return OK
-    except FMICallException as exc:
-        return exc.status
 
 
 def inputs_of(md, n):
@@ -422,7 +415,7 @@ def test_bad_value_references_and_value_counts_are_refused():
     assert status_of(s.fmu.setFloat64, [gravity], [1.0]) == ERROR
     assert any("parameter gravity is fixed" in m for m in s.errors())
     # nValues must be the number of values (every variable is a scalar)
-    assert status_of(s.fmu.getFloat64, [angle, gravity], nValues=1) == ERROR
+    assert status_of(s.fmu.getFloat64, [angle, gravity], 1) == ERROR  # nValues = 1
     assert any("nValues is 1 for 2 value references" in m for m in s.errors()), s.errors()
     refs = (fmi3ValueReference * 2)(angle, angle)
     values = (fmi3Float64 * 2)()
@@ -711,9 +704,7 @@ def test_model_exchange_refusals_leave_the_instance_usable():
 # -- a C host, and exits ----------------------------------------------------------------------
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_c_host_runs_the_fmu_in_an_empty_environment(tmp_path):
-    exe = tmp_path / "fmu3_harness"
-    subprocess.run(["gcc", "-O1", "-Wall", "-o", str(exe),
-                    str(ROOT / "tests" / "native" / "fmu3_harness.c"), "-ldl"], check=True)
+    exe = compiled_native(tmp_path, "fmu3_harness")
     unzip = tmp_path / "two_link"
     with zipfile.ZipFile(fmu_path("two_link", 3)) as z:
         z.extractall(unzip)
