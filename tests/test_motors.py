@@ -61,8 +61,10 @@ def test_motor_parameters_exist_only_on_motor_joints():
     names = [p.name for p in model_parameters(plain)]
     assert not any("rotor" in n or "friction" in n or "gear" in n for n in names)
     motor = [p.name for p in model_parameters(from_dict(motor_two_link()))]
-    assert motor[:len(names)] == names  # appended after the older generations
-    assert motor[len(names):len(names) + 5] == [f"joint1.{k}" for k in (
+    # appended after the older generations, before the newer solver.max_work
+    assert names[-1] == motor[-1] == "solver.max_work"
+    assert motor[:len(names) - 1] == names[:-1]
+    assert motor[len(names) - 1:len(names) + 4] == [f"joint1.{k}" for k in (
         "rotor_inertia", "gear_ratio", "friction_viscous", "friction_coulomb", "friction_rate")]
 
 

@@ -18,9 +18,9 @@ def test_single_link_variables_and_balance():
         "payload.acceleration.y"]
     assert "link.gauge1.moment" in names and "link.gauge2.curvature" in names
     params = [p.name for p in model_parameters(m)]
-    assert params[-7:] == ["hub.rotor_inertia", "hub.gear_ratio", "hub.friction_viscous",
+    assert params[-8:] == ["hub.rotor_inertia", "hub.gear_ratio", "hub.friction_viscous",
                            "hub.friction_coulomb", "hub.friction_rate", "payload.mass",
-                           "payload.inertia"]
+                           "payload.inertia", "solver.max_work"]
     sim.set_input("hub.torque", 0.05)
     sim.advance(0.2)
     W = sim.output("energy.input_work")
