@@ -391,6 +391,32 @@ def test_a_gone_recorded_interpreter_falls_back_to_a_python_on_path(harness, tmp
     assert "value" in r.stdout
 
 
+NO_NUMBA = textwrap.dedent("""
+    import sys
+    sys.modules["numba"] = None  # a Python without numba (an import of it fails)
+    from fmpy import simulate_fmu
+    logs = []
+    try:
+        simulate_fmu(sys.argv[1], stop_time=0.01,
+                     logger=lambda env, name, status, category, message:
+                         logs.append(message.decode()))
+    except Exception as exc:
+        print("raised", type(exc).__name__)
+    print("\\n".join(logs))
+""")
+
+
+def test_a_python_without_numba_gets_one_message_with_the_fix(tmp_path):
+    script = tmp_path / "no_numba.py"
+    script.write_text(NO_NUMBA)
+    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=_clean_env(),
+                       cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert "raised" in r.stdout, r.stdout + r.stderr[-2000:]
+    message = [line for line in r.stdout.splitlines() if "numba" in line]
+    assert message and "numba is missing" in message[0] and "pip install" in message[0], r.stdout
+    assert "Traceback" not in r.stdout
+
+
 # -- 11: the master's tolerance ---------------------------------------------------------------
 def test_the_setup_tolerance_sets_the_adaptive_methods_rtol():
     """fmi2SetupExperiment(tolerance) is solver.rtol for dopri5 (solver.atol in the scene's
