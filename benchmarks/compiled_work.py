@@ -1,5 +1,7 @@
 """The compiled work of a run alone: ``model.Simulation.advance`` over the whole run in
-one segment, with no communication point in between.
+one segment, with no communication point in between; and (this checkout only) the
+compiled segment calls of a co-simulation run, one per communication step, each with
+its outputs and checks, called straight (no Python around them but the call).
 
     python benchmarks/compiled_work.py ROOT SCENE T_END REPEATS
 
@@ -22,6 +24,29 @@ def compiled_work(model, scene, t_end, repeats):
         t = time.thread_time()
         sim.advance(t_end)
         best = min(best, time.thread_time() - t)
+    return best
+
+
+def compiled_segments(model, scene, t_end, h, repeats):
+    """Best CPU seconds of the ``t_end / h`` compiled segment calls of a run, each from the
+    last one's end (the integrator's loop with the segment's checks, undo buffer and
+    outputs: what a doStep computes), called directly."""
+    from model import segment
+    m = model.assemble(model.load_scene(scene))
+    steps = round(t_end / h)
+    best = math.inf
+    for k in range(repeats + 1):  # the first: compiles or loads the kernels
+        sim = model.Simulation(m)
+        loop, args, rec, cnt = sim.integrator._loop, sim.integrator._args, sim.segment.rec, \
+            sim.segment.cnt
+        t = time.thread_time()
+        for j in range(steps):
+            rec[segment.R_START] = j * h
+            rec[segment.R_END] = (j + 1) * h
+            loop(*args)
+            cnt[segment.C_OPEN] = 0
+        if k:
+            best = min(best, time.thread_time() - t)
     return best
 
 

@@ -42,7 +42,7 @@ import fmpy
 import model
 from _models import SCENE, baseline_fmu, baseline_tree, two_link_fmu
 from _setup import BENCHMARKS, CLOCK, PYTHON
-from compiled_work import compiled_work
+from compiled_work import compiled_segments, compiled_work
 from fmu_threads import Instance
 from native_fmus import build_floor, c_host_step
 
@@ -108,6 +108,7 @@ def measure(fmu, repeats, workdir, baseline=None):
             print(f"fmu_overhead: the baseline's FMU does not run in the C host: {exc}",
                   file=sys.stderr)
     t[("current", "compiled")] = compiled_work(model, SCENE, T_END, repeats)
+    t[("current", "segments")] = compiled_segments(model, SCENE, T_END, H, repeats)
     if baseline:
         t[("baseline", "compiled")] = baseline_compiled_work(baseline, workdir, repeats)
     return t
@@ -120,7 +121,8 @@ def rows(t):
     def per_step(label):
         s = {"a": us(t[(label, "simulate_fmu")] - t[(label, "simulate_fmu_1")], N - 1),
              "b": us(t[(label, "fmu2slave")])}
-        s.update({k: us(t[(label, key)]) for k, key in (("c", "c_host"), ("d", "compiled"))
+        s.update({k: us(t[(label, key)]) for k, key in (("c", "c_host"), ("d", "compiled"),
+                                                        ("e", "segments"))
                   if (label, key) in t})
         return s
 
@@ -145,6 +147,14 @@ def rows(t):
             out.append((f"{label}: per step (c) C host", s["c"], "us", "doStep + getReal(all)"))
         out.append((f"{label}: per step (d) compiled work", s["d"], "us/ms",
                     "Simulation.advance(2 s) in one segment / 2000"))
+        if "e" in s:
+            out += [(f"{label}: per step (e) compiled segment call", s["e"], "us",
+                     "the step's compiled call alone (its outputs and checks in)"),
+                    (f"{label}: split (e) - (d) outputs and checks per step", s["e"] - s["d"],
+                     "us", "compiled, and numba's call")]
+            if "c" in s:
+                out.append((f"{label}: split (c) - (e) runtime and slave, C host",
+                            s["c"] - s["e"], "us", "Python and C around the compiled call"))
         if "c" in s:
             out += [(f"{label}: split (c) - (d) besides the compiled work, C host",
                      s["c"] - s["d"], "us", "goal <= 2"),

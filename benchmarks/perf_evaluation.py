@@ -22,8 +22,6 @@ from _models import DISCRETISATIONS, limit, load
 from _setup import ROOT
 from _timing import best_cpu_of
 from model.compiled import entry_point
-from model.integrators.rk4 import rk4_loop
-from model.integrators.verlet import verlet_loop
 from model.kernels import evaluate
 
 TARGET_US = {8: 1.5, 32: 2.7}  # us per evaluation at 8 and 32 elements per beam
@@ -31,25 +29,21 @@ EXACT_RATIO = 1.5  # the exact bending's cost per evaluation at most this times 
 BODY_TARGET_US = 0.3  # us per body per evaluation at 8 elements per beam
 
 
-def loop_cost(m, loop_fn, dt, target_seconds=0.05, repeats=7):
-    """Seconds per step of a compiled loop (best of repeats), and the steps per call."""
-    sim = model.Simulation(m, "rk4", dt)
-    A, W, u = m.arrays, sim.work, sim.u
-    y = sim.state
-    loop = entry_point(loop_fn, A, W, y, 1, 1.0, u)
+def loop_cost(m, method, dt, target_seconds=0.05, repeats=7):
+    """Seconds per step of a method's compiled loop (best of repeats): one segment of
+    many steps, so that its outputs and checks at the end are a negligible part."""
+    sim = model.Simulation(m, method, dt)
     t = time.perf_counter()
-    loop(A, W, y, 100, dt, u)
+    sim.advance(100 * dt)
     per = max((time.perf_counter() - t) / 100, 1e-8)
     n = max(50, int(target_seconds / per))
-    y0 = y.copy()
 
     def once():
-        y[:] = y0
-        return loop(A, W, y, n, dt, u)
+        sim.reset()
+        sim.advance(n * dt)
+        return 0
 
-    cpu, wall, status = best_cpu_of(once, repeats)
-    if status != 0:
-        raise RuntimeError("the benchmark loop diverged")
+    cpu, wall, _ = best_cpu_of(once, repeats)
     return cpu / n, wall / n
 
 
@@ -91,7 +85,7 @@ def parts_cost(table, repeats):
     us = {name: float("inf") for name in models}
     for _ in range(5):
         for name, m in models.items():
-            us[name] = min(us[name], loop_cost(m, rk4_loop, dt, repeats=repeats)[0] / 4 * 1e6)
+            us[name] = min(us[name], loop_cost(m, "rk4", dt, repeats=repeats)[0] / 4 * 1e6)
     per_body = us["body"] - us["bare"]
     table.add("eval", "RK4 loop, two_link_torque 8 el/beam, bare", us["bare"], "us/eval")
     table.add("eval", "a body (payload with offset and inertia)", per_body, "us/body/eval",
@@ -103,7 +97,7 @@ def parts_cost(table, repeats):
 def part_scenes_cost(table, repeats):
     for name in ("single_link", "two_link_payload"):
         m = model.assemble(model.load_scene(ROOT / "scenes" / f"{name}.toml"))
-        us, wall = loop_cost(m, rk4_loop, 0.5 * limit(m), repeats=repeats)
+        us, wall = loop_cost(m, "rk4", 0.5 * limit(m), repeats=repeats)
         elements = "/".join(str(b.elements) for b in m.scene.beams.values())
         table.add("eval", f"RK4 loop, {name} ({elements} el)", us / 4 * 1e6, "us/eval",
                   f"wall {wall / 4 * 1e6:.3g}")
@@ -119,8 +113,8 @@ def run(table, args, workdir):
         for disc in DISCRETISATIONS:
             m = load(el, disc)
             dt = 0.5 * limit(m)
-            rk4, rk4_wall = loop_cost(m, rk4_loop, dt, repeats=repeats)
-            verlet, _ = loop_cost(m, verlet_loop, 0.5 * limit(m, "verlet"), repeats=repeats)
+            rk4, rk4_wall = loop_cost(m, "rk4", dt, repeats=repeats)
+            verlet, _ = loop_cost(m, "verlet", 0.5 * limit(m, "verlet"), repeats=repeats)
             py = python_evaluate_cost(m, repeats=repeats, n=5000 if quick else 20000)
             us = rk4 / 4 * 1e6
             out[(el, disc)] = us
@@ -132,7 +126,7 @@ def run(table, args, workdir):
             table.add("eval", f"evaluate() from Python, {el} el/beam, {disc}", py * 1e6,
                       "us/call", "one call through the entry point")
         m = load(el, "default", bending="exact")
-        us = loop_cost(m, rk4_loop, 0.5 * limit(m), repeats=repeats)[0] / 4 * 1e6
+        us = loop_cost(m, "rk4", 0.5 * limit(m), repeats=repeats)[0] / 4 * 1e6
         out[(el, "exact")] = us
         ratio = us / out[(el, "default")]
         table.add("eval", f"RK4 loop, {el} el/beam, default with bending = exact", us, "us/eval",

@@ -11,7 +11,6 @@ import numpy as np  # noqa: E402
 from _models import DISCRETISATIONS, limit, load
 from _setup import ROOT
 from perf_evaluation import loop_cost
-from model.integrators.rk4 import rk4_loop
 from model.stability import SAFETY
 
 SCALING_ELEMENTS = (4, 8, 16, 32, 64, 128, 256)
@@ -28,7 +27,7 @@ def run(table, args, workdir):
         rows = []
         for el in elements:
             m = load(el, disc)
-            per_step, _ = loop_cost(m, rk4_loop, dt_fixed, target_seconds=0.05, repeats=repeats)
+            per_step, _ = loop_cost(m, "rk4", dt_fixed, target_seconds=0.05, repeats=repeats)
             own_dt = SAFETY * limit(m)
             nodes = m.arrays.n_nodes
             rows.append((el, nodes, per_step / 4, per_step / dt_fixed, per_step / own_dt, own_dt))
