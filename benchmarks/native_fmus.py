@@ -16,7 +16,10 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+import fmpy
+
 NATIVE = Path(__file__).resolve().parent / "native"
+FMI_HEADERS = f"-I{Path(fmpy.__file__).parent / 'c-code'}"  # FMPy's copy of the FMI headers
 FLOOR_ID = "flexbeam_floor"
 
 
@@ -66,7 +69,6 @@ def floor_description(n_outputs, guid):
 
 def build_floor(workdir, n_outputs):
     """The floor FMU with ``n_outputs`` Real outputs, built in ``workdir``; its path."""
-    import fmpy
     from fmpy.validation import validate_fmu
     workdir = Path(workdir)
     fmu = workdir / f"{FLOOR_ID}_{n_outputs}.fmu"
@@ -75,7 +77,7 @@ def build_floor(workdir, n_outputs):
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"flexbeam-floor-{n_outputs}")) + "}"
     binary = workdir / f"{FLOOR_ID}_{n_outputs}.so"
     _compile(["-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Werror",
-              f"-I{Path(fmpy.__file__).parent / 'c-code'}", f"-DN_OUTPUTS={n_outputs}",
+              FMI_HEADERS, f"-DN_OUTPUTS={n_outputs}",
               f'-DFLOOR_GUID="{guid}"', "-o", binary, NATIVE / "floor_fmu.c"], "the floor FMU")
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", floor_description(n_outputs, guid))
@@ -91,7 +93,7 @@ def build_floor(workdir, n_outputs):
 def build_step_timer(workdir):
     exe = Path(workdir) / "step_timer"
     if not exe.exists():
-        _compile(["-O2", "-Wall", "-Werror", "-o", exe, NATIVE / "step_timer.c", "-ldl"],
+        _compile(["-O2", "-Wall", "-Werror", FMI_HEADERS, "-o", exe, NATIVE / "step_timer.c", "-ldl"],
                  "the C host")
     return exe
 
@@ -99,7 +101,6 @@ def build_step_timer(workdir):
 def c_host_step(workdir, fmu, steps, h, repeats):
     """(CPU, wall) seconds per doStep + getReal(all Real outputs) of ``fmu`` in the C
     host, best of ``repeats`` runs of ``steps`` steps of ``h`` from t = 0."""
-    import fmpy
     exe = build_step_timer(workdir)
     md = fmpy.read_model_description(str(fmu))
     digest = hashlib.sha1(str(Path(fmu).resolve()).encode()).hexdigest()[:8]

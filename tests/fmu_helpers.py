@@ -2,6 +2,7 @@
 slave wrapper that records the FMU's log messages, and small masters."""
 import atexit
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import build_fmu
+import fmpy
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
@@ -37,6 +39,16 @@ def fmu_path(scene="two_link", fmi_version=2):
         _built[key] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / name,
                                           fmi_version=fmi_version)
     return _built[key]
+
+
+def compile_native(folder, program, *flags):
+    """tests/native/<program>.c compiled into ``folder`` with gcc, against FMPy's copy of
+    the FMI headers (the C hosts use the standard's own types): the executable."""
+    exe = Path(folder) / program
+    subprocess.run(["gcc", "-O1", "-Wall", *flags, f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    "-o", str(exe), str(ROOT / "tests" / "native" / f"{program}.c"), "-ldl"],
+                   check=True)
+    return exe
 
 
 def pd_controller_path():

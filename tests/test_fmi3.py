@@ -21,9 +21,8 @@ from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3Boolean, fmi3DependencyKind, fm
                        fmi3ValueReference)
 
 import build_fmu
-from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, fmu_path, output_names, run_loop,
-                         status_of, unpacked)
-from test_fmu_hardening import _compiled as compiled_native
+from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, compile_native, fmu_path, output_names,
+                         run_loop, status_of, unpacked)
 from test_fmu_runtime import EXIT_SCRIPT, POOL_RUNS, POOL_SCRIPT, SCRIPT_RUNS, exit_failures
 
 SCENE_NAMES = ["two_link", "two_link_torque", "single_link", "two_link_payload", "four_bar"]
@@ -704,7 +703,7 @@ def test_model_exchange_refusals_leave_the_instance_usable():
 # -- a C host, and exits ----------------------------------------------------------------------
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_c_host_runs_the_fmu_in_an_empty_environment(tmp_path):
-    exe = compiled_native(tmp_path, "fmu3_harness")
+    exe = compile_native(tmp_path, "fmu3_harness")
     unzip = tmp_path / "two_link"
     with zipfile.ZipFile(fmu_path("two_link", 3)) as z:
         z.extractall(unzip)

@@ -10,7 +10,6 @@ import subprocess
 import sys
 import textwrap
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +17,8 @@ from fmpy.fmi1 import FMICallException
 
 import build_fmu
 import model
-from fmu_helpers import CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, run_loop, unpacked
+from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, compile_native, fmu_path, run_loop,
+                         unpacked)
 
 PY = sys.executable
 HAVE_GCC = shutil.which("gcc") is not None
@@ -39,14 +39,6 @@ def _clean_env(**extra):
     return env
 
 
-def _compiled(folder, program, *flags):
-    """tests/native/<program>.c compiled into ``folder`` (with FMPy's FMI headers)."""
-    import fmpy
-    exe = folder / program
-    subprocess.run(["gcc", "-O1", "-Wall", *flags, f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    "-o", str(exe), str(ROOT / "tests" / "native" / f"{program}.c"), "-ldl"],
-                   check=True)
-    return exe
 
 
 # -- 1: long names on the early refusals ---------------------------------------------------------
@@ -57,7 +49,7 @@ def refusals(tmp_path_factory):
         pytest.skip("needs gcc")
     d = tmp_path_factory.mktemp("refusals")
     md, _ = unpacked(fmu_path("two_link"))
-    return _compiled(d, "early_refusals"), _unpack(d), md.guid
+    return compile_native(d, "early_refusals"), _unpack(d), md.guid
 
 
 def _cases(stdout):
@@ -105,7 +97,7 @@ def test_the_early_refusals_are_clean_under_address_sanitizer(refusals, tmp_path
     copy = tmp_path / "fmu"
     shutil.copytree(unzip, copy)
     shutil.copy(asan, copy / "binaries" / "linux64" / "two_link.so")
-    harness = _compiled(tmp_path, "early_refusals", "-fsanitize=address", "-g")
+    harness = compile_native(tmp_path, "early_refusals", "-fsanitize=address", "-g")
     for length in (9000, 30000, 50000):
         r = subprocess.run([str(harness), str(copy), "two_link", guid, str(length), "0"],
                            env={"PATH": "/usr/bin:/bin", "FLEXBEAM_PYTHON": "/nonexistent/py",
@@ -351,7 +343,7 @@ def test_a_libcosim_execution_alive_at_exit_ends_quietly(tmp_path):
 def harness(tmp_path_factory):
     if not HAVE_GCC:
         pytest.skip("needs gcc")
-    return _compiled(tmp_path_factory.mktemp("harness"), "fmu_harness", "-DQUICK_EXIT")
+    return compile_native(tmp_path_factory.mktemp("harness"), "fmu_harness", "-DQUICK_EXIT")
 
 
 def _harness(exe, unzip, env, timeout=600):

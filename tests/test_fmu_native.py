@@ -11,9 +11,8 @@ import xml.etree.ElementTree as ET
 import pytest
 
 import model
-from fmu_helpers import ROOT, SCENES, fmu_path
+from fmu_helpers import SCENES, compile_native, fmu_path
 
-HARNESS = ROOT / "tests" / "native" / "fmu_harness.c"
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
 NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
 HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
@@ -27,8 +26,7 @@ def host(tmp_path_factory):
     """(harness executable, unpacked FMU folder, model description)."""
     import fmpy
     d = tmp_path_factory.mktemp("native")
-    exe = d / "fmu_harness"
-    subprocess.run(["gcc", "-O1", "-Wall", "-o", str(exe), str(HARNESS), "-ldl"], check=True)
+    exe = compile_native(d, "fmu_harness")
     unzip = d / "two_link"
     with zipfile.ZipFile(fmu_path("two_link")) as z:
         z.extractall(unzip)

@@ -14,7 +14,7 @@ import pytest
 
 import build_fmu
 import model
-from fmu_helpers import ROOT, SCENES
+from fmu_helpers import SCENES, compile_native
 
 # the C standard's identifier, ASCII only, and the length the build promises
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -90,9 +90,7 @@ def test_the_fmu_runs_in_a_c_host(odd_fmu, tmp_path):
     """tests/native/fmu_harness.c opens binaries/linux64/<modelIdentifier>.so as a native
     master (fmusim, the FMU Compliance Checker) does, in an empty environment."""
     name, scene, fmu = odd_fmu
-    exe = tmp_path / "fmu_harness"
-    subprocess.run(["gcc", "-O1", "-o", str(exe), str(ROOT / "tests" / "native" / "fmu_harness.c"),
-                    "-ldl"], check=True)
+    exe = compile_native(tmp_path, "fmu_harness")
     unzip = tmp_path / "fmu"
     with zipfile.ZipFile(fmu) as z:
         z.extractall(unzip)

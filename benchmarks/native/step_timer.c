@@ -15,7 +15,7 @@
  * CPU time is the calling thread's (CLOCK_THREAD_CPUTIME_ID: on a loaded machine it
  * leaves out the time spent waiting for a core), wall time CLOCK_MONOTONIC. Exits 2
  * on a status other than fmi2OK, naming the call. benchmarks/native_fmus.py builds it:
- *   cc -O2 -o step_timer step_timer.c -ldl
+ *   cc -O2 -I<fmpy>/c-code -o step_timer step_timer.c -ldl
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -23,27 +23,10 @@
 #include <stdlib.h>
 #include <time.h>
 
-typedef void *fmi2Component;
-typedef int fmi2Status;
-typedef void (*fmi2Logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-typedef struct {
-    fmi2Logger logger;
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
+#include "fmi2FunctionTypes.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
 
-typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *,
-                                     const fmi2CallbackFunctions *, int, int);
-typedef fmi2Status (*Setup)(fmi2Component, int, double, double, int, double);
-typedef fmi2Status (*Plain)(fmi2Component);
-typedef fmi2Status (*DoStep)(fmi2Component, double, double, int);
-typedef fmi2Status (*GetReal)(fmi2Component, const unsigned int *, size_t, double *);
-typedef void (*FreeInstance)(fmi2Component);
-
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *message, ...) {
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
     va_list args;
     (void)env;
     va_start(args, message);
@@ -85,7 +68,7 @@ int main(int argc, char **argv) {
     long steps = atol(argv[4]), repeats = atol(argv[6]);
     double h = atof(argv[5]);
     size_t n = (size_t)(argc - 7);
-    unsigned int *vr = calloc(n, sizeof *vr);
+    fmi2ValueReference *vr = calloc(n, sizeof *vr);
     double *value = calloc(n, sizeof *value);
     for (size_t i = 0; i < n; i++) vr[i] = (unsigned int)atol(argv[7 + i]);
 
@@ -98,18 +81,18 @@ int main(int argc, char **argv) {
         return 3;
     }
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = ((Instantiate)sym(lib, "fmi2Instantiate"))("step_timer", 1 /* CS */, guid,
+    fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))("step_timer", fmi2CoSimulation, guid,
                                                                    uri, &cb, 0, 0);
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 2;
     }
-    Setup setup = (Setup)sym(lib, "fmi2SetupExperiment");
-    Plain enter = (Plain)sym(lib, "fmi2EnterInitializationMode");
-    Plain leave = (Plain)sym(lib, "fmi2ExitInitializationMode");
-    Plain reset = (Plain)sym(lib, "fmi2Reset");
-    DoStep step = (DoStep)sym(lib, "fmi2DoStep");
-    GetReal get = (GetReal)sym(lib, "fmi2GetReal");
+    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment");
+    fmi2EnterInitializationModeTYPE *enter = (fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode");
+    fmi2ExitInitializationModeTYPE *leave = (fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode");
+    fmi2ResetTYPE *reset = (fmi2ResetTYPE *)sym(lib, "fmi2Reset");
+    fmi2DoStepTYPE *step = (fmi2DoStepTYPE *)sym(lib, "fmi2DoStep");
+    fmi2GetRealTYPE *get = (fmi2GetRealTYPE *)sym(lib, "fmi2GetReal");
     double best_cpu = 1e300, best_wall = 1e300;
     for (long r = 0; r < repeats; r++) {
         if (r > 0) check(reset(c), "fmi2Reset");
@@ -129,7 +112,7 @@ int main(int argc, char **argv) {
         best_wall = wall < best_wall ? wall : best_wall;
     }
     printf("best cpu_us_per_step %.4f wall_us_per_step %.4f\n", best_cpu, best_wall);
-    check(((Plain)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
-    ((FreeInstance)sym(lib, "fmi2FreeInstance"))(c);
+    check(((fmi2TerminateTYPE *)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
+    ((fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance"))(c);
     return 0;
 }

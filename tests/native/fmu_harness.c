@@ -8,7 +8,7 @@
  * It ends with a normal exit(), so that every exit-time handler of the process runs
  * too (build with -DQUICK_EXIT to end with _exit() instead). It needs no environment:
  * the FMU's runtime starts the Python recorded in the FMU.
- * Build: gcc -O1 -o fmu_harness fmu_harness.c -ldl
+ * Build: gcc -O1 -I<fmpy>/c-code -o fmu_harness fmu_harness.c -ldl
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -17,27 +17,10 @@
 #include <string.h>
 #include <unistd.h>
 
-typedef void *fmi2Component;
-typedef int fmi2Status;
-typedef void (*fmi2Logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-typedef struct {
-    fmi2Logger logger;
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
+#include "fmi2FunctionTypes.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
 
-typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *,
-                                     const fmi2CallbackFunctions *, int, int);
-typedef fmi2Status (*Setup)(fmi2Component, int, double, double, int, double);
-typedef fmi2Status (*Plain)(fmi2Component);
-typedef fmi2Status (*DoStep)(fmi2Component, double, double, int);
-typedef fmi2Status (*GetReal)(fmi2Component, const unsigned int *, size_t, double *);
-typedef void (*FreeInstance)(fmi2Component);
-
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *message, ...) {
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
     va_list args;
     (void)env;
     va_start(args, message);
@@ -75,7 +58,7 @@ int main(int argc, char **argv) {
     long steps = atol(argv[4]);
     double h = atof(argv[5]);
     size_t n = (size_t)(argc - 6);
-    unsigned int *vr = calloc(n, sizeof *vr);
+    fmi2ValueReference *vr = calloc(n, sizeof *vr);
     double *value = calloc(n, sizeof *value);
     for (size_t i = 0; i < n; i++) vr[i] = (unsigned int)atol(argv[6 + i]);
 
@@ -89,25 +72,25 @@ int main(int argc, char **argv) {
         _exit(3);
     }
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = ((Instantiate)sym(lib, "fmi2Instantiate"))("native", 1 /* CS */, guid,
+    fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))("native", fmi2CoSimulation, guid,
                                                                    uri, &cb, 0, 1);
     if (!c) {
         printf("fmi2Instantiate failed\n");
         fflush(stdout);
         _exit(2);
     }
-    CHECK(((Setup)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
-    CHECK(((Plain)sym(lib, "fmi2EnterInitializationMode"))(c), "fmi2EnterInitializationMode");
-    CHECK(((Plain)sym(lib, "fmi2ExitInitializationMode"))(c), "fmi2ExitInitializationMode");
-    DoStep step = (DoStep)sym(lib, "fmi2DoStep");
+    CHECK(((fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
+    CHECK(((fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode"))(c), "fmi2EnterInitializationMode");
+    CHECK(((fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode"))(c), "fmi2ExitInitializationMode");
+    fmi2DoStepTYPE *step = (fmi2DoStepTYPE *)sym(lib, "fmi2DoStep");
     for (long k = 0; k < steps; k++) {
         double t = k * h;
         CHECK(step(c, t, (k + 1) * h - t, 1), "fmi2DoStep");
     }
-    CHECK(((GetReal)sym(lib, "fmi2GetReal"))(c, vr, n, value), "fmi2GetReal");
+    CHECK(((fmi2GetRealTYPE *)sym(lib, "fmi2GetReal"))(c, vr, n, value), "fmi2GetReal");
     for (size_t i = 0; i < n; i++) printf("value %u %.17g\n", vr[i], value[i]);
-    CHECK(((Plain)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
-    ((FreeInstance)sym(lib, "fmi2FreeInstance"))(c);
+    CHECK(((fmi2TerminateTYPE *)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
+    ((fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance"))(c);
     printf("done\n");
     fflush(stdout);
 #ifdef QUICK_EXIT
