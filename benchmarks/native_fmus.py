@@ -5,8 +5,9 @@
   with a given number of Real outputs that does no work, compiled against FMPy's FMI
   headers (fmpy/c-code), given its modelDescription.xml, zipped and checked with
   ``fmpy.validation.validate_fmu``;
-- the C host (benchmarks/native/step_timer.c), which times doStep + getReal of an FMU
-  with clock_gettime, and :func:`c_host_step` to run it.
+- the C hosts, which time an FMU's calls with clock_gettime: step_timer.c (doStep +
+  getReal, run by :func:`c_host_step`) and derivative_timer.c (Model Exchange:
+  SetTime + SetContinuousStates + GetDerivatives, run by :func:`c_host_derivatives`).
 """
 import hashlib
 import os
@@ -90,30 +91,50 @@ def build_floor(workdir, n_outputs):
     return fmu
 
 
-def build_step_timer(workdir):
-    exe = Path(workdir) / "step_timer"
+def build_host(workdir, program):
+    """benchmarks/native/<program>.c compiled into ``workdir`` (once): the executable."""
+    exe = Path(workdir) / program
     if not exe.exists():
-        _compile(["-O2", "-Wall", "-Werror", FMI_HEADERS, "-o", exe, NATIVE / "step_timer.c", "-ldl"],
-                 "the C host")
+        _compile(["-O2", "-Wall", "-Werror", FMI_HEADERS, "-o", exe, NATIVE / f"{program}.c",
+                  "-ldl"], f"the C host {program}")
     return exe
 
 
-def c_host_step(workdir, fmu, steps, h, repeats):
-    """(CPU, wall) seconds per doStep + getReal(all Real outputs) of ``fmu`` in the C
-    host, best of ``repeats`` runs of ``steps`` steps of ``h`` from t = 0."""
-    exe = build_step_timer(workdir)
+def _run_host(workdir, program, fmu, *arguments):
+    """The fields of the ``best`` line that C host ``program`` prints for ``fmu``
+    (unpacked once into ``workdir``), run with the FMU's identifier, GUID and
+    ``arguments``."""
+    exe = build_host(workdir, program)
     md = fmpy.read_model_description(str(fmu))
     digest = hashlib.sha1(str(Path(fmu).resolve()).encode()).hexdigest()[:8]
     unzip = Path(workdir) / f"unzipped_{Path(fmu).stem}_{digest}"
     if not unzip.exists():
         with zipfile.ZipFile(fmu) as z:
             z.extractall(unzip)
-    outputs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
-    r = subprocess.run([str(exe), str(unzip), md.coSimulation.modelIdentifier, md.guid,
-                        str(steps), repr(h), str(repeats), *outputs],
+    identifier = (md.coSimulation or md.modelExchange).modelIdentifier
+    r = subprocess.run([str(exe), str(unzip), identifier, md.guid, *map(str, arguments)],
                        capture_output=True, text=True, timeout=1800)
     best = [line.split() for line in r.stdout.splitlines() if line.startswith("best ")]
     if r.returncode != 0 or not best:
-        raise RuntimeError(f"the C host failed on {fmu} (exit {r.returncode}):\n"
+        raise RuntimeError(f"the C host {program} failed on {fmu} (exit {r.returncode}):\n"
                            f"{r.stdout[-1500:]}\n{r.stderr[-1500:]}")
-    return float(best[0][2]) * 1e-6, float(best[0][4]) * 1e-6
+    return best[0]
+
+
+def c_host_step(workdir, fmu, steps, h, repeats):
+    """(CPU, wall) seconds per doStep + getReal(all Real outputs) of ``fmu`` in the C
+    host step_timer, best of ``repeats`` runs of ``steps`` steps of ``h`` from t = 0."""
+    md = fmpy.read_model_description(str(fmu))
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    best = _run_host(workdir, "step_timer", fmu, steps, repr(h), repeats, *outputs)
+    return float(best[2]) * 1e-6, float(best[4]) * 1e-6
+
+
+def c_host_derivatives(workdir, fmu, calls, repeats):
+    """CPU seconds per fmi2SetTime + fmi2SetContinuousStates + fmi2GetDerivatives of
+    ``fmu``'s Model Exchange interface in the C host derivative_timer, best of
+    ``repeats`` runs of ``calls`` calls."""
+    md = fmpy.read_model_description(str(fmu))
+    best = _run_host(workdir, "derivative_timer", fmu, md.numberOfContinuousStates, calls,
+                     repeats)
+    return float(best[2]) * 1e-6
