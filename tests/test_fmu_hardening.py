@@ -39,8 +39,6 @@ def _clean_env(**extra):
     return env
 
 
-
-
 # -- 1: long names on the early refusals ---------------------------------------------------------
 @pytest.fixture(scope="module")
 def refusals(tmp_path_factory):
@@ -169,7 +167,7 @@ INTERRUPT = textwrap.dedent("""
     vr = {v.name: v.valueReference for v in md.modelVariables}
     s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="long")
-    s.instantiate()
+    s.instantiate(loggingOn=True)  # FMPy prints the FMU's messages: a failure shows them
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.exitInitializationMode()
@@ -208,7 +206,7 @@ def test_ctrl_c_in_a_long_step_stops_it_within_a_chunk_and_undoes_it(tmp_path):
     script.write_text(INTERRUPT)
     r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=_clean_env(),
                        cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     import json
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert "KeyboardInterrupt" in out["raised"], out
