@@ -159,6 +159,9 @@ def test_first_instantiations_in_threads_of_fresh_processes_all_succeed(tmp_path
 # -- 3: Ctrl-C in a long step --------------------------------------------------------------------
 INTERRUPT = textwrap.dedent("""
     import os, signal, sys, threading, time, json
+    # Ctrl-C raises KeyboardInterrupt, as in a terminal: a process started in the
+    # background (nohup, `&` without job control) inherits SIGINT ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from fmpy import read_model_description, extract
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
