@@ -15,50 +15,9 @@
  *
  * CPU time is the calling thread's (CLOCK_THREAD_CPUTIME_ID). Exits 2 on a status other
  * than fmi2OK, naming the call. benchmarks/native_fmus.py builds it:
- *   cc -O2 -I<fmpy>/c-code -o derivative_timer derivative_timer.c -ldl
+ *   cc -O2 -I<fmpy>/c-code -o derivative_timer derivative_timer.c -ldl   (host.h beside it)
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-
-#include "fmi2FunctionTypes.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    va_list args;
-    (void)env;
-    va_start(args, message);
-    fprintf(stderr, "log %s %d %s: ", name, status, category ? category : "");
-    vfprintf(stderr, message, args);
-    fprintf(stderr, "\n");
-    va_end(args);
-}
-
-static void *lib;
-
-static void *sym(const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "the FMU's binary has no %s\n", name);
-        exit(3);
-    }
-    return f;
-}
-
-static void check(fmi2Status status, const char *name) {
-    if (status != fmi2OK) {
-        fprintf(stderr, "%s returned status %d\n", name, status);
-        exit(2);
-    }
-}
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
+#include "host.h"
 
 int main(int argc, char **argv) {
     if (argc < 7) {
@@ -71,57 +30,51 @@ int main(int argc, char **argv) {
     long calls = atol(argv[5]), repeats = atol(argv[6]);
     double *x = calloc(nx, sizeof *x), *dx = calloc(nx, sizeof *dx);
 
-    char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
-    snprintf(uri, sizeof uri, "file://%s/resources", dir);
-    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "dlopen failed: %s\n", dlerror());
-        return 3;
-    }
+    char uri[4200];
+    void *lib = open_fmu(dir, id, uri, sizeof uri);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = ((fmi2InstantiateTYPE *)sym("fmi2Instantiate"))(
+    fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))(
         "derivative_timer", fmi2ModelExchange, guid, uri, &cb, fmi2False, fmi2False);
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 2;
     }
-    check(((fmi2SetupExperimentTYPE *)sym("fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0,
+    check(((fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0,
                                                                   fmi2False, 0.0),
           "fmi2SetupExperiment");
-    check(((fmi2EnterInitializationModeTYPE *)sym("fmi2EnterInitializationMode"))(c),
+    check(((fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode"))(c),
           "fmi2EnterInitializationMode");
-    check(((fmi2ExitInitializationModeTYPE *)sym("fmi2ExitInitializationMode"))(c),
+    check(((fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode"))(c),
           "fmi2ExitInitializationMode");
     fmi2EventInfo info = {0};
     do {
-        check(((fmi2NewDiscreteStatesTYPE *)sym("fmi2NewDiscreteStates"))(c, &info),
+        check(((fmi2NewDiscreteStatesTYPE *)sym(lib, "fmi2NewDiscreteStates"))(c, &info),
               "fmi2NewDiscreteStates");
     } while (info.newDiscreteStatesNeeded);
-    check(((fmi2EnterContinuousTimeModeTYPE *)sym("fmi2EnterContinuousTimeMode"))(c),
+    check(((fmi2EnterContinuousTimeModeTYPE *)sym(lib, "fmi2EnterContinuousTimeMode"))(c),
           "fmi2EnterContinuousTimeMode");
-    check(((fmi2GetContinuousStatesTYPE *)sym("fmi2GetContinuousStates"))(c, x, nx),
+    check(((fmi2GetContinuousStatesTYPE *)sym(lib, "fmi2GetContinuousStates"))(c, x, nx),
           "fmi2GetContinuousStates");
-    fmi2SetTimeTYPE *set_time = (fmi2SetTimeTYPE *)sym("fmi2SetTime");
+    fmi2SetTimeTYPE *set_time = (fmi2SetTimeTYPE *)sym(lib, "fmi2SetTime");
     fmi2SetContinuousStatesTYPE *set_states =
-        (fmi2SetContinuousStatesTYPE *)sym("fmi2SetContinuousStates");
-    fmi2GetDerivativesTYPE *derivatives = (fmi2GetDerivativesTYPE *)sym("fmi2GetDerivatives");
+        (fmi2SetContinuousStatesTYPE *)sym(lib, "fmi2SetContinuousStates");
+    fmi2GetDerivativesTYPE *derivatives = (fmi2GetDerivativesTYPE *)sym(lib, "fmi2GetDerivatives");
     const double x0 = x[0], nudge = 1e-12 * (x0 != 0.0 ? x0 : 1.0);
     double best = 1e300;
     for (long r = 0; r < repeats; r++) {
-        double t0 = cpu_seconds();
+        double t0 = seconds(CLOCK_THREAD_CPUTIME_ID);
         for (long k = 0; k < calls; k++) {
             x[0] = (k & 1) ? x0 + nudge : x0;
             check(set_time(c, 1e-6 * (double)(k & 1)), "fmi2SetTime");
             check(set_states(c, x, nx), "fmi2SetContinuousStates");
             check(derivatives(c, dx, nx), "fmi2GetDerivatives");
         }
-        double us = (cpu_seconds() - t0) / calls * 1e6;
+        double us = (seconds(CLOCK_THREAD_CPUTIME_ID) - t0) / calls * 1e6;
         printf("run %ld cpu_us_per_call %.4f\n", r, us);
         best = us < best ? us : best;
     }
     printf("best cpu_us_per_call %.4f\n", best);
-    check(((fmi2TerminateTYPE *)sym("fmi2Terminate"))(c), "fmi2Terminate");
-    ((fmi2FreeInstanceTYPE *)sym("fmi2FreeInstance"))(c);
+    check(((fmi2TerminateTYPE *)sym(lib, "fmi2Terminate"))(c), "fmi2Terminate");
+    ((fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance"))(c);
     return 0;
 }

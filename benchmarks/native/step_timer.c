@@ -15,48 +15,9 @@
  * CPU time is the calling thread's (CLOCK_THREAD_CPUTIME_ID: on a loaded machine it
  * leaves out the time spent waiting for a core), wall time CLOCK_MONOTONIC. Exits 2
  * on a status other than fmi2OK, naming the call. benchmarks/native_fmus.py builds it:
- *   cc -O2 -I<fmpy>/c-code -o step_timer step_timer.c -ldl
+ *   cc -O2 -I<fmpy>/c-code -o step_timer step_timer.c -ldl   (host.h beside it)
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-
-#include "fmi2FunctionTypes.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    va_list args;
-    (void)env;
-    va_start(args, message);
-    fprintf(stderr, "log %s %d %s: ", name, status, category ? category : "");
-    vfprintf(stderr, message, args);
-    fprintf(stderr, "\n");
-    va_end(args);
-}
-
-static void *sym(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "the FMU's binary has no %s\n", name);
-        exit(3);
-    }
-    return f;
-}
-
-static void check(fmi2Status status, const char *name) {
-    if (status != 0) {
-        fprintf(stderr, "%s returned status %d\n", name, status);
-        exit(2);
-    }
-}
-
-static double seconds(clockid_t clock) {
-    struct timespec ts;
-    clock_gettime(clock, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
+#include "host.h"
 
 int main(int argc, char **argv) {
     if (argc < 8) {
@@ -72,24 +33,20 @@ int main(int argc, char **argv) {
     double *value = calloc(n, sizeof *value);
     for (size_t i = 0; i < n; i++) vr[i] = (unsigned int)atol(argv[7 + i]);
 
-    char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
-    snprintf(uri, sizeof uri, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "dlopen failed: %s\n", dlerror());
-        return 3;
-    }
+    char uri[4200];
+    void *lib = open_fmu(dir, id, uri, sizeof uri);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))("step_timer", fmi2CoSimulation, guid,
-                                                                   uri, &cb, 0, 0);
+    fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))(
+        "step_timer", fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False);
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 2;
     }
     fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter = (fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *leave = (fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode");
+    fmi2EnterInitializationModeTYPE *enter =
+        (fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode");
+    fmi2ExitInitializationModeTYPE *leave =
+        (fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode");
     fmi2ResetTYPE *reset = (fmi2ResetTYPE *)sym(lib, "fmi2Reset");
     fmi2DoStepTYPE *step = (fmi2DoStepTYPE *)sym(lib, "fmi2DoStep");
     fmi2GetRealTYPE *get = (fmi2GetRealTYPE *)sym(lib, "fmi2GetReal");
