@@ -23,7 +23,11 @@ constraints, with Newton's method and the dense or sparse linear solver.
 
     python benchmarks/exudyn_two_link.py [--elements 8] [--steps 2000] [--solver ga]
 
-prints the wall time and the beam2 tip position at 2 s.
+prints the wall time and the beam2 tip position at 2 s. ``build`` also takes other
+stiffnesses and initial angles (benchmarks/bending.py: soft beams released from
+horizontal), and ``beam2_path`` returns beam2's tip path and its flexural
+displacement, n_start . (r_end - r_start) with n_start the normal of the slope
+vector of beam2's first node (its exact tangent).
 """
 import argparse
 import math
@@ -38,8 +42,11 @@ T_END = 2.0
 SOLVERS = ("ga", "trap2")  # generalized-alpha (index 3), trapezoidal rule (index 2)
 
 
-def build(elements, reduced=False):
-    """(SystemContainer, mbs, tip node, tip sensor) of two_link with ``elements`` per beam."""
+def build(elements, reduced=False, EI=EI, EA=EA, angles=(PSI1, PSI2)):
+    """(SystemContainer, mbs, tip node, tip sensor, beam2 start sensor) of two_link with
+    ``elements`` per beam, bending and axial stiffness EI, EA, the beams at ``angles``
+    from the downward vertical at t = 0. The start sensor records the first node's
+    coordinates: position and slope vector."""
     import exudyn as exu
     from exudyn.beams import GenerateBeamElementsAlongLine
     from exudyn.itemInterface import (CoordinateConstraint, MarkerNodeCoordinate,
@@ -51,8 +58,8 @@ def build(elements, reduced=False):
                                  physicsAxialStiffness=EA,
                                  useReducedOrderIntegration=int(bool(reduced)))
     p0 = np.array([0.0, 0.0, 0.0])
-    p1 = p0 + L * np.array([math.sin(PSI1), -math.cos(PSI1), 0.0])
-    p2 = p1 + L * np.array([math.sin(PSI2), -math.cos(PSI2), 0.0])
+    p1 = p0 + L * np.array([math.sin(angles[0]), -math.cos(angles[0]), 0.0])
+    p2 = p1 + L * np.array([math.sin(angles[1]), -math.cos(angles[1]), 0.0])
     gravity = [0.0, -G, 0.0]
     b1 = GenerateBeamElementsAlongLine(mbs, p0.tolist(), p1.tolist(), elements, template,
                                        gravity=gravity, groundConstraintsStart=[1, 1, 0, 0])
@@ -70,8 +77,10 @@ def build(elements, reduced=False):
     tip = b2["nodes"][-1]
     sensor = mbs.AddSensor(SensorNode(nodeNumber=tip, storeInternal=True, writeToFile=False,
                                       outputVariableType=exu.OutputVariableType.Position))
+    start = mbs.AddSensor(SensorNode(nodeNumber=nb, storeInternal=True, writeToFile=False,
+                                     outputVariableType=exu.OutputVariableType.CoordinatesTotal))
     mbs.Assemble()
-    return SC, mbs, tip, sensor
+    return SC, mbs, tip, sensor, start
 
 
 def settings(steps, solver="ga", rho=0.9, sparse=False, interval=1e-3, t_end=T_END,
@@ -117,7 +126,7 @@ def run(elements, steps, solver="ga", rho=0.9, reduced=False, sparse=False, inte
     with parallel.numberOfThreads = 1."""
     import exudyn as exu
     t0 = time.thread_time()
-    SC, mbs, tip, sensor = build(elements, reduced)
+    SC, mbs, tip, sensor, _ = build(elements, reduced)
     s = settings(steps, solver, rho, sparse, interval, t_end, newton_rtol, modified_newton)
     t1 = time.thread_time()
     ok = exu.SolveDynamic(mbs, s, solverType=solver_type(solver))
@@ -126,6 +135,23 @@ def run(elements, steps, solver="ga", rho=0.9, reduced=False, sparse=False, inte
         raise RuntimeError(f"Exudyn SolveDynamic failed ({elements} el, {steps} steps, {solver})")
     data = mbs.GetSensorStoredData(sensor)
     return data[:, 0], data[:, 1:3], t2 - t1, t1 - t0
+
+
+def beam2_path(elements, steps, t_end, EI, EA, angles, interval=1e-3, newton_rtol=None):
+    """Beam2's tip path and flexural displacement (trapezoidal rule, index 2: no numerical
+    damping): (times, tip xy (n x 2), flexural displacement (n))."""
+    import exudyn as exu
+    SC, mbs, tip, sensor, start = build(elements, EI=EI, EA=EA, angles=angles)
+    s = settings(steps, "trap2", interval=interval, t_end=t_end, newton_rtol=newton_rtol,
+                 sparse=True)
+    if not exu.SolveDynamic(mbs, s, solverType=solver_type("trap2")):
+        raise RuntimeError(f"Exudyn SolveDynamic failed ({elements} el, {steps} steps)")
+    data = mbs.GetSensorStoredData(sensor)
+    first = mbs.GetSensorStoredData(start)  # t, x, y, x', y'
+    slope = first[:, 3:5] / np.linalg.norm(first[:, 3:5], axis=1)[:, None]
+    normal = np.column_stack([-slope[:, 1], slope[:, 0]])
+    flex = np.sum(normal * (data[:, 1:3] - first[:, 1:3]), axis=1)
+    return data[:, 0], data[:, 1:3], flex
 
 
 def main():

@@ -17,16 +17,20 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
-from .kernels import CHORD, CLAMP, EXACT, FREE, MOTION, SPRING, STENCIL, STRETCH, TORQUE
+from .kernels import (CHORD, CLAMP, COROTATIONAL, EXACT, FREE, MOTION, SPRING, STENCIL,
+                      STRETCH, TORQUE)
 from .layout import python_slices
 from .limits import checked_model
 from .massmatrix import banded_cholesky, node_mass_matrix
 from .outputs import Quantity
 from .scene import Scene
-from .stencils import mass_slopes, slope_stencil
+from .schema import CHORD_FRAME_FLOOR
+from .stencils import mass_slopes, measure_stencil, slope_stencil
 from .topology import build_topology
 
 JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP}
+BENDING_KIND = {"paper": STENCIL, "five_point": STENCIL, "exact": EXACT,
+                "corotational": COROTATIONAL}
 
 
 class Arrays(NamedTuple):
@@ -35,7 +39,11 @@ class Arrays(NamedTuple):
     n_nodes: int
     gravity: float
     axial: int
-    bending: int            # STENCIL (Hermite elements on the slopes) or EXACT (turning angles)
+    bending: int            # STENCIL (Hermite elements on the chord-frame slopes), EXACT
+                            # (turning angles) or COROTATIONAL (Hermite elements in their own
+                            # chord frames)
+    chord_floor: bool       # the bending measure is linear in the beams' chord frames: its
+                            # error grows with the deflection from the chord (schema.py)
     node_mass: np.ndarray   # row sums of the mass matrix (gravity loads, potential energy)
     m_row: np.ndarray       # the node mass matrix (all nodes), as triplets
     m_col: np.ndarray
@@ -114,6 +122,11 @@ class Work(NamedTuple):
     Yd: np.ndarray
     th: np.ndarray
     thd: np.ndarray
+    tan: np.ndarray         # tangent vectors sum_m c_m p_m of beam nodes (ends; corotational: all)
+    tan_rate: np.ndarray    # ... their angular rates
+    end_th: np.ndarray      # (n_beams, 2): tangent angle at each end relative to the chord ...
+    end_thd: np.ndarray     # ... and its rate
+    end_moment: np.ndarray  # (n_beams, 2): joint torques' dV/d(tangent angle) at each end
     gX: np.ndarray
     gY: np.ndarray
     gth: np.ndarray
@@ -152,7 +165,7 @@ class Model:
         self.joint_names = [j.name for j in joints]
         self.joint_types = [j.type for j in joints]
         spacing = [b.length / b.elements for b in beams]
-        stencils = [slope_stencil(b.elements + 1, e, scene.bending)
+        stencils = [slope_stencil(b.elements + 1, e, measure_stencil(scene.bending))
                     for b, e in zip(beams, spacing)]
         self.mass_matrix = node_mass_matrix(
             self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
@@ -256,7 +269,8 @@ class Model:
         return dict(
             n_free=nf, n_nodes=topo.n_nodes, gravity=float(scene.gravity),
             axial=STRETCH if scene.axial == "stretch" else CHORD,
-            bending=EXACT if scene.bending == "exact" else STENCIL,
+            bending=BENDING_KIND[scene.bending],
+            chord_floor=CHORD_FRAME_FLOOR[scene.bending],
             # a uniform field (gravity) loads node i with row sum i of M: the load whose
             # work is consistent with the interpolation the mass matrix uses
             node_mass=np.asarray(M.sum(axis=1)).ravel(),
@@ -323,18 +337,15 @@ class Model:
 
     def _support(self, joints, rotors, stencils):
         """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
-        touches its end's stencil and the chord's ends, under the exact measure only the
-        end element's two nodes; a body's first vector only its node), their union, and
+        touches its end's stencil; a body's first vector only its node), their union, and
         M_ff^-1 on the union: with these the Woodbury correction needs no solve per
         evaluation and works on a few nodes."""
         beam_index = {n: i for i, n in enumerate(self.beam_names)}
 
         def tangent(end):
             nodes = self.topology.beam_nodes[beam_index[end.beam]]
-            if self.scene.bending == "exact":
-                return {int(i) for i in (nodes[:2] if end.end == "start" else nodes[-2:])}
             idx = stencils[beam_index[end.beam]][0][0 if end.end == "start" else -1]
-            return {int(i) for i in nodes[idx]} | {int(nodes[0]), int(nodes[-1])}
+            return {int(i) for i in nodes[idx]}
 
         vectors = []
         for j in (joints[k] for k in rotors):
@@ -432,7 +443,8 @@ class Model:
         z = np.zeros
         return Work(x=z((nn, 2)), v=z((nn, 2)), a=z((nn, 2)), force=z((nn, 2)),
                     acc=z(2 * A.n_free), X=z(nt), Y=z(nt), Xd=z(nt), Yd=z(nt), th=z(nt),
-                    thd=z(nt), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
+                    thd=z(nt), tan=z((nt, 2)), tan_rate=z(nt), end_th=z((nb, 2)),
+                    end_thd=z((nb, 2)), end_moment=z((nb, 2)), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
                     beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
                     psid=z(nj), psidd=z(nj), hub_moment=z(nj), jtorque=z(nj),
                     stages=z((stages, self.n_state)), **self._motor_work())

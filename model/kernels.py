@@ -7,17 +7,20 @@ preallocated in a :class:`~model.assembly.Arrays` (constant model data) and a
 
 An evaluation runs in three passes:
 
-1. geometry of every beam in its chord frame (docs/method.md §4): local
-   coordinates X, Y of its nodes, slopes theta from the slope stencils (the
-   exact hub direction at a clamped end), and their rates;
+1. geometry of every beam: its chord frame (docs/method.md §4), the local
+   coordinates X, Y of its nodes, the tangent vectors d = sum_m c_m p_m of its end
+   nodes from the slope stencils (the hub direction at a clamped end), and for the
+   chord-frame measures the slopes theta from the same stencils; their rates;
 2. joint torques (inputs, springs) on the tangent angles at the joints;
 3. per beam, the "stresses" g = dV/du (+ the Rayleigh damping term), pulled
    back exactly through u(q) (the frame rotation included) into nodal forces.
 
-With ``bending = "exact"`` the bending energy is that of the turning angles
-between element chords instead (docs/method.md §6, Turning angles): pass 1 then
-takes the end slopes from the end elements, pass 3 puts its gradient directly on
-the nodes (``exact_bending``).
+The bending measure (``bending``) decides pass 3's energy: Hermite elements on the
+chord-frame slopes (``paper``, ``five_point``), turning angles between element
+chords (``exact``, ``exact_bending``), or Hermite elements each in its own chord
+frame on the nodal tangents (``corotational``, ``corotational_bending``, which
+takes the tangents of every node in pass 1). Under every measure a beam end's
+tangent angle is the angle of its tangent vector d (docs/method.md §9).
 
 Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
@@ -30,8 +33,9 @@ from .massmatrix import solve_mass
 FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
 # axial measures
 STRETCH, CHORD = 0, 1
-# bending measures: Hermite elements on the chord-frame slopes, or turning angles
-STENCIL, EXACT = 0, 1
+# bending measures: Hermite elements on the chord-frame slopes, turning angles, or
+# Hermite elements each in its own chord frame on the nodal tangents
+STENCIL, EXACT, COROTATIONAL = 0, 1, 2
 TWO_PI = 2.0 * math.pi
 
 
@@ -85,7 +89,8 @@ def prescribe(A, W, tau, u):
 
 @jit_inner
 def beam_geometry(A, W, b, phi_ref):
-    """Pass 1 for beam b: frame, local coordinates, slopes and their rates."""
+    """Pass 1 for beam b: frame, local coordinates, tangents (docs/method.md §9), the
+    chord-frame slopes of the chord-frame measures, and their rates."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -110,45 +115,91 @@ def beam_geometry(A, W, b, phi_ref):
         ry = W.x[i, 1] - W.x[i0, 1]
         W.X[o + k] = c0 * rx + c1 * ry
         W.Y[o + k] = s0 * rx + s1 * ry
-    # rates: everywhere for a damped beam, else only where the end slopes need them
-    # (the joints' angular rates)
-    S = A.st_idx.shape[1]
+    # chord-frame rates: the damping of the chord-frame bending and axial measures
     damped = A.beam_damp[b] > 0.0
-    for k in range(n):
-        if damped or k < S or k >= n - S:
+    if damped:
+        for k in range(n):
             i = bn[o + k]
             rvx = W.v[i, 0] - W.v[i0, 0]
             rvy = W.v[i, 1] - W.v[i0, 1]
             W.Xd[o + k] = c0 * rvx + c1 * rvy + W.Y[o + k] * phid
             W.Yd[o + k] = s0 * rvx + s1 * rvy - W.X[o + k] * phid
-    for k in range(n):
-        th = 0.0
-        for m in range(S):
-            th += A.st_coef[o + k, m] * W.Y[o + A.st_idx[o + k, m]]
-        W.th[o + k] = th
-        if damped or k == 0 or k == n - 1:
-            thd = 0.0
+    S = A.st_idx.shape[1]
+    every = A.bending == COROTATIONAL
+    if not every:
+        for k in range(n):
+            th = 0.0
             for m in range(S):
-                thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
-            W.thd[o + k] = thd
-    if A.bending == EXACT:
-        exact_end_slopes(A, W, b, c0, c1, phid)
-    # a clamped end: the slope is the hub direction relative to the chord
+                th += A.st_coef[o + k, m] * W.Y[o + A.st_idx[o + k, m]]
+            W.th[o + k] = th
+            if damped:
+                thd = 0.0
+                for m in range(S):
+                    thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
+                W.thd[o + k] = thd
+    for k in range(n):
+        if every or k == 0 or k == n - 1:
+            node_tangent(A, W, o, k, damped or k == 0 or k == n - 1)
     for end in range(2):
+        k = o if end == 0 else o + n - 1
         j = A.beam_clamp[b, end]
         if j >= 0:
-            k = o if end == 0 else o + n - 1
-            off = math.pi if end == 1 else 0.0
-            W.th[k] = wrap(W.psi[j] - off - math.atan2(c1, c0))
-            W.thd[k] = W.psid[j] - phid
+            # a clamped end: its tangent is the hub direction (at a last node pointing
+            # back into the beam, docs/method.md §8)
+            direction = W.psi[j] - (math.pi if end == 1 else 0.0)
+            W.tan[k, 0] = math.cos(direction)
+            W.tan[k, 1] = math.sin(direction)
+            W.tan_rate[k] = W.psid[j]
+            if not every:
+                W.th[k] = wrap(direction - math.atan2(c1, c0))
+                W.thd[k] = W.psid[j] - phid
+        tx, ty = W.tan[k, 0], W.tan[k, 1]
+        W.end_th[b, end] = math.atan2(c0 * ty - c1 * tx, c0 * tx + c1 * ty)
+        W.end_thd[b, end] = W.tan_rate[k] - phid
+
+
+@jit_inner
+def node_tangent(A, W, o, k, rate):
+    """Tangent vector d = sum_m c_m p_m at beam node o + k from its slope stencil (the
+    derivative of the position along the beam) and, if ``rate``, its angular rate
+    (d x d') / |d|^2. The stencils are exact for linear fields: d turns and moves with
+    its nodes, whatever the rest of the beam does."""
+    bn = A.beam_nodes
+    dx, dy, vx, vy = 0.0, 0.0, 0.0, 0.0
+    for m in range(A.st_idx.shape[1]):
+        c = A.st_coef[o + k, m]
+        i = bn[o + A.st_idx[o + k, m]]
+        dx += c * W.x[i, 0]
+        dy += c * W.x[i, 1]
+        if rate:
+            vx += c * W.v[i, 0]
+            vy += c * W.v[i, 1]
+    W.tan[o + k, 0] = dx
+    W.tan[o + k, 1] = dy
+    if rate:
+        W.tan_rate[o + k] = (dx * vy - dy * vx) / (dx * dx + dy * dy)
+
+
+@jit_inner
+def push_tangent_angle(A, W, o, k, g):
+    """Pull dV/d(alpha) = g on the angle alpha of the tangent d at beam node o + k back
+    onto its stencil's nodes: d alpha = (-d_y, d_x).dd / |d|^2, dd = sum_m c_m dp_m."""
+    dx, dy = W.tan[o + k, 0], W.tan[o + k, 1]
+    inv = g / (dx * dx + dy * dy)
+    fx, fy = -dy * inv, dx * inv
+    bn = A.beam_nodes
+    for m in range(A.st_idx.shape[1]):
+        c = A.st_coef[o + k, m]
+        i = bn[o + A.st_idx[o + k, m]]
+        W.force[i, 0] -= c * fx
+        W.force[i, 1] -= c * fy
 
 
 @jit_inner
 def end_direction(A, W, b, end, offset):
-    """Tangent direction of beam b at an end, and its rate."""
-    o = A.beam_off[b]
-    k = o if end == 0 else A.beam_off[b + 1] - 1
-    return W.beam_phi[b] + W.th[k] + offset, W.beam_phid[b] + W.thd[k]
+    """Tangent direction of beam b at an end (the angle of its tangent vector, followed
+    with the chord angle), and its rate."""
+    return W.beam_phi[b] + W.end_th[b, end] + offset, W.beam_phid[b] + W.end_thd[b, end]
 
 
 @jit_inner
@@ -167,11 +218,9 @@ def joint_angle(A, W, j):
 
 @jit_inner
 def add_end_moment(A, W, b, end, sigma):
-    """Add dV/d(alpha) = sigma on the tangent angle alpha = phi + theta_end of beam b."""
-    o = A.beam_off[b]
-    k = o if end == 0 else A.beam_off[b + 1] - 1
-    W.gth[k] += sigma
-    W.gphi[b] += sigma
+    """Add dV/d(alpha) = sigma on the tangent angle alpha of beam b at an end (pass 3
+    pulls it back, end_moments)."""
+    W.end_moment[b, end] += sigma
 
 
 @jit_inner
@@ -232,61 +281,27 @@ def joint_friction(A, W):
 
 @jit_inner
 def add_tangent_gradient(A, W, b, end, w, g):
-    """Add w times the gradient of the tangent angle alpha = phi + theta_end of beam b
-    at an (unclamped) end over all nodes into g; returns w times the convective part of
-    alpha's second rate (alpha'' with all nodal accelerations zero). Under the exact
-    measure alpha is the end element's direction (the angle end_direction gives)."""
-    if A.bending == EXACT:
-        return add_end_element_gradient(A, W, b, end, w, g)
+    """Add w times the gradient of the tangent angle alpha of beam b at an (unclamped)
+    end over all nodes into g; returns w times the convective part of alpha's second
+    rate (alpha'' with all nodal accelerations zero). alpha is the angle of the end's
+    tangent d = sum_m c_m p_m (the angle end_direction gives): d alpha = (-d_y, d_x).dd
+    / |d|^2 and, d being linear in the positions, alpha'' = -2 alpha' (d . d') / |d|^2
+    without accelerations."""
     o = A.beam_off[b]
-    n = A.beam_off[b + 1] - o
+    k = o if end == 0 else A.beam_off[b + 1] - 1
     bn = A.beam_nodes
-    k = o if end == 0 else o + n - 1
-    i0, i1 = bn[o], bn[o + n - 1]
-    l = W.beam_l[b]
-    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
-    s0, s1 = -c1, c0
-    phid = W.beam_phid[b]
-    # phi'' = -2 phi' (c . d') / l for the chord d = p_n - p_0 without acceleration
-    phidd = -2.0 * phid * (c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])) / l
-    on_phi = 1.0  # d alpha / d phi, the frame's share
-    conv = 0.0
+    dx, dy = W.tan[k, 0], W.tan[k, 1]
+    inv = 1.0 / (dx * dx + dy * dy)
+    gx, gy = -dy * inv * w, dx * inv * w
+    vx, vy = 0.0, 0.0
     for m in range(A.st_idx.shape[1]):
-        cm = A.st_coef[k, m]
-        kk = o + A.st_idx[k, m]
-        i = bn[kk]
-        # dY = s.(dp_i - dp_0) - X dphi; Y'' = -2 phi' Xd + phi'^2 Y - phi'' X
-        g[i, 0] += w * cm * s0
-        g[i, 1] += w * cm * s1
-        g[i0, 0] -= w * cm * s0
-        g[i0, 1] -= w * cm * s1
-        on_phi -= cm * W.X[kk]
-        conv += cm * (-2.0 * phid * W.Xd[kk] + phid * phid * W.Y[kk])
-    # dphi = s.(dp_n - dp_0) / l
-    g[i1, 0] += w * on_phi * s0 / l
-    g[i1, 1] += w * on_phi * s1 / l
-    g[i0, 0] -= w * on_phi * s0 / l
-    g[i0, 1] -= w * on_phi * s1 / l
-    return w * (conv + on_phi * phidd)
-
-
-@jit_inner
-def add_end_element_gradient(A, W, b, end, w, g):
-    """add_tangent_gradient for the exact measure, whose end tangent is the direction
-    alpha of the end element's chord t = p_b - p_a: dalpha = (-t_y, t_x).(dp_b - dp_a)
-    / |t|^2 and, without accelerations, alpha'' = -2 alpha' (t . t') / |t|^2."""
-    o = A.beam_off[b]
-    last = A.beam_off[b + 1] - 1
-    bn = A.beam_nodes
-    ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[last - 1], bn[last])
-    tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
-    gx, gy = -ty * inv * w, tx * inv * w
-    g[ib, 0] += gx
-    g[ib, 1] += gy
-    g[ia, 0] -= gx
-    g[ia, 1] -= gy
-    tdot = tx * (W.v[ib, 0] - W.v[ia, 0]) + ty * (W.v[ib, 1] - W.v[ia, 1])
-    return -2.0 * w * rate * tdot * inv
+        c = A.st_coef[k, m]
+        i = bn[o + A.st_idx[k, m]]
+        g[i, 0] += c * gx
+        g[i, 1] += c * gy
+        vx += c * W.v[i, 0]
+        vy += c * W.v[i, 1]
+    return -2.0 * w * W.tan_rate[k] * (dx * vx + dy * vy) * inv
 
 
 @jit_inner
@@ -475,29 +490,44 @@ def inertia_correction(A, W):
 
 @jit_inner
 def beam_forces(A, W, b, want_energy):
-    """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
-    (elastic energy, dissipated power)."""
+    """Pass 3 for beam b: the stresses of its bending measure and axial strain pulled back
+    onto the nodes, and the joint torques' moments on its end tangents; returns (elastic
+    energy, dissipated power)."""
+    if A.bending == COROTATIONAL:
+        energy, p_diss = corotational_bending(A, W, b, want_energy)
+    elif A.bending == EXACT:
+        energy, p_diss = exact_bending(A, W, b, want_energy)
+    else:
+        energy, p_diss = chord_frame_bending(A, W, b, want_energy)
+    if A.axial == CHORD:
+        ea, da = chord_projection_axial(A, W, b, want_energy)
+        energy += ea
+        p_diss += da
+    elif A.bending != COROTATIONAL:  # the corotational measure stretches its elements' arcs
+        ea, da = element_stretch(A, W, b, want_energy)
+        energy += ea
+        p_diss += da
+    if A.bending == STENCIL or A.axial == CHORD:
+        frame_pullback(A, W, b)
+    end_moments(A, W, b)
+    return energy, p_diss
+
+
+@jit_inner
+def chord_frame_bending(A, W, b, want_energy):
+    """Hermite cubic elements on the chord-frame (Y, theta) of beam b (docs/method.md §6),
+    the stresses on the slopes put back onto the transverse coordinates (or onto the
+    frame at a clamped end, whose slope stress is the hub's moment); returns (energy,
+    dissipated power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
-    bn = A.beam_nodes
     e = A.beam_e[b]
-    EI = A.beam_EI[b]
-    EA = A.beam_EA[b]
     bd = A.beam_damp[b]
-    l = W.beam_l[b]
-    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
-    s0, s1 = -c1, c0
+    kb = A.beam_EI[b] / (e * e * e)
     energy = 0.0
     p_diss = 0.0
-    # bending: Hermite cubic elements on (Y, theta)
-    kb = EI / (e * e * e)
-    if A.bending == EXACT:
-        eb, db = exact_bending(A, W, b, want_energy)
-        energy += eb
-        p_diss += db
-    for k in range(o, o + (0 if A.bending == EXACT else n - 1)):
+    for k in range(o, o + n - 1):
         y0, y1, y2, y3 = W.Y[k], W.th[k] * e, W.Y[k + 1], W.th[k + 1] * e
-        z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
         f0 = kb * (12.0 * y0 + 6.0 * y1 - 12.0 * y2 + 6.0 * y3)
         f1 = kb * (6.0 * y0 + 4.0 * y1 - 6.0 * y2 + 2.0 * y3)
         f2 = -f0
@@ -505,6 +535,7 @@ def beam_forces(A, W, b, want_energy):
         if want_energy:
             energy += 0.5 * (f0 * y0 + f1 * y1 + f2 * y2 + f3 * y3)
         if bd > 0.0:
+            z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
             d0 = bd * kb * (12.0 * z0 + 6.0 * z1 - 12.0 * z2 + 6.0 * z3)
             d1 = bd * kb * (6.0 * z0 + 4.0 * z1 - 6.0 * z2 + 2.0 * z3)
             d3 = bd * kb * (6.0 * z0 + 2.0 * z1 - 6.0 * z2 + 4.0 * z3)
@@ -517,82 +548,204 @@ def beam_forces(A, W, b, want_energy):
         W.gth[k] += f1 * e
         W.gY[k + 1] += f2
         W.gth[k + 1] += f3 * e
-    # slopes back onto the transverse coordinates (or onto the frame at a clamped end)
-    gphi = W.gphi[b]
     S = A.st_idx.shape[1]
     for k in range(n):
         g = W.gth[o + k]
-        if (k == 0 and A.beam_clamp[b, 0] >= 0) or (k == n - 1 and A.beam_clamp[b, 1] >= 0):
-            gphi -= g  # theta_end = psi - phi
+        j = A.beam_clamp[b, 0] if k == 0 else (A.beam_clamp[b, 1] if k == n - 1 else -1)
+        if j >= 0:
+            W.gphi[b] -= g  # theta_end = psi - phi
+            W.hub_moment[j] = g
             continue
         for m in range(S):
             W.gY[o + A.st_idx[o + k, m]] += A.st_coef[o + k, m] * g
-    # transverse coordinates Y_i = s.(p_i - p_0): dY_i = s.dr_i - X_i dphi
+    return energy, p_diss
+
+
+@jit_inner
+def element_stretch(A, W, b, want_energy):
+    """Bar forces N = EA (l_k - e) / e along the elements of beam b (the true element
+    lengths, docs/method.md (6.3)); returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    e = A.beam_e[b]
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(n - 1):
+        ia, ib = bn[o + k], bn[o + k + 1]
+        tx = W.x[ib, 0] - W.x[ia, 0]
+        ty = W.x[ib, 1] - W.x[ia, 1]
+        lk = math.sqrt(tx * tx + ty * ty)
+        inv = 1.0 / lk
+        ux, uy = tx * inv, ty * inv
+        strain = lk - e
+        N = ka * strain
+        if want_energy:
+            energy += 0.5 * ka * strain * strain
+        if bd > 0.0:
+            rate = ux * (W.v[ib, 0] - W.v[ia, 0]) + uy * (W.v[ib, 1] - W.v[ia, 1])
+            p_diss += bd * ka * rate * rate
+            N += bd * ka * rate
+        W.force[ib, 0] -= N * ux
+        W.force[ib, 1] -= N * uy
+        W.force[ia, 0] += N * ux
+        W.force[ia, 1] += N * uy
+    return energy, p_diss
+
+
+@jit_inner
+def chord_projection_axial(A, W, b, want_energy):
+    """The paper's axial measure w_x,i = X_i - x_i0 (docs/method.md (6.2)): its stresses
+    on the axial coordinates X; returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    e = A.beam_e[b]
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(o, o + n - 1):
+        strain = (W.X[k + 1] - W.X[k]) - e
+        N = ka * strain
+        if want_energy:
+            energy += 0.5 * ka * strain * strain
+        if bd > 0.0:
+            rate = W.Xd[k + 1] - W.Xd[k]
+            p_diss += bd * ka * rate * rate
+            N += bd * ka * rate
+        W.gX[k + 1] += N
+        W.gX[k] -= N
+    return energy, p_diss
+
+
+@jit_inner
+def frame_pullback(A, W, b):
+    """The stresses on the chord-frame coordinates of beam b onto its nodes (docs/method.md
+    §7): Y_i = s.(p_i - p_0), X_i = c.(p_i - p_0), so node i receives -g_Y s - g_X c (the
+    first node the opposite), and the frame angle collects g_X Y - g_Y X, which goes
+    onto the end nodes by dphi = s.(dp_n - dp_0) / l."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
     i0, i1 = bn[o], bn[o + n - 1]
-    for k in range(1, n - 1):
-        g = W.gY[o + k]
+    gphi = W.gphi[b]
+    for k in range(1, n):
+        gy = W.gY[o + k] if k < n - 1 else 0.0  # Y_n is identically zero
+        gx = W.gX[o + k]
         i = bn[o + k]
-        W.force[i, 0] -= g * s0
-        W.force[i, 1] -= g * s1
-        W.force[i0, 0] += g * s0
-        W.force[i0, 1] += g * s1
-        gphi -= g * W.X[o + k]
-    # axial
-    if A.axial == STRETCH:
-        ka = EA / e
-        for k in range(n - 1):
-            ia, ib = bn[o + k], bn[o + k + 1]
-            tx = W.x[ib, 0] - W.x[ia, 0]
-            ty = W.x[ib, 1] - W.x[ia, 1]
-            lk = math.sqrt(tx * tx + ty * ty)
-            inv = 1.0 / lk
-            ux, uy = tx * inv, ty * inv
-            strain = lk - e
-            N = ka * strain
-            if want_energy:
-                energy += 0.5 * ka * strain * strain
-            if bd > 0.0:
-                rate = ux * (W.v[ib, 0] - W.v[ia, 0]) + uy * (W.v[ib, 1] - W.v[ia, 1])
-                p_diss += bd * ka * rate * rate
-                N += bd * ka * rate
-            W.force[ib, 0] -= N * ux
-            W.force[ib, 1] -= N * uy
-            W.force[ia, 0] += N * ux
-            W.force[ia, 1] += N * uy
-    else:
-        # the paper's measure: w_x,i = X_i - x_i0, X_i = c.(p_i - p_0): dX_i = c.dr_i + Y_i dphi
-        ka = EA / e
-        for k in range(o, o + n - 1):
-            strain = (W.X[k + 1] - W.X[k]) - e
-            N = ka * strain
-            if want_energy:
-                energy += 0.5 * ka * strain * strain
-            if bd > 0.0:
-                rate = W.Xd[k + 1] - W.Xd[k]
-                p_diss += bd * ka * rate * rate
-                N += bd * ka * rate
-            W.gX[k + 1] += N
-            W.gX[k] -= N
-        for k in range(1, n):
-            g = W.gX[o + k]
-            i = bn[o + k]
-            W.force[i, 0] -= g * c0
-            W.force[i, 1] -= g * c1
-            W.force[i0, 0] += g * c0
-            W.force[i0, 1] += g * c1
-            gphi += g * W.Y[o + k]
-    # frame angle phi: dphi = s.(dp_n - dp_0) / l
+        fx = gy * s0 + gx * c0
+        fy = gy * s1 + gx * c1
+        W.force[i, 0] -= fx
+        W.force[i, 1] -= fy
+        W.force[i0, 0] += fx
+        W.force[i0, 1] += fy
+        gphi += gx * W.Y[o + k] - gy * W.X[o + k]
     W.force[i1, 0] -= gphi * s0 / l
     W.force[i1, 1] -= gphi * s1 / l
     W.force[i0, 0] += gphi * s0 / l
     W.force[i0, 1] += gphi * s1 / l
-    # the stress on a clamped end's slope is the moment the hub applies
+
+
+@jit_inner
+def end_moments(A, W, b):
+    """The joint torques' moments dV/d(alpha) on the end tangents of beam b: onto the
+    nodes of the end's tangent stencil, at a clamped end onto the hub (whose direction
+    is the tangent there)."""
+    o = A.beam_off[b]
+    last = A.beam_off[b + 1] - 1 - o
     for end in range(2):
+        sigma = W.end_moment[b, end]
+        if sigma == 0.0:
+            continue
         j = A.beam_clamp[b, end]
         if j >= 0:
-            W.hub_moment[j] = W.gth[o if end == 0 else o + n - 1]
-    if A.bending == EXACT:
-        exact_clamp_moments(A, W, b)
+            W.hub_moment[j] += sigma
+        else:
+            push_tangent_angle(A, W, o, 0 if end == 0 else last, sigma)
+
+
+# -- Hermite bending of each element in its own chord frame (docs/method.md §6) ----------
+@jit_inner
+def tangent_turn(W, k, tx, ty):
+    """Angle from the chord t of an element to the tangent at beam node k."""
+    dx, dy = W.tan[k, 0], W.tan[k, 1]
+    return math.atan2(tx * dy - ty * dx, tx * dx + ty * dy)
+
+
+@jit_inner
+def corotational_bending(A, W, b, want_energy):
+    """Bending of beam b element by element, each in its own chord frame t_k: the Hermite
+    cubic (6.1) with zero end deflections and the end slopes a0, a1, the angles from t_k
+    to the tangents at its two nodes, V_e = 2 EI / e (a0^2 + a0 a1 + a1^2); with axial =
+    "stretch" the bar strain of the cubic's arc, l_k (1 + (2 a0^2 - a0 a1 + 2 a1^2) / 30)
+    - e. The stresses on the tangent angles go onto the tangents' stencil nodes (at a
+    clamped end they are the hub's moment), those on the chord's angle and length onto
+    the element's two nodes. Returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    e = A.beam_e[b]
+    kb = 2.0 * A.beam_EI[b] / e
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    stretch = A.axial == STRETCH
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(o, o + n - 1):
+        ia, ib = bn[k], bn[k + 1]
+        tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
+        a0 = tangent_turn(W, k, tx, ty)
+        a1 = tangent_turn(W, k + 1, tx, ty)
+        g0 = kb * (2.0 * a0 + a1)
+        g1 = kb * (a0 + 2.0 * a1)
+        if want_energy:
+            energy += 0.5 * (g0 * a0 + g1 * a1)
+        r0, r1 = 0.0, 0.0
+        if bd > 0.0:
+            r0 = W.tan_rate[k] - rate
+            r1 = W.tan_rate[k + 1] - rate
+            d0 = bd * kb * (2.0 * r0 + r1)
+            d1 = bd * kb * (r0 + 2.0 * r1)
+            p_diss += d0 * r0 + d1 * r1
+            g0 += d0
+            g1 += d1
+        if stretch:
+            lk = math.sqrt(tx * tx + ty * ty)
+            arc = 1.0 + (2.0 * a0 * a0 - a0 * a1 + 2.0 * a1 * a1) / 30.0
+            strain = lk * arc - e
+            N = ka * strain
+            if want_energy:
+                energy += 0.5 * N * strain
+            if bd > 0.0:
+                rate_l = (tx * (W.v[ib, 0] - W.v[ia, 0]) + ty * (W.v[ib, 1] - W.v[ia, 1])) / lk
+                strain_rate = rate_l * arc + lk * ((4.0 * a0 - a1) * r0
+                                                   + (4.0 * a1 - a0) * r1) / 30.0
+                Nd = bd * ka * strain_rate
+                p_diss += Nd * strain_rate
+                N += Nd
+            g0 += N * lk * (4.0 * a0 - a1) / 30.0
+            g1 += N * lk * (4.0 * a1 - a0) / 30.0
+            # the chord's length: along t
+            fl = N * arc / lk
+            W.force[ib, 0] -= fl * tx
+            W.force[ib, 1] -= fl * ty
+            W.force[ia, 0] += fl * tx
+            W.force[ia, 1] += fl * ty
+        W.gth[k] += g0
+        W.gth[k + 1] += g1
+        # a0 and a1 both fall as the chord turns
+        push_chord_angle(W, ia, ib, tx, ty, inv, -(g0 + g1))
+    for k in range(n):
+        j = A.beam_clamp[b, 0] if k == 0 else (A.beam_clamp[b, 1] if k == n - 1 else -1)
+        if j >= 0:
+            W.hub_moment[j] = W.gth[o + k]
+        else:
+            push_tangent_angle(A, W, o, k, W.gth[o + k])
     return energy, p_diss
 
 
@@ -618,19 +771,6 @@ def push_chord_angle(W, ia, ib, tx, ty, inv, g):
 
 
 @jit_inner
-def exact_end_slopes(A, W, b, c0, c1, phid):
-    """The slopes at the ends of beam b are the directions of its end elements relative
-    to the chord (overwritten at a clamped end by the hub direction)."""
-    o = A.beam_off[b]
-    last = A.beam_off[b + 1] - 1
-    bn = A.beam_nodes
-    for k, ia, ib in ((o, bn[o], bn[o + 1]), (last, bn[last - 1], bn[last])):
-        tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
-        W.th[k] = math.atan2(c0 * ty - c1 * tx, c0 * tx + c1 * ty)
-        W.thd[k] = rate - phid
-
-
-@jit_inner
 def clamp_turn(A, W, b, end, j):
     """Turning angle from the hub direction to the end element of beam b clamped by joint
     j at ``end``, its rate, and the element's chord data (tx, ty, 1/|t|^2, nodes)."""
@@ -650,8 +790,8 @@ def exact_bending(A, W, b, want_energy):
     """Bending of beam b from the turning angles beta_k between consecutive element
     chords, V = sum_k EI / (2 e) beta_k^2 (a clamped end: the turning from the hub
     direction over half an element, EI / e beta^2), with its exact gradient put on the
-    nodes; the moments on the end tangents (joint torques) go onto the end elements'
-    directions. Returns (energy, dissipated power)."""
+    nodes; the hub moment at a clamped end is dV/dpsi. Returns (energy, dissipated
+    power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -677,7 +817,6 @@ def exact_bending(A, W, b, want_energy):
         ax, ay, ainv, arate = bx, by, binv, brate
     for end in range(2):
         j = A.beam_clamp[b, end]
-        k = o if end == 0 else o + n - 1
         if j >= 0:
             beta, rate, tx, ty, inv, ia, ib = clamp_turn(A, W, b, end, j)
             m = 2.0 * kb * beta
@@ -688,27 +827,9 @@ def exact_bending(A, W, b, want_energy):
                 p_diss += d * rate
                 m += d
             push_chord_angle(W, ia, ib, tx, ty, inv, m)
-        elif W.gth[k] != 0.0:
-            # theta_end = alpha_end - phi: onto the end element, and off the frame
-            g = W.gth[k]
-            ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[k - 1], bn[k])
-            tx, ty, inv, _ = chord_angle_rate(W, ia, ib)
-            push_chord_angle(W, ia, ib, tx, ty, inv, g)
-            W.gphi[b] -= g
-            W.gth[k] = 0.0  # taken: the slope stencils must not pass it on
+            # dV/dpsi = -(elastic + damping moment) on the clamped turning angle
+            W.hub_moment[j] = -m
     return energy, p_diss
-
-
-@jit_inner
-def exact_clamp_moments(A, W, b):
-    """Add the bending moment at a clamped end of beam b to its hub's torque:
-    dV/dpsi = -(elastic + damping moment) on the clamped turning angle."""
-    kb = A.beam_EI[b] / A.beam_e[b]
-    for end in range(2):
-        j = A.beam_clamp[b, end]
-        if j >= 0:
-            beta, rate, _, _, _, _, _ = clamp_turn(A, W, b, end, j)
-            W.hub_moment[j] -= 2.0 * kb * (beta + A.beam_damp[b] * rate)
 
 
 @jit
@@ -727,6 +848,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     W.gth[:] = 0.0
     W.gX[:] = 0.0
     W.gphi[:] = 0.0
+    W.end_moment[:, :] = 0.0
     nb = A.beam_e.shape[0]
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)

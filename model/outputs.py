@@ -13,18 +13,21 @@ the torque the spring, the hub or the clamp applies to the child beam);
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
-Definitions (docs/method.md §13): the flexural tip displacement of a beam is
--theta_start * L and its flexural tip slope theta_end - theta_start: the far end
-relative to the tangent at the near end. Gravitational energy is zero with every
-beam hanging straight down from the ground (the paper's datum).
+Definitions (docs/method.md §13): the flexural tip displacement of a beam is the
+signed distance of its end from the tangent line at its start, n_start . (r_end -
+r_start), and its flexural tip slope the tangent angle at its end minus that at its
+start, the tangents those of the bending measure's end stencils (docs/method.md §9).
+Gravitational energy is zero with every beam hanging straight down from the ground
+(the paper's datum).
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .compiled import jit, jit_inner
-from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
-                      kinetic_energy)
+from .kernels import (COROTATIONAL, all_finite, end_direction, evaluate, gravity_energy,
+                      joint_angle, kinetic_energy, tangent_turn)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
@@ -66,11 +69,11 @@ def output_table(model):
         add(f"{name}.tip.x", "m", f"X position of the end of {name}", TIP_X, b)
         add(f"{name}.tip.y", "m", f"Y position of the end of {name}", TIP_Y, b)
         add(f"{name}.flex.displacement", "m",
-            f"flexural displacement of the end of {name} from the tangent at its start "
-            f"(-theta_start * L)", FLEX_DISP, b)
+            f"flexural displacement of the end of {name}: its signed distance from the "
+            f"tangent line at the start (counter-clockwise positive)", FLEX_DISP, b)
         add(f"{name}.flex.slope", "rad",
-            f"flexural slope of the end of {name} relative to its start "
-            f"(theta_end - theta_start)", FLEX_SLOPE, b)
+            f"flexural slope of the end of {name}: the tangent angle at the end minus "
+            f"that at the start", FLEX_SLOPE, b)
         add(f"{name}.chord_angle", "rad",
             f"angle of the chord of {name} (start to end) from the X axis, continuous",
             CHORD_ANGLE, b)
@@ -114,9 +117,16 @@ def output_table(model):
 
 @jit_inner
 def gauge_curvature(A, W, g):
-    """w'' of the Hermite cubic on (Y, theta) of the gauge's element, in the chord frame
-    (a rigid rotation of the frame adds a linear function: no curvature)."""
+    """w'' of the Hermite cubic of the bending energy on the gauge's element: in the
+    element's own chord frame on its end slopes (corotational), else on (Y, theta) in the
+    beam's chord frame (a rigid rotation of the frame adds a linear function: no
+    curvature)."""
     k, xi, e = A.g_k[g], A.g_xi[g], A.beam_e[A.g_beam[g]]
+    if A.bending == COROTATIONAL:
+        ia, ib = A.beam_nodes[k], A.beam_nodes[k + 1]
+        tx, ty = W.x[ib, 0] - W.x[ia, 0], W.x[ib, 1] - W.x[ia, 1]
+        return ((-4.0 + 6.0 * xi) * tangent_turn(W, k, tx, ty)
+                + (-2.0 + 6.0 * xi) * tangent_turn(W, k + 1, tx, ty)) / e
     return ((-6.0 + 12.0 * xi) * W.Y[k] + (-4.0 + 6.0 * xi) * W.th[k] * e
             + (6.0 - 12.0 * xi) * W.Y[k + 1] + (-2.0 + 6.0 * xi) * W.th[k + 1] * e) / (e * e)
 
@@ -133,15 +143,16 @@ def compute_outputs(A, W, y, tau, u, table, out):
     for r in range(table.shape[0]):
         kind, i = table[r, 0], table[r, 1]
         if kind <= CHORD_ANGLE:
-            o, last = A.beam_off[i], A.beam_off[i + 1] - 1
+            last = A.beam_off[i + 1] - 1
             if kind == TIP_X:
                 out[r] = W.x[A.beam_nodes[last], 0]
             elif kind == TIP_Y:
                 out[r] = W.x[A.beam_nodes[last], 1]
             elif kind == FLEX_DISP:
-                out[r] = -W.th[o] * A.beam_L[i]
+                # n_start . (r_end - r_start), with r_end - r_start = l c: -l sin(theta_start)
+                out[r] = -W.beam_l[i] * math.sin(W.end_th[i, 0])
             elif kind == FLEX_SLOPE:
-                out[r] = W.th[last] - W.th[o]
+                out[r] = W.end_th[i, 1] - W.end_th[i, 0]
             else:
                 out[r] = W.beam_phi[i]
         elif kind == J_ANGLE:

@@ -321,7 +321,9 @@ SCENE = Section("", "the scene", (
         parameter=1, choices={
             "paper": "three-point, second order, the paper's",
             "five_point": "five-point, fourth order",
-            "exact": "turning angles between element chords, exact for large rotations"}),
+            "exact": "turning angles between element chords, exact for large rotations",
+            "corotational": "Hermite elements each in its own chord frame on five-point "
+                            "tangents, fourth order and exact for large rotations"}),
     Key("solver", TABLE, SOLVER.description),
     Key("experiment", TABLE, EXPERIMENT.description),
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),
@@ -329,6 +331,12 @@ SCENE = Section("", "the scene", (
     Key("loads", TABLE, LOAD.description),
     Key("bodies", TABLE, BODY.description),
 ))
+
+#: per bending measure: is it linear in each beam's chord frame? Its error then grows
+#: with the deflection from the chord whatever the mesh (a floor), and a run warns when
+#: a beam deflects beyond the bound (model/simulation.py); the other measures are
+#: exact for any rotation inside a beam.
+CHORD_FRAME_FLOOR = {"paper": True, "five_point": True, "exact": False, "corotational": False}
 
 # The sections of the top-level tables, by their key.
 TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT,

@@ -88,7 +88,7 @@ class Simulation:
         self.u = model.hold_coefficients(model.default_inputs())
         # 1 / length of each beam node's beam: the chord-frame deflections W.Y relative
         A = model.arrays
-        self._chord_measure = model.scene.bending != "exact"
+        self._chord_measure = A.chord_floor  # the measure has a chord-frame floor (schema.py)
         self._inverse_length = np.repeat(1.0 / A.beam_L, np.diff(A.beam_off))
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch

@@ -8,10 +8,15 @@ near the ends) on beams of at least five nodes; a shorter beam keeps the
 paper's stencils. The kernels apply any stencil given as (node indices,
 coefficients) per node, so a stencil needs no kernel change.
 
+The same stencils applied to the node positions give the tangent vectors
+d = sum_m c_m p_m: every measure's end tangents (joint angles, flexural outputs),
+and under ``corotational`` the tangents of every node, on which it bends each
+element in its own chord frame; it takes the five-point stencils.
+
 ``exact`` (turning angles between element chords) needs no slopes for its energy:
 it keeps the paper's three-point stencil, whose neighbourhood (a node and its two
-neighbours) is the one its energy couples, and the Hermite mass takes its slopes
-from the five-point stencils (:func:`mass_slopes`).
+neighbours) is the one its energy couples, for its end tangents (second order), and
+the Hermite mass takes its slopes from the five-point stencils (:func:`mass_slopes`).
 """
 import numpy as np
 
@@ -21,9 +26,19 @@ _SECOND = np.array([-3.0, -10.0, 18.0, -6.0, 1.0])
 _CENTRAL = np.array([1.0, -8.0, 0.0, 8.0, -1.0])
 
 
+#: the stencil of each bending measure's slopes and tangents
+MEASURE_STENCIL = {"paper": "paper", "five_point": "five_point", "exact": "paper",
+                   "corotational": "five_point"}
+
+
+def measure_stencil(bending):
+    """The stencil a bending measure takes its slopes and tangents from."""
+    return MEASURE_STENCIL[bending]
+
+
 def mass_slopes(bending):
     """The stencil whose slopes the Hermite mass matrix uses under a bending measure."""
-    return "five_point" if bending == "exact" else bending
+    return "paper" if bending == "paper" else "five_point"
 
 
 def slope_stencil(n, e, kind="paper"):
