@@ -46,6 +46,29 @@ def wrap(angle):
 
 
 @jit_inner
+def turn(y, x):
+    """atan2(y, x) for the angle between two nearly parallel vectors (cross product y,
+    dot product x), as the bending measures take them between neighbouring chords and
+    tangents. Where x > 0 and |y| <= 0.66 x, atan(y / x) = r + r z P(z) / Q(z), z = r^2,
+    the rational approximation of Cephes (S. L. Moshier, atan.c), within 1.1e-16 (1 ulp)
+    of numpy's arctan on 2e5 points of the range; else libm's atan2. In compiled loops
+    7 ns against atan2's 34 ns (measured): two per element are most of the corotational
+    measure's cost. (The coefficients are literals: read from a global tuple they made
+    the kernels slower than atan2.)"""
+    if x > 0.0 and abs(y) <= 0.66 * x:
+        r = y / x
+        z = r * r
+        p = ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z
+               - 7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z
+             - 6.485021904942025371773e1)
+        q = (((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z
+               + 4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z
+             + 1.945506571482613964425e2)
+        return r + r * z * p / q
+    return math.atan2(y, x)
+
+
+@jit_inner
 def channel(u, ch, tau):
     """Value and first two time derivatives of input channel ``ch`` at ``tau`` into the segment."""
     return (u[ch, 0] + u[ch, 1] * tau + 0.5 * u[ch, 2] * tau * tau,
@@ -89,8 +112,9 @@ def prescribe(A, W, tau, u):
 
 @jit_inner
 def beam_geometry(A, W, b, phi_ref):
-    """Pass 1 for beam b: frame, local coordinates, tangents (docs/method.md §9), the
-    chord-frame slopes of the chord-frame measures, and their rates."""
+    """Pass 1 for beam b: frame, local coordinates, the tangents of the nodes that need
+    them (the ends; under the corotational measure every node), the chord-frame slopes
+    of the chord-frame measures, and their rates."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -115,16 +139,18 @@ def beam_geometry(A, W, b, phi_ref):
         ry = W.x[i, 1] - W.x[i0, 1]
         W.X[o + k] = c0 * rx + c1 * ry
         W.Y[o + k] = s0 * rx + s1 * ry
-    # chord-frame rates: the damping of the chord-frame bending and axial measures
+    # rates: everywhere for a damped beam, else where the end tangents' rates (the
+    # joints' rates) need them
+    S = A.st_idx.shape[1]
     damped = A.beam_damp[b] > 0.0
-    if damped:
-        for k in range(n):
+    for k in range(n):
+        if damped or k < S or k >= n - S:
             i = bn[o + k]
             rvx = W.v[i, 0] - W.v[i0, 0]
             rvy = W.v[i, 1] - W.v[i0, 1]
             W.Xd[o + k] = c0 * rvx + c1 * rvy + W.Y[o + k] * phid
             W.Yd[o + k] = s0 * rvx + s1 * rvy - W.X[o + k] * phid
-    S = A.st_idx.shape[1]
+    # the chord-frame measures' slopes theta = D Y
     every = A.bending == COROTATIONAL
     if not every:
         for k in range(n):
@@ -137,62 +163,53 @@ def beam_geometry(A, W, b, phi_ref):
                 for m in range(S):
                     thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
                 W.thd[o + k] = thd
+    # the tangents d = sum_m c_m p_m in the chord frame (docs/method.md §9): at the ends,
+    # under the corotational measure at every node
     for k in range(n):
-        if every or k == 0 or k == n - 1:
-            node_tangent(A, W, o, k, damped or k == 0 or k == n - 1)
+        at_end = k == 0 or k == n - 1
+        if not (every or at_end):
+            continue
+        tx, ty = 0.0, 0.0
+        for m in range(S):
+            c = A.st_coef[o + k, m]
+            kk = o + A.st_idx[o + k, m]
+            tx += c * W.X[kk]
+            ty += c * W.Y[kk]
+        W.tan[o + k, 0] = tx
+        W.tan[o + k, 1] = ty
+        if damped or at_end:
+            vx, vy = 0.0, 0.0
+            for m in range(S):
+                c = A.st_coef[o + k, m]
+                kk = o + A.st_idx[o + k, m]
+                vx += c * W.Xd[kk]
+                vy += c * W.Yd[kk]
+            W.tan_rate[o + k] = (tx * vy - ty * vx) / (tx * tx + ty * ty)
     for end in range(2):
         k = o if end == 0 else o + n - 1
         j = A.beam_clamp[b, end]
         if j >= 0:
             # a clamped end: its tangent is the hub direction (at a last node pointing
             # back into the beam, docs/method.md §8)
-            direction = W.psi[j] - (math.pi if end == 1 else 0.0)
-            W.tan[k, 0] = math.cos(direction)
-            W.tan[k, 1] = math.sin(direction)
-            W.tan_rate[k] = W.psid[j]
-            if not every:
-                W.th[k] = wrap(direction - math.atan2(c1, c0))
-                W.thd[k] = W.psid[j] - phid
-        tx, ty = W.tan[k, 0], W.tan[k, 1]
-        W.end_th[b, end] = math.atan2(c0 * ty - c1 * tx, c0 * tx + c1 * ty)
-        W.end_thd[b, end] = W.tan_rate[k] - phid
+            th = wrap(W.psi[j] - (math.pi if end == 1 else 0.0) - math.atan2(c1, c0))
+            W.tan[k, 0] = math.cos(th)
+            W.tan[k, 1] = math.sin(th)
+            W.tan_rate[k] = W.psid[j] - phid
+            W.th[k] = th
+            W.thd[k] = W.psid[j] - phid
+        W.end_th[b, end] = math.atan2(W.tan[k, 1], W.tan[k, 0])
+        W.end_thd[b, end] = W.tan_rate[k]
 
 
 @jit_inner
-def node_tangent(A, W, o, k, rate):
-    """Tangent vector d = sum_m c_m p_m at beam node o + k from its slope stencil (the
-    derivative of the position along the beam) and, if ``rate``, its angular rate
-    (d x d') / |d|^2. The stencils are exact for linear fields: d turns and moves with
-    its nodes, whatever the rest of the beam does."""
-    bn = A.beam_nodes
-    dx, dy, vx, vy = 0.0, 0.0, 0.0, 0.0
-    for m in range(A.st_idx.shape[1]):
-        c = A.st_coef[o + k, m]
-        i = bn[o + A.st_idx[o + k, m]]
-        dx += c * W.x[i, 0]
-        dy += c * W.x[i, 1]
-        if rate:
-            vx += c * W.v[i, 0]
-            vy += c * W.v[i, 1]
-    W.tan[o + k, 0] = dx
-    W.tan[o + k, 1] = dy
-    if rate:
-        W.tan_rate[o + k] = (dx * vy - dy * vx) / (dx * dx + dy * dy)
-
-
-@jit_inner
-def push_tangent_angle(A, W, o, k, g):
-    """Pull dV/d(alpha) = g on the angle alpha of the tangent d at beam node o + k back
-    onto its stencil's nodes: d alpha = (-d_y, d_x).dd / |d|^2, dd = sum_m c_m dp_m."""
-    dx, dy = W.tan[o + k, 0], W.tan[o + k, 1]
-    inv = g / (dx * dx + dy * dy)
-    fx, fy = -dy * inv, dx * inv
-    bn = A.beam_nodes
-    for m in range(A.st_idx.shape[1]):
-        c = A.st_coef[o + k, m]
-        i = bn[o + A.st_idx[o + k, m]]
-        W.force[i, 0] -= c * fx
-        W.force[i, 1] -= c * fy
+def end_tangent(A, W, b, end):
+    """Beam node index of an end of beam b and its tangent vector d in the global frame
+    (turned from the chord frame by phi): d = sum_m c_m p_m, whose angle is the end's
+    tangent angle phi + theta_end."""
+    k = A.beam_off[b] if end == 0 else A.beam_off[b + 1] - 1
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    tx, ty = W.tan[k, 0], W.tan[k, 1]
+    return k, c0 * tx - c1 * ty, c1 * tx + c0 * ty
 
 
 @jit_inner
@@ -288,9 +305,8 @@ def add_tangent_gradient(A, W, b, end, w, g):
     / |d|^2 and, d being linear in the positions, alpha'' = -2 alpha' (d . d') / |d|^2
     without accelerations."""
     o = A.beam_off[b]
-    k = o if end == 0 else A.beam_off[b + 1] - 1
+    k, dx, dy = end_tangent(A, W, b, end)
     bn = A.beam_nodes
-    dx, dy = W.tan[k, 0], W.tan[k, 1]
     inv = 1.0 / (dx * dx + dy * dy)
     gx, gy = -dy * inv * w, dx * inv * w
     vx, vy = 0.0, 0.0
@@ -301,7 +317,8 @@ def add_tangent_gradient(A, W, b, end, w, g):
         g[i, 1] += c * gy
         vx += c * W.v[i, 0]
         vy += c * W.v[i, 1]
-    return -2.0 * w * W.tan_rate[k] * (dx * vx + dy * vy) * inv
+    rate = W.beam_phid[b] + W.end_thd[b, end]
+    return -2.0 * w * rate * (dx * vx + dy * vy) * inv
 
 
 @jit_inner
@@ -507,7 +524,7 @@ def beam_forces(A, W, b, want_energy):
         ea, da = element_stretch(A, W, b, want_energy)
         energy += ea
         p_diss += da
-    if A.bending == STENCIL or A.axial == CHORD:
+    if A.bending != EXACT or A.axial == CHORD:
         frame_pullback(A, W, b)
     end_moments(A, W, b)
     return energy, p_diss
@@ -634,6 +651,7 @@ def frame_pullback(A, W, b):
     s0, s1 = -c1, c0
     i0, i1 = bn[o], bn[o + n - 1]
     gphi = W.gphi[b]
+    f0x, f0y = 0.0, 0.0
     for k in range(1, n):
         gy = W.gY[o + k] if k < n - 1 else 0.0  # Y_n is identically zero
         gx = W.gX[o + k]
@@ -642,13 +660,13 @@ def frame_pullback(A, W, b):
         fy = gy * s1 + gx * c1
         W.force[i, 0] -= fx
         W.force[i, 1] -= fy
-        W.force[i0, 0] += fx
-        W.force[i0, 1] += fy
+        f0x += fx
+        f0y += fy
         gphi += gx * W.Y[o + k] - gy * W.X[o + k]
     W.force[i1, 0] -= gphi * s0 / l
     W.force[i1, 1] -= gphi * s1 / l
-    W.force[i0, 0] += gphi * s0 / l
-    W.force[i0, 1] += gphi * s1 / l
+    W.force[i0, 0] += f0x + gphi * s0 / l
+    W.force[i0, 1] += f0y + gphi * s1 / l
 
 
 @jit_inner
@@ -657,7 +675,6 @@ def end_moments(A, W, b):
     nodes of the end's tangent stencil, at a clamped end onto the hub (whose direction
     is the tangent there)."""
     o = A.beam_off[b]
-    last = A.beam_off[b + 1] - 1 - o
     for end in range(2):
         sigma = W.end_moment[b, end]
         if sigma == 0.0:
@@ -665,16 +682,23 @@ def end_moments(A, W, b):
         j = A.beam_clamp[b, end]
         if j >= 0:
             W.hub_moment[j] += sigma
-        else:
-            push_tangent_angle(A, W, o, 0 if end == 0 else last, sigma)
+            continue
+        # d alpha = (-d_y, d_x).dd / |d|^2 with dd = sum_m c_m dp_m
+        k, dx, dy = end_tangent(A, W, b, end)
+        inv = sigma / (dx * dx + dy * dy)
+        for m in range(A.st_idx.shape[1]):
+            c = A.st_coef[k, m]
+            i = A.beam_nodes[o + A.st_idx[k, m]]
+            W.force[i, 0] += c * dy * inv
+            W.force[i, 1] -= c * dx * inv
 
 
 # -- Hermite bending of each element in its own chord frame (docs/method.md §6) ----------
 @jit_inner
-def tangent_turn(W, k, tx, ty):
-    """Angle from the chord t of an element to the tangent at beam node k."""
-    dx, dy = W.tan[k, 0], W.tan[k, 1]
-    return math.atan2(tx * dy - ty * dx, tx * dx + ty * dy)
+def tangent_turn(tan, k, tx, ty):
+    """Angle from the chord t of an element to the tangent at beam-array node k."""
+    dx, dy = tan[k, 0], tan[k, 1]
+    return turn(tx * dy - ty * dx, tx * dx + ty * dy)
 
 
 @jit_inner
@@ -683,30 +707,35 @@ def corotational_bending(A, W, b, want_energy):
     cubic (6.1) with zero end deflections and the end slopes a0, a1, the angles from t_k
     to the tangents at its two nodes, V_e = 2 EI / e (a0^2 + a0 a1 + a1^2); with axial =
     "stretch" the bar strain of the cubic's arc, l_k (1 + (2 a0^2 - a0 a1 + 2 a1^2) / 30)
-    - e. The stresses on the tangent angles go onto the tangents' stencil nodes (at a
-    clamped end they are the hub's moment), those on the chord's angle and length onto
-    the element's two nodes. Returns (energy, dissipated power)."""
+    - e. Evaluated in the beam's chord frame (a function of the shape only: the frame's
+    rotation drops out), its stresses on the local coordinates go to g_X, g_Y (at a
+    clamped end the stress on the tangent is the hub's moment and falls on the frame
+    angle), which frame_pullback puts on the nodes. Returns (energy, dissipated power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
-    bn = A.beam_nodes
     e = A.beam_e[b]
     kb = 2.0 * A.beam_EI[b] / e
     ka = A.beam_EA[b] / e
     bd = A.beam_damp[b]
     stretch = A.axial == STRETCH
+    X, Y, Xd, Yd, gX, gY, gth = W.X, W.Y, W.Xd, W.Yd, W.gX, W.gY, W.gth
     energy = 0.0
     p_diss = 0.0
     for k in range(o, o + n - 1):
-        ia, ib = bn[k], bn[k + 1]
-        tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
-        a0 = tangent_turn(W, k, tx, ty)
-        a1 = tangent_turn(W, k + 1, tx, ty)
+        tx = X[k + 1] - X[k]
+        ty = Y[k + 1] - Y[k]
+        inv = 1.0 / (tx * tx + ty * ty)
+        a0 = tangent_turn(W.tan, k, tx, ty)
+        a1 = tangent_turn(W.tan, k + 1, tx, ty)
         g0 = kb * (2.0 * a0 + a1)
         g1 = kb * (a0 + 2.0 * a1)
         if want_energy:
             energy += 0.5 * (g0 * a0 + g1 * a1)
         r0, r1 = 0.0, 0.0
         if bd > 0.0:
+            vx = Xd[k + 1] - Xd[k]
+            vy = Yd[k + 1] - Yd[k]
+            rate = (tx * vy - ty * vx) * inv
             r0 = W.tan_rate[k] - rate
             r1 = W.tan_rate[k + 1] - rate
             d0 = bd * kb * (2.0 * r0 + r1)
@@ -714,6 +743,8 @@ def corotational_bending(A, W, b, want_energy):
             p_diss += d0 * r0 + d1 * r1
             g0 += d0
             g1 += d1
+        # a0 and a1 both fall as the chord turns: dV/dt = -(g0 + g1) (-t_y, t_x) / |t|^2
+        gl = 0.0  # ... and dV/d|t| along t / |t|
         if stretch:
             lk = math.sqrt(tx * tx + ty * ty)
             arc = 1.0 + (2.0 * a0 * a0 - a0 * a1 + 2.0 * a1 * a1) / 30.0
@@ -722,30 +753,40 @@ def corotational_bending(A, W, b, want_energy):
             if want_energy:
                 energy += 0.5 * N * strain
             if bd > 0.0:
-                rate_l = (tx * (W.v[ib, 0] - W.v[ia, 0]) + ty * (W.v[ib, 1] - W.v[ia, 1])) / lk
-                strain_rate = rate_l * arc + lk * ((4.0 * a0 - a1) * r0
-                                                   + (4.0 * a1 - a0) * r1) / 30.0
+                strain_rate = (tx * vx + ty * vy) / lk * arc + lk * (
+                    (4.0 * a0 - a1) * r0 + (4.0 * a1 - a0) * r1) / 30.0
                 Nd = bd * ka * strain_rate
                 p_diss += Nd * strain_rate
                 N += Nd
             g0 += N * lk * (4.0 * a0 - a1) / 30.0
             g1 += N * lk * (4.0 * a1 - a0) / 30.0
-            # the chord's length: along t
-            fl = N * arc / lk
-            W.force[ib, 0] -= fl * tx
-            W.force[ib, 1] -= fl * ty
-            W.force[ia, 0] += fl * tx
-            W.force[ia, 1] += fl * ty
-        W.gth[k] += g0
-        W.gth[k + 1] += g1
-        # a0 and a1 both fall as the chord turns
-        push_chord_angle(W, ia, ib, tx, ty, inv, -(g0 + g1))
+            gl = N * arc * lk * inv  # (1 / l_k = l_k / |t|^2)
+        ga = -(g0 + g1) * inv
+        fx = gl * tx - ga * ty
+        fy = gl * ty + ga * tx
+        gX[k + 1] += fx
+        gY[k + 1] += fy
+        gX[k] -= fx
+        gY[k] -= fy
+        gth[k] += g0
+        gth[k + 1] += g1
+    # the stresses on the tangent angles onto the stencils' local coordinates
+    st_idx, st_coef = A.st_idx, A.st_coef
     for k in range(n):
+        g = gth[o + k]
         j = A.beam_clamp[b, 0] if k == 0 else (A.beam_clamp[b, 1] if k == n - 1 else -1)
         if j >= 0:
-            W.hub_moment[j] = W.gth[o + k]
-        else:
-            push_tangent_angle(A, W, o, k, W.gth[o + k])
+            W.gphi[b] -= g  # the hub's direction relative to the chord: psi - phi
+            W.hub_moment[j] = g
+            continue
+        dx, dy = W.tan[o + k, 0], W.tan[o + k, 1]
+        inv = g / (dx * dx + dy * dy)
+        hx, hy = -dy * inv, dx * inv
+        for m in range(st_idx.shape[1]):
+            c = st_coef[o + k, m]
+            kk = o + st_idx[o + k, m]
+            gX[kk] += c * hx
+            gY[kk] += c * hy
     return energy, p_diss
 
 
@@ -760,14 +801,14 @@ def chord_angle_rate(W, ia, ib):
 
 
 @jit_inner
-def push_chord_angle(W, ia, ib, tx, ty, inv, g):
+def push_chord_angle(force, ia, ib, tx, ty, inv, g):
     """Pull dV/d(alpha) = g on the angle alpha of the chord t = p_b - p_a back onto the
     nodes: dalpha = (-t_y, t_x).(dp_b - dp_a) / |t|^2."""
     fx, fy = -ty * inv * g, tx * inv * g
-    W.force[ib, 0] -= fx
-    W.force[ib, 1] -= fy
-    W.force[ia, 0] += fx
-    W.force[ia, 1] += fy
+    force[ib, 0] -= fx
+    force[ib, 1] -= fy
+    force[ia, 0] += fx
+    force[ia, 1] += fy
 
 
 @jit_inner
@@ -812,8 +853,8 @@ def exact_bending(A, W, b, want_energy):
             p_diss += d * (brate - arate)
             m += d
         # beta = alpha_b - alpha_a
-        push_chord_angle(W, ib, ic, bx, by, binv, m)
-        push_chord_angle(W, ia, ib, ax, ay, ainv, -m)
+        push_chord_angle(W.force, ib, ic, bx, by, binv, m)
+        push_chord_angle(W.force, ia, ib, ax, ay, ainv, -m)
         ax, ay, ainv, arate = bx, by, binv, brate
     for end in range(2):
         j = A.beam_clamp[b, end]
@@ -826,7 +867,7 @@ def exact_bending(A, W, b, want_energy):
                 d = 2.0 * bd * kb * rate
                 p_diss += d * rate
                 m += d
-            push_chord_angle(W, ia, ib, tx, ty, inv, m)
+            push_chord_angle(W.force, ia, ib, tx, ty, inv, m)
             # dV/dpsi = -(elastic + damping moment) on the clamped turning angle
             W.hub_moment[j] = -m
     return energy, p_diss

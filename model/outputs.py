@@ -123,10 +123,9 @@ def gauge_curvature(A, W, g):
     curvature)."""
     k, xi, e = A.g_k[g], A.g_xi[g], A.beam_e[A.g_beam[g]]
     if A.bending == COROTATIONAL:
-        ia, ib = A.beam_nodes[k], A.beam_nodes[k + 1]
-        tx, ty = W.x[ib, 0] - W.x[ia, 0], W.x[ib, 1] - W.x[ia, 1]
-        return ((-4.0 + 6.0 * xi) * tangent_turn(W, k, tx, ty)
-                + (-2.0 + 6.0 * xi) * tangent_turn(W, k + 1, tx, ty)) / e
+        tx, ty = W.X[k + 1] - W.X[k], W.Y[k + 1] - W.Y[k]
+        return ((-4.0 + 6.0 * xi) * tangent_turn(W.tan, k, tx, ty)
+                + (-2.0 + 6.0 * xi) * tangent_turn(W.tan, k + 1, tx, ty)) / e
     return ((-6.0 + 12.0 * xi) * W.Y[k] + (-4.0 + 6.0 * xi) * W.th[k] * e
             + (6.0 - 12.0 * xi) * W.Y[k + 1] + (-2.0 + 6.0 * xi) * W.th[k + 1] * e) / (e * e)
 
