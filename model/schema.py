@@ -321,7 +321,8 @@ SCENE = Section("", "the scene", (
         "consistent": "linear interpolation, the paper's",
         "lumped": "half of each element's mass on each of its nodes",
         "hermite": "the Hermite cubic through the nodes and the stencil slopes"}),
-    Key("bending", STRING, "slope stencils of the bending energy", default="five_point",
+    Key("bending", STRING, "bending energy of the beams and its slope stencils",
+        default="five_point",
         parameter=1, choices={
             "paper": "three-point, second order, the paper's",
             "five_point": "five-point, fourth order",

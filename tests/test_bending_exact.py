@@ -48,7 +48,7 @@ def test_elastica_converges_at_second_order():
 @pytest.mark.parametrize("axial", ["stretch", "chord"])
 def test_force_is_exact_gradient_on_large_deformations(axial, seed):
     """Random deformations of 0.1 m on elements of 0.2 m: turning angles of tens of
-    degrees; a spring joint's moment acts on the end elements' directions."""
+    degrees; a spring joint's moment acts on the end tangents."""
     p = Probe(from_dict(FREE_PAIR, axial=axial, bending="exact"))
     q = deformed(p, 0.1, seed)
     force = p.force(q)
@@ -105,8 +105,9 @@ def test_free_swing_conserves_energy_to_the_integrator_accuracy():
 
 
 def test_power_balance_with_joint_torques_and_damping():
-    """Torques act on the end elements' directions, the joint rates are theirs: the
-    balance E - E0 = W_in - W_diss closes, and W_in is the integral of torque x rate."""
+    """Torques act on the end tangents (three-point differences), the joint rates are
+    theirs: the balance E - E0 = W_in - W_diss closes, and W_in is the integral of
+    torque x rate."""
     m = load("two_link_torque", bending="exact", **{"beam1.damping": 2e-5, "beam2.damping": 2e-5,
                                                       "beam1.elements": 8, "beam2.elements": 8})
     times = np.arange(0.0, 0.5 + 1e-9, 1e-3)
@@ -202,8 +203,9 @@ def test_chord_frame_measures_warn_once_beyond_their_bound(bending):
     assert sim.warnings == [] and sim.max_chord_deflection == 0.0
 
 
-def test_exact_measure_reports_the_deflection_and_does_not_warn():
-    m = load("two_link", bending="exact", **LARGE, **{"beam1.elements": 8, "beam2.elements": 8})
+@pytest.mark.parametrize("bending", ["exact", "corotational"])
+def test_floor_free_measures_report_the_deflection_and_do_not_warn(bending):
+    m = load("two_link", bending=bending, **LARGE, **{"beam1.elements": 8, "beam2.elements": 8})
     t, rows, sim = model.simulate(m, 0.5, method="dopri5", rtol=1e-6, atol=1e-9)
     assert sim.max_chord_deflection > CHORD_DEFLECTION_BOUND and sim.warnings == []
 

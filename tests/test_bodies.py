@@ -139,7 +139,7 @@ def momenta(m, state):
     return p.sum(axis=0), float(np.sum(x[:, 0] * p[:, 1] - x[:, 1] * p[:, 0]))
 
 
-@pytest.mark.parametrize("bending", ["five_point", "exact"])
+@pytest.mark.parametrize("bending", ["five_point", "exact", "corotational"])
 def test_free_floating_arm_with_payload_and_rotor_conserves_momenta(bending):
     raw = tomllib.loads((SCENES / "free_network.toml").read_text())
     raw["bodies"] = {"payload": {"attach": "b.end", "mass": 0.4, "inertia": 5e-3,
@@ -156,10 +156,11 @@ def test_free_floating_arm_with_payload_and_rotor_conserves_momenta(bending):
         drift[dt] = np.linalg.norm(P - P0) / np.linalg.norm(P0), abs(L - L0) / abs(L0)
     assert abs(sim.output("ab.angle") - 1.0) > 1e-3  # the joints move
     # the momenta are no longer linear in the state (the payload's and the rotor's depend
-    # on q), so RK4 conserves them to its order: measured 6.8e-10 and 7.8e-10 at 5e-5 s,
-    # 16x less than at 1e-4 s (exact: 1.2e-11 and 1.5e-9, 15x and 16x less; with the
-    # body on the stencil slope instead, 1.06 and 2e-3 at either step)
-    assert max(drift[5e-5]) < 5e-9
+    # on q), so RK4 conserves them to its order: measured 5.4e-9 and 3.2e-9 at 5e-5 s,
+    # 16x less than at 1e-4 s (exact: 2.1e-10 and 1.1e-8, corotational: 2.2e-8 and
+    # 1.6e-8, 16x less each; with the body on the stencil slope and its joint torque on
+    # the end element's direction instead, 1.06 and 2e-3 at either step)
+    assert max(drift[5e-5]) < 5e-8
     assert drift[5e-5][0] < drift[1e-4][0] / 10 and drift[5e-5][1] < drift[1e-4][1] / 10
     # the mass matrix alone misses the payload's and the rotor's momenta
     from model.diagnostics import momenta as nodal_momenta

@@ -27,12 +27,13 @@ def test_two_link_energy(method, dt, bound):
     assert np.max(rows[:, sim.output_index["energy.kinetic"]]) > 0.5 * SWING
 
 
+@pytest.mark.parametrize("bending", ["five_point", "corotational"])
 @pytest.mark.parametrize("method,dt,rel_angular", [
     ("verlet", 2e-4, 1e-12),  # symplectic and rotation invariant: round-off only
     ("rk4", 5e-5, 1e-8),
 ])
-def test_free_network_momenta(method, dt, rel_angular):
-    m = load("free_network")
+def test_free_network_momenta(method, dt, rel_angular, bending):
+    m = load("free_network", bending=bending)
     sim = model.Simulation(m, method=method, dt=dt)
     spin_and_shake(m, sim)
     P0, L0 = momenta(m, sim.state)

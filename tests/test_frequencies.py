@@ -69,6 +69,18 @@ def test_default_discretisation_converges_fast(kind):
     assert np.log2(np.abs(err[8][1] / err[16][1])) > 3.5  # measured 5.5, 5.0
 
 
+@pytest.mark.parametrize("kind", ["clamp", "free"])
+def test_corotational_measure_has_the_default_frequencies(kind):
+    """Linearised about the straight beam, each element's chord frame is the beam's: the
+    corotational stiffness is the default's, and so are its frequencies and their order
+    (measured within 4.6e-7 of the default's errors, the differenced stiffness's noise)."""
+    default = errors(kind, (8, 16))
+    corotational = errors(kind, (8, 16), bending="corotational")
+    for n in (8, 16):
+        assert np.allclose(corotational[n], default[n], atol=1e-6)
+    assert np.log2(np.abs(corotational[8][1] / corotational[16][1])) > 3.5
+
+
 if __name__ == "__main__":
     for name, disc in (("paper", PAPER), ("default", {})):
         for kind in ("clamp", "free"):

@@ -8,14 +8,16 @@ import model
 from conftest import SCENES, Probe, from_dict
 
 
-def test_gauges_read_the_cantilever_moment_under_a_tip_force():
+@pytest.mark.parametrize("bending", ["five_point", "corotational"])
+def test_gauges_read_the_cantilever_moment_under_a_tip_force(bending):
     """Tip force P: the moment P (L - x) is linear, so the Hermite cubics carry it exactly
-    (up to the small-deflection approximation)."""
+    (up to the small-deflection approximation), in the beam's chord frame (five_point) or
+    in each element's (corotational)."""
     raw = tomllib.loads((SCENES / "cantilever.toml").read_text())
     positions = [0.0, 0.1, 0.37, 0.5, 1.0]
     raw["beams"]["beam1"]["gauges"] = positions
     raw["loads"] = {"push": {"at": "beam1.end"}}
-    m = from_dict(raw, gravity=0.0)
+    m = from_dict(raw, gravity=0.0, bending=bending)
     p = Probe(m)
     force = -0.05
     p.sim.set_input("push.force.y", force)

@@ -52,7 +52,7 @@ def test_damping_dissipates():
     assert np.max(np.abs(E - E[0] - W + D)) < 1e-6 * (np.max(np.abs(W)) + D[-1])
 
 
-@pytest.mark.parametrize("bending", ["five_point", "exact"])
+@pytest.mark.parametrize("bending", ["five_point", "exact", "corotational"])
 @pytest.mark.parametrize("radius", [0.0, 0.5])
 def test_driven_hub_work(radius, bending):
     """Spin-up to 2 rad/s: the hub's work equals the energy change, and the torque

@@ -180,3 +180,13 @@ def test_the_scene_modules_import_no_kernels():
     proc = _run(bypass, ("numba", "numpy", "scipy"))
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
+
+
+def test_every_bending_measure_says_whether_it_has_a_chord_frame_floor():
+    """The validity monitor reads it (model.arrays.chord_floor): only the measures linear
+    in the beam's chord frame are watched."""
+    assert set(schema.CHORD_FRAME_FLOOR) == set(schema.SCENE["bending"].choices)
+    floors = {b for b, floor in schema.CHORD_FRAME_FLOOR.items() if floor}
+    assert floors == {"paper", "five_point"}
+    for bending in schema.CHORD_FRAME_FLOOR:
+        assert load("two_link", bending=bending).arrays.chord_floor == (bending in floors)
