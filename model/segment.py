@@ -97,11 +97,12 @@ N_REC = 13
 N_CNT = 11
 # S.par: the integrator's dt; 1 for an adaptive method; its largest step; the work
 # limits; evaluations per step and per segment; degrees of freedom (positions);
-# the watchdog's tolerance; 1 for a method that damps by design; 1 to monitor the
+# the watchdog's tolerance; the factor on it for a loss (DISSIPATIVE_ALLOWANCE for a
+# method that damps by design, else 1); 1 to monitor the
 # chord-frame deflection; 1 to hold the inputs (0: the caller gave u); the work of a
 # chunk (CHUNK_WORK)
 (P_DT, P_ADAPTIVE, P_LARGEST, P_MAX_STEPS, P_MAX_WORK, P_EVALS_STEP, P_EVALS_SEGMENT,
- P_DOF, P_TOLERANCE, P_DISSIPATIVE, P_CHORD, P_HOLD, P_CHUNK_WORK) = range(13)
+ P_DOF, P_TOLERANCE, P_LOSS_ALLOWANCE, P_CHORD, P_HOLD, P_CHUNK_WORK) = range(13)
 N_PAR = 13
 
 
@@ -122,6 +123,12 @@ class Segment(NamedTuple):
     rec: np.ndarray        # R_*
     cnt: np.ndarray        # C_*
     par: np.ndarray        # P_*
+
+
+@jit_inner
+def copy_into(dst, src):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
 
 
 # -- before ------------------------------------------------------------------------------
@@ -146,12 +153,9 @@ def begin_chunk(A, W, y, S):
         return status
     if S.par[P_HOLD] != 0.0:
         hold_inputs(S)
-    for i in range(y.shape[0]):
-        S.backup[i] = y[i]
-    for i in range(N_REC):
-        S.rec0[i] = S.rec[i]
-    for i in range(N_CNT):
-        S.cnt0[i] = S.cnt[i]
+    copy_into(S.backup, y)
+    copy_into(S.rec0, S.rec)
+    copy_into(S.cnt0, S.cnt)
     S.cnt[C_OPEN] = 1
     S.cnt[C_SEG_STEPS] = 0
     S.cnt[C_SEG_EVALS] = 0
@@ -225,8 +229,7 @@ def end_chunk(A, W, y, S, status, finished, steps, evaluations):
         status = check_energy(S, compute_outputs(A, W, y, duration, S.u, S.table, S.outputs))
     if status != 0:
         # back to the start of the segment, outputs included
-        for i in range(y.shape[0]):
-            y[i] = S.backup[i]
+        copy_into(y, S.backup)
         compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs)
         S.cnt[C_OPEN] = 0
         return status
@@ -245,12 +248,9 @@ def undo_segment(A, W, y, S):
     anything to undo; the integrator undoes what it carries itself."""
     if S.cnt[C_OPEN] == 0:
         return False  # not started, or refused, undone or kept already
-    for i in range(y.shape[0]):
-        y[i] = S.backup[i]
-    for i in range(N_REC):
-        S.rec[i] = S.rec0[i]
-    for i in range(N_CNT):
-        S.cnt[i] = S.cnt0[i]
+    copy_into(y, S.backup)
+    copy_into(S.rec, S.rec0)
+    copy_into(S.cnt, S.cnt0)
     S.cnt[C_NEXT] = 0
     S.rec[R_TAU] = 0.0
     compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs)
@@ -294,8 +294,8 @@ def watchdog(S):
         return 0
     balance, _ = energy_terms(S)
     allowed = S.par[P_TOLERANCE] * S.rec[R_SCALE]
-    if balance < 0.0 and S.par[P_DISSIPATIVE] != 0.0:
-        allowed *= DISSIPATIVE_ALLOWANCE
+    if balance < 0.0:
+        allowed *= S.par[P_LOSS_ALLOWANCE]
     if abs(balance) <= allowed + ENERGY_FLOOR:
         return 0
     S.rec[R_RESIDUAL] = balance
@@ -323,6 +323,24 @@ def validity(W, S):
         return 0
     S.cnt[C_WARNED] |= WARN_VALIDITY
     return WARN_VALIDITY
+
+
+def configure(S, integrator, model):
+    """S.par from the simulation's bound integrator (its step, once dt = 0 is resolved)
+    and its model's scene."""
+    solver = model.scene.solver
+    P = S.par
+    P[P_DT], P[P_ADAPTIVE] = integrator.dt, float(integrator.adaptive)
+    P[P_LARGEST] = integrator.largest_step
+    P[P_MAX_STEPS], P[P_MAX_WORK] = solver.max_steps, solver.max_work
+    P[P_EVALS_STEP] = integrator.evaluations_per_step
+    P[P_EVALS_SEGMENT] = integrator.evaluations_per_segment
+    P[P_DOF] = 2 * model.arrays.n_free
+    P[P_TOLERANCE] = solver.energy_tolerance
+    damps = getattr(integrator, "rho_inf", 1.0) < 1.0
+    P[P_LOSS_ALLOWANCE] = DISSIPATIVE_ALLOWANCE if damps else 1.0
+    P[P_CHORD] = float(model.arrays.chord_floor)  # a chord-frame floor (schema.py)
+    P[P_HOLD] = 1.0
 
 
 def new_segment(model, u, inputs, outputs, table, energy):

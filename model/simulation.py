@@ -33,8 +33,7 @@ from .assembly import Model
 from .compiled import entry_point
 from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
 from .outputs import ENERGIES, compute_outputs, output_table
-from .segment import (CHORD_DEFLECTION_BOUND, DISSIPATIVE_ALLOWANCE,  # noqa: F401
-                      DIVERGENCE_FRACTION, ENERGY_FLOOR)
+from .segment import CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, ENERGY_FLOOR  # noqa: F401
 from .stability import omega_max, stable_step
 from .state_format import StateFormatError, check_like
 
@@ -53,7 +52,7 @@ class Simulation:
     """``method``, ``dt`` and ``options`` (rtol, atol, rho_inf) default to the scene's
     solver settings; dt = 0 chooses the step from the highest natural frequency.
     ``inputs`` and ``outputs`` are arrays the simulation then uses as its own (the FMU
-    shares them with its runtime)."""
+    shares them with its runtime); the run starts from the values ``inputs`` holds."""
 
     def __init__(self, model: Model, method=None, dt=None, inputs=None, outputs=None,
                  **options):
@@ -72,7 +71,8 @@ class Simulation:
         self.input_index = {n: i for i, n in enumerate(self.input_names)}
         self.outputs = _own(outputs, len(self.output_names), "outputs")
         self.inputs = _own(inputs, len(self.input_names), "inputs")
-        self.inputs[:] = model.default_inputs()
+        initial = model.default_inputs() if inputs is None else inputs.copy()
+        self.inputs[:] = initial
         # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
         energies = [self.output_index[name] for name in ENERGIES]
         self.u = model.hold_coefficients(model.default_inputs())
@@ -81,21 +81,11 @@ class Simulation:
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
         integ.bind(model, self.work, self.state, S)
-        P = S.par
-        P[seg.P_DT], P[seg.P_ADAPTIVE] = integ.dt, float(integ.adaptive)
-        P[seg.P_LARGEST] = integ.largest_step
-        P[seg.P_MAX_STEPS], P[seg.P_MAX_WORK] = solver.max_steps, solver.max_work
-        P[seg.P_EVALS_STEP] = integ.evaluations_per_step
-        P[seg.P_EVALS_SEGMENT] = integ.evaluations_per_segment
-        P[seg.P_DOF] = 2 * model.arrays.n_free
-        P[seg.P_TOLERANCE] = solver.energy_tolerance
-        P[seg.P_DISSIPATIVE] = float(getattr(integ, "rho_inf", 1.0) < 1.0)
-        P[seg.P_CHORD] = float(model.arrays.chord_floor)  # a chord-frame floor (schema.py)
-        P[seg.P_HOLD] = 1.0
+        seg.configure(S, integ, model)
         self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
                                     self.u, self.table, self.outputs)
         self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
-        self.reset()
+        self.reset(inputs=initial)
 
     # -- the run's record (model.segment keeps it in arrays) ----------------------
     time = property(lambda self: float(self.segment.rec[seg.R_TIME]))
@@ -326,8 +316,9 @@ class Simulation:
         residual = self.energy_balance()
         integ = self.integrator
         note = ""
-        if residual < 0 and self.segment.par[seg.P_DISSIPATIVE]:
-            note = f" x {DISSIPATIVE_ALLOWANCE:g} (the numerical damping of '{integ.name}')"
+        allowance = self.segment.par[seg.P_LOSS_ALLOWANCE]
+        if residual < 0 and allowance != 1.0:
+            note = f" x {allowance:g} (the numerical damping of '{integ.name}')"
         if integ.adaptive:
             fix = (f"tighter solver.rtol and solver.atol (now {integ.rtol:g} and "
                    f"{integ.atol:g})")

@@ -8,15 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
+import build_fmu
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from sweeps.fmi import fmi2_callbacks
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
-sys.path.insert(0, str(ROOT))  # build_fmu.py and examples/ are not part of the installed package
-
-import build_fmu  # noqa: E402
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
-from sweeps.fmi import fmi2_callbacks  # noqa: E402
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -29,16 +28,20 @@ _built = {}
 _extracted = {}
 
 
-def fmu_path(scene="two_link"):
-    """The FMU of scenes/<scene>.toml, built once per process (build_fmu.py, validated)."""
-    if scene not in _built:
-        _built[scene] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / f"{scene}.fmu")
-    return _built[scene]
+def fmu_path(scene="two_link", fmi_version=2):
+    """The FMU (FMI 2.0 or 3.0) of scenes/<scene>.toml, built once per process
+    (build_fmu.py, validated)."""
+    key = scene if fmi_version == 2 else (scene, fmi_version)
+    if key not in _built:
+        name = f"{scene}.fmu" if fmi_version == 2 else f"{scene}-fmi{fmi_version}.fmu"
+        _built[key] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / name,
+                                          fmi_version=fmi_version)
+    return _built[key]
 
 
 def pd_controller_path():
     if "PDController" not in _built:
-        sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))
+        sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))  # not installed
         from build import build_pd_controller
         _built["PDController"] = build_pd_controller(_BUILD_DIR / "PDController.fmu")
     return _built["PDController"]
@@ -129,6 +132,15 @@ class Slave:
             except FMICallException:
                 pass
             self.fmu.freeInstance()
+
+
+def status_of(call, *args):
+    """The FMI status of an FMPy call (its exception turned into the code)."""
+    try:
+        call(*args)
+        return OK
+    except FMICallException as exc:
+        return exc.status
 
 
 def slave_module():

@@ -20,7 +20,7 @@ import model
 from model.parameters import model_parameters
 from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path,
                           run_loop, slave_module)
-from blas_threads import SINGLE_THREAD
+from flexbeam_tools.blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 PY = sys.executable
@@ -72,6 +72,8 @@ def test_variables_are_the_model_names_with_units_and_descriptions(scene):
     units.update({p.name: p.unit for p in params})
     for v in md.modelVariables:
         assert v.description, v.name
+        if v.causality == "local":  # Model Exchange's states (tests/test_model_exchange.py)
+            continue
         if v.type == "Real":  # dimensionless Reals (unit "" in the model) have no unit
             assert (v.unit or "") == units[v.name], v.name
             assert v.unit or v.causality == "parameter", v.name
@@ -307,7 +309,7 @@ def test_instantiate_terminate_free_200_times_leaks_nothing():
 
     for i in range(20):  # warm-up: libraries, caches, allocator pools
         cycle(i)
-    slave_class = slave_module().FlexBeamSlave  # the FMU's slave (FMPy's interpreter)
+    slave_class = slave_module().slave.Slave  # the FMU's slave (FMPy's interpreter)
     gc.collect()
     before, refs, path_len = _rss_mb(), sys.getrefcount(slave_class), len(sys.path)
     for i in range(200):

@@ -13,19 +13,18 @@ from pathlib import Path
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .description import add_initial_unknowns, add_unit_definitions
+from .description import (AUTHOR, LICENSE, VERSION, add_initial_unknowns, add_model_exchange,
+                          add_unit_definitions, summary)
 from .slave import DISCARD, ERROR, LOG_CATEGORIES, Slave
 
 _TYPES = {"Real": Real, "Integer": Integer, "String": String}
 _CAUSALITY = {"output": Fmi2Causality.output, "input": Fmi2Causality.input,
-              "parameter": Fmi2Causality.parameter}
+              "parameter": Fmi2Causality.parameter, "local": Fmi2Causality.local}
 _VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variability.fixed}
 
 
 class FlexBeamSlave(Fmi2Slave):
-    author = "flexbeam-fmu"
-    license = "MIT"
-    version = "0.1.0"
+    author, license, version = AUTHOR, LICENSE, VERSION
     log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs):
@@ -35,7 +34,7 @@ class FlexBeamSlave(Fmi2Slave):
         self.slave = slave = Slave(str(resources), self.instance_name)
         scene = slave.scene
         self.modelName = scene.name
-        self.description = scene.description or f"flexbeam scene {scene.name}"
+        self.description = summary(scene)
         ex = scene.experiment
         self.default_experiment = DefaultExperiment(start_time=ex.start_time,
                                                     stop_time=ex.stop_time, step_size=ex.step)
@@ -50,6 +49,8 @@ class FlexBeamSlave(Fmi2Slave):
         s = self.slave
         if v.kind == "o":
             return (lambda: float(s.outputs[vr])), None
+        if v.kind in "xd":  # Model Exchange's: not run by pythonfmu's binary
+            return (lambda: 0.0), None
         if v.kind == "i":
             k = vr - len(s.outputs)
             return (lambda: float(s.inputs[k])), (lambda x: s.inputs.__setitem__(k, x))
@@ -138,4 +139,7 @@ class FlexBeamSlave(Fmi2Slave):
                     typed.set("unit", v.unit)
         add_unit_definitions(root, sorted({v.unit for v in table if v.unit and v.type == "Real"}))
         add_initial_unknowns(root, table)
+        root.find("CoSimulation").set("providesDirectionalDerivative", "true")
+        if self.slave.exchange:
+            add_model_exchange(root, table)
         return root

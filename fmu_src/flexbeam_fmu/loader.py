@@ -31,6 +31,7 @@ Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, neve
 from other sources in the same process each keep their own code (every import inside
 the package is relative, so it runs under any name).
 """
+import importlib
 import importlib.util
 import os
 import shutil
@@ -44,7 +45,7 @@ from pathlib import Path
 PREFIX = "flexbeam_model_"
 SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
-SHARED = "flexbeam_fmu_process"  # the sys.modules entry of what this process shares
+SHARED = "flexbeam_process"  # the sys.modules entry of what this process shares
 
 
 def _shared():
@@ -71,8 +72,22 @@ def load_slave(resources, package):
                 problem = check(resources)
                 if problem:
                     raise ImportError(problem)
-            module = import_package(package, folder)
-        return module.Slave
+            import_package(package, folder)
+        return importlib.import_module(package + ".slave").Slave
+
+
+def runtime_setting(resources, key, default=None):
+    """The value of ``key=value`` in resources/flexbeam_runtime.cfg (build_fmu.py writes
+    it), or ``default``."""
+    try:
+        text = (Path(resources) / "flexbeam_runtime.cfg").read_text(encoding="utf-8")
+    except OSError:
+        return default
+    for line in text.splitlines():
+        name, sep, value = line.partition("=")
+        if sep and name == key:
+            return value
+    return default
 
 
 def _requirements_check(folder):
@@ -83,7 +98,7 @@ def _requirements_check(folder):
     spec = importlib.util.spec_from_file_location("flexbeam_requirements", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.check
+    return module.check_requirements
 
 
 def source_digest(package_dir):

@@ -25,12 +25,17 @@ becomes fmi2Error with its message, and leaves the instance as it was before the
 (an interrupted step is undone like any refused step).
 """
 import functools
+import hashlib
 import importlib
+import json
+import math
+import re
 
 import numpy as np
 
+from . import description
 from .description import variables
-from .loader import import_model, take_notes
+from .loader import import_model, runtime_setting, take_notes
 
 SCENE_FILE = "flexbeam_scene.toml"
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -44,6 +49,20 @@ LOG_CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
+#: the messages name the FMI calls as FMI 2.0 does; under FMI 3.0 they say its name
+#: (these, and fmi3X for any other fmi2X)
+FMI3_CALLS = {"fmi2SetupExperiment": "fmi3EnterInitializationMode", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2GetInteger": "fmi3GetInt32", "fmi2SetInteger": "fmi3SetInt32",
+              "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
+              "fmi2DeSerializeFMUstate": "fmi3DeserializeFMUState",
+              "fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives"}
+_FMI2_CALL = re.compile(r"\bfmi2[A-Za-z]+")
+
+
+def build_settings(resources):
+    """The parameters build_fmu.py --set fixed in the FMU (flexbeam_runtime.cfg lines
+    ``scene.set=<JSON object>``), {name: value}."""
+    return json.loads(runtime_setting(resources, "scene.set", "{}"))
 
 
 def _differs(value, default):
@@ -75,27 +94,42 @@ def call(name):
 
 
 class Slave:
-    def __init__(self, resources, instance_name):
+    """``interface``: "cs" (co-simulation: step) or "me" (Model Exchange: the master's
+    integrator sets the states and asks for their derivatives); ``fmi_version``: 2 or 3,
+    the FMI version of the functions that call it (the names its messages give them)."""
+
+    def __init__(self, resources, instance_name, interface="cs", fmi_version=2):
         self.messages = []
         self.instance_name = instance_name
+        self.interface = interface
+        self.fmi_version = fmi_version
         self.model = model = import_model(resources)
         self.scene_path = f"{resources}/{SCENE_FILE}"
-        scene = model.load_scene(self.scene_path)
+        # the build's --set: the scene as the FMU has it, what its parameters start from
+        self.base = build_settings(resources)
+        scene = self._load({})
+        fmt = model.state_format
+        self.scene_digest = hashlib.sha256(fmt.file_digest(self.scene_path) +
+                                           repr(sorted(self.base.items())).encode()).digest()
         self.name = scene.name
         for note in take_notes():
             self.log(WARNING, note)
         self.scene = scene
-        self.sim = model.Simulation(model.assemble(scene))
-        self.variables = variables(self.sim, importlib.import_module(
-            ".parameters", model.__name__).model_parameters(self.sim.model))
-        sim = self.sim
+        self.sim = sim = model.Simulation(model.assemble(scene))
+        #: the FMU offers Model Exchange: its variables include the states
+        self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
+        states = importlib.import_module(".states", model.__name__)
+        self.state_names = states.state_names(sim.model) if self.exchange else []
+        self.variables = variables(sim, importlib.import_module(
+            ".parameters", model.__name__).model_parameters(sim.model),
+            self.state_names)
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
         self.param_names = [v.name for v in parameters]
         self.param_types = [v.type for v in parameters]
         self.defaults = [v.start for v in parameters]
-        self.first_param = len(self.variables) - len(parameters)
+        self.first_param = len(self.outputs) + len(self.inputs)
         self.real_parameters = np.array([v.start for v in parameters if v.type == "Real"])
         self._slot = []    # parameter -> index into real_parameters, or None
         self._others = {}  # parameter index -> value, for Integer and String
@@ -105,21 +139,56 @@ class Slave:
             else:
                 self._slot.append(None)
                 self._others[k] = p.start
+        # the continuous states, their derivatives and nominals, and the time of Model
+        # Exchange (the runtime writes the states and the time)
+        n = len(self.state_names)
+        self.states, self.derivatives, self.time = np.zeros(n), np.zeros(n), np.zeros(1)
+        self.nominals = np.ones(n)
+        if n:
+            nq = sim.model.arrays.n_free * 2
+            self.nominals[:2 * nq] = float(np.max(sim.model.arrays.beam_L))  # m, m/s
+            self.states[:] = sim.state[:n]
         self.start_time = scene.experiment.start_time
         self.tolerance = None
         self.applied = {}  # the overrides the current Simulation was built with
         self.initialized = False
+        self._bind()
+
+    @property
+    def _states_match(self):
+        """The simulation has the FMU's continuous states: a co-simulation instance may run
+        another mesh (its <beam>.elements set), whose states the FMU's variables are not."""
+        return len(self.states) == 4 * self.sim.model.arrays.n_free + 2
+
+    def _bind(self):
+        """The compiled calls of Model Exchange for the current simulation."""
+        if not len(self.states) or not self._states_match:
+            return
+        sim = self.sim
+        exchange = importlib.import_module(".exchange", self.model.__name__)
+        entry = importlib.import_module(".compiled", self.model.__name__).entry_point
+        args = (sim.model.arrays, sim.work, sim.state, sim.segment, self.states)
+        self._derivatives = (entry(exchange.state_derivatives, *args, self.derivatives),
+                             args + (self.derivatives,))
+        self._outputs = entry(exchange.state_outputs, *args), args
+        self._completed = entry(exchange.completed_step, *args), args
 
     # -- what the runtime shares -----------------------------------------------------
     def layout(self):
-        """(outputs, inputs, Real parameters: float64 buffers; one letter per value
-        reference: o output, i input, r Real, n Integer, s String parameter; the names;
-        the log categories)."""
-        return (self.outputs, self.inputs, self.real_parameters,
-                "".join(v.kind for v in self.variables), [v.name for v in self.variables],
-                list(LOG_CATEGORIES))
+        """The float64 buffers the runtime reads and writes (outputs, inputs, Real
+        parameters; with Model Exchange variables also the states, derivatives, nominals
+        and time), one letter per value reference (o output, i input, r Real, n
+        Integer, s String parameter, x state, d derivative), the names, the log
+        categories."""
+        return {"outputs": self.outputs, "inputs": self.inputs, "reals": self.real_parameters,
+                "states": self.states, "derivatives": self.derivatives,
+                "nominals": self.nominals, "time": self.time, "state_names": self.state_names,
+                "kinds": "".join(v.kind for v in self.variables),
+                "names": [v.name for v in self.variables], "categories": list(LOG_CATEGORIES)}
 
     def log(self, status, text):
+        if self.fmi_version == 3:
+            text = _FMI2_CALL.sub(lambda m: FMI3_CALLS.get(m[0], "fmi3" + m[0][4:]), text)
         self.messages.append((status, _CATEGORY.get(status, "logAll"),
                               f"{self.name} '{self.instance_name}': {text}"))
 
@@ -140,10 +209,10 @@ class Slave:
     # -- life cycle ------------------------------------------------------------------
     @call("fmi2SetupExperiment")
     def setup(self, start_time, tolerance):
-        """The experiment's start time and the master's relative tolerance (None: none),
-        which sets solver.rtol of the adaptive method (see exit_initialization)."""
+        """The experiment's start time and the master's relative tolerance (NaN or None:
+        none), which sets solver.rtol of the adaptive method (see exit_initialization)."""
         self.start_time = float(start_time)
-        self.tolerance = None if tolerance is None else float(tolerance)
+        self.tolerance = None if tolerance is None or math.isnan(tolerance) else float(tolerance)
         return OK
 
     @call("fmi2ExitInitializationMode")
@@ -152,8 +221,14 @@ class Slave:
         defaults) and start the run; fmi2Error if they are invalid (the instance stays
         uninitialised: fmi2Reset brings it back)."""
         status = self._apply_tolerance()
-        overrides = {n: v for n, v, d in zip(self.param_names, self.params, self.defaults)
-                     if _differs(v, d)}
+        if not self._start(self._overrides(), "fmi2ExitInitializationMode"):
+            return ERROR
+        self.initialized = True
+        return status
+
+    def _start(self, overrides, call):
+        """The simulation of these parameter overrides at its start (rebuilt if they
+        changed); False, with the reason logged, if they are invalid."""
         try:
             if overrides != self.applied:
                 self._build(overrides)
@@ -161,10 +236,21 @@ class Slave:
         except Exception as exc:
             what = "invalid parameters" if isinstance(exc, self.model.SceneError) else \
                 f"initialization failed ({type(exc).__name__})"
-            self.log(ERROR, f"fmi2ExitInitializationMode: {what}: {exc}")
-            return ERROR
-        self.initialized = True
-        return status
+            self.log(ERROR, f"{call}: {what}: {exc}")
+            return False
+        self._follow_simulation()
+        return True
+
+    def _overrides(self):
+        return {n: v for n, v, d in zip(self.param_names, self.params, self.defaults)
+                if _differs(v, d)}
+
+    def _follow_simulation(self):
+        """The Model Exchange states and time from the simulation (after a start, reset
+        or restored state)."""
+        if self._states_match:
+            self.states[:] = self.sim.state[:len(self.states)]
+        self.time[0] = self.sim.time
 
     def _apply_tolerance(self):
         """The master's tolerance as solver.rtol (and solver.atol, in the scene's ratio to
@@ -196,13 +282,20 @@ class Slave:
             self.real_parameters[self._slot[k[name]]] = value
         return OK
 
+    def _load(self, overrides):
+        """The FMU's scene with parameter ``overrides`` (on top of the build's --set)."""
+        return self.model.load_scene(self.scene_path, overrides={**self.base, **overrides})
+
     def _build(self, overrides):
         model = self.model
-        scene = model.load_scene(self.scene_path, overrides=overrides)
+        scene = self._load(overrides)
         sim = model.Simulation(model.assemble(scene), inputs=self.inputs, outputs=self.outputs)
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
+        if self.interface == "me" and sim.state.shape != self.sim.state.shape:
+            raise RuntimeError("the parameters changed the number of continuous states")
         self.sim, self.applied, self.scene = sim, dict(overrides), scene
+        self._bind()
 
     @call("fmi2DoStep")
     def step(self, start, size):
@@ -224,9 +317,10 @@ class Slave:
             else:
                 text = (f"fmi2DoStep from t = {start:.9g} s by {size:.6g} s refused, state "
                         f"kept at t = {sim.time:.9g} s: {exc}")
-            diverged = isinstance(exc, self.model.DivergenceError)
-            self.log(DISCARD if diverged else ERROR, text)
-            return DISCARD if diverged else ERROR
+            # logged as an error, so that it reaches the master's logger with logging off
+            # too; a diverged step is fmi2Discard (the state is where the step began)
+            self.log(ERROR, text)
+            return DISCARD if isinstance(exc, self.model.DivergenceError) else ERROR
         warning = sim.warning_text(status)
         self.log(WARNING, f"fmi2DoStep to t = {sim.time:.9g} s: {warning}")
         sim.keep()
@@ -237,10 +331,11 @@ class Slave:
         """Back to the state after instantiation: default parameters, no run."""
         self.params = self.defaults
         self.tolerance = None
-        self.start_time = self.model.load_scene(self.scene_path).experiment.start_time
         if self.applied:
             self._build({})
+        self.start_time = self.scene.experiment.start_time
         self.sim.reset()
+        self._follow_simulation()
         self.initialized = False
         return OK
 
@@ -271,6 +366,16 @@ class Slave:
 
     @call("fmi2SetInteger")
     def set_integer(self, vrs, values):
+        if self.interface == "me":
+            for vr, value in zip(vrs, values):
+                k = vr - self.first_param
+                name = self.param_names[k]
+                if name.endswith(".elements") and int(value) != self.params[k]:
+                    self.log(ERROR, f"fmi2SetInteger: {name} = {value} would change the number "
+                             f"of continuous states, which a Model Exchange FMU fixes when it "
+                             f"is built. Fix: build the FMU with --set {name}={value}; nothing "
+                             f"set")
+                    return ERROR
         return self._set(vrs, [int(v) for v in values])
 
     @call("fmi2SetString")
@@ -284,11 +389,14 @@ class Slave:
         can execute), so that in memory and serialized it takes one validation; appended
         to the list ``out``."""
         fmt = self.model.state_format
+        if self.interface == "me":  # the master's states and time are the simulation's
+            self.sim.state[:len(self.states)] = self.states
+            self.sim.segment.rec[self.model.segment.R_TIME] = self.time[0]
         out.append(fmt.encode(
             {"scene": self.name, "params": list(self.params),
              "applied": dict(self.applied), "initialized": self.initialized,
              "start_time": float(self.start_time), "sim": self.sim.get_state()},
-            fmt.file_digest(self.scene_path)))
+            self.scene_digest))
         return OK
 
     @call("fmi2SetFMUstate")
@@ -312,6 +420,7 @@ class Slave:
         self.params = list(saved["params"])
         self.initialized = saved["initialized"]
         self.start_time = saved["start_time"]
+        self._follow_simulation()
         return OK
 
     def _checked(self, state):
@@ -321,7 +430,7 @@ class Slave:
             scene = saved.get("scene") if isinstance(saved, dict) else None
             raise fmt.StateFormatError(f"not a state of this FMU (a state of scene {scene!r}, "
                                        f"this is {self.name!r})")
-        fmt.check_digests(scene_digest, sources_digest, fmt.file_digest(self.scene_path))
+        fmt.check_digests(scene_digest, sources_digest, self.scene_digest)
         kinds = {"Real": float, "Integer": int, "String": str}
         kind_of = {n: kinds[k]() for n, k in zip(self.param_names, self.param_types)}
         applied = saved.get("applied")
@@ -342,3 +451,129 @@ class Slave:
             self.log(ERROR, f"fmi2DeSerializeFMUstate refused: {exc}")
             return ERROR
         return OK
+
+    # -- variable dependencies (FMI 3.0) --------------------------------------------
+    @call("fmi3GetVariableDependencies")
+    def dependencies(self, vr, out, call):
+        """The value references ``vr`` depends on, as ModelStructure declares them
+        (:func:`description.dependencies`), appended to ``out``; fmi3Error for a
+        variable that is neither an output nor a state derivative (``call``: the FMI
+        call, for the message)."""
+        found = description.dependencies(self.variables).get(vr)
+        if found is None:
+            kind = {"input": "an input", "parameter": "a parameter", "local": "a continuous state"}
+            what = f"{self.variables[vr].name} (value reference {vr}) is " \
+                   f"{kind[self.variables[vr].causality]}" if vr < len(self.variables) \
+                else f"value reference {vr} is the independent variable time" \
+                if vr == len(self.variables) else f"value reference {vr} does not exist"
+            self.log(ERROR, f"{call}: {what}; the FMU declares the dependencies of its "
+                     f"outputs and state derivatives only")
+            return ERROR
+        out.extend(found)
+        return OK
+
+    # -- Model Exchange and the local variables -------------------------------------
+    STALE_OUTPUTS, STALE_DERIVATIVES, STALE_STATES = 1, 2, 4
+
+    @call("fmi2GetReal")
+    def refresh(self, what):
+        """Bring the buffers the runtime reads up to date (``what``: STALE_* bits): the
+        outputs and derivatives at the states and time of Model Exchange; the states of a
+        co-simulation instance (the simulation's)."""
+        if what & (self.STALE_STATES | self.STALE_DERIVATIVES) and not self._states_match:
+            self.log(ERROR, f"fmi2GetReal: the continuous states and derivatives of this FMU "
+                     f"are those of the mesh it was built with; this co-simulation instance "
+                     f"runs another ({', '.join(k for k in self.applied if k.endswith('.elements'))} "
+                     f"set): read the outputs, or build the FMU with --set for that mesh")
+            return ERROR
+        if what & self.STALE_STATES:
+            self._follow_simulation()
+        if what & self.STALE_OUTPUTS and self.interface == "me":
+            status = self._compiled(self._outputs)
+            if status:
+                return status
+        if what & self.STALE_DERIVATIVES:
+            return self._compiled(self._derivatives)
+        return OK
+
+    @call("fmi2GetContinuousStates")
+    def initial_states(self):
+        """The states at the start, with the parameters set so far (initialization mode:
+        they are applied at its end)."""
+        return OK if self._start(self._overrides(), "fmi2GetContinuousStates") else ERROR
+
+    @call("fmi2CompletedIntegratorStep")
+    def completed_step(self):
+        return self._compiled(self._completed)
+
+    def _compiled(self, call):
+        """A compiled call of model.exchange: OK, or fmi2Error saying what is not finite."""
+        status = call[0](*call[1])
+        if status == 0:
+            return OK
+        exchange = importlib.import_module(".exchange", self.model.__name__)
+        which = int(self.sim.segment.cnt[self.model.segment.C_DETAIL])
+        if status == exchange.BAD_STATE:
+            name = self.state_names[which]
+            text = (f"continuous state {name} = {self.states[which]!r} is not finite; give "
+                    f"finite states")
+        elif status == self.model.segment.BAD_INPUT:
+            text = (f"input {self.sim.input_names[which]} is not finite at t = "
+                    f"{self.time[0]:g}; give finite values")
+        else:
+            text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite "
+                    f"(the states are far from any physical motion)")
+        self.log(ERROR, text)
+        return ERROR
+
+    # -- directional derivatives (model.linear.jacobians) -----------------------------
+    @call("fmi2GetDirectionalDerivative")
+    def directional(self, unknowns, knowns, seed, out):
+        """out = J seed, J the Jacobian of the ``unknowns`` (state derivatives and outputs,
+        by value reference) with respect to the ``knowns`` (states, among them the energy
+        outputs, and inputs) at the current states and inputs: the numbers of
+        model.linearize."""
+        rows, cols = self._jacobian_index()
+        bad = [vr for vr in unknowns if vr not in rows] + [vr for vr in knowns if vr not in cols]
+        if bad:
+            v = self.variables[bad[0]]
+            what = "state derivative or output" if bad[0] in unknowns else \
+                "continuous state or input"
+            self.log(ERROR, f"fmi2GetDirectionalDerivative: {v.name} (value reference "
+                     f"{bad[0]}) is not a {what}: the derivatives are of the state "
+                     f"derivatives and outputs with respect to the states and inputs")
+            return ERROR
+        J = self._jacobian()
+        out[:] = (J[np.ix_([rows[vr] for vr in unknowns], [cols[vr] for vr in knowns])]
+                  @ np.asarray(seed, dtype=float)).tolist()
+        return OK
+
+    def _jacobian_index(self):
+        """{value reference: row} of the unknowns and {value reference: column} of the
+        knowns of the full Jacobian [[A, B], [C, D]] (rows: derivatives, outputs; columns:
+        states, inputs). A co-simulation instance of another mesh than the FMU's has no
+        states of the FMU's: outputs and inputs only."""
+        # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
+        n, n_out = 4 * self.sim.model.arrays.n_free + 2, len(self.outputs)
+        rows = {vr: n + vr for vr in range(n_out)}
+        cols = {n_out + k: n + k for k in range(len(self.inputs))}
+        if self._states_match:
+            derivatives = [vr for vr, v in enumerate(self.variables) if v.kind == "d"]
+            rows.update({vr: k for k, vr in enumerate(derivatives)})
+            cols.update({self.variables[vr].derivative - 1: k for k, vr in enumerate(derivatives)})
+        return rows, cols
+
+    def _jacobian(self):
+        """[[A, B], [C, D]] at the current states (Model Exchange: the master's) and inputs,
+        kept while they stay the same."""
+        sim = self.sim
+        state = sim.state.copy()
+        if self.interface == "me":
+            state[:len(self.states)] = self.states
+        key = (state.tobytes(), self.inputs.tobytes(), id(sim))
+        if getattr(self, "_jacobian_key", None) != key:
+            linear = importlib.import_module(".linear", self.model.__name__)
+            A, B, C, D = linear.jacobians(sim.model, state, self.inputs.copy(), energies=True)
+            self._jacobian_value = np.block([[A, B], [C, D]])
+            self._jacobian_key = key
+        return self._jacobian_value

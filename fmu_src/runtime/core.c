@@ -5,6 +5,7 @@
 #define _GNU_SOURCE
 #include "core.h"
 
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -160,6 +161,68 @@ int set_categories(Instance *in, int logging_on, size_t n, const char *const cat
     return OK;
 }
 
+/* -- the state machines ----------------------------------------------------------------- */
+static void allowed_states(unsigned allowed, const char *const names[], int n_states, char *out,
+                           size_t size)
+{
+    size_t used = 0;
+    out[0] = '\0';
+    for (int s = 0; s < n_states && used < size; s++)
+        if (allowed & BIT(s)) {
+            int n = snprintf(out + used, size - used, "%s%s", used ? ", " : "", names[s]);
+            used += n > 0 ? (size_t)n : 0;
+        }
+}
+
+Instance *instance_begin(void *c, const char *call, unsigned allowed, const char *const names[],
+                         int n_states, int *status)
+{
+    Instance *in = handle_object(c);
+    *status = ERROR;
+    if (in == NULL) {
+        fprintf(stderr, "flexbeam FMU: %s on %p, which is not a live instance of this FMU "
+                        "(freed, or never instantiated): refused\n", call, c);
+        return NULL;
+    }
+    in->call = call;
+    if (in->state != STATE_FATAL && !python_alive()) {
+        in->state = STATE_FATAL;
+        logf_status(in, FATAL, "%s: the Python interpreter of this process is gone "
+                               "(finalized); the instance cannot run any more", call);
+        *status = FATAL;
+        return NULL;
+    }
+    if (in->state == STATE_FATAL) {
+        logf_status(in, FATAL, "%s: the instance failed fatally before (its Python "
+                               "interpreter is gone): free it", call);
+        *status = FATAL;
+        return NULL;
+    }
+    if ((allowed & (in->exchange ? CS_ONLY : ME_ONLY)) != 0) {
+        logf_status(in, ERROR, "%s is a function of %s, and this is a %s instance", call,
+                    in->exchange ? "co-simulation" : "Model Exchange",
+                    in->exchange ? "Model Exchange" : "co-simulation");
+        return NULL;
+    }
+    if (!(allowed & BIT(in->state))) {
+        char states[256];
+        allowed_states(allowed, names, n_states, states, sizeof states);
+        logf_status(in, ERROR, "%s is not allowed in state %s (only in: %s)", call,
+                    names[in->state], states);
+        return NULL;
+    }
+    return in;
+}
+
+int terminated_at_exit(void *c, int terminated)
+{
+    Instance *ending = handle_object(c);
+    if (ending == NULL || python_alive())
+        return 0;
+    ending->state = terminated;
+    return 1;
+}
+
 /* -- instances -------------------------------------------------------------------------- */
 /* "file:///a/b" (also "file:/a/b", "file://localhost/a/b", a plain "/a/b"), %-decoded,
  * without trailing slashes; NULL if not a file URI */
@@ -225,6 +288,49 @@ Instance *instance_new(const char *name, const char *resource_uri, Emit emit, vo
     set_label(in, NULL);
     in->resources = uri_to_path(resource_uri);
     return in;
+}
+
+int set_resource_path(Instance *in, const char *path)
+{
+    free(in->resources);
+    in->resources = path && path[0] ? strdup(path) : NULL;
+    if (in->resources == NULL)
+        return -1;
+    size_t n = strlen(in->resources);
+    while (n > 1 && in->resources[n - 1] == '/')
+        in->resources[--n] = '\0';
+    return 0;
+}
+
+int model_attribute(const char *resources, const char *name, char *value, size_t size)
+{
+    size_t n = strlen(resources) + 32;
+    char *path = malloc(n);
+    if (path == NULL)
+        return -1;
+    snprintf(path, n, "%s/../modelDescription.xml", resources);
+    FILE *f = fopen(path, "rb");
+    free(path);
+    if (f == NULL)
+        return -1;
+    char head[8192], key[128];
+    size_t got = fread(head, 1, sizeof head - 1, f);
+    fclose(f);
+    head[got] = '\0';
+    int k = snprintf(key, sizeof key, " %s=\"", name);
+    const char *start = k > 0 && (size_t)k < sizeof key ? strstr(head, key) : NULL;
+    const char *end = start ? strchr(start + k, '"') : NULL;
+    if (end == NULL || (size_t)(end - start - k) >= size)
+        return -1;
+    snprintf(value, size, "%.*s", (int)(end - start - k), start + k);
+    return 0;
+}
+
+int offers_exchange(const Instance *in)
+{
+    char interfaces[64];
+    return runtime_setting(in->resources, "fmu.interfaces", interfaces, sizeof interfaces) == 0 &&
+           strstr(interfaces, "me") != NULL;
 }
 
 void instance_free(Instance *in)
@@ -350,6 +456,46 @@ int slave_step(Instance *in, double start, double size)
 int slave_reset(Instance *in)
 {
     return slave_call(in, "reset", "()");
+}
+
+int slave_refresh(Instance *in, int stale)
+{
+    int status = slave_call(in, "refresh", "(i)", stale);
+    if (status < ERROR)
+        in->stale &= ~stale;
+    return status;
+}
+
+int slave_initialized(Instance *in)
+{
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *flag = py.PyObject_GetAttrString(in->slave.obj, "initialized");
+    int initialized = flag ? py.PyObject_IsTrue(flag) == 1 : 0;
+    py.Py_DecRef(flag);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    return initialized;
+}
+
+int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room, size_t *n)
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *list = py.PyList_New(0);
+    PyObject *result = list ? py.PyObject_CallMethod(in->slave.obj, "dependencies", "(kOs)",
+                                                     (unsigned long)vr, list, in->call)
+                            : NULL;
+    int status = finish(in, result);
+    py.Py_DecRef(result);
+    Py_ssize_t count = status < ERROR ? py.PyList_Size(list) : 0;
+    *n = count > 0 ? (size_t)count : 0;
+    for (size_t i = 0; out && i < *n && i < room; i++)
+        out[i] = (uint32_t)py.PyLong_AsUnsignedLong(py.PyList_GetItem(list, (Py_ssize_t)i));
+    py.Py_DecRef(list);
+    py.PyErr_Clear();
+    py.PyGILState_Release(gil);
+    return status;
 }
 
 double slave_time(Instance *in)
@@ -495,6 +641,35 @@ int slave_set_strings(Instance *in, const uint32_t vr[], size_t n, const char *c
     return status;
 }
 
+int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
+                      const uint32_t known[], size_t n_known, const double seed[], double out[])
+{
+    if (gone(in))
+        return FATAL;
+    PyGILState_STATE gil = py.PyGILState_Ensure();
+    PyObject *unknowns = ref_list(unknown, n_unknown), *knowns = ref_list(known, n_known);
+    PyObject *seeds = py.PyList_New((Py_ssize_t)n_known);
+    for (size_t i = 0; seeds && i < n_known; i++)
+        py.PyList_SetItem(seeds, (Py_ssize_t)i, py.PyFloat_FromDouble(seed[i]));
+    PyObject *values = py.PyList_New((Py_ssize_t)n_unknown), *result = NULL;
+    for (size_t i = 0; values && i < n_unknown; i++)
+        py.PyList_SetItem(values, (Py_ssize_t)i, py.PyFloat_FromDouble(0.0));
+    if (unknowns && knowns && seeds && values)
+        result = py.PyObject_CallMethod(in->slave.obj, "directional", "(OOOO)", unknowns,
+                                        knowns, seeds, values);
+    int status = finish(in, result);
+    for (size_t i = 0; status < ERROR && i < n_unknown; i++)
+        out[i] = py.PyFloat_AsDouble(py.PyList_GetItem(values, (Py_ssize_t)i));
+    py.PyErr_Clear();
+    py.Py_DecRef(result);
+    py.Py_DecRef(unknowns);
+    py.Py_DecRef(knowns);
+    py.Py_DecRef(seeds);
+    py.Py_DecRef(values);
+    py.PyGILState_Release(gil);
+    return status;
+}
+
 /* -- creating the slave ----------------------------------------------------------------- */
 /* The slave class: resources/flexbeam_fmu/loader.py run by path, its load_slave called
  * with the package name of flexbeam_runtime.cfg (GIL held). */
@@ -547,6 +722,10 @@ static void free_slave_memory(Slave *s)
     if (s->names)
         for (size_t i = 0; i < s->n_vars; i++)
             free(s->names[i]);
+    if (s->state_names)
+        for (size_t i = 0; i < s->length[STATES]; i++)
+            free(s->state_names[i]);
+    free(s->state_names);
     free(s->names);
     free(s->kinds);
     free(s->slot);
@@ -577,19 +756,36 @@ static int take_buffer(Slave *s, int k, PyObject *obj)
     return 0;
 }
 
+/* The buffer of each kind of Real value reference (-1: not a Real). */
+static int buffer_of(char kind)
+{
+    switch (kind) {
+    case OUTPUT: return OUTPUTS;
+    case INPUT: return INPUTS;
+    case REAL_PARAMETER: return REALS;
+    case STATE: return STATES;
+    case DERIVATIVE: return DERIVATIVES;
+    default: return -1;
+    }
+}
+
 /* The slave's layout(): the shared buffers, variable kinds and names, log categories. */
 static int take_layout(Instance *in, Slave *s)
 {
+    static const char *const BUFFERS[N_BUFFERS] = {"outputs", "inputs", "reals", "states",
+                                                   "derivatives", "nominals", "time"};
     PyObject *layout = py.PyObject_CallMethod(s->obj, "layout", NULL);
-    PyObject *item[6] = {NULL};
-    int ok = layout != NULL && py.PySequence_Size(layout) == 6;
-    for (int i = 0; ok && i < 6; i++)
-        ok = (item[i] = py.PySequence_GetItem(layout, i)) != NULL;
-    for (int k = 0; ok && k < N_BUFFERS; k++)
-        ok = take_buffer(s, k, item[k]) == 0;
+    int ok = layout != NULL;
+    for (int k = 0; ok && k < N_BUFFERS; k++) {
+        PyObject *buffer = py.PyDict_GetItemString(layout, BUFFERS[k]); /* borrowed */
+        ok = buffer != NULL && take_buffer(s, k, buffer) == 0;
+    }
+    PyObject *kinds_obj = ok ? py.PyDict_GetItemString(layout, "kinds") : NULL;
+    PyObject *names = ok ? py.PyDict_GetItemString(layout, "names") : NULL;
+    PyObject *categories = ok ? py.PyDict_GetItemString(layout, "categories") : NULL;
     Py_ssize_t n_kinds = 0;
-    const char *kinds = ok ? py.PyUnicode_AsUTF8AndSize(item[3], &n_kinds) : NULL;
-    ok = ok && kinds && py.PySequence_Size(item[4]) == n_kinds;
+    const char *kinds = kinds_obj ? py.PyUnicode_AsUTF8AndSize(kinds_obj, &n_kinds) : NULL;
+    ok = ok && kinds && names && categories && py.PySequence_Size(names) == n_kinds;
     if (ok) {
         s->n_vars = (size_t)n_kinds;
         s->kinds = malloc(s->n_vars + 1);
@@ -600,26 +796,39 @@ static int take_layout(Instance *in, Slave *s)
     size_t count[N_BUFFERS] = {0}, others = 0;
     for (size_t vr = 0; ok && vr < s->n_vars; vr++) {
         char kind = kinds[vr];
-        int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : kind == REAL_PARAMETER ? REALS : -1;
+        int b = buffer_of(kind);
         s->kinds[vr] = kind;
         s->slot[vr] = (uint32_t)(b >= 0 ? count[b]++ : others++);
-        PyObject *name = py.PySequence_GetItem(item[4], (Py_ssize_t)vr);
+        PyObject *name = py.PySequence_GetItem(names, (Py_ssize_t)vr);
         s->names[vr] = strdup(utf8(name, "?"));
         py.Py_DecRef(name);
         ok = s->names[vr] != NULL;
     }
+    /* every buffer matches its value references (a state that is an output, the energies,
+     * has the output's value reference) */
     for (int k = 0; ok && k < N_BUFFERS; k++)
-        ok = count[k] == s->length[k];
-    Py_ssize_t n_categories = ok ? py.PySequence_Size(item[5]) : 0;
+        ok = k >= NOMINALS ? s->length[k] == (k == TIME ? 1 : s->length[STATES])
+           : k == STATES ? count[k] <= s->length[k] : count[k] == s->length[k];
+    PyObject *state_names = ok ? py.PyDict_GetItemString(layout, "state_names") : NULL;
+    ok = ok && state_names && py.PySequence_Size(state_names) == (Py_ssize_t)s->length[STATES];
+    if (ok && s->length[STATES]) {
+        s->state_names = calloc(s->length[STATES], sizeof *s->state_names);
+        ok = s->state_names != NULL;
+    }
+    for (size_t i = 0; ok && i < s->length[STATES]; i++) {
+        PyObject *name = py.PySequence_GetItem(state_names, (Py_ssize_t)i);
+        s->state_names[i] = strdup(utf8(name, "?"));
+        py.Py_DecRef(name);
+        ok = s->state_names[i] != NULL;
+    }
+    Py_ssize_t n_categories = ok ? py.PySequence_Size(categories) : 0;
     for (Py_ssize_t k = 0; ok && in->n_categories == 0 && k < n_categories && k < MAX_CATEGORIES; k++) {
-        PyObject *name = py.PySequence_GetItem(item[5], k);
+        PyObject *name = py.PySequence_GetItem(categories, k);
         in->category_names[k] = strdup(utf8(name, "?"));
         py.Py_DecRef(name);
         if (k + 1 == n_categories || k + 1 == MAX_CATEGORIES)
             in->n_categories = (int)k + 1;
     }
-    for (int i = 0; i < 6; i++)
-        py.Py_DecRef(item[i]);
     py.Py_DecRef(layout);
     return ok ? 0 : -1;
 }
@@ -631,7 +840,8 @@ static int create_slave(Instance *in, Slave *s, char *why, size_t size)
     PyObject *cls = slave_class(in, why, size);
     if (cls == NULL)
         return -1;
-    s->obj = py.PyObject_CallFunction(cls, "(ss)", in->resources, in->name);
+    s->obj = py.PyObject_CallFunction(cls, "(sssi)", in->resources, in->name,
+                                      in->exchange ? "me" : "cs", in->version == 3 ? 3 : 2);
     py.Py_DecRef(cls);
     if (s->obj && (s->messages = py.PyObject_GetAttrString(s->obj, "messages")) != NULL &&
         take_layout(in, s) == 0) {
@@ -751,7 +961,7 @@ int state_save(Instance *in, void **handle)
     return status;
 }
 
-int state_restore(Instance *in, FmuState *state)
+int state_restore(Instance *in, FmuState *state, int *initialized)
 {
     if (gone(in))
         return FATAL;
@@ -761,6 +971,10 @@ int state_restore(Instance *in, FmuState *state)
     int status = finish(in, result);
     py.Py_DecRef(result);
     py.PyGILState_Release(gil);
+    if (status < ERROR) {
+        *initialized = slave_initialized(in);
+        in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
+    }
     return status;
 }
 
@@ -840,18 +1054,27 @@ int state_deserialize(Instance *in, const char *data, size_t size, void **handle
 }
 
 /* -- value references ------------------------------------------------------------------- */
-const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, 0};
+const char REAL_KINDS[] = {OUTPUT, INPUT, REAL_PARAMETER, STATE, DERIVATIVE, 0};
 const char INTEGER_KINDS[] = {INTEGER_PARAMETER, 0};
 const char STRING_KINDS[] = {STRING_PARAMETER, 0};
 
-static const char *kind_name(char kind)
+/* the FMI functions' prefix of the instance's version */
+static const char *api(const Instance *in)
 {
+    return in->version == 3 ? "fmi3" : "fmi2";
+}
+
+static const char *kind_name(const Instance *in, char kind)
+{
+    int v3 = in->version == 3;
     switch (kind) {
-    case OUTPUT: return "a Real output";
-    case INPUT: return "a Real input";
-    case REAL_PARAMETER: return "a Real parameter";
-    case INTEGER_PARAMETER: return "an Integer parameter";
+    case OUTPUT: return v3 ? "a Float64 output" : "a Real output";
+    case INPUT: return v3 ? "a Float64 input" : "a Real input";
+    case REAL_PARAMETER: return v3 ? "a Float64 parameter" : "a Real parameter";
+    case INTEGER_PARAMETER: return v3 ? "an Int32 parameter" : "an Integer parameter";
     case STRING_PARAMETER: return "a String parameter";
+    case STATE: return "a continuous state";
+    case DERIVATIVE: return "a state derivative";
     default: return "a variable of another kind";
     }
 }
@@ -862,15 +1085,19 @@ int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
     if (n > 0 && (vr == NULL || values == NULL))
         return refuse(in, "%s: %zu value references, but a NULL array", in->call, n);
     for (size_t i = 0; i < n; i++) {
+        if (vr[i] == in->slave.n_vars && in->version == 3)
+            return refuse(in, "%s: value reference %u is the independent variable time (a "
+                              "Float64 variable that only fmi3GetFloat64 reads)", in->call,
+                          (unsigned)vr[i]);
         if (vr[i] >= in->slave.n_vars)
             return refuse(in, "%s: value reference %u does not exist (the FMU has value "
                               "references 0 to %zu)", in->call, (unsigned)vr[i],
-                          in->slave.n_vars - 1);
+                          in->slave.n_vars - (in->version == 3 ? 0 : 1));
         if (strchr(kinds, in->slave.kinds[vr[i]]) == NULL)
             return refuse(in, "%s: value reference %u (%s) is %s, not %s %s variable", in->call,
                           (unsigned)vr[i], in->slave.names[vr[i]],
-                          kind_name(in->slave.kinds[vr[i]]),
-                          strchr("AEIOU", type[0]) ? "an" : "a", type);
+                          kind_name(in, in->slave.kinds[vr[i]]),
+                          strchr("AEIO", type[0]) ? "an" : "a", type);
     }
     return OK;
 }
@@ -883,9 +1110,14 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
         return status;
     for (size_t i = 0; i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
-        if (kind == OUTPUT)
-            return refuse(in, "%s: cannot set output %s: outputs are computed by the FMU; "
-                              "nothing set", in->call, in->slave.names[vr[i]]);
+        if (kind == OUTPUT || kind == DERIVATIVE)
+            return refuse(in, "%s: cannot set %s %s: %s are computed by the FMU; nothing set",
+                          in->call, kind == OUTPUT ? "output" : "derivative",
+                          in->slave.names[vr[i]], kind == OUTPUT ? "outputs" : "derivatives");
+        if (kind == STATE)
+            return refuse(in, "%s: cannot set continuous state %s as a variable: set the "
+                              "states with %sSetContinuousStates; nothing set",
+                          in->call, in->slave.names[vr[i]], api(in));
         if (kind != INPUT && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call,
@@ -896,15 +1128,34 @@ int check_settable(Instance *in, const char *type, const uint32_t vr[], size_t n
 
 double *real_cell(Instance *in, uint32_t vr)
 {
-    char kind = in->slave.kinds[vr];
-    int b = kind == OUTPUT ? OUTPUTS : kind == INPUT ? INPUTS : REALS;
-    return &in->slave.buffer[b][in->slave.slot[vr]];
+    return &in->slave.buffer[buffer_of(in->slave.kinds[vr])][in->slave.slot[vr]];
+}
+
+/* What reading these value references needs brought up to date (STALE_* bits). */
+static int stale_for(Instance *in, const uint32_t vr[], size_t n)
+{
+    int needed = 0;
+    for (size_t i = 0; i < n && needed != in->stale; i++) {
+        char kind = in->slave.kinds[vr[i]];
+        needed |= kind == OUTPUT ? STALE_OUTPUTS : kind == DERIVATIVE ? STALE_DERIVATIVES
+                : kind == STATE ? STALE_STATES : 0;
+    }
+    return needed & in->stale;
+}
+
+/* the FMI type of the Real buffers */
+static const char *real_type(const Instance *in)
+{
+    return in->version == 3 ? "Float64" : "Real";
 }
 
 int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 {
-    int status = check_refs(in, "Real", vr, n, out, REAL_KINDS);
-    for (size_t i = 0; status == OK && i < n; i++)
+    int status = check_refs(in, real_type(in), vr, n, out, REAL_KINDS);
+    int stale = status == OK ? stale_for(in, vr, n) : 0;
+    if (stale)
+        status = slave_refresh(in, stale);
+    for (size_t i = 0; status < ERROR && i < n; i++)
         out[i] = *real_cell(in, vr[i]);
     return status;
 }
@@ -912,8 +1163,92 @@ int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[])
 int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
               int parameters_open)
 {
-    int status = check_settable(in, "Real", vr, n, values, REAL_KINDS, parameters_open);
+    int status = check_settable(in, real_type(in), vr, n, values, REAL_KINDS, parameters_open);
     for (size_t i = 0; status == OK && i < n; i++)
         *real_cell(in, vr[i]) = values[i]; /* inputs are checked for being finite at a step */
+    if (in->exchange && status == OK && n > 0)
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
     return status;
+}
+
+/* -- co-simulation and Model Exchange ---------------------------------------------------- */
+int cs_step(Instance *in, double start, double size)
+{
+    if (!(size >= 0))
+        return refuse(in, "%s: communication step %g s is negative (or NaN)", in->call, size);
+    if (size == 0)
+        return OK;
+    int status = slave_step(in, start, size);
+    in->stale |= STALE_STATES | STALE_DERIVATIVES;
+    return status;
+}
+
+int me_set_time(Instance *in, double time)
+{
+    if (!isfinite(time))
+        return refuse(in, "%s: time %g is not finite; nothing set", in->call, time);
+    in->slave.buffer[TIME][0] = time;
+    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    return OK;
+}
+
+/* nx is the number of continuous states; else fmiXError (logged). */
+static int check_count(Instance *in, size_t nx, const void *values, const char *what)
+{
+    if (nx != in->slave.length[STATES])
+        return refuse(in, "%s: %zu %s, but the FMU has %zu continuous states (the "
+                          "ModelExchange states of its model description)", in->call, nx, what,
+                      in->slave.length[STATES]);
+    if (nx > 0 && values == NULL)
+        return refuse(in, "%s: NULL array for %zu %s", in->call, nx, what);
+    return OK;
+}
+
+int me_set_states(Instance *in, const double x[], size_t nx)
+{
+    int status = check_count(in, nx, x, "states");
+    for (size_t i = 0; status == OK && i < nx; i++)
+        if (!isfinite(x[i]))
+            return refuse(in, "%s: state %zu (%s) is %g; give finite states; nothing set",
+                          in->call, i, in->slave.state_names[i], x[i]);
+    if (status == OK) {
+        memcpy(in->slave.buffer[STATES], x, nx * sizeof *x);
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    }
+    return status;
+}
+
+int me_get_derivatives(Instance *in, double dx[], size_t nx)
+{
+    int status = check_count(in, nx, dx, "derivatives");
+    if (status == OK && (in->stale & STALE_DERIVATIVES))
+        status = slave_refresh(in, STALE_DERIVATIVES);
+    if (status < ERROR)
+        memcpy(dx, in->slave.buffer[DERIVATIVES], nx * sizeof *dx);
+    return status;
+}
+
+int me_get_states(Instance *in, double x[], size_t nx, int initializing)
+{
+    int status = check_count(in, nx, x, "states");
+    if (status == OK && initializing) /* with the parameters set so far */
+        status = slave_call(in, "initial_states", "()");
+    if (status < ERROR)
+        memcpy(x, in->slave.buffer[STATES], nx * sizeof *x);
+    return status;
+}
+
+int me_get_nominals(Instance *in, double x[], size_t nx)
+{
+    int status = check_count(in, nx, x, "nominals");
+    if (status == OK)
+        memcpy(x, in->slave.buffer[NOMINALS], nx * sizeof *x);
+    return status;
+}
+
+int me_event_indicators(Instance *in, size_t ni)
+{
+    if (ni != 0)
+        return refuse(in, "%s: %zu event indicators asked for; the FMU has none", in->call, ni);
+    return OK;
 }

@@ -1,12 +1,15 @@
-/* The FMI 2.0 co-simulation functions of the flexbeam FMU.
+/* The FMI 2.0 functions of the flexbeam FMU: co-simulation and Model Exchange.
  *
- * One state machine (FMI 2.0, 4.2.4): the states each function is allowed in are one
- * mask per function (MASK_fmi2X below); BEGIN(fmi2X) names the call once, finds the
- * instance behind the handle (a stale or foreign handle is refused without being read)
- * and refuses the call in any other state with fmi2Error, naming the call and the
- * state. A refusal changes nothing, and the instance stays usable. The model is the
- * Python slave behind core.c's calls; Reals are read and written straight from the
- * slave's float64 buffers, without Python. */
+ * One state machine (FMI 2.0, 3.2.3 and 4.2.4): the states each function is allowed in
+ * are one mask per function (MASK_fmi2X below), with a bit for the functions of only
+ * one interface; BEGIN(fmi2X) names the call once, finds the instance behind the
+ * handle (a stale or foreign handle is refused without being read) and refuses the
+ * call in any other state with fmi2Error, naming the call and the state (core.c's
+ * instance_begin). A refusal
+ * changes nothing, and the instance stays usable. The model is the Python slave behind
+ * core.c's calls; Reals, states and derivatives are read and written straight from the
+ * slave's float64 buffers, without Python (a derivative or output read after the
+ * states or inputs changed asks the slave to evaluate once). */
 #define _GNU_SOURCE
 #include "core.h"
 
@@ -19,23 +22,27 @@
 #include "fmi2Functions.h"
 
 /* -- the state machine ------------------------------------------------------------------ */
-enum { INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE, STEP_FAILED, TERMINATED,
-       ERROR_STATE, N_STATES, FATAL_STATE = STATE_FATAL };
+enum { INSTANTIATED, INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, STEP_COMPLETE,
+       STEP_FAILED, TERMINATED, ERROR_STATE, N_STATES, FATAL_STATE = STATE_FATAL };
 static const char *const STATE_NAMES[N_STATES] = {
-    "instantiated", "initializationMode", "stepComplete", "stepFailed", "terminated", "error"};
+    "instantiated", "initializationMode", "eventMode", "continuousTimeMode", "stepComplete",
+    "stepFailed", "terminated", "error"};
 
-#define BIT(s) (1u << (s))
-#define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | BIT(STEP_COMPLETE) | \
-              BIT(STEP_FAILED) | BIT(TERMINATED) | BIT(ERROR_STATE))
+#define RUNNING (BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | BIT(STEP_COMPLETE))
+#define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING | BIT(STEP_FAILED) | \
+              BIT(TERMINATED) | BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
-#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | BIT(STEP_COMPLETE))
-#define STATUS_QUERY (BIT(STEP_COMPLETE) | BIT(STEP_FAILED) | BIT(TERMINATED))
+#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING)
+#define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+#define STATUS_QUERY (CS_ONLY | BIT(STEP_COMPLETE) | BIT(STEP_FAILED) | BIT(TERMINATED))
+#define ME_AFTER_INIT (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | \
+                       BIT(TERMINATED) | BIT(ERROR_STATE))
 
 #define MASK_fmi2SetDebugLogging LIVE
 #define MASK_fmi2SetupExperiment BIT(INSTANTIATED)
 #define MASK_fmi2EnterInitializationMode BIT(INSTANTIATED)
 #define MASK_fmi2ExitInitializationMode BIT(INITIALIZATION_MODE)
-#define MASK_fmi2Terminate (BIT(STEP_COMPLETE) | BIT(STEP_FAILED))
+#define MASK_fmi2Terminate (RUNNING | BIT(STEP_FAILED))
 #define MASK_fmi2Reset LIVE
 #define MASK_fmi2GetReal READABLE
 #define MASK_fmi2GetInteger READABLE
@@ -52,65 +59,29 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi2SerializeFMUstate LIVE
 #define MASK_fmi2DeSerializeFMUstate LIVE
 #define MASK_fmi2GetDirectionalDerivative READABLE
-#define MASK_fmi2SetRealInputDerivatives WRITABLE
-#define MASK_fmi2GetRealOutputDerivatives READABLE
-#define MASK_fmi2DoStep BIT(STEP_COMPLETE)
-#define MASK_fmi2CancelStep LIVE
+#define MASK_fmi2SetRealInputDerivatives (CS_ONLY | WRITABLE)
+#define MASK_fmi2GetRealOutputDerivatives (CS_ONLY | READABLE)
+#define MASK_fmi2DoStep (CS_ONLY | BIT(STEP_COMPLETE))
+#define MASK_fmi2CancelStep (CS_ONLY | LIVE)
+#define MASK_fmi2EnterEventMode (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2NewDiscreteStates (ME_ONLY | BIT(EVENT_MODE))
+#define MASK_fmi2EnterContinuousTimeMode (ME_ONLY | BIT(EVENT_MODE))
+#define MASK_fmi2CompletedIntegratorStep (ME_ONLY | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2SetTime (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2SetContinuousStates (ME_ONLY | BIT(CONTINUOUS_TIME_MODE))
+#define MASK_fmi2GetDerivatives ME_AFTER_INIT
+#define MASK_fmi2GetEventIndicators (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
+#define MASK_fmi2GetContinuousStates (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
+#define MASK_fmi2GetNominalsOfContinuousStates (ME_AFTER_INIT | BIT(INSTANTIATED))
 #define MASK_fmi2GetStatus STATUS_QUERY
 #define MASK_fmi2GetRealStatus STATUS_QUERY
 #define MASK_fmi2GetIntegerStatus STATUS_QUERY
 #define MASK_fmi2GetBooleanStatus STATUS_QUERY
 #define MASK_fmi2GetStringStatus STATUS_QUERY
 
-static void allowed_states(unsigned allowed, char *out, size_t size)
-{
-    size_t used = 0;
-    out[0] = '\0';
-    for (int s = 0; s < N_STATES && used < size; s++)
-        if (allowed & BIT(s)) {
-            int n = snprintf(out + used, size - used, "%s%s", used ? ", " : "", STATE_NAMES[s]);
-            used += n > 0 ? (size_t)n : 0;
-        }
-}
-
-/* The instance behind handle `c` if `call` is allowed in its state; else NULL and
- * *status says why (logged). */
-static Instance *begin(fmi2Component c, const char *call, unsigned allowed, int *status)
-{
-    Instance *in = handle_object(c);
-    *status = ERROR;
-    if (in == NULL) {
-        fprintf(stderr, "flexbeam FMU: %s on %p, which is not a live instance of this FMU "
-                        "(freed, or never instantiated): refused\n", call, c);
-        return NULL;
-    }
-    in->call = call;
-    if (in->state != FATAL_STATE && !python_alive()) {
-        in->state = FATAL_STATE;
-        logf_status(in, FATAL, "%s: the Python interpreter of this process is gone "
-                               "(finalized); the instance cannot run any more", call);
-        *status = FATAL;
-        return NULL;
-    }
-    if (in->state == FATAL_STATE) {
-        logf_status(in, FATAL, "%s: the instance failed fatally before (its Python "
-                               "interpreter is gone): free it", call);
-        *status = FATAL;
-        return NULL;
-    }
-    if (!(allowed & BIT(in->state))) {
-        char states[256];
-        allowed_states(allowed, states, sizeof states);
-        logf_status(in, ERROR, "%s is not allowed in state %s (only in: %s)", call,
-                    STATE_NAMES[in->state], states);
-        return NULL;
-    }
-    return in;
-}
-
 #define BEGIN(F) \
     int refused_; \
-    Instance *in = begin(c, #F, MASK_##F, &refused_); \
+    Instance *in = instance_begin(c, #F, MASK_##F, STATE_NAMES, N_STATES, &refused_); \
     if (in == NULL) \
         return (fmi2Status)refused_;
 
@@ -123,30 +94,6 @@ static void emit(Instance *in, int status, const char *category, const char *mes
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
-
-/* The guid attribute of RESOURCES/../modelDescription.xml into `guid` (0), or -1. */
-static int model_guid(const char *resources, char *guid, size_t size)
-{
-    size_t n = strlen(resources) + 32;
-    char *path = malloc(n);
-    if (path == NULL)
-        return -1;
-    snprintf(path, n, "%s/../modelDescription.xml", resources);
-    FILE *f = fopen(path, "rb");
-    free(path);
-    if (f == NULL)
-        return -1;
-    char head[8192];
-    size_t got = fread(head, 1, sizeof head - 1, f);
-    fclose(f);
-    head[got] = '\0';
-    const char *start = strstr(head, " guid=\"");
-    const char *end = start ? strchr(start + 7, '"') : NULL;
-    if (end == NULL || (size_t)(end - start - 7) >= size)
-        return -1;
-    snprintf(guid, size, "%.*s", (int)(end - start - 7), start + 7);
-    return 0;
-}
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
@@ -162,18 +109,23 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     in->call = "fmi2Instantiate";
     char guid[128];
-    if (fmuType != fmi2CoSimulation)
-        logf_status(in, ERROR, "fmi2Instantiate: this FMU is for co-simulation only (fmuType "
-                               "%d is not fmi2CoSimulation)", (int)fmuType);
+    in->exchange = fmuType == fmi2ModelExchange;
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
+        logf_status(in, ERROR, "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange nor "
+                               "fmi2CoSimulation", (int)fmuType);
     else if (in->resources == NULL)
         logf_status(in, ERROR, "fmi2Instantiate: the resource location %.1000s is not a file "
                                "URI of the unpacked FMU's resources folder",
                     fmuResourceLocation ? fmuResourceLocation : "(NULL)");
-    else if (fmuGUID && model_guid(in->resources, guid, sizeof guid) == 0 &&
+    else if (fmuGUID && model_attribute(in->resources, "guid", guid, sizeof guid) == 0 &&
              strcmp(guid, fmuGUID))
         logf_status(in, ERROR, "fmi2Instantiate: GUID %.200s is not this FMU's (%s): the model "
                                "description and the binary are of different builds",
                     fmuGUID, guid);
+    else if (in->exchange && !offers_exchange(in))
+        logf_status(in, ERROR, "fmi2Instantiate: this FMU was built for co-simulation only; "
+                               "build it with Model Exchange (build_fmu.py without "
+                               "--interfaces cs)");
     else if (instance_start(in) == 0) {
         void *handle = handle_new(in);
         if (handle) {
@@ -225,18 +177,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN(fmi2ExitInitializationMode)
     int status = slave_call(in, "exit_initialization", "()");
-    if (in->state != FATAL_STATE)
-        in->state = status < ERROR ? STEP_COMPLETE : ERROR_STATE; /* fmi2Reset recovers */
+    if (in->state != FATAL_STATE) /* fmi2Reset recovers from the error state */
+        in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_COMPLETE;
+    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
     return (fmi2Status)status;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    Instance *ending = handle_object(c);
-    if (ending && !python_alive()) { /* at the host's exit: nothing left to finish */
-        ending->state = TERMINATED;
+    if (terminated_at_exit(c, TERMINATED))
         return fmi2OK;
-    }
     BEGIN(fmi2Terminate)
     in->state = TERMINATED;
     return fmi2OK;
@@ -248,6 +198,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     int status = slave_reset(in);
     if (status < ERROR)
         in->state = INSTANTIATED;
+    in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
     return (fmi2Status)status;
 }
 
@@ -256,12 +207,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN(fmi2DoStep)
-    if (!(communicationStepSize >= 0))
-        return refuse(in, "fmi2DoStep: communication step %g s is negative (or NaN)",
-                      communicationStepSize);
-    if (communicationStepSize == 0)
-        return fmi2OK;
-    int status = slave_step(in, currentCommunicationPoint, communicationStepSize);
+    int status = cs_step(in, currentCommunicationPoint, communicationStepSize);
     if (status == DISCARD)
         in->state = STEP_FAILED; /* fmi2SetFMUstate goes back, fmi2Reset starts over */
     return (fmi2Status)status;
@@ -286,7 +232,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[])
 {
     BEGIN(fmi2SetReal)
-    return (fmi2Status)set_reals(in, vr, nvr, value, in->state != STEP_COMPLETE);
+    return (fmi2Status)set_reals(in, vr, nvr, value, (PARAMETERS_OPEN & BIT(in->state)) != 0);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -302,7 +248,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 {
     BEGIN(fmi2SetInteger)
     int status = check_settable(in, "Integer", vr, nvr, value, INTEGER_KINDS,
-                                in->state != STEP_COMPLETE);
+                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
     return (fmi2Status)(status != OK || nvr == 0 ? status : slave_set_ints(in, vr, nvr, value));
 }
 
@@ -320,7 +266,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     BEGIN(fmi2SetString)
     int status = check_settable(in, "String", vr, nvr, value, STRING_KINDS,
-                                in->state != STEP_COMPLETE);
+                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
     return (fmi2Status)(status != OK || nvr == 0 ? status
                                                  : slave_set_strings(in, vr, nvr, value));
 }
@@ -358,17 +304,10 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
     if (state == NULL)
         return refuse(in, "fmi2SetFMUstate: %p is not a state of this instance (freed, or "
                           "from another instance); nothing changed", FMUstate);
-    int status = state_restore(in, state);
-    if (status < ERROR) {
-        int32_t initialized = 0;
-        PyGILState_STATE gil = py.PyGILState_Ensure();
-        PyObject *flag = py.PyObject_GetAttrString(in->slave.obj, "initialized");
-        initialized = flag ? py.PyObject_IsTrue(flag) == 1 : 0;
-        py.Py_DecRef(flag);
-        py.PyErr_Clear();
-        py.PyGILState_Release(gil);
-        in->state = initialized ? STEP_COMPLETE : INSTANTIATED;
-    }
+    int initialized;
+    int status = state_restore(in, state, &initialized);
+    if (status < ERROR)
+        in->state = !initialized ? INSTANTIATED : in->exchange ? EVENT_MODE : STEP_COMPLETE;
     return (fmi2Status)status;
 }
 
@@ -415,11 +354,14 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown,
-        (void)dvUnknown;
     BEGIN(fmi2GetDirectionalDerivative)
-    return refuse(in, "fmi2GetDirectionalDerivative: not provided "
-                      "(providesDirectionalDerivative is false)");
+    int status = check_refs(in, "Real", vUnknown_ref, nUnknown, dvUnknown, REAL_KINDS);
+    if (status == OK)
+        status = check_refs(in, "Real", vKnown_ref, nKnown, dvKnown, REAL_KINDS);
+    if (status != OK || nUnknown == 0)
+        return (fmi2Status)status;
+    return (fmi2Status)slave_directional(in, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                         dvUnknown);
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -479,4 +421,83 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)value;
     BEGIN(fmi2GetStringStatus)
     return refuse(in, "fmi2GetStringStatus(%d): no asynchronous step is ever pending", (int)s);
+}
+
+/* -- Model Exchange ------------------------------------------------------------------------ */
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    BEGIN(fmi2EnterEventMode)
+    in->state = EVENT_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
+{
+    BEGIN(fmi2NewDiscreteStates)
+    if (info == NULL)
+        return refuse(in, "fmi2NewDiscreteStates: NULL pointer for the event info");
+    /* no discrete states, no events: nothing changes, ever */
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    BEGIN(fmi2EnterContinuousTimeMode)
+    in->state = CONTINUOUS_TIME_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN(fmi2CompletedIntegratorStep)
+    if (enterEventMode == NULL || terminateSimulation == NULL)
+        return refuse(in, "fmi2CompletedIntegratorStep: NULL pointer for the results");
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return (fmi2Status)slave_call(in, "completed_step", "()");
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    BEGIN(fmi2SetTime)
+    return (fmi2Status)me_set_time(in, time);
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    BEGIN(fmi2SetContinuousStates)
+    return (fmi2Status)me_set_states(in, x, nx);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    BEGIN(fmi2GetDerivatives)
+    return (fmi2Status)me_get_derivatives(in, derivatives, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    (void)eventIndicators;
+    BEGIN(fmi2GetEventIndicators)
+    return (fmi2Status)me_event_indicators(in, ni);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    BEGIN(fmi2GetContinuousStates)
+    return (fmi2Status)me_get_states(in, x, nx, in->state == INITIALIZATION_MODE);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    BEGIN(fmi2GetNominalsOfContinuousStates)
+    return (fmi2Status)me_get_nominals(in, x_nominal, nx);
 }
