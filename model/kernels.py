@@ -517,7 +517,7 @@ def beam_forces(A, W, b, want_energy):
     else:
         energy, p_diss = chord_frame_bending(A, W, b, want_energy)
     if A.axial == CHORD:
-        ea, da = chord_projection_axial(A, W, b, want_energy)
+        ea, da = chord_projection_axial(A, W, b, want_energy, W.gX)
         energy += ea
         p_diss += da
     elif A.bending != COROTATIONAL:  # the corotational measure stretches its elements' arcs
@@ -613,9 +613,10 @@ def element_stretch(A, W, b, want_energy):
 
 
 @jit_inner
-def chord_projection_axial(A, W, b, want_energy):
+def chord_projection_axial(A, W, b, want_energy, gX):
     """The paper's axial measure w_x,i = X_i - x_i0 (docs/method.md (6.2)): its stresses
-    on the axial coordinates X; returns (energy, dissipated power)."""
+    on the axial coordinates X added into gX (W.gX; the tangent reads them alone);
+    returns (energy, dissipated power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     e = A.beam_e[b]
@@ -632,8 +633,8 @@ def chord_projection_axial(A, W, b, want_energy):
             rate = W.Xd[k + 1] - W.Xd[k]
             p_diss += bd * ka * rate * rate
             N += bd * ka * rate
-        W.gX[k + 1] += N
-        W.gX[k] -= N
+        gX[k + 1] += N
+        gX[k] -= N
     return energy, p_diss
 
 

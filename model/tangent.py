@@ -39,13 +39,18 @@ from typing import NamedTuple
 import numpy as np
 
 from .compiled import jit, jit_inner
-from .kernels import (EXACT, SPRING, STRETCH, TORQUE, add_tangent_gradient, body_loads,
-                      chord_angle_rate, evaluate, joint_angle, rotor_loads)
+from .kernels import (COROTATIONAL, EXACT, SPRING, STENCIL, STRETCH, TORQUE,
+                      add_tangent_gradient, body_loads, chord_angle_rate,
+                      chord_projection_axial, end_tangent, evaluate, joint_angle,
+                      rotor_loads, tangent_turn)
 
 # The Hermite bending element's stiffness on (Y_k, e theta_k, Y_k+1, e theta_k+1), over
 # EI / e^3 (docs/method.md (6.1))
 KE = ((12.0, 6.0, -12.0, 6.0), (6.0, 4.0, -6.0, 2.0), (-12.0, -6.0, 12.0, -6.0),
       (6.0, 2.0, -6.0, 4.0))
+#: the corotational element's measures (a0, a1, l) in its basic measures (alpha_k,
+#: alpha_k+1, beta_k, l_k): a0 = alpha_k - beta_k, a1 = alpha_k+1 - beta_k
+COROTATED = ((1.0, 0.0, -1.0, 0.0), (0.0, 1.0, -1.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 #: rows of Tangent.vec: the frame's vectors h = H w and hdot = H wdot (X, Y parts), the
 #: stresses on X and Y, and a global vector (x, y) over a beam's nodes
 V_HX, V_HY, V_HDX, V_HDY, V_GX, V_GY, V_UX, V_UY = range(8)
@@ -61,14 +66,20 @@ class Tangent(NamedTuple):
     vec: np.ndarray      # (8, beam nodes): rows V_*
     g: np.ndarray        # (nodes, 2): gradient of a joint angle
     gr: np.ndarray       # (nodes, 2): gradient of its rate at fixed velocities
-    moment: np.ndarray   # (beams, 2): moments on the end tangents the beam stresses lack
+    moment: np.ndarray   # (beams, 2): moments on the end tangents (joints, bodies)
+    gX: np.ndarray       # (all beam nodes): the chord axial stresses alone (corotational)
+    el_node: np.ndarray  # (4, entries): a corotational element's basic measures: nodes,
+    el_vec: np.ndarray   # (4, entries, 4): gradients (x, y) and Hess(measure) qdot (x, y),
+    el_cnt: np.ndarray   # (4): entries per measure,
+    el_a: np.ndarray     # (2, 3, 3): d sigma / d(a0, a1, l) and d sigma / d(rates),
+    el_m: np.ndarray     # (2, 4, 4): the same in the basic measures
     j_ptr: np.ndarray    # per joint: the nodes its angle depends on,
     j_node: np.ndarray   # j_node[j_ptr[j]:j_ptr[j + 1]]
 
 
 def tangent_data(model):
     """The scratch of the tangent for a model, and each joint's angle support: its ends'
-    stencil nodes and chord ends (under the turning-angle measure the end elements)."""
+    stencil nodes (an end's tangent is sum_m c_m p_m under every measure)."""
     A = model.arrays
     n_beam = int(np.max(np.diff(A.beam_off)))
     bw = 0
@@ -82,20 +93,20 @@ def tangent_data(model):
         if b < 0 or A.beam_clamp[b, end] >= 0:
             return set()
         o, last = int(A.beam_off[b]), int(A.beam_off[b + 1]) - 1
-        if A.bending == EXACT:
-            local = (0, 1) if end == 0 else (last - o - 1, last - o)
-        else:
-            k = o if end == 0 else last
-            local = {int(i) for i in A.st_idx[k]} | {0, last - o}
-        return {int(A.beam_nodes[o + i]) for i in local}
+        k = o if end == 0 else last
+        return {int(A.beam_nodes[o + i]) for i, c in zip(A.st_idx[k], A.st_coef[k])
+                if c != 0.0}
 
     supports = [sorted(end_nodes(A.j_cb[j], A.j_ce[j]) | end_nodes(A.j_pb[j], A.j_pe[j]))
                 for j in range(A.j_kind.shape[0])]
     z = np.zeros
     nt = A.beam_nodes.shape[0]
+    entries = max(A.st_idx.shape[1], 2)
     T = Tangent(hY=z((nt, bw + 1)), hX=z((nt, 2)), hYphi=z(nt), hpp=z(A.beam_e.shape[0]),
                    vec=z((8, n_beam)), g=z((A.n_nodes, 2)), gr=z((A.n_nodes, 2)),
-                   moment=z((A.beam_e.shape[0], 2)),
+                   moment=z((A.beam_e.shape[0], 2)), gX=z(nt),
+                   el_node=z((4, entries), dtype=np.int64), el_vec=z((4, entries, 4)),
+                   el_cnt=z(4, dtype=np.int64), el_a=z((2, 3, 3)), el_m=z((2, 4, 4)),
                    j_ptr=np.cumsum([0] + [len(s) for s in supports]).astype(np.int64),
                    j_node=np.array([i for s in supports for i in s], dtype=np.int64))
     frame_hessians(A, T)
@@ -191,7 +202,7 @@ def frame_hessian(A, T, b):
     n = A.beam_off[b + 1] - o
     e = A.beam_e[b]
     hpp = 0.0
-    if A.bending != EXACT:
+    if A.bending == STENCIL:
         kb = A.beam_EI[b] / (e * e * e)
         clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
         S = A.st_idx.shape[1]
@@ -268,22 +279,21 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     hx, hy = T.vec[V_HX], T.vec[V_HY]
     gx, gy = T.vec[V_GX], T.vec[V_GY]
     ux, uy = T.vec[V_UX], T.vec[V_UY]
-    # the stresses: the evaluation's, and the moments it applies to the nodes directly
-    # (bodies' weights) through the end stencils
+    # the stresses the evaluation left: on X, Y and (a clamped slope is psi - phi) the
+    # frame angle. Under the corotational measure the frame carries the chord axial
+    # measure alone (its bending is corotational_part's): its stresses computed apart.
     gphi = W.gphi[b]
-    for end in range(2):
-        if A.beam_clamp[b, end] >= 0:
-            gphi -= W.gth[o if end == 0 else o + n - 1]
+    if A.bending == COROTATIONAL:
+        gphi = 0.0
+        for p in range(n):
+            T.gX[o + p] = 0.0
+        chord_projection_axial(A, W, b, False, T.gX)
     for p in range(n):
-        gx[p] = W.gX[o + p] if A.axial != STRETCH else 0.0
-        gy[p] = W.gY[o + p]
-    for end in range(2):
-        sig = T.moment[b, end] if A.bending != EXACT else 0.0
-        if sig != 0.0:
-            k = o if end == 0 else o + n - 1
-            for m in range(A.st_idx.shape[1]):
-                gy[A.st_idx[k, m]] += A.st_coef[k, m] * sig
-            gphi += sig
+        if A.axial == STRETCH:
+            gx[p] = 0.0
+        else:
+            gx[p] = T.gX[o + p] if A.bending == COROTATIONAL else W.gX[o + p]
+        gy[p] = W.gY[o + p] if A.bending == STENCIL else 0.0
     # material, in the frame: block (p, r) = hXX c c^T + hYY s s^T (and its damping)
     bw = T.hY.shape[1]
     for p in range(n):
@@ -444,10 +454,10 @@ def chord_gradient(W, ia, ib):
 
 @jit_inner
 def exact_part(A, W, T, b, K, C, band, want_c):
-    """The turning angles beta_k = alpha_k - alpha_k-1 (V = EI / (2e) beta_k^2), a clamped
-    end's turning from the hub (EI / e beta^2) and the end moments the joints and bodies
-    put on the end elements' directions (T.moment): material k grad(beta) grad(beta)^T,
-    geometric sigma Hess(beta), damping d k grad(beta) grad(beta)^T and its rate."""
+    """The turning angles beta_k = alpha_k - alpha_k-1 (V = EI / (2e) beta_k^2) and a
+    clamped end's turning from the hub (EI / e beta^2): material k grad(beta)
+    grad(beta)^T, geometric sigma Hess(beta), damping d k grad(beta) grad(beta)^T and
+    its rate."""
     nf = A.n_free
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
@@ -486,8 +496,6 @@ def exact_part(A, W, T, b, K, C, band, want_c):
                 if want_c:
                     add_pair(C, band, nf, ia, ib, gx, gy, gx, gy, 2.0 * kb * bd)
                 add_pair(K, band, nf, ia, ib, gx, gy, rx, ry, 2.0 * kb * bd)
-        elif T.moment[b, end] != 0.0:
-            add_chord_hessian(K, band, nf, ia, ib, tx, ty, T.moment[b, end])
 
 
 @jit_inner
@@ -508,56 +516,250 @@ def turn_outer(K, band, nf, ia, ib, ic, gax, gay, gbx, gby, hax, hay, hbx, hby, 
 
 # -- joints and bodies ----------------------------------------------------------------------
 @jit_inner
+def node_tangent(A, W, b, kk):
+    """The tangent d = sum_m c_m p_m at beam-array node kk of beam b in the global frame
+    (W.tan holds it in the chord frame) and its rate d' = sum_m c_m v_m."""
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    tx, ty = W.tan[kk, 0], W.tan[kk, 1]
+    vx, vy = 0.0, 0.0
+    o = A.beam_off[b]
+    for m in range(A.st_idx.shape[1]):
+        c = A.st_coef[kk, m]
+        i = A.beam_nodes[o + A.st_idx[kk, m]]
+        vx += c * W.v[i, 0]
+        vy += c * W.v[i, 1]
+    return c0 * tx - c1 * ty, c1 * tx + c0 * ty, vx, vy
+
+
+@jit_inner
+def angle_hessian_times(dx, dy, vx, vy):
+    """Hess(angle of d) v = -(d (d_perp . v) + d_perp (d . v)) / |d|^4, d_perp = (-d_y,
+    d_x): the gradient of the angle's rate d_perp . v / |d|^2 at fixed v."""
+    inv = 1.0 / (dx * dx + dy * dy)
+    f = -inv * inv
+    pdot = -dy * vx + dx * vy
+    ddot = dx * vx + dy * vy
+    return f * (dx * pdot - dy * ddot), f * (dy * pdot + dx * ddot)
+
+
+@jit_inner
 def add_rate_gradient(A, W, b, end, w, gr):
     """Add w times the gradient, at fixed velocities, of the rate of the tangent angle of
-    beam b at an (unclamped) end into gr: Hess(alpha) qdot. Stencil measures, with
-    alpha = phi + sum_m c_m Y_m: (1 - sum c_m X_m) grad(phid) - (sum c_m Xd_m) z
-    - phid sum_m c_m c (on node m, minus on node 0); turning angles: the end element's
-    chord angle's (chord_gradient)."""
+    beam b at an (unclamped) end into gr: Hess(alpha) qdot, with alpha the angle of
+    d = sum_m c_m p_m, so c_m Hess_d(angle) d' on node m."""
+    kk = A.beam_off[b] if end == 0 else A.beam_off[b + 1] - 1
+    dx, dy, vx, vy = node_tangent(A, W, b, kk)
+    hx, hy = angle_hessian_times(dx, dy, vx, vy)
+    o = A.beam_off[b]
+    for m in range(A.st_idx.shape[1]):
+        c = A.st_coef[kk, m]
+        i = A.beam_nodes[o + A.st_idx[kk, m]]
+        gr[i, 0] += w * c * hx
+        gr[i, 1] += w * c * hy
+
+
+@jit_inner
+def tangent_angle_part(A, W, b, kk, sigma, K, band):
+    """sigma Hess(alpha) for the angle alpha of the tangent d = sum_m c_m p_m at
+    beam-array node kk of beam b: c_m c_m' Hess_d(angle) on the block of nodes m, m',
+    Hess_d(angle) = -(d d_perp^T + d_perp d^T) / |d|^4."""
+    nf = A.n_free
+    o = A.beam_off[b]
+    dx, dy, _, _ = node_tangent(A, W, b, kk)
+    inv = 1.0 / (dx * dx + dy * dy)
+    f = -sigma * inv * inv
+    px, py = -dy, dx
+    m00, m01, m11 = 2.0 * f * dx * px, f * (dx * py + px * dy), 2.0 * f * dy * py
+    S = A.st_idx.shape[1]
+    for m in range(S):
+        cm = A.st_coef[kk, m]
+        if cm == 0.0:
+            continue
+        i = A.beam_nodes[o + A.st_idx[kk, m]]
+        for mm in range(S):
+            cc = cm * A.st_coef[kk, mm]
+            if cc == 0.0:
+                continue
+            jn = A.beam_nodes[o + A.st_idx[kk, mm]]
+            add_block(K, band, nf, i, jn, cc * m00, cc * m01, cc * m01, cc * m11)
+
+
+@jit_inner
+def end_part(A, W, T, b, K, band):
+    """The moments of joints and bodies on the end tangents of beam b (T.moment): their
+    geometric part sigma Hess(alpha) (a clamped end's tangent is its hub's: no q)."""
+    for end in range(2):
+        sigma = T.moment[b, end]
+        if sigma != 0.0 and A.beam_clamp[b, end] < 0:
+            kk = A.beam_off[b] if end == 0 else A.beam_off[b + 1] - 1
+            tangent_angle_part(A, W, b, kk, sigma, K, band)
+
+
+# -- Hermite elements in their own chord frames ---------------------------------------------
+@jit_inner
+def tangent_angle_vectors(A, W, T, b, kk, clamped, damped, r):
+    """Row r of T.el_*: the gradient of the tangent angle at beam-array node kk,
+    c_m d_perp / |d|^2 on node m, and (damped) Hess(alpha) qdot; none at a clamped end,
+    whose tangent is its hub's."""
+    if clamped:
+        T.el_cnt[r] = 0
+        return
+    o = A.beam_off[b]
+    dx, dy, vx, vy = node_tangent(A, W, b, kk)
+    inv = 1.0 / (dx * dx + dy * dy)
+    hx, hy = angle_hessian_times(dx, dy, vx, vy) if damped else (0.0, 0.0)
+    cnt = 0
+    for m in range(A.st_idx.shape[1]):
+        c = A.st_coef[kk, m]
+        if c == 0.0:
+            continue
+        T.el_node[r, cnt] = A.beam_nodes[o + A.st_idx[kk, m]]
+        T.el_vec[r, cnt, 0] = -c * dy * inv
+        T.el_vec[r, cnt, 1] = c * dx * inv
+        T.el_vec[r, cnt, 2] = c * hx
+        T.el_vec[r, cnt, 3] = c * hy
+        cnt += 1
+    T.el_cnt[r] = cnt
+
+
+@jit_inner
+def chord_vectors(T, r, ia, ib, gx, gy, rx, ry):
+    """Row r of T.el_*: (g, rate gradient) on node ib, minus that on ia."""
+    T.el_node[r, 0], T.el_node[r, 1] = ib, ia
+    for s in range(2):
+        f = 1.0 if s == 0 else -1.0
+        T.el_vec[r, s, 0] = f * gx
+        T.el_vec[r, s, 1] = f * gy
+        T.el_vec[r, s, 2] = f * rx
+        T.el_vec[r, s, 3] = f * ry
+    T.el_cnt[r] = 2
+
+
+@jit_inner
+def corotational_part(A, W, T, b, K, C, band, want_c):
+    """Hermite bending of each element in its own chord frame (kernels.corotational_
+    bending), in the element's basic measures mu = (alpha_k, alpha_k+1, beta_k, l_k):
+    the tangent angles at its nodes, its chord's angle and length; its energy is a
+    function of a0 = alpha_k - beta_k, a1 = alpha_k+1 - beta_k and l_k (the arc's stretch
+    with axial = "stretch"). With sigma = dV/dmu + the damping stresses,
+    K = sum sigma Hess(mu) + sum grad(mu) (S grad(mu') + D Hess(mu') qdot)^T, with
+    S = d sigma / d mu' at fixed rates, D = d sigma / d mu'dot, and C = grad(mu) D
+    grad(mu')^T; the geometric part of the tangent angles takes their summed stresses
+    from W.gth."""
+    nf = A.n_free
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
-    if A.bending == EXACT:
-        ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[o + n - 2], bn[o + n - 1])
-        _, _, _, _, rx, ry, _ = chord_gradient(W, ia, ib)
-        gr[ib, 0] += w * rx
-        gr[ib, 1] += w * ry
-        gr[ia, 0] -= w * rx
-        gr[ia, 1] -= w * ry
-        return
-    k = o if end == 0 else o + n - 1
-    i0, i1 = bn[o], bn[o + n - 1]
-    l = W.beam_l[b]
-    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
-    s0, s1 = -c1, c0
-    phid = W.beam_phid[b]
-    ldot = c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])
-    on_phi = 1.0
-    on_z = 0.0
-    for m in range(A.st_idx.shape[1]):
-        cm = A.st_coef[k, m]
-        kk = o + A.st_idx[k, m]
-        i = bn[kk]
-        on_phi -= cm * W.X[kk]
-        on_z -= cm * W.Xd[kk]
-        gr[i, 0] -= w * phid * cm * c0
-        gr[i, 1] -= w * phid * cm * c1
-        gr[i0, 0] += w * phid * cm * c0
-        gr[i0, 1] += w * phid * cm * c1
-    gx = on_phi * (-(phid * c0 + ldot / l * s0) / l) + on_z * s0 / l
-    gy = on_phi * (-(phid * c1 + ldot / l * s1) / l) + on_z * s1 / l
-    gr[i1, 0] += w * gx
-    gr[i1, 1] += w * gy
-    gr[i0, 0] -= w * gx
-    gr[i0, 1] -= w * gy
+    e = A.beam_e[b]
+    kb = 2.0 * A.beam_EI[b] / e
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    damped = bd > 0.0
+    stretch = A.axial == STRETCH
+    clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
+    Sa, Da = T.el_a[0], T.el_a[1]
+    Sm, Dm = T.el_m[0], T.el_m[1]
+    for k in range(o, o + n - 1):
+        ia, ib = bn[k], bn[k + 1]
+        # the element's angles as the evaluation took them (in the beam's chord frame)
+        lx, ly = W.X[k + 1] - W.X[k], W.Y[k + 1] - W.Y[k]
+        a0 = tangent_turn(W.tan, k, lx, ly)
+        a1 = tangent_turn(W.tan, k + 1, lx, ly)
+        tx, ty, gx, gy, rx, ry, brate = chord_gradient(W, ia, ib)
+        r0 = W.tan_rate[k] + W.beam_phid[b] - brate if damped else 0.0
+        r1 = W.tan_rate[k + 1] + W.beam_phid[b] - brate if damped else 0.0
+        for i in range(3):
+            for j in range(3):
+                Sa[i, j] = 0.0
+                Da[i, j] = 0.0
+        Sa[0, 0], Sa[0, 1], Sa[1, 0], Sa[1, 1] = 2.0 * kb, kb, kb, 2.0 * kb
+        for i in range(2):
+            for j in range(2):
+                Da[i, j] = bd * Sa[i, j]
+        g0 = kb * (2.0 * a0 + a1 + bd * (2.0 * r0 + r1))
+        g1 = kb * (a0 + 2.0 * a1 + bd * (r0 + 2.0 * r1))
+        sig_l = 0.0
+        lk = math.sqrt(tx * tx + ty * ty)
+        ux, uy = tx / lk, ty / lk
+        dvx, dvy = W.v[ib, 0] - W.v[ia, 0], W.v[ib, 1] - W.v[ia, 1]
+        ldot = ux * dvx + uy * dvy
+        if stretch:
+            arc = 1.0 + (2.0 * a0 * a0 - a0 * a1 + 2.0 * a1 * a1) / 30.0
+            ds0, ds1, dsl = lk * (4.0 * a0 - a1) / 30.0, lk * (4.0 * a1 - a0) / 30.0, arc
+            strain_rate = ds0 * r0 + ds1 * r1 + dsl * ldot
+            N = ka * (lk * arc - e) + bd * ka * strain_rate
+            ds = (ds0, ds1, dsl)
+            # Hess(s) in (a0, a1, l), and Hess(s) (r0, r1, ldot)
+            h00, h01, h11 = 4.0 * lk / 30.0, -lk / 30.0, 4.0 * lk / 30.0
+            h0l, h1l = (4.0 * a0 - a1) / 30.0, (4.0 * a1 - a0) / 30.0
+            hs = ((h00, h01, h0l), (h01, h11, h1l), (h0l, h1l, 0.0))
+            hr0 = h00 * r0 + h01 * r1 + h0l * ldot
+            hr1 = h01 * r0 + h11 * r1 + h1l * ldot
+            hrl = h0l * r0 + h1l * r1
+            hr = (hr0, hr1, hrl)
+            for i in range(3):
+                for j in range(3):
+                    Sa[i, j] += ka * ds[i] * ds[j] + bd * ka * ds[i] * hr[j] + N * hs[i][j]
+                    Da[i, j] += bd * ka * ds[i] * ds[j]
+            g0 += N * ds0
+            g1 += N * ds1
+            sig_l = N * dsl
+        for i in range(4):
+            for j in range(4):
+                s, d = 0.0, 0.0
+                for a in range(3):
+                    pa = COROTATED[a][i]
+                    if pa == 0.0:
+                        continue
+                    for c in range(3):
+                        pc = COROTATED[c][j]
+                        if pc != 0.0:
+                            s += pa * Sa[a, c] * pc
+                            d += pa * Da[a, c] * pc
+                Sm[i, j], Dm[i, j] = s, d
+        # geometric: the chord's angle and length (the tangent angles' below)
+        add_chord_hessian(K, band, nf, ia, ib, tx, ty, -(g0 + g1))
+        if sig_l != 0.0:
+            g = sig_l / lk
+            add_pair(K, band, nf, ia, ib, 1.0, 0.0, 1.0, 0.0, g)
+            add_pair(K, band, nf, ia, ib, 0.0, 1.0, 0.0, 1.0, g)
+            add_pair(K, band, nf, ia, ib, ux, uy, ux, uy, -g)
+        # material and damping
+        tangent_angle_vectors(A, W, T, b, k, k == o and clamp0, damped, 0)
+        tangent_angle_vectors(A, W, T, b, k + 1, k + 1 == o + n - 1 and clamp1, damped, 1)
+        chord_vectors(T, 2, ia, ib, gx, gy, rx, ry)
+        px, py = (dvx - ldot * ux) / lk, (dvy - ldot * uy) / lk  # Hess(l) qdot
+        chord_vectors(T, 3, ia, ib, ux, uy, px, py)
+        for i in range(4):
+            for j in range(4):
+                s, d = Sm[i, j], Dm[i, j]
+                if s == 0.0 and d == 0.0:
+                    continue
+                for p in range(T.el_cnt[i]):
+                    ni = T.el_node[i, p]
+                    vx, vy = T.el_vec[i, p, 0], T.el_vec[i, p, 1]
+                    for q in range(T.el_cnt[j]):
+                        nj = T.el_node[j, q]
+                        wx, wy = T.el_vec[j, q, 0], T.el_vec[j, q, 1]
+                        if s != 0.0:
+                            add_outer(K, band, nf, ni, vx, vy, nj, wx, wy, s)
+                        if d != 0.0:
+                            add_outer(K, band, nf, ni, vx, vy, nj, T.el_vec[j, q, 2],
+                                      T.el_vec[j, q, 3], d)
+                            if want_c:
+                                add_outer(C, band, nf, ni, vx, vy, nj, wx, wy, d)
+    for k in range(o, o + n):
+        if (k == o and clamp0) or (k == o + n - 1 and clamp1):
+            continue
+        if W.gth[k] != 0.0:
+            tangent_angle_part(A, W, b, k, W.gth[k], K, band)
 
 
 @jit_inner
 def joint_part(A, W, T, K, C, band, want_c):
     """Springs (k g g^T; the damper: c g g^T into C and c g grad(rate)^T into K) and
     friction (its slope d tau / d rate times the same) on the joint angle, g its gradient;
-    under the turning-angle measure, the joints' torques onto T.moment (the beams'
-    stresses do not keep them)."""
+    the joints' torques onto T.moment (for end_part)."""
     nf = A.n_free
     g, gr = T.g, T.gr
     for j in range(A.j_kind.shape[0]):
@@ -575,11 +777,9 @@ def joint_part(A, W, T, K, C, band, want_c):
             th = math.tanh(rate / A.j_fr[j])
             torque += -A.j_fv[j] * rate - A.j_fc[j] * th
             slope += A.j_fv[j] + A.j_fc[j] / A.j_fr[j] * (1.0 - th * th)
-        if A.bending == EXACT:
-            if A.beam_clamp[A.j_cb[j], A.j_ce[j]] < 0:
-                T.moment[A.j_cb[j], A.j_ce[j]] -= torque
-            if A.j_pb[j] >= 0 and A.beam_clamp[A.j_pb[j], A.j_pe[j]] < 0:
-                T.moment[A.j_pb[j], A.j_pe[j]] += torque
+        T.moment[A.j_cb[j], A.j_ce[j]] -= torque
+        if A.j_pb[j] >= 0:
+            T.moment[A.j_pb[j], A.j_pe[j]] += torque
         stiff = A.j_k[j] if spring else 0.0
         if stiff == 0.0 and slope == 0.0:
             continue
@@ -641,14 +841,17 @@ def tangent(A, W, T, K, C, band, want_c):
     T.moment[:, :] = 0.0
     joint_part(A, W, T, K, C, band, want_c)
     body_part(A, W, T, K, band)
-    frame = A.bending != EXACT or A.axial != STRETCH
+    frame = A.bending == STENCIL or A.axial != STRETCH
     for b in range(A.beam_e.shape[0]):
         if frame:
             frame_part(A, W, T, b, K, C, band, want_c)
-        if A.axial == STRETCH:
+        if A.bending == COROTATIONAL:
+            corotational_part(A, W, T, b, K, C, band, want_c)
+        elif A.axial == STRETCH:
             stretch_part(A, W, b, K, C, band, want_c)
         if A.bending == EXACT:
             exact_part(A, W, T, b, K, C, band, want_c)
+        end_part(A, W, T, b, K, band)
 
 
 @jit

@@ -25,7 +25,7 @@ from model.tangent import inertial_force, tangent_at, tangent_data
 
 SCENES = ("two_link", "two_link_torque", "two_link_payload", "single_link", "four_bar",
           "cantilever", "free_network", "spin_up")
-OPTIONS = [dict(bending=b, axial=a) for b in ("five_point", "paper", "exact")
+OPTIONS = [dict(bending=b, axial=a) for b in ("five_point", "paper", "exact", "corotational")
            for a in ("stretch", "chord")]
 STEP, STEP_V = 1e-7, 1e-5  # m, m/s: the force is linear in v but for friction's tanh
 TOL = 1e-7
@@ -129,7 +129,7 @@ def test_tangent_matches_central_differences(name, options):
     assert ek < TOL and ec < TOL, (ek, ec)
 
 
-@pytest.mark.parametrize("bending", ["five_point", "exact"])
+@pytest.mark.parametrize("bending", ["five_point", "exact", "corotational"])
 def test_driven_hub_clamping_a_beam_end_with_a_radius(bending):
     """The clamped slope (and turning angle) from a hub that turns, on the rim node a
     hub of radius 0.3 m moves, at the far end of a beam; a spring joint with its damper."""
