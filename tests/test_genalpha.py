@@ -244,7 +244,9 @@ def test_torque_work_balances():
 
 
 # -- failure -------------------------------------------------------------------------
-@pytest.mark.parametrize("dt, torque, why", [(0.02, 1e4, "spurious root"), (0.1, 0.0, "diverged"),
+#: which way Newton fails at 0.02 s depends on its path: with the torques on the end
+#: tangents' angles (stencil tangents) it diverges after 10 iterations (five_point)
+@pytest.mark.parametrize("dt, torque, why", [(0.02, 1e4, "diverged"), (0.1, 0.0, "diverged"),
                                              (0.05, 1e4, "spurious root")])
 def test_non_convergence_is_an_error_and_leaves_the_state(dt, torque, why):
     """A violent torque at a large step, or a step far too large for the swing: Newton
