@@ -3,7 +3,7 @@
 
 The force of :func:`model.kernels.evaluate` is a pull-back of stresses through
 measures of the configuration (chord-frame coordinates, element lengths, element
-chord angles, joint angles). Its derivative has two parts per measure m with
+chord angles, tangent angles, joint angles). Its derivative has two parts per measure m with
 stress sigma = dV/dm: the *material* part, the measures' gradients through the
 Hessian of the energy in the measures, and the *geometric* part sigma times the
 measure's own Hessian. Both are written here once per measure, reading the
@@ -15,10 +15,12 @@ twice:
   part in the beam's frame plus rank-two terms on its end nodes (docs §17.2);
 - ``stretch_part``: the true element lengths (bars);
 - ``exact_part``: the turning angles between element chords, and a clamp's;
+- ``corotational_part``: Hermite elements in their own chord frames, in each
+  element's tangent angles, chord angle and length (docs §17.3);
 - ``joint_part``: springs and their dampers, joint friction (viscous and the
-  smoothed Coulomb law), and, under the turning-angle measure, the joint torques
-  on the end elements' directions;
-- ``body_part``: a body's weight on its offset, a moment on its beam end's tangent.
+  smoothed Coulomb law), and the joint torques onto the end tangents' moments;
+- ``body_part``: a body's weight on its offset, a moment on its beam end's tangent;
+- ``end_part``: those moments times the Hessians of the end tangents' angles.
 
 Velocity-dependent forces (Rayleigh damping, spring dampers, friction) contribute to
 C and, where the velocities are not zero, to K (their stresses turn with the
