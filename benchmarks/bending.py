@@ -20,9 +20,13 @@ independent reference, the elastica, the chord-frame validity bound, and the cos
   (model.simulation.CHORD_DEFLECTION_BOUND);
 - cost: CPU time per evaluation inside the compiled RK4 segment, two_link at 8 and 32
   elements per beam, every measure relative to five_point (interleaved rounds, the
-  best of each).
+  best of each);
+- self: the model's own successive differences (beam2's tip path and flexural
+  displacement, 16 to 128 elements) on the soft EI = 5 case, as shipped (EA = 2500 EI)
+  and with EA ten times higher: whether an order below the elastica's is the model's
+  or the reference's, and how much of it the axial bars carry.
 
-    python benchmarks/bending.py [--parts reference,convergence,elastica,bound,cost]
+    python benchmarks/bending.py [--parts reference,convergence,elastica,bound,cost,self]
                                  [--elements 8,16,32,64] [--measures ...]
 """
 import argparse
@@ -105,9 +109,11 @@ def reference(case):
     return t, tip, flex
 
 
-def run(case, bending, elements):
-    """(times, beam2 tip path, beam2 flexural displacement, evaluations) of the model."""
+def run(case, bending, elements, **extra):
+    """(times, beam2 tip path, beam2 flexural displacement, evaluations) of the model,
+    with ``extra`` overrides on top of the case's."""
     _, t_end, overrides, _, _ = CASES[case]
+    overrides = {**overrides, **extra}
     m = model.assemble(model.load_scene(SCENE, overrides={
         "beam1.elements": elements, "beam2.elements": elements, "bending": bending,
         **overrides}))
@@ -205,6 +211,23 @@ def cost_table(measures, rounds=15, evaluations=20000):
             f"{b} {best[(el, b)]:.2f} ({best[(el, b)] / base:.2f})" for b in measures))
 
 
+def self_convergence(measures, meshes=(16, 32, 64, 128)):
+    print("\nsuccessive differences on two_link, EI = 5, released from horizontal, 1 s "
+          "(tip path, flexural displacement; largest over the run)")
+    for b in measures:
+        for factor in (2500, 25000):
+            ea = {"beam1.EA": factor * 5.0, "beam2.EA": factor * 5.0}
+            paths = {n: run("soft5", b, n, **ea) for n in meshes}
+            last = {}
+            for a, c in zip(meshes[:-1], meshes[1:]):
+                tip = np.max(np.linalg.norm(paths[a][1] - paths[c][1], axis=1))
+                flex = np.max(np.abs(paths[a][2] - paths[c][2]))
+                print(f"  {b:12s} EA = {factor} EI, {a:3d} to {c:3d} el: tip {tip:.2e} m "
+                      f"{order(last.get('tip'), tip)}, flex {flex:.2e} m "
+                      f"{order(last.get('flex'), flex)}", flush=True)
+                last = {"tip": tip, "flex": flex}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--parts", default="convergence,elastica,bound,cost")
@@ -226,6 +249,8 @@ def main():
         bound_table()
     if "cost" in parts:
         cost_table(measures)
+    if "self" in parts:
+        self_convergence(measures)
 
 
 if __name__ == "__main__":

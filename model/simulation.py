@@ -15,7 +15,7 @@ exceptions and messages:
 - validity: with the chord-frame bending measures (``five_point``, ``paper``) a
   largest transverse deflection in a beam's chord frame above
   CHORD_DEFLECTION_BOUND of its length makes the segment return a warning, once
-  per run, pointing to ``bending = "exact"``;
+  per run, pointing to ``bending = "corotational"``;
 - divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
   where it was and :class:`DivergenceError` gives the cause and a stable step.
 
@@ -340,8 +340,8 @@ class Simulation:
                 f"{self.max_chord_deflection:.3g} of its length from its chord, above "
                 f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
                 f"the chord frame) is more than about 1 % wrong and refining the mesh "
-                f"does not help. Fix: bending = 'exact' (geometrically exact "
-                f"turning angles). (Warned once per run.)")
+                f"does not help. Fix: bending = 'corotational' (no floor, fourth "
+                f"order, as accurate at small deflection). (Warned once per run.)")
 
     def _divergence_message(self, problem, t_end):
         integ = self.integrator

@@ -195,7 +195,7 @@ def test_chord_frame_measures_warn_once_beyond_their_bound(bending):
     returned = [sim.advance(k * 1e-2) for k in range(1, 51)]
     warned = [w for w in returned if w is not None]
     assert len(warned) == 1 and sim.warnings == warned
-    assert "bending = 'exact'" in warned[0] and "validity" in warned[0]
+    assert "bending = 'corotational'" in warned[0] and "validity" in warned[0]
     assert sim.max_chord_deflection > CHORD_DEFLECTION_BOUND
     first = returned.index(warned[0])
     assert first > 0  # not before the beams bend
