@@ -43,7 +43,7 @@ import numpy as np
 from .compiled import jit, jit_inner
 from .kernels import (COROTATIONAL, EXACT, SPRING, STENCIL, STRETCH, TORQUE,
                       add_tangent_gradient, body_loads, chord_angle_rate,
-                      chord_projection_axial, end_tangent, evaluate, joint_angle,
+                      chord_projection_axial, evaluate, joint_angle,
                       rotor_loads, tangent_turn)
 
 # The Hermite bending element's stiffness on (Y_k, e theta_k, Y_k+1, e theta_k+1), over
