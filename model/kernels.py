@@ -7,17 +7,20 @@ preallocated in a :class:`~model.assembly.Arrays` (constant model data) and a
 
 An evaluation runs in three passes:
 
-1. geometry of every beam in its chord frame (docs/method.md §4): local
-   coordinates X, Y of its nodes, slopes theta from the slope stencils (the
-   exact hub direction at a clamped end), and their rates;
+1. geometry of every beam: its chord frame (docs/method.md §4), the local
+   coordinates X, Y of its nodes, the tangent vectors d = sum_m c_m p_m of its end
+   nodes from the slope stencils (the hub direction at a clamped end), and for the
+   chord-frame measures the slopes theta from the same stencils; their rates;
 2. joint torques (inputs, springs) on the tangent angles at the joints;
 3. per beam, the "stresses" g = dV/du (+ the Rayleigh damping term), pulled
    back exactly through u(q) (the frame rotation included) into nodal forces.
 
-With ``bending = "exact"`` the bending energy is that of the turning angles
-between element chords instead (docs/method.md §6, Turning angles): pass 1 then
-takes the end slopes from the end elements, pass 3 puts its gradient directly on
-the nodes (``exact_bending``).
+The bending measure (``bending``) decides pass 3's energy: Hermite elements on the
+chord-frame slopes (``paper``, ``five_point``), turning angles between element
+chords (``exact``, ``exact_bending``), or Hermite elements each in its own chord
+frame on the nodal tangents (``corotational``, ``corotational_bending``, which
+takes the tangents of every node in pass 1). Under every measure a beam end's
+tangent angle is the angle of its tangent vector d (docs/method.md §9).
 
 Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
@@ -30,8 +33,9 @@ from .massmatrix import solve_mass
 FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
 # axial measures
 STRETCH, CHORD = 0, 1
-# bending measures: Hermite elements on the chord-frame slopes, or turning angles
-STENCIL, EXACT = 0, 1
+# bending measures: Hermite elements on the chord-frame slopes, turning angles, or
+# Hermite elements each in its own chord frame on the nodal tangents
+STENCIL, EXACT, COROTATIONAL = 0, 1, 2
 TWO_PI = 2.0 * math.pi
 
 
@@ -39,6 +43,29 @@ TWO_PI = 2.0 * math.pi
 def wrap(angle):
     """Angle in [-pi, pi)."""
     return angle - TWO_PI * math.floor(angle / TWO_PI + 0.5)
+
+
+@jit_inner
+def turn(y, x):
+    """atan2(y, x) for the angle between two nearly parallel vectors (cross product y,
+    dot product x), as the bending measures take them between neighbouring chords and
+    tangents. Where x > 0 and |y| <= 0.66 x, atan(y / x) = r + r z P(z) / Q(z), z = r^2,
+    the rational approximation of Cephes (S. L. Moshier, atan.c), within 1.1e-16 (1 ulp)
+    of numpy's arctan on 2e5 points of the range; else libm's atan2. In compiled loops
+    7 ns against atan2's 34 ns (measured): two per element are most of the corotational
+    measure's cost. (The coefficients are literals: read from a global tuple they made
+    the kernels slower than atan2.)"""
+    if x > 0.0 and abs(y) <= 0.66 * x:
+        r = y / x
+        z = r * r
+        p = ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z
+               - 7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z
+             - 6.485021904942025371773e1)
+        q = (((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z
+               + 4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z
+             + 1.945506571482613964425e2)
+        return r + r * z * p / q
+    return math.atan2(y, x)
 
 
 @jit_inner
@@ -85,7 +112,9 @@ def prescribe(A, W, tau, u):
 
 @jit_inner
 def beam_geometry(A, W, b, phi_ref):
-    """Pass 1 for beam b: frame, local coordinates, slopes and their rates."""
+    """Pass 1 for beam b: frame, local coordinates, the tangents of the nodes that need
+    them (the ends; under the corotational measure every node), the chord-frame slopes
+    of the chord-frame measures, and their rates."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -110,8 +139,8 @@ def beam_geometry(A, W, b, phi_ref):
         ry = W.x[i, 1] - W.x[i0, 1]
         W.X[o + k] = c0 * rx + c1 * ry
         W.Y[o + k] = s0 * rx + s1 * ry
-    # rates: everywhere for a damped beam, else only where the end slopes need them
-    # (the joints' angular rates)
+    # rates: everywhere for a damped beam, else where the end tangents' rates (the
+    # joints' rates) need them
     S = A.st_idx.shape[1]
     damped = A.beam_damp[b] > 0.0
     for k in range(n):
@@ -121,34 +150,73 @@ def beam_geometry(A, W, b, phi_ref):
             rvy = W.v[i, 1] - W.v[i0, 1]
             W.Xd[o + k] = c0 * rvx + c1 * rvy + W.Y[o + k] * phid
             W.Yd[o + k] = s0 * rvx + s1 * rvy - W.X[o + k] * phid
-    for k in range(n):
-        th = 0.0
-        for m in range(S):
-            th += A.st_coef[o + k, m] * W.Y[o + A.st_idx[o + k, m]]
-        W.th[o + k] = th
-        if damped or k == 0 or k == n - 1:
-            thd = 0.0
+    # the chord-frame measures' slopes theta = D Y
+    every = A.bending == COROTATIONAL
+    if not every:
+        for k in range(n):
+            th = 0.0
             for m in range(S):
-                thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
-            W.thd[o + k] = thd
-    if A.bending == EXACT:
-        exact_end_slopes(A, W, b, c0, c1, phid)
-    # a clamped end: the slope is the hub direction relative to the chord
+                th += A.st_coef[o + k, m] * W.Y[o + A.st_idx[o + k, m]]
+            W.th[o + k] = th
+            if damped:
+                thd = 0.0
+                for m in range(S):
+                    thd += A.st_coef[o + k, m] * W.Yd[o + A.st_idx[o + k, m]]
+                W.thd[o + k] = thd
+    # the tangents d = sum_m c_m p_m in the chord frame (docs/method.md §9): at the ends,
+    # under the corotational measure at every node
+    for k in range(n):
+        at_end = k == 0 or k == n - 1
+        if not (every or at_end):
+            continue
+        tx, ty = 0.0, 0.0
+        for m in range(S):
+            c = A.st_coef[o + k, m]
+            kk = o + A.st_idx[o + k, m]
+            tx += c * W.X[kk]
+            ty += c * W.Y[kk]
+        W.tan[o + k, 0] = tx
+        W.tan[o + k, 1] = ty
+        if damped or at_end:
+            vx, vy = 0.0, 0.0
+            for m in range(S):
+                c = A.st_coef[o + k, m]
+                kk = o + A.st_idx[o + k, m]
+                vx += c * W.Xd[kk]
+                vy += c * W.Yd[kk]
+            W.tan_rate[o + k] = (tx * vy - ty * vx) / (tx * tx + ty * ty)
     for end in range(2):
+        k = o if end == 0 else o + n - 1
         j = A.beam_clamp[b, end]
         if j >= 0:
-            k = o if end == 0 else o + n - 1
-            off = math.pi if end == 1 else 0.0
-            W.th[k] = wrap(W.psi[j] - off - math.atan2(c1, c0))
+            # a clamped end: its tangent is the hub direction (at a last node pointing
+            # back into the beam, docs/method.md §8)
+            th = wrap(W.psi[j] - (math.pi if end == 1 else 0.0) - math.atan2(c1, c0))
+            W.tan[k, 0] = math.cos(th)
+            W.tan[k, 1] = math.sin(th)
+            W.tan_rate[k] = W.psid[j] - phid
+            W.th[k] = th
             W.thd[k] = W.psid[j] - phid
+        W.end_th[b, end] = math.atan2(W.tan[k, 1], W.tan[k, 0])
+        W.end_thd[b, end] = W.tan_rate[k]
+
+
+@jit_inner
+def end_tangent(A, W, b, end):
+    """Beam node index of an end of beam b and its tangent vector d in the global frame
+    (turned from the chord frame by phi): d = sum_m c_m p_m, whose angle is the end's
+    tangent angle phi + theta_end."""
+    k = A.beam_off[b] if end == 0 else A.beam_off[b + 1] - 1
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    tx, ty = W.tan[k, 0], W.tan[k, 1]
+    return k, c0 * tx - c1 * ty, c1 * tx + c0 * ty
 
 
 @jit_inner
 def end_direction(A, W, b, end, offset):
-    """Tangent direction of beam b at an end, and its rate."""
-    o = A.beam_off[b]
-    k = o if end == 0 else A.beam_off[b + 1] - 1
-    return W.beam_phi[b] + W.th[k] + offset, W.beam_phid[b] + W.thd[k]
+    """Tangent direction of beam b at an end (the angle of its tangent vector, followed
+    with the chord angle), and its rate."""
+    return W.beam_phi[b] + W.end_th[b, end] + offset, W.beam_phid[b] + W.end_thd[b, end]
 
 
 @jit_inner
@@ -167,11 +235,9 @@ def joint_angle(A, W, j):
 
 @jit_inner
 def add_end_moment(A, W, b, end, sigma):
-    """Add dV/d(alpha) = sigma on the tangent angle alpha = phi + theta_end of beam b."""
-    o = A.beam_off[b]
-    k = o if end == 0 else A.beam_off[b + 1] - 1
-    W.gth[k] += sigma
-    W.gphi[b] += sigma
+    """Add dV/d(alpha) = sigma on the tangent angle alpha of beam b at an end (pass 3
+    pulls it back, end_moments)."""
+    W.end_moment[b, end] += sigma
 
 
 @jit_inner
@@ -232,61 +298,27 @@ def joint_friction(A, W):
 
 @jit_inner
 def add_tangent_gradient(A, W, b, end, w, g):
-    """Add w times the gradient of the tangent angle alpha = phi + theta_end of beam b
-    at an (unclamped) end over all nodes into g; returns w times the convective part of
-    alpha's second rate (alpha'' with all nodal accelerations zero). Under the exact
-    measure alpha is the end element's direction (the angle end_direction gives)."""
-    if A.bending == EXACT:
-        return add_end_element_gradient(A, W, b, end, w, g)
+    """Add w times the gradient of the tangent angle alpha of beam b at an (unclamped)
+    end over all nodes into g; returns w times the convective part of alpha's second
+    rate (alpha'' with all nodal accelerations zero). alpha is the angle of the end's
+    tangent d = sum_m c_m p_m (the angle end_direction gives): d alpha = (-d_y, d_x).dd
+    / |d|^2 and, d being linear in the positions, alpha'' = -2 alpha' (d . d') / |d|^2
+    without accelerations."""
     o = A.beam_off[b]
-    n = A.beam_off[b + 1] - o
+    k, dx, dy = end_tangent(A, W, b, end)
     bn = A.beam_nodes
-    k = o if end == 0 else o + n - 1
-    i0, i1 = bn[o], bn[o + n - 1]
-    l = W.beam_l[b]
-    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
-    s0, s1 = -c1, c0
-    phid = W.beam_phid[b]
-    # phi'' = -2 phi' (c . d') / l for the chord d = p_n - p_0 without acceleration
-    phidd = -2.0 * phid * (c0 * (W.v[i1, 0] - W.v[i0, 0]) + c1 * (W.v[i1, 1] - W.v[i0, 1])) / l
-    on_phi = 1.0  # d alpha / d phi, the frame's share
-    conv = 0.0
+    inv = 1.0 / (dx * dx + dy * dy)
+    gx, gy = -dy * inv * w, dx * inv * w
+    vx, vy = 0.0, 0.0
     for m in range(A.st_idx.shape[1]):
-        cm = A.st_coef[k, m]
-        kk = o + A.st_idx[k, m]
-        i = bn[kk]
-        # dY = s.(dp_i - dp_0) - X dphi; Y'' = -2 phi' Xd + phi'^2 Y - phi'' X
-        g[i, 0] += w * cm * s0
-        g[i, 1] += w * cm * s1
-        g[i0, 0] -= w * cm * s0
-        g[i0, 1] -= w * cm * s1
-        on_phi -= cm * W.X[kk]
-        conv += cm * (-2.0 * phid * W.Xd[kk] + phid * phid * W.Y[kk])
-    # dphi = s.(dp_n - dp_0) / l
-    g[i1, 0] += w * on_phi * s0 / l
-    g[i1, 1] += w * on_phi * s1 / l
-    g[i0, 0] -= w * on_phi * s0 / l
-    g[i0, 1] -= w * on_phi * s1 / l
-    return w * (conv + on_phi * phidd)
-
-
-@jit_inner
-def add_end_element_gradient(A, W, b, end, w, g):
-    """add_tangent_gradient for the exact measure, whose end tangent is the direction
-    alpha of the end element's chord t = p_b - p_a: dalpha = (-t_y, t_x).(dp_b - dp_a)
-    / |t|^2 and, without accelerations, alpha'' = -2 alpha' (t . t') / |t|^2."""
-    o = A.beam_off[b]
-    last = A.beam_off[b + 1] - 1
-    bn = A.beam_nodes
-    ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[last - 1], bn[last])
-    tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
-    gx, gy = -ty * inv * w, tx * inv * w
-    g[ib, 0] += gx
-    g[ib, 1] += gy
-    g[ia, 0] -= gx
-    g[ia, 1] -= gy
-    tdot = tx * (W.v[ib, 0] - W.v[ia, 0]) + ty * (W.v[ib, 1] - W.v[ia, 1])
-    return -2.0 * w * rate * tdot * inv
+        c = A.st_coef[k, m]
+        i = bn[o + A.st_idx[k, m]]
+        g[i, 0] += c * gx
+        g[i, 1] += c * gy
+        vx += c * W.v[i, 0]
+        vy += c * W.v[i, 1]
+    rate = W.beam_phid[b] + W.end_thd[b, end]
+    return -2.0 * w * rate * (dx * vx + dy * vy) * inv
 
 
 @jit_inner
@@ -475,29 +507,44 @@ def inertia_correction(A, W):
 
 @jit_inner
 def beam_forces(A, W, b, want_energy):
-    """Pass 3 for beam b: stresses, their pull-back to nodal forces; returns
-    (elastic energy, dissipated power)."""
+    """Pass 3 for beam b: the stresses of its bending measure and axial strain pulled back
+    onto the nodes, and the joint torques' moments on its end tangents; returns (elastic
+    energy, dissipated power)."""
+    if A.bending == COROTATIONAL:
+        energy, p_diss = corotational_bending(A, W, b, want_energy)
+    elif A.bending == EXACT:
+        energy, p_diss = exact_bending(A, W, b, want_energy)
+    else:
+        energy, p_diss = chord_frame_bending(A, W, b, want_energy)
+    if A.axial == CHORD:
+        ea, da = chord_projection_axial(A, W, b, want_energy, W.gX)
+        energy += ea
+        p_diss += da
+    elif A.bending != COROTATIONAL:  # the corotational measure stretches its elements' arcs
+        ea, da = element_stretch(A, W, b, want_energy)
+        energy += ea
+        p_diss += da
+    if A.bending != EXACT or A.axial == CHORD:
+        frame_pullback(A, W, b)
+    end_moments(A, W, b)
+    return energy, p_diss
+
+
+@jit_inner
+def chord_frame_bending(A, W, b, want_energy):
+    """Hermite cubic elements on the chord-frame (Y, theta) of beam b (docs/method.md §6),
+    the stresses on the slopes put back onto the transverse coordinates (or onto the
+    frame at a clamped end, whose slope stress is the hub's moment); returns (energy,
+    dissipated power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
-    bn = A.beam_nodes
     e = A.beam_e[b]
-    EI = A.beam_EI[b]
-    EA = A.beam_EA[b]
     bd = A.beam_damp[b]
-    l = W.beam_l[b]
-    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
-    s0, s1 = -c1, c0
+    kb = A.beam_EI[b] / (e * e * e)
     energy = 0.0
     p_diss = 0.0
-    # bending: Hermite cubic elements on (Y, theta)
-    kb = EI / (e * e * e)
-    if A.bending == EXACT:
-        eb, db = exact_bending(A, W, b, want_energy)
-        energy += eb
-        p_diss += db
-    for k in range(o, o + (0 if A.bending == EXACT else n - 1)):
+    for k in range(o, o + n - 1):
         y0, y1, y2, y3 = W.Y[k], W.th[k] * e, W.Y[k + 1], W.th[k + 1] * e
-        z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
         f0 = kb * (12.0 * y0 + 6.0 * y1 - 12.0 * y2 + 6.0 * y3)
         f1 = kb * (6.0 * y0 + 4.0 * y1 - 6.0 * y2 + 2.0 * y3)
         f2 = -f0
@@ -505,6 +552,7 @@ def beam_forces(A, W, b, want_energy):
         if want_energy:
             energy += 0.5 * (f0 * y0 + f1 * y1 + f2 * y2 + f3 * y3)
         if bd > 0.0:
+            z0, z1, z2, z3 = W.Yd[k], W.thd[k] * e, W.Yd[k + 1], W.thd[k + 1] * e
             d0 = bd * kb * (12.0 * z0 + 6.0 * z1 - 12.0 * z2 + 6.0 * z3)
             d1 = bd * kb * (6.0 * z0 + 4.0 * z1 - 6.0 * z2 + 2.0 * z3)
             d3 = bd * kb * (6.0 * z0 + 2.0 * z1 - 6.0 * z2 + 4.0 * z3)
@@ -517,82 +565,229 @@ def beam_forces(A, W, b, want_energy):
         W.gth[k] += f1 * e
         W.gY[k + 1] += f2
         W.gth[k + 1] += f3 * e
-    # slopes back onto the transverse coordinates (or onto the frame at a clamped end)
-    gphi = W.gphi[b]
     S = A.st_idx.shape[1]
     for k in range(n):
         g = W.gth[o + k]
-        if (k == 0 and A.beam_clamp[b, 0] >= 0) or (k == n - 1 and A.beam_clamp[b, 1] >= 0):
-            gphi -= g  # theta_end = psi - phi
+        j = A.beam_clamp[b, 0] if k == 0 else (A.beam_clamp[b, 1] if k == n - 1 else -1)
+        if j >= 0:
+            W.gphi[b] -= g  # theta_end = psi - phi
+            W.hub_moment[j] = g
             continue
         for m in range(S):
             W.gY[o + A.st_idx[o + k, m]] += A.st_coef[o + k, m] * g
-    # transverse coordinates Y_i = s.(p_i - p_0): dY_i = s.dr_i - X_i dphi
+    return energy, p_diss
+
+
+@jit_inner
+def element_stretch(A, W, b, want_energy):
+    """Bar forces N = EA (l_k - e) / e along the elements of beam b (the true element
+    lengths, docs/method.md (6.3)); returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    e = A.beam_e[b]
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(n - 1):
+        ia, ib = bn[o + k], bn[o + k + 1]
+        tx = W.x[ib, 0] - W.x[ia, 0]
+        ty = W.x[ib, 1] - W.x[ia, 1]
+        lk = math.sqrt(tx * tx + ty * ty)
+        inv = 1.0 / lk
+        ux, uy = tx * inv, ty * inv
+        strain = lk - e
+        N = ka * strain
+        if want_energy:
+            energy += 0.5 * ka * strain * strain
+        if bd > 0.0:
+            rate = ux * (W.v[ib, 0] - W.v[ia, 0]) + uy * (W.v[ib, 1] - W.v[ia, 1])
+            p_diss += bd * ka * rate * rate
+            N += bd * ka * rate
+        W.force[ib, 0] -= N * ux
+        W.force[ib, 1] -= N * uy
+        W.force[ia, 0] += N * ux
+        W.force[ia, 1] += N * uy
+    return energy, p_diss
+
+
+@jit_inner
+def chord_projection_axial(A, W, b, want_energy, gX):
+    """The paper's axial measure w_x,i = X_i - x_i0 (docs/method.md (6.2)): its stresses
+    on the axial coordinates X added into gX (W.gX; the tangent reads them alone);
+    returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    e = A.beam_e[b]
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(o, o + n - 1):
+        strain = (W.X[k + 1] - W.X[k]) - e
+        N = ka * strain
+        if want_energy:
+            energy += 0.5 * ka * strain * strain
+        if bd > 0.0:
+            rate = W.Xd[k + 1] - W.Xd[k]
+            p_diss += bd * ka * rate * rate
+            N += bd * ka * rate
+        gX[k + 1] += N
+        gX[k] -= N
+    return energy, p_diss
+
+
+@jit_inner
+def frame_pullback(A, W, b):
+    """The stresses on the chord-frame coordinates of beam b onto its nodes (docs/method.md
+    §7): Y_i = s.(p_i - p_0), X_i = c.(p_i - p_0), so node i receives -g_Y s - g_X c (the
+    first node the opposite), and the frame angle collects g_X Y - g_Y X, which goes
+    onto the end nodes by dphi = s.(dp_n - dp_0) / l."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    bn = A.beam_nodes
+    l = W.beam_l[b]
+    c0, c1 = W.beam_c[b, 0], W.beam_c[b, 1]
+    s0, s1 = -c1, c0
     i0, i1 = bn[o], bn[o + n - 1]
-    for k in range(1, n - 1):
-        g = W.gY[o + k]
+    gphi = W.gphi[b]
+    f0x, f0y = 0.0, 0.0
+    for k in range(1, n):
+        gy = W.gY[o + k] if k < n - 1 else 0.0  # Y_n is identically zero
+        gx = W.gX[o + k]
         i = bn[o + k]
-        W.force[i, 0] -= g * s0
-        W.force[i, 1] -= g * s1
-        W.force[i0, 0] += g * s0
-        W.force[i0, 1] += g * s1
-        gphi -= g * W.X[o + k]
-    # axial
-    if A.axial == STRETCH:
-        ka = EA / e
-        for k in range(n - 1):
-            ia, ib = bn[o + k], bn[o + k + 1]
-            tx = W.x[ib, 0] - W.x[ia, 0]
-            ty = W.x[ib, 1] - W.x[ia, 1]
-            lk = math.sqrt(tx * tx + ty * ty)
-            inv = 1.0 / lk
-            ux, uy = tx * inv, ty * inv
-            strain = lk - e
-            N = ka * strain
-            if want_energy:
-                energy += 0.5 * ka * strain * strain
-            if bd > 0.0:
-                rate = ux * (W.v[ib, 0] - W.v[ia, 0]) + uy * (W.v[ib, 1] - W.v[ia, 1])
-                p_diss += bd * ka * rate * rate
-                N += bd * ka * rate
-            W.force[ib, 0] -= N * ux
-            W.force[ib, 1] -= N * uy
-            W.force[ia, 0] += N * ux
-            W.force[ia, 1] += N * uy
-    else:
-        # the paper's measure: w_x,i = X_i - x_i0, X_i = c.(p_i - p_0): dX_i = c.dr_i + Y_i dphi
-        ka = EA / e
-        for k in range(o, o + n - 1):
-            strain = (W.X[k + 1] - W.X[k]) - e
-            N = ka * strain
-            if want_energy:
-                energy += 0.5 * ka * strain * strain
-            if bd > 0.0:
-                rate = W.Xd[k + 1] - W.Xd[k]
-                p_diss += bd * ka * rate * rate
-                N += bd * ka * rate
-            W.gX[k + 1] += N
-            W.gX[k] -= N
-        for k in range(1, n):
-            g = W.gX[o + k]
-            i = bn[o + k]
-            W.force[i, 0] -= g * c0
-            W.force[i, 1] -= g * c1
-            W.force[i0, 0] += g * c0
-            W.force[i0, 1] += g * c1
-            gphi += g * W.Y[o + k]
-    # frame angle phi: dphi = s.(dp_n - dp_0) / l
+        fx = gy * s0 + gx * c0
+        fy = gy * s1 + gx * c1
+        W.force[i, 0] -= fx
+        W.force[i, 1] -= fy
+        f0x += fx
+        f0y += fy
+        gphi += gx * W.Y[o + k] - gy * W.X[o + k]
     W.force[i1, 0] -= gphi * s0 / l
     W.force[i1, 1] -= gphi * s1 / l
-    W.force[i0, 0] += gphi * s0 / l
-    W.force[i0, 1] += gphi * s1 / l
-    # the stress on a clamped end's slope is the moment the hub applies
+    W.force[i0, 0] += f0x + gphi * s0 / l
+    W.force[i0, 1] += f0y + gphi * s1 / l
+
+
+@jit_inner
+def end_moments(A, W, b):
+    """The joint torques' moments dV/d(alpha) on the end tangents of beam b: onto the
+    nodes of the end's tangent stencil, at a clamped end onto the hub (whose direction
+    is the tangent there)."""
+    o = A.beam_off[b]
     for end in range(2):
+        sigma = W.end_moment[b, end]
+        if sigma == 0.0:
+            continue
         j = A.beam_clamp[b, end]
         if j >= 0:
-            W.hub_moment[j] = W.gth[o if end == 0 else o + n - 1]
-    if A.bending == EXACT:
-        exact_clamp_moments(A, W, b)
+            W.hub_moment[j] += sigma
+            continue
+        # d alpha = (-d_y, d_x).dd / |d|^2 with dd = sum_m c_m dp_m
+        k, dx, dy = end_tangent(A, W, b, end)
+        inv = sigma / (dx * dx + dy * dy)
+        for m in range(A.st_idx.shape[1]):
+            c = A.st_coef[k, m]
+            i = A.beam_nodes[o + A.st_idx[k, m]]
+            W.force[i, 0] += c * dy * inv
+            W.force[i, 1] -= c * dx * inv
+
+
+# -- Hermite bending of each element in its own chord frame (docs/method.md §6) ----------
+@jit_inner
+def tangent_turn(tan, k, tx, ty):
+    """Angle from the chord t of an element to the tangent at beam-array node k."""
+    dx, dy = tan[k, 0], tan[k, 1]
+    return turn(tx * dy - ty * dx, tx * dx + ty * dy)
+
+
+@jit_inner
+def corotational_bending(A, W, b, want_energy):
+    """Bending of beam b element by element, each in its own chord frame t_k: the Hermite
+    cubic (6.1) with zero end deflections and the end slopes a0, a1, the angles from t_k
+    to the tangents at its two nodes, V_e = 2 EI / e (a0^2 + a0 a1 + a1^2); with axial =
+    "stretch" the bar strain of the cubic's arc, l_k (1 + (2 a0^2 - a0 a1 + 2 a1^2) / 30)
+    - e. Evaluated in the beam's chord frame (a function of the shape only: the frame's
+    rotation drops out), its stresses on the local coordinates go to g_X, g_Y (at a
+    clamped end the stress on the tangent is the hub's moment and falls on the frame
+    angle), which frame_pullback puts on the nodes. Returns (energy, dissipated power)."""
+    o = A.beam_off[b]
+    n = A.beam_off[b + 1] - o
+    e = A.beam_e[b]
+    kb = 2.0 * A.beam_EI[b] / e
+    ka = A.beam_EA[b] / e
+    bd = A.beam_damp[b]
+    stretch = A.axial == STRETCH
+    X, Y, Xd, Yd, gX, gY, gth = W.X, W.Y, W.Xd, W.Yd, W.gX, W.gY, W.gth
+    energy = 0.0
+    p_diss = 0.0
+    for k in range(o, o + n - 1):
+        tx = X[k + 1] - X[k]
+        ty = Y[k + 1] - Y[k]
+        inv = 1.0 / (tx * tx + ty * ty)
+        a0 = tangent_turn(W.tan, k, tx, ty)
+        a1 = tangent_turn(W.tan, k + 1, tx, ty)
+        g0 = kb * (2.0 * a0 + a1)
+        g1 = kb * (a0 + 2.0 * a1)
+        if want_energy:
+            energy += 0.5 * (g0 * a0 + g1 * a1)
+        r0, r1 = 0.0, 0.0
+        if bd > 0.0:
+            vx = Xd[k + 1] - Xd[k]
+            vy = Yd[k + 1] - Yd[k]
+            rate = (tx * vy - ty * vx) * inv
+            r0 = W.tan_rate[k] - rate
+            r1 = W.tan_rate[k + 1] - rate
+            d0 = bd * kb * (2.0 * r0 + r1)
+            d1 = bd * kb * (r0 + 2.0 * r1)
+            p_diss += d0 * r0 + d1 * r1
+            g0 += d0
+            g1 += d1
+        # a0 and a1 both fall as the chord turns: dV/dt = -(g0 + g1) (-t_y, t_x) / |t|^2
+        gl = 0.0  # ... and dV/d|t| along t / |t|
+        if stretch:
+            lk = math.sqrt(tx * tx + ty * ty)
+            arc = 1.0 + (2.0 * a0 * a0 - a0 * a1 + 2.0 * a1 * a1) / 30.0
+            strain = lk * arc - e
+            N = ka * strain
+            if want_energy:
+                energy += 0.5 * N * strain
+            if bd > 0.0:
+                strain_rate = (tx * vx + ty * vy) / lk * arc + lk * (
+                    (4.0 * a0 - a1) * r0 + (4.0 * a1 - a0) * r1) / 30.0
+                Nd = bd * ka * strain_rate
+                p_diss += Nd * strain_rate
+                N += Nd
+            g0 += N * lk * (4.0 * a0 - a1) / 30.0
+            g1 += N * lk * (4.0 * a1 - a0) / 30.0
+            gl = N * arc * lk * inv  # (1 / l_k = l_k / |t|^2)
+        ga = -(g0 + g1) * inv
+        fx = gl * tx - ga * ty
+        fy = gl * ty + ga * tx
+        gX[k + 1] += fx
+        gY[k + 1] += fy
+        gX[k] -= fx
+        gY[k] -= fy
+        gth[k] += g0
+        gth[k + 1] += g1
+    # the stresses on the tangent angles onto the stencils' local coordinates
+    st_idx, st_coef = A.st_idx, A.st_coef
+    for k in range(n):
+        g = gth[o + k]
+        j = A.beam_clamp[b, 0] if k == 0 else (A.beam_clamp[b, 1] if k == n - 1 else -1)
+        if j >= 0:
+            W.gphi[b] -= g  # the hub's direction relative to the chord: psi - phi
+            W.hub_moment[j] = g
+            continue
+        dx, dy = W.tan[o + k, 0], W.tan[o + k, 1]
+        inv = g / (dx * dx + dy * dy)
+        hx, hy = -dy * inv, dx * inv
+        for m in range(st_idx.shape[1]):
+            c = st_coef[o + k, m]
+            kk = o + st_idx[o + k, m]
+            gX[kk] += c * hx
+            gY[kk] += c * hy
     return energy, p_diss
 
 
@@ -607,27 +802,14 @@ def chord_angle_rate(W, ia, ib):
 
 
 @jit_inner
-def push_chord_angle(W, ia, ib, tx, ty, inv, g):
+def push_chord_angle(force, ia, ib, tx, ty, inv, g):
     """Pull dV/d(alpha) = g on the angle alpha of the chord t = p_b - p_a back onto the
     nodes: dalpha = (-t_y, t_x).(dp_b - dp_a) / |t|^2."""
     fx, fy = -ty * inv * g, tx * inv * g
-    W.force[ib, 0] -= fx
-    W.force[ib, 1] -= fy
-    W.force[ia, 0] += fx
-    W.force[ia, 1] += fy
-
-
-@jit_inner
-def exact_end_slopes(A, W, b, c0, c1, phid):
-    """The slopes at the ends of beam b are the directions of its end elements relative
-    to the chord (overwritten at a clamped end by the hub direction)."""
-    o = A.beam_off[b]
-    last = A.beam_off[b + 1] - 1
-    bn = A.beam_nodes
-    for k, ia, ib in ((o, bn[o], bn[o + 1]), (last, bn[last - 1], bn[last])):
-        tx, ty, inv, rate = chord_angle_rate(W, ia, ib)
-        W.th[k] = math.atan2(c0 * ty - c1 * tx, c0 * tx + c1 * ty)
-        W.thd[k] = rate - phid
+    force[ib, 0] -= fx
+    force[ib, 1] -= fy
+    force[ia, 0] += fx
+    force[ia, 1] += fy
 
 
 @jit_inner
@@ -650,8 +832,8 @@ def exact_bending(A, W, b, want_energy):
     """Bending of beam b from the turning angles beta_k between consecutive element
     chords, V = sum_k EI / (2 e) beta_k^2 (a clamped end: the turning from the hub
     direction over half an element, EI / e beta^2), with its exact gradient put on the
-    nodes; the moments on the end tangents (joint torques) go onto the end elements'
-    directions. Returns (energy, dissipated power)."""
+    nodes; the hub moment at a clamped end is dV/dpsi. Returns (energy, dissipated
+    power)."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     bn = A.beam_nodes
@@ -672,12 +854,11 @@ def exact_bending(A, W, b, want_energy):
             p_diss += d * (brate - arate)
             m += d
         # beta = alpha_b - alpha_a
-        push_chord_angle(W, ib, ic, bx, by, binv, m)
-        push_chord_angle(W, ia, ib, ax, ay, ainv, -m)
+        push_chord_angle(W.force, ib, ic, bx, by, binv, m)
+        push_chord_angle(W.force, ia, ib, ax, ay, ainv, -m)
         ax, ay, ainv, arate = bx, by, binv, brate
     for end in range(2):
         j = A.beam_clamp[b, end]
-        k = o if end == 0 else o + n - 1
         if j >= 0:
             beta, rate, tx, ty, inv, ia, ib = clamp_turn(A, W, b, end, j)
             m = 2.0 * kb * beta
@@ -687,28 +868,10 @@ def exact_bending(A, W, b, want_energy):
                 d = 2.0 * bd * kb * rate
                 p_diss += d * rate
                 m += d
-            push_chord_angle(W, ia, ib, tx, ty, inv, m)
-        elif W.gth[k] != 0.0:
-            # theta_end = alpha_end - phi: onto the end element, and off the frame
-            g = W.gth[k]
-            ia, ib = (bn[o], bn[o + 1]) if end == 0 else (bn[k - 1], bn[k])
-            tx, ty, inv, _ = chord_angle_rate(W, ia, ib)
-            push_chord_angle(W, ia, ib, tx, ty, inv, g)
-            W.gphi[b] -= g
-            W.gth[k] = 0.0  # taken: the slope stencils must not pass it on
+            push_chord_angle(W.force, ia, ib, tx, ty, inv, m)
+            # dV/dpsi = -(elastic + damping moment) on the clamped turning angle
+            W.hub_moment[j] = -m
     return energy, p_diss
-
-
-@jit_inner
-def exact_clamp_moments(A, W, b):
-    """Add the bending moment at a clamped end of beam b to its hub's torque:
-    dV/dpsi = -(elastic + damping moment) on the clamped turning angle."""
-    kb = A.beam_EI[b] / A.beam_e[b]
-    for end in range(2):
-        j = A.beam_clamp[b, end]
-        if j >= 0:
-            beta, rate, _, _, _, _, _ = clamp_turn(A, W, b, end, j)
-            W.hub_moment[j] -= 2.0 * kb * (beta + A.beam_damp[b] * rate)
 
 
 @jit
@@ -727,6 +890,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     W.gth[:] = 0.0
     W.gX[:] = 0.0
     W.gphi[:] = 0.0
+    W.end_moment[:, :] = 0.0
     nb = A.beam_e.shape[0]
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)

@@ -339,7 +339,7 @@ def configure(S, integrator, model):
     P[P_TOLERANCE] = solver.energy_tolerance
     damps = getattr(integrator, "rho_inf", 1.0) < 1.0
     P[P_LOSS_ALLOWANCE] = DISSIPATIVE_ALLOWANCE if damps else 1.0
-    P[P_CHORD] = float(model.scene.bending != "exact")
+    P[P_CHORD] = float(model.arrays.chord_floor)  # a chord-frame floor (schema.py)
     P[P_HOLD] = 1.0
 
 
