@@ -1,8 +1,8 @@
 """The corotational bending measure (bending = "corotational": Hermite bending of each
 element in its own chord frame, on the five-point tangents of the nodes, with the
 stretch of the cubic's arc) against independent references: the elastica solved as a
-boundary-value problem, central differences of its energy, circular arcs and rigid
-motions, the default measure at small deflection, and its own mesh convergence at
+boundary-value problem, circular arcs and rigid motions (its gradient: tests/test_forces.py),
+the default measure at small deflection, and its own mesh convergence at
 large deflection (python benchmarks/bending.py measures it against Exudyn).
 
 Measured (python benchmarks/bending.py --parts elastica): against the elastica with
@@ -17,7 +17,6 @@ import pytest
 import model
 from conftest import Probe, from_dict, load
 from elastica import EA, EI, L, cantilever, elastica, static_tip
-from test_forces import FREE_PAIR, HUB, deformed, fd_gradient
 
 COMPLIANCE = EI / (EA * L * L)
 TIP = ("beam2.tip.x", "beam2.tip.y")
@@ -103,39 +102,6 @@ def test_end_tangents_converge_at_their_stencils_order(bending, expected):
     err = {n: tangent_error(bending, n) for n in (16, 32)}
     # measured 1.94 (three-point), 3.84 (five-point)
     assert np.log2(err[16] / err[32]) == pytest.approx(expected, abs=0.3)
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("axial", ["stretch", "chord"])
-def test_force_is_exact_gradient_on_large_deformations(axial, seed):
-    """Random deformations of 0.1 m on elements of 0.2 m: the tangents turn by tens of
-    degrees against the chords; a spring joint's moment acts on the end tangents."""
-    p = Probe(from_dict(FREE_PAIR, axial=axial, bending="corotational"))
-    q = deformed(p, 0.1, seed)
-    force = p.force(q)
-    # central differences with h = 1e-6 on O(1e3) energies: ~1e-8 relative noise
-    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
-
-
-def test_clamped_root_force_and_hub_torque_are_exact_gradients():
-    """At a clamped root the tangent is the hub's direction: the force is the energy's
-    gradient, and the hub torque dV/dpsi (the energy's change with the hub angle at
-    fixed free nodes)."""
-    p = Probe(from_dict(HUB, bending="corotational"))
-    q = p.q0 + 0.1 * np.random.default_rng(3).standard_normal(p.nq)
-    force = p.force(q)
-    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
-    p.evaluate(q)
-    torque = p.sim.work.jtorque[0]
-    psi = p.u[0, 0]
-    h = 1e-6
-    energy = []
-    for angle in (psi + h, psi - h):
-        p.u[0, 0] = angle
-        energy.append(p.energy(q))
-    p.u[0, 0] = psi
-    assert abs(torque) > 1.0
-    assert torque == pytest.approx((energy[0] - energy[1]) / (2 * h), rel=1e-7)
 
 
 def arc(elements, angle):

@@ -1,6 +1,6 @@
 """The geometrically exact bending measure (bending = "exact": turning angles between
 element chords) against independent references: the elastica solved as a
-boundary-value problem, central differences of its energy, rigid rotations, the
+boundary-value problem, rigid rotations (its gradient: tests/test_forces.py), the
 default measure at small deflection and on the spinning beam, and its own mesh
 convergence at large deflection (python tests/test_bending_exact.py prints it).
 
@@ -17,7 +17,7 @@ from conftest import Probe, from_dict, load
 from elastica import cantilever, elastica, static_tip
 from model.profiles import spin_up
 from model.simulation import CHORD_DEFLECTION_BOUND
-from test_forces import FREE_PAIR, HUB, deformed, fd_gradient
+from test_forces import FREE_PAIR, deformed
 from test_spinning import model_frequencies
 
 #: two_link made soft and released from horizontal: flexural tip displacement 0.33 m
@@ -42,39 +42,6 @@ def test_elastica_converges_at_second_order():
     deflection, _ = elastica(10.0)
     err = {n: abs(static_tip(cantilever(n, 10.0))[0] / deflection - 1) for n in (16, 32)}
     assert 3.5 < err[16] / err[32] < 4.5  # measured 4.0
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("axial", ["stretch", "chord"])
-def test_force_is_exact_gradient_on_large_deformations(axial, seed):
-    """Random deformations of 0.1 m on elements of 0.2 m: turning angles of tens of
-    degrees; a spring joint's moment acts on the end tangents."""
-    p = Probe(from_dict(FREE_PAIR, axial=axial, bending="exact"))
-    q = deformed(p, 0.1, seed)
-    force = p.force(q)
-    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
-
-
-@pytest.mark.parametrize("axial", ["stretch", "chord"])
-def test_clamped_root_force_and_hub_torque_are_exact_gradients(axial):
-    """At a clamped root the turning from the hub direction enters the energy: the force
-    is its gradient, and the hub torque is dV/dpsi (the energy's change with the hub
-    angle at fixed free nodes)."""
-    p = Probe(from_dict(HUB, axial=axial, bending="exact"))
-    q = p.q0 + 0.1 * np.random.default_rng(3).standard_normal(p.nq)
-    force = p.force(q)
-    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
-    p.evaluate(q)
-    torque = p.sim.work.jtorque[0]
-    psi = p.u[0, 0]
-    h = 1e-6
-    energy = []
-    for angle in (psi + h, psi - h):
-        p.u[0, 0] = angle
-        energy.append(p.energy(q))
-    p.u[0, 0] = psi
-    assert abs(torque) > 1.0
-    assert torque == pytest.approx((energy[0] - energy[1]) / (2 * h), rel=1e-7)
 
 
 def test_energy_is_invariant_under_rigid_rotation():

@@ -56,6 +56,47 @@ def test_force_is_exact_gradient_of_energy(axial, bending, seed):
     assert np.max(np.abs(force + grad)) <= 1e-6 * np.max(np.abs(force))
 
 
+#: the measures exact for any rotation inside a beam: tested far beyond small deflection
+FLOOR_FREE = ["exact", "corotational"]
+
+
+@pytest.mark.parametrize("bending", FLOOR_FREE)
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_floor_free_force_is_exact_gradient_on_large_deformations(axial, bending, seed):
+    """Random deformations of 0.1 m on elements of 0.2 m: the elements (turning angles)
+    and the tangents turn by tens of degrees against the chords; a spring joint's moment
+    acts on the end tangents."""
+    p = Probe(from_dict(FREE_PAIR, axial=axial, bending=bending))
+    q = deformed(p, 0.1, seed)
+    force = p.force(q)
+    # central differences with h = 1e-6 on O(1e3) energies: ~1e-8 relative noise
+    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
+
+
+@pytest.mark.parametrize("bending", FLOOR_FREE)
+@pytest.mark.parametrize("axial", ["stretch", "chord"])
+def test_floor_free_clamped_root_force_and_hub_torque_are_exact_gradients(axial, bending):
+    """At a clamped root the root tangent is the hub's direction (its turning from the
+    hub direction enters the energy): the force is the energy's gradient, and the hub
+    torque is dV/dpsi (the energy's change with the hub angle at fixed free nodes)."""
+    p = Probe(from_dict(HUB, axial=axial, bending=bending))
+    q = p.q0 + 0.1 * np.random.default_rng(3).standard_normal(p.nq)
+    force = p.force(q)
+    assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
+    p.evaluate(q)
+    torque = p.sim.work.jtorque[0]
+    psi = p.u[0, 0]
+    h = 1e-6
+    energy = []
+    for angle in (psi + h, psi - h):
+        p.u[0, 0] = angle
+        energy.append(p.energy(q))
+    p.u[0, 0] = psi
+    assert abs(torque) > 1.0
+    assert torque == pytest.approx((energy[0] - energy[1]) / (2 * h), rel=1e-7)
+
+
 @pytest.mark.parametrize("axial", ["stretch", "chord"])
 def test_free_network_has_no_resultant_force_or_moment(axial):
     p = Probe(from_dict(FREE_PAIR, axial=axial))
