@@ -17,9 +17,9 @@ import pytest
 import model
 from conftest import Probe, from_dict, load
 from elastica import EA, EI, L, cantilever, elastica, static_tip
+from test_bending_exact import LARGE, distance, tip_path
 
 COMPLIANCE = EI / (EA * L * L)
-TIP = ("beam2.tip.x", "beam2.tip.y")
 
 
 def beam_state(m, positions, beam=0):
@@ -156,10 +156,8 @@ def test_free_swing_conserves_energy_to_the_integrator_accuracy():
     """two_link soft and released from horizontal (31 % flexural deflection), no damping:
     the energy error of RK4 falls at its order when the step is halved, so it is the
     integrator's, not the force's."""
-    m = load("two_link", bending="corotational", **{
-        "beam1.EI": 5.0, "beam2.EI": 5.0, "beam1.EA": 12500.0, "beam2.EA": 12500.0,
-        "joint1.angle0": np.pi / 2, "joint2.angle0": 0.0, "beam1.elements": 8,
-        "beam2.elements": 8})
+    m = load("two_link", bending="corotational",
+             **LARGE, **{"beam1.elements": 8, "beam2.elements": 8})
     drift = {}
     for dt in (1e-4, 5e-5):
         t, rows, sim = model.simulate(m, 0.5, dt=dt, interval=1e-3)
@@ -191,18 +189,6 @@ def test_power_balance_with_joint_torques_and_damping():
     assert np.max(np.abs(W_trapezoid - W)) < 1e-3 * np.max(np.abs(W))
 
 
-def tip_path(elements, bending, t_end, **overrides):
-    m = load("two_link", bending=bending, **{"beam1.elements": elements,
-                                             "beam2.elements": elements}, **overrides)
-    t, rows, sim = model.simulate(m, t_end, method="dopri5", interval=1e-3, rtol=1e-9,
-                                  atol=1e-12)
-    return rows[:, [sim.output_index[k] for k in TIP]]
-
-
-def distance(a, b):
-    return np.max(np.linalg.norm(a - b, axis=1))
-
-
 def test_small_deflection_is_the_default_measure():
     """two_link over 0.1 s: linearised about a straight beam the two measures are the
     same. Measured 3.5e-8, 4.1e-8 and 6.1e-8 m apart at 8, 16 and 32 elements: the axial
@@ -215,8 +201,6 @@ def test_large_deflection_converges_without_floor():
     """two_link soft (EI = 5) released from horizontal, 1 s: the tip paths at 16, 32 and
     64 elements differ by 4.7e-5 and 7.4e-6 m (measured): no floor (five_point stays
     3.8e-3 m off there, exact's differences are 1.1e-3 and 2.9e-4 m)."""
-    soft = {"beam1.EI": 5.0, "beam2.EI": 5.0, "beam1.EA": 12500.0, "beam2.EA": 12500.0,
-            "joint1.angle0": np.pi / 2, "joint2.angle0": 0.0}
-    paths = {n: tip_path(n, "corotational", 1.0, **soft) for n in (16, 32, 64)}
+    paths = {n: tip_path(n, "corotational", 1.0, **LARGE) for n in (16, 32, 64)}
     assert distance(paths[32], paths[64]) < 1.5e-5
     assert distance(paths[16], paths[32]) / distance(paths[32], paths[64]) > 4.0
