@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import model
-from conftest import Probe, from_dict, load
+from conftest import Probe, from_dict
 from elastica import EA, EI, L, cantilever, elastica, static_tip
 from test_bending_exact import LARGE, distance, tip_path
 
@@ -150,43 +150,6 @@ def test_energy_is_invariant_under_rigid_motion_at_90_degrees_of_bending():
         rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
         moved = q @ rot.T + rng.normal(size=2)
         assert p.energy(moved.ravel()) == pytest.approx(energy, rel=1e-12)
-
-
-def test_free_swing_conserves_energy_to_the_integrator_accuracy():
-    """two_link soft and released from horizontal (31 % flexural deflection), no damping:
-    the energy error of RK4 falls at its order when the step is halved, so it is the
-    integrator's, not the force's."""
-    m = load("two_link", bending="corotational",
-             **LARGE, **{"beam1.elements": 8, "beam2.elements": 8})
-    drift = {}
-    for dt in (1e-4, 5e-5):
-        t, rows, sim = model.simulate(m, 0.5, dt=dt, interval=1e-3)
-        E = rows[:, sim.output_index["energy.total"]]
-        drift[dt] = np.max(np.abs(E - E[0]))
-    swing = rows[0, sim.output_index["energy.gravity"]]
-    assert drift[5e-5] < 1e-7 * swing
-    assert drift[1e-4] / drift[5e-5] > 10  # RK4: 16
-
-
-def test_power_balance_with_joint_torques_and_damping():
-    """Torques act on the end tangents, the joint rates are theirs, the damping of the
-    tangents' turns and of the arcs' stretch dissipates: E - E0 = W_in - W_diss, and W_in
-    is the integral of torque x rate."""
-    m = load("two_link_torque", bending="corotational",
-             **{"beam1.damping": 2e-5, "beam2.damping": 2e-5, "beam1.elements": 8,
-                "beam2.elements": 8})
-    times = np.arange(0.0, 0.5 + 1e-9, 1e-3)
-    tau1, tau2 = 20.0 * np.sin(3.0 * times), -8.0 * np.cos(5.0 * times)
-    signals = model.InputSignals(times, {"joint1.torque": tau1, "joint2.torque": tau2})
-    t, rows, sim = model.simulate(m, 0.5, dt=2.5e-5, interval=1e-4, signals=signals)
-    o = sim.output_index
-    E, W, D = (rows[:, o[f"energy.{k}"]] for k in ("total", "input_work", "dissipated"))
-    assert np.max(np.abs(W)) > 1.0 and D[-1] > 1e-6 and np.all(np.diff(D) >= -1e-15)
-    assert np.max(np.abs(E - E[0] - W + D)) < 1e-6 * np.max(np.abs(W))
-    P = 20.0 * np.sin(3.0 * t) * rows[:, o["joint1.rate"]] - \
-        8.0 * np.cos(5.0 * t) * rows[:, o["joint2.rate"]]
-    W_trapezoid = np.concatenate([[0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))])
-    assert np.max(np.abs(W_trapezoid - W)) < 1e-3 * np.max(np.abs(W))
 
 
 def test_small_deflection_is_the_default_measure():

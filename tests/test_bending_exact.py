@@ -1,8 +1,10 @@
 """The geometrically exact bending measure (bending = "exact": turning angles between
 element chords) against independent references: the elastica solved as a
-boundary-value problem, rigid rotations (its gradient: tests/test_forces.py), the
-default measure at small deflection and on the spinning beam, and its own mesh
-convergence at large deflection (python tests/test_bending_exact.py prints it).
+boundary-value problem, rigid rotations, energy conservation and the power balance
+(these two for both floor-free measures, exact and corotational; their gradients:
+tests/test_forces.py), the default measure at small deflection and on the spinning
+beam, and its own mesh convergence at large deflection (python
+tests/test_bending_exact.py prints it).
 
 Measured at 32 elements (python benchmarks/bending.py): the heavy elastica's tip
 deflection within 6.5e-4 and its tip rotation within 1.0e-4 (relative) of the
@@ -17,7 +19,7 @@ from conftest import Probe, from_dict, load
 from elastica import cantilever, elastica, static_tip
 from model.profiles import spin_up
 from model.simulation import CHORD_DEFLECTION_BOUND
-from test_forces import FREE_PAIR, deformed
+from test_forces import FLOOR_FREE, FREE_PAIR, deformed
 from test_spinning import model_frequencies
 
 #: two_link made soft and released from horizontal: flexural tip displacement 0.33 m
@@ -56,10 +58,12 @@ def test_energy_is_invariant_under_rigid_rotation():
         assert p.energy(moved.ravel()) == pytest.approx(energy, rel=1e-12)
 
 
-def test_free_swing_conserves_energy_to_the_integrator_accuracy():
-    """Large deflection, no damping: the energy error of RK4 falls at its order when the
-    step is halved, so it is the integrator's, not the force's."""
-    m = load("two_link", bending="exact", **LARGE,
+@pytest.mark.parametrize("bending", FLOOR_FREE)
+def test_free_swing_conserves_energy_to_the_integrator_accuracy(bending):
+    """two_link soft and released from horizontal (31 % flexural deflection), no damping:
+    the energy error of RK4 falls at its order when the step is halved, so it is the
+    integrator's, not the force's."""
+    m = load("two_link", bending=bending, **LARGE,
              **{"beam1.elements": 8, "beam2.elements": 8})
     drift = {}
     for dt in (1e-4, 5e-5):
@@ -71,19 +75,20 @@ def test_free_swing_conserves_energy_to_the_integrator_accuracy():
     assert drift[1e-4] / drift[5e-5] > 10  # RK4: 16
 
 
-def test_power_balance_with_joint_torques_and_damping():
-    """Torques act on the end tangents (three-point differences), the joint rates are
-    theirs: the balance E - E0 = W_in - W_diss closes, and W_in is the integral of
-    torque x rate."""
-    m = load("two_link_torque", bending="exact", **{"beam1.damping": 2e-5, "beam2.damping": 2e-5,
-                                                      "beam1.elements": 8, "beam2.elements": 8})
+@pytest.mark.parametrize("bending", FLOOR_FREE)
+def test_power_balance_with_joint_torques_and_damping(bending):
+    """Torques act on the end tangents, the joint rates are theirs, the damping of the
+    measure's rates dissipates: the balance E - E0 = W_in - W_diss closes, W_diss never
+    falls, and W_in is the integral of torque x rate."""
+    m = load("two_link_torque", bending=bending, **{"beam1.damping": 2e-5, "beam2.damping": 2e-5,
+                                                     "beam1.elements": 8, "beam2.elements": 8})
     times = np.arange(0.0, 0.5 + 1e-9, 1e-3)
     tau1, tau2 = 20.0 * np.sin(3.0 * times), -8.0 * np.cos(5.0 * times)
     signals = model.InputSignals(times, {"joint1.torque": tau1, "joint2.torque": tau2})
     t, rows, sim = model.simulate(m, 0.5, dt=2.5e-5, interval=1e-4, signals=signals)
     o = sim.output_index
     E, W, D = (rows[:, o[f"energy.{k}"]] for k in ("total", "input_work", "dissipated"))
-    assert np.max(np.abs(W)) > 1.0 and D[-1] > 1e-6
+    assert np.max(np.abs(W)) > 1.0 and D[-1] > 1e-6 and np.all(np.diff(D) >= -1e-15)
     assert np.max(np.abs(E - E[0] - W + D)) < 1e-6 * np.max(np.abs(W))
     P = 20.0 * np.sin(3.0 * t) * rows[:, o["joint1.rate"]] - \
         8.0 * np.cos(5.0 * t) * rows[:, o["joint2.rate"]]
