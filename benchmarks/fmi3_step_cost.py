@@ -106,23 +106,17 @@ def run(make, s2, s3, outputs, steps, h):
     for s in (s2, s3):
         start(s)
     step2, step3 = make(s2, outputs, h), make(s3, outputs, h)
-    total2 = total3 = 0
+    total = {step2: 0, step3: 0}
     for k in range(steps):
-        if k % 2:
-            a = CLOCK_NS()
-            step2(k)
-            b = CLOCK_NS()
-            step3(k)
-            c = CLOCK_NS()
-            total2, total3 = total2 + b - a, total3 + c - b
-        else:
-            a = CLOCK_NS()
-            step3(k)
-            b = CLOCK_NS()
-            step2(k)
-            c = CLOCK_NS()
-            total3, total2 = total3 + b - a, total2 + c - b
-    return total2, total3
+        first, second = (step2, step3) if k % 2 else (step3, step2)
+        a = CLOCK_NS()
+        first(k)
+        b = CLOCK_NS()
+        second(k)
+        c = CLOCK_NS()
+        total[first] += b - a
+        total[second] += c - b
+    return total[step2], total[step3]
 
 
 def main(argv=None):
