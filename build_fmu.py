@@ -179,7 +179,7 @@ def staged_slave(staging):
     slave_module("loader").import_package(name, staging / SLAVE_PACKAGE.name)
     try:
         module = importlib.import_module(f"{name}.slave")
-        return (module.Slave(str(staging), "build", "cs", 3),
+        return (module.Slave(str(staging), "build", "cs"),
                 importlib.import_module(f"{name}.description"), module.LOG_CATEGORIES)
     finally:
         for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:

@@ -689,6 +689,11 @@ def test_model_exchange_refusals_leave_the_instance_usable():
                              (m.setTime, (float("inf"),), "is not finite; nothing set")):
         assert status_of(call, *args) == ERROR
         assert any(text in t for st, t in seen if st == ERROR), (text, seen)
+    # finite states far from any motion: the slave's message names the FMI 3.0 call
+    m.setContinuousStates((fmi3Float64 * nx)(*[1e300] * nx), nx)
+    assert status_of(m.getContinuousStateDerivatives, again, nx) == ERROR
+    assert seen[-1][1].startswith("two_link 'me3': fmi3GetContinuousStateDerivatives"), seen[-1]
+    m.setContinuousStates(x, nx)
     m.getContinuousStateDerivatives(again, nx)  # the states and time stayed
     assert list(again) == list(dx)
     assert status_of(m.fmi3DoStep, m.component, 0.0, H, fmi3Boolean(True), None, None, None,

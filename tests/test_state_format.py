@@ -56,7 +56,7 @@ def resources(tmp_path_factory):
 
 def new_slave(resources, name="s"):
     slave = SLAVE.Slave(str(resources), name)
-    assert slave.setup(0.0, None) == SLAVE.OK and slave.exit_initialization() == SLAVE.OK
+    assert slave.setup("fmi2SetupExperiment", 0.0, None) == SLAVE.OK and slave.exit_initialization("fmi2ExitInitializationMode") == SLAVE.OK
     assert slave.initialized
     return slave
 
@@ -64,7 +64,7 @@ def new_slave(resources, name="s"):
 def stepped(slave, t0, n, h=1e-3):
     rows = []
     for k in range(n):
-        assert slave.step(t0 + k * h, h) == SLAVE.OK
+        assert slave.step("fmi2DoStep", t0 + k * h, h) == SLAVE.OK
         rows.append(slave.sim.outputs.copy())
     return np.array(rows)
 
@@ -72,7 +72,7 @@ def stepped(slave, t0, n, h=1e-3):
 def saved(slave):
     """fmi2GetFMUstate's bytes."""
     out = []
-    assert slave.save_state(out) == SLAVE.OK
+    assert slave.save_state("fmi2GetFMUstate", out) == SLAVE.OK
     return out[0]
 
 
@@ -179,10 +179,10 @@ def test_pickle_payload_is_refused_and_never_runs(resources, tmp_path):
     marker = tmp_path / "marker"
     data = pickle.dumps(Payload(marker))
     slave = new_slave(resources)
-    assert refused(slave.check_state_bytes, data, why="wrong magic")
+    assert refused(slave.check_state_bytes, "fmi2DeSerializeFMUstate", data, why="wrong magic")
     stepped(slave, 0.0, 5)
     before = snapshot(slave)
-    assert refused(slave.restore_state, data, why="fmi2SetFMUstate refused")
+    assert refused(slave.restore_state, "fmi2SetFMUstate", data, why="fmi2SetFMUstate refused")
     assert_unchanged(slave, before)
     assert not marker.exists()
     stepped(slave, 5e-3, 3)  # still usable
@@ -197,11 +197,11 @@ def test_nan_filled_state_is_refused_and_the_instance_kept(resources):
     before = snapshot(slave)
     # written by this FMU's own writer, so the checksum and digests are right
     data = sf.encode(forged, slave.scene_digest)
-    assert refused(slave.restore_state, data, why="non-finite")
+    assert refused(slave.restore_state, "fmi2SetFMUstate", data, why="non-finite")
     assert_unchanged(slave, before)
     # finite but absurd: positions of 1e300 m give infinite energies
     forged = {**state_dict, "sim": (time, np.full_like(state, 1e300), *rest)}
-    assert refused(slave.restore_state, sf.encode(forged, slave.scene_digest),
+    assert refused(slave.restore_state, "fmi2SetFMUstate", sf.encode(forged, slave.scene_digest),
                    why="infinite or NaN outputs")
     assert_unchanged(slave, before)
 
@@ -212,7 +212,7 @@ def test_fmu_state_round_trip_including_parameters(resources):
     data = saved(a)
     reference = stepped(a, 20e-3, 30)
     fresh = SLAVE.Slave(str(resources), "b")
-    assert fresh.check_state_bytes(data) == SLAVE.OK and fresh.restore_state(data) == SLAVE.OK
+    assert fresh.check_state_bytes("fmi2DeSerializeFMUstate", data) == SLAVE.OK and fresh.restore_state("fmi2SetFMUstate", data) == SLAVE.OK
     assert fresh.initialized and fresh.sim.time == pytest.approx(20e-3)
     assert np.array_equal(stepped(fresh, 20e-3, 30), reference)
 
@@ -268,20 +268,20 @@ def test_fuzzed_states_are_refused_or_give_finite_outputs(fuzzed, edits, reseal)
     if reseal:
         mutated = _reseal(mutated)
     before = snapshot(slave)
-    if slave.check_state_bytes(mutated) != SLAVE.OK:
+    if slave.check_state_bytes("fmi2DeSerializeFMUstate", mutated) != SLAVE.OK:
         assert "fmi2DeSerializeFMUstate refused" in slave.messages.pop()[2]
         assert_unchanged(slave, before)  # refused by the layout check
         return
-    if slave.restore_state(mutated) != SLAVE.OK:
+    if slave.restore_state("fmi2SetFMUstate", mutated) != SLAVE.OK:
         assert "fmi2SetFMUstate refused" in slave.messages.pop()[2]
         assert_unchanged(slave, before)
         return
     assert np.all(np.isfinite(slave.sim.outputs))
-    assert slave.step(slave.sim.time, 1e-3) in (SLAVE.OK, SLAVE.WARNING, SLAVE.DISCARD,
+    assert slave.step("fmi2DoStep", slave.sim.time, 1e-3) in (SLAVE.OK, SLAVE.WARNING, SLAVE.DISCARD,
                                                   SLAVE.ERROR)
     slave.messages.clear()
     assert np.all(np.isfinite(slave.sim.outputs))
-    assert slave.restore_state(data) == SLAVE.OK  # back to the valid state for the next example
+    assert slave.restore_state("fmi2SetFMUstate", data) == SLAVE.OK  # back to the valid state for the next example
 
 
 # -- the built FMU through FMPy (child process) ------------------------------------------

@@ -91,18 +91,23 @@ class FlexBeamSlave(Fmi2Slave):
             self._raise(f"{what} failed (see the messages above)")
         return status & 0xFF
 
+    def _call(self, what, method, *args):
+        """slave.method(what, *args) (``what``: the FMI call, which the slave's messages
+        name), its status as pythonfmu takes it."""
+        return self._result(method(what, *args), what)
+
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._result(self.slave.setup(start_time, tolerance), "fmi2SetupExperiment")
+        self._call("fmi2SetupExperiment", self.slave.setup, start_time, tolerance)
 
     def exit_initialization_mode(self):
-        self._result(self.slave.exit_initialization(), "fmi2ExitInitializationMode")
+        self._call("fmi2ExitInitializationMode", self.slave.exit_initialization)
 
     def do_step(self, current_time, step_size):
         if step_size == 0:
             return True
         if not step_size > 0:
             self._raise(f"fmi2DoStep: communication step {step_size!r} s is negative")
-        status = self.slave.step(current_time, step_size)
+        status = self.slave.step("fmi2DoStep", current_time, step_size)
         self._drain()
         if status & 0xFF == DISCARD:
             return False
@@ -111,11 +116,11 @@ class FlexBeamSlave(Fmi2Slave):
     # -- FMU state: the slave's bytes --------------------------------------------------
     def _get_fmu_state(self):
         out = []
-        self._result(self.slave.save_state(out), "fmi2GetFMUstate")
+        self._call("fmi2GetFMUstate", self.slave.save_state, out)
         return out[0]
 
     def _set_fmu_state(self, state):
-        self._result(self.slave.restore_state(state), "fmi2SetFMUstate")
+        self._call("fmi2SetFMUstate", self.slave.restore_state, state)
 
     def _fmu_state_to_bytes(self, state):
         if not isinstance(state, bytes):
@@ -123,7 +128,7 @@ class FlexBeamSlave(Fmi2Slave):
         return state
 
     def _fmu_state_from_bytes(self, data):
-        self._result(self.slave.check_state_bytes(bytes(data)), "fmi2DeSerializeFMUstate")
+        self._call("fmi2DeSerializeFMUstate", self.slave.check_state_bytes, bytes(data))
         return bytes(data)
 
     # -- model description (build time) --------------------------------------------

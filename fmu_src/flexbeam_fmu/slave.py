@@ -17,7 +17,9 @@ What the runtime shares and calls (one instance per FMU instance):
 - the non-Real parameters: :meth:`get_integer` and the like; the FMU state:
   :meth:`save_state`, :meth:`restore_state`, :meth:`check_state_bytes`.
 
-Each call returns an FMI status (OK .. FATAL; with INTERRUPTED added when a
+Every method the runtime calls takes the name of the FMI function it serves first
+(``"fmi2DoStep"``, ``"fmi3GetFloat64"``, ...): its messages name that call. Each call
+returns an FMI status (OK .. FATAL; with INTERRUPTED added when a
 KeyboardInterrupt stopped it, which the runtime raises again in the host once the
 call is over) and leaves its messages, (status, category, text), in ``messages``
 for the runtime to log. A call never raises: any exception, BaseException included,
@@ -29,7 +31,6 @@ import hashlib
 import importlib
 import json
 import math
-import re
 
 import numpy as np
 
@@ -49,14 +50,6 @@ LOG_CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
-#: the messages name the FMI calls as FMI 2.0 does; under FMI 3.0 they say its name
-#: (these, and fmi3X for any other fmi2X)
-FMI3_CALLS = {"fmi2SetupExperiment": "fmi3EnterInitializationMode", "fmi2GetReal": "fmi3GetFloat64",
-              "fmi2GetInteger": "fmi3GetInt32", "fmi2SetInteger": "fmi3SetInt32",
-              "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
-              "fmi2DeSerializeFMUstate": "fmi3DeserializeFMUState",
-              "fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives"}
-_FMI2_CALL = re.compile(r"\bfmi2[A-Za-z]+")
 
 
 def build_settings(resources):
@@ -73,36 +66,37 @@ def _differs(value, default):
     return value != default
 
 
-def call(name):
-    """A runtime entry point: whatever it raises is logged as fmi2Error (``name``: the FMI
-    call, for the message), an open simulation segment is undone, and a
-    KeyboardInterrupt is passed back to the host (INTERRUPTED)."""
-    def wrap(method):
-        @functools.wraps(method)
-        def entry(self, *args):
-            try:
-                return method(self, *args)
-            except BaseException as exc:  # the instance must stay usable whatever happened
-                self.sim.undo()
-                interrupted = isinstance(exc, KeyboardInterrupt)
-                what = "interrupted (KeyboardInterrupt); nothing changed" if interrupted else \
-                    f"failed: {type(exc).__name__}: {exc}"
-                self.log(ERROR, f"{name} {what}")
-                return ERROR | (INTERRUPTED if interrupted else 0)
-        return entry
-    return wrap
+def call(method):
+    """A runtime entry point, ``method(self, call, *args)`` with ``call`` the FMI function
+    it serves: whatever it raises is logged as an error of that call, an open simulation
+    segment is undone, and a KeyboardInterrupt is passed back to the host (INTERRUPTED)."""
+    @functools.wraps(method)
+    def entry(self, call, *args):
+        try:
+            return method(self, call, *args)
+        except BaseException as exc:  # the instance must stay usable whatever happened
+            self.sim.undo()
+            interrupted = isinstance(exc, KeyboardInterrupt)
+            what = "interrupted (KeyboardInterrupt); nothing changed" if interrupted else \
+                f"failed: {type(exc).__name__}: {exc}"
+            self.log(ERROR, f"{call} {what}")
+            return ERROR | (INTERRUPTED if interrupted else 0)
+    return entry
+
+
+def _set_state_call(call):
+    """The function that restores an FMU state, in the FMI version of ``call``."""
+    return "fmi3SetFMUState" if call.startswith("fmi3") else "fmi2SetFMUstate"
 
 
 class Slave:
     """``interface``: "cs" (co-simulation: step) or "me" (Model Exchange: the master's
-    integrator sets the states and asks for their derivatives); ``fmi_version``: 2 or 3,
-    the FMI version of the functions that call it (the names its messages give them)."""
+    integrator sets the states and asks for their derivatives)."""
 
-    def __init__(self, resources, instance_name, interface="cs", fmi_version=2):
+    def __init__(self, resources, instance_name, interface="cs"):
         self.messages = []
         self.instance_name = instance_name
         self.interface = interface
-        self.fmi_version = fmi_version
         self.model = model = import_model(resources)
         self.scene_path = f"{resources}/{SCENE_FILE}"
         # the build's --set: the scene as the FMU has it, what its parameters start from
@@ -174,12 +168,12 @@ class Slave:
         self._completed = entry(exchange.completed_step, *args), args
 
     # -- what the runtime shares -----------------------------------------------------
-    def layout(self):
+    def layout(self, call):
         """The float64 buffers the runtime reads and writes (outputs, inputs, Real
         parameters; with Model Exchange variables also the states, derivatives, nominals
         and time), one letter per value reference (o output, i input, r Real, n
         Integer, s String parameter, x state, d derivative), the names, the log
-        categories."""
+        categories (``call``: the instantiation)."""
         return {"outputs": self.outputs, "inputs": self.inputs, "reals": self.real_parameters,
                 "states": self.states, "derivatives": self.derivatives,
                 "nominals": self.nominals, "time": self.time, "state_names": self.state_names,
@@ -187,8 +181,6 @@ class Slave:
                 "names": [v.name for v in self.variables], "categories": list(LOG_CATEGORIES)}
 
     def log(self, status, text):
-        if self.fmi_version == 3:
-            text = _FMI2_CALL.sub(lambda m: FMI3_CALLS.get(m[0], "fmi3" + m[0][4:]), text)
         self.messages.append((status, _CATEGORY.get(status, "logAll"),
                               f"{self.name} '{self.instance_name}': {text}"))
 
@@ -207,21 +199,21 @@ class Slave:
                 self._others[k] = value
 
     # -- life cycle ------------------------------------------------------------------
-    @call("fmi2SetupExperiment")
-    def setup(self, start_time, tolerance):
+    @call
+    def setup(self, call, start_time, tolerance):
         """The experiment's start time and the master's relative tolerance (NaN or None:
         none), which sets solver.rtol of the adaptive method (see exit_initialization)."""
         self.start_time = float(start_time)
         self.tolerance = None if tolerance is None or math.isnan(tolerance) else float(tolerance)
         return OK
 
-    @call("fmi2ExitInitializationMode")
-    def exit_initialization(self):
+    @call
+    def exit_initialization(self, call):
         """Apply the parameters (rebuilding the simulation if they are not the scene's
         defaults) and start the run; fmi2Error if they are invalid (the instance stays
         uninitialised: fmi2Reset brings it back)."""
-        status = self._apply_tolerance()
-        if not self._start(self._overrides(), "fmi2ExitInitializationMode"):
+        status = self._apply_tolerance(call)
+        if not self._start(self._overrides(), call):
             return ERROR
         self.initialized = True
         return status
@@ -252,7 +244,7 @@ class Slave:
             self.states[:] = self.sim.state[:len(self.states)]
         self.time[0] = self.sim.time
 
-    def _apply_tolerance(self):
+    def _apply_tolerance(self, call):
         """The master's tolerance as solver.rtol (and solver.atol, in the scene's ratio to
         it) of the adaptive method, unless those were set as parameters."""
         if self.tolerance is None:
@@ -260,20 +252,20 @@ class Slave:
         values = dict(zip(self.param_names, self.params))
         method = values.get("solver.method", self.scene.solver.method)
         if method != "dopri5":
-            self.log(OK, f"fmi2SetupExperiment: the tolerance {self.tolerance:g} does not "
+            self.log(OK, f"{call}: the tolerance {self.tolerance:g} does not "
                      f"apply to solver.method = '{method}', a fixed-step method: its accuracy "
                      f"is set by solver.dt ({values.get('solver.dt', self.scene.solver.dt):g} "
                      f"s)")
             return OK
         if not self.tolerance > 0:
-            self.log(WARNING, f"fmi2SetupExperiment: tolerance {self.tolerance!r} is not "
+            self.log(WARNING, f"{call}: tolerance {self.tolerance!r} is not "
                      f"positive; solver.rtol stays {values['solver.rtol']:g}")
             return WARNING
         k = {n: i for i, n in enumerate(self.param_names)}
         given = [n for n in ("solver.rtol", "solver.atol")
                  if _differs(values[n], self.defaults[k[n]])]
         if given:
-            self.log(OK, f"fmi2SetupExperiment: the tolerance {self.tolerance:g} is not "
+            self.log(OK, f"{call}: the tolerance {self.tolerance:g} is not "
                      f"used: {' and '.join(given)} are set as parameters")
             return OK
         ratio = self.scene.solver.atol / self.scene.solver.rtol
@@ -297,8 +289,8 @@ class Slave:
         self.sim, self.applied, self.scene = sim, dict(overrides), scene
         self._bind()
 
-    @call("fmi2DoStep")
-    def step(self, start, size):
+    @call
+    def step(self, call, start, size):
         """One communication step [start, start + size] (size > 0); the runtime checks the
         state machine and the step size's sign. fmi2Discard for a diverging step (the
         state left at its start), fmi2Error for a refused one, fmi2Warning for a warning."""
@@ -311,23 +303,23 @@ class Slave:
         if failure:
             exc = sim.refusal(failure, start, start + size)
             if failure == self.model.segment.WRONG_TIME:
-                text = (f"fmi2DoStep from t = {start!r} s, but the FMU is at t = {sim.time!r} "
-                        f"s: step on from there, or restore a state with fmi2SetFMUstate to "
-                        f"go back")
+                text = (f"{call} from t = {start!r} s, but the FMU is at t = {sim.time!r} "
+                        f"s: step on from there, or restore a state with "
+                        f"{_set_state_call(call)} to go back")
             else:
-                text = (f"fmi2DoStep from t = {start:.9g} s by {size:.6g} s refused, state "
+                text = (f"{call} from t = {start:.9g} s by {size:.6g} s refused, state "
                         f"kept at t = {sim.time:.9g} s: {exc}")
             # logged as an error, so that it reaches the master's logger with logging off
             # too; a diverged step is fmi2Discard (the state is where the step began)
             self.log(ERROR, text)
             return DISCARD if isinstance(exc, self.model.DivergenceError) else ERROR
         warning = sim.warning_text(status)
-        self.log(WARNING, f"fmi2DoStep to t = {sim.time:.9g} s: {warning}")
+        self.log(WARNING, f"{call} to t = {sim.time:.9g} s: {warning}")
         sim.keep()
         return WARNING
 
-    @call("fmi2Reset")
-    def reset(self):
+    @call
+    def reset(self, call):
         """Back to the state after instantiation: default parameters, no run."""
         self.params = self.defaults
         self.tolerance = None
@@ -339,7 +331,7 @@ class Slave:
         self.initialized = False
         return OK
 
-    def last_successful_time(self):
+    def last_successful_time(self, call):
         return float(self.sim.time)
 
     # -- Integer and String parameters (the runtime has checked the references) -----
@@ -347,13 +339,13 @@ class Slave:
         values = self.params
         return [values[vr - self.first_param] for vr in vrs]
 
-    @call("fmi2GetInteger")
-    def get_integer(self, vrs, out):
+    @call
+    def get_integer(self, call, vrs, out):
         out[:] = [int(v) for v in self._values(vrs)]
         return OK
 
-    @call("fmi2GetString")
-    def get_string(self, vrs, out):
+    @call
+    def get_string(self, call, vrs, out):
         out[:] = [str(v) for v in self._values(vrs)]
         return OK
 
@@ -364,27 +356,27 @@ class Slave:
         self.params = current
         return OK
 
-    @call("fmi2SetInteger")
-    def set_integer(self, vrs, values):
+    @call
+    def set_integer(self, call, vrs, values):
         if self.interface == "me":
             for vr, value in zip(vrs, values):
                 k = vr - self.first_param
                 name = self.param_names[k]
                 if name.endswith(".elements") and int(value) != self.params[k]:
-                    self.log(ERROR, f"fmi2SetInteger: {name} = {value} would change the number "
+                    self.log(ERROR, f"{call}: {name} = {value} would change the number "
                              f"of continuous states, which a Model Exchange FMU fixes when it "
                              f"is built. Fix: build the FMU with --set {name}={value}; nothing "
                              f"set")
                     return ERROR
         return self._set(vrs, [int(v) for v in values])
 
-    @call("fmi2SetString")
-    def set_string(self, vrs, values):
+    @call
+    def set_string(self, call, vrs, values):
         return self._set(vrs, [str(v) for v in values])
 
     # -- FMU state -----------------------------------------------------------------
-    @call("fmi2GetFMUstate")
-    def save_state(self, out):
+    @call
+    def save_state(self, call, out):
         """The state as the bytes of model.state_format (plain numbers only: nothing in it
         can execute), so that in memory and serialized it takes one validation; appended
         to the list ``out``."""
@@ -399,8 +391,8 @@ class Slave:
             self.scene_digest))
         return OK
 
-    @call("fmi2SetFMUstate")
-    def restore_state(self, state):
+    @call
+    def restore_state(self, call, state):
         """Everything is checked before anything changes: a refused state leaves the
         instance as it was. Returns fmi2Error with the reason for a refused one."""
         fmt = self.model.state_format
@@ -415,7 +407,7 @@ class Slave:
                 self.sim, self.applied, self.scene = previous
                 raise
         except (fmt.StateFormatError, self.model.SceneError, TypeError, ValueError) as exc:
-            self.log(ERROR, f"fmi2SetFMUstate refused: {exc}")
+            self.log(ERROR, f"{call} refused: {exc}")
             return ERROR
         self.params = list(saved["params"])
         self.initialized = saved["initialized"]
@@ -441,24 +433,23 @@ class Slave:
                         "initialized": False, "start_time": 0.0, "sim": None}, "FMU state")
         return saved
 
-    @call("fmi2DeSerializeFMUstate")
-    def check_state_bytes(self, data):
+    @call
+    def check_state_bytes(self, call, data):
         """Serialized bytes checked as far as they can be without changing the instance
-        (layout, checksum, finite values); fmi2SetFMUstate checks the rest."""
+        (layout, checksum, finite values); restore_state checks the rest."""
         try:
             self.model.state_format.parse(data)
         except self.model.state_format.StateFormatError as exc:
-            self.log(ERROR, f"fmi2DeSerializeFMUstate refused: {exc}")
+            self.log(ERROR, f"{call} refused: {exc}")
             return ERROR
         return OK
 
     # -- variable dependencies (FMI 3.0) --------------------------------------------
-    @call("fmi3GetVariableDependencies")
-    def dependencies(self, vr, out, call):
+    @call
+    def dependencies(self, call, vr, out):
         """The value references ``vr`` depends on, as ModelStructure declares them
         (:func:`description.dependencies`), appended to ``out``; fmi3Error for a
-        variable that is neither an output nor a state derivative (``call``: the FMI
-        call, for the message)."""
+        variable that is neither an output nor a state derivative."""
         found = description.dependencies(self.variables).get(vr)
         if found is None:
             kind = {"input": "an input", "parameter": "a parameter", "local": "a continuous state"}
@@ -475,13 +466,13 @@ class Slave:
     # -- Model Exchange and the local variables -------------------------------------
     STALE_OUTPUTS, STALE_DERIVATIVES, STALE_STATES = 1, 2, 4
 
-    @call("fmi2GetReal")
-    def refresh(self, what):
+    @call
+    def refresh(self, call, what):
         """Bring the buffers the runtime reads up to date (``what``: STALE_* bits): the
         outputs and derivatives at the states and time of Model Exchange; the states of a
         co-simulation instance (the simulation's)."""
         if what & (self.STALE_STATES | self.STALE_DERIVATIVES) and not self._states_match:
-            self.log(ERROR, f"fmi2GetReal: the continuous states and derivatives of this FMU "
+            self.log(ERROR, f"{call}: the continuous states and derivatives of this FMU "
                      f"are those of the mesh it was built with; this co-simulation instance "
                      f"runs another ({', '.join(k for k in self.applied if k.endswith('.elements'))} "
                      f"set): read the outputs, or build the FMU with --set for that mesh")
@@ -489,26 +480,27 @@ class Slave:
         if what & self.STALE_STATES:
             self._follow_simulation()
         if what & self.STALE_OUTPUTS and self.interface == "me":
-            status = self._compiled(self._outputs)
+            status = self._compiled(call, self._outputs)
             if status:
                 return status
         if what & self.STALE_DERIVATIVES:
-            return self._compiled(self._derivatives)
+            return self._compiled(call, self._derivatives)
         return OK
 
-    @call("fmi2GetContinuousStates")
-    def initial_states(self):
+    @call
+    def initial_states(self, call):
         """The states at the start, with the parameters set so far (initialization mode:
         they are applied at its end)."""
-        return OK if self._start(self._overrides(), "fmi2GetContinuousStates") else ERROR
+        return OK if self._start(self._overrides(), call) else ERROR
 
-    @call("fmi2CompletedIntegratorStep")
-    def completed_step(self):
-        return self._compiled(self._completed)
+    @call
+    def completed_step(self, call):
+        return self._compiled(call, self._completed)
 
-    def _compiled(self, call):
-        """A compiled call of model.exchange: OK, or fmi2Error saying what is not finite."""
-        status = call[0](*call[1])
+    def _compiled(self, call, kernel):
+        """A compiled call of model.exchange (``kernel``: (function, arguments)): OK, or
+        fmi2Error saying what is not finite."""
+        status = kernel[0](*kernel[1])
         if status == 0:
             return OK
         exchange = importlib.import_module(".exchange", self.model.__name__)
@@ -523,12 +515,12 @@ class Slave:
         else:
             text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite "
                     f"(the states are far from any physical motion)")
-        self.log(ERROR, text)
+        self.log(ERROR, f"{call}: {text}")
         return ERROR
 
     # -- directional derivatives (model.linear.jacobians) -----------------------------
-    @call("fmi2GetDirectionalDerivative")
-    def directional(self, unknowns, knowns, seed, out):
+    @call
+    def directional(self, call, unknowns, knowns, seed, out):
         """out = J seed, J the Jacobian of the ``unknowns`` (state derivatives and outputs,
         by value reference) with respect to the ``knowns`` (states, among them the energy
         outputs, and inputs) at the current states and inputs: the numbers of
@@ -539,7 +531,7 @@ class Slave:
             v = self.variables[bad[0]]
             what = "state derivative or output" if bad[0] in unknowns else \
                 "continuous state or input"
-            self.log(ERROR, f"fmi2GetDirectionalDerivative: {v.name} (value reference "
+            self.log(ERROR, f"{call}: {v.name} (value reference "
                      f"{bad[0]}) is not a {what}: the derivatives are of the state "
                      f"derivatives and outputs with respect to the states and inputs")
             return ERROR

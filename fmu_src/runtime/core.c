@@ -429,38 +429,60 @@ static int gone(Instance *in)
     return 1;
 }
 
-int slave_call(Instance *in, const char *method, const char *format, ...)
+/* slave.<method>(*args), `format` Py_BuildValue's for the whole tuple: the result, or NULL
+ * with an exception set (GIL held). */
+static PyObject *method_va(Instance *in, const char *method, const char *format, va_list ap)
+{
+    PyObject *callable = py.PyObject_GetAttrString(in->slave.obj, method);
+    PyObject *args = callable ? py.Py_VaBuildValue(format, ap) : NULL; /* "(...)": a tuple */
+    PyObject *result = args ? py.PyObject_Call(callable, args, NULL) : NULL;
+    py.Py_DecRef(args);
+    py.Py_DecRef(callable);
+    return result;
+}
+
+static PyObject *method_call(Instance *in, const char *method, const char *format, ...)
+{
+    va_list ap;
+    va_start(ap, format);
+    PyObject *result = method_va(in, method, format, ap);
+    va_end(ap);
+    return result;
+}
+
+/* The way the runtime calls a slave method (GIL held): its first argument is always the
+ * FMI function's name (in->call), which the slave's messages name. */
+#define METHOD(in, method, format, ...) \
+    method_call((in), (method), "(s" format ")", (in)->call, ##__VA_ARGS__)
+
+int slave_call_v(Instance *in, const char *method, const char *format, ...)
 {
     if (gone(in))
         return FATAL;
     PyGILState_STATE gil = py.PyGILState_Ensure();
-    PyObject *callable = py.PyObject_GetAttrString(in->slave.obj, method);
     va_list ap;
     va_start(ap, format);
-    PyObject *args = callable ? py.Py_VaBuildValue(format, ap) : NULL; /* "(...)": a tuple */
+    PyObject *result = method_va(in, method, format, ap);
     va_end(ap);
-    PyObject *result = args ? py.PyObject_Call(callable, args, NULL) : NULL;
     int status = finish(in, result);
     py.Py_DecRef(result);
-    py.Py_DecRef(args);
-    py.Py_DecRef(callable);
     py.PyGILState_Release(gil);
     return status;
 }
 
 int slave_step(Instance *in, double start, double size)
 {
-    return slave_call(in, "step", "(dd)", start, size);
+    return slave_call(in, "step", "dd", start, size);
 }
 
 int slave_reset(Instance *in)
 {
-    return slave_call(in, "reset", "()");
+    return slave_call(in, "reset", "");
 }
 
 int slave_refresh(Instance *in, int stale)
 {
-    int status = slave_call(in, "refresh", "(i)", stale);
+    int status = slave_call(in, "refresh", "i", stale);
     if (status < ERROR)
         in->stale &= ~stale;
     return status;
@@ -483,8 +505,7 @@ int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room, s
         return FATAL;
     PyGILState_STATE gil = py.PyGILState_Ensure();
     PyObject *list = py.PyList_New(0);
-    PyObject *result = list ? py.PyObject_CallMethod(in->slave.obj, "dependencies", "(kOs)",
-                                                     (unsigned long)vr, list, in->call)
+    PyObject *result = list ? METHOD(in, "dependencies", "kO", (unsigned long)vr, list)
                             : NULL;
     int status = finish(in, result);
     py.Py_DecRef(result);
@@ -501,7 +522,7 @@ int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room, s
 double slave_time(Instance *in)
 {
     PyGILState_STATE gil = py.PyGILState_Ensure();
-    PyObject *t = py.PyObject_CallMethod(in->slave.obj, "last_successful_time", NULL);
+    PyObject *t = METHOD(in, "last_successful_time", "");
     double value = t ? py.PyFloat_AsDouble(t) : 0.0;
     py.Py_DecRef(t);
     py.PyErr_Clear();
@@ -529,7 +550,7 @@ static PyObject *get_values(Instance *in, const char *method, const uint32_t vr[
         py.PyList_SetItem(out, (Py_ssize_t)i, py.None);
     }
     if (refs && out)
-        result = py.PyObject_CallMethod(in->slave.obj, method, "(OO)", refs, out);
+        result = METHOD(in, method, "OO", refs, out);
     *status = finish(in, result);
     py.Py_DecRef(result);
     py.Py_DecRef(refs);
@@ -591,8 +612,7 @@ static int set_values(Instance *in, const char *method, const uint32_t vr[], siz
                       PyObject *values)
 {
     PyObject *refs = ref_list(vr, n);
-    PyObject *result = refs && values ? py.PyObject_CallMethod(in->slave.obj, method, "(OO)",
-                                                               refs, values)
+    PyObject *result = refs && values ? METHOD(in, method, "OO", refs, values)
                                       : NULL;
     int status = finish(in, result);
     py.Py_DecRef(result);
@@ -655,8 +675,7 @@ int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
     for (size_t i = 0; values && i < n_unknown; i++)
         py.PyList_SetItem(values, (Py_ssize_t)i, py.PyFloat_FromDouble(0.0));
     if (unknowns && knowns && seeds && values)
-        result = py.PyObject_CallMethod(in->slave.obj, "directional", "(OOOO)", unknowns,
-                                        knowns, seeds, values);
+        result = METHOD(in, "directional", "OOOO", unknowns, knowns, seeds, values);
     int status = finish(in, result);
     for (size_t i = 0; status < ERROR && i < n_unknown; i++)
         out[i] = py.PyFloat_AsDouble(py.PyList_GetItem(values, (Py_ssize_t)i));
@@ -774,7 +793,7 @@ static int take_layout(Instance *in, Slave *s)
 {
     static const char *const BUFFERS[N_BUFFERS] = {"outputs", "inputs", "reals", "states",
                                                    "derivatives", "nominals", "time"};
-    PyObject *layout = py.PyObject_CallMethod(s->obj, "layout", NULL);
+    PyObject *layout = METHOD(in, "layout", "");
     int ok = layout != NULL;
     for (int k = 0; ok && k < N_BUFFERS; k++) {
         PyObject *buffer = py.PyDict_GetItemString(layout, BUFFERS[k]); /* borrowed */
@@ -840,8 +859,8 @@ static int create_slave(Instance *in, Slave *s, char *why, size_t size)
     PyObject *cls = slave_class(in, why, size);
     if (cls == NULL)
         return -1;
-    s->obj = py.PyObject_CallFunction(cls, "(sssi)", in->resources, in->name,
-                                      in->exchange ? "me" : "cs", in->version == 3 ? 3 : 2);
+    s->obj = py.PyObject_CallFunction(cls, "(sss)", in->resources, in->name,
+                                      in->exchange ? "me" : "cs");
     py.Py_DecRef(cls);
     if (s->obj && (s->messages = py.PyObject_GetAttrString(s->obj, "messages")) != NULL &&
         take_layout(in, s) == 0) {
@@ -938,7 +957,7 @@ int state_save(Instance *in, void **handle)
     FmuState *reuse = *handle ? state_owned(in, *handle) : NULL;
     PyGILState_STATE gil = py.PyGILState_Ensure();
     PyObject *out = py.PyList_New(0);
-    PyObject *result = out ? py.PyObject_CallMethod(in->slave.obj, "save_state", "(O)", out)
+    PyObject *result = out ? METHOD(in, "save_state", "O", out)
                            : NULL;
     int status = finish(in, result);
     py.Py_DecRef(result);
@@ -966,8 +985,7 @@ int state_restore(Instance *in, FmuState *state, int *initialized)
     if (gone(in))
         return FATAL;
     PyGILState_STATE gil = py.PyGILState_Ensure();
-    PyObject *result = py.PyObject_CallMethod(in->slave.obj, "restore_state", "(O)",
-                                              state->bytes);
+    PyObject *result = METHOD(in, "restore_state", "O", state->bytes);
     int status = finish(in, result);
     py.Py_DecRef(result);
     py.PyGILState_Release(gil);
@@ -1040,8 +1058,7 @@ int state_deserialize(Instance *in, const char *data, size_t size, void **handle
         return FATAL;
     PyGILState_STATE gil = py.PyGILState_Ensure();
     PyObject *bytes = py.PyBytes_FromStringAndSize(data ? data : "", (Py_ssize_t)size);
-    PyObject *result = bytes ? py.PyObject_CallMethod(in->slave.obj, "check_state_bytes", "(O)",
-                                                      bytes)
+    PyObject *result = bytes ? METHOD(in, "check_state_bytes", "O", bytes)
                              : NULL;
     int status = finish(in, result);
     py.Py_DecRef(result);
@@ -1232,7 +1249,7 @@ int me_get_states(Instance *in, double x[], size_t nx, int initializing)
 {
     int status = check_count(in, nx, x, "states");
     if (status == OK && initializing) /* with the parameters set so far */
-        status = slave_call(in, "initial_states", "()");
+        status = slave_call(in, "initial_states", "");
     if (status < ERROR)
         memcpy(x, in->slave.buffer[STATES], nx * sizeof *x);
     return status;

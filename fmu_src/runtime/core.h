@@ -126,8 +126,12 @@ FLEXBEAM_HIDDEN void instance_stop(Instance *in);
 FLEXBEAM_HIDDEN void instance_free(Instance *in);
 
 /* -- calls into the slave (each takes and releases the GIL) -- */
-/* slave.<method>(args) -> status; `format` as Py_BuildValue's for the arguments ("" none) */
-FLEXBEAM_HIDDEN int slave_call(Instance *in, const char *method, const char *format, ...);
+/* slave.<method>(in->call, args) -> status: every slave method the runtime calls gets the
+ * FMI function's name first (its messages name that call); `format` Py_BuildValue's for
+ * the other arguments ("" none) */
+#define slave_call(in, method, format, ...) \
+    slave_call_v((in), (method), "(s" format ")", (in)->call, ##__VA_ARGS__)
+FLEXBEAM_HIDDEN int slave_call_v(Instance *in, const char *method, const char *format, ...);
 FLEXBEAM_HIDDEN int slave_step(Instance *in, double start, double size);
 FLEXBEAM_HIDDEN int slave_reset(Instance *in);
 FLEXBEAM_HIDDEN double slave_time(Instance *in);

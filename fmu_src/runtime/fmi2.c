@@ -162,7 +162,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 {
     (void)stopTimeDefined, (void)stopTime;
     BEGIN(fmi2SetupExperiment)
-    return (fmi2Status)slave_call(in, "setup", "(dd)", startTime,
+    return (fmi2Status)slave_call(in, "setup", "dd", startTime,
                                   toleranceDefined ? tolerance : NAN);
 }
 
@@ -176,7 +176,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN(fmi2ExitInitializationMode)
-    int status = slave_call(in, "exit_initialization", "()");
+    int status = slave_call(in, "exit_initialization", "");
     if (in->state != FATAL_STATE) /* fmi2Reset recovers from the error state */
         in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_COMPLETE;
     in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
@@ -462,7 +462,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
         return refuse(in, "fmi2CompletedIntegratorStep: NULL pointer for the results");
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
-    return (fmi2Status)slave_call(in, "completed_step", "()");
+    return (fmi2Status)slave_call(in, "completed_step", "");
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)

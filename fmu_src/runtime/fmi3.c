@@ -254,7 +254,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 {
     (void)stopTimeDefined, (void)stopTime;
     BEGIN(fmi3EnterInitializationMode)
-    int status = slave_call(in, "setup", "(dd)", startTime, toleranceDefined ? tolerance : NAN);
+    int status = slave_call(in, "setup", "dd", startTime, toleranceDefined ? tolerance : NAN);
     if (status < ERROR)
         in->state = INITIALIZATION_MODE;
     return (fmi3Status)status;
@@ -263,7 +263,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
 {
     BEGIN(fmi3ExitInitializationMode)
-    int status = slave_call(in, "exit_initialization", "()");
+    int status = slave_call(in, "exit_initialization", "");
     if (in->state != FATAL_STATE) /* fmi3Reset recovers from the error state */
         in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_MODE;
     in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
@@ -730,7 +730,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUState
         return refuse(in, "fmi3CompletedIntegratorStep: NULL pointer for the results");
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
-    return (fmi3Status)slave_call(in, "completed_step", "()");
+    return (fmi3Status)slave_call(in, "completed_step", "");
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
