@@ -331,9 +331,6 @@ class Slave:
         self.initialized = False
         return OK
 
-    def last_successful_time(self, call):
-        return float(self.sim.time)
-
     # -- Integer and String parameters (the runtime has checked the references) -----
     def _values(self, vrs):
         values = self.params

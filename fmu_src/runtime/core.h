@@ -1,6 +1,14 @@
-/* The runtime's core, shared by the FMI 2.0 and FMI 3.0 functions (fmi2.c, fmi3.c): an
- * instance of the FMU, the handles a master holds, the log, and the calls into the
- * Python slave (fmu_src/flexbeam_fmu/slave.py).
+/* The runtime's core, shared by the FMI 2.0 and FMI 3.0 functions (fmi2.c, fmi3.c): the
+ * handles a master holds (handles.c), the log (log.c), an instance of the FMU
+ * (instance.c), the calls into the Python slave (slave.c: fmu_src/flexbeam_fmu/slave.py),
+ * FMU states (states.c), variables (variables.c), and the life cycle, co-simulation and
+ * Model Exchange (modes.c).
+ *
+ * Each FMI function is its state check (BEGIN: the mask of the states it is allowed in),
+ * one call of the core, and its state transition. The core checks every argument, for
+ * both versions at once: a handle that is not a live instance of the calling version, a
+ * NULL array whose count is not zero, a count that does not match, a value reference that
+ * does not exist or is of another kind. A refused call changes nothing.
  *
  * The model sits behind a few calls of the slave: its shared buffers (layout), the life
  * cycle, step, save/restore state, non-Real parameters. Everything else is C: the state
@@ -24,11 +32,13 @@ enum { OK, WARNING, DISCARD, ERROR, FATAL };
 #define STATE_FATAL 31     /* the state of an instance whose interpreter is gone, in any
                               FMI version's state machine */
 
-/* what a value reference is (the slave's layout letters) */
+/* what a value reference is (the slave's layout letters; TIME_VARIABLE: FMI 3.0's
+ * independent variable, the value reference after the slave's) */
 enum { OUTPUT = 'o', INPUT = 'i', REAL_PARAMETER = 'r', INTEGER_PARAMETER = 'n',
-       STRING_PARAMETER = 's', STATE = 'x', DERIVATIVE = 'd' };
+       STRING_PARAMETER = 's', STATE = 'x', DERIVATIVE = 'd', TIME_VARIABLE = 't' };
 /* the slave's float64 buffers; a value reference of kind STATE and DERIVATIVE indexes
- * STATES and DERIVATIVES */
+ * STATES and DERIVATIVES. TIME is the simulation's time (co-simulation: the end of the
+ * last step done; Model Exchange: the master's). */
 enum { OUTPUTS, INPUTS, REALS, STATES, DERIVATIVES, NOMINALS, TIME, N_BUFFERS };
 /* what a buffer of the slave may lag behind (Instance.stale; slave.refresh brings it up) */
 enum { STALE_OUTPUTS = 1, STALE_DERIVATIVES = 2, STALE_STATES = 4 };
@@ -47,18 +57,25 @@ typedef struct {
 } Slave;
 
 typedef struct Instance Instance;
-/* how an FMI version's logger takes a message */
-typedef void (*Emit)(Instance *in, int status, const char *category, const char *message);
+typedef struct FmuState FmuState;
 
-typedef struct FmuState {
-    PyObject *bytes; /* the slave's state (model.state_format bytes) */
-    struct FmuState *next;
-} FmuState;
+/* What differs between the FMI versions, for the core: the state machine's names, the
+ * type names and function names its messages use, how its logger is called. */
+typedef struct {
+    int number;                      /* 2 or 3: also the kind of its instances' handles */
+    const char *const *state_names;  /* by state */
+    int n_states;
+    unsigned parameters_open;        /* the states (BIT mask) that parameters may be set in */
+    void (*emit)(Instance *in, int status, const char *category, const char *message);
+    const char *real, *integer;      /* its names of the Real and Integer types */
+    const char *get_state, *deserialize_state, *set_states; /* its functions' names */
+    int time_variable;               /* time is a variable (FMI 3.0) */
+} Version;
 
 struct Instance {
+    const Version *v;
     char *name, *resources;
-    char label[LABEL_NAME_LEN + 320]; /* "scene 'instance'" for messages, bounded */
-    Emit emit;
+    char label[LABEL_NAME_LEN * 4 + 320]; /* "scene 'instance'" for messages, bounded */
     void *environment;     /* the master's pointer its logger gets back */
     void (*logger)(void);  /* the master's logger, of the FMI version's type */
     int logging_on;
@@ -66,89 +83,98 @@ struct Instance {
     int n_categories;
     char *category_names[MAX_CATEGORIES];
     int state;             /* the FMI version's state machine */
-    int version;           /* 3: created by the FMI 3.0 functions (else 2.0): the type and
-                              function names of its messages */
     int exchange;          /* a Model Exchange instance (else co-simulation) */
     int stale;             /* STALE_* bits */
+    int logging;           /* > 0 while the master's logger runs (it may call back) */
     const char *call;      /* the FMI function running (for messages) */
     Slave slave;
-    FmuState *states;
+    FmuState *states;      /* the live FMU states of this instance */
     PyObject *strings;     /* the values of the last string get */
 };
 
-/* -- handles: what a master holds. A handle is never reused, so a stale one (a freed
- *    instance or state) is refused without being read, whatever was allocated since. -- */
-FLEXBEAM_HIDDEN void *handle_new(void *object);
-FLEXBEAM_HIDDEN void *handle_object(const void *handle); /* NULL: not a live handle */
-FLEXBEAM_HIDDEN void *handle_release(void *handle);      /* its object, or NULL */
+/* -- handles (handles.c): what a master holds. A handle is a number, never an address;
+ *    one is never given out twice, so a stale one (a freed instance or state) is refused
+ *    without anything being read. -- */
+enum { HANDLE_STATE = 1 }; /* an instance's handle is of the kind of its version: 2, 3 */
+FLEXBEAM_HIDDEN void *handle_new(void *object, int kind);
+/* The object behind a live handle and its kind into *kind; NULL if it is not live. */
+FLEXBEAM_HIDDEN void *handle_object(const void *handle, int *kind);
+FLEXBEAM_HIDDEN void *handle_release(const void *handle, int kind); /* its object, or NULL */
 
-/* -- the log (no GIL needed). Errors and fatal errors always reach the logger; other
- *    messages when logging is on and their category is enabled. -- */
+/* -- the log (log.c; no GIL needed). Errors and fatal errors always reach the logger;
+ *    other messages when logging is on and their category is enabled. -- */
 FLEXBEAM_HIDDEN void logf_status(Instance *in, int status, const char *format, ...)
     __attribute__((format(printf, 3, 4)));
 #define refuse(in, ...) (logf_status((in), ERROR, __VA_ARGS__), (int)ERROR)
+/* a message of the slave's, (status, category, text), to the logger */
+FLEXBEAM_HIDDEN void deliver(Instance *in, int status, const char *category, const char *text);
+FLEXBEAM_HIDDEN const char *status_category(int status);
 FLEXBEAM_HIDDEN int set_categories(Instance *in, int logging_on, size_t n,
                                    const char *const categories[]);
 FLEXBEAM_HIDDEN void bounded_copy(char *out, size_t size, const char *text);
+/* `text` as UTF-8 into `out` (bounded), each byte that is not UTF-8 as \xNN */
+FLEXBEAM_HIDDEN void readable_copy(char *out, size_t size, const char *text);
+/* the instance's label, "model 'name'" (model NULL: "'name'") */
+FLEXBEAM_HIDDEN void set_label(Instance *in, const char *model);
 
-/* -- the state machines (fmi2.c, fmi3.c): the states each function is allowed in are a
- *    mask of BIT(state), with a bit for the functions of only one interface -- */
+/* -- instances (instance.c) -- */
 #define BIT(s) (1u << (s))
 #define CS_ONLY (1u << 29) /* the function belongs to co-simulation */
 #define ME_ONLY (1u << 30) /* the function belongs to Model Exchange */
-/* The instance behind handle `c` if `call` is allowed in its state; else NULL and
- * *status says why (logged; `names`: the names of the version's n_states states). A
- * stale or foreign handle is refused without being read. */
-FLEXBEAM_HIDDEN Instance *instance_begin(void *c, const char *call, unsigned allowed,
-                                         const char *const names[], int n_states,
-                                         int *status);
+/* The instance behind handle `c` if `call` of version `v` is allowed in its state (the
+ * BIT mask `allowed`, with a bit for the functions of only one interface); else NULL and
+ * *status says why (logged). A handle that is not a live instance of version `v` is
+ * refused without being read. */
+FLEXBEAM_HIDDEN Instance *instance_begin(const Version *v, void *c, const char *call,
+                                         unsigned allowed, int *status);
+/* The start of every FMI function F of version `v` (of handle `c`, returning `status_type`):
+ * `in`, the instance, if F is allowed in its state (MASK_F), else it returns the
+ * refusal's status. */
+#define BEGIN_CALL(v, F, status_type) \
+    int refused_; \
+    Instance *in = instance_begin((v), c, #F, MASK_##F, &refused_); \
+    if (in == NULL) \
+        return (status_type)refused_;
 /* Terminate at the host's exit (its interpreter finalized): nothing is left to finish,
  * the instance only takes the state `terminated`. 1 if that was the case. */
-FLEXBEAM_HIDDEN int terminated_at_exit(void *c, int terminated);
-
-/* -- instances -- */
-FLEXBEAM_HIDDEN Instance *instance_new(const char *name, const char *resource_uri, Emit emit,
-                                       void *logger, void *environment, int logging_on);
-/* A plain folder path (FMI 3.0's resourcePath) as the instance's resources, trailing
- * slashes dropped; 0, or -1 (no path) */
-FLEXBEAM_HIDDEN int set_resource_path(Instance *in, const char *path);
-/* The value of attribute `name` of RESOURCES/../modelDescription.xml's root element (its
- * first 8 KB) into `value` (0), or -1 */
-FLEXBEAM_HIDDEN int model_attribute(const char *resources, const char *name, char *value,
-                                    size_t size);
+FLEXBEAM_HIDDEN int terminated_at_exit(const Version *v, void *c, int terminated);
+/* A new instance to instantiate (NULL: out of memory) */
+FLEXBEAM_HIDDEN Instance *instance_new(const Version *v, const char *call, const char *name,
+                                       int exchange, void *logger, void *environment,
+                                       int logging_on);
+/* The handle of instance `in`, started, in state 0 (instantiated); or NULL, the reason
+ * logged and `in` freed. `location`: its resources folder, a file URI (FMI 2.0) or a path
+ * (FMI 3.0, `is_uri` 0); `token`: the GUID or instantiation token the master has;
+ * `refusal`: what the master asked for that the FMU does not do (NULL: nothing). */
+FLEXBEAM_HIDDEN void *instantiate(Instance *in, const char *location, int is_uri,
+                                  const char *token, const char *refusal);
+/* fmiXFreeInstance: release the handle, the slave, the states and the instance */
+FLEXBEAM_HIDDEN void free_instance(const Version *v, void *c, const char *call);
 /* The FMU offers Model Exchange (flexbeam_runtime.cfg: fmu.interfaces). */
 FLEXBEAM_HIDDEN int offers_exchange(const Instance *in);
-/* Start Python and create the slave; -1 with the reason logged. */
-FLEXBEAM_HIDDEN int instance_start(Instance *in);
-/* Release the slave and the states (quietly, and only the C memory, once the interpreter
- * is gone), then the instance. */
-FLEXBEAM_HIDDEN void instance_stop(Instance *in);
-FLEXBEAM_HIDDEN void instance_free(Instance *in);
 
-/* -- calls into the slave (each takes and releases the GIL) -- */
+/* -- calls into the slave (slave.c; each takes and releases the GIL) -- */
+/* Start Python and create the slave; -1 with the reason logged. */
+FLEXBEAM_HIDDEN int slave_start(Instance *in);
+/* Release the slave (only its C memory once the interpreter is gone). */
+FLEXBEAM_HIDDEN void slave_stop(Instance *in);
+/* The interpreter is gone: the instance is fatal from now on (logged); 1 if so. */
+FLEXBEAM_HIDDEN int gone(Instance *in);
 /* slave.<method>(in->call, args) -> status: every slave method the runtime calls gets the
  * FMI function's name first (its messages name that call); `format` Py_BuildValue's for
  * the other arguments ("" none) */
 #define slave_call(in, method, format, ...) \
     slave_call_v((in), (method), "(s" format ")", (in)->call, ##__VA_ARGS__)
 FLEXBEAM_HIDDEN int slave_call_v(Instance *in, const char *method, const char *format, ...);
-FLEXBEAM_HIDDEN int slave_step(Instance *in, double start, double size);
-FLEXBEAM_HIDDEN int slave_reset(Instance *in);
-FLEXBEAM_HIDDEN double slave_time(Instance *in);
-/* out = J seed: the Jacobian of the unknowns (derivatives, outputs) with respect to the
- * knowns (states, inputs), by value reference (refs checked to exist by the caller) */
-FLEXBEAM_HIDDEN int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
-                                      const uint32_t known[], size_t n_known,
-                                      const double seed[], double out[]);
 /* bring the buffers of `stale` bits up to date (slave.refresh) */
 FLEXBEAM_HIDDEN int slave_refresh(Instance *in, int stale);
 /* slave.initialized: the instance was initialized (after a state was restored) */
 FLEXBEAM_HIDDEN int slave_initialized(Instance *in);
-/* The value references vr depends on (its ModelStructure dependencies) into `out` (at
- * most `room` of them; NULL: none, count only), their number into *n (slave.dependencies) */
+/* The value references vr depends on into `out` (at most `room`; NULL: count only), their
+ * number into *n (slave.dependencies) */
 FLEXBEAM_HIDDEN int slave_dependencies(Instance *in, uint32_t vr, uint32_t out[], size_t room,
                                        size_t *n);
-/* Integer and String parameters: vr, n checked by the caller */
+/* Integer and String parameters, the directional derivatives: arguments checked */
 FLEXBEAM_HIDDEN int slave_get_ints(Instance *in, const uint32_t vr[], size_t n, int32_t out[]);
 FLEXBEAM_HIDDEN int slave_set_ints(Instance *in, const uint32_t vr[], size_t n,
                                    const int32_t values[]);
@@ -156,40 +182,75 @@ FLEXBEAM_HIDDEN int slave_get_strings(Instance *in, const uint32_t vr[], size_t 
                                       const char *out[]);
 FLEXBEAM_HIDDEN int slave_set_strings(Instance *in, const uint32_t vr[], size_t n,
                                       const char *const values[]);
+FLEXBEAM_HIDDEN int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
+                                      const uint32_t known[], size_t n_known,
+                                      const double seed[], double out[]);
+/* An FMU state as the slave's bytes (model.state_format): a Python bytes object and its
+ * content, which stays as it is while the object is held (read without the GIL). */
+typedef struct {
+    PyObject *obj;
+    const char *data;
+    size_t size;
+} Bytes;
+FLEXBEAM_HIDDEN int slave_save_state(Instance *in, Bytes *saved);
+FLEXBEAM_HIDDEN int slave_restore_state(Instance *in, const Bytes *saved);
+FLEXBEAM_HIDDEN int slave_check_state(Instance *in, const void *data, size_t size, Bytes *made);
+FLEXBEAM_HIDDEN void slave_drop(PyObject *obj); /* a reference released (GIL taken) */
 
-/* -- FMU states -- */
-FLEXBEAM_HIDDEN FmuState *state_owned(Instance *in, void *handle);
-FLEXBEAM_HIDDEN int state_save(Instance *in, void **handle); /* new, or overwrite *handle's */
+/* -- FMU states (states.c): fmiXGetFMUstate and the rest, arguments checked -- */
+FLEXBEAM_HIDDEN int state_get(Instance *in, void **handle); /* new, or overwrite *handle's */
 /* the state restored, every buffer marked stale; *initialized: the state is of an
  * initialized instance */
-FLEXBEAM_HIDDEN int state_restore(Instance *in, FmuState *state, int *initialized);
+FLEXBEAM_HIDDEN int state_set(Instance *in, void *handle, int *initialized);
 FLEXBEAM_HIDDEN int state_free(Instance *in, void **handle);
-FLEXBEAM_HIDDEN int state_size(Instance *in, FmuState *state, size_t *size);
-FLEXBEAM_HIDDEN int state_serialize(Instance *in, FmuState *state, char *out, size_t size);
-FLEXBEAM_HIDDEN int state_deserialize(Instance *in, const char *data, size_t size, void **handle);
+FLEXBEAM_HIDDEN int state_size(Instance *in, void *handle, size_t *size);
+FLEXBEAM_HIDDEN int state_serialize(Instance *in, void *handle, void *out, size_t size);
+FLEXBEAM_HIDDEN int state_deserialize(Instance *in, const void *data, size_t size,
+                                      void **handle);
+/* every state of the instance freed and its handle released (at fmiXFreeInstance) */
+FLEXBEAM_HIDDEN void states_release(Instance *in);
 
-/* -- value references -- */
-/* Every vr[i] exists and is of one of `kinds` ("type": the FMI type, for messages). */
-FLEXBEAM_HIDDEN int check_refs(Instance *in, const char *type, const uint32_t vr[], size_t n,
-                               const void *values, const char *kinds);
-/* check_refs, and every vr[i] may be set now (`parameters_open`: before the end of
- * initialization) */
-FLEXBEAM_HIDDEN int check_settable(Instance *in, const char *type, const uint32_t vr[],
-                                   size_t n, const void *values, const char *kinds,
-                                   int parameters_open);
-FLEXBEAM_HIDDEN double *real_cell(Instance *in, uint32_t vr);
-/* fmi2/3 Get/Set of Reals: the one loop over the shared buffers (a Get first brings
- * what it reads up to date; a Set on Model Exchange marks the outputs and derivatives
- * stale) */
-FLEXBEAM_HIDDEN int get_reals(Instance *in, const uint32_t vr[], size_t n, double out[]);
-FLEXBEAM_HIDDEN int set_reals(Instance *in, const uint32_t vr[], size_t n, const double values[],
-                              int parameters_open);
-FLEXBEAM_HIDDEN extern const char REAL_KINDS[], INTEGER_KINDS[], STRING_KINDS[];
+/* -- variables (variables.c): nValues is the FMI 3.0 count of values (FMI 2.0: nvr) -- */
+FLEXBEAM_HIDDEN int buffer_of(char kind); /* the buffer of a Real's kind (-1: not a Real) */
+FLEXBEAM_HIDDEN int get_reals(Instance *in, const uint32_t vr[], size_t nvr, double values[],
+                              size_t n_values);
+FLEXBEAM_HIDDEN int set_reals(Instance *in, const uint32_t vr[], size_t nvr,
+                              const double values[], size_t n_values);
+FLEXBEAM_HIDDEN int get_ints(Instance *in, const uint32_t vr[], size_t nvr, int32_t values[],
+                             size_t n_values);
+FLEXBEAM_HIDDEN int set_ints(Instance *in, const uint32_t vr[], size_t nvr,
+                             const int32_t values[], size_t n_values);
+FLEXBEAM_HIDDEN int get_strings(Instance *in, const uint32_t vr[], size_t nvr,
+                                const char *values[], size_t n_values);
+FLEXBEAM_HIDDEN int set_strings(Instance *in, const uint32_t vr[], size_t nvr,
+                                const char *const values[], size_t n_values);
+/* A type the FMU has no variables of: only an empty call succeeds. */
+FLEXBEAM_HIDDEN int no_variables(Instance *in, const char *type, const uint32_t vr[],
+                                 size_t nvr, const void *values, size_t n_values);
+/* Binary (fmi3GetBinary, fmi3SetBinary): no variables of it either */
+FLEXBEAM_HIDDEN int no_binaries(Instance *in, const uint32_t vr[], size_t nvr, const void *sizes,
+                                const void *values, size_t n_values);
+/* sensitivity = J seed, J the Jacobian of the unknowns (derivatives, outputs) with respect
+ * to the knowns (states, inputs) */
+FLEXBEAM_HIDDEN int directional(Instance *in, const uint32_t unknowns[], size_t n_unknowns,
+                                const uint32_t knowns[], size_t n_knowns, const double seed[],
+                                size_t n_seed, double sensitivity[], size_t n_sensitivity);
+/* the ModelStructure dependencies of vr: their number, or their value references */
+FLEXBEAM_HIDDEN int count_dependencies(Instance *in, uint32_t vr, size_t *n);
+FLEXBEAM_HIDDEN int get_dependencies(Instance *in, uint32_t vr, size_t element_of_dependent[],
+                                     uint32_t independents[], size_t element_of_independents[],
+                                     int kinds[], int dependent_kind, size_t n);
 
-/* -- co-simulation and Model Exchange, the same in both versions (in->call names the
- *    function in messages) -- */
+/* -- the life cycle, co-simulation and Model Exchange (modes.c) -- */
+/* the start time (finite, within START_TIME_LIMIT) and the master's tolerance */
+FLEXBEAM_HIDDEN int setup_experiment(Instance *in, int tolerance_defined, double tolerance,
+                                     double start);
+FLEXBEAM_HIDDEN int exit_initialization(Instance *in);
+FLEXBEAM_HIDDEN int reset(Instance *in);
 /* One communication step (size >= 0; 0 does nothing); the states and derivatives stale */
 FLEXBEAM_HIDDEN int cs_step(Instance *in, double start, double size);
+/* the time of a co-simulation: the end of the last step done (no Python) */
+FLEXBEAM_HIDDEN double cs_time(const Instance *in);
 FLEXBEAM_HIDDEN int me_set_time(Instance *in, double time);
 FLEXBEAM_HIDDEN int me_set_states(Instance *in, const double x[], size_t nx);
 FLEXBEAM_HIDDEN int me_get_derivatives(Instance *in, double dx[], size_t nx);
@@ -197,6 +258,11 @@ FLEXBEAM_HIDDEN int me_get_derivatives(Instance *in, double dx[], size_t nx);
 FLEXBEAM_HIDDEN int me_get_states(Instance *in, double x[], size_t nx, int initializing);
 FLEXBEAM_HIDDEN int me_get_nominals(Instance *in, double x[], size_t nx);
 /* there are no event indicators: only ni == 0 is fine */
-FLEXBEAM_HIDDEN int me_event_indicators(Instance *in, size_t ni);
+FLEXBEAM_HIDDEN int me_event_indicators(Instance *in, const double values[], size_t ni);
+/* fmiXCompletedIntegratorStep (its two results checked for NULL, written by the caller) */
+FLEXBEAM_HIDDEN int me_completed_step(Instance *in, const void *enter_event_mode,
+                                      const void *terminate);
+/* OK if `given` (the result pointers of the call, `names`, are all there), else refused */
+FLEXBEAM_HIDDEN int check_results(Instance *in, const char *names, int given);
 
 #endif

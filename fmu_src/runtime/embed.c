@@ -9,7 +9,9 @@
  *    fmu_src/flexbeam_fmu/interpreter.py), if its library is still there; a python3.X
  *    (X: the build's minor version), then a python3, on PATH. An executable is asked
  *    for the same lines by running that script (with --check: it must import numpy,
- *    scipy and numba), killed after ASK_SECONDS. The interpreter found is loaded with
+ *    scipy and numba) in a process group of its own, killed whole after ASK_SECONDS and
+ *    once the answer is in: a wrapper script's children, which would hold the host's
+ *    stdout and stderr open, go with it. The interpreter found is loaded with
  *    global symbols (extension modules such as numpy's resolve the Py* symbols against
  *    it) and started isolated from the environment (no PYTHONPATH, PYTHONHOME, user
  *    site), as if that executable ran: sys.executable, sys.prefix and the venv's
@@ -204,24 +206,31 @@ static size_t read_until(int fd, char *text, size_t cap, double deadline)
     return n;
 }
 
-/* The child's exit status, waiting until the deadline; -2 if it had to be killed. */
+/* The child's exit status, waiting until the deadline; -2 if it had to be killed. Its
+ * process group (the child's own) is killed too, before the child is reaped: until then
+ * its id cannot name another group. */
 static int reap(pid_t pid, double deadline)
 {
-    int status = 0;
+    int killed = 0;
     for (;;) {
-        pid_t done = waitpid(pid, &status, WNOHANG);
-        if (done == pid)
-            return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-        if (done < 0 && errno != EINTR)
+        siginfo_t info;
+        memset(&info, 0, sizeof info);
+        if (waitid(P_PID, (id_t)pid, &info, WEXITED | WNOHANG | WNOWAIT) != 0 && errno != EINTR)
             return -1;
-        if (seconds_now() > deadline) {
-            kill(pid, SIGKILL);
-            waitpid(pid, &status, 0);
-            return -2;
+        if (info.si_pid == pid)
+            break; /* it exited, and stays a zombie until waited for */
+        if (!killed && seconds_now() > deadline) {
+            kill(-pid, SIGKILL);
+            killed = 1;
         }
         struct timespec pause = {0, 10 * 1000 * 1000};
         nanosleep(&pause, NULL);
     }
+    kill(-pid, SIGKILL); /* whatever it left running in its group */
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR)
+        continue;
+    return killed ? -2 : WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 /* The python.* lines of another interpreter, `EXE -I RESOURCES/flexbeam_fmu/interpreter.py
@@ -240,10 +249,15 @@ static int ask_interpreter(const char *exe, const char *resources, Record *r, ch
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_adddup2(&actions, fd[1], 1);
     posix_spawn_file_actions_addclose(&actions, fd[0]);
+    posix_spawnattr_t attributes; /* a process group of its own (its id: the child's) */
+    posix_spawnattr_init(&attributes);
+    posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETPGROUP);
+    posix_spawnattr_setpgroup(&attributes, 0);
     char *argv[] = {(char *)exe, "-I", script, "--check", NULL};
     pid_t pid;
-    int failed = posix_spawnp(&pid, exe, &actions, NULL, argv, environ);
+    int failed = posix_spawnp(&pid, exe, &actions, &attributes, argv, environ);
     posix_spawn_file_actions_destroy(&actions);
+    posix_spawnattr_destroy(&attributes);
     close(fd[1]);
     free(script);
     if (failed) {

@@ -1,23 +1,16 @@
 /* The FMI 2.0 functions of the flexbeam FMU: co-simulation and Model Exchange.
  *
  * One state machine (FMI 2.0, 3.2.3 and 4.2.4): the states each function is allowed in
- * are one mask per function (MASK_fmi2X below), with a bit for the functions of only
- * one interface; BEGIN(fmi2X) names the call once, finds the instance behind the
- * handle (a stale or foreign handle is refused without being read) and refuses the
- * call in any other state with fmi2Error, naming the call and the state (core.c's
- * instance_begin). A refusal
- * changes nothing, and the instance stays usable. The model is the Python slave behind
- * core.c's calls; Reals, states and derivatives are read and written straight from the
- * slave's float64 buffers, without Python (a derivative or output read after the
- * states or inputs changed asks the slave to evaluate once). */
+ * are one mask per function (MASK_fmi2X below), with a bit for the functions of only one
+ * interface. Each function is BEGIN(fmi2X), which names the call once, finds the instance
+ * behind the handle (a handle that is not a live FMI 2.0 instance is refused without being
+ * read) and refuses the call in any other state with fmi2Error, naming the call and the
+ * state; then one call of the core (core.h), which checks the arguments; then the state
+ * transition. A refusal changes nothing, and the instance stays usable. */
 #define _GNU_SOURCE
 #include "core.h"
 
-#include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
 #include "fmi2Functions.h"
 
@@ -32,8 +25,10 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING | BIT(STEP_FAILED) | \
               BIT(TERMINATED) | BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
-#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING)
 #define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+#define WRITABLE (PARAMETERS_OPEN | RUNNING)
+/* Integer, Boolean and String variables are discrete: not set in continuous-time mode */
+#define WRITABLE_DISCRETE (PARAMETERS_OPEN | BIT(EVENT_MODE) | BIT(STEP_COMPLETE))
 #define STATUS_QUERY (CS_ONLY | BIT(STEP_COMPLETE) | BIT(STEP_FAILED) | BIT(TERMINATED))
 #define ME_AFTER_INIT (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | \
                        BIT(TERMINATED) | BIT(ERROR_STATE))
@@ -49,9 +44,9 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi2GetBoolean READABLE
 #define MASK_fmi2GetString READABLE
 #define MASK_fmi2SetReal WRITABLE
-#define MASK_fmi2SetInteger WRITABLE
-#define MASK_fmi2SetBoolean WRITABLE
-#define MASK_fmi2SetString WRITABLE
+#define MASK_fmi2SetInteger WRITABLE_DISCRETE
+#define MASK_fmi2SetBoolean WRITABLE_DISCRETE
+#define MASK_fmi2SetString WRITABLE_DISCRETE
 #define MASK_fmi2GetFMUstate LIVE
 #define MASK_fmi2SetFMUstate LIVE
 #define MASK_fmi2FreeFMUstate LIVE
@@ -79,19 +74,22 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi2GetBooleanStatus STATUS_QUERY
 #define MASK_fmi2GetStringStatus STATUS_QUERY
 
-#define BEGIN(F) \
-    int refused_; \
-    Instance *in = instance_begin(c, #F, MASK_##F, STATE_NAMES, N_STATES, &refused_); \
-    if (in == NULL) \
-        return (fmi2Status)refused_;
-
-/* -- instances ------------------------------------------------------------------------ */
 static void emit(Instance *in, int status, const char *category, const char *message)
 {
     ((fmi2CallbackLogger)in->logger)(in->environment, in->name, (fmi2Status)status, category,
                                      "%s", message);
 }
 
+static const Version FMI2 = {2, STATE_NAMES, N_STATES, PARAMETERS_OPEN, emit, "Real",
+                             "Integer", "fmi2GetFMUstate", "fmi2DeSerializeFMUstate",
+                             "fmi2SetContinuousStates", 0};
+
+#define BEGIN(F) BEGIN_CALL(&FMI2, F, fmi2Status)
+
+/* the state after an initialization, or after restoring the state of an initialized one */
+#define RUNNING_STATE (in->exchange ? EVENT_MODE : STEP_COMPLETE)
+
+/* -- instances ------------------------------------------------------------------------ */
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -101,53 +99,21 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn)
 {
     (void)visible;
-    Instance *in = instance_new(instanceName, fmuResourceLocation, emit,
+    Instance *in = instance_new(&FMI2, "fmi2Instantiate", instanceName,
+                                fmuType == fmi2ModelExchange,
                                 functions ? (void *)functions->logger : NULL,
                                 functions ? functions->componentEnvironment : NULL,
                                 loggingOn != fmi2False);
-    if (in == NULL)
-        return NULL;
-    in->call = "fmi2Instantiate";
-    char guid[128];
-    in->exchange = fmuType == fmi2ModelExchange;
-    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
-        logf_status(in, ERROR, "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange nor "
-                               "fmi2CoSimulation", (int)fmuType);
-    else if (in->resources == NULL)
-        logf_status(in, ERROR, "fmi2Instantiate: the resource location %.1000s is not a file "
-                               "URI of the unpacked FMU's resources folder",
-                    fmuResourceLocation ? fmuResourceLocation : "(NULL)");
-    else if (fmuGUID && model_attribute(in->resources, "guid", guid, sizeof guid) == 0 &&
-             strcmp(guid, fmuGUID))
-        logf_status(in, ERROR, "fmi2Instantiate: GUID %.200s is not this FMU's (%s): the model "
-                               "description and the binary are of different builds",
-                    fmuGUID, guid);
-    else if (in->exchange && !offers_exchange(in))
-        logf_status(in, ERROR, "fmi2Instantiate: this FMU was built for co-simulation only; "
-                               "build it with Model Exchange (build_fmu.py without "
-                               "--interfaces cs)");
-    else if (instance_start(in) == 0) {
-        void *handle = handle_new(in);
-        if (handle) {
-            in->state = INSTANTIATED;
-            return handle;
-        }
-        instance_stop(in);
-    }
-    instance_free(in);
-    return NULL;
+    char refusal[96];
+    snprintf(refusal, sizeof refusal, "fmuType %d is neither fmi2ModelExchange nor "
+                                      "fmi2CoSimulation", (int)fmuType);
+    int typed = fmuType == fmi2CoSimulation || fmuType == fmi2ModelExchange;
+    return in ? instantiate(in, fmuResourceLocation, 1, fmuGUID, typed ? NULL : refusal) : NULL;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    Instance *in = handle_release(c);
-    if (in == NULL) {
-        fprintf(stderr, "flexbeam FMU: fmi2FreeInstance on %p, which is not a live instance "
-                        "(freed already?): ignored\n", c);
-        return;
-    }
-    instance_stop(in);
-    instance_free(in);
+    free_instance(&FMI2, c, "fmi2FreeInstance");
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
@@ -162,8 +128,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 {
     (void)stopTimeDefined, (void)stopTime;
     BEGIN(fmi2SetupExperiment)
-    return (fmi2Status)slave_call(in, "setup", "dd", startTime,
-                                  toleranceDefined ? tolerance : NAN);
+    return (fmi2Status)setup_experiment(in, toleranceDefined, tolerance, startTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
@@ -176,16 +141,15 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN(fmi2ExitInitializationMode)
-    int status = slave_call(in, "exit_initialization", "");
+    int status = exit_initialization(in);
     if (in->state != FATAL_STATE) /* fmi2Reset recovers from the error state */
-        in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_COMPLETE;
-    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
+        in->state = status >= ERROR ? ERROR_STATE : RUNNING_STATE;
     return (fmi2Status)status;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    if (terminated_at_exit(c, TERMINATED))
+    if (terminated_at_exit(&FMI2, c, TERMINATED))
         return fmi2OK;
     BEGIN(fmi2Terminate)
     in->state = TERMINATED;
@@ -195,10 +159,9 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     BEGIN(fmi2Reset)
-    int status = slave_reset(in);
+    int status = reset(in);
     if (status < ERROR)
         in->state = INSTANTIATED;
-    in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
     return (fmi2Status)status;
 }
 
@@ -225,143 +188,109 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        fmi2Real value[])
 {
     BEGIN(fmi2GetReal)
-    return (fmi2Status)get_reals(in, vr, nvr, value);
+    return (fmi2Status)get_reals(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[])
 {
     BEGIN(fmi2SetReal)
-    return (fmi2Status)set_reals(in, vr, nvr, value, (PARAMETERS_OPEN & BIT(in->state)) != 0);
+    return (fmi2Status)set_reals(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[])
 {
     BEGIN(fmi2GetInteger)
-    int status = check_refs(in, "Integer", vr, nvr, value, INTEGER_KINDS);
-    return (fmi2Status)(status != OK || nvr == 0 ? status : slave_get_ints(in, vr, nvr, value));
+    return (fmi2Status)get_ints(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
     BEGIN(fmi2SetInteger)
-    int status = check_settable(in, "Integer", vr, nvr, value, INTEGER_KINDS,
-                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
-    return (fmi2Status)(status != OK || nvr == 0 ? status : slave_set_ints(in, vr, nvr, value));
+    return (fmi2Status)set_ints(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[])
 {
     BEGIN(fmi2GetString)
-    int status = check_refs(in, "String", vr, nvr, value, STRING_KINDS);
-    return (fmi2Status)(status != OK || nvr == 0 ? status
-                                                 : slave_get_strings(in, vr, nvr, value));
+    return (fmi2Status)get_strings(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
     BEGIN(fmi2SetString)
-    int status = check_settable(in, "String", vr, nvr, value, STRING_KINDS,
-                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
-    return (fmi2Status)(status != OK || nvr == 0 ? status
-                                                 : slave_set_strings(in, vr, nvr, value));
+    return (fmi2Status)set_strings(in, vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[])
 {
     BEGIN(fmi2GetBoolean)
-    return (fmi2Status)check_refs(in, "Boolean", vr, nvr, value, "");
+    return (fmi2Status)no_variables(in, "Boolean", vr, nvr, value, nvr);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
     BEGIN(fmi2SetBoolean)
-    return (fmi2Status)check_refs(in, "Boolean", vr, nvr, value, "");
+    return (fmi2Status)no_variables(in, "Boolean", vr, nvr, value, nvr);
 }
 
 /* -- FMU state ----------------------------------------------------------------------------- */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN(fmi2GetFMUstate)
-    if (FMUstate == NULL)
-        return refuse(in, "fmi2GetFMUstate: NULL pointer for the state");
-    return (fmi2Status)state_save(in, FMUstate);
+    return (fmi2Status)state_get(in, FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     BEGIN(fmi2SetFMUstate)
-    if (FMUstate == NULL)
-        return refuse(in, "fmi2SetFMUstate: the state is NULL; pass one from fmi2GetFMUstate or "
-                          "fmi2DeSerializeFMUstate of this instance; nothing changed");
-    FmuState *state = state_owned(in, FMUstate);
-    if (state == NULL)
-        return refuse(in, "fmi2SetFMUstate: %p is not a state of this instance (freed, or "
-                          "from another instance); nothing changed", FMUstate);
     int initialized;
-    int status = state_restore(in, state, &initialized);
+    int status = state_set(in, FMUstate, &initialized);
     if (status < ERROR)
-        in->state = !initialized ? INSTANTIATED : in->exchange ? EVENT_MODE : STEP_COMPLETE;
+        in->state = initialized ? RUNNING_STATE : INSTANTIATED;
     return (fmi2Status)status;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN(fmi2FreeFMUstate)
-    if (FMUstate == NULL || *FMUstate == NULL)
-        return fmi2OK; /* nothing to free */
     return (fmi2Status)state_free(in, FMUstate);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     BEGIN(fmi2SerializedFMUstateSize)
-    FmuState *state = state_owned(in, FMUstate);
-    if (state == NULL || size == NULL)
-        return refuse(in, "fmi2SerializedFMUstateSize: %s", size ? "not a state of this instance"
-                                                                 : "NULL pointer for the size");
-    return (fmi2Status)state_size(in, state, size);
+    return (fmi2Status)state_size(in, FMUstate, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
     BEGIN(fmi2SerializeFMUstate)
-    FmuState *state = state_owned(in, FMUstate);
-    if (state == NULL || serializedState == NULL)
-        return refuse(in, "fmi2SerializeFMUstate: %s", serializedState ? "not a state of this instance"
-                                                                       : "NULL buffer");
-    return (fmi2Status)state_serialize(in, state, serializedState, size);
+    return (fmi2Status)state_serialize(in, FMUstate, serializedState, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
     BEGIN(fmi2DeSerializeFMUstate)
-    if ((serializedState == NULL && size > 0) || FMUstate == NULL)
-        return refuse(in, "fmi2DeSerializeFMUstate: NULL %s", FMUstate ? "bytes" : "state pointer");
     return (fmi2Status)state_deserialize(in, serializedState, size, FMUstate);
 }
 
-/* -- what the FMU does not provide --------------------------------------------------------- */
+/* -- derivatives, and what the FMU does not provide ---------------------------------------- */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     BEGIN(fmi2GetDirectionalDerivative)
-    int status = check_refs(in, "Real", vUnknown_ref, nUnknown, dvUnknown, REAL_KINDS);
-    if (status == OK)
-        status = check_refs(in, "Real", vKnown_ref, nKnown, dvKnown, REAL_KINDS);
-    if (status != OK || nUnknown == 0)
-        return (fmi2Status)status;
-    return (fmi2Status)slave_directional(in, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
-                                         dvUnknown);
+    return (fmi2Status)directional(in, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                   nKnown, dvUnknown, nUnknown);
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -393,9 +322,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     BEGIN(fmi2GetRealStatus)
     if (s != fmi2LastSuccessfulTime || value == NULL)
         return refuse(in, "fmi2GetRealStatus: only fmi2LastSuccessfulTime, into a non-NULL value");
-    if (!python_alive())
-        return refuse(in, "fmi2GetRealStatus: the Python interpreter of this process is gone");
-    *value = slave_time(in);
+    *value = cs_time(in);
     return fmi2OK;
 }
 
@@ -434,15 +361,10 @@ fmi2Status fmi2EnterEventMode(fmi2Component c)
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
 {
     BEGIN(fmi2NewDiscreteStates)
-    if (info == NULL)
-        return refuse(in, "fmi2NewDiscreteStates: NULL pointer for the event info");
+    if (check_results(in, "the event info", info != NULL) != OK)
+        return fmi2Error;
     /* no discrete states, no events: nothing changes, ever */
-    info->newDiscreteStatesNeeded = fmi2False;
-    info->terminateSimulation = fmi2False;
-    info->nominalsOfContinuousStatesChanged = fmi2False;
-    info->valuesOfContinuousStatesChanged = fmi2False;
-    info->nextEventTimeDefined = fmi2False;
-    info->nextEventTime = 0.0;
+    *info = (fmi2EventInfo){fmi2False, fmi2False, fmi2False, fmi2False, fmi2False, 0.0};
     return fmi2OK;
 }
 
@@ -458,11 +380,10 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN(fmi2CompletedIntegratorStep)
-    if (enterEventMode == NULL || terminateSimulation == NULL)
-        return refuse(in, "fmi2CompletedIntegratorStep: NULL pointer for the results");
-    *enterEventMode = fmi2False;
-    *terminateSimulation = fmi2False;
-    return (fmi2Status)slave_call(in, "completed_step", "");
+    int status = me_completed_step(in, enterEventMode, terminateSimulation);
+    if (status < ERROR)
+        *enterEventMode = *terminateSimulation = fmi2False;
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
@@ -485,9 +406,8 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
-    (void)eventIndicators;
     BEGIN(fmi2GetEventIndicators)
-    return (fmi2Status)me_event_indicators(in, ni);
+    return (fmi2Status)me_event_indicators(in, eventIndicators, ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)

@@ -3,10 +3,11 @@
  *
  * One state machine (FMI 3.0, 2.3, 3.2 and 4.2): the states each function is allowed in
  * are one mask per function (MASK_fmi3X below), with a bit for the functions of only
- * one interface; BEGIN(fmi3X) names the call once, finds the instance behind the handle
- * (a stale or foreign handle is refused without being read) and refuses the call in
- * any other state with fmi3Error, naming the call and the state. A refusal changes
- * nothing, and the instance stays usable.
+ * one interface. Each function is BEGIN(fmi3X), which names the call once, finds the
+ * instance behind the handle (a handle that is not a live FMI 3.0 instance is refused
+ * without being read) and refuses the call in any other state with fmi3Error, naming the
+ * call and the state; then one call of the core (core.h), which checks the arguments;
+ * then the state transition. A refusal changes nothing, and the instance stays usable.
  *
  * What the FMU declares, and so does: Float64, Int32 and String variables (the FMI 2.0
  * FMU's Real, Integer and String), all scalars; the independent variable time;
@@ -21,11 +22,6 @@
 #define _GNU_SOURCE
 #include "core.h"
 
-#include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
 #include "fmi3Functions.h"
 
 /* -- the state machine ------------------------------------------------------------------ */
@@ -39,15 +35,18 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define LIVE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING | BIT(TERMINATED) | \
               BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
-#define WRITABLE (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE) | RUNNING)
 #define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+#define WRITABLE (PARAMETERS_OPEN | RUNNING)
+/* the types other than Float32 and Float64 are discrete: not set in continuous-time mode */
+#define WRITABLE_DISCRETE (PARAMETERS_OPEN | BIT(EVENT_MODE) | BIT(STEP_MODE))
 #define ME_AFTER_INIT (ME_ONLY | BIT(EVENT_MODE) | BIT(CONTINUOUS_TIME_MODE) | \
                        BIT(TERMINATED) | BIT(ERROR_STATE))
 
 #define MASK_fmi3SetDebugLogging LIVE
 #define MASK_fmi3EnterInitializationMode BIT(INSTANTIATED)
 #define MASK_fmi3ExitInitializationMode BIT(INITIALIZATION_MODE)
-#define MASK_fmi3EnterEventMode RUNNING /* co-simulation: refused, it has no event mode */
+#define MASK_fmi3EnterEventMode (BIT(CONTINUOUS_TIME_MODE) | BIT(STEP_MODE)) /* co-simulation:
+                                                       refused, it has no event mode */
 #define MASK_fmi3Terminate RUNNING
 #define MASK_fmi3Reset LIVE
 #define MASK_fmi3GetFloat32 READABLE
@@ -66,17 +65,17 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi3GetClock READABLE
 #define MASK_fmi3SetFloat32 WRITABLE
 #define MASK_fmi3SetFloat64 WRITABLE
-#define MASK_fmi3SetInt8 WRITABLE
-#define MASK_fmi3SetUInt8 WRITABLE
-#define MASK_fmi3SetInt16 WRITABLE
-#define MASK_fmi3SetUInt16 WRITABLE
-#define MASK_fmi3SetInt32 WRITABLE
-#define MASK_fmi3SetUInt32 WRITABLE
-#define MASK_fmi3SetInt64 WRITABLE
-#define MASK_fmi3SetUInt64 WRITABLE
-#define MASK_fmi3SetBoolean WRITABLE
-#define MASK_fmi3SetString WRITABLE
-#define MASK_fmi3SetBinary WRITABLE
+#define MASK_fmi3SetInt8 WRITABLE_DISCRETE
+#define MASK_fmi3SetUInt8 WRITABLE_DISCRETE
+#define MASK_fmi3SetInt16 WRITABLE_DISCRETE
+#define MASK_fmi3SetUInt16 WRITABLE_DISCRETE
+#define MASK_fmi3SetInt32 WRITABLE_DISCRETE
+#define MASK_fmi3SetUInt32 WRITABLE_DISCRETE
+#define MASK_fmi3SetInt64 WRITABLE_DISCRETE
+#define MASK_fmi3SetUInt64 WRITABLE_DISCRETE
+#define MASK_fmi3SetBoolean WRITABLE_DISCRETE
+#define MASK_fmi3SetString WRITABLE_DISCRETE
+#define MASK_fmi3SetBinary WRITABLE_DISCRETE
 #define MASK_fmi3SetClock WRITABLE
 #define MASK_fmi3GetNumberOfVariableDependencies LIVE
 #define MASK_fmi3GetVariableDependencies LIVE
@@ -107,8 +106,7 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi3GetContinuousStateDerivatives ME_AFTER_INIT
 #define MASK_fmi3GetEventIndicators (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
 #define MASK_fmi3GetContinuousStates (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
-#define MASK_fmi3GetNominalsOfContinuousStates (ME_AFTER_INIT | BIT(INSTANTIATED) | \
-                                                BIT(INITIALIZATION_MODE))
+#define MASK_fmi3GetNominalsOfContinuousStates (ME_AFTER_INIT | BIT(INITIALIZATION_MODE))
 #define MASK_fmi3GetNumberOfEventIndicators (ME_ONLY | LIVE)
 #define MASK_fmi3GetNumberOfContinuousStates (ME_ONLY | LIVE)
 #define MASK_fmi3EnterStepMode (CS_ONLY | LIVE) /* refused: step mode follows initialization */
@@ -116,64 +114,38 @@ static const char *const STATE_NAMES[N_STATES] = {
 #define MASK_fmi3DoStep (CS_ONLY | BIT(STEP_MODE))
 #define MASK_fmi3ActivateModelPartition LIVE
 
-#define BEGIN(F) \
-    int refused_; \
-    Instance *in = instance_begin(c, #F, MASK_##F, STATE_NAMES, N_STATES, &refused_); \
-    if (in == NULL) \
-        return (fmi3Status)refused_;
-
-#define NO_EVENT_MODE "the co-simulation has no event mode (hasEventMode is false): " \
-                      "instantiate it with eventModeUsed = false"
-#define NO_CLOCKS "the FMU has no clocks"
-
-/* -- instances ------------------------------------------------------------------------ */
 static void emit(Instance *in, int status, const char *category, const char *message)
 {
     ((fmi3LogMessageCallback)in->logger)(in->environment, (fmi3Status)status, category,
                                          message);
 }
 
+static const Version FMI3 = {3, STATE_NAMES, N_STATES, PARAMETERS_OPEN, emit, "Float64",
+                             "Int32", "fmi3GetFMUState", "fmi3DeserializeFMUState",
+                             "fmi3SetContinuousStates", 1};
+
+#define BEGIN(F) BEGIN_CALL(&FMI3, F, fmi3Status)
+
+/* the state after an initialization, or after restoring the state of an initialized one */
+#define RUNNING_STATE (in->exchange ? EVENT_MODE : STEP_MODE)
+
+#define NO_EVENT_MODE "the co-simulation has no event mode (hasEventMode is false): " \
+                      "instantiate it with eventModeUsed = false"
+#define NO_CLOCKS "the FMU has no clocks"
+
+/* -- instances ------------------------------------------------------------------------ */
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 /* A new instance (NULL on failure, logged). `refusal`: what the master asked for that the
  * FMU does not do (NULL: nothing), which fails the instantiation. */
-static fmi3Instance instantiate(const char *call, fmi3String instanceName,
-                                fmi3String instantiationToken, fmi3String resourcePath,
-                                fmi3Boolean loggingOn, int exchange, void *environment,
-                                fmi3LogMessageCallback logMessage, const char *refusal)
+static fmi3Instance instantiate3(const char *call, fmi3String instanceName,
+                                 fmi3String instantiationToken, fmi3String resourcePath,
+                                 fmi3Boolean loggingOn, int exchange, void *environment,
+                                 fmi3LogMessageCallback logMessage, const char *refusal)
 {
-    Instance *in = instance_new(instanceName, NULL, emit, (void *)logMessage, environment,
-                                loggingOn);
-    if (in == NULL)
-        return NULL;
-    in->call = call;
-    in->version = 3;
-    in->exchange = exchange;
-    char token[128];
-    if (refusal)
-        logf_status(in, ERROR, "%s: %s", call, refusal);
-    else if (set_resource_path(in, resourcePath) != 0)
-        logf_status(in, ERROR, "%s: no resourcePath: the FMU needs the path of its unpacked "
-                               "resources folder", call);
-    else if (instantiationToken &&
-             model_attribute(in->resources, "instantiationToken", token, sizeof token) == 0 &&
-             strcmp(token, instantiationToken))
-        logf_status(in, ERROR, "%s: instantiationToken %.200s is not this FMU's (%s): the model "
-                               "description and the binary are of different builds",
-                    call, instantiationToken, token);
-    else if (exchange && !offers_exchange(in))
-        logf_status(in, ERROR, "%s: this FMU was built for co-simulation only; build it with "
-                               "Model Exchange (build_fmu.py without --interfaces cs)", call);
-    else if (instance_start(in) == 0) {
-        void *handle = handle_new(in);
-        if (handle) {
-            in->state = INSTANTIATED;
-            return handle;
-        }
-        instance_stop(in);
-    }
-    instance_free(in);
-    return NULL;
+    Instance *in = instance_new(&FMI3, call, instanceName, exchange, (void *)logMessage,
+                                environment, loggingOn);
+    return in ? instantiate(in, resourcePath, 0, instantiationToken, refusal) : NULL;
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -183,8 +155,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3LogMessageCallback logMessage)
 {
     (void)visible;
-    return instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken,
-                       resourcePath, loggingOn, 1, instanceEnvironment, logMessage, NULL);
+    return instantiate3("fmi3InstantiateModelExchange", instanceName, instantiationToken,
+                        resourcePath, loggingOn, 1, instanceEnvironment, logMessage, NULL);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -208,8 +180,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
             ? "requiredIntermediateVariables given, but the FMU provides no intermediate "
               "update (providesIntermediateUpdate is false): give none"
             : NULL;
-    return instantiate("fmi3InstantiateCoSimulation", instanceName, instantiationToken,
-                       resourcePath, loggingOn, 0, instanceEnvironment, logMessage, refusal);
+    return instantiate3("fmi3InstantiateCoSimulation", instanceName, instantiationToken,
+                        resourcePath, loggingOn, 0, instanceEnvironment, logMessage, refusal);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName,
@@ -223,22 +195,15 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName,
                                                fmi3UnlockPreemptionCallback unlockPreemption)
 {
     (void)visible, (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    return instantiate("fmi3InstantiateScheduledExecution", instanceName, instantiationToken,
-                       resourcePath, loggingOn, 0, instanceEnvironment, logMessage,
-                       "the FMU has no Scheduled Execution interface: instantiate it for "
-                       "co-simulation or Model Exchange");
+    return instantiate3("fmi3InstantiateScheduledExecution", instanceName, instantiationToken,
+                        resourcePath, loggingOn, 0, instanceEnvironment, logMessage,
+                        "the FMU has no Scheduled Execution interface: instantiate it for "
+                        "co-simulation or Model Exchange");
 }
 
 void fmi3FreeInstance(fmi3Instance c)
 {
-    Instance *in = handle_release(c);
-    if (in == NULL) {
-        fprintf(stderr, "flexbeam FMU: fmi3FreeInstance on %p, which is not a live instance "
-                        "(freed already?): ignored\n", c);
-        return;
-    }
-    instance_stop(in);
-    instance_free(in);
+    free_instance(&FMI3, c, "fmi3FreeInstance");
 }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
@@ -254,7 +219,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 {
     (void)stopTimeDefined, (void)stopTime;
     BEGIN(fmi3EnterInitializationMode)
-    int status = slave_call(in, "setup", "dd", startTime, toleranceDefined ? tolerance : NAN);
+    int status = setup_experiment(in, toleranceDefined, tolerance, startTime);
     if (status < ERROR)
         in->state = INITIALIZATION_MODE;
     return (fmi3Status)status;
@@ -263,10 +228,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
 {
     BEGIN(fmi3ExitInitializationMode)
-    int status = slave_call(in, "exit_initialization", "");
+    int status = exit_initialization(in);
     if (in->state != FATAL_STATE) /* fmi3Reset recovers from the error state */
-        in->state = status >= ERROR ? ERROR_STATE : in->exchange ? EVENT_MODE : STEP_MODE;
-    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES : STALE_STATES | STALE_DERIVATIVES;
+        in->state = status >= ERROR ? ERROR_STATE : RUNNING_STATE;
     return (fmi3Status)status;
 }
 
@@ -281,7 +245,7 @@ fmi3Status fmi3EnterEventMode(fmi3Instance c)
 
 fmi3Status fmi3Terminate(fmi3Instance c)
 {
-    if (terminated_at_exit(c, TERMINATED))
+    if (terminated_at_exit(&FMI3, c, TERMINATED))
         return fmi3OK;
     BEGIN(fmi3Terminate)
     in->state = TERMINATED;
@@ -291,116 +255,53 @@ fmi3Status fmi3Terminate(fmi3Instance c)
 fmi3Status fmi3Reset(fmi3Instance c)
 {
     BEGIN(fmi3Reset)
-    int status = slave_reset(in);
+    int status = reset(in);
     if (status < ERROR)
         in->state = INSTANTIATED;
-    in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
     return (fmi3Status)status;
 }
 
 /* -- variables --------------------------------------------------------------------------- */
-/* Every variable is a scalar: one value per value reference. */
-static int check_values(Instance *in, size_t nValueReferences, size_t nValues)
-{
-    if (nValues != nValueReferences)
-        return refuse(in, "%s: nValues is %zu for %zu value references; every variable of the "
-                          "FMU is a scalar: give one value per value reference", in->call,
-                      nValues, nValueReferences);
-    return OK;
-}
-
-/* The independent variable, time, has the value reference after the slave's variables. */
-static int is_time(const Instance *in, fmi3ValueReference vr)
-{
-    return vr == in->slave.n_vars;
-}
-
-/* get_reals, and the time where the time is asked for. */
-static int get_float64(Instance *in, const fmi3ValueReference vr[], size_t n, double out[])
-{
-    size_t k = 0;
-    while (k < n && vr && !is_time(in, vr[k]))
-        k++;
-    int status = get_reals(in, vr, k, out);
-    if (k == n || status >= ERROR)
-        return status;
-    if (out == NULL)
-        return refuse(in, "%s: %zu value references, but a NULL array", in->call, n);
-    if (in->stale & STALE_STATES) { /* a co-simulation's time: the slave's */
-        int refreshed = slave_refresh(in, STALE_STATES);
-        status = refreshed > status ? refreshed : status;
-        if (status >= ERROR)
-            return status;
-    }
-    out[k] = in->slave.buffer[TIME][0];
-    int rest = get_float64(in, vr + k + 1, n - k - 1, out + k + 1);
-    return rest > status ? rest : status;
-}
-
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t nValues)
 {
     BEGIN(fmi3GetFloat64)
-    int status = check_values(in, nvr, nValues);
-    return (fmi3Status)(status != OK ? status : get_float64(in, vr, nvr, values));
+    return (fmi3Status)get_reals(in, vr, nvr, values, nValues);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Float64 values[], size_t nValues)
 {
     BEGIN(fmi3SetFloat64)
-    int status = check_values(in, nvr, nValues);
-    for (size_t i = 0; status == OK && vr && i < nvr; i++)
-        if (is_time(in, vr[i]))
-            return refuse(in, "fmi3SetFloat64: value reference %u is the independent variable "
-                              "time, which %s sets; nothing set", (unsigned)vr[i],
-                          in->exchange ? "fmi3SetTime" : "fmi3DoStep");
-    return (fmi3Status)(status != OK ? status
-                        : set_reals(in, vr, nvr, values, (PARAMETERS_OPEN & BIT(in->state)) != 0));
+    return (fmi3Status)set_reals(in, vr, nvr, values, nValues);
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                         fmi3Int32 values[], size_t nValues)
 {
     BEGIN(fmi3GetInt32)
-    int status = check_values(in, nvr, nValues);
-    if (status == OK)
-        status = check_refs(in, "Int32", vr, nvr, values, INTEGER_KINDS);
-    return (fmi3Status)(status != OK || nvr == 0 ? status : slave_get_ints(in, vr, nvr, values));
+    return (fmi3Status)get_ints(in, vr, nvr, values, nValues);
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                         const fmi3Int32 values[], size_t nValues)
 {
     BEGIN(fmi3SetInt32)
-    int status = check_values(in, nvr, nValues);
-    if (status == OK)
-        status = check_settable(in, "Int32", vr, nvr, values, INTEGER_KINDS,
-                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
-    return (fmi3Status)(status != OK || nvr == 0 ? status : slave_set_ints(in, vr, nvr, values));
+    return (fmi3Status)set_ints(in, vr, nvr, values, nValues);
 }
 
 fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                          fmi3String values[], size_t nValues)
 {
     BEGIN(fmi3GetString)
-    int status = check_values(in, nvr, nValues);
-    if (status == OK)
-        status = check_refs(in, "String", vr, nvr, values, STRING_KINDS);
-    return (fmi3Status)(status != OK || nvr == 0 ? status
-                                                 : slave_get_strings(in, vr, nvr, values));
+    return (fmi3Status)get_strings(in, vr, nvr, values, nValues);
 }
 
 fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                          const fmi3String values[], size_t nValues)
 {
     BEGIN(fmi3SetString)
-    int status = check_values(in, nvr, nValues);
-    if (status == OK)
-        status = check_settable(in, "String", vr, nvr, values, STRING_KINDS,
-                                (PARAMETERS_OPEN & BIT(in->state)) != 0);
-    return (fmi3Status)(status != OK || nvr == 0 ? status
-                                                 : slave_set_strings(in, vr, nvr, values));
+    return (fmi3Status)set_strings(in, vr, nvr, values, nValues);
 }
 
 /* The types the FMU has no variables of: every value reference is refused, naming what
@@ -410,8 +311,7 @@ fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n
                  size_t nValues) \
     { \
         BEGIN(F) \
-        int status = check_values(in, nvr, nValues); \
-        return (fmi3Status)(status != OK ? status : check_refs(in, TYPE, vr, nvr, values, "")); \
+        return (fmi3Status)no_variables(in, TYPE, vr, nvr, values, nValues); \
     }
 NO_VARIABLES(fmi3GetFloat32, fmi3Float32 values[], "Float32")
 NO_VARIABLES(fmi3GetInt8, fmi3Int8 values[], "Int8")
@@ -435,33 +335,29 @@ NO_VARIABLES(fmi3SetBoolean, const fmi3Boolean values[], "Boolean")
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues)
 {
-    (void)valueSizes;
     BEGIN(fmi3GetBinary)
-    int status = check_values(in, nvr, nValues);
-    return (fmi3Status)(status != OK ? status : check_refs(in, "Binary", vr, nvr, values, ""));
+    return (fmi3Status)no_binaries(in, vr, nvr, valueSizes, values, nValues);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues)
 {
-    (void)valueSizes;
     BEGIN(fmi3SetBinary)
-    int status = check_values(in, nvr, nValues);
-    return (fmi3Status)(status != OK ? status : check_refs(in, "Binary", vr, nvr, values, ""));
+    return (fmi3Status)no_binaries(in, vr, nvr, valueSizes, values, nValues);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                         fmi3Clock values[])
 {
     BEGIN(fmi3GetClock)
-    return (fmi3Status)check_refs(in, "Clock", vr, nvr, values, "");
+    return (fmi3Status)no_variables(in, "Clock", vr, nvr, values, nvr);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                         const fmi3Clock values[])
 {
     BEGIN(fmi3SetClock)
-    return (fmi3Status)check_refs(in, "Clock", vr, nvr, values, "");
+    return (fmi3Status)no_variables(in, "Clock", vr, nvr, values, nvr);
 }
 
 /* -- variable dependencies (the ModelStructure's, of outputs and state derivatives) ---- */
@@ -469,9 +365,7 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReferenc
                                                size_t *nDependencies)
 {
     BEGIN(fmi3GetNumberOfVariableDependencies)
-    if (nDependencies == NULL)
-        return refuse(in, "fmi3GetNumberOfVariableDependencies: NULL pointer for the number");
-    return (fmi3Status)slave_dependencies(in, valueReference, NULL, 0, nDependencies);
+    return (fmi3Status)count_dependencies(in, valueReference, nDependencies);
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent,
@@ -480,87 +374,54 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
                                        size_t elementIndicesOfIndependents[],
                                        fmi3DependencyKind dependencyKinds[], size_t nDependencies)
 {
+    _Static_assert(sizeof(fmi3DependencyKind) == sizeof(int), "an enum of int size");
     BEGIN(fmi3GetVariableDependencies)
-    if (nDependencies > 0 && (elementIndicesOfDependent == NULL || independents == NULL ||
-                              elementIndicesOfIndependents == NULL || dependencyKinds == NULL))
-        return refuse(in, "fmi3GetVariableDependencies: %zu dependencies, but a NULL array",
-                      nDependencies);
-    size_t n;
-    int status = slave_dependencies(in, dependent, independents, nDependencies, &n);
-    if (status < ERROR && n != nDependencies)
-        return refuse(in, "fmi3GetVariableDependencies: nDependencies is %zu, but value "
-                          "reference %u has %zu (fmi3GetNumberOfVariableDependencies)",
-                      nDependencies, (unsigned)dependent, n);
-    for (size_t i = 0; status < ERROR && i < n; i++) {
-        elementIndicesOfDependent[i] = 0; /* scalars */
-        elementIndicesOfIndependents[i] = 0;
-        dependencyKinds[i] = fmi3Dependent;
-    }
-    return (fmi3Status)status;
+    return (fmi3Status)get_dependencies(in, dependent, elementIndicesOfDependent, independents,
+                                        elementIndicesOfIndependents, (int *)dependencyKinds,
+                                        fmi3Dependent, nDependencies);
 }
 
 /* -- FMU state ----------------------------------------------------------------------------- */
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState)
 {
     BEGIN(fmi3GetFMUState)
-    if (FMUState == NULL)
-        return refuse(in, "fmi3GetFMUState: NULL pointer for the state");
-    return (fmi3Status)state_save(in, FMUState);
+    return (fmi3Status)state_get(in, FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState)
 {
     BEGIN(fmi3SetFMUState)
-    if (FMUState == NULL)
-        return refuse(in, "fmi3SetFMUState: the state is NULL; pass one from fmi3GetFMUState or "
-                          "fmi3DeserializeFMUState of this instance; nothing changed");
-    FmuState *state = state_owned(in, FMUState);
-    if (state == NULL)
-        return refuse(in, "fmi3SetFMUState: %p is not a state of this instance (freed, or "
-                          "from another instance); nothing changed", FMUState);
     int initialized;
-    int status = state_restore(in, state, &initialized);
+    int status = state_set(in, FMUState, &initialized);
     if (status < ERROR)
-        in->state = !initialized ? INSTANTIATED : in->exchange ? EVENT_MODE : STEP_MODE;
+        in->state = initialized ? RUNNING_STATE : INSTANTIATED;
     return (fmi3Status)status;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState)
 {
     BEGIN(fmi3FreeFMUState)
-    if (FMUState == NULL || *FMUState == NULL)
-        return fmi3OK; /* nothing to free */
     return (fmi3Status)state_free(in, FMUState);
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size)
 {
     BEGIN(fmi3SerializedFMUStateSize)
-    FmuState *state = state_owned(in, FMUState);
-    if (state == NULL || size == NULL)
-        return refuse(in, "fmi3SerializedFMUStateSize: %s", size ? "not a state of this instance"
-                                                                  : "NULL pointer for the size");
-    return (fmi3Status)state_size(in, state, size);
+    return (fmi3Status)state_size(in, FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size)
 {
     BEGIN(fmi3SerializeFMUState)
-    FmuState *state = state_owned(in, FMUState);
-    if (state == NULL || serializedState == NULL)
-        return refuse(in, "fmi3SerializeFMUState: %s",
-                      serializedState ? "not a state of this instance" : "NULL buffer");
-    return (fmi3Status)state_serialize(in, state, (char *)serializedState, size);
+    return (fmi3Status)state_serialize(in, FMUState, serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState)
 {
     BEGIN(fmi3DeserializeFMUState)
-    if ((serializedState == NULL && size > 0) || FMUState == NULL)
-        return refuse(in, "fmi3DeserializeFMUState: NULL %s", FMUState ? "bytes" : "state pointer");
-    return (fmi3Status)state_deserialize(in, (const char *)serializedState, size, FMUState);
+    return (fmi3Status)state_deserialize(in, serializedState, size, FMUState);
 }
 
 /* -- derivatives ---------------------------------------------------------------------------- */
@@ -570,17 +431,8 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference
                                         fmi3Float64 sensitivity[], size_t nSensitivity)
 {
     BEGIN(fmi3GetDirectionalDerivative)
-    if (nSeed != nKnowns || nSensitivity != nUnknowns)
-        return refuse(in, "fmi3GetDirectionalDerivative: nSeed is %zu for %zu knowns and "
-                          "nSensitivity %zu for %zu unknowns; every variable of the FMU is a "
-                          "scalar: one value each", nSeed, nKnowns, nSensitivity, nUnknowns);
-    int status = check_refs(in, "Float64", unknowns, nUnknowns, sensitivity, REAL_KINDS);
-    if (status == OK)
-        status = check_refs(in, "Float64", knowns, nKnowns, seed, REAL_KINDS);
-    if (status != OK || nUnknowns == 0)
-        return (fmi3Status)status;
-    return (fmi3Status)slave_directional(in, unknowns, nUnknowns, knowns, nKnowns, seed,
-                                         sensitivity);
+    return (fmi3Status)directional(in, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed,
+                                   sensitivity, nSensitivity);
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[],
@@ -700,9 +552,11 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
     BEGIN(fmi3UpdateDiscreteStates)
     if (!in->exchange)
         return refuse(in, "fmi3UpdateDiscreteStates: " NO_EVENT_MODE);
-    if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
-        !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
-        return refuse(in, "fmi3UpdateDiscreteStates: NULL pointer for a result");
+    if (check_results(in, "a result", discreteStatesNeedUpdate && terminateSimulation &&
+                                          nominalsOfContinuousStatesChanged &&
+                                          valuesOfContinuousStatesChanged &&
+                                          nextEventTimeDefined && nextEventTime) != OK)
+        return fmi3Error;
     /* no discrete states, no events: nothing changes, ever */
     *discreteStatesNeedUpdate = fmi3False;
     *terminateSimulation = fmi3False;
@@ -726,11 +580,10 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUState
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN(fmi3CompletedIntegratorStep)
-    if (enterEventMode == NULL || terminateSimulation == NULL)
-        return refuse(in, "fmi3CompletedIntegratorStep: NULL pointer for the results");
-    *enterEventMode = fmi3False;
-    *terminateSimulation = fmi3False;
-    return (fmi3Status)slave_call(in, "completed_step", "");
+    int status = me_completed_step(in, enterEventMode, terminateSimulation);
+    if (status < ERROR)
+        *enterEventMode = *terminateSimulation = fmi3False;
+    return (fmi3Status)status;
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
@@ -756,9 +609,8 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivat
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators)
 {
-    (void)eventIndicators;
     BEGIN(fmi3GetEventIndicators)
-    return (fmi3Status)me_event_indicators(in, nEventIndicators);
+    return (fmi3Status)me_event_indicators(in, eventIndicators, nEventIndicators);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[],
@@ -779,8 +631,8 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominal
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators)
 {
     BEGIN(fmi3GetNumberOfEventIndicators)
-    if (nEventIndicators == NULL)
-        return refuse(in, "fmi3GetNumberOfEventIndicators: NULL pointer for the number");
+    if (check_results(in, "the number", nEventIndicators != NULL) != OK)
+        return fmi3Error;
     *nEventIndicators = 0;
     return fmi3OK;
 }
@@ -788,8 +640,8 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicato
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates)
 {
     BEGIN(fmi3GetNumberOfContinuousStates)
-    if (nContinuousStates == NULL)
-        return refuse(in, "fmi3GetNumberOfContinuousStates: NULL pointer for the number");
+    if (check_results(in, "the number", nContinuousStates != NULL) != OK)
+        return fmi3Error;
     *nContinuousStates = in->slave.length[STATES];
     return fmi3OK;
 }
@@ -819,18 +671,18 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint,
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN(fmi3DoStep)
-    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
-        return refuse(in, "fmi3DoStep: NULL pointer for a result (eventHandlingNeeded, "
-                          "terminateSimulation, earlyReturn or lastSuccessfulTime)");
+    if (check_results(in, "a result (eventHandlingNeeded, terminateSimulation, earlyReturn "
+                          "or lastSuccessfulTime)", eventHandlingNeeded && terminateSimulation &&
+                                                    earlyReturn && lastSuccessfulTime) != OK)
+        return fmi3Error;
     int status = cs_step(in, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
     *earlyReturn = fmi3False;
     /* a diverged step (fmi3Discard) is undone to its start: the FMU cannot go on by itself
      * (fmi3SetFMUState goes back, fmi3Reset starts over) */
     *terminateSimulation = status == DISCARD;
-    /* a step done ends at the end of the communication step; any other leaves the
-     * slave's time where it was */
-    *lastSuccessfulTime = status <= WARNING ? currentCommunicationPoint + communicationStepSize
-                        : python_alive() ? slave_time(in) : currentCommunicationPoint;
+    /* the time where the step ended, or where a refused one left it (no Python: a
+     * KeyboardInterrupt the step passed to the host stays pending for it) */
+    *lastSuccessfulTime = cs_time(in);
     return (fmi3Status)status;
 }

@@ -16,18 +16,16 @@
 /* X(name): a function every host interpreter has (the stable ABI of 3.8+). */
 #define FLEXBEAM_PY_CALLS(X) \
     X(Py_IsInitialized) X(PyGILState_Ensure) X(PyGILState_Release) X(Py_IncRef) X(Py_DecRef) \
-    X(PyImport_ImportModule) X(PyObject_GetAttrString) X(PyObject_SetAttrString) \
-    X(PyObject_GetAttr) X(PyObject_SetAttr) X(PyObject_CallMethodObjArgs) X(PyObject_Call) \
-    X(PyObject_CallObject) X(Py_BuildValue) X(PyUnicode_InternFromString) \
-    X(PyUnicode_FromString) X(PyUnicode_DecodeUTF8) X(PyUnicode_AsUTF8AndSize) X(PyObject_Str) \
-    X(PyFloat_FromDouble) X(PyFloat_AsDouble) X(PyLong_FromLong) X(PyLong_FromUnsignedLong) \
-    X(PyLong_AsLong) X(PyLong_AsUnsignedLong) X(PyBool_FromLong) X(PyObject_IsTrue) X(PyErr_Occurred) X(PyErr_Fetch) \
+    X(PyImport_ImportModule) X(PyObject_GetAttrString) X(PyObject_CallMethodObjArgs) \
+    X(PyObject_Call) X(PyUnicode_InternFromString) X(PyUnicode_FromString) \
+    X(PyUnicode_DecodeUTF8) X(PyUnicode_AsUTF8AndSize) X(PyObject_Str) X(PyFloat_FromDouble) \
+    X(PyFloat_AsDouble) X(PyLong_FromLong) X(PyLong_FromUnsignedLong) X(PyLong_AsLong) \
+    X(PyLong_AsUnsignedLong) X(PyObject_IsTrue) X(PyErr_Occurred) X(PyErr_Fetch) \
     X(PyErr_NormalizeException) X(PyErr_Clear) X(PyList_New) X(PyList_SetItem) X(PyList_Size) \
     X(PyList_GetItem) X(PyList_SetSlice) X(PySequence_GetItem) X(PySequence_Size) \
     X(PyObject_GetBuffer) X(PyBuffer_Release) X(PyBytes_FromStringAndSize) \
-    X(PyBytes_AsStringAndSize) X(PyDict_New) X(PyDict_SetItemString) X(PyDict_GetItemString) \
-    X(PyObject_CallMethod) X(PyObject_CallFunction) X(Py_VaBuildValue) X(PyErr_SetInterrupt) \
-    X(PyEval_SaveThread)
+    X(PyBytes_AsStringAndSize) X(PyDict_GetItemString) X(PyObject_CallMethod) \
+    X(PyObject_CallFunction) X(Py_VaBuildValue) X(PyErr_SetInterrupt) X(PyEval_SaveThread)
 
 /* Only to start an interpreter of the version the runtime was compiled for. */
 #define FLEXBEAM_PY_START(X) \
