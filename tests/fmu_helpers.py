@@ -1,6 +1,8 @@
 """Shared helpers for the FMU tests: FMUs built once per test process, an FMPy
 slave wrapper that records the FMU's log messages, and small masters."""
 import atexit
+import ctypes
+import gc
 import shutil
 import subprocess
 import sys
@@ -161,6 +163,26 @@ def slave_module():
     found = [m for n, m in sys.modules.items() if n.startswith("flexbeam_fmu_") and "." not in n]
     assert len(found) == 1, [m.__name__ for m in found]
     return found[0]
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
+                                              "usmblks", "fsmblks", "uordblks", "fordblks",
+                                              "keepcost")]
+
+
+_LIBC = ctypes.CDLL(None)
+HAS_MALLINFO2 = hasattr(_LIBC, "mallinfo2")
+if HAS_MALLINFO2:
+    _LIBC.mallinfo2.restype = _MallInfo2
+
+
+def heap_in_use():
+    """Bytes malloc has handed out and not got back (glibc mallinfo2), after a garbage
+    collection: unlike the RSS, free of the allocator's own settling, which takes ~1000
+    cycles here."""
+    gc.collect()
+    return _LIBC.mallinfo2().uordblks
 
 
 def output_names(md):

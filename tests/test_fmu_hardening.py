@@ -1,9 +1,13 @@
-"""What an adversarial round sends the FMU, beyond wrong calls (test_fmu_runtime.py): very
-long names on the paths that refuse an instantiation early (also under AddressSanitizer),
-first instantiations racing in threads, Ctrl-C in a long step, read-only folders, stale
-handles whose address malloc gave to a new instance, a libcosim execution alive at
-interpreter exit, an interpreter that never answers, a recorded interpreter that is gone,
-and the master's tolerance."""
+"""What an adversarial round sends the FMU, beyond wrong calls (test_fmu_runtime.py) and
+random call sequences (test_fmu_fuzz.py): very long names on the paths that refuse an
+instantiation early (also under AddressSanitizer), first instantiations racing in threads,
+Ctrl-C in a long step (FMI 2.0 and 3.0), read-only folders, stale handles whose address
+malloc gave to a new instance, a libcosim execution alive at interpreter exit, an
+interpreter that never answers (also behind a wrapper script), a recorded interpreter that
+is gone, the master's tolerance, start times no step could move on from, resource folders
+that are files or missing, instance names that are not UTF-8, a logger that calls the
+instance back, and the memory and per-call cost of many FMU states."""
+import ctypes
 import os
 import shutil
 import subprocess
@@ -17,8 +21,8 @@ from fmpy.fmi1 import FMICallException
 
 import build_fmu
 import model
-from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, compile_native, fmu_path, run_loop,
-                         unpacked)
+from fmu_helpers import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, compile_native, fmu_path,
+                         run_loop, status_of, unpacked)
 
 PY = sys.executable
 HAVE_GCC = shutil.which("gcc") is not None
@@ -163,19 +167,25 @@ INTERRUPT = textwrap.dedent("""
     # background (nohup, `&` without job control) inherits SIGINT ignored
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from fmpy import read_model_description, extract
-    from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
-    path = sys.argv[1]
+    from fmpy.fmi3 import FMU3Slave
+    path, version = sys.argv[1], int(sys.argv[2])
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="long")
+    s = (FMU2Slave if version == 2 else FMU3Slave)(
+        guid=md.guid, unzipDirectory=extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="long")
     s.instantiate(loggingOn=True)  # FMPy prints the FMU's messages: a failure shows them
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
+    if version == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        get, get_state, set_state = s.getReal, s.getFMUstate, s.setFMUstate
+    else:
+        s.enterInitializationMode(startTime=0.0)
+        get, get_state, set_state = s.getFloat64, s.getFMUState, s.setFMUState
     s.exitInitializationMode()
     s.doStep(0.0, 1e-3)
-    before = s.getReal([vr["beam2.tip.x"], vr["energy.total"]])
+    before = get([vr["beam2.tip.x"], vr["energy.total"]])
     threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
     start = time.monotonic()
     raised = []
@@ -189,26 +199,28 @@ INTERRUPT = textwrap.dedent("""
     except BaseException as exc:
         raised.append(type(exc).__name__)
     waited = time.monotonic() - start
-    after = s.getReal([vr["beam2.tip.x"], vr["energy.total"]])
-    state = s.getFMUstate()
+    after = get([vr["beam2.tip.x"], vr["energy.total"]])
+    state = get_state()
     s.doStep(1e-3, 1e-3)
-    going_on = s.getReal([vr["beam2.tip.x"]])
-    s.setFMUstate(state)
+    going_on = get([vr["beam2.tip.x"]])
+    set_state(state)
     print(json.dumps({"raised": raised, "waited": waited, "before": before, "after": after,
-                      "time_after": s.getRealStatus(2) if False else None,
                       "going_on": going_on}))
 """)
 
 
-def test_ctrl_c_in_a_long_step_stops_it_within_a_chunk_and_undoes_it(tmp_path):
-    """The interrupt reaches the script (KeyboardInterrupt, after the step's fmi2Error),
-    within well under a second of computing; the step is undone (outputs as before it,
-    time where it was: the next step from t = 1 ms is accepted) and a state saved after
-    it is the state before it."""
+@pytest.mark.parametrize("version", [2, 3])
+def test_ctrl_c_in_a_long_step_stops_it_within_a_chunk_and_undoes_it(tmp_path, version):
+    """The interrupt reaches the script (KeyboardInterrupt, after the step's error; in FMI
+    3.0 too: before, the time the step reports was asked of Python, which took the
+    interrupt), within well under a second of computing; the step is undone (outputs as
+    before it, time where it was: the next step from t = 1 ms is accepted) and a state
+    saved after it is the state before it."""
     script = tmp_path / "interrupt.py"
     script.write_text(INTERRUPT)
-    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=_clean_env(),
-                       cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    r = subprocess.run([PY, str(script), str(fmu_path("two_link", version)), str(version)],
+                       env=_clean_env(), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     import json
     out = json.loads(r.stdout.strip().splitlines()[-1])
@@ -365,6 +377,30 @@ def test_an_interpreter_that_never_answers_is_killed_and_reported(harness, tmp_p
     assert "did not answer within 2 s (killed)" in r.stdout, r.stdout
 
 
+def _running(pid):
+    """The process is there and not a zombie (this container's init may never reap)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_an_interpreter_query_that_times_out_ends_its_whole_process_group(harness, tmp_path):
+    """A wrapper script whose child never answers: the child goes with the script (before,
+    it held the host's stderr open, so that a `host | tee log` never returned, and it was
+    left running: here the harness's run would wait for it for 120 s)."""
+    pid_file = tmp_path / "child.pid"
+    wrapper = tmp_path / "wrapper"
+    wrapper.write_text(f"#!/bin/sh\nsleep 120 &\necho $! > {pid_file}\nwait\n")
+    wrapper.chmod(0o755)
+    r = _harness(harness, _unpack(tmp_path), {"PATH": "/usr/bin:/bin",
+                                              "FLEXBEAM_PYTHON": str(wrapper),
+                                              "FLEXBEAM_PYTHON_TIMEOUT": "2"}, timeout=60)
+    assert r.returncode == 2 and "did not answer within 2 s (killed)" in r.stdout, r.stdout
+    assert not _running(int(pid_file.read_text()))
+
+
 def test_a_gone_recorded_interpreter_falls_back_to_a_python_on_path(harness, tmp_path):
     unzip = _unpack(tmp_path)
     cfg = unzip / "resources" / "flexbeam_runtime.cfg"
@@ -436,3 +472,203 @@ def test_the_setup_tolerance_sets_the_adaptive_methods_rtol():
     fixed.fmu.exitInitializationMode()
     assert any("does not apply to solver.method = 'rk4'" in m for _, _, m in fixed.messages)
     fixed.free()
+
+
+# -- 12: start times ----------------------------------------------------------------------------
+BAD_STARTS = [float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 2e9]
+START_BOUND = "give a finite start time within +-1e9 s"
+
+
+def test_start_times_past_a_billion_seconds_are_refused_with_the_bound():
+    """fmi2SetupExperiment and fmi3EnterInitializationMode refuse them (before: accepted,
+    and from 1e15 s on no step of 1 ms could move the time), saying what is accepted; the
+    instance stays instantiated, takes the bound itself and steps from there."""
+    s = Slave(fmu_path("two_link"), "start2")
+    for t in BAD_STARTS:
+        assert status_of(s.fmu.setupExperiment, None, t) == ERROR, t
+        assert START_BOUND in s.errors()[-1], s.errors()
+    s.init(start_time=1e9)
+    assert s.step(1e9, 1e-3) == OK
+    s.free()
+    from test_fmi3 import Slave3
+    s3 = Slave3(fmu_path("two_link", 3), "start3")
+    for t in BAD_STARTS:
+        assert status_of(s3.fmu.enterInitializationMode, None, t) == ERROR, t
+        assert START_BOUND in s3.errors()[-1], s3.errors()
+    s3.fmu.enterInitializationMode(startTime=-1e9)
+    s3.fmu.exitInitializationMode()
+    assert s3.step(-1e9, 1e-3) == OK
+    s3.free()
+
+
+# -- 13: messages of instantiation and of the logger ---------------------------------------------
+def _instantiate3(name, resources, seen):
+    """fmi3InstantiateCoSimulation through FMPy's library handle, with a logger that keeps
+    the raw messages: (library, instance handle or None, logger)."""
+    from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
+    md, folder = unpacked(fmu_path("two_link", 3))
+    f = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="two_link",
+                  instanceName="probe")
+    logger = fmi3LogMessageCallback(lambda env, status, category, message: seen.append(message))
+    c = f.fmi3InstantiateCoSimulation(name, md.guid.encode(), str(resources).encode(), False,
+                                      True, False, False, None, 0, None, logger,
+                                      fmi3IntermediateUpdateCallback())
+    return f, c, logger
+
+
+def test_a_resource_folder_that_is_a_file_or_missing_says_so():
+    """Before: "names no slave.package", whatever was wrong with the folder."""
+    _, folder = unpacked(fmu_path("two_link", 3))
+    for resources, text in ((f"{folder}/resources/flexbeam_runtime.cfg",
+                             "is a file, not the resources folder of the unpacked FMU"),
+                            (f"{folder}/no_such_folder", "does not exist: give the resources "
+                                                         "folder of the unpacked FMU"),
+                            (folder, "is not the resources folder of a flexbeam FMU")):
+        seen = []
+        f, c, _ = _instantiate3(b"uri", resources, seen)
+        assert not c, resources
+        assert any(text in m.decode() for m in seen), (resources, seen)
+        f.freeLibrary()
+
+
+def test_an_instance_name_that_is_not_utf8_gets_a_readable_label():
+    """Taken, each byte that is not UTF-8 written \\xNN in every message (before: the
+    instantiation failed with a UnicodeDecodeError)."""
+    from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+    seen = []
+    f, c, logger = _instantiate3(b"bad \xff\xfe name",
+                                 f"{unpacked(fmu_path('two_link', 3))[1]}/resources", seen)
+    assert c, seen
+    out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
+    assert f.dll.fmi3DoStep(c, fmi3Float64(0.0), fmi3Float64(1e-3), fmi3Boolean(True),
+                            *[ctypes.byref(o) for o in out]) == ERROR
+    f.dll.fmi3EnterInitializationMode(c, fmi3Boolean(False), fmi3Float64(0.0),
+                                      fmi3Float64(float("nan")), fmi3Boolean(False),
+                                      fmi3Float64(0.0))
+    texts = [m.decode("utf-8") for m in seen]  # strict: every message is UTF-8
+    assert texts[-2] == ("two_link 'bad \\xff\\xfe name': fmi3DoStep is not allowed in state "
+                         "instantiated (only in: stepMode)"), texts
+    assert texts[-1].startswith("two_link 'bad \\xff\\xfe name': fmi3EnterInitializationMode: "
+                                "start time nan s refused"), texts
+    f.dll.fmi3FreeInstance(c)
+    f.freeLibrary()
+
+
+def test_a_logger_that_calls_the_instance_back_gets_every_message_once():
+    """The logger reads an Integer parameter (a call into the slave, which drains the
+    slave's messages) while the messages of a failed initialization are delivered: each
+    arrives once, with its text (before: "(no text)" for the ones taken by the call
+    back), and the messages after it still name the outer call."""
+    from fmpy.fmi3 import (FMU3Slave, fmi3Boolean, fmi3Float64, fmi3Int32,
+                           fmi3IntermediateUpdateCallback, fmi3LogMessageCallback,
+                           fmi3ValueReference)
+    md, folder = unpacked(fmu_path("two_link", 3))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="two_link",
+                  instanceName="reentrant")
+    seen, answers, handle = [], [], []
+
+    def log(env, status, category, message):
+        seen.append(message.decode("utf-8"))
+        if len(seen) == 1:  # inside the first message: call the instance back
+            refs, values = (fmi3ValueReference * 1)(vr["beam1.elements"]), (fmi3Int32 * 1)()
+            answers.append((f.dll.fmi3GetInt32(handle[0], refs, 1, values, 1), values[0]))
+
+    logger = fmi3LogMessageCallback(log)
+    handle.append(f.fmi3InstantiateCoSimulation(b"reentrant", md.guid.encode(),
+                                                f"{folder}/resources".encode(), False, True,
+                                                False, False, None, 0, None, logger,
+                                                fmi3IntermediateUpdateCallback()))
+    c = handle[0]
+    seen.clear()
+    # a tolerance that does not apply to rk4 (a note) and an invalid EI (an error)
+    f.dll.fmi3EnterInitializationMode(c, fmi3Boolean(True), fmi3Float64(1e-3),
+                                      fmi3Float64(0.0), fmi3Boolean(False), fmi3Float64(0.0))
+    refs, values = (fmi3ValueReference * 1)(vr["beam1.EI"]), (fmi3Float64 * 1)(-5.0)
+    f.dll.fmi3SetFloat64(c, refs, 1, values, 1)
+    assert f.dll.fmi3ExitInitializationMode(c) == ERROR
+    start = {v.name: v.start for v in md.modelVariables}["beam1.elements"]
+    assert answers == [(OK, int(start))]
+    assert not any("(no text)" in m or "not text" in m for m in seen), seen
+    assert sum("does not apply to solver.method = 'rk4'" in m for m in seen) == 1, seen
+    assert sum("fmi3ExitInitializationMode: invalid parameters" in m for m in seen) == 1, seen
+    f.dll.fmi3FreeInstance(c)
+    f.freeLibrary()
+
+
+# -- 14: the memory and per-call cost of handles -------------------------------------------------
+HANDLE_COST = textwrap.dedent("""
+    import ctypes, json, sys, time
+    sys.path[:0] = sys.argv[1:3]
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+    from fmu_helpers import Slave, heap_in_use
+    path, n_states, n_live, n_cycles = sys.argv[3], *map(int, sys.argv[4:7])
+    s = Slave(path, "cost", logging=False).init()
+    s.step(0.0, 1e-3)
+    f, c = s.fmu, s.fmu.component
+    def save_and_free(n):
+        for _ in range(n):
+            state = ctypes.c_void_p()
+            f.fmi2GetFMUstate(c, ctypes.byref(state))
+            f.fmi2FreeFMUstate(c, ctypes.byref(state))
+    save_and_free(2000)  # warm-up: allocator pools, caches
+    before = heap_in_use()
+    save_and_free(n_states)
+    per_state = (heap_in_use() - before) / n_states
+    refs, out = (fmi2ValueReference * 1)(0), (fmi2Real * 1)()
+    def call_cost():  # seconds per fmi2GetReal, the least of 7 runs of 2000
+        best = 1e9
+        for _ in range(7):
+            t = time.perf_counter()
+            for _ in range(2000):
+                f.fmi2GetReal(c, refs, 1, out)
+            best = min(best, (time.perf_counter() - t) / 2000)
+        return best
+    alone = call_cost()
+    live = [ctypes.c_void_p() for _ in range(n_live)]
+    for state in live:
+        f.fmi2GetFMUstate(c, ctypes.byref(state))
+    crowded = call_cost()
+    for state in live:
+        f.fmi2FreeFMUstate(c, ctypes.byref(state))
+    location = f"file://{f.unzipDirectory}/resources".encode()
+    def cycles(n):
+        for _ in range(n):
+            f.fmi2FreeInstance(f.fmi2Instantiate(b"cycle", 1, f.guid.encode(), location,
+                                                 ctypes.byref(f.callbacks), 0, 0))
+    cycles(n_cycles // 3)  # warm-up: Python's own caches settle over ~1000 cycles
+    before = heap_in_use()
+    cycles(n_cycles)
+    per_cycle = (heap_in_use() - before) / max(n_cycles, 1)
+    print(json.dumps({"per_state": per_state, "alone": alone, "crowded": crowded,
+                      "per_cycle": per_cycle}))
+""")
+HANDLE_STATES = int(os.environ.get("FLEXBEAM_STRESS_STATES", 20000))
+HANDLE_LIVE = int(os.environ.get("FLEXBEAM_STRESS_LIVE", 10000))
+# instance cycles cost ~30 ms each (the slave's scene and model): only benchmarks/fmu_stress.py
+# runs them here, 3000 after 1000 (CI: test_fmu_runtime's cycles, with a coarser bound)
+HANDLE_CYCLES = int(os.environ.get("FLEXBEAM_STRESS_HANDLE_CYCLES", 0))
+
+
+def test_handles_cost_no_memory_once_freed_and_no_time_per_live_one(tmp_path):
+    """From a fresh process: FMU states saved and freed keep no memory (before: 32 bytes
+    each), nor do instance cycles (before: ~40 bytes each, measured after 1000), and a call
+    costs the same with thousands of states live (before: a walk of every live handle, 270
+    times the cost with 10 000 live). Wall times only as the ratio of two measurements of
+    the same call in one process."""
+    script = tmp_path / "cost.py"
+    script.write_text(HANDLE_COST)
+    r = subprocess.run([PY, str(script), str(ROOT), str(ROOT / "tests"),
+                        str(fmu_path("two_link")), str(HANDLE_STATES), str(HANDLE_LIVE),
+                        str(HANDLE_CYCLES)], env=_clean_env(), cwd=tmp_path,
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    import json
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    print(f"STRESS states={HANDLE_STATES} bytes_per_state={out['per_state']:.3f} "
+          f"live={HANDLE_LIVE} call_us={out['alone'] * 1e6:.2f} "
+          f"call_us_crowded={out['crowded'] * 1e6:.2f} cycles={HANDLE_CYCLES} "
+          f"bytes_per_cycle={out['per_cycle']:.1f}")
+    assert out["per_state"] < 1.0, out
+    assert out["crowded"] < 2.0 * out["alone"], out
+    assert out["per_cycle"] < 4.0, out

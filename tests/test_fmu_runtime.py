@@ -19,7 +19,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2String, fmi2ValueReference
 
 import build_fmu
-from fmu_helpers import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, fmu_path, output_names,
+from fmu_helpers import (CHILD_CACHE, ERROR, HAS_MALLINFO2, OK, ROOT, SCENES, Slave, fmu_path,
+                         heap_in_use, output_names,
                          run_loop, status_of, unpacked)
 
 H = 1e-3
@@ -240,30 +241,13 @@ def _rss_mb():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-class _MallInfo2(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
-                                              "usmblks", "fsmblks", "uordblks", "fordblks",
-                                              "keepcost")]
-
-
-LIBC = ctypes.CDLL(None)
-if hasattr(LIBC, "mallinfo2"):
-    LIBC.mallinfo2.restype = _MallInfo2
-
-
-def heap_in_use_mb():
-    """Bytes malloc has handed out and not got back (glibc mallinfo2): unlike the RSS,
-    free of the allocator's own settling, which takes ~1000 cycles here."""
-    return LIBC.mallinfo2().uordblks / 2**20
-
-
 # CI counts; benchmarks/fmu_stress.py sets the full ones through these variables
 CYCLES = int(os.environ.get("FLEXBEAM_STRESS_CYCLES", 300))
 SCRIPT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_SCRIPTS", 4))
 POOL_RUNS = int(os.environ.get("FLEXBEAM_STRESS_POOLS", 2))
 
 
-@pytest.mark.skipif(not hasattr(LIBC, "mallinfo2"), reason="needs glibc >= 2.33")
+@pytest.mark.skipif(not HAS_MALLINFO2, reason="needs glibc >= 2.33")
 def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     """Full cycles through FMPy (which also unloads the library each time), freed with
     three FMU states still held: fmi2FreeInstance frees them."""
@@ -286,11 +270,11 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     for _ in range(max(100, CYCLES)):  # warm-up: caches, allocator pools
         cycle()
     gc.collect()
-    before, objects, rss = heap_in_use_mb(), len(gc.get_objects()), _rss_mb()
+    before, objects, rss = heap_in_use() / 2**20, len(gc.get_objects()), _rss_mb()
     for _ in range(CYCLES):
         cycle()
     gc.collect()
-    growth, left = heap_in_use_mb() - before, len(gc.get_objects()) - objects
+    growth, left = heap_in_use() / 2**20 - before, len(gc.get_objects()) - objects
     print(f"STRESS cycles={CYCLES} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
     assert left <= 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
