@@ -16,6 +16,7 @@ import fmpy
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 from sweeps.fmi import fmi2_callbacks
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -95,8 +96,12 @@ def reclaim_logger():
 
 
 class Slave:
-    """An FMPy FMU2Slave with value references by name and a log of the FMU's messages
-    (logging on: pythonfmu forwards nothing otherwise). Give each live instance its own name."""
+    """An FMPy FMU2Slave with value references by name and a log of the FMU's messages,
+    (status, category, text) (logging on: pythonfmu forwards nothing otherwise). Give each
+    live instance its own name."""
+    fmi_version = 2
+    #: FMPy's setters of Reals, Integers and Strings, and getter of Reals
+    SETTERS, GETTER = ("setReal", "setInteger", "setString"), "getReal"
 
     def __init__(self, path, name="instance", logging=True, unzip=None):
         self.md, folder = unpacked(path)
@@ -104,48 +109,85 @@ class Slave:
             folder = unzip
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.var = {v.name: v for v in self.md.modelVariables}
-        self.messages = []  # (status, category, message)
-        _LOGS[name] = self.messages
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=_callbacks(), loggingOn=logging)
+        self.messages = []
+        self.fmu = self._instantiate(folder, name, logging)
         self.freed = False
+
+    def _instantiate(self, folder, name, logging):
+        _LOGS[name] = self.messages
+        fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
+                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate(callbacks=_callbacks(), loggingOn=logging)
+        return fmu
 
     def errors(self):
         return [m for s, _, m in self.messages if s >= ERROR]
 
-    def init(self, start_time=0.0, reals=None, integers=None, strings=None):
-        self.fmu.setupExperiment(startTime=start_time)
-        self.fmu.enterInitializationMode()
+    def init(self, start_time=0.0, reals=None, integers=None, strings=None, tolerance=None):
+        self._enter_initialization(start_time, tolerance)
         self.set(reals, integers, strings)
         self.fmu.exitInitializationMode()
         return self
 
+    def _enter_initialization(self, start_time, tolerance):
+        self.fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
+        self.fmu.enterInitializationMode()
+
     def set(self, reals=None, integers=None, strings=None):
-        for values, setter in ((reals, self.fmu.setReal), (integers, self.fmu.setInteger),
-                               (strings, self.fmu.setString)):
+        for values, setter in zip((reals, integers, strings), self.SETTERS):
             if values:
-                setter([self.vr[n] for n in values], list(values.values()))
+                getattr(self.fmu, setter)([self.vr[n] for n in values], list(values.values()))
 
     def get(self, names):
-        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+        return np.array(getattr(self.fmu, self.GETTER)([self.vr[n] for n in names]))
 
     def step(self, t, h):
         """doStep; returns the FMI status (the FMPy exception turned into its code)."""
-        try:
-            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-            return OK
-        except FMICallException as exc:
-            return exc.status
+        return status_of(self.fmu.doStep, t, h)
 
     def free(self):
         if not self.freed:
             self.freed = True
+            # the messages of an instance name its own FMI version's functions only
+            other = "fmi3" if self.fmi_version == 2 else "fmi2"
+            assert not any(other in m for _, _, m in self.messages), self.messages
             try:
                 self.fmu.terminate()
             except FMICallException:
                 pass
             self.fmu.freeInstance()
+
+
+class Slave3(Slave):
+    """Slave of an FMI 3.0 FMU (FMPy's FMU3Slave); keyword arguments go to its
+    instantiate."""
+    fmi_version = 3
+    SETTERS, GETTER = ("setFloat64", "setInt32", "setString"), "getFloat64"
+
+    def __init__(self, path, name="fmi3", **instantiate):
+        self._options = instantiate
+        super().__init__(path, name)
+
+    def _instantiate(self, folder, name, logging):
+        fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=folder,
+                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate(loggingOn=logging, logMessage=self._log, **self._options)
+        return fmu
+
+    def _log(self, env, status, category, message):
+        self.messages.append((int(status), category.decode(), message.decode()))
+
+    def _enter_initialization(self, start_time, tolerance):
+        self.fmu.enterInitializationMode(tolerance=tolerance, startTime=start_time)
+
+    def do_step(self, t, h):
+        """fmi3DoStep through the library itself (FMPy raises on fmi3Discard before it
+        hands back the results): (status, eventHandlingNeeded, terminateSimulation,
+        earlyReturn, lastSuccessfulTime)."""
+        out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
+        status = self.fmu.dll.fmi3DoStep(self.fmu.component, t, h, fmi3Boolean(True),
+                                         *map(ctypes.byref, out))
+        return (status, *(o.value for o in out))
 
 
 def status_of(call, *args):
@@ -183,6 +225,24 @@ def heap_in_use():
     cycles here."""
     gc.collect()
     return _LIBC.mallinfo2().uordblks
+
+
+def stepped(name, n=20, scene="two_link", reals=None, fmi_version=2, h=1e-3):
+    """An initialized instance of the scene's FMU (FMI 2.0: Slave, 3.0: Slave3) after n
+    steps of h."""
+    s = (Slave if fmi_version == 2 else Slave3)(fmu_path(scene, fmi_version), name)
+    run_loop(s.init(reals=reals), ["joint1.angle"], h, n)
+    return s
+
+
+def assert_goes_on(s, k0=20, n=5, scene="two_link", h=1e-3):
+    """The instance steps on from t = k0 h exactly as an untouched one does."""
+    names = output_names(s.md)
+    rows = run_loop(s, names, h, n, k0=k0)
+    ref = stepped(f"{s.fmu.instanceName}_ref", k0, scene, fmi_version=s.fmi_version, h=h)
+    expected = run_loop(ref, names, h, n, k0=k0)
+    ref.free()
+    assert np.array_equal(rows, expected)
 
 
 def output_names(md):

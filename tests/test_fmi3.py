@@ -21,74 +21,15 @@ from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3Boolean, fmi3DependencyKind, fm
                        fmi3ValueReference)
 
 import build_fmu
-from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, compile_native, fmu_path, output_names,
-                         run_loop, status_of, unpacked)
+import fmu_helpers
+from fmu_helpers import (DISCARD, ERROR, OK, SCENES, Slave, Slave3, assert_goes_on, compile_native,
+                         fmu_path, output_names, run_loop, status_of, unpacked)
 from test_fmu_runtime import EXIT_SCRIPT, POOL_RUNS, POOL_SCRIPT, SCRIPT_RUNS, exit_failures
 
 SCENE_NAMES = ["two_link", "two_link_torque", "single_link", "two_link_payload", "four_bar"]
 H = 1e-3
 SAME = 1e-12  # the bound on the 3.0 FMU's results against the 2.0 FMU's (both exact here)
 FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "String": "String"}
-
-
-class Slave3:
-    """An FMPy FMU3Slave of an FMI 3.0 FMU with value references by name and the FMU's log
-    messages, (status, text)."""
-
-    def __init__(self, path, name="fmi3", **instantiate):
-        self.md, folder = unpacked(path)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.messages = []
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=folder,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier,
-                             instanceName=name)
-        self.fmu.instantiate(loggingOn=True, logMessage=self._log, **instantiate)
-        self.freed = False
-
-    def _log(self, env, status, category, message):
-        self.messages.append((int(status), message.decode()))
-
-    def errors(self):
-        return [m for s, m in self.messages if s >= ERROR]
-
-    def init(self, reals=None, integers=None, strings=None, tolerance=None):
-        self.fmu.enterInitializationMode(tolerance=tolerance, startTime=0.0)
-        self.set(reals, integers, strings)
-        self.fmu.exitInitializationMode()
-        return self
-
-    def set(self, reals=None, integers=None, strings=None):
-        for values, setter in ((reals, self.fmu.setFloat64), (integers, self.fmu.setInt32),
-                               (strings, self.fmu.setString)):
-            if values:
-                setter([self.vr[n] for n in values], list(values.values()))
-
-    def get(self, names):
-        return np.array(self.fmu.getFloat64([self.vr[n] for n in names]))
-
-    def do_step(self, t, h):
-        """fmi3DoStep through the library itself (FMPy raises on fmi3Discard before it
-        hands back the results): (status, eventHandlingNeeded, terminateSimulation,
-        earlyReturn, lastSuccessfulTime)."""
-        out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
-        status = self.fmu.dll.fmi3DoStep(self.fmu.component, t, h, fmi3Boolean(True),
-                                         *map(byref, out))
-        return (status, *(o.value for o in out))
-
-    def step(self, t, h):
-        """doStep; returns the FMI status (the FMPy exception turned into its code)."""
-        return status_of(self.fmu.doStep, t, h)
-
-    def free(self):
-        if not self.freed:
-            self.freed = True
-            # the messages of an FMI 3.0 instance name FMI 3.0's functions only
-            assert not any("fmi2" in m for _, m in self.messages), self.messages
-            try:
-                self.fmu.terminate()
-            except FMICallException:
-                pass
-            self.fmu.freeInstance()
 
 
 def inputs_of(md, n):
@@ -104,19 +45,7 @@ def inputs_of(md, n):
 
 
 def stepped(name, n=20, scene="two_link", reals=None):
-    s = Slave3(fmu_path(scene, 3), name).init(reals=reals)
-    run_loop(s, ["joint1.angle"], H, n)
-    return s
-
-
-def assert_goes_on(s, k0=20, n=5, scene="two_link"):
-    """The instance steps on from t = k0 h exactly as an untouched one does."""
-    names = output_names(s.md)
-    rows = run_loop(s, names, H, n, k0=k0)
-    ref = stepped(f"{s.fmu.instanceName}_ref", k0, scene)
-    expected = run_loop(ref, names, H, n, k0=k0)
-    ref.free()
-    assert np.array_equal(rows, expected)
+    return fmu_helpers.stepped(name, n, scene, reals, fmi_version=3)
 
 
 # -- the model description and the package -------------------------------------------------
@@ -315,31 +244,6 @@ def test_a_state_of_the_fmi2_fmu_goes_on_in_the_fmi3_fmu():
     assert np.array_equal(run_loop(s3, names, H, 30, k0=20), expected)
     s2.free()
     s3.free()
-
-
-@pytest.mark.parametrize("kind", ["junk", "truncated", "empty", "foreign"])
-def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind):
-    s = stepped(f"bytes_{kind}")
-    good = s.fmu.serializeFMUState(s.fmu.getFMUState())
-    if kind == "foreign":
-        other = Slave3(fmu_path("single_link", 3), "bytes_other").init()
-        data = other.fmu.serializeFMUState(other.fmu.getFMUState())
-        other.free()
-    else:
-        data = {"junk": b"\x80\x05not a state at all" * 7, "truncated": good[:len(good) // 2],
-                "empty": b""}[kind]
-    before = s.get(output_names(s.md))
-    try:
-        state = s.fmu.deserializeFMUState(data)
-        assert status_of(s.fmu.setFMUState, state) == ERROR
-        call = "fmi3SetFMUState refused"
-    except FMICallException as exc:
-        assert exc.status == ERROR
-        call = "fmi3DeserializeFMUState refused"
-    assert any(call in m for m in s.errors()), s.errors()
-    assert np.array_equal(s.get(output_names(s.md)), before)
-    assert_goes_on(s)
-    s.free()
 
 
 def test_a_state_from_another_instance_or_freed_is_refused():

@@ -19,51 +19,48 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2String, fmi2ValueReference
 
 import build_fmu
-from fmu_helpers import (CHILD_CACHE, ERROR, HAS_MALLINFO2, OK, ROOT, SCENES, Slave, fmu_path,
-                         heap_in_use, output_names,
-                         run_loop, status_of, unpacked)
+import fmu_helpers
+from fmu_helpers import (CHILD_CACHE, ERROR, HAS_MALLINFO2, OK, ROOT, SCENES, Slave, assert_goes_on,
+                         fmu_path, heap_in_use, output_names, run_loop, status_of, unpacked)
 
 H = 1e-3
 PY = sys.executable
 
 
 def stepped(name, n=20, reals=None):
-    s = Slave(fmu_path("two_link"), name).init(reals=reals)
-    run_loop(s, ["joint1.angle"], H, n)
-    return s
-
-
-def assert_goes_on(s, k0=20, n=5):
-    """The instance steps on from t = k0 h exactly as an untouched one does."""
-    names = output_names(s.md)
-    rows = run_loop(s, names, H, n, k0=k0)
-    ref = stepped(f"{s.fmu.instanceName}_ref", k0)
-    expected = run_loop(ref, names, H, n, k0=k0)
-    ref.free()
-    assert np.array_equal(rows, expected)
+    return fmu_helpers.stepped(name, n, reals=reals)
 
 
 # -- FMU states --------------------------------------------------------------------------
+# FMPy's names of the state functions: get, serialize, deserialize, set
+STATE_API = {2: ("getFMUstate", "serializeFMUstate", "deSerializeFMUstate", "setFMUstate"),
+             3: ("getFMUState", "serializeFMUState", "deserializeFMUState", "setFMUState")}
+
+
+@pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("kind", ["junk", "truncated", "empty", "foreign"])
-def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind):
-    s = stepped(f"bytes_{kind}")
-    good = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
+def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind, version):
+    s = fmu_helpers.stepped(f"bytes_{kind}", fmi_version=version)
+    get, serialize, deserialize, restore = (getattr(s.fmu, n) for n in STATE_API[version])
+    good = serialize(get())
     if kind == "foreign":
-        other = Slave(fmu_path("two_link_torque"), "bytes_other").init()
-        data = other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+        other = fmu_helpers.stepped("bytes_other", 0, "two_link_torque", fmi_version=version)
+        get_other, serialize_other = (getattr(other.fmu, n) for n in STATE_API[version][:2])
+        data = serialize_other(get_other())
         other.free()
     else:
         data = {"junk": b"\x80\x05not a state at all" * 7, "truncated": good[:len(good) // 2],
                 "empty": b""}[kind]
     before = s.get(output_names(s.md))
     try:
-        state = s.fmu.deSerializeFMUstate(data)
-        assert status_of(s.fmu.setFMUstate, state) == ERROR
-        call = "fmi2SetFMUstate"
+        state = deserialize(data)
+        assert status_of(restore, state) == ERROR
+        call = STATE_API[version][3]
     except FMICallException as exc:
         assert exc.status == ERROR
-        call = "fmi2DeSerializeFMUstate"
-    assert any(call in m or "state" in m for m in s.errors()), s.errors()
+        call = STATE_API[version][2]
+    refused = f"fmi{version}{call[0].upper()}{call[1:]} refused"
+    assert any(refused in m for m in s.errors()), s.errors()
     assert np.array_equal(s.get(output_names(s.md)), before)
     assert_goes_on(s)
     s.free()

@@ -12,13 +12,13 @@
  * an unbounded formatted write of the name is a stack-buffer-overflow report. The "no
  * Python" case (WITH_PYTHON 0) needs FLEXBEAM_PYTHON pointing at no executable.
  * Build: gcc -I<fmpy>/c-code -o early_refusals early_refusals.c -ldl */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
+#include "harness.h"
 
 static size_t longest, count;
 
@@ -52,11 +52,7 @@ int main(int argc, char **argv)
     char path[8192], uri[8192];
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        printf("dlopen failed: %s\n", dlerror());
-        return 3;
-    }
+    void *lib = open_library(path);
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     struct { const char *what; int type; const char *guid, *uri; } cases[] = {

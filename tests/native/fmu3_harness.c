@@ -16,13 +16,13 @@
  * the Python recorded in the FMU.
  * Build: gcc -O1 -I<fmpy>/c-code -o fmu3_harness fmu3_harness.c -ldl
  */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "fmi3Functions.h" /* FMPy's copy of the FMI 3.0 headers: compile with -I */
+#include "harness.h"
 
 static int errors_logged;
 
@@ -34,24 +34,6 @@ static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
         errors_logged++;
 }
 
-static void *sym(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        printf("missing symbol %s\n", name);
-        fflush(stdout);
-        _exit(3);
-    }
-    return f;
-}
-
-#define CHECK(call, name)                                  \
-    do {                                                   \
-        fmi3Status s_ = (call);                            \
-        if (s_ != 0) {                                     \
-            printf("status %s %d\n", name, s_);            \
-            if (s_ > 1) { fflush(stdout); _exit(2); }      \
-        }                                                  \
-    } while (0)
 
 static void fail(const char *what) {
     printf("check failed: %s\n", what);
@@ -90,12 +72,7 @@ int main(int argc, char **argv) {
     char path[4096], resources[4200];
     snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, id);
     snprintf(resources, sizeof resources, "%s/resources/", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        printf("dlopen failed: %s\n", dlerror());
-        fflush(stdout);
-        _exit(3);
-    }
+    void *lib = open_library(path);
     fmi3Instance c = ((fmi3InstantiateCoSimulationTYPE *)sym(lib, "fmi3InstantiateCoSimulation"))(
         "native", token, resources, fmi3False, fmi3True, fmi3False, fmi3False, NULL, 0, NULL,
         logger, NULL);

@@ -10,7 +10,6 @@
  * the FMU's runtime starts the Python recorded in the FMU.
  * Build: gcc -O1 -I<fmpy>/c-code -o fmu_harness fmu_harness.c -ldl
  */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,6 +17,7 @@
 #include <unistd.h>
 
 #include "fmi2FunctionTypes.h" /* FMPy's copy of the FMI 2.0 headers: compile with -I */
+#include "harness.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
@@ -30,24 +30,6 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_end(args);
 }
 
-static void *sym(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        printf("missing symbol %s\n", name);
-        fflush(stdout);
-        _exit(3);
-    }
-    return f;
-}
-
-#define CHECK(call, name)                                  \
-    do {                                                   \
-        fmi2Status s_ = (call);                            \
-        if (s_ != 0) {                                     \
-            printf("status %s %d\n", name, s_);            \
-            if (s_ > 1) { fflush(stdout); _exit(2); }      \
-        }                                                  \
-    } while (0)
 
 int main(int argc, char **argv) {
     if (argc < 7) {
@@ -65,12 +47,7 @@ int main(int argc, char **argv) {
     char path[4096], uri[4200];
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        printf("dlopen failed: %s\n", dlerror());
-        fflush(stdout);
-        _exit(3);
-    }
+    void *lib = open_library(path);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = ((fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate"))("native", fmi2CoSimulation, guid,
                                                                    uri, &cb, 0, 1);
