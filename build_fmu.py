@@ -359,7 +359,7 @@ def main(argv=None):
                         help="the FMI version of the FMU: 2 (default, FMI 2.0) or 3 (FMI 3.0)")
     args = parser.parse_args(argv)
     import model
-    from model.cli import parse_settings
+    from flexbeam_tools.cli import parse_settings
     try:
         path = build_fmu(args.scene, args.output, settings=parse_settings(args.set),
                          interfaces=tuple(i.strip() for i in args.interfaces.split(",")),

@@ -2,7 +2,7 @@
 (flexbeam_tools/sweep.py), from a checkout. ``python sweep.py --help`` lists the options."""
 import sys
 
-from flexbeam_tools.sweep import main
+from flexbeam_tools.sweep.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

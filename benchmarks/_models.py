@@ -10,8 +10,8 @@ from pathlib import Path
 import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import model
 from _setup import PYTHON, ROOT
-from model.integrators import METHODS
-from model.stability import step_limit
+from model.run.integrators import METHODS
+from model.run.stability import step_limit
 
 SCENE = ROOT / "scenes" / "two_link.toml"
 #: the paper's discretisation and the project's default one (overrides of the scene)

@@ -2,7 +2,8 @@
 
 - BLAS in one thread (before numpy is loaded), for this process and the processes
   it starts: the model's dense algebra is small, and threads only contend;
-- this checkout importable (``model``, ``sweeps``, ``build_fmu``), whatever the
+- this checkout importable (``model``, ``flexbeam_tools``, ``build_fmu``, the tests'
+  ``support``), whatever the
   working directory, and the other benchmark modules beside this one;
 - the clock of whole runs.
 
@@ -10,7 +11,7 @@ It imports nothing of the model itself, so that a benchmark of FMUs alone (sweep
 runs them without this checkout's ``model`` in its process; the models the parts
 measure are in ``_models.py``. The compiled kernels' disk cache needs nothing
 here: ``model`` drops it whenever a source of the package changed (see
-model/compiled.py).
+model/physics/compiled.py).
 """
 import sys
 import time
@@ -18,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
-for _path in (BENCHMARKS, ROOT):
+for _path in (ROOT / "tests", BENCHMARKS, ROOT):  # tests/: support, the tests' references
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 

@@ -17,7 +17,7 @@ independent reference, the elastica, the chord-frame validity bound, and the cos
   (tests/elastica.py), at 8/16/32/64 elements, with the orders;
 - bound: five_point at 32 elements on the heavy and tip-loaded cantilever: its tip
   error against the chord-frame deflection (largest |Y| / L), where it passes 1 %
-  (model.simulation.CHORD_DEFLECTION_BOUND);
+  (model.run.simulation.CHORD_DEFLECTION_BOUND);
 - cost: CPU time per evaluation inside the compiled RK4 segment, two_link at 8 and 32
   elements per beam, every measure relative to five_point (interleaved rounds, the
   best of each);

@@ -31,14 +31,14 @@ def compiled_segments(model, scene, t_end, h, repeats):
     """Best CPU seconds of the ``t_end / h`` compiled segment calls of a run, each from the
     last one's end (the integrator's loop with the segment's checks, undo buffer and
     outputs: what a doStep computes), called directly."""
-    from model import segment
+    from model.run import segment
     m = model.assemble(model.load_scene(scene))
     steps = round(t_end / h)
     best = math.inf
     for k in range(repeats + 1):  # the first: compiles or loads the kernels
         sim = model.Simulation(m)
-        loop, args, rec, cnt = sim.integrator._loop, sim.integrator._args, sim.segment.rec, \
-            sim.segment.cnt
+        loop, args, rec, cnt = sim.integrator._loop, sim.integrator._args, sim.record.rec, \
+            sim.record.cnt
         t = time.thread_time()
         for j in range(steps):
             rec[segment.R_START] = j * h

@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 import model
 from _models import load
 from _setup import ROOT
-from model.diagnostics import momenta, rigid_double_pendulum, spin_and_shake
+from support.diagnostics import momenta, rigid_double_pendulum, spin_and_shake
 
 PAPER = {"bending": "paper", "mass_matrix": "consistent"}
 

@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import model  # noqa: E402
-from model.profiles import spin_up_signals, swing_torques  # noqa: E402
-from model.simulation import ENERGY_FLOOR  # noqa: E402
+from model.scene.profiles import spin_up_signals, swing_torques  # noqa: E402
+from model.run.simulation import ENERGY_FLOOR  # noqa: E402
 
 SCENES = ROOT / "scenes"
 
@@ -68,7 +68,7 @@ def report(label, scene, t_end, signals=None, **overrides):
 
 
 def main():
-    tolerance = model.scene.Solver.energy_tolerance
+    tolerance = model.scene.reader.Solver.energy_tolerance
     print(f"largest residual / energy scale (solver.energy_tolerance = {tolerance:g})")
     print("\n-- shipped scenes at their defaults")
     for path in sorted(SCENES.glob("*.toml")):

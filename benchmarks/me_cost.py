@@ -9,7 +9,7 @@ On the two_link FMU (build_fmu.py writes both interfaces; or ``--fmu``):
 - (a) a derivatives call in a C host (benchmarks/native/derivative_timer.c):
   fmi2SetTime, fmi2SetContinuousStates and fmi2GetDerivatives, as an integrator's
   stage does, per call;
-- (b) the compiled work of that call: ``model.exchange.state_derivatives`` (take the
+- (b) the compiled work of that call: ``model.analysis.exchange.state_derivatives`` (take the
   states, one force evaluation with the mass solve) in a compiled loop, per call;
 - (c) the same compiled call made from Python through its typed entry point, as the
   slave makes it: (c) - (b) is numba's call boundary (unboxing the model's, the work's
@@ -34,8 +34,8 @@ from numba import njit
 import model
 from _models import SCENE, two_link_fmu
 from _setup import CLOCK
-from model.compiled import entry_point
-from model.exchange import state_derivatives
+from model.physics.compiled import entry_point
+from model.analysis.exchange import state_derivatives
 from native_fmus import c_host_derivatives
 
 T_END, H = 2.0, 1e-3
@@ -60,9 +60,9 @@ def compiled_derivatives(repeats):
     """CPU seconds of one compiled derivatives call on two_link (best of ``repeats``): in
     a compiled loop, and from Python through its typed entry point."""
     sim = model.Simulation(model.assemble(model.load_scene(SCENE)))
-    n = 4 * sim.model.arrays.n_free + 2  # the continuous states (model.layout.motion)
+    n = 4 * sim.model.arrays.n_free + 2  # the continuous states (model.physics.layout.motion)
     x, dx = sim.state[:n].copy(), np.zeros(n)
-    args = (sim.model.arrays, sim.work, sim.state, sim.segment, x, dx)
+    args = (sim.model.arrays, sim.work, sim.state, sim.record, x, dx)
     if _derivative_calls(*args, 10) != 0:
         raise RuntimeError("the compiled derivatives refused two_link's initial state")
     entry = entry_point(state_derivatives, *args)
@@ -125,7 +125,7 @@ def main(argv=None):
     print(f"{'(a) derivatives call, C host':<58}  {host * 1e6:>9.3g}  us    "
           f"SetTime + SetContinuousStates + GetDerivatives")
     print(f"{'(b) compiled derivatives':<58}  {compiled * 1e6:>9.3g}  us    "
-          f"model.exchange.state_derivatives in a compiled loop")
+          f"model.analysis.exchange.state_derivatives in a compiled loop")
     print(f"{'(c) compiled derivatives called from Python':<58}  {python * 1e6:>9.3g}  us    "
           f"its typed entry point, as the slave calls it")
     print(f"{'(c) - (b) numba call boundary':<58}  {(python - compiled) * 1e6:>9.3g}  us    "

@@ -21,8 +21,8 @@ import model
 from _models import DISCRETISATIONS, limit, load
 from _setup import ROOT
 from _timing import best_cpu_of
-from model.compiled import entry_point
-from model.kernels import evaluate
+from model.physics.compiled import entry_point
+from model.physics.kernels import evaluate
 
 TARGET_US = {8: 1.5, 32: 2.7}  # us per evaluation at 8 and 32 elements per beam
 EXACT_RATIO = 1.5  # the exact bending's cost per evaluation at most this times the default's

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 from _models import DISCRETISATIONS, limit, load
 from _setup import ROOT
 from perf_evaluation import loop_cost
-from model.stability import SAFETY
+from model.run.stability import SAFETY
 
 SCALING_ELEMENTS = (4, 8, 16, 32, 64, 128, 256)
 

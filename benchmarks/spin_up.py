@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 import model
 from _setup import ROOT
-from model.profiles import spin_up
+from model.scene.profiles import spin_up
 
 VARIANTS = {"default": {}, "paper": {"bending": "paper", "mass_matrix": "consistent"},
             "chord": {"axial": "chord"}}

@@ -47,10 +47,10 @@ import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
 import numpy as np  # noqa: E402
 
 from _setup import ROOT
-from sweeps import (make_cases, make_settings, read_csv, read_npz, run_sweep,  # noqa: E402
+from flexbeam_tools.sweep import (make_cases, make_settings, read_csv, read_npz, run_sweep,  # noqa: E402
                     write_csv, write_npz, write_series_csv)
-from sweeps.backends import run_backend  # noqa: E402
-from sweeps.runner import FMURunner  # noqa: E402
+from flexbeam_tools.sweep.backends import run_backend  # noqa: E402
+from flexbeam_tools.sweep.runner import FMURunner  # noqa: E402
 
 OUTPUTS = ["beam2.flex.displacement", "beam2.tip.x", "beam2.tip.y", "joint1.angle",
            "joint2.angle", "energy.kinetic"]

@@ -1,7 +1,7 @@
 """The numbers behind the work limits: assembly time against elements per beam (the
 element limit) and the cost of one internal step per method (solver.max_steps).
 
-Prints, for two_link with n elements on each beam (also beyond model.limits.MAX_ELEMENTS,
+Prints, for two_link with n elements on each beam (also beyond model.scene.limits.MAX_ELEMENTS,
 assembling without the limit check): loading, assembly, and building
 a Simulation (rk4; genalpha, whose Newton data is set up at binding); then the
 wall time per internal step of each method on each shipped scene at its defaults
@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import model
-from model.assembly import Model
+from model.assembly.network import Model
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 

@@ -30,9 +30,9 @@ import numpy as np  # noqa: E402
 import model
 from _models import limit
 from _setup import ROOT
-from model.integrators import METHODS
-from model.profiles import spin_up
-from model.stability import omega_max
+from model.run.integrators import METHODS
+from model.scene.profiles import spin_up
+from model.run.stability import omega_max
 
 DOCS = ROOT / "docs"
 PAPER = {"bending": "paper", "mass_matrix": "consistent"}

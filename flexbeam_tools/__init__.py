@@ -1,12 +1,17 @@
-"""The command-line tools around the FMU, and what they share with the model's own
-command line:
+"""The tools above the model and its FMU: the command lines, the plots, the sweeps.
+Nothing here is shipped in an FMU (an FMU carries ``model`` and the slave only).
 
-- run.py: ``flexbeam-run`` (``python run_fmu.py``), simulate an FMU with FMPy;
-- sweep.py: ``flexbeam-sweep`` (``python sweep.py``), parameter sweeps over an FMU
-  (the ``sweeps`` package);
-- signal_csv.py: the input-signal CSV reader of these and of ``flexbeam simulate``;
-- blas_threads.py: one BLAS thread, set before numpy loads.
+- cli.py: ``flexbeam`` (``python -m model``): simulate or linearize a scene;
+- plotting.py: the plots of a run;
+- schema_doc.py: the reference table of scene keys, rendered from the schema;
+- run_fmu.py: ``flexbeam-run`` (``python run_fmu.py``): simulate an FMU with FMPy;
+- sweep/: parameter sweeps over an FMU, one instance per worker (its command line,
+  ``flexbeam-sweep`` or ``python sweep.py``, is sweep/cli.py);
+- blas_threads.py: one BLAS thread.
 
-Nothing here is shipped in an FMU (an FMU carries ``model`` and the slave only), and
-this module imports nothing: blas_threads must run before numpy is loaded.
+Importing this package sets one BLAS thread (blas_threads.py) before any tool loads
+numpy: the libraries read the setting once, when they are loaded.
 """
+from .blas_threads import single_thread_blas
+
+single_thread_blas()

@@ -1,34 +1,57 @@
 """Planar networks of flexible beams with large rotations (Lee's method).
 
-Data flows one way::
+Data flows one way: load_scene(path) -> Scene -> assemble(scene) -> Model ->
+Simulation(model) -> outputs. The package is in wings, each importing only from the
+wings before it in this list (tests/test_layers.py checks it)::
 
-    load_scene(path) -> Scene -> assemble(scene) -> Model -> Simulation -> outputs
+    scene/     the scene files: schema, reader, parameters, limits, input signals
+    physics/   the compiled forces, tangent and outputs, and the state's layout
+    assembly/  assemble(scene) -> Model: topology, loops, stencils, the kernels' arrays
+    run/       Simulation: step, advance, simulate; the integrators; the state format
+    analysis/  linearize, Model Exchange, the names of the states
 
-The names below are imported on first use, so that ``import model`` is cheap and
-loading a scene imports neither numba nor the integrators; the compiled kernels
-load with the first module that needs them (:mod:`model.assembly` on).
+This module is the package's one door: what callers outside it (the command line, the
+FMU slave, sweeps, users) need is exported here, and each wing's docstring describes its
+files. The names are imported on first use, so that ``import model`` is cheap and
+loading a scene imports neither numba nor the integrators; the compiled kernels load
+with the first module that needs them.
 """
 import importlib
 
-#: exported name -> the module of this package that defines it (None: the module itself)
-_EXPORTS = {"Model": "assembly", "assemble": "assembly", "InputSignals": "inputs",
-            "Scene": "scene", "SceneError": "scene", "load_scene": "scene",
-            "scene_from_dict": "scene", "DivergenceError": "simulation",
-            "Simulation": "simulation", "WorkLimitError": "simulation",
-            "simulate": "simulation", "linearize": "linear", "LinearModel": "linear",
-            "LinearizeError": "linear", "stability": None, "state_format": None}
+#: exported name -> (module of this package that defines it, its attribute; None: the
+#: module itself)
+_EXPORTS = {
+    "Scene": ("scene.reader", "Scene"), "load_scene": ("scene.reader", "load_scene"),
+    "scene_from_dict": ("scene.reader", "scene_from_dict"),
+    "SceneError": ("scene.errors", "SceneError"),
+    "InputSignals": ("scene.inputs", "InputSignals"),
+    "model_parameters": ("scene.parameters", "model_parameters"),
+    "Model": ("assembly.network", "Model"), "assemble": ("assembly.network", "assemble"),
+    "Simulation": ("run.simulation", "Simulation"), "Outcome": ("run.simulation", "Outcome"),
+    "simulate": ("run.simulation", "simulate"),
+    "DivergenceError": ("run.simulation", "DivergenceError"),
+    "WorkLimitError": ("run.simulation", "WorkLimitError"),
+    "StateFormatError": ("run.state_format", "StateFormatError"),
+    "state_format": ("run.state_format", None), "stability": ("run.stability", None),
+    "linearize": ("analysis.linear", "linearize"),
+    "LinearModel": ("analysis.linear", "LinearModel"),
+    "LinearizeError": ("analysis.linear", "LinearizeError"),
+    "jacobians": ("analysis.linear", "jacobians"),
+    "ExchangeView": ("analysis.exchange", "ExchangeView"),
+    "state_names": ("analysis.states", "state_names"),
+}
 
-__all__ = [name for name, module in _EXPORTS.items() if module is not None]
+__all__ = list(_EXPORTS)
 
 
 def __getattr__(name):
     try:
-        module = _EXPORTS[name]
+        module, attribute = _EXPORTS[name]
     except KeyError:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = importlib.import_module(f".{module or name}", __name__)
-    if module is not None:
-        value = getattr(value, name)
+    value = importlib.import_module(f".{module}", __name__)
+    if attribute is not None:
+        value = getattr(value, attribute)
     globals()[name] = value
     return value
 

@@ -1,3 +1,3 @@
-from .cli import main
+from flexbeam_tools.cli import main
 
 raise SystemExit(main(prog="python -m model"))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import model
-from model.kernels import evaluate
+from model.physics.kernels import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.integrate import solve_bvp
 
 import model
-from model.kernels import evaluate
+from model.physics.kernels import evaluate
 
 EI, L = 1.0, 1.0
 #: the cantilever's axial stiffness: a compliance EI / (EA L^2) of 1e-7

@@ -14,7 +14,7 @@ import fmpy
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
-from sweeps.fmi import fmi2_callbacks
+from flexbeam_tools.sweep.fmi import fmi2_callbacks
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"

@@ -17,8 +17,8 @@ import pytest
 import model
 from conftest import Probe, from_dict, load
 from elastica import cantilever, elastica, static_tip
-from model.profiles import spin_up
-from model.simulation import CHORD_DEFLECTION_BOUND
+from model.scene.profiles import spin_up
+from model.run.simulation import CHORD_DEFLECTION_BOUND
 from test_forces import FLOOR_FREE, FREE_PAIR, deformed
 from test_spinning import model_frequencies
 

@@ -10,7 +10,7 @@ from scipy.optimize import brentq
 
 import model
 from conftest import SCENES, Probe, from_dict, load
-from model.diagnostics import spin_and_shake
+from support.diagnostics import spin_and_shake
 
 
 def cantilever_frequencies(EI, rho_a, L, mass, inertia, count=3):
@@ -163,7 +163,7 @@ def test_free_floating_arm_with_payload_and_rotor_conserves_momenta(bending):
     assert max(drift[5e-5]) < 5e-8
     assert drift[5e-5][0] < drift[1e-4][0] / 10 and drift[5e-5][1] < drift[1e-4][1] / 10
     # the mass matrix alone misses the payload's and the rotor's momenta
-    from model.diagnostics import momenta as nodal_momenta
+    from support.diagnostics import momenta as nodal_momenta
     assert abs(nodal_momenta(m, sim.state)[1] - L) > 1e-3 * abs(L)
 
 
@@ -175,7 +175,7 @@ def test_body_errors_and_parameters():
     with pytest.raises(model.SceneError, match="payload.mass must be > 0"):
         model.scene_from_dict(raw)
     m = from_dict(PENDULUM, **{"payload.mass": 0.7})
-    from model.parameters import model_parameters
+    from model.scene.parameters import model_parameters
     values = {p.name: p.value for p in model_parameters(m)}
     assert values["payload.mass"] == 0.7 and values["payload.inertia"] == 2e-3
 

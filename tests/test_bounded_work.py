@@ -16,9 +16,9 @@ import pytest
 import model
 from conftest import SCENES, PythonCalls, hang_guard, load, python_calls
 from fmu_helpers import OK, Slave, fmu_path, output_names, slave_module
-from model.limits import MAX_ELEMENTS
-from model.massmatrix import hermite_beam_mass
-from model.stencils import slope_stencil
+from model.scene.limits import MAX_ELEMENTS
+from model.physics.massmatrix import hermite_beam_mass
+from model.assembly.stencils import slope_stencil
 
 #: a refused scene may cost this many times the Python calls of loading the scene it
 #: came from. Measured: 0.78-1.04 times for the refusals below (1146 calls for
@@ -155,7 +155,7 @@ def test_element_counts_above_the_limit_are_refused(count, load_budget):
 
 def test_networks_of_too_many_beams_are_refused():
     from conftest import from_dict
-    from model.limits import MAX_BEAMS
+    from model.scene.limits import MAX_BEAMS
     beams = {f"b{i}": {"length": 1.0, "mass": 1.0, "EI": 10.0, "EA": 1e4, "elements": 2}
              for i in range(MAX_BEAMS + 1)}
     joints = {f"j{i}": {"type": "free", "parent": f"b{i - 1}.end", "child": f"b{i}.start"}

@@ -5,7 +5,7 @@ import pytest
 
 import model
 from conftest import Probe, load
-from model.profiles import spin_up
+from model.scene.profiles import spin_up
 
 
 def static_equilibrium(m, iterations=8):

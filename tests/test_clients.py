@@ -4,8 +4,8 @@ import pytest
 
 import model
 from flexbeam_tools.blas_threads import SINGLE_THREAD, single_thread_blas
-from flexbeam_tools.signal_csv import read_columns
-from sweeps import read_input_csv
+from model.scene.signal_csv import read_columns
+from flexbeam_tools.sweep import read_input_csv
 
 
 def write(tmp_path, text):

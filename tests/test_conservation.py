@@ -4,7 +4,7 @@ import pytest
 
 import model
 from conftest import load
-from model.diagnostics import momenta, spin_and_shake
+from support.diagnostics import momenta, spin_and_shake
 
 SWING = 0.8357  # J: two_link's total energy with the paper's datum (hanging straight down)
 

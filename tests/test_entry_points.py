@@ -17,7 +17,7 @@ import build_fmu
 from fmu_helpers import fmu_path
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = {"flexbeam": "model.cli:main", "flexbeam-build": "build_fmu:main",
+COMMANDS = {"flexbeam": "flexbeam_tools.cli:main", "flexbeam-build": "build_fmu:main",
             "flexbeam-run": "flexbeam_tools.run:main",
             "flexbeam-sweep": "flexbeam_tools.sweep:main"}
 SCRIPTS = {"flexbeam": ["-m", "model"], "flexbeam-build": ["build_fmu.py"],

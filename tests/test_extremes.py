@@ -7,7 +7,7 @@ import pytest
 
 import model
 from conftest import load
-from model.profiles import spin_up
+from model.scene.profiles import spin_up
 
 
 def assert_physical(rows, sim, balance, reach):
@@ -101,7 +101,7 @@ def test_torque_step_folds_a_link_back():
 def test_step_above_the_explicit_limit_is_a_clear_error(method):
     m = two_link()
     sim = model.Simulation(m, method=method)
-    limit = sim.integrator.stability_bound / model.stability.omega_max(m, sim.work, sim.state)
+    limit = sim.integrator.stability_bound / model.run.stability.omega_max(m, sim.work, sim.state)
     sim = model.Simulation(m, method=method, dt=2 * limit)
     with pytest.raises(model.DivergenceError) as err:
         for k in range(1, 2001):

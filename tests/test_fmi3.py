@@ -739,8 +739,8 @@ def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path):
 
 # -- the clients --------------------------------------------------------------------------------
 def test_flexbeam_run_and_the_sweeps_take_an_fmi3_fmu(tmp_path, capsys):
-    from flexbeam_tools.run import main as run_main
-    from sweeps import run_sweep
+    from flexbeam_tools.run_fmu import main as run_main
+    from flexbeam_tools.sweep import run_sweep
     path = str(fmu_path("two_link", 3))
     out = tmp_path / "run.csv"
     assert run_main([path, "--stop-time", "0.05", "--set", "beam1.EI=2e3",

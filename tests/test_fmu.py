@@ -17,7 +17,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import model
-from model.parameters import model_parameters
+from model.scene.parameters import model_parameters
 from fmu_helpers import (CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path,
                           run_loop, slave_module)
 from flexbeam_tools.blas_threads import SINGLE_THREAD

@@ -280,7 +280,7 @@ def _loader():
 
 def test_with_no_writable_folder_the_kernels_compile_without_caching(tmp_path, monkeypatch):
     """Neither the user cache nor a private folder: the model package is imported from
-    the resources with numba's caching off (FLEXBEAM_NO_CACHE, which model.compiled
+    the resources with numba's caching off (FLEXBEAM_NO_CACHE, which model.physics.compiled
     reads), and the note says what to fix."""
     loader = _loader()
     monkeypatch.setattr(loader, "cache_root", lambda: _unwritable(tmp_path, "cache"))
@@ -291,7 +291,7 @@ def test_with_no_writable_folder_the_kernels_compile_without_caching(tmp_path, m
     assert folder == package
     assert "compiled afresh" in note and "Fix: make" in note
     assert os.environ.pop("FLEXBEAM_NO_CACHE") == "1"
-    r = subprocess.run([PY, "-c", "import model.kernels as k, model.compiled as c; "
+    r = subprocess.run([PY, "-c", "import model.physics.kernels as k, model.physics.compiled as c; "
                         "print(c.CACHE, type(k.evaluate._cache).__name__)"],
                        env=_clean_env(FLEXBEAM_NO_CACHE="1"), cwd=ROOT, capture_output=True,
                        text=True, timeout=300)

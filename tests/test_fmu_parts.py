@@ -10,7 +10,7 @@ from fmpy.validation import validate_fmu
 import build_fmu
 import model
 from fmu_helpers import SCENES, fmu_path
-from model.parameters import model_parameters
+from model.scene.parameters import model_parameters
 
 MOTOR = ("rotor_inertia", "gear_ratio", "friction_viscous", "friction_coulomb", "friction_rate")
 BODY_OUTPUTS = ("x", "y", "angle", "acceleration.x", "acceleration.y")

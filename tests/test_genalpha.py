@@ -24,12 +24,12 @@ import pytest
 
 import model
 from conftest import Probe, load
-from model.banded import band_times, band_times_2, ldl_factor, ldl_solve
-from model.integrators import RK4
-from model.integrators.genalpha import F_JAC, NEWTON_FAILED, coefficients
-from model.segment import C_OPEN, C_SEG_EVALS, R_END, R_START, R_TIME
-from model.stability import omega_max
-from model.tangent import tangent_at
+from model.physics.banded import band_times, band_times_2, ldl_factor, ldl_solve
+from model.run.integrators import RK4
+from model.run.integrators.genalpha import GF_JAC, NEWTON_FAILED, coefficients
+from model.run.segment import C_OPEN, C_SEG_EVALS, R_END, R_START, R_TIME
+from model.run.stability import omega_max
+from model.physics.tangent import tangent_at
 
 SWING = 0.8357  # J: two_link's swing energy, the scale of its energy errors (docs/method.md §15)
 MESH16 = {"beam1.elements": 16, "beam2.elements": 16}
@@ -260,10 +260,11 @@ def test_non_convergence_is_an_error_and_leaves_the_state(dt, torque, why):
     sim.set_input("joint1.torque", torque)
     sim.set_input("joint2.torque", -torque)
     y = sim.state.copy()
-    status = sim.run_segment(0.0, dt)
-    assert status == NEWTON_FAILED
-    assert np.array_equal(y, sim.state) and sim.segment.cnt[C_SEG_EVALS] > 0
-    message = sim.integrator.failure(status, start_time=0.0)
+    outcome = sim.step(0.0, dt)
+    assert outcome.status == "diverged" and outcome.cause == "integration"
+    assert np.array_equal(y, sim.state) and sim.record.cnt[C_SEG_EVALS] > 0
+    assert sim.integrator.failure(NEWTON_FAILED, start_time=0.0) in outcome.message
+    message = outcome.message
     assert "Newton iteration" in message and "did not converge" in message and why in message
     assert "t = " + f"{dt:.6g} s" in message and "residual" in message
     assert f"solver.dt (now {dt:.4g} s) below" in message
@@ -301,7 +302,7 @@ def test_compiled_loop_allocates_nothing():
     m = load("two_link", **{"beam1.elements": 8, "beam2.elements": 8})
     sim = model.Simulation(m, method="genalpha", dt=1e-3)
     g = sim.integrator
-    G, S = g._G, sim.segment
+    G, S = g._G, sim.record
 
     def segment():  # 10 steps of 1 ms, the compiled loop alone
         S.rec[R_START] = S.rec[R_TIME]
@@ -316,7 +317,7 @@ def test_compiled_loop_allocates_nothing():
         before, _ = tracemalloc.get_traced_memory()
         tracemalloc.reset_peak()
         for _ in range(20):
-            G.flags[F_JAC] = 0  # force a Jacobian rebuild and a factorisation every call
+            G.flags[GF_JAC] = 0  # force a Jacobian rebuild and a factorisation every call
             segment()
         after, peak = tracemalloc.get_traced_memory()
     finally:

@@ -1,4 +1,4 @@
-"""The integrator contract (model/integrators/base.py): every registered method declares
+"""The integrator contract (model/run/integrators/base.py): every registered method declares
 the scratch its loop uses and stays inside it, Simulation sizes that scratch, saved
 integrator state is plain data, energies are found by name, and loading a scene needs
 neither numba nor any integrator."""
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import model
-from model.integrators import METHODS, make_integrator
-from model.outputs import ENERGIES, Quantity
+from model.run.integrators import METHODS, make_integrator
+from model.physics.outputs import ENERGIES, Quantity
 
 from conftest import ROOT, load
 
@@ -36,7 +36,7 @@ def test_loop_stays_inside_its_declared_scratch(method):
     work = m.new_work(stages=sim.integrator.stages + 1)
     work.stages[-1] = 12345.0
     sim.work = work._replace(stages=work.stages[:sim.integrator.stages])
-    sim.integrator.bind(m, sim.work, sim.state, sim.segment)
+    sim.integrator.bind(m, sim.work, sim.state, sim.record)
     sim.reset(np.full(len(m.input_names), 2.0))
     for k in range(5):
         sim.advance((k + 1) * 1e-3)
@@ -50,7 +50,7 @@ def test_bind_refuses_too_little_scratch(method):
     integ = make_integrator(method, STEPS[method], **SETTINGS)
     work = m.new_work(stages=integ.stages - 1)
     with pytest.raises(ValueError, match="stage vectors"):
-        integ.bind(m, work, m.initial_state(), model.Simulation(m).segment)
+        integ.bind(m, work, m.initial_state(), model.Simulation(m).record)
 
 
 def _plain(value):
@@ -76,7 +76,7 @@ def test_carried_state_is_plain_data_and_restores(method):
 
 def test_energies_are_found_by_name(monkeypatch):
     """An output registered after the energies does not shift the energy balance."""
-    import model.simulation as simulation
+    import model.run.simulation as simulation
     table_of = simulation.output_table
 
     def with_a_last_output(m):
@@ -109,10 +109,10 @@ def test_loading_a_scene_imports_neither_numba_nor_an_integrator():
         "raw = tomllib.load(open('scenes/two_link.toml', 'rb'))\n"
         "scene = model.scene_from_dict(raw, overrides={'beam1.EI': 2e3})\n"
         "model.load_scene('scenes/four_bar.toml')\n"
-        "from model.integrators import METHODS\n"
+        "from model.run.integrators import METHODS\n"
         "assert 'genalpha' in METHODS and list(METHODS)[0] == 'rk4'\n"
         "print(scene.beams['beam1'].EI, 'numba' in sys.modules,\n"
-        "      any(m.startswith('model.integrators.') for m in sys.modules))\n")
+        "      any(m.startswith('model.run.integrators.') for m in sys.modules))\n")
     assert out == ["2000.0", "False", "False"]
 
 
@@ -121,5 +121,5 @@ def test_a_simulation_imports_only_its_own_method():
         "import sys, model\n"
         "sim = model.Simulation(model.assemble(model.load_scene('scenes/two_link.toml')))\n"
         "print(sim.integrator.name, sorted(m.rsplit('.', 1)[1] for m in sys.modules\n"
-        "                                  if m.startswith('model.integrators.')))\n")
+        "                                  if m.startswith('model.run.integrators.')))\n")
     assert out == ["rk4", "['base',", "'rk4']"]

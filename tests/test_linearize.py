@@ -18,9 +18,9 @@ import scipy.signal
 
 import model
 from conftest import SCENES, Probe, from_dict, load
-from model.cli import main
-from model.linear import jacobians, static_equilibrium
-from model.states import state_names
+from flexbeam_tools.cli import main
+from model.analysis.linear import jacobians, static_equilibrium
+from model.analysis.states import state_names
 from test_bodies import cantilever_frequencies
 from test_frequencies import beam_on_ground, theory
 from test_motors import hub_beam_frequencies

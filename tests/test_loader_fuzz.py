@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 import model
 from conftest import SCENES, PythonCalls, hang_guard, python_calls
-from model import schema
-from model.parameters import scene_parameter_names
+from model.scene import schema
+from model.scene.parameters import scene_parameter_names
 
 NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
 FILES = {n: (SCENES / f"{n}.toml").read_bytes() for n in NAMES}

@@ -7,9 +7,9 @@ import pytest
 
 import model
 from fmu_helpers import SCENES, fmu_path
-from model import cli
-from model.parameters import model_parameters
-from sweeps import run_sweep
+from flexbeam_tools import cli
+from model.scene.parameters import model_parameters
+from flexbeam_tools.sweep import run_sweep
 
 GROUND, CRANK, COUPLER, ROCKER = 1.0, 0.3, 1.0, 0.8  # scenes/four_bar.toml
 

@@ -1,6 +1,6 @@
 """Model Exchange: the same FMU run by a master's own integrator (FMPy's CVODE) agrees with
 its co-simulation; its states, derivatives and directional derivatives are those of the
-model (model.states, model.linearize), against central differences; misuse is refused
+model (model.analysis.states, model.linearize), against central differences; misuse is refused
 with a message, and the instance goes on."""
 import ctypes
 
@@ -12,7 +12,7 @@ from fmpy.fmi2 import FMU2Model
 import build_fmu
 import model
 from fmu_helpers import ERROR, SCENES, _LOGS, _callbacks, fmu_path, status_of, unpacked
-from model.states import state_names
+from model.analysis.states import state_names
 
 class Model:
     """An FMPy FMU2Model with the messages it logs, and the states as numpy arrays."""
@@ -120,8 +120,8 @@ def test_states_and_derivatives_are_the_models():
     x2 = x.copy()
     x2[:nq] += 1e-3 * np.sin(np.arange(nq))
     s.set_states(x2)
-    from model.compiled import entry_point
-    from model.kernels import evaluate
+    from model.physics.compiled import entry_point
+    from model.physics.kernels import evaluate
     phi = sim.state[m.slice_phi].copy()
     ev = entry_point(evaluate, m.arrays, sim.work, 0.0, x2[:nq].copy(), x2[nq:2 * nq].copy(),
                      sim.u, phi, False)

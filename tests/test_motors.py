@@ -57,7 +57,7 @@ def test_power_balance_with_rotors_and_friction():
 
 def test_motor_parameters_exist_only_on_motor_joints():
     plain = from_dict(tomllib.loads((SCENES / "two_link_torque.toml").read_text()))
-    from model.parameters import model_parameters
+    from model.scene.parameters import model_parameters
     names = [p.name for p in model_parameters(plain)]
     assert not any("rotor" in n or "friction" in n or "gear" in n for n in names)
     motor = [p.name for p in model_parameters(from_dict(motor_two_link()))]

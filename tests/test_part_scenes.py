@@ -5,7 +5,7 @@ import pytest
 
 import model
 from conftest import load
-from model.parameters import model_parameters
+from model.scene.parameters import model_parameters
 
 
 def test_single_link_variables_and_balance():

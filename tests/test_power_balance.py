@@ -7,7 +7,7 @@ import pytest
 
 import model
 from conftest import load
-from model.profiles import spin_up
+from model.scene.profiles import spin_up
 
 
 def torque_profile(t):

@@ -4,7 +4,7 @@ import numpy as np
 
 import model
 from conftest import load
-from model.diagnostics import rigid_double_pendulum
+from support.diagnostics import rigid_double_pendulum
 
 def tip_error(scale, dt):
     m = load("two_link", **{"beam1.EI": 1e3 * scale, "beam2.EI": 1e3 * scale,

@@ -9,7 +9,7 @@ import pytest
 
 import model
 from conftest import SCENES, PythonCalls, hang_guard, load, python_calls
-from model import schema
+from model.scene import schema
 
 GOOD = {
     "name": "pair", "gravity": 9.81,
@@ -129,7 +129,7 @@ def test_loop_closing_joint_takes_its_angle_from_the_loop():
     assert m.topology.closes_loop.tolist() == [False, False, True, False]
     # two ground pins, two shared nodes: 3 beams x 5 nodes - 2 pins - 2 shared nodes
     assert A.n_nodes == 13 and A.n_free == 11
-    raw = model.scene.tomllib.loads((SCENES / "four_bar.toml").read_text())
+    raw = tomllib.loads((SCENES / "four_bar.toml").read_text())
     raw["joints"]["joint3"]["angle0"] = 0.3
     with pytest.raises(model.SceneError, match="joint3.*set by the other joints"):
         model.assemble(model.scene_from_dict(raw, source="four_bar.toml"))

@@ -12,9 +12,10 @@ import pytest
 
 import model
 from conftest import ROOT, SCENES, load
-from model import schema, schema_doc
-from model.parameters import model_parameters
-from model.scene import Beam, Experiment, Joint, Scene, Solver
+from flexbeam_tools import schema_doc
+from model.scene import schema
+from model.scene.parameters import model_parameters
+from model.scene.reader import Beam, Experiment, Joint, Scene, Solver
 
 RAW = tomllib.loads((SCENES / "two_link.toml").read_text())
 
@@ -23,7 +24,7 @@ def test_readme_key_reference_is_the_rendered_schema():
     readme = (ROOT / "README.md").read_text()
     begin, end = readme.index(schema_doc.BEGIN), readme.index(schema_doc.END)
     assert readme[begin:end + len(schema_doc.END)] + "\n" == schema_doc.markdown(), \
-        "the README's scene keys differ from model/schema.py: run python -m model.schema_doc"
+        "the README's scene keys differ from model/scene/schema.py: run python -m flexbeam_tools.schema_doc"
 
 
 def test_every_key_is_rendered_in_the_reference():
@@ -39,7 +40,7 @@ def test_every_key_is_rendered_in_the_reference():
 
 
 def test_integrator_names_are_the_schemas():
-    from model.integrators import METHODS
+    from model.run.integrators import METHODS
     assert list(METHODS) == list(schema.METHODS)
     assert list(schema.SOLVER["method"].choices) == list(METHODS)
 
@@ -154,13 +155,13 @@ SCENE_ONLY = """
     import sys, tomllib, types
     sys.path.insert(0, {root!r})
     {setup}
-    import model.scene, model.parameters
+    import model.scene.reader, model.scene.parameters
     raw = tomllib.loads(open({scene!r}).read())
-    scene = model.scene.scene_from_dict(raw, overrides={{"beam1.EI": 2e3}})
+    scene = model.scene.reader.scene_from_dict(raw, overrides={{"beam1.EI": 2e3}})
     assert scene.beams["beam1"].EI == 2e3
     heavy = sorted(m for m in sys.modules
                    if m.split(".")[0] in {forbidden!r} or
-                   m.startswith("model.integrators") or m == "model.kernels")
+                   m.startswith("model.run.integrators") or m == "model.physics.kernels")
     print(heavy)
     assert not heavy, heavy
 """
@@ -174,8 +175,8 @@ def _run(setup, forbidden):
 
 
 def test_the_scene_modules_import_no_kernels():
-    """scene.py, schema.py and parameters.py on their own (the package's __init__
-    bypassed): no numba, numpy, scipy or integrators."""
+    """The scene wing's reader, schema and parameters on their own (the package's
+    __init__ bypassed): no numba, numpy, scipy or integrators."""
     bypass = "pkg = types.ModuleType('model'); pkg.__path__ = [sys.path[0] + '/model']; " \
              "sys.modules['model'] = pkg"
     proc = _run(bypass, ("numba", "numpy", "scipy"))

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sweeps import SpecError, make_cases, parse_spec, read_csv, read_npz, run_sweep
-from sweeps.results import STATS
+from flexbeam_tools.sweep import SpecError, make_cases, parse_spec, read_csv, read_npz, run_sweep
+from flexbeam_tools.sweep.results import STATS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,6 +1,6 @@
-"""The analytic tangent (model.tangent): K = -df/dq and C = -df/dqdot of the closed-form
+"""The analytic tangent (model.physics.tangent): K = -df/dq and C = -df/dqdot of the closed-form
 force, against central differences of the compiled force itself (minus the rotors' and
-bodies' inertial terms, which the tangent leaves out: model.tangent.inertial_force).
+bodies' inertial terms, which the tangent leaves out: model.physics.tangent.inertial_force).
 
 Configurations are bent (random nodal offsets of 4 mm), rotated (the free nodes turned
 by 0.3 rad about the origin) and moving (random velocities of 0.3 m/s, so the damping
@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from conftest import Probe, from_dict, load
-from model.tangent import inertial_force, tangent_at, tangent_data
+from model.physics.tangent import inertial_force, tangent_at, tangent_data
 
 SCENES = ("two_link", "two_link_torque", "two_link_payload", "single_link", "four_bar",
           "cantilever", "free_network", "spin_up")

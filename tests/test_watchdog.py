@@ -8,7 +8,7 @@ import pytest
 
 import model
 from conftest import ROOT, SCENES, load
-from model.profiles import spin_up_signals, swing_torques
+from model.scene.profiles import spin_up_signals, swing_torques
 
 
 def energy_warnings(sim):
@@ -107,7 +107,7 @@ def test_genalpha_damping_is_allowed_for_but_not_unbounded(monkeypatch):
     strict = load("two_link_torque", **settings, **{"solver.energy_tolerance": 4e-3})
     t, rows, sim = model.simulate(strict, 2.0, signals=swing_torques())
     assert len(energy_warnings(sim)) == 1 and "numerical damping" in energy_warnings(sim)[0]
-    monkeypatch.setattr(model.segment, "DISSIPATIVE_ALLOWANCE", 1.0)
+    monkeypatch.setattr(model.run.segment, "DISSIPATIVE_ALLOWANCE", 1.0)
     t, rows, sim = model.simulate(load("two_link_torque", **settings), 2.0,
                                   signals=swing_torques())
     assert len(energy_warnings(sim)) == 1  # judged like a gain, the same loss warns

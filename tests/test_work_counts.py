@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import model
-from model.kernels import evaluate
-from model.segment import C_OPEN, R_END, R_START, R_TIME
+from model.physics.kernels import evaluate
+from model.run.segment import C_OPEN, R_END, R_START, R_TIME
 
 from conftest import load
 
@@ -41,7 +41,7 @@ def _allocated(fn, repeats):
 def test_compiled_loop_allocates_nothing(method):
     m = load("two_link", **{"beam1.elements": 8, "beam2.elements": 8})
     sim = model.Simulation(m, method, 1e-5)
-    integ, S = sim.integrator, sim.segment
+    integ, S = sim.integrator, sim.record
 
     def segment():  # 100 steps of 1e-5 s, the compiled loop alone (checks and outputs in)
         S.rec[R_START] = S.rec[R_TIME]
@@ -62,7 +62,7 @@ def test_evaluate_allocates_nothing():
     sim = model.Simulation(m)
     q, v, phi = (sim.state[m.slice_q].copy(), sim.state[m.slice_v].copy(),
                  sim.state[m.slice_phi].copy())
-    from model.compiled import entry_point
+    from model.physics.compiled import entry_point
     ev = entry_point(evaluate, m.arrays, sim.work, 0.0, q, v, sim.u, phi, False)
     net, peak = _allocated(lambda: ev(m.arrays, sim.work, 0.0, q, v, sim.u, phi, False), 200)
     assert net == 0 and peak < 1024  # only the returned tuple of three floats

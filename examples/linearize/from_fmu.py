@@ -5,7 +5,7 @@ fmi2GetDirectionalDerivative the columns of the Jacobians. They match model.line
 
     python examples/linearize/from_fmu.py [FMU]     (default: builds build/single_link.fmu)
 
-The states are the FMU's continuous states (model.states names them: the free nodes'
+The states are the FMU's continuous states (model.analysis.states names them: the free nodes'
 positions and velocities, the input work and the dissipated energy); the operating
 point is the FMU's initial state, the link at rest, the hub torque zero.
 """

@@ -27,7 +27,7 @@ AUTHOR, LICENSE, VERSION = "flexbeam-fmu", "MIT", "0.1.0"
 KIND = {"Real": "r", "Integer": "n", "String": "s"}  # parameters, by type
 
 
-#: the units of the states (model.states names them ...x, ...vx, energy.*)
+#: the units of the states (model.analysis.states names them ...x, ...vx, energy.*)
 STATE_UNITS = {"x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "input_work": "J", "dissipated": "J"}
 DERIVATIVE_UNITS = {"m": "m/s", "m/s": "m/s2", "J": "W"}
 
@@ -46,8 +46,8 @@ class Variable:
 
 
 def variables(sim, parameters, state_names):
-    """The FMU variables of a Simulation, its model's parameters (model.parameters) and the
-    names of its continuous states (model.states)."""
+    """The FMU variables of a Simulation, its model's parameters (model.scene.parameters) and the
+    names of its continuous states (model.analysis.states)."""
     table = [Variable(q.name, "o", "Real", "output", "continuous", q.unit, q.description, None)
              for q in sim.quantities]
     table += [Variable(q.name, "i", "Real", "input", "continuous", q.unit, q.description,

@@ -102,10 +102,10 @@ def _requirements_check(folder):
 
 
 def source_digest(package_dir):
-    """model.compiled.source_digest, loaded from the file alone: the package itself
+    """model.physics.compiled.source_digest, loaded from the file alone: the package itself
     must not be imported before it is in its final place."""
     spec = importlib.util.spec_from_file_location("flexbeam_compiled_digest",
-                                                  Path(package_dir) / "compiled.py")
+                                                  Path(package_dir) / "physics" / "compiled.py")
     compiled = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compiled)
     return compiled.source_digest(package_dir)
@@ -193,7 +193,7 @@ def compiled_cache(folder):
 def model_folder(package, digest, seed):
     """(the folder to import the model package from, a note on the cache or None): the
     per-user cache, else the private temporary one, else the resources themselves with
-    numba's caching off (FLEXBEAM_NO_CACHE, read by model.compiled)."""
+    numba's caching off (FLEXBEAM_NO_CACHE, read by model.physics.compiled)."""
     tried = []
     for root in (cache_root(), private_root()):
         if root is None:

@@ -7,7 +7,7 @@ pythonfmu travels inside the FMU), each with the versions it is compatible with:
 
 - numba: the build's major.minor release (``numba==0.68.*``). The kernels use numba
   options and internals outside its public API (``_nrt``, ``no_cfunc_wrapper``, a
-  dispatcher's ``overloads[...].entry_point``, model/compiled.py), which numba does
+  dispatcher's ``overloads[...].entry_point``, model/physics/compiled.py), which numba does
   not promise to keep from one minor release to the next; within one, its patch
   releases fix bugs. The compiled cache the FMU carries loads only with the build's
   exact numba (numba's cache index records ``numba.__version__`` and drops entries of

@@ -2,7 +2,9 @@
 (fmu_src/runtime) makes. No physics here, and no FMI state machine (the runtime has it).
 
 scene (``flexbeam_scene.toml`` in the FMU resources) -> ``model.assemble`` ->
-``model.Simulation`` -> FMU variables. Value references follow the variable table of
+``model.Simulation`` -> FMU variables. The model package is the one the FMU carries,
+imported under a name of its own (:mod:`loader`); the slave uses only what the
+package's door (``model/__init__.py``) exports. Value references follow the variable table of
 :mod:`description`: outputs first (vr == index into the outputs), then inputs, then
 parameters.
 
@@ -26,16 +28,19 @@ becomes fmi2Error with its message, and leaves the instance as it was before the
 """
 import functools
 import hashlib
-import importlib
 import json
 import math
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import description
 from .description import variables
 from .loader import import_model, runtime_setting, take_notes
+
+if TYPE_CHECKING:  # the package this slave drives, as the FMU imports it (loader.py)
+    import model  # noqa: F401
 
 SCENE_FILE = "flexbeam_scene.toml"
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -103,26 +108,24 @@ class Slave:
         self.instance_name = instance_name
         self.interface = interface
         self.fmi_version = fmi_version
-        self.model = model = import_model(resources)
+        #: the model package the FMU carries (``model`` under a name of its own)
+        self.package = package = import_model(resources)
         self.scene_path = f"{resources}/{SCENE_FILE}"
         # the build's --set: the scene as the FMU has it, what its parameters start from
         self.base = build_settings(resources)
         scene = self._load({})
-        fmt = model.state_format
+        fmt = package.state_format
         self.scene_digest = hashlib.sha256(fmt.file_digest(self.scene_path) +
                                            repr(sorted(self.base.items())).encode()).digest()
         self.name = scene.name
         for note in take_notes():
             self.log(WARNING, note)
         self.scene = scene
-        self.sim = sim = model.Simulation(model.assemble(scene))
+        self.sim = sim = package.Simulation(package.assemble(scene))
         #: the FMU offers Model Exchange: its variables include the states
         self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
-        states = importlib.import_module(".states", model.__name__)
-        self.state_names = states.state_names(sim.model) if self.exchange else []
-        self.variables = variables(sim, importlib.import_module(
-            ".parameters", model.__name__).model_parameters(sim.model),
-            self.state_names)
+        self.state_names = package.state_names(sim.model) if self.exchange else []
+        self.variables = variables(sim, package.model_parameters(sim.model), self.state_names)
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
@@ -147,7 +150,7 @@ class Slave:
         if n:
             nq = sim.model.arrays.n_free * 2
             self.nominals[:2 * nq] = float(np.max(sim.model.arrays.beam_L))  # m, m/s
-            self.states[:] = sim.state[:n]
+            self.states[:] = sim.continuous_states
         self.start_time = scene.experiment.start_time
         self.tolerance = None
         self.applied = {}  # the overrides the current Simulation was built with
@@ -158,20 +161,14 @@ class Slave:
     def _states_match(self):
         """The simulation has the FMU's continuous states: a co-simulation instance may run
         another mesh (its <beam>.elements set), whose states the FMU's variables are not."""
-        return len(self.states) == 4 * self.sim.model.arrays.n_free + 2
+        return len(self.states) == self.sim.n_continuous
 
     def _bind(self):
-        """The compiled calls of Model Exchange for the current simulation."""
-        if not len(self.states) or not self._states_match:
-            return
-        sim = self.sim
-        exchange = importlib.import_module(".exchange", self.model.__name__)
-        entry = importlib.import_module(".compiled", self.model.__name__).entry_point
-        args = (sim.model.arrays, sim.work, sim.state, sim.segment, self.states)
-        self._derivatives = (entry(exchange.state_derivatives, *args, self.derivatives),
-                             args + (self.derivatives,))
-        self._outputs = entry(exchange.state_outputs, *args), args
-        self._completed = entry(exchange.completed_step, *args), args
+        """Model Exchange on the current simulation, at the states and time the runtime
+        writes."""
+        if len(self.states) and self._states_match:
+            self.exchange_view = self.package.ExchangeView(self.sim, self.states,
+                                                           self.derivatives, self.time)
 
     # -- what the runtime shares -----------------------------------------------------
     def layout(self):
@@ -234,7 +231,7 @@ class Slave:
                 self._build(overrides)
             self.sim.reset(inputs=self.inputs, start_time=self.start_time)
         except Exception as exc:
-            what = "invalid parameters" if isinstance(exc, self.model.SceneError) else \
+            what = "invalid parameters" if isinstance(exc, self.package.SceneError) else \
                 f"initialization failed ({type(exc).__name__})"
             self.log(ERROR, f"{call}: {what}: {exc}")
             return False
@@ -249,7 +246,7 @@ class Slave:
         """The Model Exchange states and time from the simulation (after a start, reset
         or restored state)."""
         if self._states_match:
-            self.states[:] = self.sim.state[:len(self.states)]
+            self.states[:] = self.sim.continuous_states
         self.time[0] = self.sim.time
 
     def _apply_tolerance(self):
@@ -284,12 +281,13 @@ class Slave:
 
     def _load(self, overrides):
         """The FMU's scene with parameter ``overrides`` (on top of the build's --set)."""
-        return self.model.load_scene(self.scene_path, overrides={**self.base, **overrides})
+        return self.package.load_scene(self.scene_path, overrides={**self.base, **overrides})
 
     def _build(self, overrides):
-        model = self.model
+        package = self.package
         scene = self._load(overrides)
-        sim = model.Simulation(model.assemble(scene), inputs=self.inputs, outputs=self.outputs)
+        sim = package.Simulation(package.assemble(scene), inputs=self.inputs,
+                                 outputs=self.outputs)
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
         if self.interface == "me" and sim.state.shape != self.sim.state.shape:
@@ -302,29 +300,23 @@ class Slave:
         """One communication step [start, start + size] (size > 0); the runtime checks the
         state machine and the step size's sign. fmi2Discard for a diverging step (the
         state left at its start), fmi2Error for a refused one, fmi2Warning for a warning."""
-        sim = self.sim
-        status = sim.run_segment(start, start + size)
-        if status == 0:
-            sim.keep()
+        outcome = self.sim.step(start, start + size)
+        if outcome.status == "ok":
             return OK
-        failure = status & self.model.segment.FAILURE
-        if failure:
-            exc = sim.refusal(failure, start, start + size)
-            if failure == self.model.segment.WRONG_TIME:
-                text = (f"fmi2DoStep from t = {start!r} s, but the FMU is at t = {sim.time!r} "
-                        f"s: step on from there, or restore a state with fmi2SetFMUstate to "
-                        f"go back")
-            else:
-                text = (f"fmi2DoStep from t = {start:.9g} s by {size:.6g} s refused, state "
-                        f"kept at t = {sim.time:.9g} s: {exc}")
-            # logged as an error, so that it reaches the master's logger with logging off
-            # too; a diverged step is fmi2Discard (the state is where the step began)
-            self.log(ERROR, text)
-            return DISCARD if isinstance(exc, self.model.DivergenceError) else ERROR
-        warning = sim.warning_text(status)
-        self.log(WARNING, f"fmi2DoStep to t = {sim.time:.9g} s: {warning}")
-        sim.keep()
-        return WARNING
+        if outcome.status == "warning":
+            self.log(WARNING, f"fmi2DoStep to t = {self.sim.time:.9g} s: {outcome.message}")
+            return WARNING
+        if outcome.cause == "wrong_time":
+            text = (f"fmi2DoStep from t = {start!r} s, but the FMU is at t = "
+                    f"{self.sim.time!r} s: step on from there, or restore a state with "
+                    f"fmi2SetFMUstate to go back")
+        else:
+            text = (f"fmi2DoStep from t = {start:.9g} s by {size:.6g} s refused, state kept "
+                    f"at t = {self.sim.time:.9g} s: {outcome.message}")
+        # logged as an error, so that it reaches the master's logger with logging off too;
+        # a diverged step is fmi2Discard (the state is where the step began)
+        self.log(ERROR, text)
+        return DISCARD if outcome.status == "diverged" else ERROR
 
     @call("fmi2Reset")
     def reset(self):
@@ -385,13 +377,13 @@ class Slave:
     # -- FMU state -----------------------------------------------------------------
     @call("fmi2GetFMUstate")
     def save_state(self, out):
-        """The state as the bytes of model.state_format (plain numbers only: nothing in it
+        """The state as the bytes of model.run.state_format (plain numbers only: nothing in it
         can execute), so that in memory and serialized it takes one validation; appended
         to the list ``out``."""
-        fmt = self.model.state_format
+        fmt = self.package.state_format
         if self.interface == "me":  # the master's states and time are the simulation's
-            self.sim.state[:len(self.states)] = self.states
-            self.sim.segment.rec[self.model.segment.R_TIME] = self.time[0]
+            self.sim.continuous_states = self.states
+            self.sim.time = self.time[0]
         out.append(fmt.encode(
             {"scene": self.name, "params": list(self.params),
              "applied": dict(self.applied), "initialized": self.initialized,
@@ -403,7 +395,7 @@ class Slave:
     def restore_state(self, state):
         """Everything is checked before anything changes: a refused state leaves the
         instance as it was. Returns fmi2Error with the reason for a refused one."""
-        fmt = self.model.state_format
+        fmt = self.package.state_format
         try:
             saved = self._checked(state)
             previous = self.sim, self.applied, self.scene
@@ -414,7 +406,7 @@ class Slave:
             except BaseException:
                 self.sim, self.applied, self.scene = previous
                 raise
-        except (fmt.StateFormatError, self.model.SceneError, TypeError, ValueError) as exc:
+        except (fmt.StateFormatError, self.package.SceneError, TypeError, ValueError) as exc:
             self.log(ERROR, f"fmi2SetFMUstate refused: {exc}")
             return ERROR
         self.params = list(saved["params"])
@@ -424,7 +416,7 @@ class Slave:
         return OK
 
     def _checked(self, state):
-        fmt = self.model.state_format
+        fmt = self.package.state_format
         scene_digest, sources_digest, saved = fmt.parse(state)
         if not isinstance(saved, dict) or saved.get("scene") != self.name:
             scene = saved.get("scene") if isinstance(saved, dict) else None
@@ -446,8 +438,8 @@ class Slave:
         """Serialized bytes checked as far as they can be without changing the instance
         (layout, checksum, finite values); fmi2SetFMUstate checks the rest."""
         try:
-            self.model.state_format.parse(data)
-        except self.model.state_format.StateFormatError as exc:
+            self.package.state_format.parse(data)
+        except self.package.StateFormatError as exc:
             self.log(ERROR, f"fmi2DeSerializeFMUstate refused: {exc}")
             return ERROR
         return OK
@@ -489,11 +481,11 @@ class Slave:
         if what & self.STALE_STATES:
             self._follow_simulation()
         if what & self.STALE_OUTPUTS and self.interface == "me":
-            status = self._compiled(self._outputs)
+            status = self._exchange(self.exchange_view.outputs)
             if status:
                 return status
         if what & self.STALE_DERIVATIVES:
-            return self._compiled(self._derivatives)
+            return self._exchange(self.exchange_view.derivatives)
         return OK
 
     @call("fmi2GetContinuousStates")
@@ -504,29 +496,17 @@ class Slave:
 
     @call("fmi2CompletedIntegratorStep")
     def completed_step(self):
-        return self._compiled(self._completed)
+        return self._exchange(self.exchange_view.completed_step)
 
-    def _compiled(self, call):
-        """A compiled call of model.exchange: OK, or fmi2Error saying what is not finite."""
-        status = call[0](*call[1])
-        if status == 0:
+    def _exchange(self, compute):
+        """A Model Exchange computation: OK, or fmi2Error saying what is not finite."""
+        problem = compute()
+        if problem is None:
             return OK
-        exchange = importlib.import_module(".exchange", self.model.__name__)
-        which = int(self.sim.segment.cnt[self.model.segment.C_DETAIL])
-        if status == exchange.BAD_STATE:
-            name = self.state_names[which]
-            text = (f"continuous state {name} = {self.states[which]!r} is not finite; give "
-                    f"finite states")
-        elif status == self.model.segment.BAD_INPUT:
-            text = (f"input {self.sim.input_names[which]} is not finite at t = "
-                    f"{self.time[0]:g}; give finite values")
-        else:
-            text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite "
-                    f"(the states are far from any physical motion)")
-        self.log(ERROR, text)
+        self.log(ERROR, problem)
         return ERROR
 
-    # -- directional derivatives (model.linear.jacobians) -----------------------------
+    # -- directional derivatives (model.analysis.linear.jacobians) -----------------------------
     @call("fmi2GetDirectionalDerivative")
     def directional(self, unknowns, knowns, seed, out):
         """out = J seed, J the Jacobian of the ``unknowns`` (state derivatives and outputs,
@@ -554,7 +534,7 @@ class Slave:
         states, inputs). A co-simulation instance of another mesh than the FMU's has no
         states of the FMU's: outputs and inputs only."""
         # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
-        n, n_out = 4 * self.sim.model.arrays.n_free + 2, len(self.outputs)
+        n, n_out = self.sim.n_continuous, len(self.outputs)
         rows = {vr: n + vr for vr in range(n_out)}
         cols = {n_out + k: n + k for k in range(len(self.inputs))}
         if self._states_match:
@@ -569,11 +549,11 @@ class Slave:
         sim = self.sim
         state = sim.state.copy()
         if self.interface == "me":
-            state[:len(self.states)] = self.states
+            state[:self.sim.n_continuous] = self.states
         key = (state.tobytes(), self.inputs.tobytes(), id(sim))
         if getattr(self, "_jacobian_key", None) != key:
-            linear = importlib.import_module(".linear", self.model.__name__)
-            A, B, C, D = linear.jacobians(sim.model, state, self.inputs.copy(), energies=True)
+            A, B, C, D = self.package.jacobians(sim.model, state, self.inputs.copy(),
+                                                energies=True)
             self._jacobian_value = np.block([[A, B], [C, D]])
             self._jacobian_key = key
         return self._jacobian_value

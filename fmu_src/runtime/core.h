@@ -51,7 +51,7 @@ typedef struct Instance Instance;
 typedef void (*Emit)(Instance *in, int status, const char *category, const char *message);
 
 typedef struct FmuState {
-    PyObject *bytes; /* the slave's state (model.state_format bytes) */
+    PyObject *bytes; /* the slave's state (model.run.state_format bytes) */
     struct FmuState *next;
 } FmuState;
 

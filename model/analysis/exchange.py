@@ -1,0 +1,128 @@
+"""Model Exchange: the state derivatives and outputs at states a master's integrator gives,
+in compiled calls (the FMU's fmi2GetDerivatives and the outputs between its steps).
+
+The continuous states x are the motion part of the simulation's state vector
+(model.physics.layout): the free nodes' positions and velocities, then the input work and
+the dissipated energy; the frame angles phi_ref are not states, they follow the
+beams' chords at each completed integrator step (:func:`completed_step`), so that
+angles stay continuous over many turns while the master tries states within a step.
+The inputs are the held ones at the time asked for (a hub's angle, rate and
+acceleration as given, torques and forces as they are), as at the start of a
+co-simulation step (model.run.segment.hold_inputs).
+"""
+import numpy as np
+
+from ..physics.compiled import entry_point, jit, jit_inner
+from ..physics.kernels import evaluate, prescribe, update_phi_ref
+from ..physics.layout import frame_angles, motion, positions, velocities
+from ..physics.outputs import compute_outputs
+from ..run.segment import BAD_INPUT, C_DETAIL, OUTPUTS_NOT_FINITE, hold_inputs
+from .states import state_names
+
+#: a state is infinite or NaN (C_DETAIL: which)
+BAD_STATE = 23
+
+
+@jit_inner
+def take_states(A, y, S, x):
+    """The states x into the state vector y, and the held inputs into S.u; BAD_STATE or
+    BAD_INPUT (nothing taken) if any is not finite."""
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            S.cnt[C_DETAIL] = i
+            return BAD_STATE
+    for k in range(S.inputs.shape[0]):
+        if not np.isfinite(S.inputs[k]):
+            S.cnt[C_DETAIL] = k
+            return BAD_INPUT
+    z = motion(y, A.n_free)
+    for i in range(x.shape[0]):
+        z[i] = x[i]
+    hold_inputs(S)
+    return 0
+
+
+@jit
+def state_derivatives(A, W, y, S, x, dx):
+    """dx/dt at the states x: (qdot, qdd, input power, dissipated power)."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    nf = A.n_free
+    nq = 2 * nf
+    p_in, p_diss, _ = evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u,
+                               frame_angles(y, nf), False)
+    for i in range(nq):
+        dx[i] = x[nq + i]
+        dx[nq + i] = W.acc[i]
+    dx[2 * nq] = p_in
+    dx[2 * nq + 1] = p_diss
+    for i in range(dx.shape[0]):
+        if not np.isfinite(dx[i]):
+            return OUTPUTS_NOT_FINITE
+    return 0
+
+
+@jit
+def state_outputs(A, W, y, S, x):
+    """The outputs (S.outputs) at the states x."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else OUTPUTS_NOT_FINITE
+
+
+@jit
+def completed_step(A, W, y, S, x):
+    """An integrator step of the master is done at states x: the frame angles follow the
+    chords there."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    nf = A.n_free
+    prescribe(A, W, 0.0, S.u)  # the hub nodes where the inputs put them now
+    update_phi_ref(A, W, positions(y, nf), frame_angles(y, nf))
+    return 0
+
+
+class ExchangeView:
+    """Model Exchange on a simulation: the master's states (``states``, written by the
+    master between calls) and time (``time[0]``) in; the state derivatives (into
+    ``derivatives``) and the simulation's outputs out. Each call returns None, or the
+    message saying what is not finite (nothing is taken then)."""
+
+    def __init__(self, sim, states, derivatives, time):
+        self.sim, self.states, self.time = sim, states, time
+        self.state_names = state_names(sim.model)
+        args = (sim.model.arrays, sim.work, sim.state, sim.record, states)
+        self._derivatives = entry_point(state_derivatives, *args, derivatives), \
+            args + (derivatives,)
+        self._outputs = entry_point(state_outputs, *args), args
+        self._completed = entry_point(completed_step, *args), args
+
+    def derivatives(self):
+        """dx/dt at the states."""
+        return self._checked(*self._derivatives)
+
+    def outputs(self):
+        """The outputs at the states."""
+        return self._checked(*self._outputs)
+
+    def completed_step(self):
+        """An integrator step of the master is done at the states (the beams' frame angles
+        follow their chords there)."""
+        return self._checked(*self._completed)
+
+    def _checked(self, call, args):
+        status = call(*args)
+        if status == 0:
+            return None
+        which = int(self.sim.record.cnt[C_DETAIL])
+        if status == BAD_STATE:
+            return (f"continuous state {self.state_names[which]} = {self.states[which]!r} is "
+                    f"not finite; give finite states")
+        if status == BAD_INPUT:
+            return (f"input {self.sim.input_names[which]} is not finite at t = "
+                    f"{self.time[0]:g}; give finite values")
+        return (f"the derivatives or outputs at t = {self.time[0]:g} are not finite (the "
+                f"states are far from any physical motion)")

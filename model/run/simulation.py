@@ -1,0 +1,475 @@
+"""A running simulation of an assembled model: state, time, inputs, outputs.
+
+:meth:`Simulation.advance` integrates one input segment (a co-simulation step,
+an output interval) in one compiled call that also computes the outputs at its
+end and checks that the integration stayed physical and accurate
+(:mod:`model.run.segment`); this module turns what that call reports into results,
+exceptions and messages:
+
+- work: a segment that needs more than ``solver.max_steps`` internal steps, or
+  more than ``solver.max_work`` force evaluations x degrees of freedom, is
+  refused before it starts (:class:`WorkLimitError`);
+- accuracy: the energy balance E - E0 - W_in + W_diss, relative to the largest
+  energy seen (the energy scale), above ``solver.energy_tolerance`` makes the
+  segment return a warning, once per run;
+- validity: with the chord-frame bending measures (``five_point``, ``paper``) a
+  largest transverse deflection in a beam's chord frame above
+  CHORD_DEFLECTION_BOUND of its length makes the segment return a warning, once
+  per run, pointing to ``bending = "corotational"``;
+- divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
+  where it was and :class:`DivergenceError` gives the cause and a stable step.
+
+The compiled call releases the GIL, so simulations in different threads run in
+parallel. :meth:`Simulation.step` reports what a segment did as an :class:`Outcome`
+and never raises for a model failure (the FMU maps it to a status);
+:meth:`Simulation.advance` is the same call, raising.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from . import segment as seg
+from ..assembly.network import Model
+from ..physics.compiled import entry_point
+from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
+from ..physics.outputs import ENERGIES, compute_outputs, output_table
+from .segment import CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, ENERGY_FLOOR  # noqa: F401
+from .stability import omega_max, stable_step
+from .state_format import StateFormatError, check_like
+
+
+class DivergenceError(RuntimeError):
+    """The integration blew up; the message gives the cause and a stable step."""
+
+
+class WorkLimitError(ValueError):
+    """A segment would take more internal steps than solver.max_steps (or more work than
+    solver.max_work); the message gives the count and the fixes. Raised before any work
+    is done."""
+
+
+class Outcome(NamedTuple):
+    """What a segment did (:meth:`Simulation.step`). ``status``: "ok", "warning" (kept,
+    with the warning in ``message``), "refused" (nothing done) or "diverged" (undone);
+    ``message``: what happened and how to fix it (None when ok); ``error``: the exception
+    :meth:`Simulation.advance` raises for it (None when ok or warning); ``cause``: why it
+    was refused or diverged, one of CAUSES."""
+    status: str
+    message: str | None = None
+    error: Exception | None = None
+    cause: str | None = None
+
+
+#: the causes of an Outcome: a start other than the simulation's time, a segment that
+#: ends before it starts, inputs that are not finite, more work than the limits, a
+#: blow-up (energy balance, non-finite values), a failure of the method (Newton, step
+#: control)
+CAUSES = ("wrong_time", "empty", "bad_input", "work", "diverged", "integration")
+_CAUSES = {seg.WRONG_TIME: "wrong_time", seg.NOT_POSITIVE: "empty", seg.BAD_INPUT: "bad_input",
+           seg.TOO_MUCH_WORK: "work", WORK_LIMIT: "work", seg.DIVERGED: "diverged",
+           seg.OUTPUTS_NOT_FINITE: "diverged", NOT_FINITE: "diverged"}
+
+
+class Simulation:
+    """``method``, ``dt`` and ``options`` (rtol, atol, rho_inf) default to the scene's
+    solver settings; dt = 0 chooses the step from the highest natural frequency.
+    ``inputs`` and ``outputs`` are arrays the simulation then uses as its own (the FMU
+    shares them with its runtime); the run starts from the values ``inputs`` holds."""
+
+    def __init__(self, model: Model, method=None, dt=None, inputs=None, outputs=None,
+                 **options):
+        self.model = model
+        solver = model.scene.solver
+        settings = {"rtol": solver.rtol, "atol": solver.atol, "rho_inf": solver.rho_inf,
+                    "max_steps": solver.max_steps, **options}
+        self.integrator = integ = make_integrator(method or solver.method,
+                                                  solver.dt if dt is None else dt, **settings)
+        # the scratch the method declares (its stage vectors), sized for this model
+        self.work = model.new_work(stages=integ.stages)
+        self.quantities, self.table = output_table(model)
+        self.output_names = [q.name for q in self.quantities]
+        self.output_index = {n: i for i, n in enumerate(self.output_names)}
+        self.input_names = list(model.input_names)
+        self.input_index = {n: i for i, n in enumerate(self.input_names)}
+        self.outputs = _own(outputs, len(self.output_names), "outputs")
+        self.inputs = _own(inputs, len(self.input_names), "inputs")
+        initial = model.default_inputs() if inputs is None else inputs.copy()
+        self.inputs[:] = initial
+        # kinetic, elastic, gravity, total, input work, dissipated (outputs.ENERGIES)
+        energies = [self.output_index[name] for name in ENERGIES]
+        self.u = model.hold_coefficients(model.default_inputs())
+        self.record = S = seg.new_record(model, self.u, self.inputs, self.outputs,
+                                           self.table, energies)
+        self.state = model.initial_state()
+        # one typed entry point per kernel: every call then skips numba's dispatch
+        integ.bind(model, self.work, self.state, S)
+        seg.configure(S, integ, model)
+        self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
+                                    self.u, self.table, self.outputs)
+        self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
+        self.reset(inputs=initial)
+
+    # -- the run's record (model.run.segment keeps it in arrays) ----------------------
+    @property
+    def time(self):
+        return float(self.record.rec[seg.R_TIME])
+
+    @time.setter
+    def time(self, value):
+        """Model Exchange: the master's time is the simulation's."""
+        self.record.rec[seg.R_TIME] = value
+
+    energy0 = property(lambda self: float(self.record.rec[seg.R_ENERGY0]))
+    energy_scale = property(lambda self: float(self.record.rec[seg.R_SCALE]))
+    #: largest chord-frame deflection of the run, relative to the beam's length
+    max_chord_deflection = property(lambda self: float(self.record.rec[seg.R_CHORD]))
+    #: internal steps and force evaluations since the start of the run
+    steps = property(lambda self: int(self.record.cnt[seg.C_STEPS]))
+    evaluations = property(lambda self: int(self.record.cnt[seg.C_EVALS]))
+
+    # -- state ------------------------------------------------------------
+    def reset(self, inputs=None, start_time=None):
+        """Back to the initial state; ``inputs`` are the input values at the start."""
+        S = self.record
+        S.rec[:] = 0.0
+        S.cnt[:] = 0
+        S.rec[seg.R_TIME] = self.model.scene.experiment.start_time if start_time is None \
+            else start_time
+        self.inputs[:] = self.model.default_inputs() if inputs is None else inputs
+        self.state[:] = self.model.initial_state(self.inputs)
+        self.integrator.reset()
+        self.warnings = []  # the warnings of this run, each once tripped (re-arms here)
+        self.model.hold_coefficients(self.inputs, self.u)
+        self._restart()
+
+    @property
+    def n_continuous(self):
+        """The number of continuous states (model.analysis.states.state_names): the motion
+        part of the state vector, positions, velocities and the two energies."""
+        return 4 * self.model.arrays.n_free + 2
+
+    @property
+    def continuous_states(self):
+        """The continuous states, a view into the state vector (Model Exchange's x)."""
+        return self.state[:self.n_continuous]
+
+    @continuous_states.setter
+    def continuous_states(self, x):
+        self.state[:self.n_continuous] = x
+
+    def set_initial_state(self, q=None, v=None):
+        """Start from other free-node positions q and/or velocities v (flat, x and y
+        interleaved, in free-node order) at the current time."""
+        m = self.model
+        if q is not None:
+            self.state[m.slice_q] = q
+        if v is not None:
+            self.state[m.slice_v] = v
+        self.state[m.index_input_work] = self.state[m.index_dissipated] = 0.0
+        self._restart()
+
+    def _restart(self):
+        S = self.record
+        self._update_outputs(0.0)
+        S.rec[seg.R_ENERGY0] = self.outputs[self.output_index["energy.total"]]
+        S.rec[seg.R_SCALE] = seg.energy_terms.py_func(S)[1]
+        S.rec[seg.R_CHORD] = seg.chord_deflection.py_func(self.work, S)
+
+    def get_state(self):
+        """Everything needed to continue bit-identically (see set_state): plain numbers,
+        float arrays and the integrator's state, so that model.run.state_format can write it."""
+        S = self.record
+        return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
+                self.evaluations, self.energy0, self.energy_scale, self.max_chord_deflection,
+                int(S.cnt[seg.C_WARNED]), self.integrator.get_state())
+
+    def set_state(self, saved):
+        """Continue from a state of get_state. Refused (StateFormatError, nothing changed)
+        unless it has exactly get_state's structure and sizes, finite values, and gives
+        finite outputs."""
+        current = self.get_state()
+        check_like(saved, current, "simulation state")
+        if saved[3] < 0 or saved[4] < 0 or not 0 <= saved[8] <= seg.WARN_ALL:
+            raise StateFormatError(f"wrong state: negative step or evaluation counts, or "
+                                   f"unknown warnings ({saved[3]}, {saved[4]}, {saved[8]})")
+        self._apply_state(saved)
+        try:
+            finite = self._update_outputs(0.0)
+        except ArithmeticError:  # the compiled kernels divide by element lengths
+            finite = False
+        if not finite:
+            self._apply_state(current)
+            self._update_outputs(0.0)
+            raise StateFormatError("the state gives infinite or NaN outputs (or beams of "
+                                   "zero length)")
+
+    def _apply_state(self, saved):
+        (time, state, inputs, steps, evaluations, energy0, scale, chord, warned,
+         integrator) = saved
+        S = self.record
+        S.rec[seg.R_TIME] = time
+        self.state[:] = state
+        self.inputs[:] = inputs
+        S.cnt[seg.C_STEPS], S.cnt[seg.C_EVALS], S.cnt[seg.C_WARNED] = steps, evaluations, warned
+        S.rec[seg.R_ENERGY0], S.rec[seg.R_SCALE], S.rec[seg.R_CHORD] = energy0, scale, chord
+        self.warnings = []
+        self.integrator.set_state(integrator)
+        self.model.hold_coefficients(self.inputs, self.u)
+
+    def set_input(self, name, value):
+        try:
+            self.inputs[self.input_index[name]] = value
+        except KeyError:
+            raise KeyError(f"'{name}' is not an input of this model; inputs: "
+                           f"{', '.join(self.input_names) or 'none'}") from None
+
+    # -- stepping ---------------------------------------------------------
+    def step(self, t0, t1, coefficients=None):
+        """Integrate the segment [t0, t1] (t0: the simulation's time) and say how it went,
+        without raising for anything the model or its inputs cause: an :class:`Outcome`,
+        ``ok`` or ``warning`` (the segment is kept: the time is t1), ``refused`` (nothing
+        was done: a wrong start time, an empty segment, inputs that are not finite, more
+        work than solver.max_steps or solver.max_work) or ``diverged`` (undone: the state
+        is back at t0). The inputs are held over the segment (torques constant, hub angles
+        extrapolated with their rate and acceleration) unless ``coefficients`` give the
+        input polynomials of the segment. A KeyboardInterrupt between two chunks of a
+        long segment undoes it and is raised."""
+        S = self.record
+        if coefficients is not None and coefficients is not self.u:
+            np.copyto(self.u, coefficients)  # the compiled loop is typed for self.u
+        S.par[seg.P_HOLD] = 1.0 if coefficients is None else 0.0
+        try:
+            status = self._run(t0, t1)
+        finally:
+            S.par[seg.P_HOLD] = 1.0
+        failure = status & seg.FAILURE
+        if failure:
+            error = self._refusal(failure, t0, t1)
+            diverged = isinstance(error, DivergenceError)
+            return Outcome("diverged" if diverged else "refused", str(error), error,
+                           _CAUSES.get(failure, "integration"))
+        try:
+            warning = self._warning_text(status)
+        except BaseException:
+            self.undo()
+            raise
+        self.record.cnt[seg.C_OPEN] = 0  # kept: nothing to undo any more
+        return Outcome("warning" if warning else "ok", warning)
+
+    def advance(self, t_end, coefficients=None):
+        """:meth:`step` from the simulation's time to ``t_end``, raising where it would
+        say ``refused`` or ``diverged``: ValueError (bad segment or inputs), WorkLimitError
+        or DivergenceError, the state left at the start of the segment. Returns the
+        warnings the segment tripped (the first time the energy balance exceeds
+        solver.energy_tolerance in this run, the first time a chord-frame measure is
+        used beyond its validity; also kept in ``warnings``), else None."""
+        outcome = self.step(self.time, t_end, coefficients)
+        if outcome.error is not None:
+            raise outcome.error
+        return outcome.message
+
+    def _run(self, start, end):
+        """The compiled segment [start, end]: its status code (model.run.segment). A
+        segment done stays open until step keeps it or it is undone; anything raised while
+        it runs (a KeyboardInterrupt between two chunks) undoes it first."""
+        S = self.record
+        S.rec[seg.R_START] = start
+        S.rec[seg.R_END] = end
+        try:
+            status = self.integrator.run()
+            while status == seg.CONTINUE:  # a long segment: signals are handled in between
+                status = self.integrator.run()
+        except BaseException:
+            self.undo()
+            raise
+        return status
+
+    def undo(self):
+        """Take back an open segment, if any: one a KeyboardInterrupt or an error left
+        between its start and step's verdict."""
+        if self._undo(self.model.arrays, self.work, self.state, self.record):
+            self.integrator.undo()
+
+    def _refusal(self, failure, start, end):
+        """The exception for a segment [start, end] the compiled call refused or undid
+        (``failure``: status & model.run.segment.FAILURE), with the message that says why and
+        what to fix."""
+        S = self.record
+        if failure == seg.BAD_INPUT:
+            bad = [n for n, v in zip(self.input_names, self.inputs) if not math.isfinite(v)]
+            return ValueError(f"input {', '.join(bad)} is not finite at t = {self.time:g}; "
+                              f"give finite values")
+        if failure == seg.NOT_POSITIVE:
+            return ValueError(f"cannot advance from t = {self.time!r} to t = {end!r}")
+        if failure == seg.WRONG_TIME:
+            return ValueError(f"the segment starts at t = {start!r} s, but the simulation is "
+                              f"at t = {self.time!r} s")
+        if failure == seg.TOO_MUCH_WORK:
+            return WorkLimitError(self._work_message(end))
+        integ = self.integrator
+        if failure == WORK_LIMIT:
+            return WorkLimitError(
+                f"the step from t = {self.time:.9g} s to t = {end:.9g} s was stopped "
+                f"and undone: {integ.failure(failure)}. Fix: a shorter "
+                f"communication step, looser solver.rtol and solver.atol, or a higher "
+                f"solver.max_steps.")
+        problem = {seg.OUTPUTS_NOT_FINITE: "the outputs became infinite or NaN",
+                   seg.DIVERGED: f"the energy balance is off by {S.rec[seg.R_RESIDUAL]:.3g} J "
+                                 f"(energy scale {self.energy_scale:.3g} J)",
+                   NOT_FINITE: integ.failure(NOT_FINITE)}.get(failure)
+        if problem is not None:
+            return DivergenceError(self._divergence_message(problem, end))
+        # the integrator knows what went wrong (Newton, step control)
+        return DivergenceError(f"integration failed between t = {self.time:.6g} s and t = "
+                               f"{end:.6g} s: {integ.failure(failure, start_time=self.time)}")
+
+    def _warning_text(self, status):
+        """The messages of the warning bits of a status (each also kept in ``warnings``),
+        joined by newlines, or None."""
+        tripped = [message() for bit, message in ((seg.WARN_ENERGY, self._accuracy_warning),
+                                                  (seg.WARN_VALIDITY, self._validity_warning))
+                   if status & bit]
+        self.warnings += tripped
+        return "\n".join(tripped) if tripped else None
+
+    def _work_message(self, t_end):
+        S = self.record
+        integ = self.integrator
+        solver = self.model.scene.solver
+        needed, step = S.rec[seg.R_NEEDED], S.par[seg.P_LARGEST if integ.adaptive else seg.P_DT]
+        what = "at least " if integ.adaptive else ""
+        where = f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s"
+        if needed > solver.max_steps:
+            return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, more "
+                    f"than solver.max_steps = {solver.max_steps}; refused before starting. "
+                    f"Fix: a shorter communication step (at most {solver.max_steps * step:.3g} "
+                    f"s), a larger solver.dt, or a higher solver.max_steps.")
+        work, dof = S.rec[seg.R_WORK], int(S.par[seg.P_DOF])
+        shortest = step * needed * solver.max_work / work
+        return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, "
+                f"{work:.3g} force evaluations x degrees of freedom ({dof} degrees of freedom), "
+                f"more than solver.max_work = {solver.max_work:g}; refused before starting. "
+                f"Fix: a shorter communication step (at most {shortest:.3g} s), fewer "
+                f"elements, a larger solver.dt, or a higher solver.max_work.")
+
+    def _update_outputs(self, tau, u=None):
+        """Outputs at ``tau`` into the segment; returns whether they are all finite."""
+        return self._outputs(self.model.arrays, self.work, self.state, tau,
+                             self.u if u is None else u, self.table, self.outputs)
+
+    def output(self, name):
+        return self.outputs[self.output_index[name]]
+
+    # -- energy and validity ---------------------------------------------------
+    def energy_balance(self):
+        """E - E0 - input work + dissipated energy: zero up to the integrator's error."""
+        return float(seg.energy_terms.py_func(self.record)[0])
+
+    def _accuracy_warning(self):
+        """The watchdog's message (its bit says it tripped at this step)."""
+        tolerance = self.model.scene.solver.energy_tolerance
+        residual = self.energy_balance()
+        integ = self.integrator
+        note = ""
+        allowance = self.record.par[seg.P_LOSS_ALLOWANCE]
+        if residual < 0 and allowance != 1.0:
+            note = f" x {allowance:g} (the numerical damping of '{integ.name}')"
+        if integ.adaptive:
+            fix = (f"tighter solver.rtol and solver.atol (now {integ.rtol:g} and "
+                   f"{integ.atol:g})")
+        else:
+            fix = (f"a smaller solver.dt (now {integ.dt:.3g} s), or solver.method = "
+                   f"'dopri5' (error-controlled)")
+        return (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
+                f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
+                f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
+                f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
+                f"{tolerance:g}{note}: "
+                f"'{integ.name}' is too coarse for this motion and the outputs are "
+                f"inaccurate. Fix: {fix}. (Warned once per run.)")
+
+    def _validity_warning(self):
+        """The validity monitor's message (its bit says it tripped at this step)."""
+        bending = self.model.scene.bending
+        return (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
+                f"{self.max_chord_deflection:.3g} of its length from its chord, above "
+                f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
+                f"the chord frame) is more than about 1 % wrong and refining the mesh "
+                f"does not help. Fix: bending = 'corotational' (no floor, fourth "
+                f"order, as accurate at small deflection). (Warned once per run.)")
+
+    def _divergence_message(self, problem, t_end):
+        integ = self.integrator
+        where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
+        if math.isinf(integ.stability_bound):
+            return (f"integration diverged {where}: {problem}. The implicit '{integ.name}' has no "
+                    f"stability limit, so the step of {integ.dt:.4g} s is too large for this "
+                    f"motion, or the inputs are unphysical. Fix: reduce solver.dt.")
+        omega = omega_max(self.model, self.work, self.state)
+        if not (math.isfinite(omega) and omega > 0):
+            # NaN: the forces at the start are not finite; 0: their response to small
+            # displacements is lost in round-off (numbers of extreme magnitude)
+            return (f"integration diverged {where}: {problem}; the stability limit cannot be "
+                    f"estimated at the start of the step (omega_max = {omega:g}: the forces "
+                    f"there do not respond measurably to small displacements). Fix: check "
+                    f"the beams' length, mass, EI and EA and the inputs for extreme values, "
+                    f"or reduce solver.dt (now {integ.dt:.4g} s).")
+        limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
+        if integ.adaptive:
+            return (f"integration diverged {where}: {problem}. The error control of "
+                    f"'{integ.name}' at rtol = {integ.rtol:g}, atol = {integ.atol:g} lets the "
+                    f"stiff vibration modes (up to {omega:.4g} rad/s) gain energy: an error of "
+                    f"rtol x the position is a large vibration energy at that frequency. Fix: "
+                    f"tighten solver.rtol and solver.atol (e.g. 1e-6 and 1e-9), or use rk4 or "
+                    f"genalpha.")
+        if integ.dt > limit:
+            return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
+                    f"above the stability limit of '{integ.name}' for this model: the highest "
+                    f"natural frequency is {omega:.4g} rad/s, so the largest stable step is "
+                    f"about {limit:.3g} s. Fix: set solver.dt <= {limit:.3g}, or use fewer "
+                    f"elements, a lower EA or less beam damping.")
+        return (f"integration diverged {where}: {problem}, although solver.dt = "
+                f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s "
+                f"(omega_max = {omega:.4g} rad/s). Check the inputs (torques, hub motion) for "
+                f"unphysically large values, or reduce solver.dt.")
+
+
+def _own(array, n, what):
+    """``array`` (float64, length n) to use as the simulation's own, or a new one."""
+    if array is None:
+        return np.zeros(n)
+    if not (isinstance(array, np.ndarray) and array.dtype == np.float64 and array.shape == (n,)
+            and array.flags.c_contiguous and array.flags.writeable):
+        raise ValueError(f"{what}: a writable float64 array of {n} values is needed")
+    return array
+
+
+def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,
+             progress=None, **options):
+    """Run a model from its start to ``t_end``, sampling the outputs every
+    ``interval``; returns (times, outputs (n_samples x n_outputs), simulation).
+    ``signals`` is an :class:`~model.scene.inputs.InputSignals` (None: inputs at rest)."""
+    sim = Simulation(model, method=method, dt=dt, **options)
+    t0 = sim.time
+    # the samples co-simulation masters use (FMPy): t0 + k interval, then t_end
+    samples = t0 + interval * np.arange(int(math.floor((t_end - t0) / interval + 1e-9)) + 1)
+    if math.isclose(samples[-1], t_end, rel_tol=1e-9, abs_tol=1e-12):
+        samples[-1] = t_end
+    else:
+        samples = np.append(samples, t_end)
+    if signals is not None:
+        sim.reset(signals.values_at(t0, sim.input_names), start_time=t0)
+    times, rows = [t0], [sim.outputs.copy()]
+    segments = signals.segments(samples) if signals is not None else \
+        ((a, b, True) for a, b in zip(samples[:-1], samples[1:]))
+    for ta, tb, sample in segments:
+        sim.advance(tb, signals.coefficients(ta, tb, sim) if signals is not None else None)
+        if sample:
+            times.append(tb)
+            rows.append(sim.outputs.copy())
+        if progress is not None:
+            progress(tb)
+    return np.array(times), np.array(rows), sim

@@ -1,0 +1,1 @@
+"""Helpers the tests share (and the benchmarks that reuse a test reference)."""
