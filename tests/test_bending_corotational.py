@@ -3,9 +3,9 @@ element in its own chord frame, on the five-point tangents of the nodes, with th
 stretch of the cubic's arc) against independent references: the elastica solved as a
 boundary-value problem, circular arcs and rigid motions (its gradient: tests/test_forces.py),
 the default measure at small deflection, and its own mesh convergence at
-large deflection (python benchmarks/bending.py measures it against Exudyn).
+large deflection (python benchmarks/studies/bending.py measures it against Exudyn).
 
-Measured (python benchmarks/bending.py --parts elastica): against the elastica with
+Measured (python benchmarks/studies/bending.py --parts elastica): against the elastica with
 the cantilever's own axial compliance, at 32 elements the tip deflection within
 3.1e-7 and the rotation within 1.6e-7 (relative) under its weight at qL^3/EI = 1, 3,
 10, within 3.1e-7 and 5.3e-8 under a tip force at PL^2/EI = 1, 3, 10; the order is 4

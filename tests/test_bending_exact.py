@@ -6,7 +6,7 @@ tests/test_forces.py), the default measure at small deflection and on the spinni
 beam, and its own mesh convergence at large deflection (python
 tests/test_bending_exact.py prints it).
 
-Measured at 32 elements (python benchmarks/bending.py): the heavy elastica's tip
+Measured at 32 elements (python benchmarks/studies/bending.py): the heavy elastica's tip
 deflection within 6.5e-4 and its tip rotation within 1.0e-4 (relative) of the
 boundary-value solution at qL^3/EI = 1, 3, 10; under a tip force 5.4e-4 and 1.3e-4 at
 PL^2/EI = 1, 3, 10. The order is 2 in the mesh, with no floor at large deflection.

@@ -7,7 +7,7 @@ paper (3-point slopes, linear mass): 1.4e-4 (8), 6.6e-5 (16), 2.3e-5 m (32), ord
 default (5-point slopes, Hermite mass): 6.8e-6 (8), 4.2e-7 m (16), order 4.
 Over longer runs the error is dominated by the phase of the beams' vibration
 (the paper's first bending frequency is 1 % high at 16 elements), so the window
-is short; benchmarks/work_precision.py measures the full 2 s. In time, the error
+is short; benchmarks/studies/work_precision.py measures the full 2 s. In time, the error
 at the paper's step (2.5e-4 s) is 1e-6 m, far below the paper's spatial error;
 RK4 and Verlet reach their orders 4 and 2 once the phase error of the highest
 modes is small (RK4 ~ omega^5 dt^4 t, Verlet ~ omega^3 dt^2 t)."""

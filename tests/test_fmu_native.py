@@ -16,7 +16,7 @@ from fmu_helpers import SCENES, compile_native, fmu_path
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
 NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
 HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
-EXIT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_HARNESS", 6))  # benchmarks/fmu_stress.py: 50
+EXIT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_HARNESS", 6))  # benchmarks/fmu/fmu_stress.py: 50
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 

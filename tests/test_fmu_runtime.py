@@ -257,7 +257,7 @@ def heap_in_use_mb():
     return LIBC.mallinfo2().uordblks / 2**20
 
 
-# CI counts; benchmarks/fmu_stress.py sets the full ones through these variables
+# CI counts; benchmarks/fmu/fmu_stress.py sets the full ones through these variables
 CYCLES = int(os.environ.get("FLEXBEAM_STRESS_CYCLES", 300))
 SCRIPT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_SCRIPTS", 4))
 POOL_RUNS = int(os.environ.get("FLEXBEAM_STRESS_POOLS", 2))

@@ -77,7 +77,7 @@ def test_spin_up_manoeuvre_is_silent():
     assert energy_warnings(sim) == []
 
 
-# the rows of the README's which-settings table (benchmarks/work_precision.py's inputs)
+# the rows of the README's which-settings table (benchmarks/studies/work_precision.py's inputs)
 SETTINGS = [("two_link", 2, "verlet", 0.0), ("two_link", 8, "verlet", 0.0),
             ("two_link_torque", 2, "verlet", 0.0), ("two_link_torque", 4, "genalpha", 1e-3),
             ("two_link_torque", 16, "verlet", 0.0), ("spin_up", 4, "verlet", 0.0),

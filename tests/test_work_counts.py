@@ -1,5 +1,5 @@
 """Work counts of the hot path (never wall times): force evaluations per step and per
-segment, and no memory allocated by the compiled loops (benchmarks/performance.py
+segment, and no memory allocated by the compiled loops (benchmarks/performance/performance.py
 measures the times)."""
 import tracemalloc
 

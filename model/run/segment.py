@@ -39,7 +39,7 @@ from ..physics.outputs import compute_outputs
 
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
 #: explicit step makes it grow without bound, a stable one keeps it at the
-#: integrator's error. Measured (python benchmarks/energy_watchdog.py): below 5e-3 on
+#: integrator's error. Measured (python benchmarks/studies/energy_watchdog.py): below 5e-3 on
 #: the shipped scenes and the README's settings; 0.049 (warned) on two_link_torque
 #: with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4 step, 0.10
 #: after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
@@ -57,7 +57,7 @@ DISSIPATIVE_ALLOWANCE = 5.0
 #: the chord-frame bending measures linearise the bending of a beam about its chord:
 #: their error grows with the transverse deflection in the chord frame (largest |Y|
 #: over the beam's nodes, relative to its length). Measured (python
-#: benchmarks/bending.py, five_point at 32 elements against the elastica): the tip
+#: benchmarks/studies/bending.py, five_point at 32 elements against the elastica): the tip
 #: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
 #: weight) and 0.090 (under a tip force); above this bound a run warns
 CHORD_DEFLECTION_BOUND = 0.05

@@ -47,7 +47,7 @@ residual M x - (f - M_fp a_p) = M (x - qdd(x)) is in newtons.
   one matrix. That is necessary, not optional: the axial stiffness turns with the
   beams, so a frozen J diverges once they have rotated a few degrees. Since a
   Jacobian is cheap, the rate allowed is low: on two_link at 1 ms (2, 4, 8 elements,
-  benchmarks/genalpha_cost.py) a bound of 0.5 costs 3.6-3.8 iterations per step with
+  benchmarks/performance/genalpha_cost.py) a bound of 0.5 costs 3.6-3.8 iterations per step with
   10-21 Jacobians per 1000 steps, 0.1 costs 3.0-3.1 with 30-83, 0.03 costs 2.7 with
   50-118, 0.01 no fewer iterations than 0.03.
 - Convergence is measured on the increment of the accelerations, the unknowns:

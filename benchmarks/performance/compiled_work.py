@@ -3,7 +3,7 @@ one segment, with no communication point in between; and (this checkout only) th
 compiled segment calls of a co-simulation run, one per communication step, each with
 its outputs and checks, called straight (no Python around them but the call).
 
-    python benchmarks/compiled_work.py ROOT SCENE T_END REPEATS
+    python benchmarks/performance/compiled_work.py ROOT SCENE T_END REPEATS
 
 prints the best CPU seconds of the ``model`` package in the checkout ROOT (another
 revision's, exported by ``--baseline``), so that it imports nothing of this checkout.

@@ -21,10 +21,10 @@ docs, "Constraints with explicit solvers"), so the beam-to-beam joint needs the
 implicit solvers: generalized-alpha (index 3) or the trapezoidal rule with index-2
 constraints, with Newton's method and the dense or sparse linear solver.
 
-    python benchmarks/exudyn_two_link.py [--elements 8] [--steps 2000] [--solver ga]
+    python benchmarks/studies/exudyn_two_link.py [--elements 8] [--steps 2000] [--solver ga]
 
 prints the wall time and the beam2 tip position at 2 s. ``build`` also takes other
-stiffnesses and initial angles (benchmarks/bending.py: soft beams released from
+stiffnesses and initial angles (benchmarks/studies/bending.py: soft beams released from
 horizontal), and ``beam2_path`` returns beam2's tip path and its flexural
 displacement, n_start . (r_end - r_start) with n_start the normal of the slope
 vector of beam2's first node (its exact tangent).

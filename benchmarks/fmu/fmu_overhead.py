@@ -1,6 +1,6 @@
 """What a doStep of the two_link FMU costs besides its compiled work, host by host.
 
-    python benchmarks/fmu_overhead.py [--repeats N] [--fmu FMU] [--baseline REV]
+    python benchmarks/fmu/fmu_overhead.py [--repeats N] [--fmu FMU] [--baseline REV]
 
 Builds the FMU of scenes/two_link.toml (build_fmu.py; or takes ``--fmu``) and runs it
 2 s at a communication step of 1e-3 s, each step a doStep and a getReal of all its
@@ -9,7 +9,7 @@ outputs, in three hosts, against the compiled work alone:
 (a) ``fmpy.simulate_fmu`` (per step: a 2 s run minus a 1-step run, which leaves out
     extracting and instantiating);
 (b) FMPy's ``FMU2Slave.doStep`` and ``getReal`` in a tight Python loop;
-(c) a C host (benchmarks/native/step_timer.c) that times the steps with clock_gettime;
+(c) a C host (benchmarks/fmu/native/step_timer.c) that times the steps with clock_gettime;
 (d) the compiled work: ``model.Simulation.advance`` over the 2 s in one segment,
     divided per 1 ms of simulated time (the integration alone, with no communication
     point in between).
@@ -17,7 +17,7 @@ outputs, in three hosts, against the compiled work alone:
 The differences are what each layer adds: (c) - (d) the FMU's own cost per step
 besides its compiled work (runtime, slave, outputs, checks), (b) - (c) FMPy's
 wrappers and ctypes, (a) - (b) FMPy's simulation loop and recorder. The FMPy floor,
-a native C FMU with as many outputs that does no work (benchmarks/native/floor_fmu.c),
+a native C FMU with as many outputs that does no work (benchmarks/fmu/native/floor_fmu.c),
 runs in the same hosts: what the host itself costs. Also the whole runs: simulate_fmu
 against the direct ``model.simulate`` of the same scene.
 
@@ -36,11 +36,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
 import fmpy
 
 import model
 from _models import SCENE, baseline_fmu, baseline_tree, two_link_fmu
+from _results import recorded, results_option
 from _setup import BENCHMARKS, CLOCK, PYTHON
 from compiled_work import compiled_segments, compiled_work
 from fmu_threads import Instance
@@ -51,7 +53,7 @@ N = int(round(T_END / H))
 
 def baseline_compiled_work(rev, workdir, repeats):
     _, tree = baseline_tree(rev, workdir)
-    r = subprocess.run([PYTHON, str(BENCHMARKS / "compiled_work.py"), str(tree),
+    r = subprocess.run([PYTHON, str(BENCHMARKS / "performance" / "compiled_work.py"), str(tree),
                         str(tree / "scenes" / "two_link.toml"), repr(T_END), str(repeats)],
                        capture_output=True, text=True)
     if r.returncode != 0:
@@ -184,15 +186,29 @@ def table(t):
     return "\n".join(text)
 
 
+def run(table, args, workdir):
+    """Part ``fmu`` of benchmarks/performance/performance.py: these rows in its table."""
+    fmu = two_link_fmu(workdir, args.fmu)
+    table.add("fmu", "FMU", fmu.name if args.fmu is None else str(fmu))
+    if args.baseline:
+        table.add("fmu", "baseline", args.baseline, "", "its FMU measured beside this one")
+    t = measure(fmu, 3 if args.quick else 7, workdir, args.baseline)
+    for quantity, value, unit, note in rows(t):
+        table.add("fmu", quantity, value, unit, note)
+    return t
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--fmu", help="use this two_link FMU instead of building one")
     p.add_argument("--baseline", help="also measure the FMU built from this git revision")
+    results_option(p, "fmu_overhead")
     args = p.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="flexbeam_overhead_") as tmp:
+    with recorded(args.results, "fmu_overhead"), \
+            tempfile.TemporaryDirectory(prefix="flexbeam_overhead_") as tmp:
         t = measure(two_link_fmu(tmp, args.fmu), args.repeats, tmp, args.baseline)
-    print(table(t))
+        print(table(t))
 
 
 if __name__ == "__main__":

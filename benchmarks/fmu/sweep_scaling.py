@@ -1,6 +1,6 @@
 """Sweep throughput and per-case overhead.
 
-    python benchmarks/sweep_scaling.py [--fmu FMU] [--cases 40] [--t-end 2.0]
+    python benchmarks/fmu/sweep_scaling.py [--fmu FMU] [--cases 40] [--t-end 2.0]
 
 Builds the two_link FMU in a temporary folder (unless --fmu), then
 measures on a grid of beam2.EI x gravity:
@@ -43,7 +43,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import numpy as np  # noqa: E402
 
 from _setup import ROOT
@@ -137,64 +139,66 @@ def main(argv=None):
     p.add_argument("--no-dask", action="store_true")
     p.add_argument("--repeat", type=int, default=1,
                    help="runs per configuration; the fastest is shown (for a busy machine)")
+    results_option(p, "sweep_scaling")
     args = p.parse_args(argv)
-    from fmpy import read_model_description
+    with recorded(args.results, "sweep_scaling"):
+        from fmpy import read_model_description
 
-    tmp = tempfile.mkdtemp(prefix="sweep_bench_")
-    try:
-        fmu = args.fmu or os.path.join(tmp, "two_link.fmu")
-        if not args.fmu:
-            subprocess.run([sys.executable, str(ROOT / "build_fmu.py"),
-                            str(ROOT / "scenes" / "two_link.toml"), "-o", fmu], check=True,
-                           capture_output=True)
-        md = read_model_description(fmu)
-        params = grid_for(args.cases)
-        # warm-up in a fresh process: a cold numba compile (~30-60 s, after any change to
-        # model/) lands in the on-disk cache instead of in the first measurement
-        throughput(fmu, md, {"gravity": "9.81"}, 0.01, "processes", 1)
-        print(f"# python benchmarks/sweep_scaling.py --cases {args.cases} --t-end {args.t_end:g}"
-              f" --repeat {args.repeat}")
-        print("# cases/s: all cases over the wall time from the call (pool start-up included);"
-              " steady: after each worker's first result")
-        print(f"# {md.modelName}, {os.cpu_count()} cores, t_end = {args.t_end:g} s, "
-              f"output interval 1e-3 s, grid {params}, load average "
-              f"{os.getloadavg()[0]:.2f} at start")
-        print()
-        print("| backend | workers | cases | wall [s] | cases/s | steady cases/s | "
-              "first result after [s] | median wall s/case in worker | median CPU s/case |")
-        print("|---|---|---|---|---|---|---|---|---|")
-        configs = [("serial", 1), ("processes", 1), ("processes", 2)]
-        if not args.no_dask:
-            configs += [("dask", 1), ("dask", 2)]
-        best = {}
-        for _ in range(args.repeat):  # interleaved: each configuration gets several moments
-            for config in configs:
-                m = throughput(fmu, md, params, args.t_end, *config)
-                if config not in best or m["rate"] > best[config]["rate"]:
-                    best[config] = m
-        for (backend, workers), m in best.items():
-            print(f"| {backend} | {workers} | {m['cases']} | {m['wall']:.2f} | {m['rate']:.2f} | "
-                  f"{m['steady']:.2f} | {m['startup']:.2f} | {m['per_case']:.4f} | {m['cpu']:.4f} |"
-                  + (f" {m['failed']} failed" if m["failed"] else ""), flush=True)
-        print()
-        print("| per case, warm, one process | bare simulate_fmu loop [s] | sweep runner [s] | "
-              "overhead saved [s] |")
-        print("|---|---|---|---|")
-        for t_end in (args.t_end, md.defaultExperiment.stepSize and
-                      float(md.defaultExperiment.stepSize) or 1e-3):
-            runs = [overhead(fmu, md, t_end, n=10) for _ in range(args.repeat)]
-            bare, runner = min(b for b, _ in runs), min(r for _, r in runs)
-            print(f"| t_end = {t_end:g} s | {bare:.4f} | {runner:.4f} | {bare - runner:.4f} |",
-                  flush=True)
-        print()
-        rows, n, samples = file_formats(fmu, grid_for(16), args.t_end, tmp)
-        print(f"| file ({n} cases, {samples} samples x {len(OUTPUTS) + 3} series) | bytes | "
-              f"write [s] | read [s] |")
-        print("|---|---|---|---|")
-        for label, size, w, r in rows:
-            print(f"| {label} | {size:,} | {w:.4f} | {r:.4f} |")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        tmp = tempfile.mkdtemp(prefix="sweep_bench_")
+        try:
+            fmu = args.fmu or os.path.join(tmp, "two_link.fmu")
+            if not args.fmu:
+                subprocess.run([sys.executable, str(ROOT / "build_fmu.py"),
+                                str(ROOT / "scenes" / "two_link.toml"), "-o", fmu], check=True,
+                               capture_output=True)
+            md = read_model_description(fmu)
+            params = grid_for(args.cases)
+            # warm-up in a fresh process: a cold numba compile (~30-60 s, after any change to
+            # model/) lands in the on-disk cache instead of in the first measurement
+            throughput(fmu, md, {"gravity": "9.81"}, 0.01, "processes", 1)
+            print(f"# python benchmarks/fmu/sweep_scaling.py --cases {args.cases} --t-end {args.t_end:g}"
+                  f" --repeat {args.repeat}")
+            print("# cases/s: all cases over the wall time from the call (pool start-up included);"
+                  " steady: after each worker's first result")
+            print(f"# {md.modelName}, {os.cpu_count()} cores, t_end = {args.t_end:g} s, "
+                  f"output interval 1e-3 s, grid {params}, load average "
+                  f"{os.getloadavg()[0]:.2f} at start")
+            print()
+            print("| backend | workers | cases | wall [s] | cases/s | steady cases/s | "
+                  "first result after [s] | median wall s/case in worker | median CPU s/case |")
+            print("|---|---|---|---|---|---|---|---|---|")
+            configs = [("serial", 1), ("processes", 1), ("processes", 2)]
+            if not args.no_dask:
+                configs += [("dask", 1), ("dask", 2)]
+            best = {}
+            for _ in range(args.repeat):  # interleaved: each configuration gets several moments
+                for config in configs:
+                    m = throughput(fmu, md, params, args.t_end, *config)
+                    if config not in best or m["rate"] > best[config]["rate"]:
+                        best[config] = m
+            for (backend, workers), m in best.items():
+                print(f"| {backend} | {workers} | {m['cases']} | {m['wall']:.2f} | {m['rate']:.2f} | "
+                      f"{m['steady']:.2f} | {m['startup']:.2f} | {m['per_case']:.4f} | {m['cpu']:.4f} |"
+                      + (f" {m['failed']} failed" if m["failed"] else ""), flush=True)
+            print()
+            print("| per case, warm, one process | bare simulate_fmu loop [s] | sweep runner [s] | "
+                  "overhead saved [s] |")
+            print("|---|---|---|---|")
+            for t_end in (args.t_end, md.defaultExperiment.stepSize and
+                          float(md.defaultExperiment.stepSize) or 1e-3):
+                runs = [overhead(fmu, md, t_end, n=10) for _ in range(args.repeat)]
+                bare, runner = min(b for b, _ in runs), min(r for _, r in runs)
+                print(f"| t_end = {t_end:g} s | {bare:.4f} | {runner:.4f} | {bare - runner:.4f} |",
+                      flush=True)
+            print()
+            rows, n, samples = file_formats(fmu, grid_for(16), args.t_end, tmp)
+            print(f"| file ({n} cases, {samples} samples x {len(OUTPUTS) + 3} series) | bytes | "
+                  f"write [s] | read [s] |")
+            print("|---|---|---|---|")
+            for label, size, w, r in rows:
+                print(f"| {label} | {size:,} | {w:.4f} | {r:.4f} |")
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """Part ``exudyn``: an accuracy-matched comparison with Exudyn
-(``benchmarks/exudyn_two_link.py``) with free steps: a converged reference, the
+(``benchmarks/studies/exudyn_two_link.py``) with free steps: a converged reference, the
 cheapest settings of each code reaching a beam2 tip error of 1e-3, 1e-4, 1e-5 m (max
 over 2 s), and the ratios of their CPU times, ours directly and through FMPy. Ours
 always runs on the 1 ms output grid; Exudyn takes from 250 steps in 2 s. The part

@@ -1,5 +1,5 @@
 """genalpha's cost per step against Exudyn's trapezoidal rule on two_link, at equal
-elements per beam and dt = 1 ms over 2 s (benchmarks/exudyn_two_link.py drives Exudyn).
+elements per beam and dt = 1 ms over 2 s (benchmarks/studies/exudyn_two_link.py drives Exudyn).
 
 For each element count it prints, in one run (CPU time of this thread):
 
@@ -9,11 +9,15 @@ For each element count it prints, in one run (CPU time of this thread):
 - Exudyn: ``SolveDynamic`` with the index-2 trapezoidal rule, its sensor every 1 ms;
 - Newton iterations and Jacobians per 1000 steps of both, and the CPU ratios.
 
-    python benchmarks/genalpha_cost.py [--elements 2 4 8] [--repeat 3]
+    python benchmarks/performance/genalpha_cost.py [--elements 2 4 8] [--repeat 3]
 """
 import argparse
+import sys
+from pathlib import Path
 
-import _setup  # noqa: F401,I001  (before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import numpy as np  # noqa: E402
 
 import model
@@ -70,19 +74,21 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--elements", type=int, nargs="+", default=[2, 4, 8])
     p.add_argument("--repeat", type=int, default=3)
+    results_option(p, "genalpha_cost")
     a = p.parse_args()
-    for el in a.elements:
-        ours(el, True)  # compile / load the cache
-        rows = {"ours direct": best(lambda: ours(el, False), a.repeat),
-                "ours compiled": best(lambda: ours(el, True), a.repeat),
-                "Exudyn trap": best(lambda: exudyn(el), a.repeat)}
-        ref = rows["Exudyn trap"][0] / STEPS
-        print(f"-- two_link, {el} elements per beam, dt = 1 ms, 2 s")
-        for name, (cpu, it, jac, steps, tip) in rows.items():
-            us = 1e6 * cpu / steps
-            print(f"  {name:14s} {us:7.1f} us/step ({us / (1e6 * ref):.2f} x Exudyn)  "
-                  f"{1000 * it / steps:6.0f} Newton iterations and {1000 * jac / steps:5.1f} "
-                  f"Jacobians per 1000 steps; tip {np.round(tip, 5)}")
+    with recorded(a.results, "genalpha_cost"):
+        for el in a.elements:
+            ours(el, True)  # compile / load the cache
+            rows = {"ours direct": best(lambda: ours(el, False), a.repeat),
+                    "ours compiled": best(lambda: ours(el, True), a.repeat),
+                    "Exudyn trap": best(lambda: exudyn(el), a.repeat)}
+            ref = rows["Exudyn trap"][0] / STEPS
+            print(f"-- two_link, {el} elements per beam, dt = 1 ms, 2 s")
+            for name, (cpu, it, jac, steps, tip) in rows.items():
+                us = 1e6 * cpu / steps
+                print(f"  {name:14s} {us:7.1f} us/step ({us / (1e6 * ref):.2f} x Exudyn)  "
+                      f"{1000 * it / steps:6.0f} Newton iterations and {1000 * jac / steps:5.1f} "
+                      f"Jacobians per 1000 steps; tip {np.round(tip, 5)}")
 
 
 if __name__ == "__main__":

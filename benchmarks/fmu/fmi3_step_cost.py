@@ -1,6 +1,6 @@
 """What a doStep of the FMI 3.0 FMU costs against the FMI 2.0 FMU of the same scene.
 
-    python benchmarks/fmi3_step_cost.py [--repeats N] [--steps N] [--scene SCENE]
+    python benchmarks/fmu/fmi3_step_cost.py [--repeats N] [--steps N] [--scene SCENE]
 
 Builds both FMUs of the scene (default scenes/two_link.toml; build_fmu.py), runs them
 in this one process and times steps of 1e-3 s from t = 0, each a doStep and a get of
@@ -26,8 +26,11 @@ import tempfile
 import time
 from ctypes import byref
 from pathlib import Path
+import sys
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import fmpy
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -124,21 +127,23 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--scene", default="two_link")
+    results_option(parser, "fmi3_step_cost")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="flexbeam_fmi3_cost_") as tmp:
-        (s2, s3), outputs = slaves(args.scene, tmp)
-        for label, make, h in (("(a) FMPy FMU2Slave / FMU3Slave", fmpy_step, H),
-                               ("(b) the FMU's functions through ctypes", ctypes_step, H),
-                               ("(c) as (a), steps of zero length", fmpy_step, 0.0)):
-            runs = [run(make, s2, s3, outputs, args.steps, h) for _ in range(args.repeats)]
-            t2, t3 = (sum(r[i] for r in runs) / (args.steps * args.repeats) / 1e3 for i in (0, 1))
-            ratios = [r3 / r2 for r2, r3 in runs]
-            print(f"{label}: FMI 2.0 {t2:.2f} us, FMI 3.0 {t3:.2f} us per doStep + get of "
-                  f"{len(outputs)} outputs; ratio 3.0 / 2.0 = {t3 / t2:.3f} (runs: median "
-                  f"{statistics.median(ratios):.3f}, {min(ratios):.3f} to {max(ratios):.3f})")
-        for s in (s2, s3):
-            s.terminate()
-            s.freeInstance()
+    with recorded(args.results, "fmi3_step_cost"):
+        with tempfile.TemporaryDirectory(prefix="flexbeam_fmi3_cost_") as tmp:
+            (s2, s3), outputs = slaves(args.scene, tmp)
+            for label, make, h in (("(a) FMPy FMU2Slave / FMU3Slave", fmpy_step, H),
+                                   ("(b) the FMU's functions through ctypes", ctypes_step, H),
+                                   ("(c) as (a), steps of zero length", fmpy_step, 0.0)):
+                runs = [run(make, s2, s3, outputs, args.steps, h) for _ in range(args.repeats)]
+                t2, t3 = (sum(r[i] for r in runs) / (args.steps * args.repeats) / 1e3 for i in (0, 1))
+                ratios = [r3 / r2 for r2, r3 in runs]
+                print(f"{label}: FMI 2.0 {t2:.2f} us, FMI 3.0 {t3:.2f} us per doStep + get of "
+                      f"{len(outputs)} outputs; ratio 3.0 / 2.0 = {t3 / t2:.3f} (runs: median "
+                      f"{statistics.median(ratios):.3f}, {min(ratios):.3f} to {max(ratios):.3f})")
+            for s in (s2, s3):
+                s.terminate()
+                s.freeInstance()
 
 
 if __name__ == "__main__":

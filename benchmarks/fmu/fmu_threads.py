@@ -1,7 +1,7 @@
 """FMU instances stepping in parallel threads: throughput, and results bit-identical to
 stepping them one after the other.
 
-    python benchmarks/fmu_threads.py [--fmu FMU] [--steps 2000] [--repeats 3]
+    python benchmarks/fmu/fmu_threads.py [--fmu FMU] [--steps 2000] [--repeats 3]
                                      [--elements 16] [--baseline REV]
 
 Builds the FMU of scenes/two_link.toml (or takes ``--fmu``) and measures, at a
@@ -34,7 +34,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
 import fmpy
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
@@ -275,8 +276,23 @@ def libcosim_available():
         return False
 
 
+def run(table, args, workdir):
+    """Part ``threads`` of benchmarks/performance/performance.py: these rows in its
+    table, at 16 elements per beam besides two_link as built."""
+    from _models import baseline_fmu, two_link_fmu
+    fmus = {"current": two_link_fmu(workdir, args.fmu)}
+    if args.baseline:
+        fmus[f"baseline {args.baseline}"] = baseline_fmu(args.baseline, workdir)
+    steps, repeats = (500, 2) if args.quick else (2000, 5)
+    rows = measure(fmus, steps, repeats, elements=16, libcosim=libcosim_available())
+    for quantity, value, unit, note in rows:
+        table.add("threads", quantity, value, unit, note)
+    return rows
+
+
 def main(argv=None):
     from _models import baseline_fmu, two_link_fmu
+    from _results import recorded, results_option
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--fmu", help="use this two_link FMU instead of building one")
     p.add_argument("--steps", type=int, default=2000, help="steps per instance and run")
@@ -284,15 +300,17 @@ def main(argv=None):
     p.add_argument("--elements", type=int, default=16,
                    help="elements per beam of the heavier scene (0: none)")
     p.add_argument("--baseline", help="also measure the FMU built from this git revision")
+    results_option(p, "fmu_threads")
     a = p.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="flexbeam_threads_") as tmp:
+    with recorded(a.results, "fmu_threads"), \
+            tempfile.TemporaryDirectory(prefix="flexbeam_threads_") as tmp:
         fmus = {"current": two_link_fmu(tmp, a.fmu)}
         if a.baseline:
             fmus[f"baseline {a.baseline}"] = baseline_fmu(a.baseline, tmp)
         rows = measure(fmus, a.steps, a.repeats, a.elements, libcosim_available())
-    w = max(len(r[0]) for r in rows)
-    for q, v, u, note in rows:
-        print(f"{q:<{w}}  {v if isinstance(v, str) else f'{v:.3g}':>6}  {note}")
+        w = max(len(r[0]) for r in rows)
+        for q, v, u, note in rows:
+            print(f"{q:<{w}}  {v if isinstance(v, str) else f'{v:.3g}':>6}  {note}")
     return 0
 
 

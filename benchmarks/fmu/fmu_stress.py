@@ -1,6 +1,6 @@
 """The FMU runtime's robustness tests at full counts, with the counts printed.
 
-    python benchmarks/fmu_stress.py
+    python benchmarks/fmu/fmu_stress.py [--results]
 
 Runs, through pytest, the tests that CI runs at smaller counts (tests/test_fmu_runtime.py,
 tests/test_fmu_native.py), with:
@@ -16,12 +16,17 @@ tests/test_fmu_native.py), with:
 
 Takes ~15 min on 2 cores. Prints the STRESS lines of the tests, then pytest's result.
 """
+import argparse
 import os
 import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
+from _setup import ROOT  # noqa: E402
+
 COUNTS = {"FLEXBEAM_STRESS_SCRIPTS": 50, "FLEXBEAM_STRESS_POOLS": 20,
           "FLEXBEAM_STRESS_HARNESS": 50, "FLEXBEAM_STRESS_CYCLES": 1000}
 TESTS = ["tests/test_fmu_runtime.py::test_scripts_of_many_runs_and_spawned_pools_exit_cleanly",
@@ -31,13 +36,17 @@ TESTS = ["tests/test_fmu_runtime.py::test_scripts_of_many_runs_and_spawned_pools
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    results_option(parser, "fmu_stress")
+    args = parser.parse_args()
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **{k: str(v) for k, v in COUNTS.items()})
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
-                        *TESTS], cwd=ROOT, env=env, capture_output=True, text=True)
-    for line in r.stdout.splitlines():
-        if line.lstrip(".F").startswith("STRESS "):
-            print(line.lstrip(".F"))
-    print(r.stdout.strip().splitlines()[-1])
+    with recorded(args.results, "fmu_stress"):
+        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+                            *TESTS], cwd=ROOT, env=env, capture_output=True, text=True)
+        for line in r.stdout.splitlines():
+            if line.lstrip(".F").startswith("STRESS "):
+                print(line.lstrip(".F"))
+        print(r.stdout.strip().splitlines()[-1])
     return r.returncode
 
 

@@ -14,7 +14,7 @@
  *   best cpu_us_per_call C
  *
  * CPU time is the calling thread's (CLOCK_THREAD_CPUTIME_ID). Exits 2 on a status other
- * than fmi2OK, naming the call. benchmarks/native_fmus.py builds it:
+ * than fmi2OK, naming the call. benchmarks/fmu/native_fmus.py builds it:
  *   cc -O2 -I<fmpy>/c-code -o derivative_timer derivative_timer.c -ldl   (host.h beside it)
  */
 #include "host.h"

@@ -3,23 +3,26 @@
 - BLAS in one thread (before numpy is loaded), for this process and the processes
   it starts: the model's dense algebra is small, and threads only contend;
 - this checkout importable (``model``, ``flexbeam_tools``, ``build_fmu``, the tests'
-  ``support``), whatever the
-  working directory, and the other benchmark modules beside this one;
+  ``support``), whatever the working directory, and every benchmark module by its
+  name, whichever folder of benchmarks/ holds it (lib/, performance/, studies/,
+  fmu/): a script starts with benchmarks/lib on its path and imports this first;
 - the clock of whole runs.
 
 It imports nothing of the model itself, so that a benchmark of FMUs alone (sweeps)
 runs them without this checkout's ``model`` in its process; the models the parts
-measure are in ``_models.py``. The compiled kernels' disk cache needs nothing
-here: ``model`` drops it whenever a source of the package changed (see
-model/physics/compiled.py).
+measure are in ``_models.py``, the writer of the results files in ``_results.py``.
+The compiled kernels' disk cache needs nothing here: ``model`` drops it whenever a
+source of the package changed (see model/physics/compiled.py).
 """
 import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BENCHMARKS = ROOT / "benchmarks"
-for _path in (ROOT / "tests", BENCHMARKS, ROOT):  # tests/: support, the tests' references
+#: the folders of benchmark modules; tests/: support, the tests' references
+FOLDERS = ("lib", "performance", "studies", "fmu")
+for _path in (ROOT / "tests", *(BENCHMARKS / f for f in FOLDERS), ROOT):
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 

@@ -12,7 +12,7 @@ accuracy.
   generalized-alpha, its element count); CPU seconds per simulated second and the
   ratios ours / Exudyn.
 - Beside them the FMPy floor: a native C FMU with as many outputs as two_link's that
-  does no work (benchmarks/native/floor_fmu.c), in ``simulate_fmu`` on the same grid.
+  does no work (benchmarks/fmu/native/floor_fmu.c), in ``simulate_fmu`` on the same grid.
 
 The searches and the comparison are the ``exudyn`` part's (perf_exudyn.py), which
 lets Exudyn take free steps.

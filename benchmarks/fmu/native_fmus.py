@@ -1,7 +1,7 @@
 """The benchmarks' native programs, compiled at benchmark time with the C compiler $CC
 (default cc):
 
-- the FMPy floor (benchmarks/native/floor_fmu.c): a native FMI 2.0 co-simulation FMU
+- the FMPy floor (benchmarks/fmu/native/floor_fmu.c): a native FMI 2.0 co-simulation FMU
   with a given number of Real outputs that does no work, compiled against FMPy's FMI
   headers (fmpy/c-code), given its modelDescription.xml, zipped and checked with
   ``fmpy.validation.validate_fmu``;
@@ -47,7 +47,7 @@ def floor_description(n_outputs, guid):
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{FLOOR_ID}" guid={quoteattr(guid)}
   description="A co-simulation FMU that does no work: the floor of a master's cost per step"
-  generationTool="flexbeam benchmarks (benchmarks/native_fmus.py)" variableNamingConvention="flat"
+  generationTool="flexbeam benchmarks (benchmarks/fmu/native_fmus.py)" variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="{FLOOR_ID}" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>
@@ -92,7 +92,7 @@ def build_floor(workdir, n_outputs):
 
 
 def build_host(workdir, program):
-    """benchmarks/native/<program>.c compiled into ``workdir`` (once): the executable."""
+    """benchmarks/fmu/native/<program>.c compiled into ``workdir`` (once): the executable."""
     exe = Path(workdir) / program
     if not exe.exists():
         _compile(["-O2", "-Wall", "-Werror", FMI_HEADERS, "-o", exe, NATIVE / f"{program}.c",

@@ -10,12 +10,16 @@ to peak for t > 16 s), wall time and force evaluations; writes
 docs/spin_up.png (deflection over time, the default discretisation at 16
 elements, for each Omega).
 
-    python benchmarks/spin_up.py [--omegas 4,6,10] [--elements 4,8,16,32]
+    python benchmarks/studies/spin_up.py [--omegas 4,6,10] [--elements 4,8,16,32]
 """
 import argparse
 import time
+import sys
+from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import numpy as np  # noqa: E402
 
 import model
@@ -45,35 +49,37 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--omegas", default="4,6,10")
     parser.add_argument("--elements", default="4,8,16,32")
+    results_option(parser, "spin_up")
     args = parser.parse_args()
-    omegas = [float(w) for w in args.omegas.split(",")]
-    meshes = [int(n) for n in args.elements.split(",")]
-    curves = {}
-    print(f"{'Omega':>5s} {'variant':8s} {'el':>3s} {'min defl [m]':>12s} {'at t [s]':>8s} "
-          f"{'residual [m]':>12s} {'wall [s]':>8s} {'evals':>9s}")
-    for omega in omegas:
-        for variant, overrides in VARIANTS.items():
-            for n in meshes:
-                t, d, wall, evals = run(omega, n, overrides)
-                k = int(np.argmin(d))
-                print(f"{omega:5g} {variant:8s} {n:3d} {d[k]:12.5f} {t[k]:8.3f} "
-                      f"{np.ptp(d[t > 16]) / 2:12.5f} {wall:8.2f} {evals:9d}", flush=True)
-                if variant == "default" and n == 16:
-                    curves[omega] = (t, d)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for omega, (t, d) in curves.items():
-        ax.plot(t, d, label=f"Omega = {omega:g} rad/s")
-    ax.axhline(-0.400, color="k", lw=0.6, ls=":")
-    ax.set(xlabel="time [s]", ylabel="tip deflection in the hub frame [m]",
-           title="spin-up beam, 16 elements (dotted: -0.400 m, the reference minimum at 4 rad/s)")
-    ax.legend()
-    fig.tight_layout()
-    (ROOT / "docs").mkdir(exist_ok=True)
-    fig.savefig(ROOT / "docs" / "spin_up.png", dpi=110)
-    print(f"wrote {ROOT / 'docs' / 'spin_up.png'}")
+    with recorded(args.results, "spin_up"):
+        omegas = [float(w) for w in args.omegas.split(",")]
+        meshes = [int(n) for n in args.elements.split(",")]
+        curves = {}
+        print(f"{'Omega':>5s} {'variant':8s} {'el':>3s} {'min defl [m]':>12s} {'at t [s]':>8s} "
+              f"{'residual [m]':>12s} {'wall [s]':>8s} {'evals':>9s}")
+        for omega in omegas:
+            for variant, overrides in VARIANTS.items():
+                for n in meshes:
+                    t, d, wall, evals = run(omega, n, overrides)
+                    k = int(np.argmin(d))
+                    print(f"{omega:5g} {variant:8s} {n:3d} {d[k]:12.5f} {t[k]:8.3f} "
+                          f"{np.ptp(d[t > 16]) / 2:12.5f} {wall:8.2f} {evals:9d}", flush=True)
+                    if variant == "default" and n == 16:
+                        curves[omega] = (t, d)
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for omega, (t, d) in curves.items():
+            ax.plot(t, d, label=f"Omega = {omega:g} rad/s")
+        ax.axhline(-0.400, color="k", lw=0.6, ls=":")
+        ax.set(xlabel="time [s]", ylabel="tip deflection in the hub frame [m]",
+               title="spin-up beam, 16 elements (dotted: -0.400 m, the reference minimum at 4 rad/s)")
+        ax.legend()
+        fig.tight_layout()
+        (ROOT / "docs").mkdir(exist_ok=True)
+        fig.savefig(ROOT / "docs" / "spin_up.png", dpi=110)
+        print(f"wrote {ROOT / 'docs' / 'spin_up.png'}")
 
 
 if __name__ == "__main__":

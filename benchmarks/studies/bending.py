@@ -1,7 +1,7 @@
 """The bending measures at small and large deflection: mesh convergence against an
 independent reference, the elastica, the chord-frame validity bound, and the cost.
 
-- reference: Exudyn's ANCF cable elements (benchmarks/exudyn_two_link.py, trapezoidal
+- reference: Exudyn's ANCF cable elements (benchmarks/studies/exudyn_two_link.py, trapezoidal
   rule) at 64 elements per beam for three cases of two_link: as shipped over 0.1 s
   (small deflection), and made soft (EI = 5 or 20 N m^2, EA = 2500 EI) and released
   from horizontal over 1 s (flexural tip displacement 0.31 and 0.12 m). Cached under
@@ -26,26 +26,30 @@ independent reference, the elastica, the chord-frame validity bound, and the cos
   and with EA ten times higher: whether an order below the elastica's is the model's
   or the reference's, and how much of it the axial bars carry.
 
-    python benchmarks/bending.py [--parts reference,convergence,elastica,bound,cost,self]
+    python benchmarks/studies/bending.py [--parts reference,convergence,elastica,bound,cost,self]
                                  [--elements 8,16,32,64] [--measures ...]
 """
 import argparse
 import sys
 import time
+from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import named, recorded, results_option  # noqa: E402
 import numpy as np
 
 import model
 from _models import limit, load
 from _setup import CLOCK, ROOT
 
-sys.path.insert(0, str(ROOT / "tests"))
 from elastica import EA, EI, L, cantilever, elastica, static_tip  # noqa: E402
 
 SCENE = ROOT / "scenes" / "two_link.toml"
 CACHE = ROOT / "results" / "bending"
 MEASURES = ("paper", "five_point", "exact", "corotational")
+ALL_PARTS = ("reference", "convergence", "elastica", "bound", "cost", "self")
+DEFAULT_PARTS = "convergence,elastica,bound,cost"
 
 
 def soft(EI):
@@ -230,27 +234,30 @@ def self_convergence(measures, meshes=(16, 32, 64, 128)):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--parts", default="convergence,elastica,bound,cost")
+    parser.add_argument("--parts", default=DEFAULT_PARTS)
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--measures", default=",".join(MEASURES))
     parser.add_argument("--elements", default="8,16,32,64")
+    results_option(parser, "bending")
     a = parser.parse_args()
     parts, measures = a.parts.split(","), a.measures.split(",")
-    meshes = [int(n) for n in a.elements.split(",")]
-    cases = a.cases.split(",")
-    if "reference" in parts:
-        for case in cases:
-            reference(case)
-    if "convergence" in parts:
-        convergence(cases, measures, meshes)
-    if "elastica" in parts:
-        elastica_table(measures, meshes)
-    if "bound" in parts:
-        bound_table()
-    if "cost" in parts:
-        cost_table(measures)
-    if "self" in parts:
-        self_convergence(measures)
+    with recorded(a.results, "bending" if a.parts == DEFAULT_PARTS else
+                  named("bending", parts, ALL_PARTS)):
+        meshes = [int(n) for n in a.elements.split(",")]
+        cases = a.cases.split(",")
+        if "reference" in parts:
+            for case in cases:
+                reference(case)
+        if "convergence" in parts:
+            convergence(cases, measures, meshes)
+        if "elastica" in parts:
+            elastica_table(measures, meshes)
+        if "bound" in parts:
+            bound_table()
+        if "cost" in parts:
+            cost_table(measures)
+        if "self" in parts:
+            self_convergence(measures)
 
 
 if __name__ == "__main__":

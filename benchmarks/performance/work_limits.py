@@ -8,15 +8,22 @@ wall time per internal step of each method on each shipped scene at its defaults
 (verlet at its automatic step), and of rk4 on two_link against elements per beam.
 Wall times are single runs on a shared machine.
 
-    python benchmarks/work_limits.py
+    python benchmarks/performance/work_limits.py [--results]
 """
+import argparse
+import sys
 import time
 from pathlib import Path
 
-import model
-from model.assembly.network import Model
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
+import model  # noqa: E402
+from _results import recorded, results_option  # noqa: E402
+from _setup import ROOT  # noqa: E402
+from model.assembly.network import Model  # noqa: E402
+
+SCENES = ROOT / "scenes"
 
 
 def load(scene, **overrides):
@@ -74,6 +81,14 @@ def step_costs():
         print(f"{n:5d} {per_step(sim, 1e-9) * 1e6:9.1f}", flush=True)
 
 
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    results_option(parser, "work_limits")
+    args = parser.parse_args()
+    with recorded(args.results, "work_limits"):
+        assembly_curve()
+        step_costs()
+
+
 if __name__ == "__main__":
-    assembly_curve()
-    step_costs()
+    main()

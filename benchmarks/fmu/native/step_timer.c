@@ -14,7 +14,7 @@
  *
  * CPU time is the calling thread's (CLOCK_THREAD_CPUTIME_ID: on a loaded machine it
  * leaves out the time spent waiting for a core), wall time CLOCK_MONOTONIC. Exits 2
- * on a status other than fmi2OK, naming the call. benchmarks/native_fmus.py builds it:
+ * on a status other than fmi2OK, naming the call. benchmarks/fmu/native_fmus.py builds it:
  *   cc -O2 -I<fmpy>/c-code -o step_timer step_timer.c -ldl   (host.h beside it)
  */
 #include "host.h"

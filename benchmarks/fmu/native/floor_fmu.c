@@ -4,7 +4,7 @@
  * parameters; a doStep only moves its time on and sets every output to the time
  * reached. Timed in a master beside the flexbeam FMU with as many outputs, it is what
  * the master itself costs per step (its loop, its calls, its recorder), which no FMU
- * can go below. benchmarks/native_fmus.py compiles it, writes its modelDescription.xml
+ * can go below. benchmarks/fmu/native_fmus.py compiles it, writes its modelDescription.xml
  * and zips it:
  *
  *   cc -shared -fPIC -O2 -I<fmpy>/c-code -DN_OUTPUTS=20 -DFLOOR_GUID='"{...}"' \

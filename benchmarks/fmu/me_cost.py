@@ -2,11 +2,11 @@
 compiled evaluation, and FMPy's CVODE on the Model Exchange interface against the
 co-simulation interface of the same FMU.
 
-    python benchmarks/me_cost.py [--repeats N] [--fmu FMU]
+    python benchmarks/fmu/me_cost.py [--repeats N] [--fmu FMU]
 
 On the two_link FMU (build_fmu.py writes both interfaces; or ``--fmu``):
 
-- (a) a derivatives call in a C host (benchmarks/native/derivative_timer.c):
+- (a) a derivatives call in a C host (benchmarks/fmu/native/derivative_timer.c):
   fmi2SetTime, fmi2SetContinuousStates and fmi2GetDerivatives, as an integrator's
   stage does, per call;
 - (b) the compiled work of that call: ``model.analysis.exchange.state_derivatives`` (take the
@@ -25,8 +25,12 @@ Times are the CPU time of the working thread, best of ``--repeats``, runs interl
 import argparse
 import math
 import tempfile
+import sys
+from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import fmpy
 import numpy as np
 from numba import njit
@@ -115,28 +119,30 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--fmu", help="use this two_link FMU instead of building one")
+    results_option(p, "me_cost")
     args = p.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="flexbeam_me_") as tmp:
-        fmu = two_link_fmu(tmp, args.fmu)
-        host = c_host_derivatives(tmp, fmu, CALLS, args.repeats)
-        compiled, python = compiled_derivatives(args.repeats)
-        runs = whole_runs(fmu, args.repeats)
-    print(f"{'quantity':<58}  {'value':>9}  unit  note")
-    print(f"{'(a) derivatives call, C host':<58}  {host * 1e6:>9.3g}  us    "
-          f"SetTime + SetContinuousStates + GetDerivatives")
-    print(f"{'(b) compiled derivatives':<58}  {compiled * 1e6:>9.3g}  us    "
-          f"model.analysis.exchange.state_derivatives in a compiled loop")
-    print(f"{'(c) compiled derivatives called from Python':<58}  {python * 1e6:>9.3g}  us    "
-          f"its typed entry point, as the slave calls it")
-    print(f"{'(c) - (b) numba call boundary':<58}  {(python - compiled) * 1e6:>9.3g}  us    "
-          f"unboxing the arrays of the model, work and segment")
-    print(f"{'(a) - (c) runtime and slave around the compiled call':<58}  "
-          f"{(host - python) * 1e6:>9.3g}  us")
-    print(f"{'(a) - (b) besides the evaluation, per derivatives call':<58}  "
-          f"{(host - compiled) * 1e6:>9.3g}  us    goal <= 2")
-    for label, (seconds, error) in runs.items():
-        print(f"{'simulate_fmu 2 s, ' + label:<58}  {seconds * 1e3:>9.3g}  ms    "
-              f"tip difference {error:.2g} m from co-simulation, dopri5, rtol 1e-10")
+    with recorded(args.results, "me_cost"):
+        with tempfile.TemporaryDirectory(prefix="flexbeam_me_") as tmp:
+            fmu = two_link_fmu(tmp, args.fmu)
+            host = c_host_derivatives(tmp, fmu, CALLS, args.repeats)
+            compiled, python = compiled_derivatives(args.repeats)
+            runs = whole_runs(fmu, args.repeats)
+        print(f"{'quantity':<58}  {'value':>9}  unit  note")
+        print(f"{'(a) derivatives call, C host':<58}  {host * 1e6:>9.3g}  us    "
+              f"SetTime + SetContinuousStates + GetDerivatives")
+        print(f"{'(b) compiled derivatives':<58}  {compiled * 1e6:>9.3g}  us    "
+              f"model.analysis.exchange.state_derivatives in a compiled loop")
+        print(f"{'(c) compiled derivatives called from Python':<58}  {python * 1e6:>9.3g}  us    "
+              f"its typed entry point, as the slave calls it")
+        print(f"{'(c) - (b) numba call boundary':<58}  {(python - compiled) * 1e6:>9.3g}  us    "
+              f"unboxing the arrays of the model, work and segment")
+        print(f"{'(a) - (c) runtime and slave around the compiled call':<58}  "
+              f"{(host - python) * 1e6:>9.3g}  us")
+        print(f"{'(a) - (b) besides the evaluation, per derivatives call':<58}  "
+              f"{(host - compiled) * 1e6:>9.3g}  us    goal <= 2")
+        for label, (seconds, error) in runs.items():
+            print(f"{'simulate_fmu 2 s, ' + label:<58}  {seconds * 1e3:>9.3g}  ms    "
+                  f"tip difference {error:.2g} m from co-simulation, dopri5, rtol 1e-10")
 
 
 if __name__ == "__main__":

@@ -17,14 +17,18 @@ curve per method: the cheapest run reaching each error), docs/mesh_convergence.p
 settings should I use" table. Wall times are single runs on a shared machine:
 compare them within one run of this script.
 
-    python benchmarks/work_precision.py            # everything (~15 min on 2 cores)
-    python benchmarks/work_precision.py --quick    # two_link only, fewer points
+    python benchmarks/studies/work_precision.py            # everything (~15 min on 2 cores)
+    python benchmarks/studies/work_precision.py --quick    # two_link only, fewer points
 """
 import argparse
 import math
 import time
+import sys
+from pathlib import Path
 
-import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+from _results import recorded, results_option  # noqa: E402
 import numpy as np  # noqa: E402
 
 import model
@@ -238,19 +242,21 @@ def plots(all_rows, all_mesh):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="two_link only, fewer points")
+    results_option(parser, "work_precision")
     args = parser.parse_args()
-    meshes = (4, 8, 16) if args.quick else (2, 4, 8, 16, 32)
-    all_rows, all_mesh = {}, {}
-    for case in cases(args.quick):
-        rows, mesh_rows = sweep(case, meshes, args.quick)
-        all_rows[case.name], all_mesh[case.name] = rows, mesh_rows
-        print(f"\n-- {case.name}: space error of the tip (same mesh, tiny step) vs the reference")
-        print(f"{'variant':8s} {'elements':>8s} {'rk4 limit [s]':>14s} {'space error [m]':>16s}")
-        for variant, n, rk4, space in mesh_rows:
-            print(f"{variant:8s} {n:8d} {rk4:14.3g} {space:16.3g}")
-    settings_table(all_rows)
-    stability_table(args.quick)
-    plots(all_rows, all_mesh)
+    with recorded(args.results, "work_precision"):
+        meshes = (4, 8, 16) if args.quick else (2, 4, 8, 16, 32)
+        all_rows, all_mesh = {}, {}
+        for case in cases(args.quick):
+            rows, mesh_rows = sweep(case, meshes, args.quick)
+            all_rows[case.name], all_mesh[case.name] = rows, mesh_rows
+            print(f"\n-- {case.name}: space error of the tip (same mesh, tiny step) vs the reference")
+            print(f"{'variant':8s} {'elements':>8s} {'rk4 limit [s]':>14s} {'space error [m]':>16s}")
+            for variant, n, rk4, space in mesh_rows:
+                print(f"{variant:8s} {n:8d} {rk4:14.3g} {space:16.3g}")
+        settings_table(all_rows)
+        stability_table(args.quick)
+        plots(all_rows, all_mesh)
 
 
 if __name__ == "__main__":
