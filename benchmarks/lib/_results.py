@@ -58,15 +58,20 @@ def cpu_model():
     return platform.processor() or platform.machine()
 
 
+#: what a measurement runs: a change there that is not committed is named in the header
+MEASURED = ("model", "fmu_src", "flexbeam_tools", "build_fmu.py", "scenes", "benchmarks/lib",
+            "benchmarks/performance", "benchmarks/studies", "benchmarks/fmu")
+
+
 def commit():
-    """This checkout's commit, and whether sources outside benchmarks/results/ differ
-    from it (a measurement of uncommitted code says so)."""
+    """This checkout's commit, and the files of what it measures that differ from it
+    (a measurement of uncommitted code says so)."""
     def git(*args):
         return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True,
                               text=True).stdout.strip()
     rev = git("rev-parse", "--short=10", "HEAD") or "unknown (not a git checkout)"
-    changed = [line[3:] for line in git("status", "--porcelain", "--untracked-files=no")
-               .splitlines() if not line[3:].startswith("benchmarks/results/")]
+    changed = git("status", "--porcelain", "--untracked-files=no", "--", *MEASURED)
+    changed = [line[3:] for line in changed.splitlines()]
     return rev + (f" with uncommitted changes in {', '.join(changed)}" if changed else "")
 
 
