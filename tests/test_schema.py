@@ -1,5 +1,5 @@
 """The schema of scene keys: the loader, the dataclasses, the parameters and the
-README all describe the keys it holds, and loading a scene needs none of the
+key reference in docs/scenes.md all describe the keys it holds, and loading a scene needs none of the
 compiled kernels."""
 import copy
 import dataclasses
@@ -20,12 +20,21 @@ from model.scene.reader import Beam, Experiment, Joint, Scene, Solver
 RAW = tomllib.loads((SCENES / "two_link.toml").read_text())
 
 
-def test_readme_key_reference_is_the_rendered_schema():
-    readme = (ROOT / "README.md").read_text()
-    begin, end = readme.index(schema_doc.BEGIN), readme.index(schema_doc.END)
-    assert readme[begin:end + len(schema_doc.END)] + "\n" == schema_doc.markdown(), \
-        "the README's scene keys differ from model/scene/schema.py: run python -m flexbeam_tools.schema_doc"
+def test_the_docs_key_reference_is_the_rendered_schema():
+    page = (ROOT / "docs" / "scenes.md").read_text()
+    assert schema_doc.TARGET == ROOT / "docs" / "scenes.md"
+    begin, end = page.index(schema_doc.BEGIN), page.index(schema_doc.END)
+    assert page[begin:end + len(schema_doc.END)] + "\n" == schema_doc.markdown(), \
+        "docs/scenes.md's scene keys differ from model/scene/schema.py: run " \
+        "python -m flexbeam_tools.schema_doc --write"
 
+
+
+def test_writing_the_reference_replaces_only_the_text_between_the_markers(tmp_path):
+    page = tmp_path / "scenes.md"
+    page.write_text(f"intro\n\n{schema_doc.BEGIN}\nstale keys\n{schema_doc.END}\nafter\n")
+    schema_doc.write(page)
+    assert page.read_text() == "intro\n\n" + schema_doc.markdown() + "after\n"
 
 def test_every_key_is_rendered_in_the_reference():
     text = schema_doc.markdown()
