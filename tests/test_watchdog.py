@@ -1,6 +1,7 @@
 """The accuracy watchdog: a run whose energy balance E - E0 - W_in + W_diss leaves
 solver.energy_tolerance of the energy scale warns once, naming the residual and the
-fix; it stays silent on the shipped scenes and the README's recommended settings."""
+fix; it stays silent on the shipped scenes and the recommended settings of
+docs/integrators.md."""
 import subprocess
 import sys
 
@@ -77,7 +78,8 @@ def test_spin_up_manoeuvre_is_silent():
     assert energy_warnings(sim) == []
 
 
-# the rows of the README's which-settings table (benchmarks/studies/work_precision.py's inputs)
+# the rows of the which-settings table in docs/integrators.md
+# (benchmarks/studies/work_precision.py's inputs)
 SETTINGS = [("two_link", 2, "verlet", 0.0), ("two_link", 8, "verlet", 0.0),
             ("two_link_torque", 2, "verlet", 0.0), ("two_link_torque", 4, "genalpha", 1e-3),
             ("two_link_torque", 16, "verlet", 0.0), ("spin_up", 4, "verlet", 0.0),
