@@ -1,9 +1,9 @@
 """The numbers behind the work limits: assembly time against elements per beam (the
 element limit) and the cost of one internal step per method (solver.max_steps).
 
-Prints, for two_link with n elements on each beam (also beyond model.scene.limits.MAX_ELEMENTS,
-assembling without the limit check): loading, assembly, and building
-a Simulation (rk4; genalpha, whose Newton data is set up at binding); then the
+Prints, for two_link with n elements on each beam up to model.scene.limits.MAX_ELEMENTS
+(the scene reader refuses more, so the curve stops at the limit): loading, assembly,
+and building a Simulation (rk4; genalpha, whose Newton data is set up at binding); then the
 wall time per internal step of each method on each shipped scene at its defaults
 (verlet at its automatic step), and of rk4 on two_link against elements per beam.
 Wall times are single runs on a shared machine.
@@ -30,7 +30,7 @@ def load(scene, **overrides):
     return model.load_scene(SCENES / f"{scene}.toml", overrides=overrides)
 
 
-def assembly_curve(counts=(256, 1024, 2048, 4096, 8192, 16384, 65536)):
+def assembly_curve(counts=(256, 1024, 2048, 4096)):
     print("two_link, n elements per beam: load / assemble / Simulation(rk4) / "
           "Simulation(genalpha) [s]")
     model.Simulation(model.assemble(load("two_link", **{"solver.method": "genalpha"})))
@@ -39,16 +39,14 @@ def assembly_curve(counts=(256, 1024, 2048, 4096, 8192, 16384, 65536)):
         t0 = time.perf_counter()
         scene = load("two_link", **both)
         t1 = time.perf_counter()
-        m = Model(scene)  # without the element limit, to see beyond it
+        m = Model(scene)
         t2 = time.perf_counter()
         model.Simulation(m)
         t3 = time.perf_counter()
-        implicit = ""
-        if n <= 8192:  # genalpha's binding grows faster than assembly
-            g = Model(load("two_link", **both, **{"solver.method": "genalpha"}))
-            t4 = time.perf_counter()
-            model.Simulation(g)
-            implicit = f"{time.perf_counter() - t4:8.3f}"
+        g = Model(load("two_link", **both, **{"solver.method": "genalpha"}))
+        t4 = time.perf_counter()
+        model.Simulation(g)
+        implicit = f"{time.perf_counter() - t4:8.3f}"
         print(f"{n:7d} {t1 - t0:8.3f} {t2 - t1:8.3f} {t3 - t2:8.3f} {implicit}", flush=True)
 
 
