@@ -53,7 +53,7 @@ def ours(elements, one_segment):
 def exudyn(elements):
     import exudyn as exu
     import exudyn_two_link as ex
-    SC, mbs, tip, sensor = ex.build(elements)
+    SC, mbs, tip, sensor, _ = ex.build(elements)  # the last: the beam2 start sensor
     s = ex.settings(STEPS, "trap2")
     start = CLOCK()
     ok = exu.SolveDynamic(mbs, s, solverType=ex.solver_type("trap2"), storeSolver=True)
