@@ -64,9 +64,16 @@ def step_run(t_end, dt):
 
 
 def report(label, scene, t_end, signals=None, **overrides):
-    ratio, warnings = largest_residual(scene, t_end, signals, **overrides)
-    said = f"WARNED: {warnings[0][:90]}..." if warnings else "silent"
+    """One line per run: its largest residual and every warning it gave (or how it
+    diverged: a step above the stability limit stops the run)."""
+    try:
+        ratio, warnings = largest_residual(scene, t_end, signals, **overrides)
+    except model.DivergenceError as error:
+        print(f"{label:58s} DIVERGED: {str(error)[:150]}...", flush=True)
+        return False
+    said = "; ".join(f"WARNED: {w[:90]}..." for w in warnings) or "silent"
     print(f"{label:58s} {ratio:+.2e}  {said}", flush=True)
+    return True
 
 
 def main():
@@ -107,9 +114,10 @@ def main():
 
         print("\n-- 1e4 N.m torque step on joint1 of two_link_torque")
         for t_end in (0.05, 0.2):
-            for dt in (2.5e-4, 2.5e-6):
-                report(f"{t_end:g} s at dt = {dt:g} s", "two_link_torque", t_end,
-                       torque_step(1e4, t_end), **{"solver.dt": dt})
+            ran = [report(f"{t_end:g} s at dt = {dt:g} s", "two_link_torque", t_end,
+                          torque_step(1e4, t_end), **{"solver.dt": dt}) for dt in (2.5e-4, 2.5e-6)]
+            if not all(ran):
+                continue
             coarse, fine = (step_run(t_end, dt) for dt in (2.5e-4, 2.5e-6))
             print(f"  at {t_end:g} s, dt = 2.5e-4 s: balance / input work {coarse[0]:.3f}, beam2 "
                   f"tip {np.max(np.hypot(*(coarse[1] - fine[1]).T)):.3f} m from the 2.5e-6 s run")
