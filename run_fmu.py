@@ -1,4 +1,4 @@
-"""``python run_fmu.py [FMU] ...``: the ``flexbeam-run`` command (flexbeam_tools/run.py),
+"""``python run_fmu.py [FMU] ...``: the ``flexbeam-run`` command (flexbeam_tools/run_fmu.py),
 from a checkout. ``python run_fmu.py --help`` lists the options."""
 import sys
 

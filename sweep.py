@@ -1,5 +1,5 @@
 """``python sweep.py FMU --param NAME=SPEC ...``: the ``flexbeam-sweep`` command
-(flexbeam_tools/sweep.py), from a checkout. ``python sweep.py --help`` lists the options."""
+(flexbeam_tools/sweep/cli.py), from a checkout. ``python sweep.py --help`` lists the options."""
 import sys
 
 from flexbeam_tools.sweep.cli import main
