@@ -132,7 +132,8 @@ def pair(text):
 
 def cmd_linearize(args):
     from model import LinearizeError, linearize
-    from model.analysis.linear import plot_bode, plot_modes
+
+    from .plotting import plot_bode, plot_modes
     scene = load_scene(args.scene, overrides=parse_settings(args.set))
     model = assemble(scene)
     signals = None

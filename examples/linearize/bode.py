@@ -45,7 +45,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--plot", default=str(HERE / "single_link_bode.png"))
     a = p.parse_args()
-    from model.analysis.linear import plot_bode
+    from flexbeam_tools.plotting import plot_bode
     m, lm = linear_model()
     print(f"{len(lm.state_names)} states; the slowest modes:")
     for mode in lm.modes(5):

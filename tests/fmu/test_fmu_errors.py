@@ -1,0 +1,189 @@
+"""Bad input is refused clearly and loses nothing; the master never crashes.
+
+The FMU's runtime (fmu_src/runtime) returns the statuses the standard asks for: an
+invalid parameter fails
+fmi2ExitInitializationMode with fmi2Error (fmi2Reset brings the instance back); a
+non-finite input or a step from the wrong time is refused with fmi2Error, a diverging
+step with fmi2Discard, the state kept. Every refusal is logged (status error) with a
+message that says what to fix."""
+import gc
+
+import fmpy
+import numpy as np
+import pytest
+
+from support.fmu import (DISCARD, ERROR, OK, SCENES, Slave, build_fmu, fmu_path, output_names,
+                         reclaim_logger, run_loop, slave_module)
+
+H = 1e-3
+
+SPRING_SCENE = (SCENES / "two_link.toml").read_text().replace(
+    'name = "two_link"', 'name = "two_link_spring"').replace(
+    'type = "free"\nparent = "beam1.end"', 'type = "spring"\nstiffness = 50.0\nparent = "beam1.end"')
+
+
+@pytest.fixture(scope="module")
+def spring_fmu(tmp_path_factory):
+    assert 'type = "spring"' in SPRING_SCENE
+    d = tmp_path_factory.mktemp("spring")
+    (d / "two_link_spring.toml").write_text(SPRING_SCENE)
+    return build_fmu.build_fmu(d / "two_link_spring.toml", d / "two_link_spring.fmu")
+
+
+BAD_PARAMETERS = [  # (name, value, expected text of the message)
+    ("beam1.EI", -5.0, "beam1.EI must be > 0"),
+    ("beam1.EI", 0.0, "beam1.EI must be > 0"),
+    ("beam2.length", 0.0, "beam2.length must be > 0"),
+    ("beam1.length", -1.0, "beam1.length must be > 0"),
+    ("beam1.mass", -2.0, "beam1.mass must be > 0"),
+    ("beam1.elements", 0, "beam1.elements must be >= 2"),
+    ("beam2.elements", -3, "beam2.elements must be >= 2"),
+    ("solver.method", "euler", "not one of rk4, verlet"),
+    ("gravity", float("nan"), "not finite (parameter gravity)"),
+]
+
+
+def _set(slave, name, value):
+    if isinstance(value, str):
+        slave.set(strings={name: value})
+    elif isinstance(value, int):
+        slave.set(integers={name: value})
+    else:
+        slave.set(reals={name: value})
+
+
+@pytest.mark.parametrize("name, value, text", BAD_PARAMETERS)
+def test_invalid_parameter_fails_initialization_with_a_clear_message(name, value, text):
+    s = Slave(fmu_path("two_link"), f"bad_{name}")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    _set(s, name, value)
+    with pytest.raises(fmpy.fmi1.FMICallException) as info:
+        s.fmu.exitInitializationMode()
+    assert info.value.status == ERROR
+    errors = s.errors()
+    assert any("invalid parameters" in m and text in m and "Fix:" in m for m in errors), errors
+    s.free()  # must not crash (pythonfmu's error path releases the slave once too often)
+
+
+def test_negative_or_zero_spring_stiffness_is_refused(spring_fmu):
+    for value in (-10.0, 0.0):
+        s = Slave(spring_fmu, f"spring_{value}")
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+        s.set({"joint2.stiffness": value})
+        with pytest.raises(fmpy.fmi1.FMICallException):
+            s.fmu.exitInitializationMode()
+        assert any("joint2.stiffness must be > 0" in m for m in s.errors()), s.errors()
+        s.free()
+    ok = Slave(spring_fmu, "spring_ok").init(reals={"joint2.stiffness": 80.0})
+    assert ok.step(0.0, H) == OK
+    ok.free()
+
+
+def test_failed_initializations_leave_the_process_healthy():
+    """50 failed initializations, each freed; then a normal run; no slave object left."""
+    for i in range(50):
+        s = Slave(fmu_path("two_link"), f"fail_loop{i}", logging=(i == 0))
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+        s.set(reals={"beam1.EI": -5.0})
+        with pytest.raises(fmpy.fmi1.FMICallException):
+            s.fmu.exitInitializationMode()
+        if i == 1:  # the failed instance still answers, and fmi2Reset brings it back
+            assert np.isfinite(s.get(["joint1.angle"])).all()
+            s.fmu.reset()
+            s.init()
+            assert s.step(0.0, H) == OK
+        s.free()
+    gc.collect()
+    cls = slave_module().slave.Slave
+    assert [o for o in gc.get_objects()  # the sweeps' cached instance may live on
+            if isinstance(o, cls) and o.instance_name.startswith("fail_loop")] == []
+    s = Slave(fmu_path("two_link"), "after_failures").init()
+    assert s.step(0.0, H) == OK
+    s.free()
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_input_refuses_the_step_and_loses_nothing(bad):
+    names = output_names(fmpy.read_model_description(str(fmu_path("two_link_torque"))))
+    torque = lambda t: {"joint1.torque": 5.0}
+    ref = Slave(fmu_path("two_link_torque"), "nan_ref").init()
+    expected = run_loop(ref, names, H, 100, torque)
+    ref.free()
+
+    s = Slave(fmu_path("two_link_torque"), "nan")
+    s.init()
+    rows = list(run_loop(s, names, H, 50, torque))
+    s.set({"joint1.torque": bad})
+    before = s.get(names)
+    assert s.step(50 * H, H) == ERROR
+    assert any("joint1.torque is not finite" in m and "refused" in m for m in s.errors())
+    assert np.array_equal(s.get(names), before) and np.isfinite(before).all()
+    # fix the input and take the same step again: nothing was lost
+    rows += list(run_loop(s, names, H, 50, torque, k0=50))[1:]
+    s.free()
+    assert np.array_equal(np.array(rows), expected)
+
+
+def test_diverging_integration_is_refused_with_the_largest_stable_step():
+    s = Slave(fmu_path("two_link"), "diverge")
+    s.init(reals={"solver.dt": 2e-3})
+    names = output_names(s.md)
+    statuses = []
+    for k in range(200):
+        status = s.step(k * H, H)
+        statuses.append(status)
+        out = s.get(names)
+        assert np.isfinite(out).all()  # never NaN, whether the step was taken or not
+        if status != OK:
+            break
+    assert statuses[-1] == DISCARD, statuses
+    msgs = s.errors()
+    assert any("largest stable step" in m and "solver.dt <=" in m for m in msgs), msgs
+    # the master can go back to a good state with smaller steps; here: a fresh run with a
+    # stable solver.dt works (the message's value)
+    s.free()
+    limit = float(msgs[-1].split("solver.dt <= ")[1].split(",")[0])
+    assert 0 < limit < 2e-3
+    ok = Slave(fmu_path("two_link"), "diverge_fixed").init(reals={"solver.dt": limit * 0.9})
+    assert all(ok.step(k * H, H) == OK for k in range(100))
+    ok.free()
+
+
+def test_simulate_fmu_stops_on_divergence_and_the_message_reaches_its_logger():
+    seen = []
+
+    def logger(env, instance, status, category, message):
+        seen.append((status, message.decode()))
+    try:
+        res = fmpy.simulate_fmu(str(fmu_path("two_link")), stop_time=1.0, output_interval=H,
+                                start_values={"solver.dt": 2e-3}, debug_logging=True, logger=logger)
+    finally:
+        reclaim_logger()  # FMPy's global log proxy would otherwise keep the dead `logger`
+    # fmi2Discard: FMPy asks fmi2Terminated, pythonfmu says yes: the run ends early, with
+    # the good rows only
+    assert 1 < len(res) < 1001
+    assert all(np.isfinite(res[n]).all() for n in res.dtype.names)
+    assert any(status == 3 and "largest stable step" in m for status, m in seen), seen
+
+
+def test_step_from_a_wrong_time_is_refused():
+    s = Slave(fmu_path("two_link"), "wrong_time").init()
+    assert s.step(0.0, H) == OK
+    assert s.step(0.5, H) == ERROR
+    assert any("but the FMU is at t = 0.001" in m for m in s.errors())
+    assert s.step(H, H) == OK  # and it goes on from where it is
+    assert s.step(2 * H, -H) == ERROR
+    s.free()
+
+
+def test_fixed_parameter_after_initialization_is_refused_with_a_message():
+    s = Slave(fmu_path("two_link"), "fixed").init()
+    with pytest.raises(fmpy.fmi1.FMICallException) as info:
+        s.set({"gravity": 1.0})
+    assert info.value.status == ERROR
+    assert s.fmu.getReal([s.vr["gravity"]]) == [9.81]
+    assert any("gravity is fixed" in m for m in s.errors())
+    s.free()
