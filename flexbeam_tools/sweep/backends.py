@@ -1,10 +1,10 @@
 """Where cases run: in this process, in a local pool of processes, or on Dask.
 
 Each backend takes the FMU path, a list of cases ``[(index, {name: value})]``
-and :class:`~sweeps.runner.Settings`, and returns the result dicts in case
+and :class:`~flexbeam_tools.sweep.runner.Settings`, and returns the result dicts in case
 order. Every worker (a process; Python FMUs hold the GIL, so threads would not
 run in parallel) extracts and instantiates the FMU once, on its first case, and
-resets it between cases (:func:`sweeps.runner.cached_runner`).
+resets it between cases (:func:`flexbeam_tools.sweep.runner.cached_runner`).
 
 Cases are sent one by one (not in fixed partitions as in FMPy's
 ``dask.bag.map_partitions`` example) so that the progress bar moves per case

@@ -111,7 +111,7 @@ def test_fmu_carries_scene_model_and_slave():
     assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py",
             "resources/flexbeam_fmu/slave.py", "resources/flexbeam_fmu/loader.py",
             "resources/flexbeam_runtime.cfg", "resources/model/__init__.py",
-            "resources/model/integrators/rk4.py", "binaries/linux64/two_link.so",
+            "resources/model/run/integrators/rk4.py", "binaries/linux64/two_link.so",
             "binaries/win64/two_link.dll"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     assert not [n for n in names if n.endswith((".nbi", ".nbc"))]

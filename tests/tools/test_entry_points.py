@@ -18,11 +18,11 @@ from support.fmu import fmu_path
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMANDS = {"flexbeam": "flexbeam_tools.cli:main", "flexbeam-build": "build_fmu:main",
-            "flexbeam-run": "flexbeam_tools.run:main",
-            "flexbeam-sweep": "flexbeam_tools.sweep:main"}
+            "flexbeam-run": "flexbeam_tools.run_fmu:main",
+            "flexbeam-sweep": "flexbeam_tools.sweep.cli:main"}
 SCRIPTS = {"flexbeam": ["-m", "model"], "flexbeam-build": ["build_fmu.py"],
            "flexbeam-run": ["run_fmu.py"], "flexbeam-sweep": ["sweep.py"]}
-TOP_LEVEL = {"model", "sweeps", "flexbeam_tools", "build_fmu"}
+TOP_LEVEL = {"model", "flexbeam_tools", "build_fmu"}
 REINSTALL = "the installed project is not this checkout's: pip install -e ."
 
 

@@ -1,4 +1,4 @@
-"""Parameter sweeps over the FMU (sweep.py, the sweeps package).
+"""Parameter sweeps over the FMU (sweep.py, the flexbeam_tools.sweep package).
 
 FMUs are built once per session with build_fmu.py. Cases are kept short
 (t_end 0.2-1 s of the two_link scenes, ~0.05 s of wall time each) so the whole
@@ -133,7 +133,7 @@ def test_dask_scheduler_address_runs_and_cleans_up(two_link):
         assert [row["status"] for row in r.rows] == ["ok", "failed", "ok"]
         assert r.rows[0]["joint2.angle.final"] == r.rows[2]["joint2.angle.final"]
         with distributed.Client(cluster) as client:
-            loaded = client.run(lambda: len(__import__("sweeps.runner").runner._RUNNERS))
+            loaded = client.run(lambda: len(__import__("flexbeam_tools.sweep.runner").sweep.runner._RUNNERS))
             plugins = client.run(lambda dask_worker: [p for p in dask_worker.plugins
                                                       if p.startswith("sweep-fmu")])
         assert list(loaded.values()) == [0] and list(plugins.values()) == [[]]
