@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from conftest import ROOT
+from support.models import ROOT
 
 README = ROOT / "README.md"
 PAGES = sorted((ROOT / "docs").glob("*.md"))

@@ -2,8 +2,8 @@
 
     python benchmarks/fmu/fmu_stress.py [--results]
 
-Runs, through pytest, the tests that CI runs at smaller counts (tests/test_fmu_runtime.py,
-tests/test_fmu_native.py), with:
+Runs, through pytest, the tests that CI runs at smaller counts
+(tests/fmu/test_fmu_runtime.py, tests/fmu/test_fmu_native.py), with:
 
 - 50 scripts of 15 ``fmpy.simulate_fmu`` calls each, and 20 spawn pools of 2 workers x
   10 calls: non-zero exits and heap-corruption messages (FLEXBEAM_STRESS_SCRIPTS,
@@ -29,10 +29,10 @@ from _setup import ROOT  # noqa: E402
 
 COUNTS = {"FLEXBEAM_STRESS_SCRIPTS": 50, "FLEXBEAM_STRESS_POOLS": 20,
           "FLEXBEAM_STRESS_HARNESS": 50, "FLEXBEAM_STRESS_CYCLES": 1000}
-TESTS = ["tests/test_fmu_runtime.py::test_scripts_of_many_runs_and_spawned_pools_exit_cleanly",
-         "tests/test_fmu_runtime.py::test_instantiate_free_cycles_and_unfreed_states_leak_nothing",
-         "tests/test_fmu_native.py::test_c_host_exits_cleanly_through_exit",
-         "tests/test_fmu_native.py::test_valgrind_finds_no_invalid_access_in_the_runtime"]
+TESTS = ["tests/fmu/test_fmu_runtime.py::test_scripts_of_many_runs_and_spawned_pools_exit_cleanly",
+         "tests/fmu/test_fmu_runtime.py::test_instantiate_free_cycles_and_unfreed_states_leak_nothing",
+         "tests/fmu/test_fmu_native.py::test_c_host_exits_cleanly_through_exit",
+         "tests/fmu/test_fmu_native.py::test_valgrind_finds_no_invalid_access_in_the_runtime"]
 
 
 def main():

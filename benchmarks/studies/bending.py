@@ -14,7 +14,7 @@ independent reference, the elastica, the chord-frame validity bound, and the cos
   weight (q L^3 / EI) and under a tip force (P L^2 / EI), and the flexural tip
   displacement (the tip's distance from the clamp's tangent), relative errors against
   the boundary-value solution with the cantilever's own axial compliance
-  (tests/elastica.py), at 8/16/32/64 elements, with the orders;
+  (tests/support/elastica.py), at 8/16/32/64 elements, with the orders;
 - bound: five_point at 32 elements on the heavy and tip-loaded cantilever: its tip
   error against the chord-frame deflection (largest |Y| / L), where it passes 1 %
   (model.run.simulation.CHORD_DEFLECTION_BOUND);
@@ -43,7 +43,7 @@ import model
 from _models import limit, load
 from _setup import CLOCK, ROOT
 
-from elastica import EA, EI, L, cantilever, elastica, static_tip  # noqa: E402
+from support.elastica import EA, EI, L, cantilever, elastica, static_tip  # noqa: E402
 
 SCENE = ROOT / "scenes" / "two_link.toml"
 CACHE = ROOT / "results" / "bending"
