@@ -39,10 +39,11 @@ from ..physics.outputs import compute_outputs
 
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
 #: explicit step makes it grow without bound, a stable one keeps it at the
-#: integrator's error. Measured (python benchmarks/studies/energy_watchdog.py): below 5e-3 on
-#: the shipped scenes and the README's settings; 0.049 (warned) on two_link_torque
-#: with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4 step, 0.10
-#: after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
+#: integrator's error. Measured (python benchmarks/studies/energy_watchdog.py, in
+#: benchmarks/results/energy_watchdog.txt): below 5e-3 on the shipped scenes and the
+#: settings of docs/integrators.md; 0.12 (warned) on two_link_torque with a 1e4 N.m
+#: torque step on joint1 for 0.05 s at the default RK4 step, which diverges at 0.063 s
+#: when run on; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
 DIVERGENCE_FRACTION = 0.2
 #: residuals below this are never judged [J]: when a run starts from rest its energy
 #: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off

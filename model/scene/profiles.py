@@ -33,8 +33,8 @@ def spin_up_signals(t_end, omega, period=15.0, joint="joint1", step=1e-3):
 
 def swing_torques(t_end=2.0, step=1e-3):
     """two_link_torque's reference excitation (20 sin 3t and -8 cos 5t N m on its two
-    joints): the torques the README's which-settings figures and the accuracy
-    watchdog's checks are measured with."""
+    joints): the torques the which-settings figures of docs/integrators.md and the
+    accuracy watchdog's checks are measured with."""
     from .inputs import InputSignals
     t = np.arange(0.0, t_end + 1e-9, step)
     return InputSignals(t, {"joint1.torque": 20 * np.sin(3 * t),

@@ -4,8 +4,8 @@ Each key has a type, a unit, a default, a description and its allowed values
 (choices or bounds). The loader validates with it (:mod:`model.scene`), the
 parameters users set by name come from it (:mod:`model.scene.parameters`: ``--set``,
 FMU variables, sweeps), the dataclasses of :mod:`model.scene` take their
-defaults from it, and the README's key reference is rendered from it
-(``python -m flexbeam_tools.schema_doc``).
+defaults from it, and the key reference in docs/scenes.md is rendered from it
+(``python -m flexbeam_tools.schema_doc --write``).
 
 Adding a key is a row here plus the code that uses its value:
 
