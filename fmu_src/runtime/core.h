@@ -185,7 +185,7 @@ FLEXBEAM_HIDDEN int slave_set_strings(Instance *in, const uint32_t vr[], size_t 
 FLEXBEAM_HIDDEN int slave_directional(Instance *in, const uint32_t unknown[], size_t n_unknown,
                                       const uint32_t known[], size_t n_known,
                                       const double seed[], double out[]);
-/* An FMU state as the slave's bytes (model.state_format): a Python bytes object and its
+/* An FMU state as the slave's bytes (model.run.state_format): a Python bytes object and its
  * content, which stays as it is while the object is held (read without the GIL). */
 typedef struct {
     PyObject *obj;

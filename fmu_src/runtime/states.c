@@ -1,5 +1,5 @@
 /* FMU states (core.h): fmiXGetFMUstate, fmiXSetFMUstate and the rest, for both versions.
- * A state is the slave's bytes (model.state_format: plain numbers, checked when read),
+ * A state is the slave's bytes (model.run.state_format: plain numbers, checked when read),
  * behind a handle; it knows its instance, so that telling whether a handle is a state of
  * this instance costs the same however many states are live, and the instance keeps its
  * states in a list that freeing one does not walk. */
