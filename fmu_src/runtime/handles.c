@@ -4,14 +4,14 @@
  * on x86-64 has them), the generation of a slot and the slot's index in one table. Looking
  * one up costs the same whatever number of handles is live (before, a walk of a list of
  * every live handle: an fmi2GetReal through ctypes cost 368 us with 10 000 FMU states live
- * against 1.33 us with none; now 1.27 against 1.26 us, the handle cost test of
- * tests/test_fmu_hardening.py). A stale or foreign handle fails the comparison with its
- * slot's generation (or kind) and is refused without anything being read at the address
- * it names. A freed slot serves the next handle with its generation one up, so that no
- * handle is ever given out twice and a master saving and freeing a state every step keeps
- * no memory per step (before: a retired record, 32 bytes a state). A slot whose
- * generation is used up (2^24 reuses) is never used again: 16 bytes per 16 million
- * handles. */
+ * against 1.33 us with none; now 1.27 against 1.26 us, and 1.32 against 1.36 us with
+ * 100 000 live: the handle cost test of tests/fmu/test_fmu_hardening.py). A stale or
+ * foreign handle fails the comparison with its slot's generation (or kind) and is refused
+ * without anything being read at the address it names. A freed slot serves the next
+ * handle with its generation one up, so that no handle is ever given out twice and a
+ * master saving and freeing a state every step keeps no memory per step (before: a
+ * retired record, 32 bytes a state). A slot whose generation is used up (2^24 reuses) is
+ * never used again: 16 bytes per 16 million handles. */
 #include "core.h"
 
 #include <pthread.h>

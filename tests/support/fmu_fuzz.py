@@ -353,10 +353,10 @@ class Fuzzer:
     def refs(self, inst, typ, settable):
         """(value references, wrong on purpose) for a Get or Set of FMI 2.0 type ``typ``."""
         rng, fmu = self.rng, inst.fmu
-        if typ == "Real":
+        if typ == "Real":  # FMI 3.0's time: the value reference after the slave's variables
             good = fmu.inputs + fmu.kinds[("Real", "parameter")] if settable else \
                 fmu.outputs_and_states + fmu.inputs + fmu.kinds[("Real", "parameter")] + \
-                fmu.kinds[("Real", "independent")]
+                ([fmu.n_vars] if inst.version == 3 else [])
         else:
             good = fmu.kinds[(typ, "parameter")]
         if settable and inst.state not in ("instantiated", "initializationMode"):
