@@ -246,6 +246,59 @@ def test_a_state_of_the_fmi2_fmu_goes_on_in_the_fmi3_fmu():
     s3.free()
 
 
+def _library(md, folder):
+    """The FMU's library with the prototypes of the FMI 2.0 and 3.0 calls used here (the
+    library FMPy loaded, through a handle of its own)."""
+    from ctypes import POINTER, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
+    lib = ctypes.CDLL(str(folder / "binaries" / "x86_64-linux" / "two_link.so"))
+    for name, restype, argtypes in (
+            ("fmi2Instantiate", c_void_p, [c_char_p, c_int, c_char_p, c_char_p, c_void_p, c_int,
+                                          c_int]),
+            ("fmi2SetupExperiment", c_int, [c_void_p, c_int, c_double, c_double, c_int, c_double]),
+            ("fmi2EnterInitializationMode", c_int, [c_void_p]),
+            ("fmi2ExitInitializationMode", c_int, [c_void_p]),
+            ("fmi2SetReal", c_int, [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double)]),
+            ("fmi2GetReal", c_int, [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double)]),
+            ("fmi2Reset", c_int, [c_void_p]), ("fmi2FreeInstance", None, [c_void_p]),
+            ("fmi3DoStep", c_int, [c_void_p, c_double, c_double, fmi3Boolean] + [c_void_p] * 4)):
+        getattr(lib, name).restype, getattr(lib, name).argtypes = restype, argtypes
+    return lib
+
+
+def test_each_fmi_version_refuses_the_other_versions_instances_and_checks_the_token():
+    """fmi2Instantiate on the 3.0 FMU checks the GUID against the instantiation token (before:
+    any GUID was taken); an FMI 2.0 instance in the error state passed to fmi3DoStep (before:
+    a read past the state names, then a SIGSEGV), an FMI 3.0 instance to fmi2GetReal, an FMU
+    state where an instance belongs: refused, and both instances go on."""
+    from flexbeam_tools.sweep.fmi import fmi2_callbacks
+    md, folder = unpacked(fmu_path("two_link", 3))
+    s3 = Slave3(fmu_path("two_link", 3), "cross3").init()
+    lib, seen2 = _library(md, folder), []
+    callbacks = fmi2_callbacks(lambda instance, status, category, text: seen2.append(text))
+    uri = f"file://{folder}/resources".encode()
+    assert not lib.fmi2Instantiate(b"cross2", 1, b"{not-this-fmu}", uri, byref(callbacks), 0, 1)
+    assert any("GUID {not-this-fmu} is not this FMU's" in m for m in seen2), seen2
+    c2 = lib.fmi2Instantiate(b"cross2", 1, md.guid.encode(), uri, byref(callbacks), 0, 1)
+    assert c2, seen2
+    refs, value = (ctypes.c_uint * 1)(s3.vr["beam1.EI"]), (ctypes.c_double * 1)(-5.0)
+    assert lib.fmi2SetupExperiment(c2, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert lib.fmi2EnterInitializationMode(c2) == OK and lib.fmi2SetReal(c2, refs, 1, value) == OK
+    assert lib.fmi2ExitInitializationMode(c2) == ERROR  # the error state
+    out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
+    assert lib.fmi3DoStep(c2, 0.0, H, fmi3Boolean(True), *map(byref, out)) == ERROR
+    assert "fmi3DoStep on an instance of the FMI 2.0 functions" in seen2[-1], seen2
+    assert lib.fmi2GetReal(s3.fmu.component, refs, 1, value) == ERROR
+    assert "fmi2GetReal on an instance of the FMI 3.0 functions" in s3.errors()[-1]
+    s3.messages.clear()  # that one names an FMI 2.0 function, on purpose
+    state = s3.fmu.getFMUState()
+    assert lib.fmi3DoStep(state, 0.0, H, fmi3Boolean(True), *map(byref, out)) == ERROR
+    s3.fmu.freeFMUState(state)
+    assert lib.fmi2Reset(c2) == OK  # the 2.0 instance recovers, the 3.0 one steps on
+    lib.fmi2FreeInstance(c2)
+    assert s3.step(0.0, H) == OK
+    s3.free()
+
+
 def test_a_state_from_another_instance_or_freed_is_refused():
     s, other = stepped("state_mine"), stepped("state_other")
     foreign = other.fmu.getFMUState()
