@@ -157,7 +157,7 @@ class Inst:
         """The standard allows the call ``name`` (of ``family``) in the instance's state."""
         table = (ALLOWED2 if self.version == 2 else ALLOWED3)[self.interface]
         key = {"values": "get" if "Get" in name else "setReal" if name.endswith(
-            ("SetReal", "SetFloat64")) else "set"}.get(family, family)
+            ("SetReal", "SetFloat64", "SetFloat32")) else "set"}.get(family, family)
         if key == "setReal" and key not in table:
             key = "set"
         if key not in ("get", "set", "setReal", "state", "status", "count", "dependencies"):
