@@ -21,7 +21,9 @@ tests/fmu/test_fmu_hardening.py), with:
   call against the cost with no state live (FLEXBEAM_STRESS_STATES, FLEXBEAM_STRESS_LIVE,
   FLEXBEAM_STRESS_HANDLE_CYCLES).
 
-Takes ~15 min on 2 cores. Prints the STRESS lines of the tests, then pytest's result.
+Takes ~30 min on 2 cores: ~15 min the first four, 10 min the 40 call sequences and ~4 min
+the handles (these two measured one by one, 2026-12-22). Prints the STRESS lines of the
+tests, then pytest's result.
 """
 import argparse
 import os
