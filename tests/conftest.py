@@ -1,10 +1,11 @@
 """The suite's setup: one BLAS thread before numpy loads (the FMUs' child processes
-inherit it), the markers, the shared fixtures. The helpers the tests share are in
-support/ (tests import them from there, never from one another)."""
+inherit it), the markers and the stress option, the shared fixtures. The helpers the
+tests share are in support/ (tests import them from there, never from one another)."""
 from flexbeam_tools.blas_threads import single_thread_blas
 
 single_thread_blas()
 
+import functools  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
@@ -12,15 +13,48 @@ import pytest  # noqa: E402
 from support.models import Probe  # noqa: E402
 
 FMU_TESTS = Path(__file__).resolve().parent / "fmu"
+NOT_STRESSED = pytest.mark.skip(reason="the stress run's counts (tests/support/stress.py): "
+                                       "run it with pytest --stress -m stress (~30 min)")
 
 
-def pytest_collection_modifyitems(items):
-    """Every test under tests/fmu/ is an FMU test (``-m fmu``, ``-m "not fmu"``)."""
+def pytest_addoption(parser):
+    parser.addoption("--stress", action="store_true",
+                     help="also run the tests marked stress: the FMU's robustness tests at "
+                          "the stress run's counts (tests/support/stress.py); "
+                          "`pytest --stress -m stress` runs only them")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test under tests/fmu/ is an FMU test (``-m fmu``, ``-m "not fmu"``); the
+    stress tests are skipped without ``--stress``."""
+    stress = config.getoption("--stress")
     for item in items:
         if FMU_TESTS in Path(item.fspath).resolve().parents:
             item.add_marker(pytest.mark.fmu)
+        if not stress and item.get_closest_marker("stress"):
+            item.add_marker(NOT_STRESSED)
 
 
 @pytest.fixture
 def probe():
     return Probe
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def fmi_version(request):
+    """The FMI version of a test that holds for both: 2.0 and 3.0."""
+    return request.param
+
+
+@pytest.fixture
+def client(fmi_version):
+    """The co-simulation client of that version (support.fmu.Slave or Slave3)."""
+    from support.fmu import SLAVES
+    return SLAVES[fmi_version]
+
+
+@pytest.fixture
+def fmu(fmi_version):
+    """The FMU of a scene in that version, built once per process: ``fmu("two_link")``."""
+    from support.fmu import fmu_path
+    return functools.partial(fmu_path, fmi_version=fmi_version)

@@ -3,10 +3,12 @@ slave wrapper that records the FMU's log messages, and small masters."""
 import atexit
 import ctypes
 import gc
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
+from collections import namedtuple
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +17,8 @@ import build_fmu
 import fmpy
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2LastSuccessfulTime, fmi2Terminated
+from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from flexbeam_tools.sweep.fmi import fmi2_callbacks
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,6 +33,17 @@ atexit.register(shutil.rmtree, _BUILD_DIR, ignore_errors=True)
 CHILD_CACHE = _BUILD_DIR / "xdg-cache"
 _built = {}
 _extracted = {}
+#: what glibc and Python print on stderr when the heap is corrupted
+HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
+
+
+def clean_env(**extra):
+    """The environment of a child that runs FMUs without this checkout's variables (and
+    with the session's fresh kernel cache, one BLAS thread), updated with ``extra``."""
+    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
+           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
+    env.update(extra)
+    return env
 
 
 def fmu_path(scene="two_link", fmi_version=2):
@@ -71,11 +84,17 @@ def unpacked(path):
     return _extracted[path]
 
 
-_LOGS = {}  # instance name -> message list of the Slave of that name
+_LOGS = {}  # instance name -> message list of the client of that name
 
 
 def _log(instance, status, category, message):
     _LOGS.setdefault(instance, []).append((status, category, message))
+
+
+def messages_of(name):
+    """The messages of the last client instance of this name, also of one whose
+    instantiation failed."""
+    return _LOGS[name]
 
 
 # FMPy's native proxy that formats the printf-style message keeps one global Python logger:
@@ -95,55 +114,83 @@ def reclaim_logger():
     _callbacks()
 
 
-class Slave:
-    """An FMPy FMU2Slave with value references by name and a log of the FMU's messages,
-    (status, category, text) (logging on: pythonfmu forwards nothing otherwise). Give each
-    live instance its own name."""
-    fmi_version = 2
-    #: FMPy's setters of Reals, Integers and Strings, and getter of Reals
-    SETTERS, GETTER = ("setReal", "setInteger", "setString"), "getReal"
+StepResult = namedtuple("StepResult", "status event terminate early last")
+StepResult.__doc__ = """A doStep's status and what a master may ask after it: eventHandlingNeeded,
+terminateSimulation, earlyReturn, lastSuccessfulTime."""
 
-    def __init__(self, path, name="instance", logging=True, unzip=None):
+
+class _Instance:
+    """An FMPy instance of an FMU with value references by name and a log of the FMU's
+    messages, (status, category, text) (logging on: the FMU forwards nothing else). Give
+    each live instance its own name. The subclasses say the FMI version and the interface;
+    the tests call the FMU through the names of FMI 3.0 (``call``, ``api``, ``raw``)."""
+    #: the FMPy class, and the interface's element in the model description
+    FMPY, INTERFACE = None, "coSimulation"
+
+    def __init__(self, path, name="instance", logging=True, unzip=None, guid=None, **options):
         self.md, folder = unpacked(path)
         if unzip is not None:
             folder = unzip
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.var = {v.name: v for v in self.md.modelVariables}
-        self.messages = []
-        self.fmu = self._instantiate(folder, name, logging)
+        self.messages = _LOGS[name] = []
+        self.fmu = self.FMPY(guid=guid or self.md.guid, unzipDirectory=folder,
+                             modelIdentifier=getattr(self.md, self.INTERFACE).modelIdentifier,
+                             instanceName=name)
+        try:
+            self._instantiate(logging, **options)
+        except Exception:
+            self.fmu.freeLibrary()
+            raise
         self.freed = False
-
-    def _instantiate(self, folder, name, logging):
-        _LOGS[name] = self.messages
-        fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
-                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        fmu.instantiate(callbacks=_callbacks(), loggingOn=logging)
-        return fmu
 
     def errors(self):
         return [m for s, _, m in self.messages if s >= ERROR]
 
+    def api(self, name):
+        """FMPy's wrapper of the FMI function of this FMI 3.0 name (without "fmi3")."""
+        call = self.call(name)[4:]
+        return getattr(self.fmu, call[0].lower() + call[1:])
+
+    def raw(self, name, *args):
+        """The C function of this FMI 3.0 name called on this instance (FMPy raises on an
+        error status)."""
+        return getattr(self.fmu, self.call(name))(self.fmu.component, *args)
+
+    def set(self, reals=None, integers=None, strings=None):
+        for values, setter in zip((reals, integers, strings), ("SetFloat64", "SetInt32",
+                                                               "SetString")):
+            if values:
+                self.api(setter)([self.vr[n] for n in values], list(values.values()))
+
+    def get(self, names):
+        return np.array(self.api("GetFloat64")([self.vr[n] for n in names]))
+
+    def get_string(self, name):
+        value = self.fmu.getString([self.vr[name]])[0]
+        return value.decode() if isinstance(value, bytes) else value  # FMPy's FMI 2.0: bytes
+
+    # FMU states, through this version's FMPy wrappers
+    def get_state(self):
+        return self.api("GetFMUState")()
+
+    def set_state(self, state):
+        self.api("SetFMUState")(state)
+
+    def free_state(self, state):
+        self.api("FreeFMUState")(state)
+
+    def serialize(self, state):
+        return self.api("SerializeFMUState")(state)
+
+    def deserialize(self, data):
+        return self.api("DeserializeFMUState")(data)
+
     def init(self, start_time=0.0, reals=None, integers=None, strings=None, tolerance=None):
-        self._enter_initialization(start_time, tolerance)
+        self.enter_initialization(start_time, tolerance)
         self.set(reals, integers, strings)
         self.fmu.exitInitializationMode()
         return self
-
-    def _enter_initialization(self, start_time, tolerance):
-        self.fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
-        self.fmu.enterInitializationMode()
-
-    def set(self, reals=None, integers=None, strings=None):
-        for values, setter in zip((reals, integers, strings), self.SETTERS):
-            if values:
-                getattr(self.fmu, setter)([self.vr[n] for n in values], list(values.values()))
-
-    def get(self, names):
-        return np.array(getattr(self.fmu, self.GETTER)([self.vr[n] for n in names]))
-
-    def step(self, t, h):
-        """doStep; returns the FMI status (the FMPy exception turned into its code)."""
-        return status_of(self.fmu.doStep, t, h)
 
     def free(self):
         if not self.freed:
@@ -158,36 +205,130 @@ class Slave:
             self.fmu.freeInstance()
 
 
-class Slave3(Slave):
-    """Slave of an FMI 3.0 FMU (FMPy's FMU3Slave); keyword arguments go to its
+class _FMI2:
+    """The FMI 2.0 side of a client: its function and type names, its logger, its
+    initialization."""
+    fmi_version = 2
+    #: the FMI 2.0 names of the functions that FMI 3.0 names otherwise (after the prefix)
+    NAMES = {"GetFloat64": "GetReal", "SetFloat64": "SetReal", "GetInt32": "GetInteger",
+             "SetInt32": "SetInteger", "GetFMUState": "GetFMUstate",
+             "SetFMUState": "SetFMUstate", "FreeFMUState": "FreeFMUstate",
+             "SerializeFMUState": "SerializeFMUstate",
+             "DeserializeFMUState": "DeSerializeFMUstate",
+             "GetContinuousStateDerivatives": "GetDerivatives",
+             "UpdateDiscreteStates": "NewDiscreteStates"}
+    #: the FMI 2.0 names of the variable types, by their FMI 3.0 names
+    TYPES = {"Float64": "Real", "Int32": "Integer", "String": "String", "Boolean": "Boolean"}
+
+    @classmethod
+    def call(cls, name):
+        """This version's name of the FMI function FMI 3.0 calls fmi3<name>."""
+        return f"fmi2{cls.NAMES.get(name, name)}"
+
+    def _instantiate(self, logging):
+        self.fmu.instantiate(callbacks=_callbacks(), loggingOn=logging)
+
+    def enter_initialization(self, start_time=0.0, tolerance=None):
+        self.fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
+        self.fmu.enterInitializationMode()
+
+
+class _FMI3:
+    """The FMI 3.0 side of a client; keyword arguments of the client go to FMPy's
     instantiate."""
     fmi_version = 3
-    SETTERS, GETTER = ("setFloat64", "setInt32", "setString"), "getFloat64"
+    TYPES = {t: t for t in _FMI2.TYPES}
 
-    def __init__(self, path, name="fmi3", **instantiate):
-        self._options = instantiate
-        super().__init__(path, name)
+    @classmethod
+    def call(cls, name):
+        return f"fmi3{name}"
 
-    def _instantiate(self, folder, name, logging):
-        fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=folder,
-                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        fmu.instantiate(loggingOn=logging, logMessage=self._log, **self._options)
-        return fmu
+    def _instantiate(self, logging, **options):
+        self.fmu.instantiate(loggingOn=logging, logMessage=self._log, **options)
 
     def _log(self, env, status, category, message):
         self.messages.append((int(status), category.decode(), message.decode()))
 
-    def _enter_initialization(self, start_time, tolerance):
+    def enter_initialization(self, start_time=0.0, tolerance=None):
         self.fmu.enterInitializationMode(tolerance=tolerance, startTime=start_time)
 
-    def do_step(self, t, h):
+
+class Slave(_FMI2, _Instance):
+    """A co-simulation instance of an FMI 2.0 FMU (FMPy's FMU2Slave)."""
+    FMPY = FMU2Slave
+
+    def step(self, t, h):
+        """doStep; returns the FMI status (the FMPy exception turned into its code)."""
+        return status_of(self.fmu.doStep, t, h)
+
+    def step_result(self, t, h):
+        """doStep, then fmi2GetBooleanStatus(fmi2Terminated) and
+        fmi2GetRealStatus(fmi2LastSuccessfulTime); FMI 2.0 has no events and no early
+        return (False)."""
+        status = self.step(t, h)
+        return StepResult(status, False, self.fmu.getBooleanStatus(fmi2Terminated), False,
+                          self.fmu.getRealStatus(fmi2LastSuccessfulTime))
+
+
+class Slave3(_FMI3, Slave):
+    """A co-simulation instance of an FMI 3.0 FMU (FMPy's FMU3Slave)."""
+    FMPY = FMU3Slave
+
+    def step_result(self, t, h):
         """fmi3DoStep through the library itself (FMPy raises on fmi3Discard before it
-        hands back the results): (status, eventHandlingNeeded, terminateSimulation,
-        earlyReturn, lastSuccessfulTime)."""
+        hands back the results)."""
         out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
         status = self.fmu.dll.fmi3DoStep(self.fmu.component, t, h, fmi3Boolean(True),
                                          *map(ctypes.byref, out))
-        return (status, *(o.value for o in out))
+        return StepResult(status, *(o.value for o in out))
+
+
+class Model(_FMI2, _Instance):
+    """A Model Exchange instance of an FMI 2.0 FMU (FMPy's FMU2Model), its states as
+    numpy arrays."""
+    FMPY, INTERFACE = FMU2Model, "modelExchange"
+
+    def __init__(self, scene="two_link", name="me", fmi_version=2):
+        super().__init__(fmu_path(scene, fmi_version), name)
+        self.n = self.md.numberOfContinuousStates
+
+    def start(self, reals=None):
+        """Initialized (with these Real parameters) and in continuous-time mode."""
+        self.init(reals=reals)
+        self.api("UpdateDiscreteStates")()
+        self.fmu.enterContinuousTimeMode()
+        return self
+
+    def array(self, values=None, n=None):
+        a = (ctypes.c_double * (self.n if n is None else n))()
+        if values is not None:
+            a[:] = list(values)
+        return a
+
+    def states(self):
+        a = self.array()
+        self.fmu.getContinuousStates(a, self.n)
+        return np.array(a[:])
+
+    def set_states(self, x):
+        self.fmu.setContinuousStates(self.array(x), len(x))
+
+    def derivatives(self):
+        a = self.array()
+        self.api("GetContinuousStateDerivatives")(a, self.n)
+        return np.array(a[:])
+
+
+class Model3(_FMI3, Model):
+    """A Model Exchange instance of an FMI 3.0 FMU (FMPy's FMU3Model)."""
+    FMPY = FMU3Model
+
+    def __init__(self, scene="two_link", name="me3"):
+        super().__init__(scene, name, fmi_version=3)
+
+
+#: the client of each FMI version: co-simulation, Model Exchange
+SLAVES, MODELS = {2: Slave, 3: Slave3}, {2: Model, 3: Model3}
 
 
 def status_of(call, *args):
@@ -230,7 +371,7 @@ def heap_in_use():
 def stepped(name, n=20, scene="two_link", reals=None, fmi_version=2, h=1e-3):
     """An initialized instance of the scene's FMU (FMI 2.0: Slave, 3.0: Slave3) after n
     steps of h."""
-    s = (Slave if fmi_version == 2 else Slave3)(fmu_path(scene, fmi_version), name)
+    s = SLAVES[fmi_version](fmu_path(scene, fmi_version), name)
     run_loop(s.init(reals=reals), ["joint1.angle"], h, n)
     return s
 
