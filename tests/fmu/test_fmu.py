@@ -1,8 +1,14 @@
-"""The FMU of a scene (build_fmu.py, fmu_src/flexbeam_slave.py): its description,
-its results against a direct `model` simulation, parameters, instances, reset,
-memory, and running where the project is not importable."""
+"""The FMU of a scene (build_fmu.py, fmu_src/flexbeam_slave.py): its description (the
+FMI 3.0 one: the FMI 2.0 one's variables in an FMI 3.0 model description), its package,
+its results in both FMI versions against a direct `model` simulation, parameters,
+instances, reset, memory, and running where the project is not importable.
+
+The 2.0 and 3.0 FMUs run one slave (fmu_src/flexbeam_fmu/slave.py) through two sets of C
+functions over the same buffers."""
+import ctypes
 import gc
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -14,16 +20,23 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi3 import fmi3DependencyKind, fmi3ValueReference
 from fmpy.validation import validate_fmu
 
+import build_fmu
 import model
 from model.scene.parameters import model_parameters
-from support.fmu import (CHILD_CACHE, OK, ROOT, SCENES, Slave, fmu_path, output_names, pd_controller_path,
-                          run_loop, slave_module)
+from support.fmu import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, Slave3, assert_goes_on,
+                          fmu_path, output_names, pd_controller_path, run_loop, slave_module,
+                          status_of)
 from flexbeam_tools.blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
+#: the scenes both FMI versions are run in (every kind of part, with inputs and without)
+BOTH_VERSIONS = ["two_link", "two_link_torque", "single_link", "two_link_payload", "four_bar"]
 PY = sys.executable
+H = 1e-3
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "String": "String"}
 
 
 def direct(scene, overrides=None):
@@ -119,6 +132,128 @@ def test_fmu_carries_scene_model_and_slave():
     assert "resources/flexbeam_numba_cache.zip" in names
 
 
+# -- the FMI 3.0 FMU: its description and package ----------------------------------------
+def typed_start(v):
+    """A variable's start value as a number or string (FMPy keeps the XML's text)."""
+    if v.start is None:
+        return None
+    kind = FMI3_TYPES.get(v.type, v.type)
+    return float(v.start) if kind == "Real" else int(v.start) if kind == "Integer" \
+        else str(v.start)
+
+
+@pytest.mark.parametrize("scene", BOTH_VERSIONS)
+def test_the_fmi3_model_description_has_the_variables_of_the_fmi2_one(scene):
+    md2 = fmpy.read_model_description(str(fmu_path(scene)))
+    md3 = fmpy.read_model_description(str(fmu_path(scene, 3)))
+    assert md3.fmiVersion == "3.0" and md3.guid.startswith("{")
+    assert validate_fmu(str(fmu_path(scene, 3))) == []
+
+    def row(v):
+        return (v.name, v.valueReference, FMI3_TYPES.get(v.type, v.type), v.causality,
+                v.variability, v.unit, v.description, typed_start(v),
+                v.derivative.name if v.derivative is not None else None)
+    (time,) = [v for v in md3.modelVariables if v.causality == "independent"]
+    assert (time.name, time.type, time.unit, time.valueReference) == \
+        ("time", "Float64", "s", len(md2.modelVariables))
+    assert [row(v) for v in md3.modelVariables if v is not time] == \
+        [row(v) for v in md2.modelVariables]
+    assert any(v.type == "Int32" for v in md3.modelVariables)
+    assert any(v.type == "String" and v.start for v in md3.modelVariables)
+    for a in ("modelName", "description", "author", "version", "license",
+              "variableNamingConvention", "numberOfContinuousStates"):
+        assert getattr(md3, a) == getattr(md2, a), a
+    ex2, ex3 = md2.defaultExperiment, md3.defaultExperiment
+    assert [float(getattr(ex3, a)) for a in ("startTime", "stopTime", "stepSize")] == \
+        [float(getattr(ex2, a)) for a in ("startTime", "stopTime", "stepSize")]
+    assert {u.name: str(u.baseUnit) for u in md3.unitDefinitions} == \
+        {u.name: str(u.baseUnit) for u in md2.unitDefinitions}
+    assert [(c.name, c.description.replace("fmi3", "fmi2")) for c in md3.logCategories] == \
+        [(c.name, c.description) for c in md2.logCategories]
+    for interface in ("coSimulation", "modelExchange"):
+        i2, i3 = getattr(md2, interface), getattr(md3, interface)
+        assert i3.modelIdentifier == i2.modelIdentifier
+        assert i3.canGetAndSetFMUstate and i3.canSerializeFMUstate
+    assert not md3.coSimulation.hasEventMode and not md3.coSimulation.providesIntermediateUpdate
+
+    # ModelStructure: the same outputs, states (in the same order), derivative dependencies
+    # and initial unknowns
+    def names(unknowns):
+        return [u.variable.name for u in unknowns]
+    assert names(md3.outputs) == names(md2.outputs)
+    assert names(md3.derivatives) == names(md2.derivatives)
+    assert [sorted(d.name for d in u.dependencies) for u in md3.derivatives] == \
+        [sorted(d.name for d in u.dependencies) for u in md2.derivatives]
+    assert sorted(names(md3.initialUnknowns)) == sorted(names(md2.initialUnknowns))
+    # outputs: on the states and inputs (Model Exchange evaluates them there)
+    known = {v.name for v in md3.modelVariables if v.causality == "input"} | \
+        {u.variable.derivative.name for u in md3.derivatives}
+    assert all({d.name for d in u.dependencies} == known for u in md3.outputs)
+
+
+def test_the_fmi3_variable_dependencies_are_those_of_the_model_structure():
+    s = Slave3(fmu_path("two_link_torque", 3), "dependencies")
+    md, f, c = s.md, s.fmu, s.fmu.component
+    n = ctypes.c_size_t()
+    checked = 0
+    for unknown in md.outputs + md.derivatives:
+        # FMPy 0.3's getNumberOfVariableDependencies passes the type c_size_t, not an
+        # instance: these are the plain calls
+        vr = unknown.variable.valueReference
+        f.fmi3GetNumberOfVariableDependencies(c, vr, ctypes.byref(n))
+        expected = [d.valueReference for d in unknown.dependencies]
+        assert n.value == len(expected) > 0
+        elements, others = (ctypes.c_size_t * n.value)(), (ctypes.c_size_t * n.value)()
+        independents, kinds = (fmi3ValueReference * n.value)(), (fmi3DependencyKind * n.value)()
+        f.fmi3GetVariableDependencies(c, vr, elements, independents, others, kinds, n.value)
+        assert list(independents) == expected
+        assert set(kinds) == {5} and set(elements) == set(others) == {0}  # fmi3Dependent; scalars
+        checked += 1
+    assert checked == len(md.outputs) + len(md.derivatives) > 0
+    gravity = s.vr["gravity"]
+    assert status_of(f.fmi3GetNumberOfVariableDependencies, c, gravity, ctypes.byref(n)) == ERROR
+    assert any("fmi3GetNumberOfVariableDependencies: gravity (value reference "
+               f"{gravity}) is a parameter" in m for m in s.errors()), s.errors()
+    refs = (fmi3ValueReference * 1)()
+    sizes = (ctypes.c_size_t * 1)()
+    kinds = (fmi3DependencyKind * 1)()
+    assert status_of(f.fmi3GetVariableDependencies, c, 0, sizes, refs, sizes, kinds, 1) == ERROR
+    assert any("nDependencies is 1, but value reference 0 has" in m for m in s.errors())
+    s.init()
+    assert_goes_on(s, k0=0, scene="two_link_torque")
+    s.free()
+
+
+def test_the_fmi3_package_holds_the_runtime_and_the_fmi2_fmus_resources():
+    identifier = "two_link"
+    with zipfile.ZipFile(fmu_path("two_link")) as z2, zipfile.ZipFile(fmu_path("two_link", 3)) as z3:
+        names2, names3 = set(z2.namelist()), set(z3.namelist())
+        pythonfmu = {n for n in names2 if n.startswith("resources/pythonfmu/")} | \
+            {"resources/flexbeam_slave.py", "resources/slavemodule.txt"}
+        resources2 = {n for n in names2 if n.startswith("resources/")} - pythonfmu
+        assert {n for n in names3 if n.startswith("resources/")} == resources2
+        assert {n for n in names3 if n.startswith("binaries/")} == \
+            {f"binaries/x86_64-linux/{identifier}.so"}
+        for name in resources2 - {"resources/flexbeam_numba_cache.zip"}:
+            assert z3.read(name) == z2.read(name), name
+        # the numba cache the build compiled, and the runtime (fmi2* and fmi3* in one)
+        assert len(z3.read("resources/flexbeam_numba_cache.zip")) > 100_000
+        assert z3.read(f"binaries/x86_64-linux/{identifier}.so") == \
+            z2.read(f"binaries/linux64/{identifier}.so")
+
+
+def test_the_build_cli_writes_an_fmi3_fmu(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert build_fmu.main([str(SCENES / "single_link.toml"), "--fmi-version", "3"]) == 0
+    assert "FMI 3.0, validate_fmu: no problems" in capsys.readouterr().out
+    built = tmp_path / "build" / "single_link-fmi3.fmu"  # beside the FMI 2.0 default name
+    assert fmpy.read_model_description(str(built)).fmiVersion == "3.0"
+    with pytest.raises(SystemExit):
+        build_fmu.main([str(SCENES / "single_link.toml"), "--fmi-version", "4"])
+    with pytest.raises(build_fmu.BuildError, match="give 2 .* or 3"):
+        build_fmu.build_fmu(SCENES / "single_link.toml", tmp_path / "x.fmu", fmi_version=1)
+
+
 # -- results ------------------------------------------------------------------------
 def test_simulate_fmu_reproduces_direct_simulation():
     path = fmu_path("two_link")
@@ -141,6 +276,69 @@ def test_simulate_fmu_reproduces_direct_simulation():
     print("FMU vs model.simulate, max abs difference per output:",
           {n: float(f"{e:.2g}") for n, e in zip(names, err)})
     assert np.all(err <= 1e-12), dict(zip(names, err))
+
+
+def sines(names):
+    """Input signals: a sine of 1 (SI units) on each input, a period of 0.2 s, a phase per
+    input; {name: value} at t."""
+    return lambda t: {n: math.sin(2 * math.pi * t / 0.2 + k) for k, n in enumerate(names)}
+
+
+def direct_rows(scene, h, n, inputs=None):
+    """The outputs of a direct simulation on the grid t_k = k h, each input held over a
+    step at its value at the step's start (zero-order hold, as the FMU does), from the
+    inputs at t = 0 (a master sets them in initialization mode)."""
+    m, sim = direct(scene)
+    if inputs:
+        sim.reset(inputs=[inputs(0.0)[name] for name in m.input_names])
+    rows = [sim.outputs.copy()]
+    for k in range(n):
+        for name, value in (inputs(k * h) if inputs else {}).items():
+            sim.set_input(name, value)
+        sim.advance((k + 1) * h)
+        rows.append(sim.outputs.copy())
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("scene", BOTH_VERSIONS)
+def test_simulate_fmu_and_a_masters_own_loop_give_the_direct_simulations_results(
+        scene, fmu, client):
+    """FMPy's simulate_fmu and a master's own loop (the inputs set before every step,
+    every output read after) against the direct simulation: identical up to the rounding
+    of FMPy's interpolation of the input table at its sample points (1e-12)."""
+    md = fmpy.read_model_description(str(fmu(scene)))
+    names = output_names(md)
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    signal = sines(inputs) if inputs else None
+    expected = direct_rows(scene, H, 300, signal)
+    moved = np.ptp(expected, axis=0) > 1e-6
+    assert moved.any(), "the scene does not move: the comparison would show nothing"
+    table = None if not inputs else np.array(
+        [(t, *signal(t).values()) for t in np.arange(301) * H],
+        dtype=[("time", float)] + [(n, float) for n in inputs])
+    res = fmpy.simulate_fmu(str(fmu(scene)), stop_time=0.3, output_interval=H, input=table)
+    assert res.dtype.names == ("time", *names) and len(res) == 301
+    got = np.column_stack([res[n] for n in names])
+    assert np.max(np.abs(got - expected)) <= 1e-12
+    s = client(fmu(scene), f"loop_{scene}").init(reals=signal(0.0) if inputs else None)
+    rows = run_loop(s, names, H, 100, signal)
+    s.free()
+    assert np.max(np.abs(rows - expected[:101])) <= 1e-12
+
+
+def test_the_fmi3_do_step_reports_no_events_and_its_end_as_the_last_successful_time():
+    s = Slave3(fmu_path("two_link", 3), "do_step").init()
+    time_vr = s.vr["time"]
+    for k in range(20):
+        t = k * H
+        status, event, terminate, early, last = s.step_result(t, (k + 1) * H - t)
+        assert (status, event, terminate, early) == (OK, False, False, False)
+        assert last == t + ((k + 1) * H - t)
+        # the FMU's own time (the independent variable) is where the step ended
+        assert s.fmu.getFloat64([time_vr]) == [last]
+    assert s.step_result(20 * H, 0.0).status == OK  # a step of zero does nothing
+    assert s.fmu.getFloat64([time_vr, s.vr["joint1.angle"], time_vr])[::2] == [20 * H] * 2
+    s.free()
 
 
 def test_input_torque_profile_drives_two_link_torque():

@@ -3,17 +3,18 @@
 The FMU's runtime (fmu_src/runtime) returns the statuses the standard asks for: an
 invalid parameter fails
 fmi2ExitInitializationMode with fmi2Error (fmi2Reset brings the instance back); a
-non-finite input or a step from the wrong time is refused with fmi2Error, a diverging
-step with fmi2Discard, the state kept. Every refusal is logged (status error) with a
-message that says what to fix."""
+non-finite input, a step from the wrong time or a negative one is refused with fmi2Error
+(fmi3Error), a diverging step with fmi2Discard (fmi3Discard, terminateSimulation), the
+state kept. Every refusal is logged (status error) with a message that says what to fix."""
 import gc
 
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
-from support.fmu import (DISCARD, ERROR, OK, SCENES, Slave, build_fmu, fmu_path, output_names,
-                         reclaim_logger, run_loop, slave_module)
+from support.fmu import (DISCARD, ERROR, OK, SCENES, Slave, assert_goes_on, build_fmu, fmu_path,
+                         output_names, reclaim_logger, run_loop, slave_module, stepped)
 
 H = 1e-3
 
@@ -106,20 +107,21 @@ def test_failed_initializations_leave_the_process_healthy():
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
-def test_non_finite_input_refuses_the_step_and_loses_nothing(bad):
-    names = output_names(fmpy.read_model_description(str(fmu_path("two_link_torque"))))
+def test_non_finite_input_refuses_the_step_and_loses_nothing(bad, client, fmu):
+    names = output_names(fmpy.read_model_description(str(fmu("two_link_torque"))))
     torque = lambda t: {"joint1.torque": 5.0}
-    ref = Slave(fmu_path("two_link_torque"), "nan_ref").init()
+    ref = client(fmu("two_link_torque"), "nan_ref").init()
     expected = run_loop(ref, names, H, 100, torque)
     ref.free()
 
-    s = Slave(fmu_path("two_link_torque"), "nan")
+    s = client(fmu("two_link_torque"), "nan")
     s.init()
     rows = list(run_loop(s, names, H, 50, torque))
     s.set({"joint1.torque": bad})
     before = s.get(names)
     assert s.step(50 * H, H) == ERROR
-    assert any("joint1.torque is not finite" in m and "refused" in m for m in s.errors())
+    assert any("joint1.torque is not finite" in m and "refused" in m and s.call("DoStep") in m
+               for m in s.errors()), s.errors()
     assert np.array_equal(s.get(names), before) and np.isfinite(before).all()
     # fix the input and take the same step again: nothing was lost
     rows += list(run_loop(s, names, H, 50, torque, k0=50))[1:]
@@ -127,63 +129,83 @@ def test_non_finite_input_refuses_the_step_and_loses_nothing(bad):
     assert np.array_equal(np.array(rows), expected)
 
 
-def test_diverging_integration_is_refused_with_the_largest_stable_step():
-    s = Slave(fmu_path("two_link"), "diverge")
-    s.init(reals={"solver.dt": 2e-3})
+def test_a_diverging_step_is_discarded_asking_to_terminate_with_the_largest_stable_step(
+        client, fmu):
+    s = client(fmu("two_link"), "diverge").init(reals={"solver.dt": 2e-3})
     names = output_names(s.md)
-    statuses = []
     for k in range(200):
-        status = s.step(k * H, H)
-        statuses.append(status)
+        before = s.get(names)
+        result = s.step_result(k * H, H)
         out = s.get(names)
         assert np.isfinite(out).all()  # never NaN, whether the step was taken or not
-        if status != OK:
+        if result.status != OK:
             break
-    assert statuses[-1] == DISCARD, statuses
-    msgs = s.errors()
-    assert any("largest stable step" in m and "solver.dt <=" in m for m in msgs), msgs
-    # the master can go back to a good state with smaller steps; here: a fresh run with a
-    # stable solver.dt works (the message's value)
-    s.free()
-    limit = float(msgs[-1].split("solver.dt <= ")[1].split(",")[0])
+    assert (result.status, result.event, result.terminate, result.early) == \
+        (DISCARD, False, True, False), result
+    assert result.last == k * H  # the diverged step is undone: the FMU is at its start
+    text = s.errors()[-1]  # at error level: it reaches the master with logging off too
+    assert f"{s.call('DoStep')} from t = " in text and "largest stable step" in text
+    assert "solver.dt <=" in text
+    # the next calls work: the outputs are those before the step, and the FMU terminates
+    assert np.array_equal(out, before)
+    assert s.fmu.terminate() == OK
+    # the master can go back to a good state with smaller steps; here: after a reset, the
+    # stable solver.dt the message gives runs
+    s.fmu.reset()
+    limit = float(text.split("solver.dt <= ")[1].split(",")[0])
     assert 0 < limit < 2e-3
-    ok = Slave(fmu_path("two_link"), "diverge_fixed").init(reals={"solver.dt": limit * 0.9})
-    assert all(ok.step(k * H, H) == OK for k in range(100))
-    ok.free()
+    s.init(reals={"solver.dt": 0.9 * limit})
+    assert all(s.step(k * H, H) == OK for k in range(100))
+    s.free()
 
 
-def test_simulate_fmu_stops_on_divergence_and_the_message_reaches_its_logger():
+def test_simulate_fmu_stops_on_divergence_and_the_message_reaches_its_logger(fmi_version, fmu):
     seen = []
 
-    def logger(env, instance, status, category, message):
-        seen.append((status, message.decode()))
+    def logger(*args):  # FMI 2.0: env, instance, status, category, message; 3.0: no instance
+        seen.append((args[-3], args[-1].decode()))
     try:
-        res = fmpy.simulate_fmu(str(fmu_path("two_link")), stop_time=1.0, output_interval=H,
+        res = fmpy.simulate_fmu(str(fmu("two_link")), stop_time=1.0, output_interval=H,
                                 start_values={"solver.dt": 2e-3}, debug_logging=True, logger=logger)
+    except FMICallException as exc:
+        res = exc
     finally:
         reclaim_logger()  # FMPy's global log proxy would otherwise keep the dead `logger`
-    # fmi2Discard: FMPy asks fmi2Terminated, pythonfmu says yes: the run ends early, with
-    # the good rows only
-    assert 1 < len(res) < 1001
-    assert all(np.isfinite(res[n]).all() for n in res.dtype.names)
-    assert any(status == 3 and "largest stable step" in m for status, m in seen), seen
+    if fmi_version == 2:
+        # fmi2Discard: FMPy asks fmi2Terminated, the FMU says yes: the run ends early, with
+        # the good rows only
+        assert 1 < len(res) < 1001
+        assert all(np.isfinite(res[n]).all() for n in res.dtype.names)
+    else:  # FMPy's FMI 3.0 master raises on fmi3Discard
+        assert isinstance(res, FMICallException) and "fmi3DoStep failed with status 2" in str(res)
+    assert any(status == ERROR and "largest stable step" in m for status, m in seen), seen
 
 
-def test_step_from_a_wrong_time_is_refused():
-    s = Slave(fmu_path("two_link"), "wrong_time").init()
+def test_step_from_a_wrong_time_is_refused(client, fmu):
+    s = client(fmu("two_link"), "wrong_time").init()
     assert s.step(0.0, H) == OK
     assert s.step(0.5, H) == ERROR
     assert any("but the FMU is at t = 0.001" in m for m in s.errors())
     assert s.step(H, H) == OK  # and it goes on from where it is
-    assert s.step(2 * H, -H) == ERROR
     s.free()
 
 
-def test_fixed_parameter_after_initialization_is_refused_with_a_message():
-    s = Slave(fmu_path("two_link"), "fixed").init()
-    with pytest.raises(fmpy.fmi1.FMICallException) as info:
+def test_negative_and_nan_steps_are_refused(fmi_version):
+    s = stepped("negative", fmi_version=fmi_version)
+    for h in (-H, float("nan")):
+        result = s.step_result(20 * H, h)
+        assert (result.status, result.terminate) == (ERROR, False)
+        assert result.last == 20 * H  # the FMU stays where it was
+    assert sum("is negative (or NaN)" in m for m in s.errors()) == 2, s.errors()
+    assert_goes_on(s)
+    s.free()
+
+
+def test_fixed_parameter_after_initialization_is_refused_with_a_message(client, fmu):
+    s = client(fmu("two_link"), "fixed").init()
+    with pytest.raises(FMICallException) as info:
         s.set({"gravity": 1.0})
     assert info.value.status == ERROR
-    assert s.fmu.getReal([s.vr["gravity"]]) == [9.81]
-    assert any("gravity is fixed" in m for m in s.errors())
+    assert s.get(["gravity"]) == [9.81]
+    assert any("parameter gravity is fixed" in m for m in s.errors()), s.errors()
     s.free()

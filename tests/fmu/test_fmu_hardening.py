@@ -21,8 +21,9 @@ from fmpy.fmi1 import FMICallException
 
 import build_fmu
 import model
-from support.fmu import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, compile_native, fmu_path,
+from support.fmu import (ERROR, OK, ROOT, SCENES, Slave, clean_env, compile_native, fmu_path,
                          run_loop, status_of, unpacked)
+from support.stress import at_counts
 
 PY = sys.executable
 HAVE_GCC = shutil.which("gcc") is not None
@@ -33,14 +34,6 @@ def _unpack(tmp_path, scene="two_link"):
     with zipfile.ZipFile(fmu_path(scene)) as z:
         z.extractall(folder)
     return folder
-
-
-def _clean_env(**extra):
-    """The environment of a child that runs FMUs without this checkout's variables."""
-    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
-    env.update(extra)
-    return env
 
 
 # -- 1: long names on the early refusals ---------------------------------------------------------
@@ -73,7 +66,7 @@ def test_a_50000_character_name_on_every_early_refusal_is_refused_with_a_bounded
         assert null == "1" and 0 < int(longest) < 10_000  # the name is cut in messages
     # and a successful instantiation under that name: its messages are bounded too
     r = subprocess.run([str(exe), str(unzip), "two_link", guid, "50000", "1"],
-                       env=_clean_env(), capture_output=True, text=True, timeout=600)
+                       env=clean_env(), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr[-2000:]
     assert 0 < int(_cases(r.stdout)["refused_call"][1]) < 10_000
 
@@ -143,7 +136,8 @@ RACE = textwrap.dedent("""
 """)
 
 
-def test_first_instantiations_in_threads_of_fresh_processes_all_succeed(tmp_path):
+@at_counts("race")
+def test_first_instantiations_in_threads_of_fresh_processes_all_succeed(tmp_path, counts):
     """Each process instantiates the FMU for the first time in 4 threads at once (the
     import of the slave and model packages happens once, under a lock): every thread
     steps, and all give the same output."""
@@ -151,8 +145,8 @@ def test_first_instantiations_in_threads_of_fresh_processes_all_succeed(tmp_path
     script.write_text(RACE)
     fmu = fmu_path("two_link")
     outcomes = []
-    for _ in range(int(os.environ.get("FLEXBEAM_STRESS_RACE", 6))):
-        r = subprocess.run([PY, str(script), str(fmu), "4"], env=_clean_env(), cwd=tmp_path,
+    for _ in range(counts["race"]):
+        r = subprocess.run([PY, str(script), str(fmu), "4"], env=clean_env(), cwd=tmp_path,
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         outcomes.append(r.stdout.strip().splitlines()[-1])
@@ -219,7 +213,7 @@ def test_ctrl_c_in_a_long_step_stops_it_within_a_chunk_and_undoes_it(tmp_path, v
     script = tmp_path / "interrupt.py"
     script.write_text(INTERRUPT)
     r = subprocess.run([PY, str(script), str(fmu_path("two_link", version)), str(version)],
-                       env=_clean_env(), cwd=tmp_path, capture_output=True, text=True,
+                       env=clean_env(), cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     import json
@@ -267,7 +261,7 @@ def test_an_unwritable_cache_falls_back_to_the_private_one_and_says_so_once(tmp_
     unzip = _unpack(tmp_path)
     for path in unzip.rglob("*"):
         path.chmod(0o555 if path.is_dir() else 0o444)
-    env = _clean_env(XDG_CACHE_HOME=str(_unwritable(tmp_path, "cache")))
+    env = clean_env(XDG_CACHE_HOME=str(_unwritable(tmp_path, "cache")))
     script = tmp_path / "ro.py"
     script.write_text(READ_ONLY)
     r = subprocess.run([PY, str(script), str(unzip)], env=env, capture_output=True, text=True,
@@ -305,7 +299,7 @@ def test_with_no_writable_folder_the_kernels_compile_without_caching(tmp_path, m
     assert os.environ.pop("FLEXBEAM_NO_CACHE") == "1"
     r = subprocess.run([PY, "-c", "import model.physics.kernels as k, model.physics.compiled as c; "
                         "print(c.CACHE, type(k.evaluate._cache).__name__)"],
-                       env=_clean_env(FLEXBEAM_NO_CACHE="1"), cwd=ROOT, capture_output=True,
+                       env=clean_env(FLEXBEAM_NO_CACHE="1"), cwd=ROOT, capture_output=True,
                        text=True, timeout=300)
     assert r.stdout.split() == ["False", "NullCache"], r.stderr[-2000:]
 
@@ -345,7 +339,7 @@ def test_a_libcosim_execution_alive_at_exit_ends_quietly(tmp_path):
     pytest.importorskip("libcosimpy")
     script = tmp_path / "exit.py"
     script.write_text(LIBCOSIM_EXIT)
-    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=_clean_env(),
+    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=clean_env(),
                        cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and "simulated" in r.stdout, r.stderr[-3000:]
     assert "fatal" not in (r.stdout + r.stderr).lower(), r.stdout + r.stderr
@@ -415,7 +409,7 @@ def test_a_gone_recorded_interpreter_falls_back_to_a_python_on_path(harness, tmp
         assert r.returncode == 2, r.stdout
         assert "is gone" in r.stdout and "pip install" in r.stdout, r.stdout
     # this interpreter's folder first on PATH: found, and it runs
-    r = _harness(harness, unzip, _clean_env(PATH=f"{os.path.dirname(PY)}:/usr/bin:/bin"))
+    r = _harness(harness, unzip, clean_env(PATH=f"{os.path.dirname(PY)}:/usr/bin:/bin"))
     assert r.returncode == 0, r.stdout + r.stderr[-2000:]
     assert "value" in r.stdout
 
@@ -438,7 +432,7 @@ NO_NUMBA = textwrap.dedent("""
 def test_a_python_without_numba_gets_one_message_with_the_fix(tmp_path):
     script = tmp_path / "no_numba.py"
     script.write_text(NO_NUMBA)
-    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=_clean_env(),
+    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], env=clean_env(),
                        cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert "raised" in r.stdout, r.stdout + r.stderr[-2000:]
     message = [line for line in r.stdout.splitlines() if "numba" in line]
@@ -447,16 +441,13 @@ def test_a_python_without_numba_gets_one_message_with_the_fix(tmp_path):
 
 
 # -- 11: the master's tolerance ---------------------------------------------------------------
-def test_the_setup_tolerance_sets_the_adaptive_methods_rtol():
-    """fmi2SetupExperiment(tolerance) is solver.rtol for dopri5 (solver.atol in the scene's
-    ratio to it), as the same run of the model with those settings; a fixed-step method
-    says it does not apply."""
+def test_the_setup_tolerance_sets_the_adaptive_methods_rtol(client, fmu):
+    """fmi2SetupExperiment's tolerance (fmi3EnterInitializationMode's) is solver.rtol for
+    dopri5 (solver.atol in the scene's ratio to it), as the same run of the model with
+    those settings; a fixed-step method says it does not apply."""
     names = ["beam2.tip.x", "beam2.tip.y"]
-    s = Slave(fmu_path("two_link"), "tolerance")
-    s.fmu.setupExperiment(tolerance=1e-3, startTime=0.0)
-    s.fmu.enterInitializationMode()
-    s.set(strings={"solver.method": "dopri5"})
-    s.fmu.exitInitializationMode()
+    s = client(fmu("two_link"), "tolerance").init(strings={"solver.method": "dopri5"},
+                                                   tolerance=1e-3)
     assert s.get(["solver.rtol", "solver.atol"]).tolist() == [1e-3, 1e-3 * (1e-9 / 1e-6)]
     rows = run_loop(s, names, 1e-3, 200)
     s.free()
@@ -466,10 +457,7 @@ def test_the_setup_tolerance_sets_the_adaptive_methods_rtol():
     for k in range(200):
         sim.advance((k + 1) * 1e-3)
     assert np.array_equal(rows[-1], [sim.output(n) for n in names])
-    fixed = Slave(fmu_path("two_link"), "tolerance_fixed")
-    fixed.fmu.setupExperiment(tolerance=1e-3, startTime=0.0)
-    fixed.fmu.enterInitializationMode()
-    fixed.fmu.exitInitializationMode()
+    fixed = client(fmu("two_link"), "tolerance_fixed").init(tolerance=1e-3)
     assert any("does not apply to solver.method = 'rk4'" in m for _, _, m in fixed.messages)
     fixed.free()
 
@@ -479,26 +467,19 @@ BAD_STARTS = [float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 2e9]
 START_BOUND = "give a finite start time within +-1e9 s"
 
 
-def test_start_times_past_a_billion_seconds_are_refused_with_the_bound():
+def test_start_times_past_a_billion_seconds_are_refused_with_the_bound(client, fmu):
     """fmi2SetupExperiment and fmi3EnterInitializationMode refuse them (before: accepted,
     and from 1e15 s on no step of 1 ms could move the time), saying what is accepted; the
-    instance stays instantiated, takes the bound itself and steps from there."""
-    s = Slave(fmu_path("two_link"), "start2")
+    instance stays instantiated, takes either bound itself and steps from there."""
+    s = client(fmu("two_link"), "start")
     for t in BAD_STARTS:
-        assert status_of(s.fmu.setupExperiment, None, t) == ERROR, t
+        assert status_of(s.enter_initialization, t) == ERROR, t
         assert START_BOUND in s.errors()[-1], s.errors()
-    s.init(start_time=1e9)
-    assert s.step(1e9, 1e-3) == OK
+    for bound in (1e9, -1e9):
+        s.init(start_time=bound)
+        assert s.step(bound, 1e-3) == OK
+        s.fmu.reset()
     s.free()
-    from test_fmi3 import Slave3
-    s3 = Slave3(fmu_path("two_link", 3), "start3")
-    for t in BAD_STARTS:
-        assert status_of(s3.fmu.enterInitializationMode, None, t) == ERROR, t
-        assert START_BOUND in s3.errors()[-1], s3.errors()
-    s3.fmu.enterInitializationMode(startTime=-1e9)
-    s3.fmu.exitInitializationMode()
-    assert s3.step(-1e9, 1e-3) == OK
-    s3.free()
 
 
 # -- 13: messages of instantiation and of the logger ---------------------------------------------
@@ -643,14 +624,8 @@ HANDLE_COST = textwrap.dedent("""
     print(json.dumps({"per_state": per_state, "alone": alone, "crowded": crowded,
                       "per_cycle": per_cycle}))
 """)
-HANDLE_STATES = int(os.environ.get("FLEXBEAM_STRESS_STATES", 20000))
-HANDLE_LIVE = int(os.environ.get("FLEXBEAM_STRESS_LIVE", 10000))
-# instance cycles cost ~30 ms each (the slave's scene and model): only benchmarks/fmu/fmu_stress.py
-# runs them here, 3000 after 1000 (CI: test_fmu_runtime's cycles, with a coarser bound)
-HANDLE_CYCLES = int(os.environ.get("FLEXBEAM_STRESS_HANDLE_CYCLES", 0))
-
-
-def test_handles_cost_no_memory_once_freed_and_no_time_per_live_one(tmp_path):
+@at_counts("states", "live", "handle_cycles")
+def test_handles_cost_no_memory_once_freed_and_no_time_per_live_one(tmp_path, counts):
     """From a fresh process: FMU states saved and freed keep no memory (before: 32 bytes
     each), nor do instance cycles (before: ~40 bytes each, measured after 1000), and a call
     costs the same with thousands of states live (before: a walk of every live handle, 270
@@ -658,16 +633,16 @@ def test_handles_cost_no_memory_once_freed_and_no_time_per_live_one(tmp_path):
     the same call in one process."""
     script = tmp_path / "cost.py"
     script.write_text(HANDLE_COST)
+    states, live, cycles = counts["states"], counts["live"], counts["handle_cycles"]
     r = subprocess.run([PY, str(script), str(ROOT), str(ROOT / "tests"),
-                        str(fmu_path("two_link")), str(HANDLE_STATES), str(HANDLE_LIVE),
-                        str(HANDLE_CYCLES)], env=_clean_env(), cwd=tmp_path,
+                        str(fmu_path("two_link")), str(states), str(live), str(cycles)], env=clean_env(), cwd=tmp_path,
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     import json
     out = json.loads(r.stdout.strip().splitlines()[-1])
-    print(f"STRESS states={HANDLE_STATES} bytes_per_state={out['per_state']:.3f} "
-          f"live={HANDLE_LIVE} call_us={out['alone'] * 1e6:.2f} "
-          f"call_us_crowded={out['crowded'] * 1e6:.2f} cycles={HANDLE_CYCLES} "
+    print(f"STRESS states={states} bytes_per_state={out['per_state']:.3f} "
+          f"live={live} call_us={out['alone'] * 1e6:.2f} "
+          f"call_us_crowded={out['crowded'] * 1e6:.2f} cycles={cycles} "
           f"bytes_per_cycle={out['per_cycle']:.1f}")
     assert out["per_state"] < 1.0, out
     assert out["crowded"] < 2.0 * out["alone"], out

@@ -1,8 +1,7 @@
-"""A standalone, non-Python host (tests/fmu/native/fmu_harness.c, compiled with gcc here)
-runs the FMU in an empty environment: the FMU's runtime starts the Python recorded in
-the FMU itself (no LD_PRELOAD, PYTHONHOME or PYTHONPATH). Also: exits through exit()
+"""A standalone, non-Python host (tests/fmu/native/fmu_harness.c, and fmu3_harness.c for
+FMI 3.0, compiled with gcc here) runs the FMU in an empty environment: the FMU's runtime
+starts the Python recorded in the FMU itself (no LD_PRELOAD, PYTHONHOME or PYTHONPATH). Also: exits through exit()
 stay clean, and valgrind finds no invalid access in the runtime."""
-import os
 import shutil
 import subprocess
 import zipfile
@@ -11,26 +10,41 @@ import xml.etree.ElementTree as ET
 import pytest
 
 import model
-from support.fmu import SCENES, compile_native, fmu_path
+from support.fmu import HEAP_CORRUPTION, SCENES, compile_native, fmu_path
+from support.stress import at_counts
 
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
 NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
-HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
-EXIT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_HARNESS", 6))  # benchmarks/fmu/fmu_stress.py: 50
+#: the host of each FMI version; the FMI 3.0 one prints its values after twice the steps
+HARNESS = {2: "fmu_harness", 3: "fmu3_harness"}
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    """(harness executable, unpacked FMU folder, model description)."""
+def hosts(tmp_path_factory):
+    """hosts(fmi_version): (harness executable, unpacked FMU folder, model description)
+    of that version, built once per module."""
     import fmpy
-    d = tmp_path_factory.mktemp("native")
-    exe = compile_native(d, "fmu_harness")
-    unzip = d / "two_link"
-    with zipfile.ZipFile(fmu_path("two_link")) as z:
-        z.extractall(unzip)
-    return exe, unzip, fmpy.read_model_description(str(unzip / "modelDescription.xml"))
+    built = {}
+
+    def host_of(version):
+        if version not in built:
+            d = tmp_path_factory.mktemp(f"native{version}")
+            exe = compile_native(d, HARNESS[version])
+            unzip = d / "two_link"
+            with zipfile.ZipFile(fmu_path("two_link", version)) as z:
+                z.extractall(unzip)
+            built[version] = exe, unzip, fmpy.read_model_description(
+                str(unzip / "modelDescription.xml"))
+        return built[version]
+    return host_of
+
+
+@pytest.fixture(scope="module")
+def host(hosts):
+    """The FMI 2.0 host."""
+    return hosts(2)
 
 
 def run_harness(host, steps, env=CLEAN_ENV, prefix=(), timeout=600):
@@ -48,10 +62,14 @@ def values(host, stdout):
     return {n: got[vr[n]] for n in NAMES}
 
 
-def test_c_host_runs_the_fmu_in_an_empty_environment(host):
-    r = run_harness(host, 500)
+def test_c_host_runs_the_fmu_in_an_empty_environment(hosts, fmi_version):
+    host = hosts(fmi_version)
+    r = run_harness(host, 500 if fmi_version == 2 else 250)
     assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
     assert "done" in r.stdout
+    if fmi_version == 3:  # the FMI 3.0 host's own checks: a refusal, a state's round trip
+        assert "fmi3DoStep is not allowed in state instantiated" in r.stdout
+        assert "roundtrip identical" in r.stdout
     got = values(host, r.stdout)
     sim = model.Simulation(model.assemble(model.load_scene(SCENES / "two_link.toml")))
     for k in range(500):
@@ -62,15 +80,16 @@ def test_c_host_runs_the_fmu_in_an_empty_environment(host):
         assert got[n] == pytest.approx(sim.output(n), abs=1e-12), n
 
 
-def test_c_host_exits_cleanly_through_exit(host):
+@at_counts("harness")
+def test_c_host_exits_cleanly_through_exit(host, counts):
     """The harness ends with exit(): every exit-time handler runs with the embedded
     interpreter still alive (it is never finalized). No abort, no heap message."""
     bad = []
-    for _ in range(EXIT_RUNS):
+    for _ in range(counts["harness"]):
         r = run_harness(host, 20)
         if r.returncode != 0 or any(s in r.stderr for s in HEAP_CORRUPTION):
             bad.append((r.returncode, r.stderr[-500:]))
-    print(f"STRESS harness={EXIT_RUNS} harness_failures={len(bad)}")
+    print(f"STRESS harness={counts['harness']} harness_failures={len(bad)}")
     assert bad == []
 
 

@@ -1,7 +1,8 @@
-"""The FMU's own runtime (fmu_src/runtime) under wrong calls: each refusal is fmi2Error
-with a message that names the call and what is wrong, nothing changes, and the next call
-on the instance works. Also: threads, memory, exits, and two FMUs of different sources
-in one process."""
+"""The FMU's own runtime (fmu_src/runtime) under wrong calls, in both FMI versions: each
+refusal is fmi2Error (fmi3Error) with a message that names the call and what is wrong,
+nothing changes, and the next call on the instance works; what the FMI 3.0 FMU does not
+declare, and each version's handles passed to the other's functions, are refused too.
+Also: threads, memory, exits, and two FMUs of different sources in one process."""
 import ctypes
 import gc
 import io
@@ -17,110 +18,140 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2String, fmi2ValueReference
+from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3ValueReference
 
 import build_fmu
-import support.fmu
-from support.fmu import (CHILD_CACHE, ERROR, HAS_MALLINFO2, OK, ROOT, SCENES, Slave, assert_goes_on,
-                         fmu_path, heap_in_use, output_names, run_loop, status_of, unpacked)
+from support.fmu import (ERROR, HAS_MALLINFO2, HEAP_CORRUPTION, OK, ROOT, SCENES, Slave, Slave3,
+                         assert_goes_on, clean_env, fmu_path, heap_in_use, messages_of,
+                         output_names, run_loop, status_of, stepped, unpacked)
+from support.stress import at_counts
 
 H = 1e-3
 PY = sys.executable
-
-
-def stepped(name, n=20, reals=None):
-    return support.fmu.stepped(name, n, reals=reals)
+#: the state of an initialized co-simulation instance, as the messages name it
+RUNNING = {2: "stepComplete", 3: "stepMode"}
 
 
 # -- FMU states --------------------------------------------------------------------------
-# FMPy's names of the state functions: get, serialize, deserialize, set
-STATE_API = {2: ("getFMUstate", "serializeFMUstate", "deSerializeFMUstate", "setFMUstate"),
-             3: ("getFMUState", "serializeFMUState", "deserializeFMUState", "setFMUState")}
-
-
-@pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("kind", ["junk", "truncated", "empty", "foreign"])
-def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind, version):
-    s = support.fmu.stepped(f"bytes_{kind}", fmi_version=version)
-    get, serialize, deserialize, restore = (getattr(s.fmu, n) for n in STATE_API[version])
-    good = serialize(get())
+def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind, fmi_version):
+    s = stepped(f"bytes_{kind}", fmi_version=fmi_version)
+    good = s.serialize(s.get_state())
     if kind == "foreign":
-        other = support.fmu.stepped("bytes_other", 0, "two_link_torque", fmi_version=version)
-        get_other, serialize_other = (getattr(other.fmu, n) for n in STATE_API[version][:2])
-        data = serialize_other(get_other())
+        other = stepped("bytes_other", 0, "two_link_torque", fmi_version=fmi_version)
+        data = other.serialize(other.get_state())
         other.free()
     else:
         data = {"junk": b"\x80\x05not a state at all" * 7, "truncated": good[:len(good) // 2],
                 "empty": b""}[kind]
     before = s.get(output_names(s.md))
     try:
-        state = deserialize(data)
-        assert status_of(restore, state) == ERROR
-        call = STATE_API[version][3]
+        state = s.deserialize(data)
+        assert status_of(s.set_state, state) == ERROR
+        call = s.call("SetFMUState")
     except FMICallException as exc:
         assert exc.status == ERROR
-        call = STATE_API[version][2]
-    refused = f"fmi{version}{call[0].upper()}{call[1:]} refused"
-    assert any(refused in m for m in s.errors()), s.errors()
+        call = s.call("DeserializeFMUState")
+    assert any(f"{call} refused" in m for m in s.errors()), s.errors()
     assert np.array_equal(s.get(output_names(s.md)), before)
     assert_goes_on(s)
     s.free()
 
 
-def test_set_fmu_state_null_or_foreign_is_refused():
-    s = stepped("state_null")
-    assert status_of(s.fmu.fmi2SetFMUstate, s.fmu.component, None) == ERROR
-    assert any("fmi2SetFMUstate: the state is NULL" in m for m in s.errors()), s.errors()
-    other = stepped("state_owner")
-    foreign = other.fmu.getFMUstate()
-    assert status_of(s.fmu.fmi2SetFMUstate, s.fmu.component, foreign) == ERROR
+def test_a_state_that_is_null_foreign_or_freed_is_refused(fmi_version):
+    s = stepped("state_null", fmi_version=fmi_version)
+    assert status_of(s.raw, "SetFMUState", None) == ERROR
+    assert any(f"{s.call('SetFMUState')}: the state is NULL" in m for m in s.errors()), \
+        s.errors()
+    other = stepped("state_owner", fmi_version=fmi_version)
+    foreign = other.get_state()
+    assert status_of(s.set_state, foreign) == ERROR
     assert any("is not a state of this instance" in m for m in s.errors()), s.errors()
-    other.fmu.freeFMUstate(foreign)
+    other.free_state(foreign)
     # a freed state is refused too
-    mine = s.fmu.getFMUstate()
-    s.fmu.freeFMUstate(mine)
-    assert not mine  # fmi2FreeFMUstate sets it to NULL
-    assert status_of(s.fmu.fmi2SetFMUstate, s.fmu.component, ctypes.c_void_p(id(s))) == ERROR
+    mine = s.get_state()
+    s.free_state(mine)
+    assert not mine  # fmi2FreeFMUstate (fmi3FreeFMUState) sets it to NULL
+    assert status_of(s.raw, "SetFMUState", ctypes.c_void_p(id(s))) == ERROR
     other.free()
     assert_goes_on(s)
     s.free()
 
 
 # -- value references and types ---------------------------------------------------------------
-def test_value_references_out_of_range_or_negative_are_refused():
-    s = stepped("vr_range")
-    n_vars = len(s.md.modelVariables)
-    for vr in (n_vars, 4294967295, 4294967275, -1 & 0xFFFFFFFF):  # unsigned: -1 is 4294967295
-        assert status_of(s.fmu.getReal, [vr]) == ERROR
+def test_value_references_out_of_range_or_negative_are_refused(fmi_version):
+    s = stepped("vr_range", fmi_version=fmi_version)
+    names = output_names(s.md)
+    before = s.get(names)
+    n_vars = len(s.md.modelVariables)  # FMI 3.0: the last one is the time, n_vars - 1
+    for vr in (n_vars, 4294967275, -1 & 0xFFFFFFFF):  # unsigned: -1 is 4294967295
+        assert status_of(s.api("GetFloat64"), [vr]) == ERROR
         assert any(f"value reference {vr} does not exist" in m for m in s.errors()), s.errors()
-        assert status_of(s.fmu.setReal, [vr], [1.0]) == ERROR
-        assert status_of(s.fmu.getInteger, [vr]) == ERROR
+        assert status_of(s.api("SetFloat64"), [vr], [1.0]) == ERROR
+        assert status_of(s.api("GetInt32"), [vr]) == ERROR
         assert status_of(s.fmu.getString, [vr]) == ERROR
     # a valid reference in the same call does not make it pass, nor is it written
     energy = s.vr["energy.dissipated"]
-    assert status_of(s.fmu.getReal, [energy, 4294967295]) == ERROR
+    assert status_of(s.api("GetFloat64"), [energy, 4294967295]) == ERROR
+    # nothing was changed, and the instance steps on
+    assert np.array_equal(s.get(names), before)
+    assert s.get(["gravity"]) == [9.81]
     assert_goes_on(s)
     s.free()
 
 
-def test_value_references_of_the_wrong_type_are_refused():
-    s = Slave(fmu_path("two_link"), "vr_type")
-    s.fmu.setupExperiment(startTime=0.0)
-    s.fmu.enterInitializationMode()
+def test_value_references_of_the_wrong_type_are_refused(client, fmu):
+    s = client(fmu("two_link"), "vr_type")
+    s.enter_initialization()
+    real, integer = s.TYPES["Float64"], s.TYPES["Int32"]
     elements, method, gravity = s.vr["beam1.elements"], s.vr["solver.method"], s.vr["gravity"]
-    assert status_of(s.fmu.getReal, [elements]) == ERROR
-    assert any(f"value reference {elements} (beam1.elements) is an Integer parameter, not a Real"
-               in m for m in s.errors()), s.errors()
-    assert status_of(s.fmu.getInteger, [gravity]) == ERROR
+    assert status_of(s.api("GetFloat64"), [elements]) == ERROR
+    assert any(f"value reference {elements} (beam1.elements) is an {integer} parameter, not a "
+               f"{real} variable" in m for m in s.errors()), s.errors()
+    assert status_of(s.api("GetInt32"), [gravity]) == ERROR
+    assert any(f"is a {real} parameter, not an {integer} variable" in m for m in s.errors())
     assert status_of(s.fmu.setString, [gravity], ["rk4"]) == ERROR
-    assert status_of(s.fmu.setInteger, [method], [3]) == ERROR
+    assert status_of(s.api("SetInt32"), [method], [3]) == ERROR
     assert status_of(s.fmu.getBoolean, [gravity]) == ERROR
-    assert any("is a Real parameter, not a Boolean variable" in m for m in s.errors())
-    assert status_of(s.fmu.setReal, [s.vr["energy.total"]], [1.0]) == ERROR
+    assert any(f"is a {real} parameter, not a Boolean variable" in m for m in s.errors())
+    assert status_of(s.api("SetFloat64"), [s.vr["energy.total"]], [1.0]) == ERROR
     assert any("cannot set output energy.total" in m for m in s.errors())
     # nothing was changed, and the instance initializes and steps
-    assert s.fmu.getReal([gravity]) == [9.81] and s.fmu.getString([method]) == [b"rk4"]
+    assert s.get(["gravity"]) == [9.81] and s.get_string("solver.method") == "rk4"
     s.fmu.exitInitializationMode()
     assert_goes_on(s, k0=0)
+    s.free()
+
+
+def test_fmi3s_other_types_the_time_and_value_counts_are_refused():
+    """The FMI 3.0 types the FMU has no variables of, the independent variable time, and
+    nValues that is not the number of values (every variable is a scalar)."""
+    s = stepped("refs", fmi_version=3)
+    names = output_names(s.md)
+    before = s.get(names)
+    gravity, angle = s.vr["gravity"], s.vr["joint1.angle"]
+    for getter, name in ((s.fmu.getBoolean, "a Boolean"), (s.fmu.getFloat32, "a Float32"),
+                         (s.fmu.getUInt64, "a UInt64"), (s.fmu.getInt8, "an Int8"),
+                         (s.fmu.getBinary, "a Binary"), (s.fmu.getClock, "a Clock")):
+        assert status_of(getter, [angle]) == ERROR
+        assert any(f"is a Float64 output, not {name} variable" in m for m in s.errors()), name
+    assert status_of(s.fmu.setFloat64, [angle], [1.0]) == ERROR
+    assert any("cannot set output joint1.angle" in m for m in s.errors())
+    assert status_of(s.fmu.setFloat64, [s.vr["time"]], [1.0]) == ERROR
+    assert any("is the independent variable time, which fmi3DoStep sets" in m
+               for m in s.errors())
+    assert status_of(s.fmu.getInt32, [s.vr["time"]]) == ERROR
+    assert any("is the independent variable time (a Float64 variable that only "
+               "fmi3GetFloat64 reads)" in m for m in s.errors())
+    assert status_of(s.fmu.getFloat64, [angle, gravity], 1) == ERROR  # nValues = 1
+    assert any("nValues is 1 for 2 value references" in m for m in s.errors()), s.errors()
+    refs = (fmi3ValueReference * 2)(angle, angle)
+    values = (fmi3Float64 * 2)()
+    assert status_of(s.fmu.fmi3SetFloat64, s.fmu.component, refs, 2, values, 3) == ERROR
+    assert status_of(s.fmu.fmi3GetInt32, s.fmu.component, refs, 2, None, 0) == ERROR
+    # nothing was changed, and the instance steps on
+    assert np.array_equal(s.get(names), before)
+    assert_goes_on(s)
     s.free()
 
 
@@ -143,42 +174,164 @@ def test_invalid_utf8_in_set_string_is_refused():
 
 
 # -- sequence -------------------------------------------------------------------------------
-def test_calls_out_of_sequence_are_refused_with_the_state_named():
-    s = Slave(fmu_path("two_link"), "sequence")
-    assert status_of(s.fmu.doStep, 0.0, H) == ERROR
-    assert any("fmi2DoStep is not allowed in state instantiated" in m for m in s.errors())
+def test_calls_out_of_sequence_are_refused_with_the_state_named(client, fmu):
+    s = client(fmu("two_link"), "sequence")
+    step, running = s.call("DoStep"), RUNNING[s.fmi_version]
+    assert s.step(0.0, H) == ERROR
+    assert any(f"{step} is not allowed in state instantiated (only in: {running})" in m
+               for m in s.errors()), s.errors()
     assert status_of(s.fmu.exitInitializationMode) == ERROR
-    assert any("fmi2ExitInitializationMode is not allowed in state instantiated" in m
+    assert any(f"{s.call('ExitInitializationMode')} is not allowed in state instantiated" in m
                for m in s.errors())
-    assert status_of(s.fmu.getReal, [0]) == ERROR
+    assert status_of(s.api("GetFloat64"), [0]) == ERROR
     assert status_of(s.fmu.terminate) == ERROR
-    s.fmu.setupExperiment(startTime=0.0)
-    s.fmu.enterInitializationMode()
+    s.enter_initialization()
     assert status_of(s.fmu.enterInitializationMode) == ERROR
-    assert status_of(s.fmu.setupExperiment, None, 0.0) == ERROR
-    assert status_of(s.fmu.doStep, 0.0, H) == ERROR
-    assert any("in state initializationMode (only in: stepComplete)" in m for m in s.errors())
+    assert any("not allowed in state initializationMode" in m for m in s.errors())
+    if s.fmi_version == 2:  # FMI 3.0 has no setupExperiment
+        assert status_of(s.fmu.setupExperiment, None, 0.0) == ERROR
+    assert s.step(0.0, H) == ERROR
+    assert any(f"in state initializationMode (only in: {running})" in m for m in s.errors())
     s.fmu.exitInitializationMode()
+    assert status_of(s.fmu.exitInitializationMode) == ERROR
+    assert any(f"not allowed in state {running}" in m for m in s.errors())
     assert s.step(0.0, H) == OK  # the proper sequence still works
     s.fmu.terminate()
-    assert status_of(s.fmu.doStep, H, H) == ERROR
-    assert any("fmi2DoStep is not allowed in state terminated" in m for m in s.errors())
-    s.fmu.reset()  # and fmi2Reset brings it back
+    assert s.step(H, H) == ERROR
+    assert any(f"{step} is not allowed in state terminated" in m for m in s.errors())
+    s.fmu.reset()  # and a reset brings it back
     s.init()
-    assert s.step(0.0, H) == OK
+    assert_goes_on(s, k0=0)
     s.free()
 
 
-def test_a_wrong_guid_fails_instantiation_with_a_message():
-    md, unzip = unpacked(fmu_path("two_link"))
-    seen = []
-    from support.fmu import _callbacks, _LOGS
-    _LOGS["wrong_guid"] = seen
-    s = FMU2Slave(guid="{not-this-fmu}", unzipDirectory=unzip, modelIdentifier="two_link",
-                  instanceName="wrong_guid")
+def test_fmi3_calls_of_event_mode_and_model_exchange_are_refused_in_co_simulation():
+    """A co-simulation without event mode: the event-mode calls are refused, saying so, as
+    is a Model Exchange function; the instance goes on."""
+    s = Slave3(fmu_path("two_link", 3), "no_events")
+    s.fmu.enterInitializationMode(startTime=0.0)
+    x = (fmi3Float64 * 4)()
+    assert status_of(s.fmu.fmi3GetContinuousStates, s.fmu.component, x, 4) == ERROR
+    assert any("fmi3GetContinuousStates is a function of Model Exchange, and this is a "
+               "co-simulation instance" in m for m in s.errors())
+    s.fmu.exitInitializationMode()
+    for call in (s.fmu.enterEventMode, s.fmu.enterStepMode, s.fmu.updateDiscreteStates):
+        assert status_of(call) == ERROR
+    assert sum("no event mode" in m for m in s.errors()) == 3, s.errors()
+    assert_goes_on(s, k0=0)
+    s.free()
+
+
+TOKEN = {2: "GUID", 3: "instantiationToken"}
+
+
+def test_a_wrong_guid_fails_instantiation_with_a_message(client, fmu):
     with pytest.raises(Exception, match="nstantiate"):
-        s.instantiate(callbacks=_callbacks())
-    assert any("GUID {not-this-fmu} is not this FMU's" in m for _, _, m in seen), seen
+        client(fmu("two_link"), "wrong_guid", guid="{not-this-fmu}")
+    seen = [m for _, _, m in messages_of("wrong_guid")]
+    assert any(f"{TOKEN[client.fmi_version]} {{not-this-fmu}} is not this FMU's" in m
+               for m in seen), seen
+
+
+def test_what_the_fmi3_fmu_does_not_declare_is_refused_with_a_message():
+    md, folder = unpacked(fmu_path("two_link", 3))
+    for options, text in ((dict(eventModeUsed=True), "eventModeUsed is true, but the "
+                           "co-simulation has no event mode"),
+                          (dict(requiredIntermediateVariables=[0]), "requiredIntermediateVariables "
+                           "given, but the FMU provides no intermediate update")):
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            Slave3(fmu_path("two_link", 3), "refused", **options)
+        assert any(text in m for _, _, m in messages_of("refused")), messages_of("refused")
+    se = fmpy.fmi3.FMU3ScheduledExecution(guid=md.guid, unzipDirectory=folder,
+                                          modelIdentifier="two_link", instanceName="se")
+    seen = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        se.instantiate(logMessage=lambda e, st, c, m: seen.append(m.decode()))
+    assert any("no Scheduled Execution interface" in m for m in seen), seen
+    se.freeLibrary()
+
+    # an early return allowed and an intermediate update callback: never used
+    updates = []
+    s = Slave3(fmu_path("two_link", 3), "unused", earlyReturnAllowed=True,
+               intermediateUpdate=lambda *a: updates.append(a)).init()
+    assert s.step_result(0.0, 0.01)[1:4] == (False, False, False) and updates == []
+    f, c = s.fmu, s.fmu.component
+    vr = (fmi3ValueReference * 1)(s.vr["joint1.angle"])
+    out = (fmi3Float64 * 1)()
+    refused = {
+        "fmi3GetIntervalDecimal": lambda: f.fmi3GetIntervalDecimal(c, vr, 1, out, None),
+        "fmi3SetShiftDecimal": lambda: f.fmi3SetShiftDecimal(c, vr, 1, out),
+        "fmi3ActivateModelPartition": lambda: f.fmi3ActivateModelPartition(c, 0, 0.0),
+        "fmi3EnterConfigurationMode": lambda: f.fmi3EnterConfigurationMode(c),
+        "fmi3ExitConfigurationMode": lambda: f.fmi3ExitConfigurationMode(c),
+        "fmi3EvaluateDiscreteStates": lambda: f.fmi3EvaluateDiscreteStates(c),
+        "fmi3GetOutputDerivatives": lambda: f.getOutputDerivatives([s.vr["joint1.angle"]], [1]),
+        "fmi3GetAdjointDerivative":
+            lambda: f.getAdjointDerivative([s.vr["joint1.angle"]], [s.vr["gravity"]], [1.0]),
+    }
+    t = 0.01
+    for name, call in refused.items():
+        n = len(s.errors())
+        assert status_of(call) == ERROR, name
+        assert len(s.errors()) == n + 1 and s.errors()[-1].split(": ", 1)[1].startswith(name)
+        assert s.step(t, H) == OK  # the next call works
+        t += H
+    assert s.get(["time"]) == [t]
+    s.free()
+
+
+def _library(folder):
+    """The FMU's library with the prototypes of the FMI 2.0 and 3.0 calls used here (the
+    library FMPy loaded, through a handle of its own)."""
+    from ctypes import POINTER, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
+    lib = ctypes.CDLL(str(folder / "binaries" / "x86_64-linux" / "two_link.so"))
+    for name, restype, argtypes in (
+            ("fmi2Instantiate", c_void_p, [c_char_p, c_int, c_char_p, c_char_p, c_void_p, c_int,
+                                          c_int]),
+            ("fmi2SetupExperiment", c_int, [c_void_p, c_int, c_double, c_double, c_int, c_double]),
+            ("fmi2EnterInitializationMode", c_int, [c_void_p]),
+            ("fmi2ExitInitializationMode", c_int, [c_void_p]),
+            ("fmi2SetReal", c_int, [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double)]),
+            ("fmi2GetReal", c_int, [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double)]),
+            ("fmi2Reset", c_int, [c_void_p]), ("fmi2FreeInstance", None, [c_void_p]),
+            ("fmi3DoStep", c_int, [c_void_p, c_double, c_double, fmi3Boolean] + [c_void_p] * 4)):
+        getattr(lib, name).restype, getattr(lib, name).argtypes = restype, argtypes
+    return lib
+
+
+def test_each_fmi_version_refuses_the_other_versions_instances_and_checks_the_token():
+    """fmi2Instantiate on the 3.0 FMU checks the GUID against the instantiation token (before:
+    any GUID was taken); an FMI 2.0 instance in the error state passed to fmi3DoStep (before:
+    a read past the state names, then a SIGSEGV), an FMI 3.0 instance to fmi2GetReal, an FMU
+    state where an instance belongs: refused, and both instances go on."""
+    from flexbeam_tools.sweep.fmi import fmi2_callbacks
+    md, folder = unpacked(fmu_path("two_link", 3))
+    s3 = Slave3(fmu_path("two_link", 3), "cross3").init()
+    lib, seen2 = _library(folder), []
+    callbacks = fmi2_callbacks(lambda instance, status, category, text: seen2.append(text))
+    uri = f"file://{folder}/resources".encode()
+    assert not lib.fmi2Instantiate(b"cross2", 1, b"{not-this-fmu}", uri, ctypes.byref(callbacks),
+                                   0, 1)
+    assert any("GUID {not-this-fmu} is not this FMU's" in m for m in seen2), seen2
+    c2 = lib.fmi2Instantiate(b"cross2", 1, md.guid.encode(), uri, ctypes.byref(callbacks), 0, 1)
+    assert c2, seen2
+    refs, value = (ctypes.c_uint * 1)(s3.vr["beam1.EI"]), (ctypes.c_double * 1)(-5.0)
+    assert lib.fmi2SetupExperiment(c2, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert lib.fmi2EnterInitializationMode(c2) == OK and lib.fmi2SetReal(c2, refs, 1, value) == OK
+    assert lib.fmi2ExitInitializationMode(c2) == ERROR  # the error state
+    out = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
+    assert lib.fmi3DoStep(c2, 0.0, H, fmi3Boolean(True), *map(ctypes.byref, out)) == ERROR
+    assert "fmi3DoStep on an instance of the FMI 2.0 functions" in seen2[-1], seen2
+    assert lib.fmi2GetReal(s3.fmu.component, refs, 1, value) == ERROR
+    assert "fmi2GetReal on an instance of the FMI 3.0 functions" in s3.errors()[-1]
+    s3.messages.clear()  # that one names an FMI 2.0 function, on purpose
+    state = s3.fmu.getFMUState()
+    assert lib.fmi3DoStep(state, 0.0, H, fmi3Boolean(True), *map(ctypes.byref, out)) == ERROR
+    s3.fmu.freeFMUState(state)
+    assert lib.fmi2Reset(c2) == OK  # the 2.0 instance recovers, the 3.0 one steps on
+    lib.fmi2FreeInstance(c2)
+    assert s3.step(0.0, H) == OK
+    s3.free()
 
 
 def test_a_second_free_and_calls_on_a_freed_instance_are_refused(capfd):
@@ -238,16 +391,12 @@ def _rss_mb():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-# CI counts; benchmarks/fmu/fmu_stress.py sets the full ones through these variables
-CYCLES = int(os.environ.get("FLEXBEAM_STRESS_CYCLES", 300))
-SCRIPT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_SCRIPTS", 4))
-POOL_RUNS = int(os.environ.get("FLEXBEAM_STRESS_POOLS", 2))
-
-
 @pytest.mark.skipif(not HAS_MALLINFO2, reason="needs glibc >= 2.33")
-def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
+@at_counts("cycles")
+def test_instantiate_free_cycles_and_unfreed_states_leak_nothing(counts):
     """Full cycles through FMPy (which also unloads the library each time), freed with
     three FMU states still held: fmi2FreeInstance frees them."""
+    cycles = counts["cycles"]
     path = fmu_path("two_link")
     md, unzip = unpacked(path)
 
@@ -264,15 +413,15 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
         s.terminate()
         s.freeInstance()
 
-    for _ in range(max(100, CYCLES)):  # warm-up: caches, allocator pools
+    for _ in range(max(100, cycles)):  # warm-up: caches, allocator pools
         cycle()
     gc.collect()
     before, objects, rss = heap_in_use() / 2**20, len(gc.get_objects()), _rss_mb()
-    for _ in range(CYCLES):
+    for _ in range(cycles):
         cycle()
     gc.collect()
     growth, left = heap_in_use() / 2**20 - before, len(gc.get_objects()) - objects
-    print(f"STRESS cycles={CYCLES} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
+    print(f"STRESS cycles={cycles} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
     assert left <= 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
 
@@ -342,31 +491,29 @@ POOL_SCRIPT = textwrap.dedent("""
         with multiprocessing.get_context("spawn").Pool(2) as pool:
             print(pool.map(run, [sys.argv[1]] * int(sys.argv[2])))
 """)
-HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
 
 
 def exit_failures(script, fmu, calls, runs, cwd):
     """Non-zero exits or heap messages over ``runs`` processes of ``script``."""
-    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
     bad = []
     for _ in range(runs):
-        r = subprocess.run([PY, str(script), str(fmu), str(calls)], cwd=cwd, env=env,
+        r = subprocess.run([PY, str(script), str(fmu), str(calls)], cwd=cwd, env=clean_env(),
                            capture_output=True, text=True, timeout=600)
         if r.returncode != 0 or any(s in r.stderr for s in HEAP_CORRUPTION):
             bad.append((r.returncode, r.stderr[-800:]))
     return bad
 
 
-def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path):
+@at_counts("scripts", "pools")
+def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path, fmi_version, fmu, counts):
     (tmp_path / "runs.py").write_text(EXIT_SCRIPT)
     (tmp_path / "pool.py").write_text(POOL_SCRIPT)
-    fmu = fmu_path("two_link")
-    scripts = exit_failures(tmp_path / "runs.py", fmu, 15, SCRIPT_RUNS, tmp_path)
-    pools = exit_failures(tmp_path / "pool.py", fmu, 10, POOL_RUNS, tmp_path)
-    print(f"STRESS scripts={SCRIPT_RUNS}x15 script_failures={len(scripts)} "
-          f"pools={POOL_RUNS}x2x10 pool_failures={len(pools)}")
-    assert scripts == [] and pools == []
+    runs, pools = counts["scripts"], counts["pools"]
+    script_failures = exit_failures(tmp_path / "runs.py", fmu("two_link"), 15, runs, tmp_path)
+    pool_failures = exit_failures(tmp_path / "pool.py", fmu("two_link"), 10, pools, tmp_path)
+    print(f"STRESS fmi{fmi_version} scripts={runs}x15 script_failures={len(script_failures)} "
+          f"pools={pools}x2x10 pool_failures={len(pool_failures)}")
+    assert script_failures == [] and pool_failures == []
 
 
 # -- a first run from the compiled cache the FMU carries ---------------------------------------
@@ -390,8 +537,7 @@ def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_p
             seed = {n: inner.read(n) for n in inner.namelist()}
     assert any(n.endswith(".nbc") for n in seed) and any(n.endswith(".nbi") for n in seed)
     (tmp_path / "first.py").write_text(FIRST_RUN)
-    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(tmp_path / "empty-cache"), "OPENBLAS_NUM_THREADS": "1"}
+    env = clean_env(XDG_CACHE_HOME=str(tmp_path / "empty-cache"))
     r = subprocess.run([PY, str(tmp_path / "first.py"), str(fmu)], cwd=tmp_path, env=env,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
