@@ -5,20 +5,17 @@ arrays with counts, counts that do not match, the other version's handles, freed
 is refused; a refused call changes nothing; no OK hands back a non-finite number. And
 every array argument of every function, NULL with a count that is not zero: refused.
 
-CI runs SEEDS sequences of CALLS calls (~7 s each on this kind of machine);
-benchmarks/fmu/fmu_stress.py runs 40 of 5000."""
+CI runs 3 sequences of 3000 calls (~7 s each on this kind of machine); the stress run
+(``pytest --stress -m stress``, tests/support/stress.py) 40 of 5000."""
 import json
-import os
 import subprocess
 import sys
 import zipfile
 
 import pytest
 
-from support.fmu import CHILD_CACHE, ROOT, fmu_path
-
-SEEDS = int(os.environ.get("FLEXBEAM_STRESS_FUZZ_SEEDS", 3))
-CALLS = int(os.environ.get("FLEXBEAM_STRESS_FUZZ_CALLS", 3000))
+from support.fmu import ROOT, clean_env, fmu_path
+from support.stress import at_counts
 
 
 @pytest.fixture(scope="module")
@@ -36,21 +33,21 @@ def folders(tmp_path_factory):
 
 def fuzz(folders, *args):
     """The JSON line of one fuzzer process (asserting that it ended well, in time)."""
-    env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
     r = subprocess.run([sys.executable, str(ROOT / "tests" / "support" / "fmu_fuzz.py"), *folders,
-                        *map(str, args)], env=env, capture_output=True, text=True, timeout=900)
+                        *map(str, args)], env=clean_env(), capture_output=True, text=True, timeout=900)
     last = r.stdout.strip().splitlines()[-1:] or [""]
     assert r.returncode == 0, (r.returncode, last[0][-4000:], r.stderr[-3000:])
     return json.loads(last[0])
 
 
-def test_random_call_sequences_never_crash_and_every_refusal_changes_nothing(folders):
+@at_counts("fuzz_seeds", "fuzz_calls")
+def test_random_call_sequences_never_crash_and_every_refusal_changes_nothing(folders, counts):
+    seeds, calls = counts["fuzz_seeds"], counts["fuzz_calls"]
     counts = {}
-    for seed in range(SEEDS):
-        for key, n in fuzz(folders, seed, CALLS)["counts"].items():
+    for seed in range(seeds):
+        for key, n in fuzz(folders, seed, calls)["counts"].items():
             counts[key] = counts.get(key, 0) + n
-    print(f"STRESS fuzz_seeds={SEEDS} fuzz_calls={sum(n for k, n in counts.items() if k.startswith('fmi'))} "
+    print(f"STRESS fuzz_seeds={seeds} fuzz_calls={sum(n for k, n in counts.items() if k.startswith('fmi'))} "
           f"refused={counts.get('status3', 0)}")
     # the sequences got into the runs of every kind of instance
     for call in ("fmi2DoStep", "fmi3DoStep", "fmi2GetDerivatives", "fmi2CompletedIntegratorStep",
