@@ -32,6 +32,7 @@ def flexible(lm, count=3):
 
 
 @pytest.mark.parametrize("kind, tol", [("clamp", 2e-4), ("free", 1e-3)])
+@pytest.mark.slow
 def test_beam_frequencies_match_euler_bernoulli(kind, tol):
     """16 elements: the convergence tests/test_frequencies.py shows (measured above)."""
     lm = model.linearize(beam_on_ground(kind, 16), equilibrium=True)
@@ -206,6 +207,7 @@ def test_energy_states_for_model_exchange():
     assert np.array_equal(Ce[:, :n], C) and np.array_equal(De, D)
 
 
+@pytest.mark.slow
 def test_command_line(tmp_path, capsys):
     out, modes, bode = tmp_path / "lm.npz", tmp_path / "modes.png", tmp_path / "bode.png"
     assert main(["linearize", str(SCENES / "single_link.toml"), "--equilibrium",

@@ -82,6 +82,7 @@ def test_cli_sets_the_crank_angle(tmp_path):
     assert (first["crank.tip.x"], first["crank.tip.y"]) == pytest.approx(tuple(b), abs=1e-9)
 
 
+@pytest.mark.slow
 def test_sweep_over_the_crank_angle():
     r = run_sweep(fmu_path("four_bar"), params={"joint1.angle0": "0.5,1,2"},
                   outputs=["crank.tip.x", "crank.tip.y", "rocker.tip.y"], t_end=0.01,

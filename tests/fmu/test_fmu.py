@@ -46,6 +46,7 @@ def direct(scene, overrides=None):
 
 # -- description --------------------------------------------------------------------
 @pytest.mark.parametrize("scene", SCENE_NAMES)
+@pytest.mark.slow
 def test_validate_fmu_reports_nothing(scene):
     assert validate_fmu(str(fmu_path(scene))) == []
 
@@ -54,6 +55,7 @@ def test_pd_controller_fmu_validates():
     assert validate_fmu(str(pd_controller_path())) == []
 
 
+@pytest.mark.slow
 def test_validation_would_catch_pythonfmus_missing_initial_unknowns(tmp_path):
     """The check above can fail: the same FMU with pythonfmu's ModelStructure (no
     InitialUnknowns) is reported."""
@@ -72,6 +74,7 @@ def test_validation_would_catch_pythonfmus_missing_initial_unknowns(tmp_path):
 
 
 @pytest.mark.parametrize("scene", SCENE_NAMES)
+@pytest.mark.slow
 def test_variables_are_the_model_names_with_units_and_descriptions(scene):
     md = fmpy.read_model_description(str(fmu_path(scene)))
     m, sim = direct(scene)
@@ -104,6 +107,7 @@ def test_variables_are_the_model_names_with_units_and_descriptions(scene):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
 
 
+@pytest.mark.slow
 def test_build_cli_defaults_and_bad_scene(tmp_path):
     out = tmp_path / "c.fmu"
     r = subprocess.run([PY, "build_fmu.py", "scenes/cantilever.toml", "-o", str(out)], cwd=ROOT,
@@ -143,6 +147,7 @@ def typed_start(v):
 
 
 @pytest.mark.parametrize("scene", BOTH_VERSIONS)
+@pytest.mark.slow
 def test_the_fmi3_model_description_has_the_variables_of_the_fmi2_one(scene):
     md2 = fmpy.read_model_description(str(fmu_path(scene)))
     md3 = fmpy.read_model_description(str(fmu_path(scene, 3)))
@@ -242,6 +247,7 @@ def test_the_fmi3_package_holds_the_runtime_and_the_fmi2_fmus_resources():
             z2.read(f"binaries/linux64/{identifier}.so")
 
 
+@pytest.mark.slow
 def test_the_build_cli_writes_an_fmi3_fmu(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert build_fmu.main([str(SCENES / "single_link.toml"), "--fmi-version", "3"]) == 0
@@ -301,6 +307,7 @@ def direct_rows(scene, h, n, inputs=None):
 
 
 @pytest.mark.parametrize("scene", BOTH_VERSIONS)
+@pytest.mark.slow
 def test_simulate_fmu_and_a_masters_own_loop_give_the_direct_simulations_results(
         scene, fmu, client):
     """FMPy's simulate_fmu and a master's own loop (the inputs set before every step,
@@ -366,6 +373,7 @@ def test_input_torque_profile_drives_two_link_torque():
     assert res["energy.input_work"][k] > 1.0 and np.all(free["energy.input_work"] == 0)
 
 
+@pytest.mark.slow
 def test_start_values_change_the_physics():
     path = str(fmu_path("two_link"))
     kw = dict(stop_time=1.0, output_interval=1e-3)
@@ -496,6 +504,7 @@ def _rss_mb():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
+@pytest.mark.slow
 def test_instantiate_terminate_free_200_times_leaks_nothing():
     path = fmu_path("two_link")
 
@@ -578,6 +587,7 @@ def _run_child(script, fmu, cwd, cache):
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_fmu_runs_where_the_project_is_not_importable(tmp_path):
     """A clean environment (no PYTHONPATH, cwd elsewhere, project not importable) with a
     cache folder fresh for the session: the first process compiles the kernels cold
@@ -622,6 +632,7 @@ CACHE_RACE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_model_cache_copy_is_atomic_under_concurrent_processes(tmp_path):
     import importlib.util
     spec = importlib.util.spec_from_file_location("flexbeam_loader_src",

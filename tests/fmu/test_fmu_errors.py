@@ -67,6 +67,7 @@ def test_invalid_parameter_fails_initialization_with_a_clear_message(name, value
     s.free()  # must not crash (pythonfmu's error path releases the slave once too often)
 
 
+@pytest.mark.slow
 def test_negative_or_zero_spring_stiffness_is_refused(spring_fmu):
     for value in (-10.0, 0.0):
         s = Slave(spring_fmu, f"spring_{value}")
@@ -82,6 +83,7 @@ def test_negative_or_zero_spring_stiffness_is_refused(spring_fmu):
     ok.free()
 
 
+@pytest.mark.slow
 def test_failed_initializations_leave_the_process_healthy():
     """50 failed initializations, each freed; then a normal run; no slave object left."""
     for i in range(50):

@@ -17,6 +17,8 @@ import pytest
 from support.fmu import ROOT, clean_env, fmu_path
 from support.stress import at_counts
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory):

@@ -25,6 +25,8 @@ from support.fmu import (ERROR, OK, ROOT, SCENES, Slave, clean_env, compile_nati
                          run_loop, status_of, unpacked)
 from support.stress import at_counts
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 PY = sys.executable
 HAVE_GCC = shutil.which("gcc") is not None
 

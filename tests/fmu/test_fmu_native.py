@@ -18,7 +18,8 @@ NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
 #: the host of each FMI version; the FMI 3.0 one prints its values after twice the steps
 HARNESS = {2: "fmu_harness", 3: "fmu3_harness"}
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = [pytest.mark.slow,  # the quick subset, -m "not slow", leaves it to CI
+              pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")]
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,8 @@ import model
 from support.fmu import SCENES, fmu_path
 from model.scene.parameters import model_parameters
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 MOTOR = ("rotor_inertia", "gear_ratio", "friction_viscous", "friction_coulomb", "friction_rate")
 BODY_OUTPUTS = ("x", "y", "angle", "acceleration.x", "acceleration.y")
 

@@ -360,6 +360,7 @@ def test_debug_logging_categories():
 
 # -- threads, memory --------------------------------------------------------------------------
 @pytest.mark.parametrize("n", [2, 4])
+@pytest.mark.slow
 def test_instances_stepping_in_threads_match_serial_runs(n):
     """n instances (each its own gravity) stepping in n threads at once give exactly the
     rows of stepping them one after the other: the compiled steps run without the GIL
@@ -393,6 +394,7 @@ def _rss_mb():
 
 @pytest.mark.skipif(not HAS_MALLINFO2, reason="needs glibc >= 2.33")
 @at_counts("cycles")
+@pytest.mark.slow
 def test_instantiate_free_cycles_and_unfreed_states_leak_nothing(counts):
     """Full cycles through FMPy (which also unloads the library each time), freed with
     three FMU states still held: fmi2FreeInstance frees them."""
@@ -447,6 +449,7 @@ COLLISION = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_fmus_of_different_sources_and_a_users_model_package_in_one_process(tmp_path):
     copy = tmp_path / "model_copy"
     import shutil
@@ -505,6 +508,7 @@ def exit_failures(script, fmu, calls, runs, cwd):
 
 
 @at_counts("scripts", "pools")
+@pytest.mark.slow
 def test_scripts_of_many_runs_and_spawned_pools_exit_cleanly(tmp_path, fmi_version, fmu, counts):
     (tmp_path / "runs.py").write_text(EXIT_SCRIPT)
     (tmp_path / "pool.py").write_text(POOL_SCRIPT)
@@ -526,6 +530,7 @@ FIRST_RUN = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_path):
     """The FMU carries the numba cache of its build; with an empty user cache, a first
     run on this machine (same CPU) compiles nothing: the cache files after it are the

@@ -15,6 +15,8 @@ from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
 
 from support.fmu import OK, Slave, fmu_path, pd_controller_path  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 STEP_NS = 1_000_000  # libcosim time is integer nanoseconds: 1 ms
 N = 5000             # 5 s
 # The plant's bending modes are undamped in the scene; a sampled controller (one-step

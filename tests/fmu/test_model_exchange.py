@@ -18,6 +18,7 @@ from model.analysis.states import state_names
 
 H = 1e-3
 
+@pytest.mark.slow
 def test_the_model_description_has_both_interfaces_and_the_states():
     md = fmpy.read_model_description(str(fmu_path("two_link")))
     m = model.assemble(model.load_scene(SCENES / "two_link.toml"))
@@ -31,6 +32,7 @@ def test_the_model_description_has_both_interfaces_and_the_states():
     assert build_fmu.validate_fmu(fmu_path("two_link")) == []
 
 
+@pytest.mark.slow
 def test_interfaces_cs_builds_co_simulation_only(tmp_path):
     path = build_fmu.build_fmu(SCENES / "two_link.toml", tmp_path / "cs.fmu", interfaces=("cs",))
     md = fmpy.read_model_description(str(path))
@@ -41,6 +43,7 @@ def test_interfaces_cs_builds_co_simulation_only(tmp_path):
 
 @pytest.mark.parametrize("scene, t_end", [("two_link", 2.0), ("single_link", 0.5),
                                           ("two_link_payload", 0.5), ("four_bar", 0.5)])
+@pytest.mark.slow
 def test_cvode_on_model_exchange_matches_co_simulation(scene, t_end, fmu):
     """FMPy's CVODE (rtol 1e-8) on the states against the co-simulation FMU with dopri5 at
     rtol 1e-10: the tips agree within 1e-6 m (both are far more accurate than that; the
@@ -118,6 +121,7 @@ def test_directional_derivatives_match_central_differences_of_the_derivatives(fm
     s.free()
 
 
+@pytest.mark.slow
 def test_directional_derivatives_are_model_linearize(fmi_version):
     s = MODELS[fmi_version]("two_link_torque", "me_linearize").start()
     lm = model.linearize(model.assemble(model.load_scene(SCENES / "two_link_torque.toml")))
@@ -223,6 +227,7 @@ def test_fmu_state_in_model_exchange_continues_bit_identically(fmi_version):
     s.free()
 
 
+@pytest.mark.slow
 def test_the_fmi3_fmus_model_exchange_and_directional_derivatives_are_the_fmi2_fmus():
     """FMPy's CVODE on both FMUs' states, and the directional derivatives of the outputs
     (co-simulation) and of the state derivatives (Model Exchange, at the master's states)

@@ -16,6 +16,8 @@ import build_fmu
 import model
 from support.fmu import SCENES, compile_native
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 # the C standard's identifier, ASCII only, and the length the build promises
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 ODD_NAMES = {"unicode": "ß_ünï", "long": "a" * 300}  # "a" * 300 + ".so": 303 > 255 bytes

@@ -17,6 +17,8 @@ import pytest
 import build_fmu
 from support.fmu import fmu_path, unpacked
 
+pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
+
 requirements = build_fmu.slave_module("requirements")  # as the build and the FMU load it
 REQUIREMENTS_PY = build_fmu.SLAVE_PACKAGE / "requirements.py"
 

@@ -44,6 +44,7 @@ def static(elements, alpha, load_kind, bending="corotational"):
 
 @pytest.mark.parametrize("load_kind", ["heavy", "tip"])
 @pytest.mark.parametrize("alpha", [1.0, 3.0, 10.0])
+@pytest.mark.slow
 def test_elastica_at_32_elements(load_kind, alpha):
     """The clamped cantilever bent far by its weight (alpha = q L^3 / EI) or by a tip
     force (alpha = P L^2 / EI); at alpha = 10 the tip turns by 60 and 82 degrees."""
@@ -55,6 +56,7 @@ def test_elastica_at_32_elements(load_kind, alpha):
 
 
 @pytest.mark.parametrize("load_kind", ["heavy", "tip"])
+@pytest.mark.slow
 def test_elastica_converges_at_fourth_order(load_kind):
     """The heaviest load (alpha = 10) at 8, 16, 32 and 64 elements."""
     err = [abs(static(n, 10.0, load_kind)[0]) for n in (8, 16, 32, 64)]
@@ -152,6 +154,7 @@ def test_energy_is_invariant_under_rigid_motion_at_90_degrees_of_bending():
         assert p.energy(moved.ravel()) == pytest.approx(energy, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_small_deflection_is_the_default_measure():
     """two_link over 0.1 s: linearised about a straight beam the two measures are the
     same. Measured 3.5e-8, 4.1e-8 and 6.1e-8 m apart at 8, 16 and 32 elements: the axial
@@ -160,6 +163,7 @@ def test_small_deflection_is_the_default_measure():
     assert distance(tip_path(16, "corotational", 0.1), tip_path(16, "five_point", 0.1)) < 1e-7
 
 
+@pytest.mark.slow
 def test_large_deflection_converges_without_floor():
     """two_link soft (EI = 5) released from horizontal, 1 s: the tip paths at 16, 32 and
     64 elements differ by 4.7e-5 and 7.4e-6 m (measured): no floor (five_point stays

@@ -25,6 +25,7 @@ from model.run.simulation import CHORD_DEFLECTION_BOUND
 
 @pytest.mark.parametrize("load_kind", ["heavy", "tip"])
 @pytest.mark.parametrize("alpha", [1.0, 3.0, 10.0])
+@pytest.mark.slow
 def test_elastica_at_32_elements(load_kind, alpha):
     """The clamped cantilever bent far by its weight (alpha = q L^3 / EI) or by a tip
     force (alpha = P L^2 / EI, applied as the load term -P y_tip of the static solve)."""
@@ -35,6 +36,7 @@ def test_elastica_at_32_elements(load_kind, alpha):
     assert r == pytest.approx(rotation, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_elastica_converges_at_second_order():
     deflection, _ = elastica(10.0)
     err = {n: abs(static_tip(cantilever(n, 10.0))[0] / deflection - 1) for n in (16, 32)}
@@ -54,6 +56,7 @@ def test_energy_is_invariant_under_rigid_rotation():
 
 
 @pytest.mark.parametrize("bending", FLOOR_FREE)
+@pytest.mark.slow
 def test_free_swing_conserves_energy_to_the_integrator_accuracy(bending):
     """two_link soft and released from horizontal (31 % flexural deflection), no damping:
     the energy error of RK4 falls at its order when the step is halved, so it is the
@@ -71,6 +74,7 @@ def test_free_swing_conserves_energy_to_the_integrator_accuracy(bending):
 
 
 @pytest.mark.parametrize("bending", FLOOR_FREE)
+@pytest.mark.slow
 def test_power_balance_with_joint_torques_and_damping(bending):
     """Torques act on the end tangents, the joint rates are theirs, the damping of the
     measure's rates dissipates: the balance E - E0 = W_in - W_diss closes, W_diss never
@@ -105,6 +109,7 @@ def spin_up_deflection(omega, bending, t_end=8.0):
 
 
 @pytest.mark.parametrize("omega", [4.0, 10.0])
+@pytest.mark.slow
 def test_spin_up_agrees_with_the_default(omega):
     """Geometric stiffening by the tension comes out of the turning angles as out of
     the default measure: measured 0.30 % (4 rad/s) and 0.42 % (10 rad/s) apart."""
@@ -127,6 +132,7 @@ def large_deflection_differences():
     return {32: distance(paths[16], paths[32]), 64: distance(paths[32], paths[64])}
 
 
+@pytest.mark.slow
 def test_small_deflection_matches_the_default():
     """two_link over 0.1 s: at 32 elements within 2e-5 m of the default at 32 elements
     (itself within 1.7e-7 m of the default at 128)."""
@@ -134,6 +140,7 @@ def test_small_deflection_matches_the_default():
     assert distance(tip_path(32, "exact", 0.1), reference) < 2e-5  # measured 8.3e-6
 
 
+@pytest.mark.slow
 def test_large_deflection_converges_without_floor():
     """Successive differences shrink at the second order: no floor (the chord-frame
     default stays 3.8e-3 m off there at 16 to 64 elements)."""
@@ -165,6 +172,7 @@ def test_floor_free_measures_report_the_deflection_and_do_not_warn(bending):
     assert sim.max_chord_deflection > CHORD_DEFLECTION_BOUND and sim.warnings == []
 
 
+@pytest.mark.slow
 def test_the_bound_is_where_the_chord_frame_error_reaches_one_percent():
     """The heavy cantilever loaded to the bound: five_point (at 32 elements, where its
     discretisation error is 4e-4 of the deflection) is about 1 % off the elastica."""

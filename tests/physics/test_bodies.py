@@ -106,6 +106,7 @@ def momenta(m, state):
 
 
 @pytest.mark.parametrize("bending", ["five_point", "exact", "corotational"])
+@pytest.mark.slow
 def test_free_floating_arm_with_payload_and_rotor_conserves_momenta(bending):
     raw = tomllib.loads((SCENES / "free_network.toml").read_text())
     raw["bodies"] = {"payload": {"attach": "b.end", "mass": 0.4, "inertia": 5e-3,

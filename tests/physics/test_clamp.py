@@ -52,6 +52,7 @@ def spin_up_deflection(elements, axial="stretch", omega=4.0, t_end=8.0):
     return t, -np.sin(angle) * x + np.cos(angle) * y
 
 
+@pytest.mark.slow
 def test_spin_up_reaches_the_geometrically_exact_answer():
     """An independent geometrically exact code gives -0.400 m at t = 6.95 s for
     Omega = 4 rad/s. Measured: -0.3943 (8), -0.3984 (16), -0.3996 (32 elements);

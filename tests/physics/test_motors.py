@@ -41,6 +41,7 @@ def motor_two_link():
     return raw
 
 
+@pytest.mark.slow
 def test_power_balance_with_rotors_and_friction():
     """Rotor 2 rides on beam 1 (gyroscopic coupling): E - E0 = W_in - W_friction, the
     rotors' kinetic energy included, at the integrator's order."""

@@ -32,6 +32,7 @@ def test_single_link_variables_and_balance():
 
 
 
+@pytest.mark.slow
 def test_single_link_root_gauge_carries_the_link_torque():
     """Under a constant hub torque the root moment oscillates about the share of the
     torque that accelerates the link and payload (the rest turns the hub); the link

@@ -39,6 +39,7 @@ def test_tip_force_gives_the_cantilever_deflection():
     assert p.sim.output("joint1.torque") == pytest.approx(-force * b.length, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_point_force_power_balance():
     """E - E0 = the point force's work on the swinging two-link pendulum."""
     m = from_dict(with_load("two_link", "beam2.end"))

@@ -130,6 +130,7 @@ def running_slave(instance_name):
     return found[0]
 
 
+@pytest.mark.slow
 def test_fmu_refuses_a_million_second_step_and_stays_usable():
     s = Slave(fmu_path("two_link"), "work_limit")
     s.init()

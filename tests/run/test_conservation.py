@@ -18,6 +18,7 @@ def run(m, t_end, method, dt, interval=1e-3):
     ("rk4", 2.5e-4, 3e-4),    # the paper's figure: within 0.03 %; measured 1.3e-5
     ("verlet", 1e-4, 3e-5),   # symplectic: bounded oscillation, measured 1.3e-6
 ])
+@pytest.mark.slow
 def test_two_link_energy(method, dt, bound):
     times, rows, sim = run(load("two_link"), 2.0, method, dt)
     E = rows[:, sim.output_index["energy.total"]]

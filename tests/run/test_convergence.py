@@ -12,6 +12,7 @@ at the paper's step (2.5e-4 s) is 1e-6 m, far below the paper's spatial error;
 RK4 and Verlet reach their orders 4 and 2 once the phase error of the highest
 modes is small (RK4 ~ omega^5 dt^4 t, Verlet ~ omega^3 dt^2 t)."""
 import numpy as np
+import pytest
 
 import model
 from support.models import load
@@ -45,6 +46,7 @@ def step_errors(method, steps, t_end):
     return {dt: max_distance(tip_path(4, t_end, dt, method), ref) for dt in steps}
 
 
+@pytest.mark.slow
 def test_mesh_convergence_paper():
     err = mesh_errors(**PAPER)
     assert err[8] > err[16] > err[32]
@@ -52,18 +54,21 @@ def test_mesh_convergence_paper():
     assert err[32] < 3e-5
 
 
+@pytest.mark.slow
 def test_mesh_convergence_default():
     err = mesh_errors()
     assert err[8] > err[16]
     assert err[16] < 1e-5
 
 
+@pytest.mark.slow
 def test_step_convergence_rk4():
     err = step_errors("rk4", (2.5e-4, 3.125e-5, 1.5625e-5), 0.5)
     assert err[2.5e-4] < 1e-5  # the paper's step: time error << space error
     assert np.log2(err[3.125e-5] / err[1.5625e-5]) > 3.5  # measured 3.9
 
 
+@pytest.mark.slow
 def test_step_convergence_verlet():
     """The axial modes (omega_max = 9645 rad/s) excited at the release keep a Verlet
     phase error omega^3 dt^2 t / 24 of order 1 rad down to dt ~ 1e-5 s over 0.5 s;

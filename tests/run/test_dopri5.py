@@ -16,6 +16,7 @@ def reference():
     return tip(rows, sim)
 
 
+@pytest.mark.slow
 def test_error_follows_the_tolerance(reference):
     """Measured on two_link, 1 s: rtol 1e-6 -> 3e-8 m, 1e-8 -> 5e-9 m; below
     rtol ~1e-7 the step is set by the error, above it by the stability of the axial

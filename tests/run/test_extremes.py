@@ -26,6 +26,7 @@ def two_link(**overrides):
 
 
 @pytest.mark.parametrize("ratio", [1.0, 1e2, 2.5e3, 1e4, 1e6])
+@pytest.mark.slow
 def test_axial_to_bending_ratio_explicit_automatic_step(ratio):
     """EA/EI from 1 (a rubber band: 10 % stretch under the pendulum's weight) to 1e6,
     RK4 at the automatic step (0.9 x the stability limit at the start)."""
@@ -45,6 +46,7 @@ def test_floppy_chain():
     assert np.max(np.abs(rows[:, sim.output_index["beam2.flex.displacement"]])) > 0.1
 
 
+@pytest.mark.slow
 def test_fast_spin_stays_bounded():
     """Spin-up to 10 rad/s, above the first bending frequency (3.5 rad/s): geometric
     stiffening keeps the deflection bounded and the residual vibration small."""
@@ -62,12 +64,14 @@ def test_fast_spin_stays_bounded():
 
 
 @pytest.mark.parametrize("elements", [2, 64])
+@pytest.mark.slow
 def test_mesh_extremes(elements):
     m = two_link(**{"beam1.elements": elements, "beam2.elements": elements, "solver.dt": 0.0})
     t, rows, sim = model.simulate(m, 0.5 if elements == 64 else 2.0)
     assert_physical(rows, sim, balance=1e-4, reach=2.0 * 1.001)
 
 
+@pytest.mark.slow
 def test_long_verlet_run_has_no_energy_drift():
     """100 s of two_link with velocity Verlet: the energy error oscillates, bounded,
     without drift (a symplectic method)."""
@@ -114,6 +118,7 @@ def test_step_above_the_explicit_limit_is_a_clear_error(method):
 
 
 @pytest.mark.parametrize("ratio", [1.0, 1e2, 2.5e3, 1e4, 1e6])
+@pytest.mark.slow
 def test_axial_to_bending_ratio_implicit(ratio):
     """The same range with genalpha at 1 ms (3 to 260 times the RK4 limit): stable, and
     its numerical damping (rho_inf = 0.8) takes at most a few 1e-3 of the energy."""

@@ -147,6 +147,7 @@ def test_iteration_matrix_is_the_band_of_the_tangent():
 
 
 # -- accuracy ------------------------------------------------------------------------
+@pytest.mark.slow
 def test_second_order_at_10x_and_more_the_rk4_limit():
     """Damped two_link (beam damping 1e-4 s: the reference's high modes decay, so what
     is left is the smooth motion an implicit step must follow): genalpha at 40x, 20x and

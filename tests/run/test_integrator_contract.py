@@ -116,6 +116,7 @@ def test_loading_a_scene_imports_neither_numba_nor_an_integrator():
     assert out == ["2000.0", "False", "False"]
 
 
+@pytest.mark.slow
 def test_a_simulation_imports_only_its_own_method():
     out = _fresh_python(
         "import sys, model\n"

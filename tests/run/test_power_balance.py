@@ -14,6 +14,7 @@ def torque_profile(t):
     return 20.0 * np.sin(3.0 * t), -8.0 * np.cos(5.0 * t)
 
 
+@pytest.mark.slow
 def test_torque_driven_two_link():
     m = load("two_link_torque")
     times = np.arange(0.0, 2.0 + 1e-9, 1e-3)
@@ -54,6 +55,7 @@ def test_damping_dissipates():
 
 @pytest.mark.parametrize("bending", ["five_point", "exact", "corotational"])
 @pytest.mark.parametrize("radius", [0.0, 0.5])
+@pytest.mark.slow
 def test_driven_hub_work(radius, bending):
     """Spin-up to 2 rad/s: the hub's work equals the energy change, and the torque
     output is the one that does that work."""

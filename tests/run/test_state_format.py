@@ -318,6 +318,7 @@ def _fmpy_statuses(cases, tmp_path):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_fmu_refuses_pickle_and_damaged_states(tmp_path, resources):
     marker = tmp_path / "marker"
     _, valid = _valid_state(resources, "other")  # a two_link_torque state: another scene

@@ -54,6 +54,7 @@ def test_torque_step_at_a_fine_step_is_silent():
     assert abs(sim.energy_balance()) < 1e-6 * sim.output("energy.input_work")
 
 
+@pytest.mark.slow
 def test_cli_prints_the_warning_on_stderr(tmp_path):
     signals = tmp_path / "step.csv"
     signals.write_text("time,joint1.torque\n0,1e4\n0.05,1e4\n")
@@ -67,12 +68,14 @@ def test_cli_prints_the_warning_on_stderr(tmp_path):
 
 
 @pytest.mark.parametrize("scene", sorted(p.stem for p in SCENES.glob("*.toml")))
+@pytest.mark.slow
 def test_shipped_scenes_at_their_defaults_are_silent(scene):
     stop = model.load_scene(SCENES / f"{scene}.toml").experiment.stop_time
     t, rows, sim = model.simulate(load(scene), stop)
     assert energy_warnings(sim) == []
 
 
+@pytest.mark.slow
 def test_spin_up_manoeuvre_is_silent():
     t, rows, sim = model.simulate(load("spin_up"), 20.0, signals=spin_up_signals(20.0, 4.0))
     assert energy_warnings(sim) == []
@@ -87,6 +90,7 @@ SETTINGS = [("two_link", 2, "verlet", 0.0), ("two_link", 8, "verlet", 0.0),
 
 
 @pytest.mark.parametrize("scene, elements, method, dt", SETTINGS)
+@pytest.mark.slow
 def test_recommended_settings_are_silent(scene, elements, method, dt):
     beams = model.load_scene(SCENES / f"{scene}.toml").beams
     m = load(scene, **{f"{b}.elements": elements for b in beams},

@@ -85,6 +85,7 @@ def tables(raw):
 
 @FUZZ
 @given(data=st.data())
+@pytest.mark.slow
 def test_mutated_scene_dicts_load_or_fail_clearly(data):
     raw = copy.deepcopy(RAWS[data.draw(st.sampled_from(NAMES))])
     for _ in range(data.draw(st.integers(1, 4))):
@@ -99,6 +100,7 @@ def test_mutated_scene_dicts_load_or_fail_clearly(data):
 
 @FUZZ
 @given(data=st.data())
+@pytest.mark.slow
 def test_random_parameters_load_or_fail_clearly(data):
     raw = RAWS[data.draw(st.sampled_from(NAMES))]
     names = st.sampled_from(scene_parameter_names(raw)) | st.text(max_size=12)
@@ -114,6 +116,7 @@ def scene_file(tmp_path_factory):
 
 @FUZZ
 @given(blob=st.binary(max_size=4000))
+@pytest.mark.slow
 def test_random_bytes_load_or_fail_clearly(scene_file, blob):
     scene_file.write_bytes(blob)
     scene_or_error(lambda: model.load_scene(scene_file), str(scene_file))
@@ -128,6 +131,7 @@ TOKENS = st.sampled_from([b"1e400", b"-1e400", b"nan", b"inf", b"1e20", b"1e9", 
 
 @FUZZ
 @given(data=st.data())
+@pytest.mark.slow
 def test_mutated_scene_files_load_or_fail_clearly(scene_file, data):
     blob = bytearray(FILES[data.draw(st.sampled_from(NAMES))])
     for _ in range(data.draw(st.integers(1, 4))):

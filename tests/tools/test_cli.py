@@ -23,6 +23,7 @@ def read_csv(path):
     return rows[0], np.array(rows[1:], dtype=float)
 
 
+@pytest.mark.slow
 def test_simulate_writes_csv_and_plot(tmp_path):
     out, plot = tmp_path / "r.csv", tmp_path / "r.png"
     proc = run("simulate", str(SCENES / "two_link.toml"), "--t-end", "0.2", "--out", str(out),
@@ -36,6 +37,7 @@ def test_simulate_writes_csv_and_plot(tmp_path):
     assert "800 steps, 3200 force evaluations" in proc.stdout  # RK4: 4 per step
 
 
+@pytest.mark.slow
 def test_simulate_with_input_file(tmp_path):
     signals = tmp_path / "in.csv"
     signals.write_text("time,joint1.torque\n0,0\n0.1,30\n0.2,30\n")
@@ -48,12 +50,14 @@ def test_simulate_with_input_file(tmp_path):
     assert data[-1, header.index("joint1.angle")] > 0.01  # counter-clockwise
 
 
+@pytest.mark.slow
 def test_bad_parameter_is_a_clear_error():
     proc = run("simulate", str(SCENES / "two_link.toml"), "--set", "beam2.EA=-1", check=False)
     assert proc.returncode != 0
     assert "beam2.EA must be > 0" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_unstable_step_is_a_clear_error():
     proc = run("simulate", str(SCENES / "two_link.toml"), "--dt", "1e-3", "--t-end", "0.5",
                check=False)
@@ -73,6 +77,7 @@ def test_spin_profile(tmp_path):
     assert np.max(np.abs(integral - angle)) < 1e-5
 
 
+@pytest.mark.slow
 def test_bad_scene_or_setting_is_one_error_line(tmp_path):
     garbage = tmp_path / "garbage.toml"
     garbage.write_bytes(b"\x00\xff\xfe\x89PNG")

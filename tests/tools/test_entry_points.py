@@ -44,6 +44,7 @@ def test_pyproject_declares_the_four_commands_and_the_install_has_them():
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
+@pytest.mark.slow
 def test_each_command_and_its_checkout_script_answer_help(name):
     r = command(name, "--help")
     assert r.returncode == 0, r.stderr
@@ -56,6 +57,7 @@ def test_each_command_and_its_checkout_script_answer_help(name):
     assert options(script.stdout) == options(r.stdout)
 
 
+@pytest.mark.slow
 def test_the_commands_run(tmp_path):
     """flexbeam simulate, flexbeam-run and flexbeam-sweep on short runs, from another
     folder; flexbeam-build refuses a bad scene with its message (a build is

@@ -6,6 +6,8 @@ import math
 import sys
 
 
+import pytest
+
 from support.models import ROOT
 
 sys.path.insert(0, str(ROOT / "examples" / "linearize"))
@@ -31,6 +33,7 @@ def test_bode_example(tmp_path, monkeypatch):
     assert png.stat().st_size > 10000
 
 
+@pytest.mark.slow
 def test_the_fmu_alone_gives_the_same_matrices():
     """examples/linearize/from_fmu.py: A, B, C, D from the FMU's directional derivatives at
     its initial state equal model.linearize's (both are the analytic tangent and the same

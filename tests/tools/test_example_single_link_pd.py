@@ -19,6 +19,7 @@ def fmpy_run():
     return example.run_fmpy(fmu_path("single_link"), pd_controller_path(), T_END)
 
 
+@pytest.mark.slow
 def test_fmpy_loop_turns_the_hub_towards_the_target(fmpy_run):
     t, rows = fmpy_run
     assert len(t) == round(T_END / example.STEP) and t[-1] == pytest.approx(T_END)
@@ -30,6 +31,7 @@ def test_fmpy_loop_turns_the_hub_towards_the_target(fmpy_run):
     assert angle[-1] > 0.15
 
 
+@pytest.mark.slow
 def test_libcosim_runs_the_same_loop(fmpy_run):
     pytest.importorskip("libcosimpy")
     t, rows = example.run_libcosim(fmu_path("single_link"), pd_controller_path(), T_END)

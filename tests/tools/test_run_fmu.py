@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from support.fmu import ROOT, fmu_path
 
@@ -13,6 +14,7 @@ def run(*args):
                           capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_run_fmu_prints_writes_and_plots(tmp_path):
     out, plot = tmp_path / "r.csv", tmp_path / "r.png"
     proc = run(str(fmu_path("two_link")), "--stop-time", "0.5", "--out", str(out),
@@ -27,12 +29,14 @@ def test_run_fmu_prints_writes_and_plots(tmp_path):
     assert plot.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_run_fmu_reports_a_bad_parameter():
     proc = run(str(fmu_path("two_link")), "--set", "beam1.EI=-1")
     assert proc.returncode == 1
     assert "beam1.EI must be > 0" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_run_fmu_with_an_input_file(tmp_path):
     signals = tmp_path / "in.csv"
     signals.write_text("time,joint1.torque\n0,10\n1,10\n")
@@ -45,6 +49,7 @@ def test_run_fmu_with_an_input_file(tmp_path):
     assert work > 0.1
 
 
+@pytest.mark.slow
 def test_run_fmu_types_values_from_the_model_description(tmp_path):
     """An Integer, a String and a Real parameter, each set from text: the FMU's own
     variable types decide, so the run takes them (8 elements: 17 nodes of output)."""

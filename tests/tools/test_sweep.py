@@ -70,6 +70,7 @@ def test_spec_lists_and_ranges():
             parse_spec(bad, kind)
 
 
+@pytest.mark.slow
 def test_grid_typing_and_unknown_names(two_link):
     from fmpy import read_model_description
     md = read_model_description(str(two_link))
@@ -97,6 +98,7 @@ def serial_small(two_link):
     return run_sweep(two_link, backend="serial", **SMALL)
 
 
+@pytest.mark.slow
 def test_serial_sweep_is_sane(serial_small):
     r = serial_small
     assert len(r) == 8 and not r.failed, r.failure_report()
@@ -107,6 +109,7 @@ def test_serial_sweep_is_sane(serial_small):
     assert np.all(r["energy.error"] < 1e-3)
 
 
+@pytest.mark.slow
 def test_processes_match_serial_to_the_last_bit(two_link, serial_small):
     # two worker processes, each running a different subset of cases on one instance
     # with reset() between them: any state left over by reset would show here
@@ -114,12 +117,14 @@ def test_processes_match_serial_to_the_last_bit(two_link, serial_small):
     assert_same_numbers(serial_small, r)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_matches_serial_to_the_last_bit(two_link, serial_small):
     pytest.importorskip("dask.distributed")
     r = run_sweep(two_link, backend="dask", workers=2, **SMALL)
     assert_same_numbers(serial_small, r)
 
 
+@pytest.mark.slow
 def test_dask_scheduler_address_runs_and_cleans_up(two_link):
     # the --scheduler path: a cluster that outlives the sweep (here a LocalCluster on
     # localhost, reached by its address); the FMU goes to the workers with a worker
@@ -140,6 +145,7 @@ def test_dask_scheduler_address_runs_and_cleans_up(two_link):
 
 
 # -- failures ----------------------------------------------------------------------
+@pytest.mark.slow
 def test_failed_cases_are_recorded_and_the_sweep_goes_on(two_link):
     cases = [{"beam1.EI": 1e3}, {"beam1.EI": -1.0},          # invalid: fails initialization
              {"beam1.EI": 3e3}, {"solver.dt": 2e-3},          # too large a step: diverges
@@ -158,6 +164,7 @@ def test_failed_cases_are_recorded_and_the_sweep_goes_on(two_link):
     assert report.startswith("2 of 5 cases failed") and "case 1" in report and "case 3" in report
 
 
+@pytest.mark.slow
 def test_a_failing_reset_gets_a_new_instance(two_link, monkeypatch):
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
@@ -180,6 +187,7 @@ def test_a_failing_reset_gets_a_new_instance(two_link, monkeypatch):
 
 
 # -- physics -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_results_are_physically_ordered(two_link):
     # a stiffer beam2 deflects less: max |flexural tip displacement| falls with EI
     # (measured: by a factor of 2 or more between neighbouring values: strict order is robust)
@@ -196,6 +204,7 @@ def test_results_are_physically_ordered(two_link):
     assert not g.failed and np.all(np.diff(ke) > 0), ke
 
 
+@pytest.mark.slow
 def test_input_signals_drive_the_torque_joints(two_link_torque, tmp_path):
     signals = tmp_path / "torque.csv"
     signals.write_text("time,joint1.torque\n0,1.0\n1,1.0\n")
@@ -209,6 +218,7 @@ def test_input_signals_drive_the_torque_joints(two_link_torque, tmp_path):
 
 
 # -- command line ------------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_end_to_end(two_link, tmp_path):
     out, plot, series = tmp_path / "results.csv", tmp_path / "summary.png", tmp_path / "s.npz"
     cmd = [sys.executable, str(ROOT / "sweep.py"), str(two_link),
@@ -237,6 +247,7 @@ def test_cli_end_to_end(two_link, tmp_path):
     assert table.series[1]["time"][-1] == pytest.approx(0.2)
 
 
+@pytest.mark.slow
 def test_cli_reports_a_bad_spec(two_link, tmp_path):
     done = subprocess.run([sys.executable, str(ROOT / "sweep.py"), str(two_link), "--param",
                            "beam1.elements=2:5:3", "--out", str(tmp_path / "x.csv")],
@@ -245,6 +256,7 @@ def test_cli_reports_a_bad_spec(two_link, tmp_path):
 
 
 # -- both FMI versions --------------------------------------------------------------
+@pytest.mark.slow
 def test_flexbeam_run_and_the_sweeps_take_an_fmu_of_either_fmi_version(fmu, tmp_path, capsys):
     """flexbeam-run and run_sweep on the FMU of each version: the runs, the sweep's failures
     with the FMU's message, and its values those of the model itself (the FMU's results
