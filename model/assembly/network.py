@@ -17,31 +17,28 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
-from ..physics.kernels import (CHORD, CLAMP, COROTATIONAL, EXACT, FREE, MOTION, SPRING, STENCIL,
-                      STRETCH, TORQUE)
+from ..physics.compiled import Configuration
+from ..physics.kernels import CLAMP, FREE, MOTION, SPRING, TORQUE
 from ..physics.layout import python_slices
 from ..scene.limits import checked_model
 from ..physics.massmatrix import banded_cholesky, node_mass_matrix
 from ..physics.outputs import Quantity
+from ..physics.parts import configuration
 from ..scene.reader import Scene
 from ..scene.schema import CHORD_FRAME_FLOOR
 from .stencils import mass_slopes, measure_stencil, slope_stencil
 from .topology import build_topology
 
 JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP}
-BENDING_KIND = {"paper": STENCIL, "five_point": STENCIL, "exact": EXACT,
-                "corotational": COROTATIONAL}
 
 
 class Arrays(NamedTuple):
     """Constant model data for the kernels."""
+    config: Configuration   # what the kernels are compiled for (measures, features): in
+                            # the numba type, not a value (model/physics/compiled.py)
     n_free: int
     n_nodes: int
     gravity: float
-    axial: int
-    bending: int            # STENCIL (Hermite elements on the chord-frame slopes), EXACT
-                            # (turning angles) or COROTATIONAL (Hermite elements in their own
-                            # chord frames)
     chord_floor: bool       # the bending measure is linear in the beams' chord frames: its
                             # error grows with the deflection from the chord (schema.py)
     node_mass: np.ndarray   # row sums of the mass matrix (gravity loads, potential energy)
@@ -267,9 +264,8 @@ class Model:
         Mc = M[:nf][:, moving].tocoo()
         Mr = M[moving].tocoo()
         return dict(
+            config=configuration(scene),
             n_free=nf, n_nodes=topo.n_nodes, gravity=float(scene.gravity),
-            axial=STRETCH if scene.axial == "stretch" else CHORD,
-            bending=BENDING_KIND[scene.bending],
             chord_floor=CHORD_FRAME_FLOOR[scene.bending],
             # a uniform field (gravity) loads node i with row sum i of M: the load whose
             # work is consistent with the interpolation the mass matrix uses

@@ -18,6 +18,18 @@ for the one signature it is first used with, and only the kernels a scene's
 method reaches are (the integrators are imported by name, see
 :mod:`model.run.integrators`).
 
+Specialising. The kernels' first argument, the model's arrays (``A``), carries the
+model's :class:`Configuration` in its numba type: the bending and axial measures and
+the features the scene has (its force parts, hubs, rotors, bodies, sensors; see
+:mod:`model.physics.parts`). Every kernel is therefore compiled once per configuration
+(and cached under it), and a function declared with :func:`by_configuration` is one
+whose body is chosen when its caller is compiled: ``choose(configuration)`` returns
+the compiled function that runs for that configuration, so the alternatives, and all
+they call, are never typed or compiled for it. Choosing adds no run-time cost: the
+call is direct, and inlined like any other. The helpers :func:`in_order`,
+:func:`summed`, :func:`threaded` and :func:`constant` make the compositions choosers
+return.
+
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
 whole co-simulation step of the paper's example. The compiled entry point of the
@@ -26,7 +38,15 @@ matching signature, looked up once, unboxes the same arguments in ~0.7 us.
 Cache. Compilation, and with it the writing of numba's cache files, is serialised
 across processes by a file lock: processes that compile into one cache at once can
 load each other's half-written files and crash (numba issues #4807, #10128), as two
-sweep workers starting on a fresh cache did here.
+sweep workers starting on a fresh cache did here. Loading takes no lock: numba writes
+each cache file whole (a temporary file renamed into place), so a reader sees a whole
+index and whole data files, and an index entry whose data file is not written yet reads
+as not cached (it then waits for the writer). A process waits for another's compile at
+most COMPILE_WAIT seconds, saying for whom it waits (the lock file names the process
+holding it and what it compiles); after that it compiles without the cache (a process
+stopped in a debugger, or one under valgrind, holds the lock for as long as it likes).
+Before it compiles, a process says so once, with what and about how long
+(:func:`compiling_for`).
 
 numba keys each cached function to its own file's modification time, not to the
 functions it calls: after an edit of massmatrix.py, a cached kernel in kernels.py
@@ -47,40 +67,29 @@ compiling (numba compiles afresh where the CPU differs).
 import contextlib
 import hashlib
 import os
+import sys
+import time
 from pathlib import Path
+from typing import NamedTuple
 
-from numba import njit, typeof
-
-#: numba refuses to compile a function with cache=True where it cannot write the cache;
-#: FLEXBEAM_NO_CACHE=1 (set by the FMU's loader where no folder is writable) compiles
-#: without caching instead
-CACHE = not os.environ.get("FLEXBEAM_NO_CACHE")
-#: Python calls it (through entry_point): the CPython wrapper is needed. It releases
-#: the GIL while it runs (the kernels touch no Python object), so that simulations in
-#: different threads compute in parallel
-jit = njit(cache=CACHE, _nrt=False, nogil=True, no_cfunc_wrapper=True)
-#: only compiled code calls it: no wrappers at all
-jit_inner = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-#: a view of an argument (compiled without numba's runtime, a function may return an
-#: array only if it is an argument itself): inlined into its callers, never compiled alone
-jit_inline = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
-                  inline="always")
-
-
-def entry_point(dispatcher, *args):
-    """The compiled function of ``dispatcher`` for arguments of these types
-    (compiling it, or loading it from the cache, on first use)."""
-    signature = tuple(typeof(a) for a in args)
-    overload = dispatcher.overloads.get(signature)
-    if overload is None:
-        with cache_lock():
-            dispatcher.compile(signature)
-        overload = dispatcher.overloads[signature]
-    return overload.entry_point
-
+from numba import njit, typeof, types
+from numba.core.caching import NullCache
+from numba.core.compiler_lock import global_compiler_lock
+from numba.core.pythonapi import NativeValue
+from numba.extending import models, overload, register_model, typeof_impl, unbox
 
 PACKAGE = Path(__file__).resolve().parents[1]  # the model package (this file: model/physics/)
 STAMP = PACKAGE / "__pycache__" / "sources.sha256"
+#: how long a process waits for another's compile into the same cache [s]
+#: (FLEXBEAM_COMPILE_WAIT); then it compiles without the cache. A compile takes tens of
+#: seconds of CPU on a loaded machine, never minutes
+COMPILE_WAIT = float(os.environ.get("FLEXBEAM_COMPILE_WAIT", "300"))
+
+
+def say(text):
+    """A note on stderr (none with FLEXBEAM_QUIET=1): what the process is doing."""
+    if not os.environ.get("FLEXBEAM_QUIET"):
+        print(f"flexbeam: {text}", file=sys.stderr, flush=True)
 
 
 def source_digest(package=PACKAGE):
@@ -93,44 +102,336 @@ def source_digest(package=PACKAGE):
 
 
 @contextlib.contextmanager
-def cache_lock():
-    """An exclusive lock on the package's numba cache, across processes (a no-op where
-    it cannot be taken: no fcntl, a read-only install)."""
+def cache_lock(what, wait=None):
+    """An exclusive lock on the package's numba cache, across processes, for ``what``
+    (the lock file names it and this process to any process that waits). Yields True,
+    or False if another process held it longer than ``wait`` seconds (default
+    COMPILE_WAIT); True without a lock where none can be taken (no fcntl, a read-only
+    install)."""
     try:
         import fcntl
         STAMP.parent.mkdir(exist_ok=True)
-        handle = open(STAMP.parent / "compile.lock", "a")
+        handle = open(STAMP.parent / "compile.lock", "a+")
     except (ImportError, OSError):
-        yield
+        yield True
         return
     with handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
+        acquired = _acquire(handle, what, COMPILE_WAIT if wait is None else wait)
+        if acquired is False:
+            yield False
+            return
         try:
-            yield
+            if acquired:
+                handle.seek(0)
+                handle.truncate()
+                handle.write(f"{os.getpid()} ({what})\n")
+                handle.flush()
+            yield True
         finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+            if acquired:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _acquire(handle, what, wait):
+    """Take the lock of ``handle``, waiting at most ``wait`` seconds and saying for whom:
+    True, False (not within the wait), or None (the file system has no locks)."""
+    import fcntl
+
+    def take():
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            return False
+        except OSError:
+            return None
+    taken = take()
+    if taken is not False:
+        return taken
+    handle.seek(0)
+    holder = handle.read().strip() or "(unknown)"
+    say(f"waiting up to {wait:.0f} s for process {holder} to finish with the kernel cache "
+        f"{STAMP.parent}, for {what}")
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        time.sleep(0.05)
+        taken = take()
+        if taken is not False:
+            return taken
+    say(f"process {holder} still holds the kernel cache after {wait:.0f} s: {what} without "
+        f"it (FLEXBEAM_COMPILE_WAIT sets the wait)")
+    return False
 
 
 def drop_stale_cache():
     """Drop the package's numba cache files if any source changed since they were
-    written (see the module docstring)."""
+    written (see the module docstring); returns whether the cache can be used (False:
+    they could not be dropped, another process holding the lock too long)."""
     digest = source_digest()
     try:
         if STAMP.read_text() == digest:
-            return
+            return True
     except OSError:
         pass
-    with cache_lock():
+    with cache_lock("dropping the compiled kernels of changed sources") as locked:
+        if not locked:
+            return False
         try:
             for path in PACKAGE.rglob("__pycache__/*.nb[ic]"):
                 path.unlink(missing_ok=True)
             STAMP.write_text(digest)
         except OSError:
             pass  # a read-only install: numba then caches in its user cache
+    return True
 
 
-# Every compiled module imports this one, so this runs before any kernel loads its cache.
-# Not when a tool executes this file on its own (no package): the FMU loader does, to
-# hash the sources before the package is in place.
-if __package__:
-    drop_stale_cache()
+#: numba refuses to compile a function with cache=True where it cannot write the cache;
+#: FLEXBEAM_NO_CACHE=1 (set by the FMU's loader where no folder is writable) compiles
+#: without caching instead. Every compiled module imports this one, so the stale cache is
+#: dropped before any kernel loads from it; not when a tool executes this file on its
+#: own (no package): the FMU loader does, to hash the sources before the package is in
+#: place.
+CACHE = not os.environ.get("FLEXBEAM_NO_CACHE") and (drop_stale_cache() if __package__ else True)
+#: every kernel declared here, so that a process can stop using the cache (entry_point)
+DISPATCHERS = []
+
+
+def _declare(**options):
+    def declare(function):
+        dispatcher = njit(function, cache=CACHE, **options)
+        DISPATCHERS.append(dispatcher)
+        return dispatcher
+    return declare
+
+
+#: Python calls it (through entry_point): the CPython wrapper is needed. It releases
+#: the GIL while it runs (the kernels touch no Python object), so that simulations in
+#: different threads compute in parallel
+jit = _declare(_nrt=False, nogil=True, no_cfunc_wrapper=True)
+#: only compiled code calls it: no wrappers at all
+jit_inner = _declare(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+#: a view of an argument (compiled without numba's runtime, a function may return an
+#: array only if it is an argument itself): inlined into its callers, never compiled alone
+jit_inline = _declare(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                      inline="always")
+
+
+# -- specialising: the configuration in the arrays' type ----------------------------------
+class Configuration:
+    """What a model's kernels are compiled for: the bending measure of the kernels
+    (``stencil``: Hermite elements on the chord-frame slopes, which ``paper`` and
+    ``five_point`` share; ``exact``; ``corotational``), the axial measure (``stretch``,
+    ``chord``) and the names of the features the scene has, in the order of
+    :data:`model.physics.parts.FEATURES`. Only the scene's structure decides it, never a
+    value: a parameter that changes a mass, a stiffness, gravity, a friction or a rotor
+    inertia keeps the configuration, and so the compiled kernels."""
+
+    def __init__(self, measure, axial, features=()):
+        self.measure, self.axial, self.features = measure, axial, tuple(features)
+
+    @property
+    def key(self):
+        return self.measure, self.axial, self.features
+
+    def has(self, feature):
+        return feature in self.features
+
+    def __eq__(self, other):
+        return isinstance(other, Configuration) and other.key == self.key
+
+    def __hash__(self):
+        return hash(self.key)
+
+    def __repr__(self):
+        return f"Configuration{self.key!r}"
+
+    def describe(self):
+        """For people: ``five_point, stretch, joints + loads``."""
+        return f"{self.measure}, {self.axial}, {' + '.join(self.features) or 'no features'}"
+
+
+class ConfigurationType(types.Type):
+    """The numba type of a Configuration: its key, so that each configuration is a type
+    of its own (and a signature, and a cache entry, of its own)."""
+
+    def __init__(self, key):
+        self.configuration = Configuration(*key)
+        super().__init__(name=f"Configuration({self.configuration.describe()})")
+
+    @property
+    def key(self):
+        return self.configuration.key
+
+
+@typeof_impl.register(Configuration)
+def _typeof_configuration(value, context):
+    return ConfigurationType(value.key)
+
+
+register_model(ConfigurationType)(models.OpaqueModel)
+
+
+@unbox(ConfigurationType)
+def _unbox_configuration(typ, obj, c):
+    return NativeValue(c.context.get_dummy_value())  # all of it is in the type
+
+
+def configuration_of(arrays_type):
+    """The Configuration of a model's arrays, from their numba type (``A``'s field
+    ``config``)."""
+    return arrays_type.types[arrays_type.fields.index("config")].configuration
+
+
+def by_configuration(choose):
+    """Declare a kernel whose body the configuration chooses: ``choose(configuration)``
+    returns the compiled function that runs, called with the kernel's arguments (the
+    model's arrays first), or a :class:`Composition` of such functions. Only compiled
+    code calls it."""
+    def kernel(A, *args):
+        raise TypeError(f"{choose.__name__} is called from compiled code only")
+
+    @overload(kernel, inline="always", strict=False)
+    def typed(A, *args):
+        return composed(choose(configuration_of(A)), 1 + len(args))
+
+    kernel.__name__ = kernel.__qualname__ = choose.__name__
+    kernel.__doc__ = choose.__doc__
+    return kernel
+
+
+class Composition(NamedTuple):
+    """Functions a chooser combines (made by :func:`in_order`, :func:`summed`,
+    :func:`threaded`, :func:`constant`), written out for its caller's arguments when the
+    caller compiles."""
+    kind: str
+    parts: tuple
+
+
+def in_order(*functions):
+    """Call each of ``functions`` with the kernel's arguments, in this order (none: do
+    nothing)."""
+    return Composition("in_order", functions)
+
+
+def summed(*functions):
+    """Call each of ``functions`` (each returning a pair of floats) in this order and
+    return their sums, left to right from (0, 0): the order of the sums is the order of
+    the list, so that a composition gives the bits of the same sums written out."""
+    return Composition("summed", functions)
+
+
+def threaded(*functions):
+    """Pass the running total, the kernel's last argument, through each of ``functions``
+    (``f(A, ..., total) -> total``) in turn, and return it."""
+    return Composition("threaded", functions)
+
+
+def constant(value):
+    """Return ``value``: a compile-time constant of the caller."""
+    return Composition("constant", (value,))
+
+
+#: the body of each kind of composition: the lines after ``def run(A, a0, ...):``, with
+#: {args} the arguments and f0, f1, ... the functions
+_BODIES = {
+    "in_order": lambda n: [f"f{k}({{args}})" for k in range(n)] + ["return"],
+    "summed": lambda n: ["s0, s1 = 0.0, 0.0"] + [line for k in range(n) for line in (
+        f"x0, x1 = f{k}({{args}})", "s0 += x0", "s1 += x1")] + ["return s0, s1"],
+    "threaded": lambda n: [f"{{last}} = f{k}({{args}})" for k in range(n)] + ["return {last}"],
+    "constant": lambda n: ["return f0"],
+    "call": lambda n: ["return f0({args})"],
+}
+
+
+def composed(chosen, n_args):
+    """The compiled function that runs a chooser's choice with ``n_args`` arguments."""
+    if not isinstance(chosen, Composition):
+        chosen = Composition("call", (chosen,))
+    names = ["A"] + [f"a{k}" for k in range(n_args - 1)]
+    args = ", ".join(names)
+    body = _BODIES[chosen.kind](len(chosen.parts))
+    source = f"def run({args}):\n" + "".join(
+        "    " + line.format(args=args, last=names[-1]) + "\n" for line in body)
+    namespace = {f"f{k}": f for k, f in enumerate(chosen.parts)}
+    exec(source, namespace)  # the arguments must be named for inlining: no *args
+    return namespace["run"]
+
+
+# -- calls: loading, compiling, saying so --------------------------------------------------
+def entry_point(dispatcher, *args):
+    """The compiled function of ``dispatcher`` for arguments of these types (loaded from
+    the cache, or compiled, on first use)."""
+    signature = tuple(typeof(a) for a in args)
+    overload = dispatcher.overloads.get(signature)
+    if overload is None:
+        if not load_cached(dispatcher, signature):
+            compile_shared(dispatcher, signature)
+        overload = dispatcher.overloads[signature]
+    return overload.entry_point
+
+
+def load_cached(dispatcher, signature):
+    """Load the compiled function from the cache, without the lock (see the module
+    docstring); whether it was there."""
+    with global_compiler_lock:
+        try:
+            cres = dispatcher._cache.load_overload(signature, dispatcher.targetctx)
+        except Exception:  # noqa: BLE001  (a file being replaced: compiled under the lock)
+            return False
+        if cres is None:
+            return False
+        dispatcher._cache_hits[signature] += 1
+        dispatcher.targetctx.insert_user_function(cres.entry_point, cres.fndesc,
+                                                  [cres.library])
+        dispatcher.add_overload(cres)
+    return True
+
+
+def compile_shared(dispatcher, signature):
+    """Compile under the cache lock (or load what another process compiled meanwhile);
+    without the cache if the lock is not had within COMPILE_WAIT."""
+    what = _announce(dispatcher)
+    with cache_lock(what) as locked:
+        if locked:
+            dispatcher.compile(signature)
+            return
+    for d in DISPATCHERS:  # never write into a cache another process is writing
+        d._cache = NullCache()
+    dispatcher.compile(signature)
+
+
+#: what the kernels being compiled are for (compiling_for), innermost last
+_FOR = []
+#: the labels said already in this process
+_SAID = set()
+#: typical CPU seconds of a cold compile, by kernel, for the note (measured: python
+#: benchmarks/performance.py --parts startup, two_link on the 2-core machine)
+TYPICAL = {}
+
+
+@contextlib.contextmanager
+def compiling_for(label):
+    """The kernels compiled inside the block are for ``label`` (``two_link (rk4,
+    five_point)``): the note a first compile gives names it."""
+    _FOR.append(label)
+    try:
+        yield
+    finally:
+        _FOR.pop()
+
+
+def _announce(dispatcher):
+    name = dispatcher.py_func.__name__
+    label = _FOR[-1] if _FOR else name
+    what = f"compiling the kernels for {label}"
+    if label not in _SAID:
+        _SAID.add(label)
+        typical = TYPICAL.get(name)
+        how_long = f"about {typical:.0f} s" if typical else "up to a minute"
+        say(f"{what}: first run only ({how_long}; then cached in {_cache_place(dispatcher)})")
+    return what
+
+
+def _cache_place(dispatcher):
+    locator = getattr(dispatcher._cache, "_cache_path", None)
+    return locator or "memory only"

@@ -22,20 +22,21 @@ frame on the nodal tangents (``corotational``, ``corotational_bending``, which
 takes the tangents of every node in pass 1). Under every measure a beam end's
 tangent angle is the angle of its tangent vector d (docs/method.md §9).
 
+The kernels are compiled per configuration (model/physics/compiled.py, Specialising):
+the measure's functions, and the scene's force parts (model/physics/parts.py: pass 2's
+joints and loads), hubs, rotors and bodies are chosen when :func:`evaluate` compiles,
+by the functions declared with ``by_configuration``; nothing else is compiled.
+
 Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
 import math
 
-from .compiled import jit, jit_inner
+from .compiled import (by_configuration, constant, in_order, jit, jit_inner, summed,
+                       threaded)
 from .massmatrix import solve_mass
 
 # joint kinds
 FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
-# axial measures
-STRETCH, CHORD = 0, 1
-# bending measures: Hermite elements on the chord-frame slopes, turning angles, or
-# Hermite elements each in its own chord frame on the nodal tangents
-STENCIL, EXACT, COROTATIONAL = 0, 1, 2
 TWO_PI = 2.0 * math.pi
 
 
@@ -151,7 +152,7 @@ def beam_geometry(A, W, b, phi_ref):
             W.Xd[o + k] = c0 * rvx + c1 * rvy + W.Y[o + k] * phid
             W.Yd[o + k] = s0 * rvx + s1 * rvy - W.X[o + k] * phid
     # the chord-frame measures' slopes theta = D Y
-    every = A.bending == COROTATIONAL
+    every = tangents_everywhere(A)
     if not every:
         for k in range(n):
             th = 0.0
@@ -199,6 +200,20 @@ def beam_geometry(A, W, b, phi_ref):
             W.thd[k] = W.psid[j] - phid
         W.end_th[b, end] = math.atan2(W.tan[k, 1], W.tan[k, 0])
         W.end_thd[b, end] = W.tan_rate[k]
+
+
+@by_configuration
+def tangents_everywhere(config):
+    """Whether pass 1 takes the tangent of every node (the corotational measure), and no
+    chord-frame slopes."""
+    return constant(config.measure == "corotational")
+
+
+@by_configuration
+def bars(config):
+    """Whether the axial measure is the true element lengths (``stretch``), not the chord
+    projection."""
+    return constant(config.axial == "stretch")
 
 
 @jit_inner
@@ -262,6 +277,31 @@ def joint_torques(A, W, tau, u):
         if A.j_pb[j] >= 0:
             add_end_moment(A, W, A.j_pb[j], A.j_pe[j], torque)
     return p_in, p_diss
+
+
+@jit_inner
+def joint_forces(A, W, tau, u):
+    """The force part ``joints`` (model/physics/parts.py): the torques of torque and spring
+    joints, then the friction of motor joints; returns (input power, dissipation)."""
+    p_in, p_diss = joint_torques(A, W, tau, u)
+    p_diss += joint_friction(A, W)
+    return p_in, p_diss
+
+
+@jit_inner
+def spring_energy(A, W, energy):
+    """The springs' energies added to ``energy``, one by one."""
+    for j in range(A.j_kind.shape[0]):
+        if A.j_kind[j] == SPRING:
+            ang, _ = joint_angle(A, W, j)
+            energy += 0.5 * A.j_k[j] * (ang - A.j_rest[j]) ** 2
+    return energy
+
+
+@jit_inner
+def load_forces(A, W, tau, u):
+    """The force part ``loads``: (input power, dissipation) of the point loads."""
+    return point_loads(A, W, tau, u), 0.0
 
 
 @jit_inner
@@ -510,24 +550,35 @@ def beam_forces(A, W, b, want_energy):
     """Pass 3 for beam b: the stresses of its bending measure and axial strain pulled back
     onto the nodes, and the joint torques' moments on its end tangents; returns (elastic
     energy, dissipated power)."""
-    if A.bending == COROTATIONAL:
-        energy, p_diss = corotational_bending(A, W, b, want_energy)
-    elif A.bending == EXACT:
-        energy, p_diss = exact_bending(A, W, b, want_energy)
-    else:
-        energy, p_diss = chord_frame_bending(A, W, b, want_energy)
-    if A.axial == CHORD:
-        ea, da = chord_projection_axial(A, W, b, want_energy, W.gX)
-        energy += ea
-        p_diss += da
-    elif A.bending != COROTATIONAL:  # the corotational measure stretches its elements' arcs
-        ea, da = element_stretch(A, W, b, want_energy)
-        energy += ea
-        p_diss += da
-    if A.bending != EXACT or A.axial == CHORD:
-        frame_pullback(A, W, b)
+    energy, p_diss = beam_stresses(A, W, b, want_energy)
+    frame_forces(A, W, b)
     end_moments(A, W, b)
     return energy, p_diss
+
+
+@by_configuration
+def beam_stresses(config):
+    """The stresses of beam b's bending measure, then of its axial measure (none of its
+    own under the corotational measure with bars: that stretches its elements' arcs);
+    (A, W, b, want_energy) -> (energy, dissipated power)."""
+    bending = {"stencil": chord_frame_bending, "exact": exact_bending,
+               "corotational": corotational_bending}[config.measure]
+    if config.axial == "chord":
+        return summed(bending, chord_axial)
+    return bending if config.measure == "corotational" else summed(bending, element_stretch)
+
+
+@by_configuration
+def frame_forces(config):
+    """The stresses on beam b's chord-frame coordinates onto its nodes, unless none of
+    its measures has any (turning angles with bars)."""
+    return in_order() if (config.measure, config.axial) == ("exact", "stretch") else \
+        frame_pullback
+
+
+@jit_inner
+def chord_axial(A, W, b, want_energy):
+    return chord_projection_axial(A, W, b, want_energy, W.gX)
 
 
 @jit_inner
@@ -718,7 +769,7 @@ def corotational_bending(A, W, b, want_energy):
     kb = 2.0 * A.beam_EI[b] / e
     ka = A.beam_EA[b] / e
     bd = A.beam_damp[b]
-    stretch = A.axial == STRETCH
+    stretch = bars(A)
     X, Y, Xd, Yd, gX, gY, gth = W.X, W.Y, W.Xd, W.Yd, W.gX, W.gY, W.gth
     energy = 0.0
     p_diss = 0.0
@@ -894,23 +945,18 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     nb = A.beam_e.shape[0]
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)
-    p_in, p_diss = joint_torques(A, W, tau, u)
-    p_in += point_loads(A, W, tau, u)
-    p_diss += joint_friction(A, W)
+    p_in, p_diss = part_forces(A, W, tau, u)
     energy = 0.0
     for b in range(nb):
         eb, db = beam_forces(A, W, b, want_energy)
         energy += eb
         p_diss += db
-    for j in range(A.j_kind.shape[0]):
-        if A.j_kind[j] == SPRING and want_energy:
-            ang, _ = joint_angle(A, W, j)
-            energy += 0.5 * A.j_k[j] * (ang - A.j_rest[j]) ** 2
+    if want_energy:
+        energy = part_energies(A, W, energy)
     g = A.gravity
     for i in range(A.n_nodes):
         W.force[i, 1] -= A.node_mass[i] * g
-    rotor_loads(A, W)
-    body_loads(A, W)
+    inertia_loads(A, W)
     # M_ff a_f = f_f - M_fp a_p
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
@@ -920,7 +966,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         W.a[i, 0] = W.force[i, 0]
         W.a[i, 1] = W.force[i, 1]
     solve_mass(A.chol, W.a, nf)
-    inertia_correction(A, W)
+    low_rank_correction(A, W)
     for m in range(A.cp_free.shape[0]):
         i, p = A.cp_free[m], A.cp_presc[m]
         W.force[i, 0] += A.cp_coef[m] * W.a[p, 0]
@@ -928,8 +974,44 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     for i in range(nf):
         W.acc[2 * i] = W.a[i, 0]
         W.acc[2 * i + 1] = W.a[i, 1]
-    p_in += hub_torques(A, W)
+    p_in += hub_power(A, W)
     return p_in, p_diss, energy
+
+
+@by_configuration
+def part_forces(config):
+    """Pass 2: the forces of the configuration's force parts (model/physics/parts.py), in
+    order; (A, W, tau, u) -> the sums of their (input power, dissipated power)."""
+    from .parts import parts_of
+    return summed(*parts_of(config, "force"))
+
+
+@by_configuration
+def part_energies(config):
+    """The potential energies of the force parts added to the elastic energy; (A, W,
+    energy) -> energy."""
+    from .parts import parts_of
+    return threaded(*parts_of(config, "energy"))
+
+
+@by_configuration
+def inertia_loads(config):
+    """The loads of the low-rank inertia before the solve: rotors', then bodies'."""
+    return in_order(*[f for f, name in ((rotor_loads, "rotors"), (body_loads, "bodies"))
+                      if config.has(name)])
+
+
+@by_configuration
+def low_rank_correction(config):
+    """The accelerations with the rotors' and bodies' inertia (inertia_correction), if
+    the scene has any."""
+    return inertia_correction if config.has("rotors") or config.has("bodies") else in_order()
+
+
+@by_configuration
+def hub_power(config):
+    """The hubs' torques and the power they put in (hub_torques), if the scene has hubs."""
+    return hub_torques if config.has("hubs") else constant(0.0)
 
 
 @jit_inner

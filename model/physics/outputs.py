@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compiled import jit, jit_inner
-from .kernels import (COROTATIONAL, all_finite, end_direction, evaluate, gravity_energy,
-                      joint_angle, kinetic_energy, tangent_turn)
+from .compiled import by_configuration, constant, jit, jit_inner
+from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
+                      kinetic_energy, tangent_turn)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
 
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
@@ -115,17 +115,30 @@ def output_table(model):
     return quantities, np.array(table, dtype=np.int64).reshape(-1, 2)
 
 
+@by_configuration
+def gauge_curvature(config):
+    """w'' of the Hermite cubic of the bending energy on gauge g's element, (A, W, g) ->
+    curvature: in the element's own chord frame on its end slopes (corotational), else
+    on (Y, theta) in the beam's chord frame (a rigid rotation of the frame adds a linear
+    function: no curvature); the exact measure's Hermite cubic is the chord frame's. A
+    scene without gauges asks for none."""
+    if not config.has("gauges"):
+        return constant(0.0)
+    return corotational_curvature if config.measure == "corotational" else \
+        chord_frame_curvature
+
+
 @jit_inner
-def gauge_curvature(A, W, g):
-    """w'' of the Hermite cubic of the bending energy on the gauge's element: in the
-    element's own chord frame on its end slopes (corotational), else on (Y, theta) in the
-    beam's chord frame (a rigid rotation of the frame adds a linear function: no
-    curvature)."""
+def corotational_curvature(A, W, g):
     k, xi, e = A.g_k[g], A.g_xi[g], A.beam_e[A.g_beam[g]]
-    if A.bending == COROTATIONAL:
-        tx, ty = W.X[k + 1] - W.X[k], W.Y[k + 1] - W.Y[k]
-        return ((-4.0 + 6.0 * xi) * tangent_turn(W.tan, k, tx, ty)
-                + (-2.0 + 6.0 * xi) * tangent_turn(W.tan, k + 1, tx, ty)) / e
+    tx, ty = W.X[k + 1] - W.X[k], W.Y[k + 1] - W.Y[k]
+    return ((-4.0 + 6.0 * xi) * tangent_turn(W.tan, k, tx, ty)
+            + (-2.0 + 6.0 * xi) * tangent_turn(W.tan, k + 1, tx, ty)) / e
+
+
+@jit_inner
+def chord_frame_curvature(A, W, g):
+    k, xi, e = A.g_k[g], A.g_xi[g], A.beam_e[A.g_beam[g]]
     return ((-6.0 + 12.0 * xi) * W.Y[k] + (-4.0 + 6.0 * xi) * W.th[k] * e
             + (6.0 - 12.0 * xi) * W.Y[k + 1] + (-2.0 + 6.0 * xi) * W.th[k + 1] * e) / (e * e)
 

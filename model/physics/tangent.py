@@ -33,18 +33,20 @@ Storage: ``K`` and ``C`` are either dense (nq x nq, entry (r, c) = -df_r/dq_c) o
 with ``band`` true, the lower band of their symmetric part (entry (i, j) at [i, i - j],
 as model.physics.banded stores it), where entries outside the band are left out.
 
-Adding a measure means one more function of this kind, called from :func:`tangent`.
+Adding a measure means one more function of this kind, chosen by :func:`beam_tangent`;
+a force part's tangent is named beside its force (model/physics/parts.py) and called by
+:func:`part_tangents`. Like the evaluation, the tangent is compiled for the model's
+configuration only (model/physics/compiled.py, Specialising).
 """
 import math
 from typing import NamedTuple
 
 import numpy as np
 
-from .compiled import jit, jit_inner
-from .kernels import (COROTATIONAL, EXACT, SPRING, STENCIL, STRETCH, TORQUE,
-                      add_tangent_gradient, body_loads, chord_angle_rate,
-                      chord_projection_axial, evaluate, joint_angle,
-                      rotor_loads, tangent_turn)
+from .compiled import by_configuration, constant, in_order, jit, jit_inner
+from .kernels import (SPRING, TORQUE, add_tangent_gradient, bars, chord_angle_rate,
+                      chord_projection_axial, evaluate, inertia_loads, joint_angle,
+                      tangent_turn)
 
 # The Hermite bending element's stiffness on (Y_k, e theta_k, Y_k+1, e theta_k+1), over
 # EI / e^3 (docs/method.md (6.1))
@@ -200,38 +202,54 @@ def frame_hessians(A, T):
 @jit_inner
 def frame_hessian(A, T, b):
     """frame_hessians for beam b; returns its (phi, phi) entry."""
+    hpp = stencil_hessian(A, T, b)
+    if not bars(A):
+        o = A.beam_off[b]
+        e = A.beam_e[b]
+        ka = A.beam_EA[b] / e
+        for k in range(o, A.beam_off[b + 1] - 1):
+            T.hX[k, 0] += ka
+            T.hX[k + 1, 0] += ka
+            T.hX[k, 1] -= ka
+    return hpp
+
+
+@by_configuration
+def stencil_hessian(config):
+    """The Hessian of beam b's Hermite bending energy on the chord-frame slopes, if that is
+    its measure; (A, T, b) -> its (phi, phi) entry."""
+    return bending_frame_hessian if config.measure == "stencil" else constant(0.0)
+
+
+@jit_inner
+def bending_frame_hessian(A, T, b):
+    """The Hermite elements' part of frame_hessian (in T.hY, T.hYphi); returns the
+    (phi, phi) entry."""
     o = A.beam_off[b]
     n = A.beam_off[b + 1] - o
     e = A.beam_e[b]
     hpp = 0.0
-    if A.bending == STENCIL:
-        kb = A.beam_EI[b] / (e * e * e)
-        clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
-        S = A.st_idx.shape[1]
-        for k in range(n - 1):
-            for a in range(4):
-                for ma in range(S):
-                    p, cp = element_measure(A, o, n, clamp0, clamp1, k, a, ma, e)
-                    if p == -2:
-                        continue
-                    for c in range(4):
-                        w = kb * KE[a][c] * cp
-                        for mc in range(S):
-                            r, cr = element_measure(A, o, n, clamp0, clamp1, k, c, mc, e)
-                            if r == -2:
-                                continue
-                            if p == -1 and r == -1:
-                                hpp += w * cr
-                            elif p == -1:
-                                T.hYphi[o + r] += w * cr
-                            elif r >= p:
-                                T.hY[o + p, r - p] += w * cr
-    if A.axial != STRETCH:
-        ka = A.beam_EA[b] / e
-        for k in range(o, o + n - 1):
-            T.hX[k, 0] += ka
-            T.hX[k + 1, 0] += ka
-            T.hX[k, 1] -= ka
+    kb = A.beam_EI[b] / (e * e * e)
+    clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
+    S = A.st_idx.shape[1]
+    for k in range(n - 1):
+        for a in range(4):
+            for ma in range(S):
+                p, cp = element_measure(A, o, n, clamp0, clamp1, k, a, ma, e)
+                if p == -2:
+                    continue
+                for c in range(4):
+                    w = kb * KE[a][c] * cp
+                    for mc in range(S):
+                        r, cr = element_measure(A, o, n, clamp0, clamp1, k, c, mc, e)
+                        if r == -2:
+                            continue
+                        if p == -1 and r == -1:
+                            hpp += w * cr
+                        elif p == -1:
+                            T.hYphi[o + r] += w * cr
+                        elif r >= p:
+                            T.hY[o + p, r - p] += w * cr
     return hpp
 
 
@@ -284,18 +302,12 @@ def frame_part(A, W, T, b, K, C, band, want_c):
     # the stresses the evaluation left: on X, Y and (a clamped slope is psi - phi) the
     # frame angle. Under the corotational measure the frame carries the chord axial
     # measure alone (its bending is corotational_part's): its stresses computed apart.
-    gphi = W.gphi[b]
-    if A.bending == COROTATIONAL:
-        gphi = 0.0
-        for p in range(n):
-            T.gX[o + p] = 0.0
-        chord_projection_axial(A, W, b, False, T.gX)
+    gphi = frame_stresses(A, W, T, b)
+    stencil = stencil_bending(A)
+    stretch = bars(A)
     for p in range(n):
-        if A.axial == STRETCH:
-            gx[p] = 0.0
-        else:
-            gx[p] = T.gX[o + p] if A.bending == COROTATIONAL else W.gX[o + p]
-        gy[p] = W.gY[o + p] if A.bending == STENCIL else 0.0
+        gy[p] = W.gY[o + p] if stencil else 0.0
+        gx[p] = 0.0 if stretch else T.gX[o + p]
     # material, in the frame: block (p, r) = hXX c c^T + hYY s s^T (and its damping)
     bw = T.hY.shape[1]
     for p in range(n):
@@ -390,6 +402,39 @@ def frame_part(A, W, T, b, K, C, band, want_c):
         uy[p] = c1 * hdx[p] + s1 * hdy[p]
     add_frame_outer(K, band, nf, bn, o, n, ux, uy, i0, i1, zx, zy, bd, 0)
     add_pair(K, band, nf, i0, i1, zx, zy, zx, zy, bd * kd)
+
+
+@by_configuration
+def stencil_bending(config):
+    """Whether the bending measure is the Hermite elements on the chord-frame slopes."""
+    return constant(config.measure == "stencil")
+
+
+@by_configuration
+def frame_stresses(config):
+    """The stresses on beam b's chord-frame coordinates into T.gX and its frame angle's:
+    the evaluation's (W.gX, W.gphi), but under the corotational measure the frame carries
+    the chord axial measure alone (its bending is corotational_part's), so they are
+    computed apart; (A, W, T, b) -> the frame angle's."""
+    return corotational_frame_stresses if config.measure == "corotational" else \
+        evaluated_frame_stresses
+
+
+@jit_inner
+def evaluated_frame_stresses(A, W, T, b):
+    o = A.beam_off[b]
+    for p in range(A.beam_off[b + 1] - o):
+        T.gX[o + p] = W.gX[o + p]
+    return W.gphi[b]
+
+
+@jit_inner
+def corotational_frame_stresses(A, W, T, b):
+    o = A.beam_off[b]
+    for p in range(A.beam_off[b + 1] - o):
+        T.gX[o + p] = 0.0
+    chord_projection_axial(A, W, b, False, T.gX)
+    return 0.0
 
 
 @jit_inner
@@ -657,7 +702,7 @@ def corotational_part(A, W, T, b, K, C, band, want_c):
     ka = A.beam_EA[b] / e
     bd = A.beam_damp[b]
     damped = bd > 0.0
-    stretch = A.axial == STRETCH
+    stretch = bars(A)
     clamp0, clamp1 = A.beam_clamp[b, 0] >= 0, A.beam_clamp[b, 1] >= 0
     Sa, Da = T.el_a[0], T.el_a[1]
     Sm, Dm = T.el_m[0], T.el_m[1]
@@ -841,19 +886,57 @@ def tangent(A, W, T, K, C, band, want_c):
     if want_c:
         C[:, :] = 0.0
     T.moment[:, :] = 0.0
-    joint_part(A, W, T, K, C, band, want_c)
-    body_part(A, W, T, K, band)
-    frame = A.bending == STENCIL or A.axial != STRETCH
+    part_tangents(A, W, T, K, C, band, want_c)
+    weight_part(A, W, T, K, C, band, want_c)
     for b in range(A.beam_e.shape[0]):
-        if frame:
-            frame_part(A, W, T, b, K, C, band, want_c)
-        if A.bending == COROTATIONAL:
-            corotational_part(A, W, T, b, K, C, band, want_c)
-        elif A.axial == STRETCH:
-            stretch_part(A, W, b, K, C, band, want_c)
-        if A.bending == EXACT:
-            exact_part(A, W, T, b, K, C, band, want_c)
-        end_part(A, W, T, b, K, band)
+        beam_tangent(A, W, T, b, K, C, band, want_c)
+
+
+@by_configuration
+def part_tangents(config):
+    """The tangents of the configuration's force parts (model/physics/parts.py), in
+    order; (A, W, T, K, C, band, want_c)."""
+    from .parts import parts_of
+    return in_order(*parts_of(config, "tangent"))
+
+
+@by_configuration
+def weight_part(config):
+    """The bodies' weights on their offsets (body_part), if the scene has bodies."""
+    return body_tangent if config.has("bodies") else in_order()
+
+
+@jit_inner
+def body_tangent(A, W, T, K, C, band, want_c):
+    body_part(A, W, T, K, band)
+
+
+@by_configuration
+def beam_tangent(config):
+    """Beam b's measures, in the order of their forces: the chord frame's (Hermite
+    bending on its slopes, the chord axial measure), the elements' own (corotational
+    bending, or bars), the turning angles, then the moments on its end tangents;
+    (A, W, T, b, K, C, band, want_c)."""
+    parts = []
+    if config.measure == "stencil" or config.axial == "chord":
+        parts.append(frame_part)
+    if config.measure == "corotational":
+        parts.append(corotational_part)
+    elif config.axial == "stretch":
+        parts.append(bar_part)
+    if config.measure == "exact":
+        parts.append(exact_part)
+    return in_order(*parts, beam_end_part)
+
+
+@jit_inner
+def bar_part(A, W, T, b, K, C, band, want_c):
+    stretch_part(A, W, b, K, C, band, want_c)
+
+
+@jit_inner
+def beam_end_part(A, W, T, b, K, C, band, want_c):
+    end_part(A, W, T, b, K, band)
 
 
 @jit
@@ -874,8 +957,7 @@ def inertial_force(A, W, tau, q, v, u, phi_ref, a, out):
     evaluate(A, W, tau, q, v, u, phi_ref, False)
     nf = A.n_free
     W.force[:, :] = 0.0
-    rotor_loads(A, W)
-    body_loads(A, W)
+    inertia_loads(A, W)
     nr = A.r_joint.shape[0]
     for k in range(A.b_node.shape[0]):
         vg = nr + 2 * k + 1

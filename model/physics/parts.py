@@ -1,0 +1,88 @@
+"""The features a scene's kernels are compiled with, and the force parts among them.
+
+A model's :class:`~model.physics.compiled.Configuration` (in the type of its arrays) is
+its bending and axial measures and the features of :data:`FEATURES` its scene has; the
+kernels are compiled for exactly that (model/physics/compiled.py, Specialising). A
+feature is present when the scene's *structure* asks for it, never because of a value,
+so that changing a parameter never changes what is compiled:
+
+- ``joints``: torque and spring joints (their torques, springs and dampers) and the
+  friction of motor joints (a motor joint's friction is a parameter even where it is 0);
+- ``loads``: point loads;
+- ``hubs``: motion and clamp joints (the torques their hubs apply);
+- ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
+- ``bodies``: rigid bodies;
+- ``gauges``: strain gauges (their outputs).
+
+A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
+of :data:`PARTS` names its functions, kept side by side:
+
+- ``force(A, W, tau, u) -> (input power, dissipated power)``: in pass 2 of the
+  evaluation (model.physics.kernels), after the beams' geometry and before their
+  forces: it adds forces to ``W.force`` and moments on the beam ends' tangent angles
+  to ``W.end_moment`` (pass 3 pulls them back onto the nodes);
+- ``energy(A, W, total) -> total``: its potential energy added to the elastic energy
+  ``total``, term by term (an evaluation that asks for the energy calls it after the
+  beams'), or None;
+- ``tangent(A, W, T, K, C, band, want_c)``: its part of K = -df/dq and C = -df/dqdot
+  (model.physics.tangent: the storage helpers ``add_outer``, ``add_block``; moments on
+  the end tangents go to ``T.moment``, whose geometric part the beams add), or None
+  for a force that does not depend on the state.
+
+Adding a force part (a joint end stop, an obstacle contact) is its three functions and
+one entry here, with the rule that says when a scene has it: the evaluation and the
+tangent call the parts of a configuration in the order of this list.
+"""
+from typing import Callable, NamedTuple
+
+from .compiled import Configuration
+from .kernels import joint_forces, load_forces, spring_energy
+from .tangent import joint_part
+
+
+class Part(NamedTuple):
+    name: str
+    present: Callable  # (scene) -> bool, from the scene's structure only
+    force: Callable
+    energy: Callable = None
+    tangent: Callable = None
+
+
+def _has_joints(scene, *types):
+    return any(j.type in types for j in scene.joints.values())
+
+
+#: the force parts, in the order the evaluation and the tangent apply them
+PARTS = (
+    Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
+         spring_energy, joint_part),
+    Part("loads", lambda scene: bool(scene.loads), load_forces),
+)
+
+#: every feature (the force parts among them) -> when a scene has it
+FEATURES = {
+    **{part.name: part.present for part in PARTS},
+    "hubs": lambda scene: _has_joints(scene, "motion", "clamp"),
+    "rotors": lambda scene: any(j.motor for j in scene.joints.values()),
+    "bodies": lambda scene: bool(scene.bodies),
+    "gauges": lambda scene: any(b.gauges for b in scene.beams.values()),
+}
+
+#: the measures of the kernels: paper and five_point differ only in their stencils (data)
+MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
+            "corotational": "corotational"}
+
+
+def configuration(scene, features=None):
+    """The configuration of a scene's kernels (``features``: these instead of the
+    scene's, for tests that compare configurations)."""
+    if features is None:
+        features = [name for name, present in FEATURES.items() if present(scene)]
+    return Configuration(MEASURES[scene.bending], scene.axial,
+                         [name for name in FEATURES if name in features])
+
+
+def parts_of(config, hook):
+    """The ``hook`` functions (force, energy, tangent) of the configuration's parts that
+    have one, in order."""
+    return [getattr(p, hook) for p in PARTS if config.has(p.name) and getattr(p, hook)]
