@@ -1,7 +1,8 @@
 """Build an FMI 2.0 or 3.0 FMU of a scene: co-simulation and Model Exchange in one.
 
     flexbeam-build [SCENE.toml] [-o OUT.fmu] [--set NAME=VALUE ...] [--interfaces cs]
-                   [--fmi-version 3]                (python build_fmu.py ... in a checkout)
+                   [--fmi-version 3] [--methods rk4,verlet|all]
+                                                    (python build_fmu.py ... in a checkout)
 
 Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
 (FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
@@ -20,7 +21,11 @@ flexbeam_runtime.cfg records the slave package's unique name and this interprete
 (its libpython, home and site-packages), which a host that runs no Python starts;
 $FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
 the build compiled (resources/flexbeam_numba_cache.zip), which a user's empty cache
-starts from. Without a compiler or Python headers the
+starts from: the kernels of the scene's own solver.method, and with --methods those of
+the methods listed (``all``: every one), so that a sweep or a master that switches
+solver.method compiles nothing. Any other method is compiled on first use, once per
+machine: the kernel cache is shared by every process of the user (the first to need a
+method compiles it, the others wait for it and load it). Without a compiler or Python headers the
 build warns and keeps pythonfmu's binary (fmi2Discard or fmi2Fatal for every failure;
 a native host then needs LD_PRELOAD and PYTHONHOME). The win64 binary is pythonfmu's.
 The build checks the result with fmpy.validation.validate_fmu and fails (exit 1, no
@@ -79,13 +84,16 @@ BINARIES = {2: "binaries/linux64", 3: "binaries/x86_64-linux"}
 
 
 def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=MODEL,
-              settings=None, interfaces=INTERFACES, fmi_version=2):
+              settings=None, interfaces=INTERFACES, fmi_version=2, methods=(), report=None):
     """Build the FMU of ``scene_path`` (with the ``model`` sources of ``model_package``,
     default this checkout's) with the parameters ``settings`` ({name: value}, as the
     command line's --set: the FMU's scene, its parameters' start values), the FMI
     ``interfaces`` (of INTERFACES; co-simulation is always one) and ``fmi_version`` (2
-    or 3); returns its path."""
+    or 3), carrying the compiled kernels of the scene's solver.method and of
+    ``methods``; returns its path. ``report(text)`` hears what each phase does."""
     import model
+
+    report = report or (lambda text: None)
 
     if not SLAVE.is_file():
         raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
@@ -107,24 +115,45 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexbeam_build_") as tmp:
         staging = Path(tmp)
+        report(f"staging {scene.name}: the scene, the model and slave packages")
         files = stage(staging, scene_path, settings, interfaces, model_package)
+        report(f"instantiating the slave for the model description (its first instance: "
+               f"the kernels of {scene.solver.method} for {scene.name})")
         if fmi_version == 2:
             from pythonfmu.builder import FmuBuilder
             built = Path(FmuBuilder.build_FMU(SLAVE, dest=out, project_files=files,
                                               canGetAndSetFMUstate=True,
                                               canSerializeFMUstate=True))
         else:
+            report("compiling the runtime (the FMU's binary)")
             built = package_fmi3(staging, files, out, identifier)
+        compile_methods(staging, settings, [m for m in methods if m != scene.solver.method],
+                        report)
     if fmi_version == 2:
         set_model_identifier(built, scene.name, identifier)
+        report("compiling the runtime (the FMU's binary)")
         install_runtime(built, identifier)
+    report("adding the compiled kernels")
     add_compiled_cache(built)
     if validate:
+        report("validating (fmpy.validation)")
         problems = validate_fmu(built)
         if problems:
             built.unlink()
             raise BuildError(f"{built} failed validation (removed):\n  " + "\n  ".join(problems))
     return built
+
+
+def compile_methods(staging, settings, methods, report):
+    """Compile the kernels of each of ``methods`` for the staged scene, into the cached copy
+    of the model package the FMU's slave imports (which add_compiled_cache ships)."""
+    if not methods:
+        return
+    package = slave_module("loader").import_model(staging)
+    model = package.assemble(package.load_scene(staging / SCENE_FILE, overrides=settings))
+    for method in methods:
+        report(f"compiling the kernels for {method} (--methods)")
+        package.Simulation(model, method=method)
 
 
 def stage(staging, scene_path, settings, interfaces, model_package):
@@ -357,17 +386,32 @@ def main(argv=None):
                         help="cs: co-simulation only; cs,me (default): with Model Exchange")
     parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2,
                         help="the FMI version of the FMU: 2 (default, FMI 2.0) or 3 (FMI 3.0)")
+    parser.add_argument("--methods", default="", metavar="LIST",
+                        help="also carry the compiled kernels of these solver.method values "
+                             "(comma-separated, or all), for masters and sweeps that switch "
+                             "methods (default: the scene's only)")
     args = parser.parse_args(argv)
     import model
+    from model.scene.schema import METHODS
     from flexbeam_tools.cli import parse_settings
+    methods = list(METHODS) if args.methods.strip() == "all" else \
+        [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        print(f"build_fmu: --methods {', '.join(unknown)}: not a solver.method; give some of "
+              f"{', '.join(METHODS)}, or all", file=sys.stderr)
+        return 1
     try:
         path = build_fmu(args.scene, args.output, settings=parse_settings(args.set),
                          interfaces=tuple(i.strip() for i in args.interfaces.split(",")),
-                         fmi_version=args.fmi_version)
+                         fmi_version=args.fmi_version, methods=methods,
+                         report=lambda text: print(f"flexbeam-build: {text}", file=sys.stderr,
+                                                   flush=True))
     except (model.SceneError, BuildError) as exc:
         print(f"build_fmu: {exc}", file=sys.stderr)
         return 1
-    print(f"built {path} (FMI {args.fmi_version}.0, validate_fmu: no problems)")
+    print(f"built {path} (FMI {args.fmi_version}.0, {path.stat().st_size / 1e3:.0f} kB, "
+          f"validate_fmu: no problems)")
     return 0
 
 

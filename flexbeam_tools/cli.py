@@ -3,6 +3,7 @@
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 
@@ -14,6 +15,7 @@ from model.scene.profiles import spin_up
 from model.scene.schema import METHODS
 
 from .plotting import plot_run
+from .progress import Progress
 
 
 def parse_value(text):
@@ -46,29 +48,6 @@ def write_csv(path, names, times, rows):
             w.writerow([repr(float(t))] + [repr(float(v)) for v in row])
 
 
-class Progress:
-    """A progress bar on stderr for runs longer than a couple of seconds."""
-
-    def __init__(self, t0, t1):
-        self.t0, self.t1 = t0, t1
-        self.start = time.monotonic()
-        self.bar = None
-
-    def __call__(self, t):
-        if self.bar is None:
-            if time.monotonic() - self.start < 2.0:
-                return
-            from tqdm import tqdm
-            self.bar = tqdm(total=self.t1 - self.t0, unit="s sim", file=sys.stderr,
-                            bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
-        self.bar.n = t - self.t0
-        self.bar.refresh()
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
-
-
 def cmd_simulate(args):
     settings = parse_settings(args.set)
     # --method and --dt are the scene's solver settings: checked like any other
@@ -86,7 +65,8 @@ def cmd_simulate(args):
     if args.input:
         signals = InputSignals.from_csv(args.input)
         signals.check_names(model.input_names)
-    progress = Progress(scene.experiment.start_time, t_end)
+    progress = Progress(t_end, "s simulated", scene.name, start=scene.experiment.start_time,
+                        quiet=args.quiet)
     start = time.perf_counter()
     try:
         times, rows, sim = simulate(model, t_end, interval=args.output_interval, signals=signals,
@@ -231,6 +211,8 @@ def build_parser(prog=None):
     s.add_argument("--out", help="write the outputs to this CSV")
     s.add_argument("--plot", help="save a plot of tip paths, flexural displacements and "
                                   "energies (PNG)")
+    s.add_argument("--quiet", action="store_true",
+                   help="no progress display and no note on compiling (stderr)")
     s.set_defaults(run=cmd_simulate)
     li = sub.add_parser("linearize", help="linear model (A, B, C, D), modes and Bode plots "
                                           "of a scene at an operating point")
@@ -276,6 +258,8 @@ def main(argv=None, prog=None):
     """The command line; ``prog`` names it in usage and errors (default: the program's
     own name, ``flexbeam`` for the installed command)."""
     args = build_parser(prog).parse_args(argv)
+    if getattr(args, "quiet", False):
+        os.environ["FLEXBEAM_QUIET"] = "1"  # model.physics.compiled's notes
     try:
         return args.run(args)
     except SceneError as exc:  # a bad scene or --set: one line, never a traceback

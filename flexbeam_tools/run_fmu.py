@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np  # one BLAS thread: set by the package, before numpy loads
 
+from .progress import Progress
+
 DEFAULT_FMU = Path("build") / "two_link.fmu"  # where build_fmu.py puts the default scene's
 
 
@@ -40,6 +42,7 @@ def main(argv=None):
     parser.add_argument("--input", help="CSV of input signals (time + one column per input)")
     parser.add_argument("--out", help="write the result to this CSV")
     parser.add_argument("--plot", help="save a plot (PNG)")
+    parser.add_argument("--quiet", action="store_true", help="no progress display (stderr)")
     args = parser.parse_args(argv)
 
     import fmpy
@@ -56,19 +59,27 @@ def main(argv=None):
     except (ValueError, OSError) as exc:  # SpecError is a ValueError
         print(f"{parser.prog}: {exc}", file=sys.stderr)
         return 1
-    step = args.step or (float(md.defaultExperiment.stepSize) if md.defaultExperiment else None)
+    ex = md.defaultExperiment
+    step = args.step or (float(ex.stepSize) if ex and ex.stepSize else None)
+    t0 = float(ex.startTime) if ex and ex.startTime else 0.0
+    t1 = args.stop_time if args.stop_time is not None else \
+        (float(ex.stopTime) if ex and ex.stopTime else t0 + 1.0)
+    progress = Progress(t1, "s simulated", md.modelName, start=t0, quiet=args.quiet)
     messages = []
     start = time.perf_counter()
     try:
         result = fmpy.simulate_fmu(args.fmu, stop_time=args.stop_time, output_interval=step,
                                    start_values=values, input=signals,
                                    debug_logging=True,  # the message is the last argument
-                                   logger=lambda *a: messages.append(a[-1].decode()))
+                                   logger=lambda *a: messages.append(a[-1].decode()),
+                                   step_finished=lambda t, recorder: progress(t) or True)
     except Exception as exc:  # FMPy raises on an error status; the FMU logged why
+        progress.close()
         print(f"{parser.prog}: {exc}", file=sys.stderr)
         for message in messages:
             print(f"  {message}", file=sys.stderr)
         return 1
+    progress.close()
     wall = time.perf_counter() - start
     columns = {name: result[name] for name in result.dtype.names if name != "time"}
     t = result["time"]

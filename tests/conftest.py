@@ -10,6 +10,11 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from support.models import Probe  # noqa: E402
+from model.physics import parts  # noqa: E402
+
+#: one compile per measure for the whole suite (model/physics/parts.py, EVERY_FEATURE);
+#: tests/physics/test_specialisation.py compares the scenes' own configurations with it
+parts.EVERY_FEATURE = True
 
 FMU_TESTS = Path(__file__).resolve().parent / "fmu"
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 
+from ..progress import Progress
 from .backends import BACKENDS, run_backend
 from .results import (SweepResult, build_result, failure_report, plot_summary, read_csv,
                       read_npz, write_csv, write_npz, write_series_csv, write_table)
@@ -77,27 +78,19 @@ def run_sweep(fmu, params=None, *, cases=None, outputs=None, t_end=None, start_t
                              input=input, keep_series=series)
     names, case_list = make_cases(md, params, cases)
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(case_list), unit="case", desc="sweep", dynamic_ncols=True)
-    failed = [0]
+    bar = Progress(len(case_list), "cases", "sweep", quiet=not progress)
+    done = [0]
 
     def callback(result):
-        if result["status"] != "ok":
-            failed[0] += 1
-        if bar is not None:
-            bar.update(1)
-            if failed[0]:
-                bar.set_postfix(failed=failed[0], refresh=False)
+        done[0] += 1
+        bar(done[0])
 
     start = time.perf_counter()
     try:
         results = run_backend(backend, str(fmu), case_list, settings, workers=workers,
                               scheduler=scheduler, client=client, callback=callback)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     wall = time.perf_counter() - start
     info = {"fmu": str(fmu), "backend": backend, "workers": workers, "wall_time": wall,
             "cases": len(case_list), "failed": sum(r["status"] != "ok" for r in results),

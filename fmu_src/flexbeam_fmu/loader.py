@@ -31,6 +31,7 @@ Names: the package is imported as ``flexbeam_model_<first 12 hex digits>``, neve
 from other sources in the same process each keep their own code (every import inside
 the package is relative, so it runs under any name).
 """
+import collections
 import importlib
 import importlib.util
 import os
@@ -233,6 +234,29 @@ def import_model(resources):
                 shared.notes.append(note)
         shared.models[package] = module
         return module
+
+
+#: assembled models a process keeps (by sources, scene and parameters): an FMU
+#: instantiated again, by a master's loop of runs or a sweep's cases, assembles nothing
+#: (a Model never changes after assembly, so instances share it)
+KEPT_MODELS = 16
+
+
+def assembled(key, build):
+    """``build()`` (a scene and its model), once per ``key`` per process (the last
+    KEPT_MODELS kept)."""
+    shared = _shared()
+    with shared.lock:
+        kept = shared.__dict__.setdefault("assembled", collections.OrderedDict())
+        if key in kept:
+            kept.move_to_end(key)
+            return kept[key]
+    value = build()  # outside the lock: another thread may assemble meanwhile
+    with shared.lock:
+        kept[key] = value
+        while len(kept) > KEPT_MODELS:
+            kept.popitem(last=False)
+    return value
 
 
 def take_notes():

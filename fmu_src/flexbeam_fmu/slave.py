@@ -38,7 +38,7 @@ import numpy as np
 
 from . import description
 from .description import variables
-from .loader import import_model, runtime_setting, take_notes
+from .loader import assembled, import_model, runtime_setting, take_notes
 
 if TYPE_CHECKING:  # the package this slave drives, as the FMU imports it (loader.py)
     import model  # noqa: F401
@@ -107,15 +107,17 @@ class Slave:
         self.scene_path = f"{resources}/{SCENE_FILE}"
         # the build's --set: the scene as the FMU has it, what its parameters start from
         self.base = build_settings(resources)
-        scene = self._load({})
         fmt = package.state_format
         self.scene_digest = hashlib.sha256(fmt.file_digest(self.scene_path) +
                                            repr(sorted(self.base.items())).encode()).digest()
+        scene, model = self._assembled({})
         self.name = scene.name
         for note in take_notes():
             self.log(WARNING, note)
         self.scene = scene
-        self.sim = sim = package.Simulation(package.assemble(scene))
+        self.sim = sim = package.Simulation(model)
+        #: the simulation of the default parameters, kept for fmi2Reset
+        self.default = sim, scene
         #: the FMU offers Model Exchange: its variables include the states
         self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
         self.state_names = package.state_names(sim.model) if self.exchange else []
@@ -275,11 +277,26 @@ class Slave:
         """The FMU's scene with parameter ``overrides`` (on top of the build's --set)."""
         return self.package.load_scene(self.scene_path, overrides={**self.base, **overrides})
 
-    def _build(self, overrides):
-        package = self.package
+    def _assembled(self, overrides):
+        """(scene, model) of the FMU's scene with parameter ``overrides``, assembled once
+        per process (loader.assembled)."""
+        key = (self.package.__name__, self.scene_digest, tuple(sorted(overrides.items())))
+        return assembled(key, lambda: self._assemble(overrides))
+
+    def _assemble(self, overrides):
         scene = self._load(overrides)
-        sim = package.Simulation(package.assemble(scene), inputs=self.inputs,
-                                 outputs=self.outputs)
+        return scene, self.package.assemble(scene)
+
+    def _build(self, overrides):
+        """The simulation of parameter ``overrides`` (the defaults': the one kept since
+        instantiation, its run reset by the caller)."""
+        if not overrides:
+            (self.sim, self.scene), self.applied = self.default, {}
+            self._bind()
+            return
+        package = self.package
+        scene, model = self._assembled(overrides)
+        sim = package.Simulation(model, inputs=self.inputs, outputs=self.outputs)
         if sim.output_names != self.sim.output_names or sim.input_names != self.sim.input_names:
             raise RuntimeError("the parameters changed the variables of the FMU")  # cannot happen
         if self.interface == "me" and sim.state.shape != self.sim.state.shape:
@@ -315,7 +332,7 @@ class Slave:
         """Back to the state after instantiation: default parameters, no run."""
         self.params = self.defaults
         self.tolerance = None
-        if self.applied:
+        if self.applied:  # back to the simulation of the defaults, kept since instantiation
             self._build({})
         self.start_time = self.scene.experiment.start_time
         self.sim.reset()

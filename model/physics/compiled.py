@@ -80,6 +80,9 @@ from numba.extending import models, overload, register_model, typeof_impl, unbox
 
 PACKAGE = Path(__file__).resolve().parents[1]  # the model package (this file: model/physics/)
 STAMP = PACKAGE / "__pycache__" / "sources.sha256"
+#: the lock of the cache numba writes: NUMBA_CACHE_DIR's, else the package's
+LOCK = Path(os.environ["NUMBA_CACHE_DIR"]) / "flexbeam.lock" \
+    if os.environ.get("NUMBA_CACHE_DIR") else STAMP.parent / "compile.lock"
 #: how long a process waits for another's compile into the same cache [s]
 #: (FLEXBEAM_COMPILE_WAIT); then it compiles without the cache. A compile takes tens of
 #: seconds of CPU on a loaded machine, never minutes
@@ -110,8 +113,8 @@ def cache_lock(what, wait=None):
     install)."""
     try:
         import fcntl
-        STAMP.parent.mkdir(exist_ok=True)
-        handle = open(STAMP.parent / "compile.lock", "a+")
+        LOCK.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(LOCK, "a+")
     except (ImportError, OSError):
         yield True
         return
@@ -151,7 +154,7 @@ def _acquire(handle, what, wait):
     handle.seek(0)
     holder = handle.read().strip() or "(unknown)"
     say(f"waiting up to {wait:.0f} s for process {holder} to finish with the kernel cache "
-        f"{STAMP.parent}, for {what}")
+        f"{LOCK.parent}, for {what}")
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline:
         time.sleep(0.05)

@@ -73,11 +73,23 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
             "corotational": "corotational"}
 
 
+#: True: every model gets the configuration with every feature, whatever its scene has.
+#: The test suite sets it (tests/conftest.py): those kernels give the bits of each
+#: scene's own (tests/physics/test_specialisation.py), and the suite's hundreds of
+#: scenes then compile once per measure instead of once per scene and measure.
+EVERY_FEATURE = False
+
+
+def scene_features(scene):
+    """The features a scene has, in the order of FEATURES."""
+    return [name for name, present in FEATURES.items() if present(scene)]
+
+
 def configuration(scene, features=None):
     """The configuration of a scene's kernels (``features``: these instead of the
     scene's, for tests that compare configurations)."""
     if features is None:
-        features = [name for name, present in FEATURES.items() if present(scene)]
+        features = FEATURES if EVERY_FEATURE else scene_features(scene)
     return Configuration(MEASURES[scene.bending], scene.axial,
                          [name for name in FEATURES if name in features])
 

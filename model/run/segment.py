@@ -24,8 +24,15 @@ GIL), by calling :func:`begin_chunk` first and returning :func:`end_chunk`:
 Long segments run in chunks of about CHUNK_WORK (a few tens of milliseconds): a
 chunk that is not the last returns CONTINUE, and the caller calls the loop again,
 so that Python can handle a signal (Ctrl-C) between chunks and undo the segment
-(:func:`undo_segment`, which also takes back a segment done but not to be kept). Chunks change nothing in the arithmetic: a chunked segment is bit
+(:func:`undo_segment`, which also takes back a segment done but not to be kept). Chunks
+change nothing in the arithmetic: a chunked segment is bit
 for bit the unchunked one.
+
+A sampled run (model.run.simulation.simulate) is a sequence of segments ending at the
+times ``S.samples``: each finished segment puts its outputs into the next row of
+``S.rows``, is kept, and starts the next (CONTINUE), so that the caller only calls the
+loop again, without the Python of a step between the samples; the warnings of all of
+them come with the last.
 
 The messages for the codes and bits returned are made in Python
 (model/run/simulation.py), from the values recorded here.
@@ -34,7 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..physics.compiled import jit, jit_inner
+from ..physics.compiled import jit_inner
 from ..physics.outputs import compute_outputs
 
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
@@ -84,17 +91,19 @@ WARN_ALL = WARN_ENERGY | WARN_VALIDITY
 # start of the run, the energy scale, the largest chord-frame deflection; the residual
 # of the last check; the internal step of the segment, its progress (adaptive
 # methods); two values a loop carries from one chunk to the next; the work a refused
-# segment needed; the time a refused segment was asked to start at
+# segment needed; the time a refused segment was asked to start at; when the
+# watchdog tripped and the balance then, when the validity monitor tripped
 (R_TIME, R_START, R_END, R_ENERGY0, R_SCALE, R_CHORD, R_RESIDUAL, R_H, R_TAU, R_CARRY0,
- R_CARRY1, R_NEEDED, R_WORK) = range(13)
-N_REC = 13
+ R_CARRY1, R_NEEDED, R_WORK, R_ENERGY_AT, R_ENERGY_OFF, R_VALIDITY_AT) = range(16)
+N_REC = 16
 # S.cnt: internal steps and force evaluations of the run; of the current segment; its
 # number of steps (fixed-step methods); the next step of the segment; steps per chunk;
 # the warnings given in this run (WARN_* bits); detail of a refusal; chunks run; 1
-# while a segment is open: started, and neither undone nor kept (see undo_segment)
+# while a segment is open: started, and neither undone nor kept (see undo_segment);
+# a sampled run's rows done and the warnings its segments returned
 (C_STEPS, C_EVALS, C_SEG_STEPS, C_SEG_EVALS, C_N, C_NEXT, C_CHUNK, C_WARNED, C_DETAIL,
- C_CHUNKS, C_OPEN) = range(11)
-N_CNT = 11
+ C_CHUNKS, C_OPEN, C_SAMPLE, C_SAMPLE_WARN) = range(13)
+N_CNT = 13
 # S.par: the integrator's dt; 1 for an adaptive method; its largest step; the work
 # limits; evaluations per step and per segment; degrees of freedom (positions);
 # the watchdog's tolerance; the factor on it for a loss (DISSIPATIVE_ALLOWANCE for a
@@ -123,6 +132,8 @@ class Record(NamedTuple):
     rec: np.ndarray        # R_*
     cnt: np.ndarray        # C_*
     par: np.ndarray        # P_*
+    samples: np.ndarray    # a sampled run: the end times of its segments ...
+    rows: np.ndarray       # ... and the outputs at each (empty: one segment a call)
 
 
 @jit_inner
@@ -236,24 +247,44 @@ def end_chunk(A, W, y, S, status, finished, steps, evaluations):
     S.cnt[C_STEPS] += S.cnt[C_SEG_STEPS]
     S.cnt[C_EVALS] += S.cnt[C_SEG_EVALS]
     S.rec[R_TIME] = S.rec[R_END]
-    return watchdog(S) | validity(W, S)
+    return next_sample(S, watchdog(S) | validity(W, S))
 
 
-@jit
-def undo_segment(A, W, y, S):
-    """Take back the open segment (the state, the record and the outputs as at its start):
-    one abandoned between two chunks, or done but not to be kept. A segment is open from
+@jit_inner
+def next_sample(S, warnings):
+    """A sampled run's segment is done (see the module docstring): its outputs into the next
+    row, and the next segment set up (CONTINUE), or after the last the warnings of all;
+    outside a sampled run the segment's ``warnings``."""
+    k = S.cnt[C_SAMPLE]
+    if k >= S.samples.shape[0]:
+        return warnings
+    for i in range(S.outputs.shape[0]):
+        S.rows[k, i] = S.outputs[i]
+    S.cnt[C_SAMPLE] = k + 1
+    S.cnt[C_SAMPLE_WARN] |= warnings
+    if k + 1 == S.samples.shape[0]:
+        return S.cnt[C_SAMPLE_WARN]
+    S.cnt[C_OPEN] = 0  # kept
+    S.rec[R_START] = S.rec[R_TIME]
+    S.rec[R_END] = S.samples[k + 1]
+    return CONTINUE
+
+
+def undo_segment(y, S):
+    """Take back the open segment (the state and the record as at its start): one
+    abandoned between two chunks, or done but not to be kept. A segment is open from
     its start until it fails (undone then), is undone, or its caller keeps it
     (``S.cnt[C_OPEN] = 0``, the last thing the caller does). Returns whether there was
-    anything to undo; the integrator undoes what it carries itself."""
+    anything to undo; the caller then recomputes the outputs, and the integrator undoes
+    what it carries itself. (Python: it is rare, and compiled it would cost its own
+    compile of the outputs, 3 s of CPU for two_link.)"""
     if S.cnt[C_OPEN] == 0:
         return False  # not started, or refused, undone or kept already
-    copy_into(y, S.backup)
-    copy_into(S.rec, S.rec0)
-    copy_into(S.cnt, S.cnt0)
+    y[:] = S.backup
+    S.rec[:] = S.rec0
+    S.cnt[:] = S.cnt0
     S.cnt[C_NEXT] = 0
     S.rec[R_TAU] = 0.0
-    compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs)
     return True
 
 
@@ -299,6 +330,8 @@ def watchdog(S):
     if abs(balance) <= allowed + ENERGY_FLOOR:
         return 0
     S.rec[R_RESIDUAL] = balance
+    S.rec[R_ENERGY_OFF] = balance
+    S.rec[R_ENERGY_AT] = S.rec[R_TIME]
     S.cnt[C_WARNED] |= WARN_ENERGY
     return WARN_ENERGY
 
@@ -322,6 +355,7 @@ def validity(W, S):
             or S.rec[R_CHORD] <= CHORD_DEFLECTION_BOUND):
         return 0
     S.cnt[C_WARNED] |= WARN_VALIDITY
+    S.rec[R_VALIDITY_AT] = S.rec[R_TIME]
     return WARN_VALIDITY
 
 
@@ -355,4 +389,5 @@ def new_record(model, u, inputs, outputs, table, energy):
                    cnt0=np.zeros(N_CNT, dtype=np.int64), outputs=outputs, table=table,
                    energy=np.asarray(energy, dtype=np.int64),
                    inv_length=np.repeat(1.0 / A.beam_L, np.diff(A.beam_off)),
-                   rec=np.zeros(N_REC), cnt=np.zeros(N_CNT, dtype=np.int64), par=par)
+                   rec=np.zeros(N_REC), cnt=np.zeros(N_CNT, dtype=np.int64), par=par,
+                   samples=np.zeros(0), rows=np.zeros((0, outputs.shape[0])))

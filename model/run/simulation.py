@@ -33,7 +33,7 @@ import numpy as np
 
 from . import segment as seg
 from ..assembly.network import Model
-from ..physics.compiled import entry_point
+from ..physics.compiled import compiling_for, entry_point
 from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
 from ..physics.outputs import ENERGIES, compute_outputs, output_table
 from .segment import CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, ENERGY_FLOOR  # noqa: F401
@@ -105,11 +105,11 @@ class Simulation:
                                            self.table, energies)
         self.state = model.initial_state()
         # one typed entry point per kernel: every call then skips numba's dispatch
-        integ.bind(model, self.work, self.state, S)
-        seg.configure(S, integ, model)
-        self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state, 0.0,
-                                    self.u, self.table, self.outputs)
-        self._undo = entry_point(seg.undo_segment, model.arrays, self.work, self.state, S)
+        with compiling_for(f"{model.scene.name} ({integ.name}, {model.scene.bending})"):
+            integ.bind(model, self.work, self.state, S)
+            seg.configure(S, integ, model)
+            self._outputs = entry_point(compute_outputs, model.arrays, self.work, self.state,
+                                        0.0, self.u, self.table, self.outputs)
         self.reset(inputs=initial)
 
     # -- the run's record (model.run.segment keeps it in arrays) ----------------------
@@ -245,6 +245,25 @@ class Simulation:
             status = self._run(t0, t1)
         finally:
             S.par[seg.P_HOLD] = 1.0
+        return self._outcome(status, t0, t1)
+
+    def sample(self, times, rows, progress=None):
+        """Integrate from the simulation's time through each of ``times`` (increasing), the
+        outputs at each into the row of ``rows`` (len(times) x outputs), the inputs held:
+        the segments of :meth:`step`, run in compiled code from one to the next
+        (model.run.segment, sampled runs), with ``progress(time)`` called between chunks.
+        Returns (the :class:`Outcome` of the run: of its last segment, or of the one that
+        failed, with the warnings of all; the number of rows done)."""
+        S = self.record._replace(samples=np.ascontiguousarray(times, dtype=float), rows=rows)
+        S.cnt[seg.C_SAMPLE] = S.cnt[seg.C_SAMPLE_WARN] = 0
+        status = self._run(self.time, S.samples[0], S, progress)
+        if progress is not None:
+            progress(self.time)
+        return self._outcome(status, S.rec[seg.R_START], S.rec[seg.R_END]), \
+            int(S.cnt[seg.C_SAMPLE])
+
+    def _outcome(self, status, t0, t1):
+        """The Outcome of a compiled segment [t0, t1] that returned ``status``."""
         failure = status & seg.FAILURE
         if failure:
             error = self._refusal(failure, t0, t1)
@@ -271,17 +290,20 @@ class Simulation:
             raise outcome.error
         return outcome.message
 
-    def _run(self, start, end):
-        """The compiled segment [start, end]: its status code (model.run.segment). A
-        segment done stays open until step keeps it or it is undone; anything raised while
-        it runs (a KeyboardInterrupt between two chunks) undoes it first."""
+    def _run(self, start, end, segment=None, progress=None):
+        """The compiled segment [start, end] (with ``segment``: the segments of a sampled
+        run of that record): its status code (model.run.segment). A segment done stays
+        open until step keeps it or it is undone; anything raised while it runs (a
+        KeyboardInterrupt between two chunks) undoes it first."""
         S = self.record
         S.rec[seg.R_START] = start
         S.rec[seg.R_END] = end
         try:
-            status = self.integrator.run()
+            status = self.integrator.run(segment)
             while status == seg.CONTINUE:  # a long segment: signals are handled in between
-                status = self.integrator.run()
+                if progress is not None:
+                    progress(self.time)
+                status = self.integrator.run(segment)
         except BaseException:
             self.undo()
             raise
@@ -290,7 +312,8 @@ class Simulation:
     def undo(self):
         """Take back an open segment, if any: one a KeyboardInterrupt or an error left
         between its start and step's verdict."""
-        if self._undo(self.model.arrays, self.work, self.state, self.record):
+        if seg.undo_segment(self.state, self.record):
+            self._update_outputs(0.0)
             self.integrator.undo()
 
     def _refusal(self, failure, start, end):
@@ -371,7 +394,7 @@ class Simulation:
     def _accuracy_warning(self):
         """The watchdog's message (its bit says it tripped at this step)."""
         tolerance = self.model.scene.solver.energy_tolerance
-        residual = self.energy_balance()
+        residual = self.record.rec[seg.R_ENERGY_OFF]
         integ = self.integrator
         note = ""
         allowance = self.record.par[seg.P_LOSS_ALLOWANCE]
@@ -383,7 +406,9 @@ class Simulation:
         else:
             fix = (f"a smaller solver.dt (now {integ.dt:.3g} s), or solver.method = "
                    f"'dopri5' (error-controlled)")
-        return (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
+        S = self.record
+        residual = S.rec[seg.R_ENERGY_OFF]  # when it tripped (a sampled run goes on)
+        return (f"accuracy warning at t = {S.rec[seg.R_ENERGY_AT]:.6g} s: the energy balance "
                 f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
                 f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
                 f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
@@ -394,7 +419,8 @@ class Simulation:
     def _validity_warning(self):
         """The validity monitor's message (its bit says it tripped at this step)."""
         bending = self.model.scene.bending
-        return (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
+        return (f"validity warning at t = {self.record.rec[seg.R_VALIDITY_AT]:.6g} s: a beam "
+                f"deflects by "
                 f"{self.max_chord_deflection:.3g} of its length from its chord, above "
                 f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
                 f"the chord frame) is more than about 1 % wrong and refining the mesh "
@@ -460,13 +486,18 @@ def simulate(model, t_end, method=None, dt=None, interval=1e-3, signals=None,
         samples[-1] = t_end
     else:
         samples = np.append(samples, t_end)
-    if signals is not None:
-        sim.reset(signals.values_at(t0, sim.input_names), start_time=t0)
+    if signals is None:  # the samples in compiled code, without Python between them
+        rows = np.empty((len(samples), len(sim.output_names)))
+        rows[0] = sim.outputs
+        if len(samples) > 1:
+            outcome, _ = sim.sample(samples[1:], rows[1:], progress)
+            if outcome.error is not None:
+                raise outcome.error
+        return samples, rows, sim
+    sim.reset(signals.values_at(t0, sim.input_names), start_time=t0)
     times, rows = [t0], [sim.outputs.copy()]
-    segments = signals.segments(samples) if signals is not None else \
-        ((a, b, True) for a, b in zip(samples[:-1], samples[1:]))
-    for ta, tb, sample in segments:
-        sim.advance(tb, signals.coefficients(ta, tb, sim) if signals is not None else None)
+    for ta, tb, sample in signals.segments(samples):
+        sim.advance(tb, signals.coefficients(ta, tb, sim))
         if sample:
             times.append(tb)
             rows.append(sim.outputs.copy())

@@ -3,6 +3,7 @@ never waits for it, and a compile waits a bounded time, saying for whom.
 
 Each case runs in fresh processes (a process that has a kernel in memory never asks the
 cache again), one of them holding the lock as a compile, a debugger or valgrind would."""
+import contextlib
 import os
 import subprocess
 import sys
@@ -10,8 +11,7 @@ import sys
 import pytest
 
 from support.models import ROOT
-
-LOCK = ROOT / "model" / "__pycache__" / "compile.lock"
+from model.physics.compiled import LOCK  # this environment's (the subprocesses inherit it)
 
 HOLD = r"""
 import fcntl, os, sys, time
@@ -43,11 +43,11 @@ def run(code, *args, env=None):
                           text=True, cwd=ROOT, env={**os.environ, **(env or {})}, timeout=600)
 
 
-@pytest.fixture
-def held_lock():
-    """Another process holding the cache lock for up to ten minutes."""
-    LOCK.parent.mkdir(exist_ok=True)
-    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(LOCK), "600"],
+@contextlib.contextmanager
+def holding(lock):
+    """Another process holding the cache lock ``lock`` for up to ten minutes."""
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(lock), "600"],
                               stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
@@ -67,19 +67,21 @@ def compiled_two_link():
 
 
 def test_an_instantiation_loads_its_kernels_while_another_process_holds_the_lock(
-        compiled_two_link, held_lock):
-    loaded = run(INSTANTIATE, compiled_two_link, env={"FLEXBEAM_COMPILE_WAIT": "600"})
+        compiled_two_link):
+    with holding(LOCK) as holder:
+        loaded = run(INSTANTIATE, compiled_two_link, env={"FLEXBEAM_COMPILE_WAIT": "600"})
+        assert holder.poll() is None  # the lock was held all along
     assert loaded.returncode == 0 and "stepped" in loaded.stdout, loaded.stderr
     assert "waiting" not in loaded.stderr  # a wait says so
-    assert held_lock.poll() is None  # the lock was held all along
 
 
 def test_a_compile_waits_a_bounded_time_saying_for_whom_then_compiles_without_the_cache(
-        held_lock, tmp_path):
-    out = run(SMALL, env={"NUMBA_CACHE_DIR": str(tmp_path), "FLEXBEAM_COMPILE_WAIT": "1"})
+        tmp_path):
+    with holding(tmp_path / "flexbeam.lock") as holder:
+        out = run(SMALL, env={"NUMBA_CACHE_DIR": str(tmp_path), "FLEXBEAM_COMPILE_WAIT": "1"})
+        assert holder.poll() is None
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True"
-    assert f"waiting up to 1 s for process {held_lock.pid} (held by the test)" in out.stderr
+    assert f"waiting up to 1 s for process {holder.pid} (held by the test)" in out.stderr
     assert "without it" in out.stderr
     assert not list(tmp_path.rglob("*.nbi"))  # nothing written into the held cache
-    assert held_lock.poll() is None

@@ -1,6 +1,7 @@
 """The kernels compiled per configuration (model/physics/compiled.py, Specialising;
-model/physics/parts.py): a scene's kernels against the composition with every feature,
-and what a configuration is made of.
+model/physics/parts.py): a scene's kernels against the composition with every feature
+(which the rest of the suite runs: tests/conftest.py), and what a configuration is made
+of.
 
 A feature a scene lacks is left out of its kernels; compiled in, it would find nothing
 to do (no joint of its kind, no load, no body), so the kernels of the scene's own
@@ -21,29 +22,26 @@ from support.models import ROOT, SCENES as SCENE_FILES, from_dict, load
 from model.physics.compiled import entry_point
 from model.physics.kernels import evaluate
 from model.physics.outputs import compute_outputs, output_table
-from model.physics.parts import FEATURES, configuration
+from model.physics.parts import FEATURES, configuration, scene_features
 from model.physics.tangent import tangent_at, tangent_data
 
-#: scenes with few features and with many: none but damped beams (two_link), hubs
-#: (spin_up), joints, rotors, bodies and gauges (single_link), a spring (free_network),
-#: loads (two_link with a tip force)
-SCENES = ("two_link", "spin_up", "single_link", "free_network", "two_link_pushed")
+#: between them every feature absent: two_link with damped beams and a tip force (loads
+#: only), single_link (joints, rotors, bodies, gauges), spin_up (hubs only)
+SCENES = ("two_link_pushed", "single_link", "spin_up")
 
 
 def scene(name):
-    if name == "two_link":
-        return load(name, **{"beam1.damping": 1e-3})
     if name == "two_link_pushed":
         raw = tomllib.loads((SCENE_FILES / "two_link.toml").read_text())
         raw["loads"] = {"push": {"at": "beam2.end"}}
-        return from_dict(raw)
+        return from_dict(raw, **{"beam1.damping": 1e-3})
     return load(name)
 
 
-def with_every_feature(m):
-    full = copy.copy(m)
-    full.arrays = m.arrays._replace(config=configuration(m.scene, features=FEATURES))
-    return full
+def with_features(m, features):
+    other = copy.copy(m)
+    other.arrays = m.arrays._replace(config=configuration(m.scene, features=features))
+    return other
 
 
 def evaluation(m, seed=1):
@@ -76,30 +74,35 @@ def evaluation(m, seed=1):
 @pytest.mark.parametrize("name", SCENES)
 def test_a_scene_s_kernels_give_the_bits_of_those_with_every_feature(name):
     m = scene(name)
-    assert m.arrays.config.features != tuple(FEATURES)  # else the test compares nothing
-    for own, full in zip(evaluation(m), evaluation(with_every_feature(m))):
-        assert np.array_equal(own, full)
+    own = with_features(m, scene_features(m.scene))
+    assert own.arrays.config.features != tuple(FEATURES)  # else the test compares nothing
+    for mine, full in zip(evaluation(own), evaluation(with_features(m, FEATURES))):
+        assert np.array_equal(mine, full)
+
+
+def own(name, **overrides):
+    m = load(name, **overrides)
+    return configuration(m.scene, features=scene_features(m.scene))
 
 
 def test_a_configuration_follows_the_scene_s_structure():
-    assert load("two_link").arrays.config.features == ()
-    assert load("spin_up").arrays.config.features == ("hubs",)
-    assert load("single_link").arrays.config.features == (
-        "joints", "rotors", "bodies", "gauges")
-    assert load("free_network").arrays.config.features == ("joints",)
-    assert load("two_link", bending="paper").arrays.config.measure == "stencil"
-    assert load("two_link", bending="corotational", axial="chord").arrays.config.key[:2] == \
+    assert own("two_link").features == ()
+    assert own("spin_up").features == ("hubs",)
+    assert own("single_link").features == ("joints", "rotors", "bodies", "gauges")
+    assert own("free_network").features == ("joints",)
+    assert own("two_link", bending="paper").measure == "stencil"
+    assert own("two_link", bending="corotational", axial="chord").key[:2] == \
         ("corotational", "chord")
 
 
 def test_values_never_change_a_configuration():
     """Masses, stiffnesses, gravity, friction and a rotor's inertia are values: the
     compiled kernels stay."""
-    base = load("two_link_payload").arrays.config
+    base = own("two_link_payload")
     for name, value in (("gravity", 0.0), ("beam1.mass", 9.0), ("beam2.EI", 3e3),
                         ("shoulder.friction_viscous", 0.0), ("elbow.friction_coulomb", 0.0),
                         ("elbow.rotor_inertia", 0.0), ("payload.mass", 2.0)):
-        assert load("two_link_payload", **{name: value}).arrays.config == base, name
+        assert own("two_link_payload", **{name: value}) == base, name
 
 
 COMPILED = r"""

@@ -153,9 +153,13 @@ class Integrator:
         return self.dt
 
     # -- stepping ---------------------------------------------------------
-    def run(self):
-        """One call of the compiled loop: the whole segment, or its next chunk (CONTINUE)."""
-        return self._loop(*self._args)
+    def run(self, segment=None):
+        """One call of the compiled loop: the whole segment, or its next chunk (CONTINUE);
+        ``segment``: another record of the bound one's types (a sampled run's)."""
+        if segment is None:
+            return self._loop(*self._args)
+        A, W, y, _ = self._args[:4]
+        return self._loop(A, W, y, segment, *self._data)
 
     def undo(self):
         """What the method carries, back to the start of a segment abandoned between chunks
