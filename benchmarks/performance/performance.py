@@ -3,7 +3,7 @@ FMPy and a C host, compilation, a peer code (Exudyn) at equal accuracy with free
 and on the co-simulation grid, instances in parallel threads, memory.
 
     python benchmarks/performance/performance.py [--quick]
-        [--parts eval,scaling,fmu,compile,exudyn,grid,threads,memory]
+        [--parts eval,scaling,fmu,compile,exudyn,grid,threads,memory,startup]
         [--fmu FMU] [--baseline REV] [--json OUT.json] [--plot docs/scaling.png]
 
 Runs the parts (one module each) and prints one table of everything they measured
@@ -34,7 +34,11 @@ and the models they share are in ``benchmarks/lib/_models.py``):
 - ``threads`` (fmu_threads): throughput of 1, 2, 4 FMU instances in threads (FMPy)
   and of 2 slaves in one libcosim execution, and threaded results against
   sequential ones (benchmarks/fmu/fmu_threads.py, which also runs alone);
-- ``memory`` (perf_memory): bytes per instance, RSS over 200 FMU instances.
+- ``memory`` (perf_memory): bytes per instance, RSS over 200 FMU instances;
+- ``startup`` (perf_startup): from a fresh copy with empty caches, the first CLI run,
+  the first build, the first FMU instance, simulate_fmu's fixed cost, a 200-case sweep
+  beside Exudyn's (CPU seconds of fresh processes; ``--baseline REV`` adds REV's first
+  runs).
 
 ``--baseline REV`` exports git revision REV of this checkout (git archive) into the
 run's temporary folder, builds its two_link FMU with its own build_fmu.py, and the
@@ -59,7 +63,7 @@ from _timing import Table
 #: part name -> its module; each module's run(table, args, workdir) adds its rows
 PARTS = {"eval": "perf_evaluation", "scaling": "perf_scaling", "fmu": "fmu_overhead",
          "compile": "perf_compile", "exudyn": "perf_exudyn", "grid": "perf_grid",
-         "threads": "fmu_threads", "memory": "perf_memory"}
+         "threads": "fmu_threads", "memory": "perf_memory", "startup": "perf_startup"}
 
 
 def main(argv=None):
@@ -69,7 +73,7 @@ def main(argv=None):
     p.add_argument("--fmu", help="use this two_link FMU instead of building one")
     p.add_argument("--baseline", metavar="REV",
                    help="also build the two_link FMU of this git revision and measure it "
-                        "beside this checkout's (parts fmu, threads)")
+                        "beside this checkout's (parts fmu, threads; startup: its first runs)")
     p.add_argument("--plot", default=str(ROOT / "docs" / "scaling.png"),
                    help="scaling plot ('' for none)")
     p.add_argument("--cache", default=str(ROOT / "build" / "benchmarks"),

@@ -1,0 +1,185 @@
+"""Part ``startup``: what a user waits for that is not a step (issue 26), from a fresh copy
+of the checkout with empty caches, in CPU seconds (user + sys of the processes, the
+machine being shared):
+
+- the first command-line run of two_link (``python -m model simulate scenes/two_link.toml
+  --t-end 0.1``), and the first ``flexbeam-build`` of it;
+- the first FMU instance to its first doStep (an empty kernel cache, seeded from the
+  kernels the FMU carries);
+- the fixed cost of one ``fmpy.simulate_fmu`` run (one communication step), without and
+  with start values;
+- a sweep of 200 short cases (two_link, 0.2 s each, beam1.EI over 100 values x
+  solver.method rk4 and verlet, 2 workers): cases per second and whether any case
+  compiled after the first, beside ``simulate_fmu`` per case in one process and
+  Exudyn (``benchmarks/studies/exudyn_two_link.py``, 4 elements, 0.2 s at 1 ms, a pool of
+  2 worker processes) on the same 200 cases (EI x its two implicit solvers).
+
+``--baseline REV`` also measures the first runs of git revision REV, interleaved.
+"""
+import io
+import json
+import os
+import resource
+import subprocess
+import tarfile
+from pathlib import Path
+
+import _setup  # noqa: F401,I001  (the environment: before numpy loads BLAS)
+from _setup import PYTHON, ROOT
+from perf_compile import FMU_PROBE
+
+CASES, T_CASE, WORKERS = 200, 0.2, 2
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def fresh_copy(rev, folder):
+    """The sources of git revision ``rev`` (HEAD: this checkout's files as they are)
+    in ``folder``, with no compiled cache."""
+    folder.mkdir(parents=True)
+    if rev == "HEAD":
+        files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.split()
+        for name in files:
+            src = ROOT / name
+            if src.is_file():
+                (folder / name).parent.mkdir(parents=True, exist_ok=True)
+                (folder / name).write_bytes(src.read_bytes())
+    else:
+        data = subprocess.run(["git", "archive", rev], cwd=ROOT, capture_output=True,
+                              check=True).stdout
+        tarfile.open(fileobj=io.BytesIO(data)).extractall(folder)
+    return folder
+
+
+def cpu_of(command, cwd, env):
+    """CPU seconds (user + sys, the process and its children) of a command."""
+    before = children_cpu()
+    out = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"{command} failed:\n{out.stderr[-2000:]}")
+    return children_cpu() - before, out
+
+
+def empty_caches(base, name):
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    env["XDG_CACHE_HOME"] = str(base / f"xdg_{name}")
+    env["PYTHONPATH"] = ""
+    return env
+
+
+def first_runs(rev, base):
+    """(CPU of the first CLI run, CPU of the first build, the FMU) of a fresh copy of rev."""
+    copy = fresh_copy(rev, base / f"src_{rev.replace('/', '_')}")
+    env = empty_caches(base, f"cli_{rev}")
+    cli, _ = cpu_of([PYTHON, "-m", "model", "simulate", "scenes/two_link.toml", "--t-end",
+                     "0.1", "--quiet"] if rev == "HEAD" else
+                    [PYTHON, "-m", "model", "simulate", "scenes/two_link.toml", "--t-end",
+                     "0.1"], copy, env)
+    env = empty_caches(base, f"build_{rev}")
+    fmu = base / f"two_link_{rev.replace('/', '_')}.fmu"
+    build, _ = cpu_of([PYTHON, "build_fmu.py", "scenes/two_link.toml", "-o", str(fmu)], copy,
+                      env)
+    return cli, build, fmu
+
+
+FIXED = r'''
+import json, sys, time
+import fmpy
+fmu = sys.argv[1]
+fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1e-3)  # loads the kernels
+def best(**kw):
+    times = []
+    for _ in range(15):
+        t = time.process_time()
+        fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1e-3, **kw)
+        times.append(time.process_time() - t)
+    return min(times)
+case = lambda: fmpy.simulate_fmu(fmu, stop_time=0.2, output_interval=1e-3,
+                                 start_values={"beam1.EI": 1.2e3, "solver.method": "verlet"})
+case()
+t = time.process_time()
+for _ in range(5):
+    case()
+print(json.dumps({"plain": best(), "start_values": best(start_values={"beam1.EI": 1.2e3}),
+                  "case": (time.process_time() - t) / 5}))
+'''
+
+SWEEP = r'''
+import json, sys, time
+from flexbeam_tools.sweep import run_sweep
+t = time.perf_counter()
+r = run_sweep(sys.argv[1], {"beam1.EI": "5e2:2e3:%d", "solver.method": "rk4,verlet"},
+              outputs=["beam2.tip.x"], t_end=%g, workers=%d, progress=False)
+wall = time.perf_counter() - t
+print(json.dumps({"wall": wall, "failed": r.info["failed"], "cases": r.info["cases"]}))
+'''
+
+EXUDYN = r'''
+import json, sys, time
+from concurrent.futures import ProcessPoolExecutor
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import exudyn_two_link as ex
+
+def case(args):
+    EI, solver = args
+    ex.EI = EI
+    times, tip, solve, build = ex.run(4, int(round(%g / 1e-3)), solver=solver, t_end=%g)
+    return tip[-1, 0]
+
+cases = [(EI, s) for EI in np.linspace(5e2, 2e3, %d) for s in ("ga", "trap2")]
+t = time.perf_counter()
+with ProcessPoolExecutor(%d) as pool:
+    list(pool.map(case, cases))
+print(json.dumps({"wall": time.perf_counter() - t, "cases": len(cases)}))
+'''
+
+
+def run(table, args, workdir):
+    base = Path(workdir) / "startup"
+    revs = ["HEAD"] + ([args.baseline] if getattr(args, "baseline", None) else [])
+    results = {}
+    for rev in revs:
+        cli, build, fmu = first_runs(rev, base)
+        results[rev] = (cli, build, fmu)
+        label = "this checkout" if rev == "HEAD" else rev
+        table.add("startup", f"first CLI run of two_link, empty caches ({label})", cli, "s",
+                  "CPU, user + sys: python -m model simulate scenes/two_link.toml --t-end 0.1")
+        table.add("startup", f"first flexbeam-build of two_link, empty caches ({label})",
+                  build, "s", "CPU, user + sys")
+    fmu = results["HEAD"][2]
+    env = empty_caches(base, "instance")
+    cpu, out = cpu_of([PYTHON, "-c", FMU_PROBE, str(fmu)], ROOT, env)
+    table.add("startup", "first FMU instance to its first doStep, empty kernel cache", cpu, "s",
+              "CPU of the process: the kernels seeded from those the FMU carries")
+    _, out = cpu_of([PYTHON, "-c", FIXED, str(fmu)], ROOT, env)
+    fixed = json.loads(out.stdout.strip().splitlines()[-1])
+    table.add("startup", "simulate_fmu fixed cost (one 1 ms step)", fixed["plain"] * 1e3, "ms",
+              "CPU, best of 15, the kernels loaded")
+    table.add("startup", "simulate_fmu fixed cost with start values", fixed["start_values"] * 1e3,
+              "ms", "beam1.EI = 1.2e3: the model assembled anew")
+    per_case = fixed["case"]
+    table.add("startup", "simulate_fmu, one 0.2 s case (verlet, start values)", per_case, "s",
+              f"{1 / per_case:.1f} cases/s in one process")
+    before = children_cpu()
+    _, out = cpu_of([PYTHON, "-c", SWEEP % (CASES // 2, T_CASE, WORKERS), str(fmu)], ROOT, env)
+    sweep = json.loads(out.stdout.strip().splitlines()[-1])
+    table.add("startup", f"sweep of {sweep['cases']} cases, {WORKERS} workers (rk4, verlet)",
+              sweep["cases"] / sweep["wall"], "cases/s",
+              f"wall {sweep['wall']:.1f} s (verlet compiled once per machine, or carried); "
+              f"{sweep['failed']} failed; {sweep['cases'] * per_case / sweep['wall']:.2f} x "
+              f"simulate_fmu per case")
+    try:
+        _, out = cpu_of([PYTHON, "-c", EXUDYN % (T_CASE, T_CASE, CASES // 2, WORKERS),
+                         str(ROOT / "benchmarks" / "studies")], ROOT, env)
+        exu = json.loads(out.stdout.strip().splitlines()[-1])
+        table.add("startup", f"Exudyn: the same {exu['cases']} cases, a pool of {WORKERS}",
+                  exu["cases"] / exu["wall"], "cases/s",
+                  f"wall {exu['wall']:.1f} s; 4 elements, ga and trap2, 1 ms steps")
+    except RuntimeError as exc:
+        table.add("startup", "Exudyn sweep", float("nan"), "cases/s", f"not run: {exc}"[:120])
+    return results
