@@ -303,6 +303,7 @@ def runtime_config(staging, settings, interfaces):
     and the interpreter that builds."""
     record_lines = slave_module("interpreter").record_lines
     lines = [f"slave.package={package_name(staging / SLAVE_PACKAGE.name)}",
+             f"model.digest={slave_module('loader').source_digest(staging / 'model')}",
              f"fmu.interfaces={' '.join(i for i in INTERFACES if i in interfaces)}",
              f"scene.set={json.dumps(settings, sort_keys=True)}"]
     try:

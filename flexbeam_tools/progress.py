@@ -4,9 +4,10 @@ A :class:`Progress` is called with how much is done (simulated seconds, cases) a
 as the work likes: a call costs one clock read until the next display is due. On a
 terminal it redraws one bar line at most REDRAW times a second; elsewhere (a log file, a
 pipe, CI) it writes a plain line every LINE_INTERVAL seconds; with ``quiet`` nothing.
-Nothing is shown for work done within ``delay`` seconds. Measured (two_link, 20 s
-simulated at 1 ms outputs, 20 000 calls): the display adds below 1 % to the run's CPU
-time, where a bar redrawn at every call (the former tqdm one) added 50 %.
+Nothing is shown for work done within ``delay`` seconds. Measured (``flexbeam simulate
+scenes/two_link.toml --t-end 20``, stderr a file, best of 3 each, interleaved): 2.25 s of
+CPU with the display, 2.19 s with ``--quiet``; the bar it replaces wrote a line per output
+sample (20 000 here) and cost 50 % more than the run without it (issue 26).
 """
 import sys
 import time

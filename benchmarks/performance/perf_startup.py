@@ -9,7 +9,8 @@ machine being shared):
 - the fixed cost of one ``fmpy.simulate_fmu`` run (one communication step), without and
   with start values;
 - a sweep of 200 short cases (two_link, 0.2 s each, beam1.EI over 100 values x
-  solver.method rk4 and verlet, 2 workers): cases per second and whether any case
+  solver.method rk4 and verlet at solver.dt = 1e-4 s, within both methods' stability
+  limits, 2 workers): cases per second and whether any case
   compiled after the first, beside ``simulate_fmu`` per case in one process and
   Exudyn (``benchmarks/studies/exudyn_two_link.py``, 4 elements, 0.2 s at 1 ms, a pool of
   2 worker processes) on the same 200 cases (EI x its two implicit solvers).
@@ -99,7 +100,8 @@ def best(**kw):
         times.append(time.process_time() - t)
     return min(times)
 case = lambda: fmpy.simulate_fmu(fmu, stop_time=0.2, output_interval=1e-3,
-                                 start_values={"beam1.EI": 1.2e3, "solver.method": "verlet"})
+                                 start_values={"beam1.EI": 1.2e3, "solver.method": "verlet",
+                                               "solver.dt": 1e-4})
 case()
 t = time.process_time()
 for _ in range(5):
@@ -113,7 +115,8 @@ import json, sys, time
 from flexbeam_tools.sweep import run_sweep
 t = time.perf_counter()
 r = run_sweep(sys.argv[1], {"beam1.EI": "5e2:2e3:%d", "solver.method": "rk4,verlet"},
-              outputs=["beam2.tip.x"], t_end=%g, workers=%d, progress=False)
+              outputs=["beam2.tip.x"], t_end=%g, workers=%d, progress=False,
+              start_values={"solver.dt": 1e-4})
 wall = time.perf_counter() - t
 print(json.dumps({"wall": wall, "failed": r.info["failed"], "cases": r.info["cases"]}))
 '''
@@ -126,10 +129,13 @@ import numpy as np
 import exudyn_two_link as ex
 
 def case(args):
+    import exudyn as exu
     EI, solver = args
-    ex.EI = EI
-    times, tip, solve, build = ex.run(4, int(round(%g / 1e-3)), solver=solver, t_end=%g)
-    return tip[-1, 0]
+    SC, mbs, tip, sensor, _ = ex.build(4, EI=EI)
+    s = ex.settings(int(round(%g / 1e-3)), solver, t_end=%g)
+    if not exu.SolveDynamic(mbs, s, solverType=ex.solver_type(solver)):
+        raise RuntimeError("Exudyn failed")
+    return mbs.GetSensorStoredData(sensor)[-1, 1]
 
 cases = [(EI, s) for EI in np.linspace(5e2, 2e3, %d) for s in ("ga", "trap2")]
 t = time.perf_counter()
@@ -163,16 +169,19 @@ def run(table, args, workdir):
     table.add("startup", "simulate_fmu fixed cost with start values", fixed["start_values"] * 1e3,
               "ms", "beam1.EI = 1.2e3: the model assembled anew")
     per_case = fixed["case"]
-    table.add("startup", "simulate_fmu, one 0.2 s case (verlet, start values)", per_case, "s",
+    table.add("startup", "simulate_fmu, one 0.2 s case (verlet, dt 1e-4 s, start values)",
+              per_case, "s",
               f"{1 / per_case:.1f} cases/s in one process")
-    before = children_cpu()
-    _, out = cpu_of([PYTHON, "-c", SWEEP % (CASES // 2, T_CASE, WORKERS), str(fmu)], ROOT, env)
-    sweep = json.loads(out.stdout.strip().splitlines()[-1])
-    table.add("startup", f"sweep of {sweep['cases']} cases, {WORKERS} workers (rk4, verlet)",
-              sweep["cases"] / sweep["wall"], "cases/s",
-              f"wall {sweep['wall']:.1f} s (verlet compiled once per machine, or carried); "
-              f"{sweep['failed']} failed; {sweep['cases'] * per_case / sweep['wall']:.2f} x "
-              f"simulate_fmu per case")
+    for run_name in ("first", "second"):  # verlet compiled in the first (once per machine)
+        _, out = cpu_of([PYTHON, "-c", SWEEP % (CASES // 2, T_CASE, WORKERS), str(fmu)], ROOT,
+                        env)
+        sweep = json.loads(out.stdout.strip().splitlines()[-1])
+        table.add("startup", f"sweep of {sweep['cases']} cases, {WORKERS} workers (rk4, "
+                  f"verlet), {run_name} on the machine", sweep["cases"] / sweep["wall"],
+                  "cases/s", f"wall {sweep['wall']:.1f} s, {sweep['failed']} failed; "
+                  f"{sweep['cases'] * per_case / sweep['wall']:.2f} x simulate_fmu per case"
+                  + ("; the FMU carries rk4 only: verlet compiled by one worker"
+                     if run_name == "first" else ": nothing compiled"))
     try:
         _, out = cpu_of([PYTHON, "-c", EXUDYN % (T_CASE, T_CASE, CASES // 2, WORKERS),
                          str(ROOT / "benchmarks" / "studies")], ROOT, env)

@@ -224,7 +224,9 @@ def import_model(resources):
             return shared.models[package]
         if not (package / "__init__.py").is_file():
             raise ImportError(f"{package} holds no model package: the FMU is incomplete")
-        digest = source_digest(package)
+        # the build records the digest of the sources it packed (hashing them costs each
+        # instance of a newly unpacked FMU a few milliseconds); FMUs of older builds: hashed
+        digest = runtime_setting(resources, "model.digest") or source_digest(package)
         name = PREFIX + digest[:12]
         module = sys.modules.get(name)
         if module is None:

@@ -72,6 +72,7 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 from numba import njit, typeof, types
 from numba.core.caching import NullCache
 from numba.core.compiler_lock import global_compiler_lock
@@ -364,13 +365,47 @@ def composed(chosen, n_args):
 def entry_point(dispatcher, *args):
     """The compiled function of ``dispatcher`` for arguments of these types (loaded from
     the cache, or compiled, on first use)."""
-    signature = tuple(typeof(a) for a in args)
+    signature = tuple(argument_type(a) for a in args)
     overload = dispatcher.overloads.get(signature)
     if overload is None:
         if not load_cached(dispatcher, signature):
             compile_shared(dispatcher, signature)
         overload = dispatcher.overloads[signature]
     return overload.entry_point
+
+
+#: numba types of named tuples, by what decides them (argument_type)
+_TUPLE_TYPES = {}
+
+
+def argument_type(value):
+    """numba's type of an argument. A named tuple of arrays (the model's arrays, the work
+    arrays, a segment's record) is typed once per kind of fields: numba's typeof takes
+    ~5 us an array, 0.4 ms for the model's arrays, and a simulation binds a dozen entry
+    points (an FMU instance: 20 ms of numba typing, measured by profiling fmpy's
+    simulate_fmu of two_link)."""
+    if not (isinstance(value, tuple) and hasattr(value, "_fields")):
+        return typeof(value)
+    key = (type(value), tuple(_field_kind(f) for f in value))
+    found = _TUPLE_TYPES.get(key)
+    if found is None:
+        found = _TUPLE_TYPES[key] = typeof(value)
+    return found
+
+
+def _field_kind(value):
+    """What numba's type of a field depends on: an array's dtype, dimensions, layout,
+    writability and alignment; a named tuple's fields; a configuration's key; else the
+    Python type (a float, an int, a bool)."""
+    if isinstance(value, np.ndarray):
+        f = value.flags
+        return value.dtype.str, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, \
+            f.aligned
+    if isinstance(value, tuple) and hasattr(value, "_fields"):
+        return type(value), tuple(_field_kind(v) for v in value)
+    if isinstance(value, Configuration):
+        return Configuration, value.key
+    return type(value)
 
 
 def load_cached(dispatcher, signature):
@@ -408,8 +443,10 @@ _FOR = []
 #: the labels said already in this process
 _SAID = set()
 #: typical CPU seconds of a cold compile, by kernel, for the note (measured: python
-#: benchmarks/performance.py --parts startup, two_link on the 2-core machine)
-TYPICAL = {}
+#: benchmarks/performance/performance.py --parts startup, two_link's first CLI run: 40 s
+#: of CPU with the imports, on the 2-core machine at a load of 7); the others: "up to a
+#: minute"
+TYPICAL = {"rk4_loop": 40}
 
 
 @contextlib.contextmanager
@@ -430,7 +467,7 @@ def _announce(dispatcher):
     if label not in _SAID:
         _SAID.add(label)
         typical = TYPICAL.get(name)
-        how_long = f"about {typical:.0f} s" if typical else "up to a minute"
+        how_long = f"about {typical:.0f} s of CPU" if typical else "up to a minute"
         say(f"{what}: first run only ({how_long}; then cached in {_cache_place(dispatcher)})")
     return what
 
