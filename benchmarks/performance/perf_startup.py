@@ -10,8 +10,9 @@ machine being shared):
   with start values;
 - a sweep of 200 short cases (two_link, 0.2 s each, beam1.EI over 100 values x
   solver.method rk4 and verlet at solver.dt = 1e-4 s, within both methods' stability
-  limits, 2 workers): cases per second and whether any case
-  compiled after the first, beside ``simulate_fmu`` per case in one process and
+  limits, 2 workers), run twice: cases per CPU second of all its processes (the wall
+  time depends on what else the machine runs) and whether any case compiled after the
+  first, beside ``simulate_fmu`` per case in one process and
   Exudyn (``benchmarks/studies/exudyn_two_link.py``, 4 elements, 0.2 s at 1 ms, a pool of
   2 worker processes) on the same 200 cases (EI x its two implicit solvers).
 
@@ -162,6 +163,11 @@ def run(table, args, workdir):
     cpu, out = cpu_of([PYTHON, "-c", FMU_PROBE, str(fmu)], ROOT, env)
     table.add("startup", "first FMU instance to its first doStep, empty kernel cache", cpu, "s",
               "CPU of the process: the kernels seeded from those the FMU carries")
+    sweeps = []
+    for run_name in ("first", "second"):  # verlet compiled in the first, once per machine
+        cpu, out = cpu_of([PYTHON, "-c", SWEEP % (CASES // 2, T_CASE, WORKERS), str(fmu)], ROOT,
+                          env)
+        sweeps.append((run_name, cpu, json.loads(out.stdout.strip().splitlines()[-1])))
     _, out = cpu_of([PYTHON, "-c", FIXED, str(fmu)], ROOT, env)
     fixed = json.loads(out.stdout.strip().splitlines()[-1])
     table.add("startup", "simulate_fmu fixed cost (one 1 ms step)", fixed["plain"] * 1e3, "ms",
@@ -170,25 +176,23 @@ def run(table, args, workdir):
               "ms", "beam1.EI = 1.2e3: the model assembled anew")
     per_case = fixed["case"]
     table.add("startup", "simulate_fmu, one 0.2 s case (verlet, dt 1e-4 s, start values)",
-              per_case, "s",
-              f"{1 / per_case:.1f} cases/s in one process")
-    for run_name in ("first", "second"):  # verlet compiled in the first (once per machine)
-        _, out = cpu_of([PYTHON, "-c", SWEEP % (CASES // 2, T_CASE, WORKERS), str(fmu)], ROOT,
-                        env)
-        sweep = json.loads(out.stdout.strip().splitlines()[-1])
+              per_case, "s", f"{1 / per_case:.1f} cases per CPU second in one process")
+    for run_name, cpu, sweep in sweeps:
         table.add("startup", f"sweep of {sweep['cases']} cases, {WORKERS} workers (rk4, "
-                  f"verlet), {run_name} on the machine", sweep["cases"] / sweep["wall"],
-                  "cases/s", f"wall {sweep['wall']:.1f} s, {sweep['failed']} failed; "
-                  f"{sweep['cases'] * per_case / sweep['wall']:.2f} x simulate_fmu per case"
+                  f"verlet), {run_name} on the machine", sweep["cases"] / cpu,
+                  "cases/CPU s", f"{sweep['cases'] / sweep['wall']:.1f} cases/s wall "
+                  f"({sweep['wall']:.1f} s), {sweep['failed']} failed; "
+                  f"{sweep['cases'] * per_case / cpu:.2f} x simulate_fmu per case"
                   + ("; the FMU carries rk4 only: verlet compiled by one worker"
-                     if run_name == "first" else ": nothing compiled"))
+                     if run_name == "first" else "; nothing compiled"))
     try:
-        _, out = cpu_of([PYTHON, "-c", EXUDYN % (T_CASE, T_CASE, CASES // 2, WORKERS),
-                         str(ROOT / "benchmarks" / "studies")], ROOT, env)
+        cpu, out = cpu_of([PYTHON, "-c", EXUDYN % (T_CASE, T_CASE, CASES // 2, WORKERS),
+                           str(ROOT / "benchmarks" / "studies")], ROOT, env)
         exu = json.loads(out.stdout.strip().splitlines()[-1])
         table.add("startup", f"Exudyn: the same {exu['cases']} cases, a pool of {WORKERS}",
-                  exu["cases"] / exu["wall"], "cases/s",
-                  f"wall {exu['wall']:.1f} s; 4 elements, ga and trap2, 1 ms steps")
+                  exu["cases"] / cpu, "cases/CPU s",
+                  f"{exu['cases'] / exu['wall']:.1f} cases/s wall ({exu['wall']:.1f} s); 4 "
+                  f"elements, ga and trap2, 1 ms steps")
     except RuntimeError as exc:
         table.add("startup", "Exudyn sweep", float("nan"), "cases/s", f"not run: {exc}"[:120])
     return results

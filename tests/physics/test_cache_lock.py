@@ -33,7 +33,8 @@ SMALL = r"""
 import numpy as np
 from model.physics.banded import ldl_factor
 from model.physics.compiled import entry_point
-R, d, w = np.eye(3)[:, :2].copy(), np.zeros(3), np.zeros(2)
+R, d, w = np.zeros((3, 2)), np.zeros(3), np.zeros(2)
+R[:, 0] = 1.0  # the identity, in band storage
 print(entry_point(ldl_factor, R, d, w, 3)(R, d, w, 3))
 """
 
