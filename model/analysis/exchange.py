@@ -12,7 +12,7 @@ co-simulation step (model.run.segment.hold_inputs).
 """
 import numpy as np
 
-from ..physics.compiled import entry_point, jit, jit_inner
+from ..physics.compiled import compiling_for, entry_point, jit, jit_inner
 from ..physics.kernels import evaluate, prescribe, update_phi_ref
 from ..physics.layout import frame_angles, motion, positions, velocities
 from ..physics.outputs import compute_outputs
@@ -95,10 +95,12 @@ class ExchangeView:
         self.sim, self.states, self.time = sim, states, time
         self.state_names = state_names(sim.model)
         args = (sim.model.arrays, sim.work, sim.state, sim.record, states)
-        self._derivatives = entry_point(state_derivatives, *args, derivatives), \
-            args + (derivatives,)
-        self._outputs = entry_point(state_outputs, *args), args
-        self._completed = entry_point(completed_step, *args), args
+        scene = sim.model.scene
+        with compiling_for(f"{scene.name} (Model Exchange, {scene.bending})"):
+            self._derivatives = entry_point(state_derivatives, *args, derivatives), \
+                args + (derivatives,)
+            self._outputs = entry_point(state_outputs, *args), args
+            self._completed = entry_point(completed_step, *args), args
 
     def derivatives(self):
         """dx/dt at the states."""
