@@ -19,50 +19,48 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2String, fmi2ValueReference
 
 import build_fmu
-from support.fmu import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, fmu_path, output_names,
-                         run_loop, status_of, unpacked)
+import support.fmu
+from support.fmu import (CHILD_CACHE, ERROR, HAS_MALLINFO2, OK, ROOT, SCENES, Slave, assert_goes_on,
+                         fmu_path, heap_in_use, output_names, run_loop, status_of, unpacked)
 
 H = 1e-3
 PY = sys.executable
 
 
 def stepped(name, n=20, reals=None):
-    s = Slave(fmu_path("two_link"), name).init(reals=reals)
-    run_loop(s, ["joint1.angle"], H, n)
-    return s
-
-
-def assert_goes_on(s, k0=20, n=5):
-    """The instance steps on from t = k0 h exactly as an untouched one does."""
-    names = output_names(s.md)
-    rows = run_loop(s, names, H, n, k0=k0)
-    ref = stepped(f"{s.fmu.instanceName}_ref", k0)
-    expected = run_loop(ref, names, H, n, k0=k0)
-    ref.free()
-    assert np.array_equal(rows, expected)
+    return support.fmu.stepped(name, n, reals=reals)
 
 
 # -- FMU states --------------------------------------------------------------------------
+# FMPy's names of the state functions: get, serialize, deserialize, set
+STATE_API = {2: ("getFMUstate", "serializeFMUstate", "deSerializeFMUstate", "setFMUstate"),
+             3: ("getFMUState", "serializeFMUState", "deserializeFMUState", "setFMUState")}
+
+
+@pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("kind", ["junk", "truncated", "empty", "foreign"])
-def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind):
-    s = stepped(f"bytes_{kind}")
-    good = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
+def test_bad_state_bytes_are_refused_and_the_instance_goes_on(kind, version):
+    s = support.fmu.stepped(f"bytes_{kind}", fmi_version=version)
+    get, serialize, deserialize, restore = (getattr(s.fmu, n) for n in STATE_API[version])
+    good = serialize(get())
     if kind == "foreign":
-        other = Slave(fmu_path("two_link_torque"), "bytes_other").init()
-        data = other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+        other = support.fmu.stepped("bytes_other", 0, "two_link_torque", fmi_version=version)
+        get_other, serialize_other = (getattr(other.fmu, n) for n in STATE_API[version][:2])
+        data = serialize_other(get_other())
         other.free()
     else:
         data = {"junk": b"\x80\x05not a state at all" * 7, "truncated": good[:len(good) // 2],
                 "empty": b""}[kind]
     before = s.get(output_names(s.md))
     try:
-        state = s.fmu.deSerializeFMUstate(data)
-        assert status_of(s.fmu.setFMUstate, state) == ERROR
-        call = "fmi2SetFMUstate"
+        state = deserialize(data)
+        assert status_of(restore, state) == ERROR
+        call = STATE_API[version][3]
     except FMICallException as exc:
         assert exc.status == ERROR
-        call = "fmi2DeSerializeFMUstate"
-    assert any(call in m or "state" in m for m in s.errors()), s.errors()
+        call = STATE_API[version][2]
+    refused = f"fmi{version}{call[0].upper()}{call[1:]} refused"
+    assert any(refused in m for m in s.errors()), s.errors()
     assert np.array_equal(s.get(output_names(s.md)), before)
     assert_goes_on(s)
     s.free()
@@ -240,30 +238,13 @@ def _rss_mb():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-class _MallInfo2(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
-                                              "usmblks", "fsmblks", "uordblks", "fordblks",
-                                              "keepcost")]
-
-
-LIBC = ctypes.CDLL(None)
-if hasattr(LIBC, "mallinfo2"):
-    LIBC.mallinfo2.restype = _MallInfo2
-
-
-def heap_in_use_mb():
-    """Bytes malloc has handed out and not got back (glibc mallinfo2): unlike the RSS,
-    free of the allocator's own settling, which takes ~1000 cycles here."""
-    return LIBC.mallinfo2().uordblks / 2**20
-
-
 # CI counts; benchmarks/fmu/fmu_stress.py sets the full ones through these variables
 CYCLES = int(os.environ.get("FLEXBEAM_STRESS_CYCLES", 300))
 SCRIPT_RUNS = int(os.environ.get("FLEXBEAM_STRESS_SCRIPTS", 4))
 POOL_RUNS = int(os.environ.get("FLEXBEAM_STRESS_POOLS", 2))
 
 
-@pytest.mark.skipif(not hasattr(LIBC, "mallinfo2"), reason="needs glibc >= 2.33")
+@pytest.mark.skipif(not HAS_MALLINFO2, reason="needs glibc >= 2.33")
 def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     """Full cycles through FMPy (which also unloads the library each time), freed with
     three FMU states still held: fmi2FreeInstance frees them."""
@@ -286,11 +267,11 @@ def test_instantiate_free_cycles_and_unfreed_states_leak_nothing():
     for _ in range(max(100, CYCLES)):  # warm-up: caches, allocator pools
         cycle()
     gc.collect()
-    before, objects, rss = heap_in_use_mb(), len(gc.get_objects()), _rss_mb()
+    before, objects, rss = heap_in_use() / 2**20, len(gc.get_objects()), _rss_mb()
     for _ in range(CYCLES):
         cycle()
     gc.collect()
-    growth, left = heap_in_use_mb() - before, len(gc.get_objects()) - objects
+    growth, left = heap_in_use() / 2**20 - before, len(gc.get_objects()) - objects
     print(f"STRESS cycles={CYCLES} malloc_growth_mb={growth:.4f} rss_growth_mb={_rss_mb() - rss:.3f}")
     assert left <= 0  # no Python object outlives its instance
     assert growth < 0.2, growth  # a leaked slave is ~0.3 MB, a leaked state ~10 kB
