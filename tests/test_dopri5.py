@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import model
-from conftest import load
+from conftest import SCENES, load
 
 
 def tip(rows, sim):
@@ -67,3 +67,35 @@ def test_loose_tolerance_on_stiff_modes_is_a_clear_error():
     m = load("two_link", **{"beam1.elements": 16, "beam2.elements": 16})
     with pytest.raises(model.DivergenceError, match="tighten solver.rtol"):
         model.simulate(m, 2.0, method="dopri5", rtol=1e-3, atol=1e-6)
+
+
+SOFT = ("--set", "beam1.EI=5", "--set", "beam2.EI=5", "--set", "beam1.EA=12500",
+        "--set", "beam2.EA=12500")
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_steps_that_add_up_short_of_a_segment_end_still_land_on_it(tmp_path, rtol):
+    """two_link made soft, solver.dt = 2.5e-4 s dividing the 1 ms communication step:
+    four steps of the cap (or of an error-controlled proposal just under it) ended
+    1.1e-16 s short of the segment at t = 1 s, a sliver below any step the error
+    control takes, and the run was refused there as a collapsed step."""
+    from model import cli
+    out = tmp_path / "soft.csv"
+    cli.main(["simulate", str(SCENES / "two_link.toml"), "--method", "dopri5", *SOFT,
+              "--set", f"solver.rtol={rtol}", "--out", str(out)])
+    rows = out.read_text().splitlines()
+    assert float(rows[-1].split(",")[0]) == 2.0 and len(rows) == 2002
+
+
+def test_the_last_step_takes_a_sliver_left_by_round_off():
+    """The step rule on its own: within 1 % of the end a step takes the rest; a rest
+    longer than the cap is split in two."""
+    from model.integrators.dopri5 import step_to_end
+    rule = step_to_end.py_func
+    duration = 1.001 - 1.0
+    tau = 3 * 2.5e-4 + 3 * 1e-19  # three steps of the cap, a few ulps off
+    assert rule(2.5e-4, duration - tau, 2.5e-4) == (duration - tau, True)
+    assert rule(2.5e-4 * (1 - 1e-15), duration - tau, 2.5e-4) == (duration - tau, True)
+    assert rule(1e-4, 5e-4, 0.0) == (1e-4, False)
+    assert rule(1e-4, 1.005e-4, 1e-4) == (0.5 * 1.005e-4, False)
+    assert rule(1e-4, 1.005e-4, 0.0) == (1.005e-4, True)

@@ -3,7 +3,8 @@ Wanner, Solving ODEs I, II.5), FSAL.
 
 The local error estimate (5th minus embedded 4th order solution) is kept
 below atol + rtol |y| in the RMS norm over positions and velocities; the step
-is clipped to land exactly on the end of each segment, and the proposed step
+is clipped (or stretched by up to 1 %) to land exactly on the end of each segment,
+and the proposed step
 is carried over to the next segment (it is part of the saved state). ``dt``
 caps the step (0: no cap of its own).
 
@@ -78,8 +79,7 @@ def dopri5_loop(A, W, y, S, h_max, rtol, atol, max_steps, control, counts):
             break  # the chunk is done, the segment is not
         if h_max > 0.0 and h > h_max:
             h = h_max
-        last = tau + h >= duration * (1.0 - 1e-14)
-        hs = duration - tau if last else h
+        hs, last = step_to_end(h, duration - tau, h_max)
         if hs <= 1e-12 * duration:
             status = STEP_UNDERFLOW
             break
@@ -150,6 +150,21 @@ def dopri5_loop(A, W, y, S, h_max, rtol, atol, max_steps, control, counts):
         restore_control(control)
     return end_chunk(A, W, y, S, status, finished, counts[0] - accepted0,
                      counts[2] - evals0)
+
+
+@jit_inner
+def step_to_end(h, remaining, h_max):
+    """(the step to take, whether it ends the segment) for a proposed step h with
+    ``remaining`` of the segment left. A step that would leave less than 1 % of itself
+    takes the rest instead (Hairer's DOPRI5 does the same): steps proposed from the
+    error, or capped at a solver.dt that divides the segment, add up to a few ulps short
+    of its end, and the sliver left (1.1e-16 s of 1 ms) is below any step the error
+    control can take. Where the rest exceeds the cap, two steps of half of it."""
+    if remaining > 1.01 * h:
+        return h, False
+    if h_max > 0.0 and remaining > h_max:
+        return 0.5 * remaining, False
+    return remaining, True
 
 
 @jit_inner
