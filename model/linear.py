@@ -48,6 +48,13 @@ RIGID = 1e-3
 #: force relative to the model's force scale (its weight, EI / L^2, the held loads)
 NEWTON_ITERATIONS = 50
 NEWTON_TOL = 1e-9
+#: ... but never below this many times the residual's round-off floor, eps x the largest
+#: element stiffness (EA / e, EI / e^3) x the coordinates' magnitude: the element
+#: forces are differences of coordinates times that stiffness. Measured on two_link
+#: (EA = 2.5e6 to 2.5e8, 4 to 128 elements): Newton stalls at 0.13 to 0.86 times the
+#: floor, so 1e-9 of the weight (1e-6 N) was out of reach at EA = 2.5e8, 32 elements
+#: (3.1e-6 N) and EA = 2.5e7, 128 elements
+ROUNDOFF_FACTOR = 16.0
 
 
 class LinearizeError(ValueError):
@@ -290,7 +297,7 @@ def static_equilibrium(model, inputs=None):
     state = model.initial_state(values)
     p = _Point(model, state, values)
     q = state[model.slice_q].copy()
-    tol = NEWTON_TOL * _force_scale(model, values)
+    tol = max(NEWTON_TOL * _force_scale(model, values), ROUNDOFF_FACTOR * _roundoff(model, q))
     f = p.force(q)
     for iteration in range(NEWTON_ITERATIONS):
         if np.abs(f).max() <= tol:
@@ -314,10 +321,13 @@ def static_equilibrium(model, inputs=None):
     raise LinearizeError(
         f"no static equilibrium of scene {name!r} was found from its initial "
         f"configuration: Newton's method ends at a residual force of {residual:.3g} N "
-        f"(tolerance {tol:.3g} N) after {iteration + 1} iterations. A network that "
-        f"{' or '.join(loads) or 'its loads'} can move freely (a rigid-body mode with no "
-        f"stiffness against them) has none. Fix: hold inputs that the structure can "
-        f"balance, or linearize at a state of a run (--at T)")
+        f"(tolerance {tol:.3g} N, {ROUNDOFF_FACTOR:g} times the round-off of the element "
+        f"forces or {NEWTON_TOL:g} of the force scale) after {iteration + 1} iterations. "
+        f"Either under {' and '.join(loads) or 'its loads'} the network can move freely "
+        f"(a rigid-body mode with no stiffness against them: then it has none), or the "
+        f"initial configuration is too far from it for Newton's method. Fix: hold inputs "
+        f"that the structure can balance, start nearer to the equilibrium (the joints' "
+        f"angle0), or linearize at a state of a run (--at T)")
 
 
 def _force_scale(model, values):
@@ -328,6 +338,17 @@ def _force_scale(model, values):
     bending = float(np.max(A.beam_EI / A.beam_L ** 2))
     held = float(np.max(np.abs(values) / np.min(A.beam_L), initial=0.0))
     return max(weight, bending, held)
+
+
+def _roundoff(model, q):
+    """The round-off of the residual force at positions q [N]: eps x the stiffest
+    element's EA / e or EI / e^3 x the largest coordinate (or beam length)."""
+    A = model.arrays
+    stiffness = max(float(np.max(A.beam_EA / A.beam_e)),
+                    float(np.max(A.beam_EI / A.beam_e ** 3)))
+    extent = max(float(np.max(np.abs(q), initial=0.0)),
+                 float(np.max(np.abs(A.x_fixed), initial=0.0)), float(np.max(A.beam_L)))
+    return np.finfo(float).eps * stiffness * extent
 
 
 def _follow_frames(p, q, state):

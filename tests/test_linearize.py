@@ -241,3 +241,22 @@ if __name__ == "__main__":
         for n in (8, 16, 32):
             lm = model.linearize(beam_on_ground(kind, n), equilibrium=True)
             print(kind, n, "elements: relative errors", flexible(lm) / theory(kind) - 1)
+
+
+@pytest.mark.parametrize("EA, elements", [(2.5e8, 32), (2.5e7, 128)])
+def test_equilibrium_of_stiff_and_fine_models_is_found_to_its_round_off(EA, elements):
+    """The residual force cannot fall below its round-off, eps x EA / e x the coordinates
+    (3e-6 N at EA = 2.5e8 N, 32 elements): an absolute 1e-6 N refused these, saying the
+    network moves freely under gravity. The equilibrium found is the hanging one."""
+    m = load("two_link", **{"beam1.EA": EA, "beam2.EA": EA, "beam1.elements": elements,
+                            "beam2.elements": elements})
+    state = static_equilibrium(m)
+    q = state[m.slice_q].reshape(-1, 2)
+    # hanging straight down under gravity: every free node below the pin on the vertical,
+    # as far as the residual's round-off (2e-5 N at 128 elements) over the pendulum's
+    # stiffness (m g / L, 49 N/m) allows: measured 5.1e-8 m
+    assert np.max(np.abs(q[:, 0])) < 1e-6
+    lm = model.linearize(m, equilibrium=True)
+    # the double pendulum's two swinging modes (0.4265, 1.1437 Hz on two_link as shipped)
+    assert [mode.frequency_hz for mode in lm.modes(2)] == pytest.approx([0.4265, 1.1437],
+                                                                       rel=1e-3)
