@@ -15,8 +15,9 @@ is straight and the joint angles are the joints' ``angle0``; the network is
 placed outward from the ground joints (a network without ground joints starts
 from its first beam's ``position0`` and ``angle0``). A joint that closes a
 loop gets its angle from the placement, and its two ends must meet: the angles
-of the loop's free joints are solved so that they do (:mod:`model.loops`), the
-given ones as the starting guess.
+of the loop's free joints are solved so that they do (:mod:`model.loops`: the
+assembly whose beams point nearest to where the given angles point them, with
+angles within half a turn of the given ones).
 """
 from __future__ import annotations
 
@@ -313,8 +314,13 @@ def _close_loops(scene, beams, joints, bidx, angles, placed_by, placer):
         beam_x = _place(scene, beams, joints, bidx, trial, hanging=False)[0]
         return np.concatenate([_closure_gap(joints[k], beam_x, bidx) for k in loops])
 
+    def directions(values):
+        trial = angles.copy()
+        trial[unknown] = values
+        return _place(scene, beams, joints, bidx, trial, hanging=False)[1]
+
     result = angles.copy()
-    result[unknown] = solve_angles(gaps, angles[unknown])
+    result[unknown] = solve_angles(gaps, angles[unknown], directions)
     beam_x = _place(scene, beams, joints, bidx, result, hanging=False)[0]
     for k, loop in loops.items():
         gap = float(np.linalg.norm(_closure_gap(joints[k], beam_x, bidx)))

@@ -92,3 +92,43 @@ def test_sweep_over_the_crank_angle():
         assert series["crank.tip.x"][0] == pytest.approx(b[0], abs=1e-9)
         assert series["crank.tip.y"][0] == pytest.approx(b[1], abs=1e-9)
         assert series["rocker.tip.y"][0] == pytest.approx(c[1], abs=1e-9)
+
+
+def side(m, crank_angle):
+    """+1 if the coupler-rocker pin is above the line from the crank's tip to the
+    rocker's pivot (the branch four_bar.toml gives), -1 below."""
+    b = CRANK * np.array([math.cos(crank_angle), math.sin(crank_angle)])
+    d = np.array([GROUND, 0.0])
+    coupler = list(m.scene.beams).index("coupler")
+    c = m.topology.x0[m.topology.beam_nodes[coupler][-1]]
+    return np.sign((d - b)[0] * (c - b)[1] - (d - b)[1] * (c - b)[0])
+
+
+def test_a_coupler_given_off_the_loop_keeps_the_branch_and_its_angles_near_the_given():
+    """The crank at 2 rad and the coupler given at 1 rad (pointing away from the rocker):
+    the assembly was on the other branch with joint2 at -109.8 rad and joint4 at
+    -134.3 rad. The rocker, given as in the scene, names the branch; each solved angle
+    is within half a turn of its angle0."""
+    m = four_bar(**{"joint1.angle0": 2.0, "joint2.angle0": 1.0})
+    assert side(m, 2.0) == 1
+    given = {"joint2": 1.0, "joint4": m.scene.joints["joint4"].angle0}
+    sim = model.Simulation(m)
+    for name, angle0 in given.items():
+        assert abs(sim.output(f"{name}.angle") - angle0) < math.pi
+    _, c = closed_form(2.0)
+    np.testing.assert_allclose([sim.output("coupler.tip.x"), sim.output("coupler.tip.y")], c,
+                               atol=1e-11)
+    # the chord angles start continuous with the joint angles
+    assert sim.output("coupler.chord_angle") == pytest.approx(
+        2.0 + sim.output("joint2.angle"), abs=1e-12)
+
+
+@pytest.mark.parametrize("crank_angle", np.linspace(-3.0, 6.25, 38))
+def test_the_scene_branch_holds_at_every_crank_angle(crank_angle):
+    """The crank turned anywhere round its circle: the coupler and rocker stay on the
+    branch the scene's angles give, the solved angles within half a turn of theirs."""
+    m = four_bar(**{"joint1.angle0": float(crank_angle)})
+    assert side(m, crank_angle) == 1
+    for name in ("joint2", "joint4"):
+        k = list(m.scene.joints).index(name)
+        assert abs(m.topology.joint_angle0[k] - m.scene.joints[name].angle0) <= math.pi
