@@ -13,6 +13,15 @@ instead of 19 s. The compiled functions themselves are unchanged, and so are
 the results, bit for bit. ``jit_inline`` is for the views of
 :mod:`model.layout`: numba inlines them into their callers.
 
+The kernels never raise: they use numpy's error model, in which a float division by
+zero gives an infinity or NaN as in numpy, where numba's default raises
+ZeroDivisionError from compiled code. (With a torque of 1e200 N m on two_link, or
+states of 1e300 m set by a Model Exchange master, a beam's squared chord overflows, its
+direction becomes finite / inf = 0, and so do its nodes' local coordinates and end
+tangents, which are then divided by their squared length: the call ended in a Python
+ZeroDivisionError instead of the non-finite state that a segment, or the derivatives
+of Model Exchange, refuse with a message naming the values.)
+
 Nothing is compiled at import: a kernel is compiled (or loaded from the cache)
 for the one signature it is first used with, and only the kernels a scene's
 method reaches are (the integrators are imported by name, see
@@ -58,13 +67,14 @@ CACHE = not os.environ.get("FLEXBEAM_NO_CACHE")
 #: Python calls it (through entry_point): the CPython wrapper is needed. It releases
 #: the GIL while it runs (the kernels touch no Python object), so that simulations in
 #: different threads compute in parallel
-jit = njit(cache=CACHE, _nrt=False, nogil=True, no_cfunc_wrapper=True)
+jit = njit(cache=CACHE, _nrt=False, nogil=True, no_cfunc_wrapper=True, error_model="numpy")
 #: only compiled code calls it: no wrappers at all
-jit_inner = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+jit_inner = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                 error_model="numpy")
 #: a view of an argument (compiled without numba's runtime, a function may return an
 #: array only if it is an argument itself): inlined into its callers, never compiled alone
 jit_inline = njit(cache=CACHE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
-                  inline="always")
+                  inline="always", error_model="numpy")
 
 
 def entry_point(dispatcher, *args):

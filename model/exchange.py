@@ -58,8 +58,20 @@ def state_derivatives(A, W, y, S, x, dx):
     dx[2 * nq + 1] = p_diss
     for i in range(dx.shape[0]):
         if not np.isfinite(dx[i]):
-            return OUTPUTS_NOT_FINITE
+            return not_finite(S, x)
     return 0
+
+
+@jit_inner
+def not_finite(S, x):
+    """OUTPUTS_NOT_FINITE, with the largest state in magnitude in C_DETAIL (finite states
+    whose derivatives or outputs are not: states of extreme magnitude)."""
+    largest = 0
+    for i in range(x.shape[0]):
+        if abs(x[i]) > abs(x[largest]):
+            largest = i
+    S.cnt[C_DETAIL] = largest
+    return OUTPUTS_NOT_FINITE
 
 
 @jit
@@ -68,7 +80,7 @@ def state_outputs(A, W, y, S, x):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else OUTPUTS_NOT_FINITE
+    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else not_finite(S, x)
 
 
 @jit

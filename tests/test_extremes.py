@@ -2,6 +2,8 @@
 physical (no NaN, the power balance E - E0 = W_in - W_diss closed to a stated
 fraction of the energy that moved, the tip inside the reachable disc) or stops
 with a clear error naming the cause."""
+import re
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,19 @@ def test_axial_to_bending_ratio_implicit(ratio):
                     "solver.method": "genalpha", "solver.dt": 1e-3})
     t, rows, sim = model.simulate(m, 1.0)
     assert_physical(rows, sim, balance=5e-3, reach=2.0 * (1 + 200 * 9.81 / (1e3 * ratio)))
+
+
+@pytest.mark.parametrize("torque", [1e200, 1e300])
+def test_a_huge_torque_is_a_divergence_naming_it(torque):
+    """The coordinates leave float64 within the step (a beam's squared chord overflows,
+    its direction becomes 0): a DivergenceError naming the input, where the compiled
+    kernels raised a ZeroDivisionError; the state is where the step began."""
+    sim = model.Simulation(load("two_link_torque"))
+    before = sim.state.copy()
+    sim.set_input("joint1.torque", torque)
+    with pytest.raises(model.DivergenceError, match=re.escape(f"joint1.torque = {torque:.3g}")):
+        sim.advance(1e-3)
+    assert np.array_equal(sim.state, before) and sim.time == 0.0
+    sim.set_input("joint1.torque", 5.0)
+    sim.advance(1e-3)
+    assert np.all(np.isfinite(sim.outputs))

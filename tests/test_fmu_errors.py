@@ -187,3 +187,22 @@ def test_fixed_parameter_after_initialization_is_refused_with_a_message():
     assert s.fmu.getReal([s.vr["gravity"]]) == [9.81]
     assert any("gravity is fixed" in m for m in s.errors())
     s.free()
+
+
+@pytest.mark.parametrize("torque", [1e200, 1e300])
+def test_a_huge_torque_is_discarded_naming_it(torque):
+    """A torque of 1e200 N m throws the nodes out of float64 within the step: the step is
+    fmi2Discard with the input named (it ended in a Python ZeroDivisionError reported
+    as an error), the outputs those before the step."""
+    names = output_names(fmpy.read_model_description(str(fmu_path("two_link_torque"))))
+    s = Slave(fmu_path("two_link_torque"), "huge")
+    s.init()
+    assert s.step(0.0, H) == OK
+    before = s.get(names)
+    s.set({"joint1.torque": torque})
+    assert s.step(H, H) == DISCARD
+    assert any(f"joint1.torque = {torque:.3g}" in m and "diverged" in m for m in s.errors()), \
+        s.errors()
+    assert not any("ZeroDivisionError" in m for m in s.errors())
+    assert np.array_equal(s.get(names), before)
+    s.free()

@@ -240,3 +240,21 @@ def test_fmu_state_in_model_exchange_continues_bit_identically():
     assert np.array_equal(s.states(), x)
     assert np.array_equal(s.derivatives(), before)
     s.free()
+
+
+def test_states_of_extreme_magnitude_are_refused_naming_the_state():
+    """A state of 1e300 m gives no finite derivatives (the chord of a beam overflows):
+    fmi2Error naming the state and its value (it was a Python ZeroDivisionError), and the
+    instance goes on at physical states."""
+    s = Model("two_link", "me_huge").start()
+    x = s.states()
+    huge = x.copy()
+    huge[2] = 1e300
+    s.set_states(huge)
+    assert status_of(s.derivatives) == ERROR
+    name = state_names(model.assemble(model.load_scene(str(SCENES / "two_link.toml"))))[2]
+    assert any(f"{name} = 1e+300" in m and "not finite" in m for m in s.errors()), s.errors()
+    assert not any("ZeroDivisionError" in m for m in s.errors())
+    s.set_states(x)
+    assert np.all(np.isfinite(s.derivatives()))
+    s.free()

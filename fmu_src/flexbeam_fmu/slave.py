@@ -521,8 +521,10 @@ class Slave:
             text = (f"input {self.sim.input_names[which]} is not finite at t = "
                     f"{self.time[0]:g}; give finite values")
         else:
-            text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite "
-                    f"(the states are far from any physical motion)")
+            text = (f"the derivatives or outputs at t = {self.time[0]:g} are not finite: the "
+                    f"states are far from any physical motion (the largest, "
+                    f"{self.state_names[which]} = {float(self.states[which])!r}); give states of a "
+                    f"physical motion")
         self.log(ERROR, text)
         return ERROR
 
