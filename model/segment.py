@@ -61,6 +61,10 @@ DISSIPATIVE_ALLOWANCE = 5.0
 #: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
 #: weight) and 0.090 (under a tip force); above this bound a run warns
 CHORD_DEFLECTION_BOUND = 0.05
+#: the chord-frame measures also fail where a beam's end tangents turn away from its chord
+#: (a link bent by joint torques), whatever the chord deflection: above this angle [rad]
+#: a run warns
+END_ANGLE_BOUND = 0.1
 #: force evaluations x degrees of freedom in one chunk of a segment: about 0.05 s of
 #: computing at the 30-40 ns an evaluation costs per degree of freedom (two_link at 8
 #: elements: 1.16 us for 32 degrees of freedom), so a Ctrl-C is answered within that
@@ -84,10 +88,11 @@ WARN_ALL = WARN_ENERGY | WARN_VALIDITY
 # start of the run, the energy scale, the largest chord-frame deflection; the residual
 # of the last check; the internal step of the segment, its progress (adaptive
 # methods); two values a loop carries from one chunk to the next; the work a refused
-# segment needed; the time a refused segment was asked to start at
+# segment needed; the time a refused segment was asked to start at; the largest angle
+# of a beam's end tangent to its chord; the energy a diverged segment was judged against
 (R_TIME, R_START, R_END, R_ENERGY0, R_SCALE, R_CHORD, R_RESIDUAL, R_H, R_TAU, R_CARRY0,
- R_CARRY1, R_NEEDED, R_WORK) = range(13)
-N_REC = 13
+ R_CARRY1, R_NEEDED, R_WORK, R_TANGENT, R_JUDGED) = range(15)
+N_REC = 15
 # S.cnt: internal steps and force evaluations of the run; of the current segment; its
 # number of steps (fixed-step methods); the next step of the segment; steps per chunk;
 # the warnings given in this run (WARN_* bits); detail of a refusal; chunks run; 1
@@ -271,8 +276,10 @@ def energy_terms(S):
 
 @jit_inner
 def check_energy(S, finite):
-    """OUTPUTS_NOT_FINITE, DIVERGED (the residual kept in R_RESIDUAL, the scale not
-    raised), or 0 and the energy scale follows the largest energy seen."""
+    """OUTPUTS_NOT_FINITE, DIVERGED (the residual kept in R_RESIDUAL and the energy it
+    was judged against, the run's scale or the energies at the segment's end if larger,
+    in R_JUDGED; the scale not raised), or 0 and the energy scale follows the largest
+    energy seen."""
     if not finite:
         return OUTPUTS_NOT_FINITE
     balance, magnitude = energy_terms(S)
@@ -280,6 +287,7 @@ def check_energy(S, finite):
     residual = abs(balance)
     S.rec[R_RESIDUAL] = residual
     if residual > DIVERGENCE_FRACTION * scale + ENERGY_FLOOR:
+        S.rec[R_JUDGED] = scale
         return DIVERGED
     S.rec[R_SCALE] = scale
     return 0
@@ -314,12 +322,25 @@ def chord_deflection(W, S):
 
 
 @jit_inner
+def end_angle(W):
+    """Largest angle of a beam's end tangent to the beam's chord, at the state of the last
+    evaluation."""
+    largest = 0.0
+    for b in range(W.end_th.shape[0]):
+        largest = max(largest, abs(W.end_th[b, 0]), abs(W.end_th[b, 1]))
+    return largest
+
+
+@jit_inner
 def validity(W, S):
     """WARN_VALIDITY the first time in a run that a chord-frame bending measure meets a
-    deflection above CHORD_DEFLECTION_BOUND, else 0."""
+    deflection above CHORD_DEFLECTION_BOUND or an end tangent more than END_ANGLE_BOUND
+    from its chord, else 0."""
     S.rec[R_CHORD] = max(S.rec[R_CHORD], chord_deflection(W, S))
+    S.rec[R_TANGENT] = max(S.rec[R_TANGENT], end_angle(W))
     if (S.par[P_CHORD] == 0.0 or S.cnt[C_WARNED] & WARN_VALIDITY
-            or S.rec[R_CHORD] <= CHORD_DEFLECTION_BOUND):
+            or (S.rec[R_CHORD] <= CHORD_DEFLECTION_BOUND
+                and S.rec[R_TANGENT] <= END_ANGLE_BOUND)):
         return 0
     S.cnt[C_WARNED] |= WARN_VALIDITY
     return WARN_VALIDITY

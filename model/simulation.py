@@ -33,8 +33,9 @@ from .assembly import Model
 from .compiled import entry_point
 from .integrators import NOT_FINITE, WORK_LIMIT, make_integrator
 from .outputs import ENERGIES, compute_outputs, output_table
-from .segment import CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, ENERGY_FLOOR  # noqa: F401
-from .stability import omega_max, stable_step
+from .segment import (CHORD_DEFLECTION_BOUND, DIVERGENCE_FRACTION, END_ANGLE_BOUND,  # noqa: F401
+                      ENERGY_FLOOR)
+from .stability import joint_damping, limits, stable_step
 from .state_format import StateFormatError, check_like
 
 
@@ -93,6 +94,8 @@ class Simulation:
     energy_scale = property(lambda self: float(self.segment.rec[seg.R_SCALE]))
     #: largest chord-frame deflection of the run, relative to the beam's length
     max_chord_deflection = property(lambda self: float(self.segment.rec[seg.R_CHORD]))
+    #: largest angle of a beam's end tangent to its chord in the run [rad]
+    max_end_angle = property(lambda self: float(self.segment.rec[seg.R_TANGENT]))
     #: internal steps and force evaluations since the start of the run
     steps = property(lambda self: int(self.segment.cnt[seg.C_STEPS]))
     evaluations = property(lambda self: int(self.segment.cnt[seg.C_EVALS]))
@@ -129,6 +132,7 @@ class Simulation:
         S.rec[seg.R_ENERGY0] = self.outputs[self.output_index["energy.total"]]
         S.rec[seg.R_SCALE] = seg.energy_terms.py_func(S)[1]
         S.rec[seg.R_CHORD] = seg.chord_deflection.py_func(self.work, S)
+        S.rec[seg.R_TANGENT] = seg.end_angle.py_func(self.work)
 
     def get_state(self):
         """Everything needed to continue bit-identically (see set_state): plain numbers,
@@ -136,7 +140,7 @@ class Simulation:
         S = self.segment
         return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
                 self.evaluations, self.energy0, self.energy_scale, self.max_chord_deflection,
-                int(S.cnt[seg.C_WARNED]), self.integrator.get_state())
+                self.max_end_angle, int(S.cnt[seg.C_WARNED]), self.integrator.get_state())
 
     def set_state(self, saved):
         """Continue from a state of get_state. Refused (StateFormatError, nothing changed)
@@ -144,9 +148,9 @@ class Simulation:
         finite outputs."""
         current = self.get_state()
         check_like(saved, current, "simulation state")
-        if saved[3] < 0 or saved[4] < 0 or not 0 <= saved[8] <= seg.WARN_ALL:
+        if saved[3] < 0 or saved[4] < 0 or not 0 <= saved[9] <= seg.WARN_ALL:
             raise StateFormatError(f"wrong state: negative step or evaluation counts, or "
-                                   f"unknown warnings ({saved[3]}, {saved[4]}, {saved[8]})")
+                                   f"unknown warnings ({saved[3]}, {saved[4]}, {saved[9]})")
         self._apply_state(saved)
         try:
             finite = self._update_outputs(0.0)
@@ -159,7 +163,7 @@ class Simulation:
                                    "zero length)")
 
     def _apply_state(self, saved):
-        (time, state, inputs, steps, evaluations, energy0, scale, chord, warned,
+        (time, state, inputs, steps, evaluations, energy0, scale, chord, tangent, warned,
          integrator) = saved
         S = self.segment
         S.rec[seg.R_TIME] = time
@@ -167,6 +171,7 @@ class Simulation:
         self.inputs[:] = inputs
         S.cnt[seg.C_STEPS], S.cnt[seg.C_EVALS], S.cnt[seg.C_WARNED] = steps, evaluations, warned
         S.rec[seg.R_ENERGY0], S.rec[seg.R_SCALE], S.rec[seg.R_CHORD] = energy0, scale, chord
+        S.rec[seg.R_TANGENT] = tangent
         self.warnings = []
         self.integrator.set_state(integrator)
         self.model.hold_coefficients(self.inputs, self.u)
@@ -259,8 +264,10 @@ class Simulation:
                 f"communication step, looser solver.rtol and solver.atol, or a higher "
                 f"solver.max_steps.")
         problem = {seg.OUTPUTS_NOT_FINITE: "the outputs became infinite or NaN",
-                   seg.DIVERGED: f"the energy balance is off by {S.rec[seg.R_RESIDUAL]:.3g} J "
-                                 f"(energy scale {self.energy_scale:.3g} J)",
+                   seg.DIVERGED: f"the energy balance is off by {S.rec[seg.R_RESIDUAL]:.3g} J, "
+                                 f"more than {DIVERGENCE_FRACTION:g} of the energy in play "
+                                 f"({S.rec[seg.R_JUDGED]:.3g} J: the run's largest energy or "
+                                 f"the energies at the step's end)",
                    NOT_FINITE: integ.failure(NOT_FINITE)}.get(failure)
         if problem is not None:
             return DivergenceError(self._divergence_message(problem, end))
@@ -284,14 +291,19 @@ class Simulation:
         needed, step = S.rec[seg.R_NEEDED], S.par[seg.P_LARGEST if integ.adaptive else seg.P_DT]
         what = "at least " if integ.adaptive else ""
         where = f"the step from t = {self.time:.9g} s to t = {t_end:.9g} s"
+        note = ""
+        if integ.automatic and not integ.adaptive and math.isfinite(integ.stability_bound):
+            # the automatic step: say what made it that short
+            cause = self._limit_cause(integ, *limits(self.model, self.work, self.state))[0]
+            note = f" (solver.dt = 0, the automatic step: {cause})"
         if needed > solver.max_steps:
-            return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, more "
-                    f"than solver.max_steps = {solver.max_steps}; refused before starting. "
+            return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s{note}, "
+                    f"more than solver.max_steps = {solver.max_steps}; refused before starting. "
                     f"Fix: a shorter communication step (at most {solver.max_steps * step:.3g} "
                     f"s), a larger solver.dt, or a higher solver.max_steps.")
         work, dof = S.rec[seg.R_WORK], int(S.par[seg.P_DOF])
         shortest = step * needed * solver.max_work / work
-        return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s, "
+        return (f"{where} needs {what}{needed:.3g} internal steps of {step:.3g} s{note}, "
                 f"{work:.3g} force evaluations x degrees of freedom ({dof} degrees of freedom), "
                 f"more than solver.max_work = {solver.max_work:g}; refused before starting. "
                 f"Fix: a shorter communication step (at most {shortest:.3g} s), fewer "
@@ -325,9 +337,15 @@ class Simulation:
         else:
             fix = (f"a smaller solver.dt (now {integ.dt:.3g} s), or solver.method = "
                    f"'dopri5' (error-controlled)")
+            omega, rate = limits(self.model, self.work, self.state)
+            limit = stable_step(integ, omega, rate)
+            if integ.dt > limit:  # above the stability limit, the motion bounded all the same
+                cause, other = self._limit_cause(integ, omega, rate)
+                fix = (f"solver.dt <= {limit:.3g} s, the stability limit of '{integ.name}' "
+                       f"({cause}), or {other}")
         return (f"accuracy warning at t = {self.time:.6g} s: the energy balance "
                 f"E - E0 - W_in + W_diss is off by {residual:.3g} J, "
-                f"{abs(residual) / self.energy_scale:.2g} of the energy scale "
+                f"{abs(residual) / max(self.energy_scale, 1e-300):.2g} of the energy scale "
                 f"{self.energy_scale:.3g} J, above solver.energy_tolerance = "
                 f"{tolerance:g}{note}: "
                 f"'{integ.name}' is too coarse for this motion and the outputs are "
@@ -336,47 +354,82 @@ class Simulation:
     def _validity_warning(self):
         """The validity monitor's message (its bit says it tripped at this step)."""
         bending = self.model.scene.bending
-        return (f"validity warning at t = {self.time:.6g} s: a beam deflects by "
-                f"{self.max_chord_deflection:.3g} of its length from its chord, above "
-                f"{CHORD_DEFLECTION_BOUND:g}, where bending = '{bending}' (linear in "
-                f"the chord frame) is more than about 1 % wrong and refining the mesh "
-                f"does not help. Fix: bending = 'corotational' (no floor, fourth "
-                f"order, as accurate at small deflection). (Warned once per run.)")
+        beyond = []
+        if self.max_end_angle > END_ANGLE_BOUND:
+            beyond.append(f"an end tangent of a beam turns {self.max_end_angle:.3g} rad from "
+                          f"its chord (above {END_ANGLE_BOUND:g})")
+        if self.max_chord_deflection > CHORD_DEFLECTION_BOUND:
+            beyond.append(f"a beam deflects by {self.max_chord_deflection:.3g} of its length "
+                          f"from its chord (above {CHORD_DEFLECTION_BOUND:g})")
+        return (f"validity warning at t = {self.time:.6g} s: {' and '.join(beyond)}, where "
+                f"bending = '{bending}' (linear in the chord frame) is more than about 1 % "
+                f"wrong in the flexural outputs, and refining the mesh does not help. Fix: "
+                f"bending = 'corotational' (the default: no floor, right at every mesh). "
+                f"(Warned once per run.)")
 
     def _divergence_message(self, problem, t_end):
         integ = self.integrator
         where = f"between t = {self.time:.6g} s and t = {t_end:.6g} s"
+        inputs = self._inputs_text()
         if math.isinf(integ.stability_bound):
             return (f"integration diverged {where}: {problem}. The implicit '{integ.name}' has no "
                     f"stability limit, so the step of {integ.dt:.4g} s is too large for this "
-                    f"motion, or the inputs are unphysical. Fix: reduce solver.dt.")
-        omega = omega_max(self.model, self.work, self.state)
-        if not (math.isfinite(omega) and omega > 0):
+                    f"motion, or the inputs{inputs} are unphysical. Fix: reduce solver.dt.")
+        omega, rate = limits(self.model, self.work, self.state)
+        if not (math.isfinite(omega) and omega > 0 and math.isfinite(rate)):
             # NaN: the forces at the start are not finite; 0: their response to small
             # displacements is lost in round-off (numbers of extreme magnitude)
             return (f"integration diverged {where}: {problem}; the stability limit cannot be "
                     f"estimated at the start of the step (omega_max = {omega:g}: the forces "
                     f"there do not respond measurably to small displacements). Fix: check "
-                    f"the beams' length, mass, EI and EA and the inputs for extreme values, "
-                    f"or reduce solver.dt (now {integ.dt:.4g} s).")
-        limit = stable_step(integ, omega, float(np.max(self.model.arrays.beam_damp)))
+                    f"the beams' length, mass, EI and EA and the inputs{inputs} for extreme "
+                    f"values, or reduce solver.dt (now {integ.dt:.4g} s).")
+        limit = stable_step(integ, omega, rate)
         if integ.adaptive:
             return (f"integration diverged {where}: {problem}. The error control of "
                     f"'{integ.name}' at rtol = {integ.rtol:g}, atol = {integ.atol:g} lets the "
                     f"stiff vibration modes (up to {omega:.4g} rad/s) gain energy: an error of "
                     f"rtol x the position is a large vibration energy at that frequency. Fix: "
                     f"tighten solver.rtol and solver.atol (e.g. 1e-6 and 1e-9), or use rk4 or "
-                    f"genalpha.")
+                    f"genalpha, or check the inputs{inputs}.")
+        cause, fix = self._limit_cause(integ, omega, rate)
         if integ.dt > limit:
             return (f"integration diverged {where}: {problem}. solver.dt = {integ.dt:.4g} s is "
-                    f"above the stability limit of '{integ.name}' for this model: the highest "
-                    f"natural frequency is {omega:.4g} rad/s, so the largest stable step is "
-                    f"about {limit:.3g} s. Fix: set solver.dt <= {limit:.3g}, or use fewer "
-                    f"elements, a lower EA or less beam damping.")
+                    f"above the stability limit of '{integ.name}' for this model: {cause}, so "
+                    f"the largest stable step is about {limit:.3g} s. Fix: set solver.dt <= "
+                    f"{limit:.3g}, or {fix}.")
         return (f"integration diverged {where}: {problem}, although solver.dt = "
-                f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s "
-                f"(omega_max = {omega:.4g} rad/s). Check the inputs (torques, hub motion) for "
-                f"unphysically large values, or reduce solver.dt.")
+                f"{integ.dt:.4g} s is below the stability limit {limit:.3g} s ({cause}). "
+                f"Check the inputs{inputs} for unphysically large values, or reduce solver.dt.")
+
+    def _limit_cause(self, integ, omega, rate):
+        """(what sets the stability limit of a fixed-step method, what else fixes it): the
+        highest natural frequency, or the fastest damping and where it comes from."""
+        if not stable_step(integ, 0.0, rate) < stable_step(integ, omega):
+            return (f"the highest natural frequency is {omega:.4g} rad/s",
+                    "use fewer elements, a lower EA or less beam damping")
+        top = joint_damping(self.model, self.work, self.state)[:1]
+        if top and top[0][2] >= 0.5 * rate:
+            name, viscosity, joint_rate = top[0]
+            return (f"the damping at joint {name} decays at {joint_rate:.3g} 1/s: near rest "
+                    f"its friction (friction_viscous + friction_coulomb / friction_rate) or "
+                    f"damper acts as a viscous {viscosity:.3g} N m s/rad on its end tangents, "
+                    f"whose inertia is only {viscosity / joint_rate:.3g} kg m2",
+                    f"give {name} a rotor_inertia (the rotor's inertia slows that decay), a "
+                    f"larger friction_rate, or use solver.method = 'dopri5' (adaptive) or "
+                    f"'genalpha' (implicit)")
+        return (f"the beams' damping decays at {rate:.3g} 1/s in the fastest mode",
+                "use less beam damping, fewer elements, or solver.method = 'genalpha'")
+
+    def _inputs_text(self):
+        """' (now joint1.torque = 1e+200, ...)': the inputs' values, largest first, for a
+        message that asks to check them; '' for a model without inputs."""
+        if not self.input_names:
+            return ""
+        order = np.argsort(-np.abs(self.inputs))[:4]
+        values = ", ".join(f"{self.input_names[k]} = {self.inputs[k]:.3g}" for k in order)
+        more = ", ..." if len(self.input_names) > 4 else ""
+        return f" (now {values}{more})"
 
 
 def _own(array, n, what):

@@ -1,70 +1,145 @@
-"""Stability of explicit steps: the highest natural frequency at the current state.
+"""Stability of explicit steps: the highest natural frequency and the fastest damping
+at the current state.
 
-omega_max^2 is the largest eigenvalue of M^-1 K(q), K the tangent stiffness.
-Power iteration needs only products M^-1 K z, which a central difference of the
-compiled evaluation gives directly (it already includes the mass solve), so
-this uses the one implementation of the physics and no stiffness matrix.
+omega_max^2 is the largest eigenvalue of M^-1 K(q), K the tangent stiffness, and the
+fastest decay rate of the damping the largest eigenvalue of M^-1 C, C = -df/dqdot at
+rest (beam damping, spring dampers, joint friction). Power iteration needs only
+products M^-1 K z and M^-1 C z, which central differences of the compiled evaluation
+in the positions and in the velocities give directly (it already includes the mass
+solve, the rotors' and bodies' inertia too), so this uses the one implementation of
+the physics and no matrix.
+
+Joint friction is why the damping needs its own estimate: near rest the smoothed
+Coulomb friction F_c tanh(rate / friction_rate) is a viscous F_c / friction_rate
+(50 N m s/rad for 0.5 N m over 0.01 rad/s) on the joint angle, the angle between end
+tangents, whose inertia is that of the few nodes its stencils reach, ~ m e^3: without
+a rotor on the joint that decays at 8.5e5 1/s on an arm of 5 kg links at 8 elements
+per link (tests/torque_arm.py), growing as the elements^3, so an explicit step must be
+300 times shorter than the vibrations ask for.
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .compiled import entry_point
-from .kernels import evaluate
+from .kernels import SPRING, evaluate
 
 SAFETY = 0.9  # fraction of the stability limit used by the automatic step
+
+
+class Limits(NamedTuple):
+    """What limits an explicit step at a state."""
+    omega: float  # highest natural frequency [rad/s] (NaN: the forces are not finite)
+    rate: float   # fastest decay rate of the damping at rest [1/s] (0: no damping)
+
+
+def limits(model, work, state):
+    """The highest natural frequency and the fastest damping of ``model`` at ``state``."""
+    return Limits(omega_max(model, work, state), damping_rate(model, work, state))
 
 
 def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     """Highest natural frequency [rad/s] of the model linearised at ``state`` (NaN if
     the forces there are not finite)."""
-    A = model.arrays
+    length = float(np.min(model.arrays.beam_e))
+    lam = _largest_eigenvalue(model, model.arrays, work, state, 1e-7 * length, False,
+                              iterations, rtol, seed)
+    return math.sqrt(max(lam, 0.0)) if math.isfinite(lam) else math.nan
+
+
+def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, seed=0):
+    """Fastest decay rate [1/s] of the velocity-proportional forces of the model at rest
+    at the positions of ``state`` (``arrays``: the model's arrays, or a copy with some
+    of the damping taken out): the largest eigenvalue of M^-1 C; 0 without damping."""
+    A = model.arrays if arrays is None else arrays
+    friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
+    dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
+    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)):
+        return 0.0
+    # a velocity step that keeps every joint rate far inside the friction's smoothing
+    # (a joint rate is about a velocity difference over an element)
+    smoothing = float(np.min(A.j_fr[friction], initial=1.0))
+    step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
+    lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)
+    return max(lam, 0.0) if math.isfinite(lam) else math.nan
+
+
+def _largest_eigenvalue(model, A, work, state, eps, velocities, iterations, rtol, seed):
+    """Power iteration on M^-1 K (``velocities`` False) or M^-1 C (True), each product a
+    central difference of the accelerations over ``eps`` in the positions or in the
+    velocities about rest at the positions of ``state``; NaN if the forces are not
+    finite."""
     nq = 2 * A.n_free
     q0 = state[model.slice_q].copy()
     zero_v = np.zeros(nq)
     phi_ref = state[model.slice_phi].copy()
     u = np.zeros((max(model.n_channels, 1), 3))
-    length = float(np.min(A.beam_e))
     z = np.random.default_rng(seed).standard_normal(nq)
     plus = np.empty(nq)
     force = entry_point(evaluate, A, work, 0.0, q0, zero_v, u, phi_ref, False)
-    lam_old = 0.0
-    lam = 0.0
+
+    def acceleration(dz):
+        if velocities:
+            force(A, work, 0.0, q0, dz, u, phi_ref, False)
+        else:
+            force(A, work, 0.0, q0 + dz, zero_v, u, phi_ref, False)
+        return work.acc
+
+    lam_old = lam = 0.0
     for _ in range(iterations):
         norm = np.linalg.norm(z)
         if not 0 < norm < np.inf:
             return math.nan
         z /= norm
-        eps = 1e-7 * length
-        force(A, work, 0.0, q0 + eps * z, zero_v, u, phi_ref, False)
-        plus[:] = work.acc
-        force(A, work, 0.0, q0 - eps * z, zero_v, u, phi_ref, False)
-        w = -(plus - work.acc) / (2 * eps)  # M^-1 K z
-        lam = float(np.dot(z, w))  # eigenvalues are real, positive: z.w -> lambda_max
+        plus[:] = acceleration(eps * z)
+        w = -(plus - acceleration(-eps * z)) / (2 * eps)  # M^-1 K z or M^-1 C z
+        lam = float(np.dot(z, w))  # eigenvalues are real, >= 0: z.w -> lambda_max
         z = w
         if abs(lam - lam_old) <= rtol * abs(lam):
             break
         lam_old = lam
-    return math.sqrt(max(lam, 0.0))
+    return lam
 
 
-def stable_step(integrator, omega, damping=0.0):
-    """Largest fixed step of ``integrator`` that is stable at frequency omega, with
-    stiffness-proportional damping coefficient ``damping`` [s]: that makes the
-    highest modes decay at rate ~ damping * omega^2, a real eigenvalue that
-    explicit methods must resolve too."""
-    if omega <= 0:
-        return math.inf
-    limit = integrator.stability_bound / omega
-    if damping > 0:
-        limit = min(limit, integrator.real_stability_bound / (damping * omega ** 2))
+def joint_damping(model, work, state):
+    """The joints with friction or a damper, fastest first: (name, viscosity near rest
+    [N m s/rad], decay rate [1/s]; their ratio is the inertia the joint's damping acts
+    on, its end tangents' and any rotor's [kg m^2]), each rate that of the joint's
+    damping alone (damping_rate on the arrays without the others)."""
+    A = model.arrays
+    names = list(model.scene.joints)
+    found = []
+    for j in range(A.j_kind.shape[0]):
+        viscosity = A.j_fv[j] + (A.j_fc[j] / A.j_fr[j] if A.j_fc[j] != 0.0 else 0.0) + \
+            (A.j_c[j] if A.j_kind[j] == SPRING else 0.0)
+        if viscosity == 0.0:
+            continue
+        alone = A._replace(beam_damp=np.zeros_like(A.beam_damp),
+                           **{k: _only(getattr(A, k), j) for k in ("j_c", "j_fv", "j_fc")})
+        found.append((names[j], float(viscosity), damping_rate(model, work, state, alone)))
+    return sorted(found, key=lambda item: -item[2])
+
+
+def _only(values, j):
+    kept = np.zeros_like(values)
+    kept[j] = values[j]
+    return kept
+
+
+def stable_step(integrator, omega, rate=0.0):
+    """Largest fixed step of ``integrator`` that is stable at frequency omega with damping
+    that decays at ``rate`` [1/s] (a real eigenvalue that explicit methods must resolve
+    too: stiffness-proportional beam damping makes the highest modes decay at ~ damping x
+    omega^2, joint friction near rest at its viscosity over the inertia it acts on)."""
+    limit = integrator.stability_bound / omega if omega > 0 else math.inf
+    if rate > 0:
+        limit = min(limit, integrator.real_stability_bound / rate)
     return limit
 
 
 def step_limit(model, integrator, work, state):
     """Largest stable fixed step of ``integrator`` (an Integrator class or instance) for
-    ``model`` linearised at ``state``, with the model's largest beam damping: the
-    limit that the automatic step takes SAFETY of, for tests and benchmarks that
-    place their steps relative to it."""
-    omega = omega_max(model, work, state)
-    return stable_step(integrator, omega, float(np.max(model.arrays.beam_damp)))
+    ``model`` linearised at ``state``: the limit that the automatic step takes SAFETY
+    of, for tests and benchmarks that place their steps relative to it."""
+    return stable_step(integrator, *limits(model, work, state))

@@ -67,8 +67,9 @@ def static_tip(m, tip_force=0.0, ramp=8):
     velocity), the load ramped from zero in ``ramp`` steps; the tip force is an extra
     load term (potential -P y_tip). Returns (tip deflection downwards, tip rotation
     downwards) from the model's outputs, and the number of Newton iterations; the
-    largest chord-frame deflection |Y| / L and the flexural tip displacement are left in
-    ``static_tip.chord`` and ``static_tip.flex``."""
+    largest chord-frame deflection |Y| / L, the largest angle of an end tangent to the
+    chord and the flexural tip displacement are left in ``static_tip.chord``,
+    ``static_tip.end_angle`` and ``static_tip.flex``."""
     sim = model.Simulation(m)
     A, W, u = m.arrays, sim.work, sim.u
     nf = A.n_free
@@ -105,5 +106,6 @@ def static_tip(m, tip_force=0.0, ramp=8):
             raise RuntimeError("the static solve did not converge")
     sim.set_initial_state(q=q)
     static_tip.chord = np.max(np.abs(W.Y)) / L
+    static_tip.end_angle = sim.max_end_angle
     static_tip.flex = sim.output("beam.flex.displacement")
     return -sim.output("beam.tip.y"), -sim.output("beam.flex.slope"), iterations

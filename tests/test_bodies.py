@@ -44,7 +44,9 @@ def linear_frequencies(m):
         e[i] = 1e-7
         D[:, i] = -(p.acceleration(q + e) - p.acceleration(q - e)) / 2e-7
     w2 = np.sort(np.linalg.eigvals(D).real)
-    return np.sqrt(w2[w2 > 1e-6])
+    # the rigid-body modes: zero up to the differences' error, which grows with the
+    # stiffest mode (a hub's free turn at 9.5e-3 rad/s under corotational, 16 elements)
+    return np.sqrt(w2[w2 > 1e-11 * w2[-1]])
 
 
 def test_tip_body_frequencies_match_the_frequency_equation():

@@ -59,7 +59,8 @@ for writing one (in the manner of scipy's ``OdeSolver``):
    ``real_stability_bound`` the largest |lambda| dt for a real negative
    eigenvalue (damping). ``dt = 0`` asks for :meth:`automatic_step`, chosen at
    bind time: by default SAFETY times the stability limit at the initial state
-   (omega_max by power iteration on M^-1 K).
+   (omega_max and the fastest damping rate by power iteration on M^-1 K and M^-1 C,
+   :mod:`model.stability`).
 7. **Register** the class in ``model.integrators._MODULES``: the registry imports
    a method's module only when the method is asked for, so a scene compiles only
    its own method.
@@ -69,7 +70,7 @@ import math
 from ..compiled import entry_point, jit_inner
 from ..kernels import evaluate
 from ..layout import dissipated, input_work, positions, velocities
-from ..stability import SAFETY, omega_max, stable_step
+from ..stability import SAFETY, limits, stable_step
 
 OK, NOT_FINITE, STEP_UNDERFLOW = 0, 1, 2
 WORK_LIMIT = 4  # an adaptive loop took solver.max_steps steps short of the segment's end
@@ -132,7 +133,7 @@ class Integrator:
         if self.automatic:
             self.dt = self.automatic_step(model, work, y)
         self._data = self.loop_data(model, work, y, segment.u)
-        self._work = work
+        self._model, self._work = model, work
         self._args = (model.arrays, work, y, segment, *self._data)
         self._loop = entry_point(type(self).loop, *self._args)
         self.reset()
@@ -142,9 +143,9 @@ class Integrator:
         return ()
 
     def automatic_step(self, model, work, y):
-        """The step dt = 0 stands for."""
-        omega = omega_max(model, work, y)
-        return SAFETY * stable_step(self, omega, float(max(model.arrays.beam_damp)))
+        """The step dt = 0 stands for: SAFETY x the stability limit of the vibrations and
+        of the damping at the initial state."""
+        return SAFETY * stable_step(self, *limits(model, work, y))
 
     @property
     def largest_step(self):

@@ -87,7 +87,7 @@ from ..banded import band_times_2, ldl_factor, ldl_solve
 from ..compiled import jit, jit_inline, jit_inner
 from ..kernels import SPRING, TORQUE, evaluate, update_phi_ref
 from ..layout import dissipated, frame_angles, input_work, positions, velocities
-from ..stability import SAFETY, omega_max, stable_step
+from ..stability import SAFETY, damping_rate, joint_damping, limits, stable_step
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
 from ..tangent import Tangent, tangent, tangent_data
 from .base import OK, Integrator
@@ -102,6 +102,11 @@ MAX_ITERATIONS = 15      # per step, all Jacobians included
 MAX_JACOBIANS = 4        # Jacobians built per step at most
 TRUST_REGION = 0.5       # largest correction beta' |x - predictor|, in element lengths
 AUTO_FACTOR = 10.0       # dt = 0: this many times the explicit RK4 step (see automatic_step)
+#: the damping's decay rate x the step up to which Newton converges. Measured on the
+#: torque-driven arm of tests/torque_arm.py at 8 elements (its elbow friction near rest
+#: decays at 8.5e5 1/s): converged at 17 and 25 (the automatic step: AUTO_FACTOR x
+#: SAFETY x RK4's real bound 2.785), failed at 42 and 85
+DAMPING_STEPS = 25.0
 
 # failure kinds (G.counts[C_FAILKIND]), for the message
 FAIL_ITERATIONS, FAIL_DIVERGED, FAIL_SINGULAR, FAIL_NOT_FINITE, FAIL_FAR = 1, 2, 3, 4, 5
@@ -578,7 +583,9 @@ class GenAlpha(Integrator):
 
     def automatic_step(self, model, work, y):
         """dt = 0: AUTO_FACTOR = 10 times the automatic RK4 step (SAFETY x 2.83 / omega_max,
-        damping-aware), i.e. omega_max dt = 25. omega_max is the axial or zig-zag mesh
+        or SAFETY x 2.785 / the fastest damping rate if shorter: model.stability), i.e.
+        omega_max dt = 25, or the damping decaying DAMPING_STEPS times per step, as fast
+        as Newton follows a smoothed Coulomb friction. omega_max is the axial or zig-zag mesh
         mode, which genalpha damps (rho_inf < 1) instead of resolving; modes below
         omega_max / 50 get omega dt < 0.5 (12 steps per period or more). 10x keeps
         Newton at 3-4 iterations and Jacobian rebuilds rare, and makes a run 5-8x
@@ -586,9 +593,7 @@ class GenAlpha(Integrator):
         the bending modes (omega dt = 0.45 for two_link's first): there RK4 is cheap
         anyway, or give dt."""
         from .rk4 import RK4
-        omega = omega_max(model, work, y)
-        rk4 = SAFETY * stable_step(RK4, omega, float(max(model.arrays.beam_damp)))
-        return AUTO_FACTOR * rk4
+        return AUTO_FACTOR * SAFETY * stable_step(RK4, *limits(model, work, y))
 
     def loop_data(self, model, work, y, u):
         self._G = newton_data(model, self.rho_inf, u)
@@ -669,9 +674,26 @@ class GenAlpha(Integrator):
         return (f"the Newton iteration of the implicit 'genalpha' step of {h:.4g} s ending at "
                 f"{when} did not converge: it {kind} (residual {G.info[I_RES]:.3g} N, last "
                 f"increment of the accelerations {G.info[I_INC]:.3g} m/s2, tolerance "
-                f"{G.info[I_TOL]:.3g} m/s2). The state is left at the start of the segment. "
-                f"Fix: a smaller step: solver.dt (now {self.dt:.4g} s) below {h:.4g} s, "
-                f"e.g. {h / 2:.3g} s")
+                f"{G.info[I_TOL]:.3g} m/s2). The state is left at the start of the segment."
+                f"{self._stiff_damping(h)} Fix: a smaller step: solver.dt (now "
+                f"{self.dt:.4g} s) below {h:.4g} s, e.g. {h / 2:.3g} s")
+
+    def _stiff_damping(self, h):
+        """' The damping ...': why Newton fails where the damping decays more than
+        DAMPING_STEPS times within a step h, else ''."""
+        model, y = self._model, self._args[2]
+        rate = damping_rate(model, self._work, y)
+        if not rate * h > DAMPING_STEPS:
+            return ""
+        top = joint_damping(model, self._work, y)[:1]
+        what = f"at joint {top[0][0]}, near rest a viscous {top[0][1]:.3g} N m s/rad on " \
+               f"an inertia of {top[0][1] / top[0][2]:.3g} kg m2," if top else "of the beams"
+        return (f" The damping {what} decays at {rate:.3g} 1/s: {rate * h:.3g} times per "
+                f"step, where Newton converges up to about {DAMPING_STEPS:g} (a smoothed "
+                f"Coulomb friction turns from that viscosity to a constant torque within "
+                f"friction_rate); the automatic step (solver.dt = 0) stays below that, "
+                f"{DAMPING_STEPS / rate:.3g} s here, and a rotor_inertia or a larger "
+                f"friction_rate on the joint slows the decay.")
 
     @property
     def largest_correction(self):
