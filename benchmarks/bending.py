@@ -21,13 +21,29 @@ independent reference, the elastica, the chord-frame validity bound, and the cos
 - cost: CPU time per evaluation inside the compiled RK4 segment, two_link at 8 and 32
   elements per beam, every measure relative to five_point (interleaved rounds, the
   best of each);
+- compile: the first run of two_link in a fresh process with an empty numba cache, per
+  measure (the CPU and wall time of compiling its kernels), relative to five_point;
 - self: the model's own successive differences (beam2's tip path and flexural
   displacement, 16 to 128 elements) on the soft EI = 5 case, as shipped (EA = 2500 EI)
   and with EA ten times higher: whether an order below the elastica's is the model's
-  or the reference's, and how much of it the axial bars carry.
+  or the reference's, and how much of it the axial bars carry;
+- arm: the torque-driven arm of tests/torque_arm.py (two soft links, a geared shoulder
+  rotor, friction at both joints, an offset payload, smooth joint torques), 0.35 s
+  (past the peak of link 1's bending at 0.28 s), every measure at 8/16/32/64 elements
+  against corotational at 64 (whose own 32-to-64 difference is printed): link 1's
+  flexural displacement (relative to its peak), the shoulder angle, the elastic energy
+  (relative to its peak), and what the validity monitor saw and said;
+- rule: the validity monitor's rule for the chord-frame measures (five_point, paper)
+  against their flexural errors (the worst of every beam's flex.displacement and
+  flex.slope, relative to its peak): the arm at four torque amplitudes, the two soft
+  two_link cases, the spin-up beam at Omega = 4 and 6 rad/s (10 s) against corotational
+  at 64 elements, and the static cantilevers against the elastica; each row gives the
+  largest end-tangent angle to the chord and chord deflection the monitor recorded,
+  the error, and whether the run warned. The last line: the largest error of a silent
+  run (the rule holds if it is below 1 %).
 
-    python benchmarks/bending.py [--parts reference,convergence,elastica,bound,cost,self]
-                                 [--elements 8,16,32,64] [--measures ...]
+    python benchmarks/bending.py [--parts reference,convergence,elastica,bound,cost,compile,
+                                  self,arm,rule] [--elements 8,16,32,64] [--measures ...]
 """
 import argparse
 import sys
@@ -41,7 +57,10 @@ from _models import limit, load
 from _setup import CLOCK, ROOT
 
 sys.path.insert(0, str(ROOT / "tests"))
+import torque_arm  # noqa: E402
 from elastica import EA, EI, L, cantilever, elastica, static_tip  # noqa: E402
+from model.profiles import spin_up_signals  # noqa: E402
+from model.segment import CHORD_DEFLECTION_BOUND, END_ANGLE_BOUND  # noqa: E402
 
 SCENE = ROOT / "scenes" / "two_link.toml"
 CACHE = ROOT / "results" / "bending"
@@ -173,15 +192,16 @@ def elastica_table(measures, meshes):
 
 def bound_table():
     print("\nfive_point at 32 elements: tip deflection error against the chord-frame "
-          "deflection")
-    print(f"{'load':5s} {'alpha':>5s} {'chord defl/L':>12s} {'tip err':>8s}")
+          "deflection and the largest angle of an end tangent to the chord")
+    print(f"{'load':5s} {'alpha':>5s} {'chord defl/L':>12s} {'end angle':>9s} {'tip err':>8s}")
     for kind in ("heavy", "tip"):
         for alpha in (0.5, 1.0, 2.0, 2.5, 2.75, 3.0, 4.0) if kind == "heavy" else \
                 (0.5, 1.0, 1.5, 1.75, 2.0, 3.0):
             d, _, _ = static_tip(cantilever(32, alpha, kind, "five_point"),
                                  tip_force=alpha if kind == "tip" else 0.0)
             err = d / elastica(alpha, kind)[0] - 1
-            print(f"{kind:5s} {alpha:5g} {static_tip.chord:12.4f} {err:+8.4f}", flush=True)
+            print(f"{kind:5s} {alpha:5g} {static_tip.chord:12.4f} {static_tip.end_angle:9.4f} "
+                  f"{err:+8.4f}", flush=True)
 
 
 def cost_table(measures, rounds=15, evaluations=20000):
@@ -211,6 +231,37 @@ def cost_table(measures, rounds=15, evaluations=20000):
             f"{b} {best[(el, b)]:.2f} ({best[(el, b)] / base:.2f})" for b in measures))
 
 
+def compile_table(measures, rounds=2):
+    """The first run of two_link (import, model, Simulation, 1 ms of RK4) in a fresh
+    process with an empty numba cache, per measure in interleaved rounds: CPU and wall
+    time of compiling its kernels, the best of the rounds, relative to five_point."""
+    import os
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from perf_compile import COMPILE_PROBE, _probe
+    env0 = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR",)}
+    best = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(rounds):
+            for b in measures:
+                scene = Path(tmp) / f"two_link_{b}.toml"
+                scene.write_text(SCENE.read_text().replace(
+                    'gravity = 9.81', f'gravity = 9.81\nbending = "{b}"', 1))
+                cache = Path(tmp) / f"cache_{b}_{r}"
+                run = _probe(COMPILE_PROBE, [str(scene)], dict(env0, NUMBA_CACHE_DIR=str(cache)))
+                shutil.rmtree(cache, ignore_errors=True)
+                old = best.get(b, {"cpu": np.inf, "first": np.inf})
+                best[b] = {k: min(old[k], run[k]) for k in ("cpu", "first")}
+    base = best["five_point"]
+    print(f"\nfirst run with an empty numba cache (two_link, RK4; best of {rounds} interleaved "
+          f"rounds), relative to five_point")
+    for b in measures:
+        print(f"  {b:12s} CPU {best[b]['cpu']:6.2f} s ({best[b]['cpu'] / base['cpu']:.2f})  "
+              f"wall {best[b]['first']:6.2f} s ({best[b]['first'] / base['first']:.2f})")
+
+
 def self_convergence(measures, meshes=(16, 32, 64, 128)):
     print("\nsuccessive differences on two_link, EI = 5, released from horizontal, 1 s "
           "(tip path, flexural displacement; largest over the run)")
@@ -228,9 +279,123 @@ def self_convergence(measures, meshes=(16, 32, 64, 128)):
                 last = {"tip": tip, "flex": flex}
 
 
+ARM_TIME = 0.35  # s: past the peak of link 1's bending (0.28 s)
+
+
+def flexural(sim, rows):
+    """{output: column} of every beam's flexural outputs."""
+    return {n: rows[:, i] for n, i in sim.output_index.items()
+            if n.endswith((".flex.displacement", ".flex.slope"))}
+
+
+def flexural_error(run, ref):
+    """The worst error of the flexural outputs of ``run`` against ``ref`` (both (times,
+    outputs, simulation)), each relative to its peak in ``ref``."""
+    mine, theirs = flexural(run[2], run[1]), flexural(ref[2], ref[1])
+    return max(np.max(np.abs(mine[n] - theirs[n])) / np.max(np.abs(theirs[n])) for n in theirs)
+
+
+def arm_run(bending, elements, scale=1.0):
+    return torque_arm.run(torque_arm.arm(elements, bending), ARM_TIME,
+                          shoulder=scale * torque_arm.SHOULDER, elbow=scale * torque_arm.ELBOW)
+
+
+def arm_table(measures, meshes):
+    ref = arm_run("corotational", 64)
+    o = ref[2].output_index
+    names = ("beam1.flex.displacement", "shoulder.angle", "energy.elastic")
+    peak = {n: np.max(np.abs(ref[1][:, o[n]])) for n in names}
+
+    def errors(run):
+        e = {n: np.max(np.abs(run[1][:, o[n]] - ref[1][:, o[n]])) for n in names}
+        return e[names[0]] / peak[names[0]], e[names[1]], e[names[2]] / peak[names[2]]
+
+    print(f"\ntorque-driven arm (tests/torque_arm.py), {ARM_TIME} s: link 1's flexural "
+          f"displacement peaks at {peak[names[0]]:.4f} m, the elastic energy at "
+          f"{peak[names[2]]:.3f} J; errors against corotational at 64 elements")
+    print(f"{'bending':12s} {'el':>3s} | {'flex1/peak':>10s} {'shoulder rad':>12s} "
+          f"{'elastic/peak':>12s} | {'end angle':>9s} {'chord/L':>7s} warned | evaluations")
+    for b in measures:
+        for n in meshes:
+            run = ref if (b, n) == ("corotational", 64) else arm_run(b, n)
+            f, a, e = errors(run)
+            sim = run[2]
+            print(f"{b:12s} {n:3d} | {f:10.2e} {a:12.2e} {e:12.2e} | {sim.max_end_angle:9.4f} "
+                  f"{sim.max_chord_deflection:7.4f} {'yes' if sim.warnings else 'no':6s} | "
+                  f"{sim.evaluations}", flush=True)
+
+
+def rule_row(case, b, n, error, sim_or_values):
+    angle, chord, warned = sim_or_values
+    print(f"{case:22s} {b:10s} {n:3d} | {angle:9.4f} {chord:7.4f} {warned:6s} | {error:9.2e}",
+          flush=True)
+    return error if warned == "no" else 0.0
+
+
+def monitor(sim):
+    return sim.max_end_angle, sim.max_chord_deflection, "yes" if sim.warnings else "no"
+
+
+def dynamic_cases():
+    """name -> run(bending, elements) -> (times, outputs, simulation)."""
+    def two_link(EI):
+        def run(b, n):
+            m = model.assemble(model.load_scene(SCENE, overrides={
+                **soft(EI), "beam1.elements": n, "beam2.elements": n, "bending": b}))
+            t, rows, sim = model.simulate(m, 1.0, method="dopri5", rtol=1e-9, atol=1e-12)
+            return t, rows, sim
+        return run
+
+    def spin(omega):
+        def run(b, n):
+            m = model.assemble(model.load_scene(ROOT / "scenes" / "spin_up.toml", overrides={
+                "beam1.elements": n, "bending": b}))
+            return model.simulate(m, 10.0, method="dopri5", rtol=1e-8, atol=1e-11,
+                                  signals=spin_up_signals(10.0, omega))
+        return run
+
+    cases = {f"arm x {k:g}": (lambda b, n, k=k: arm_run(b, n, k)) for k in (0.2, 0.25, 0.5, 1.0)}
+    cases.update({"two_link EI = 5": two_link(5.0), "two_link EI = 20": two_link(20.0),
+                  "spin-up Omega = 4": spin(4.0), "spin-up Omega = 6": spin(6.0)})
+    return cases
+
+
+def rule_table(measures, meshes):
+    measures = [b for b in measures if b in ("paper", "five_point")]
+    print(f"\nthe validity rule of the chord-frame measures: warn above an end-tangent angle "
+          f"of {END_ANGLE_BOUND:g} rad or a chord deflection of {CHORD_DEFLECTION_BOUND:g} L; "
+          f"the worst flexural error relative to its peak (at coarse meshes it includes the "
+          f"measure's discretisation error, which refining removes)")
+    print(f"{'case':22s} {'bending':10s} {'el':>3s} | {'end angle':>9s} {'chord/L':>7s} "
+          f"warned | {'flex error':>9s}")
+    silent = dict.fromkeys(measures, 0.0)
+    for case, run in dynamic_cases().items():
+        ref = run("corotational", 64)
+        for b in measures:
+            for n in meshes:
+                r = run(b, n)
+                silent[b] = max(silent[b], rule_row(case, b, n, flexural_error(r, ref),
+                                                    monitor(r[2])))
+    for kind, alphas in (("heavy", (0.5, 1.0, 2.0, 3.0)), ("tip", (0.5, 1.0, 1.5, 2.0))):
+        for alpha in alphas:
+            d_ref = elastica(alpha, kind, EI / (EA * L * L))[0]
+            for b in measures:
+                for n in meshes:
+                    static_tip(cantilever(n, alpha, kind, b),
+                               tip_force=alpha if kind == "tip" else 0.0)
+                    angle, chord = static_tip.end_angle, static_tip.chord
+                    warned = "yes" if (angle > END_ANGLE_BOUND or
+                                       chord > CHORD_DEFLECTION_BOUND) else "no"
+                    error = abs(-static_tip.flex / d_ref - 1)
+                    silent[b] = max(silent[b], rule_row(f"elastica {kind} {alpha:g}", b, n,
+                                                        error, (angle, chord, warned)))
+    for b, error in silent.items():
+        print(f"{b}: largest flexural error of a run that did not warn {error:.2e}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--parts", default="convergence,elastica,bound,cost")
+    parser.add_argument("--parts", default="convergence,elastica,bound,cost,arm,rule")
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--measures", default=",".join(MEASURES))
     parser.add_argument("--elements", default="8,16,32,64")
@@ -249,8 +414,14 @@ def main():
         bound_table()
     if "cost" in parts:
         cost_table(measures)
+    if "compile" in parts:
+        compile_table(measures)
     if "self" in parts:
         self_convergence(measures)
+    if "arm" in parts:
+        arm_table(measures, meshes)
+    if "rule" in parts:
+        rule_table(measures, meshes)
 
 
 if __name__ == "__main__":

@@ -326,13 +326,17 @@ SCENE = Section("", "the scene", (
         "lumped": "half of each element's mass on each of its nodes",
         "hermite": "the Hermite cubic through the nodes and the stencil slopes"}),
     Key("bending", STRING, "bending energy of the beams and its slope stencils",
-        default="five_point",
+        default="corotational",
         parameter=1, choices={
-            "paper": "three-point, second order, the paper's",
-            "five_point": "five-point, fourth order",
-            "exact": "turning angles between element chords, exact for large rotations",
+            "paper": "three-point, second order, linear in the chord frame: the paper's",
+            "five_point": "five-point, fourth order at small deflection, linear in the "
+                          "chord frame",
+            "exact": "turning angles between element chords, exact for large rotations, "
+                     "second order",
             "corotational": "Hermite elements each in its own chord frame on five-point "
-                            "tangents, fourth order and exact for large rotations"}),
+                            "tangents, exact for large rotations: fourth order on coarse "
+                            "meshes, about second from 16 elements on (set by the axial "
+                            "bars)"}),
     Key("solver", TABLE, SOLVER.description),
     Key("experiment", TABLE, EXPERIMENT.description),
     Key("beams", TABLE, BEAM.description, default=REQUIRED, example="[beams.<name>]"),
@@ -342,9 +346,9 @@ SCENE = Section("", "the scene", (
 ))
 
 #: per bending measure: is it linear in each beam's chord frame? Its error then grows
-#: with the deflection from the chord whatever the mesh (a floor), and a run warns when
-#: a beam deflects beyond the bound (model/simulation.py); the other measures are
-#: exact for any rotation inside a beam.
+#: with the deflection from the chord and the end tangents' angles to it whatever the
+#: mesh (a floor), and a run warns beyond the bounds of the validity monitor
+#: (model/segment.py); the other measures are exact for any rotation inside a beam.
 CHORD_FRAME_FLOOR = {"paper": True, "five_point": True, "exact": False, "corotational": False}
 
 # The sections of the top-level tables, by their key.

@@ -19,7 +19,8 @@ GIL), by calling :func:`begin_chunk` first and returning :func:`end_chunk`:
   DIVERGENCE_FRACTION of it the segment diverged; any failure puts the state back
   from the undo buffer (and the outputs with it); else the time moves on, and the
   accuracy watchdog (``solver.energy_tolerance``) and the validity monitor of the
-  chord-frame bending measures each raise a warning bit once per run.
+  chord-frame bending measures (the chord deflection and the end tangents' angles to
+  the chord) each raise a warning bit once per run.
 
 Long segments run in chunks of about CHUNK_WORK (a few tens of milliseconds): a
 chunk that is not the last returns CONTINUE, and the caller calls the loop again,
@@ -39,10 +40,11 @@ from .outputs import compute_outputs
 
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
 #: explicit step makes it grow without bound, a stable one keeps it at the
-#: integrator's error. Measured (python benchmarks/energy_watchdog.py): below 5e-3 on
-#: the shipped scenes and the README's settings; 0.049 (warned) on two_link_torque
-#: with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4 step, 0.10
-#: after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
+#: integrator's error. Measured (python benchmarks/energy_watchdog.py, under
+#: bending = "five_point"): below 5e-3 on the shipped scenes and the README's settings;
+#: 0.049 (warned) on two_link_torque with a 1e4 N.m torque step on joint1 for 0.05 s at
+#: the default RK4 step, 0.10 after 0.2 s; 0.37 (diverged) with 1e4 N.m on both joints
+#: for 0.2 s.
 DIVERGENCE_FRACTION = 0.2
 #: residuals below this are never judged [J]: when a run starts from rest its energy
 #: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off
@@ -54,17 +56,20 @@ ENERGY_FLOOR = 1e-9
 #: Measured: two_link_torque with the benchmark torques at 1 ms loses 0.041 of the
 #: scale at rho_inf = 0, 0.012 at 0.5, 0.003 at 0.8 (the default).
 DISSIPATIVE_ALLOWANCE = 5.0
-#: the chord-frame bending measures linearise the bending of a beam about its chord:
-#: their error grows with the transverse deflection in the chord frame (largest |Y|
-#: over the beam's nodes, relative to its length). Measured (python
-#: benchmarks/bending.py, five_point at 32 elements against the elastica): the tip
-#: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
-#: weight) and 0.090 (under a tip force); above this bound a run warns
+#: the chord-frame bending measures (five_point, paper: not the default) linearise the
+#: bending of a beam about its chord, and fail as the beam turns away from it. A run
+#: warns once above either bound (python benchmarks/bending.py --parts bound,rule):
+#: - the largest transverse deflection in the chord frame (|Y| over the beam's nodes,
+#:   relative to its length): the cantilever's tip deflection under five_point at 32
+#:   elements is 1 % off the elastica at 0.050 under its weight, 0.090 under a tip force;
+#: - the largest angle of an end tangent to the chord [rad]: where joint torques bend a
+#:   link its end tangents turn about five times as far as it deflects from its chord,
+#:   and there the error is set by them and grows with the mesh. On the torque-driven
+#:   arm of tests/torque_arm.py link 1's flexural displacement under five_point is
+#:   0.40-0.88 % off at 0.058 rad (8 to 64 elements), 1.7-4.2 % at 0.12 and 7-22 % at
+#:   0.25 (the chord deflection there 0.049 L, under the first bound)
 CHORD_DEFLECTION_BOUND = 0.05
-#: the chord-frame measures also fail where a beam's end tangents turn away from its chord
-#: (a link bent by joint torques), whatever the chord deflection: above this angle [rad]
-#: a run warns
-END_ANGLE_BOUND = 0.1
+END_ANGLE_BOUND = 0.05
 #: force evaluations x degrees of freedom in one chunk of a segment: about 0.05 s of
 #: computing at the 30-40 ns an evaluation costs per degree of freedom (two_link at 8
 #: elements: 1.16 us for 32 degrees of freedom), so a Ctrl-C is answered within that

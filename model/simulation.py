@@ -12,12 +12,15 @@ exceptions and messages:
 - accuracy: the energy balance E - E0 - W_in + W_diss, relative to the largest
   energy seen (the energy scale), above ``solver.energy_tolerance`` makes the
   segment return a warning, once per run;
-- validity: with the chord-frame bending measures (``five_point``, ``paper``) a
-  largest transverse deflection in a beam's chord frame above
-  CHORD_DEFLECTION_BOUND of its length makes the segment return a warning, once
+- validity: with the chord-frame bending measures (``five_point``, ``paper``, chosen
+  explicitly: the default is ``corotational``) a largest transverse deflection in a
+  beam's chord frame above CHORD_DEFLECTION_BOUND of its length, or an end tangent
+  more than END_ANGLE_BOUND from its chord, makes the segment return a warning, once
   per run, pointing to ``bending = "corotational"``;
-- divergence: above DIVERGENCE_FRACTION of the energy scale the state is left
-  where it was and :class:`DivergenceError` gives the cause and a stable step.
+- divergence: above DIVERGENCE_FRACTION of the energy in play (the energy scale, or
+  the energies at the segment's end if larger) the state is left where it was and
+  :class:`DivergenceError` gives the cause and a stable step: the highest natural
+  frequency's or the fastest damping's (joint friction near rest, model.stability).
 
 The compiled call releases the GIL, so simulations in different threads run in
 parallel; :meth:`Simulation.step` is the same call without exceptions, for the FMU.

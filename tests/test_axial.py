@@ -14,7 +14,9 @@ def pinned(axial, elements, both_ends=False):
     joints = {"a": {"type": "free", "parent": "ground", "at": [0.0, 0.0], "child": "b.start"}}
     if both_ends:
         joints["c"] = {"type": "free", "parent": "ground", "at": [LENGTH, 0.0], "child": "b.end"}
-    return from_dict({"name": "pinned", "gravity": 0.0, "axial": axial,
+    # the axial measures of the chord-frame bending, where "stretch" takes the nodes'
+    # distances (corotational, the default, stretches the Hermite cubics' arcs instead)
+    return from_dict({"name": "pinned", "gravity": 0.0, "axial": axial, "bending": "five_point",
                       "beams": {"b": {"length": LENGTH, "mass": MASS, "EI": EI, "EA": EA,
                                       "elements": elements}},
                       "joints": joints})

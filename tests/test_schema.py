@@ -85,7 +85,7 @@ def test_defaults_apply_when_keys_are_left_out():
     s = model.scene_from_dict(RAW)
     assert s.solver == Solver(method="rk4", dt=2.5e-4)  # the file sets only these two
     assert (s.solver.max_steps, s.solver.energy_tolerance) == (20_000_000, 2e-2)
-    assert (s.axial, s.mass_matrix, s.bending) == ("stretch", "hermite", "five_point")
+    assert (s.axial, s.mass_matrix, s.bending) == ("stretch", "hermite", "corotational")
     assert s.beams["beam1"].damping == 0.0 and s.joints["joint1"].reference != 0.0
     raw = copy.deepcopy(RAW)
     del raw["experiment"]["stop_time"]

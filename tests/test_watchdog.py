@@ -17,13 +17,14 @@ def energy_warnings(sim):
     return [w for w in sim.warnings if w.startswith("accuracy")]
 
 
-def torque_step(torque=1e4, t_end=0.05):
+def torque_step(torque=2e4, t_end=0.05):
     return model.InputSignals([0.0, t_end], {"joint1.torque": [torque, torque]})
 
 
 def test_torque_step_at_the_default_step_warns_once():
-    """1e4 N.m on joint1 at RK4's default 2.5e-4 s (below its stability limit): the
-    balance is off by ~10 % of the input work (5 % of the energy scale) at 0.05 s."""
+    """2e4 N.m on joint1 at RK4's default 2.5e-4 s (below its stability limit): the
+    balance is off by 13 % of the energy scale at 0.05 s. (Under five_point, the default
+    before corotational, 1e4 N.m was enough: 8.5 %; under corotational it leaves 1.8 %.)"""
     m = load("two_link_torque")
     sim = model.Simulation(m)
     signals = torque_step()
@@ -31,11 +32,9 @@ def test_torque_step_at_the_default_step_warns_once():
     for k in range(1, 51):
         t = k * 1e-3
         returned.append(sim.advance(t, signals.coefficients(t - 1e-3, t, sim)))
-    # the torque also bends the beams beyond the chord-frame validity bound: that
-    # warning comes separately, once, in its own segment
-    warnings = [w for w in returned if w is not None and w.startswith("accuracy")]
+    warnings = [w for w in returned if w is not None]
     assert len(warnings) == 1 and energy_warnings(sim) == warnings  # once per run
-    assert len(sim.warnings) == 2 and sim.warnings[0].startswith("validity")
+    assert sim.warnings == warnings  # corotational: no validity warning however it bends
     message = warnings[0]
     assert "solver.energy_tolerance" in message and "solver.dt" in message
     assert "dopri5" in message and " J" in message
@@ -55,7 +54,7 @@ def test_torque_step_at_a_fine_step_is_silent():
 
 def test_cli_prints_the_warning_on_stderr(tmp_path):
     signals = tmp_path / "step.csv"
-    signals.write_text("time,joint1.torque\n0,1e4\n0.05,1e4\n")
+    signals.write_text("time,joint1.torque\n0,2e4\n0.05,2e4\n")
     out = subprocess.run([sys.executable, "-m", "model", "simulate",
                           str(SCENES / "two_link_torque.toml"), "--input", str(signals),
                           "--t-end", "0.05"], capture_output=True, text=True, cwd=ROOT,

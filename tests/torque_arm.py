@@ -9,8 +9,8 @@ joints (shoulder 0.5 N m s/rad and 1 N m, elbow 0.3 and 0.5: near rest the elbow
 smoothed Coulomb friction is a viscous 50 N m s/rad on its end tangents); a 1 kg payload
 with 1e-3 kg m^2, 5 cm beyond the tip. Smooth torques over the first PERIOD: the
 shoulder sin^2(pi t / PERIOD) x SHOULDER, the elbow -sin(2 pi t / PERIOD) x ELBOW. They
-bend link 1 to a flexural displacement of 0.25 m (corotational, 64 elements) with a
-chord deflection of 0.05 L and end tangents 0.25 rad from the chord.
+bend link 1 to a flexural displacement of 0.24 m at 0.28 s (corotational, 64 elements)
+with a chord deflection of 0.048 L and end tangents 0.24 rad from the chord.
 """
 from pathlib import Path
 
