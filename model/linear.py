@@ -103,16 +103,20 @@ class LinearModel:
 
     def modes(self, count=None):
         """The modes, slowest first (rigid-body modes, frequency 0, first): one per
-        complex pair of eigenvalues of A, one per real eigenvalue."""
+        complex pair of eigenvalues of A, one per real eigenvalue, one per rigid-body
+        mode."""
         lam, vec = np.linalg.eig(self.A)
         nq = self.A.shape[0] // 2
         nodes = [n.rsplit(".", 1)[0] for n in self.state_names[:nq:2]]
         out = []
         for k in np.argsort(np.abs(lam)):
             l = lam[k]
-            if l.imag < 0:
-                continue
             w = abs(l)
+            # one mode per complex pair; a rigid-body mode's double zero eigenvalue may
+            # also split into a real pair +-eps (+-2.5e-5 for single_link's free hub under
+            # corotational): one mode too
+            if l.imag < 0 or (w < RIGID and l.imag == 0 and l.real < 0):
+                continue
             shape = vec[:nq, k]
             big = np.argmax(np.abs(shape))
             shape = shape / shape[big]

@@ -260,3 +260,14 @@ def test_equilibrium_of_stiff_and_fine_models_is_found_to_its_round_off(EA, elem
     # the double pendulum's two swinging modes (0.4265, 1.1437 Hz on two_link as shipped)
     assert [mode.frequency_hz for mode in lm.modes(2)] == pytest.approx([0.4265, 1.1437],
                                                                        rel=1e-3)
+
+
+@pytest.mark.parametrize("bending", ["five_point", "corotational"])
+def test_a_free_hub_is_one_rigid_mode_whatever_its_round_off(bending):
+    """single_link's hub turns freely: one mode of 0 Hz, then the link's bending modes
+    (10.207, 29.457 Hz). Its double zero eigenvalue is a complex pair +-4.8e-6 j under
+    five_point and a real pair +-2.5e-5 under corotational: one mode either way."""
+    m = load("single_link", bending=bending)
+    lm = model.linearize(m, inputs=["hub.torque"], outputs=["link.tip.y"], equilibrium=True)
+    frequencies = [mode.frequency_hz for mode in lm.modes(3)]
+    assert frequencies == pytest.approx([0.0, 10.207, 29.457], abs=1e-3)
