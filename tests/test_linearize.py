@@ -236,13 +236,6 @@ def test_command_line(tmp_path, capsys):
             main(["linearize", str(SCENES / "free_network.toml"), *argv])
 
 
-if __name__ == "__main__":
-    for kind in ("clamp", "free"):
-        for n in (8, 16, 32):
-            lm = model.linearize(beam_on_ground(kind, n), equilibrium=True)
-            print(kind, n, "elements: relative errors", flexible(lm) / theory(kind) - 1)
-
-
 @pytest.mark.parametrize("EA, elements", [(2.5e8, 32), (2.5e7, 128)])
 def test_equilibrium_of_stiff_and_fine_models_is_found_to_its_round_off(EA, elements):
     """The residual force cannot fall below its round-off, eps x EA / e x the coordinates
@@ -271,3 +264,10 @@ def test_a_free_hub_is_one_rigid_mode_whatever_its_round_off(bending):
     lm = model.linearize(m, inputs=["hub.torque"], outputs=["link.tip.y"], equilibrium=True)
     frequencies = [mode.frequency_hz for mode in lm.modes(3)]
     assert frequencies == pytest.approx([0.0, 10.207, 29.457], abs=1e-3)
+
+
+if __name__ == "__main__":
+    for kind in ("clamp", "free"):
+        for n in (8, 16, 32):
+            lm = model.linearize(beam_on_ground(kind, n), equilibrium=True)
+            print(kind, n, "elements: relative errors", flexible(lm) / theory(kind) - 1)
