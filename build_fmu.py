@@ -179,7 +179,7 @@ def staged_slave(staging):
     slave_module("loader").import_package(name, staging / SLAVE_PACKAGE.name)
     try:
         module = importlib.import_module(f"{name}.slave")
-        return (module.Slave(str(staging), "build", "cs", 3),
+        return (module.Slave(str(staging), "build", "cs"),
                 importlib.import_module(f"{name}.description"), module.LOG_CATEGORIES)
     finally:
         for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
@@ -359,7 +359,7 @@ def main(argv=None):
                         help="the FMI version of the FMU: 2 (default, FMI 2.0) or 3 (FMI 3.0)")
     args = parser.parse_args(argv)
     import model
-    from model.cli import parse_settings
+    from flexbeam_tools.cli import parse_settings
     try:
         path = build_fmu(args.scene, args.output, settings=parse_settings(args.set),
                          interfaces=tuple(i.strip() for i in args.interfaces.split(",")),
