@@ -19,7 +19,8 @@ GIL), by calling :func:`begin_chunk` first and returning :func:`end_chunk`:
   DIVERGENCE_FRACTION of it the segment diverged; any failure puts the state back
   from the undo buffer (and the outputs with it); else the time moves on, and the
   accuracy watchdog (``solver.energy_tolerance``) and the validity monitor of the
-  chord-frame bending measures each raise a warning bit once per run.
+  chord-frame bending measures (the chord deflection and the end tangents' angles to
+  the chord) each raise a warning bit once per run.
 
 Long segments run in chunks of about CHUNK_WORK (a few tens of milliseconds): a
 chunk that is not the last returns CONTINUE, and the caller calls the loop again,
@@ -47,10 +48,11 @@ from ..physics.outputs import compute_outputs
 #: the energy balance may not exceed this fraction of the energy scale: an unstable
 #: explicit step makes it grow without bound, a stable one keeps it at the
 #: integrator's error. Measured (python benchmarks/studies/energy_watchdog.py, in
-#: benchmarks/results/energy_watchdog.txt): below 5e-3 on the shipped scenes and the
-#: settings of docs/integrators.md; 0.12 (warned) on two_link_torque with a 1e4 N.m
-#: torque step on joint1 for 0.05 s at the default RK4 step, which diverges at 0.063 s
-#: when run on; 0.37 (diverged) with 1e4 N.m on both joints for 0.2 s.
+#: benchmarks/results/energy_watchdog.txt, under bending = "five_point"): below 5e-3 on
+#: the shipped scenes and the settings of docs/integrators.md; 0.12 (warned) on
+#: two_link_torque with a 1e4 N.m torque step on joint1 for 0.05 s at the default RK4
+#: step, which diverges at 0.063 s when run on; 0.37 (diverged) with 1e4 N.m on both
+#: joints for 0.2 s.
 DIVERGENCE_FRACTION = 0.2
 #: residuals below this are never judged [J]: when a run starts from rest its energy
 #: scale is tiny (1e-23 J in the first milliseconds of spin_up) and any round-off
@@ -62,13 +64,21 @@ ENERGY_FLOOR = 1e-9
 #: Measured: two_link_torque with the benchmark torques at 1 ms loses 0.041 of the
 #: scale at rho_inf = 0, 0.012 at 0.5, 0.003 at 0.8 (the default).
 DISSIPATIVE_ALLOWANCE = 5.0
-#: the chord-frame bending measures linearise the bending of a beam about its chord:
-#: their error grows with the transverse deflection in the chord frame (largest |Y|
-#: over the beam's nodes, relative to its length). Measured (python
-#: benchmarks/studies/bending.py, five_point at 32 elements against the elastica): the tip
-#: deflection is 1 % wrong at a chord-frame deflection of 0.050 (cantilever under its
-#: weight) and 0.090 (under a tip force); above this bound a run warns
+#: the chord-frame bending measures (five_point, paper: not the default) linearise the
+#: bending of a beam about its chord, and fail as the beam turns away from it. A run
+#: warns once above either bound (python benchmarks/studies/bending.py --parts
+#: bound,rule, in benchmarks/results/bending.txt):
+#: - the largest transverse deflection in the chord frame (|Y| over the beam's nodes,
+#:   relative to its length): the cantilever's tip deflection under five_point at 32
+#:   elements is 1 % off the elastica at 0.050 under its weight, 0.090 under a tip force;
+#: - the largest angle of an end tangent to the chord [rad]: where joint torques bend a
+#:   link its end tangents turn about five times as far as it deflects from its chord,
+#:   and there the error is set by them and grows with the mesh. On the torque-driven
+#:   arm of tests/support/torque_arm.py link 1's flexural displacement under five_point
+#:   is 0.40-0.88 % off at 0.058 rad (8 to 64 elements), 1.7-4.2 % at 0.12 and 7-22 %
+#:   at 0.25 (the chord deflection there 0.049 L, under the first bound)
 CHORD_DEFLECTION_BOUND = 0.05
+END_ANGLE_BOUND = 0.05
 #: force evaluations x degrees of freedom in one chunk of a segment: about 0.05 s of
 #: computing at the 30-40 ns an evaluation costs per degree of freedom (two_link at 8
 #: elements: 1.16 us for 32 degrees of freedom), so a Ctrl-C is answered within that
@@ -93,10 +103,13 @@ WARN_ALL = WARN_ENERGY | WARN_VALIDITY
 # of the last check; the internal step of the segment, its progress (adaptive
 # methods); two values a loop carries from one chunk to the next; the work a refused
 # segment needed; the time a refused segment was asked to start at; when the
-# watchdog tripped and the balance then, when the validity monitor tripped
+# watchdog tripped and the balance then, when the validity monitor tripped; the largest
+# angle of a beam's end tangent to its chord; the energy a diverged segment was judged
+# against
 (R_TIME, R_START, R_END, R_ENERGY0, R_SCALE, R_CHORD, R_RESIDUAL, R_H, R_TAU, R_CARRY0,
- R_CARRY1, R_NEEDED, R_WORK, R_ENERGY_AT, R_ENERGY_OFF, R_VALIDITY_AT) = range(16)
-N_REC = 16
+ R_CARRY1, R_NEEDED, R_WORK, R_ENERGY_AT, R_ENERGY_OFF, R_VALIDITY_AT, R_TANGENT,
+ R_JUDGED) = range(18)
+N_REC = 18
 # S.cnt: internal steps and force evaluations of the run; of the current segment; its
 # number of steps (fixed-step methods); the next step of the segment; steps per chunk;
 # the warnings given in this run (WARN_* bits); detail of a refusal; chunks run; 1
@@ -303,8 +316,10 @@ def energy_terms(S):
 
 @jit_inner
 def check_energy(S, finite):
-    """OUTPUTS_NOT_FINITE, DIVERGED (the residual kept in R_RESIDUAL, the scale not
-    raised), or 0 and the energy scale follows the largest energy seen."""
+    """OUTPUTS_NOT_FINITE, DIVERGED (the residual kept in R_RESIDUAL and the energy it
+    was judged against, the run's scale or the energies at the segment's end if larger,
+    in R_JUDGED; the scale not raised), or 0 and the energy scale follows the largest
+    energy seen."""
     if not finite:
         return OUTPUTS_NOT_FINITE
     balance, magnitude = energy_terms(S)
@@ -312,6 +327,7 @@ def check_energy(S, finite):
     residual = abs(balance)
     S.rec[R_RESIDUAL] = residual
     if residual > DIVERGENCE_FRACTION * scale + ENERGY_FLOOR:
+        S.rec[R_JUDGED] = scale
         return DIVERGED
     S.rec[R_SCALE] = scale
     return 0
@@ -348,12 +364,25 @@ def chord_deflection(W, S):
 
 
 @jit_inner
+def end_angle(W):
+    """Largest angle of a beam's end tangent to the beam's chord, at the state of the last
+    evaluation."""
+    largest = 0.0
+    for b in range(W.end_th.shape[0]):
+        largest = max(largest, abs(W.end_th[b, 0]), abs(W.end_th[b, 1]))
+    return largest
+
+
+@jit_inner
 def validity(W, S):
     """WARN_VALIDITY the first time in a run that a chord-frame bending measure meets a
-    deflection above CHORD_DEFLECTION_BOUND, else 0."""
+    deflection above CHORD_DEFLECTION_BOUND or an end tangent more than END_ANGLE_BOUND
+    from its chord, else 0."""
     S.rec[R_CHORD] = max(S.rec[R_CHORD], chord_deflection(W, S))
+    S.rec[R_TANGENT] = max(S.rec[R_TANGENT], end_angle(W))
     if (S.par[P_CHORD] == 0.0 or S.cnt[C_WARNED] & WARN_VALIDITY
-            or S.rec[R_CHORD] <= CHORD_DEFLECTION_BOUND):
+            or (S.rec[R_CHORD] <= CHORD_DEFLECTION_BOUND
+                and S.rec[R_TANGENT] <= END_ANGLE_BOUND)):
         return 0
     S.cnt[C_WARNED] |= WARN_VALIDITY
     S.rec[R_VALIDITY_AT] = S.rec[R_TIME]
