@@ -128,7 +128,8 @@ def test_the_package_holds_the_runtime_and_the_fmi2_fmus_resources():
 def test_the_build_cli_writes_an_fmi3_fmu(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert build_fmu.main([str(SCENES / "single_link.toml"), "--fmi-version", "3"]) == 0
-    assert "FMI 3.0, validate_fmu: no problems" in capsys.readouterr().out
+    out = capsys.readouterr().out  # "built ... (FMI 3.0, <size> kB, validate_fmu: no problems)"
+    assert "(FMI 3.0, " in out and "validate_fmu: no problems)" in out
     built = tmp_path / "build" / "single_link-fmi3.fmu"  # beside the FMI 2.0 default name
     assert fmpy.read_model_description(str(built)).fmiVersion == "3.0"
     with pytest.raises(SystemExit):
