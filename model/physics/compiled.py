@@ -22,15 +22,6 @@ tangents, which are then divided by their squared length: the call ended in a Py
 ZeroDivisionError instead of the non-finite state that a segment, or the derivatives
 of Model Exchange, refuse with a message naming the values.)
 
-The kernels never raise: they use numpy's error model, in which a float division by
-zero gives an infinity or NaN as in numpy, where numba's default raises
-ZeroDivisionError from compiled code. (With a torque of 1e200 N m on two_link, or
-states of 1e300 m set by a Model Exchange master, a beam's squared chord overflows, its
-direction becomes finite / inf = 0, and so do its nodes' local coordinates and end
-tangents, which are then divided by their squared length: the call ended in a Python
-ZeroDivisionError instead of the non-finite state that a segment, or the derivatives
-of Model Exchange, refuse with a message naming the values.)
-
 Nothing is compiled at import: a kernel is compiled (or loaded from the cache)
 for the one signature it is first used with, and only the kernels a scene's
 method reaches are (the integrators are imported by name, see

@@ -129,16 +129,28 @@ print(" ".join(sorted(names)))
 """
 
 
+OTHER_PARTS = {"joint_torques", "joint_friction", "point_loads", "hub_torques", "rotor_loads",
+               "body_loads", "inertia_correction"}
+MEASURES = {"chord_frame_bending", "element_stretch", "exact_bending", "corotational_bending"}
+
+
 @pytest.mark.slow
-def test_a_scene_compiles_only_its_own_measure_and_parts(tmp_path):
-    """two_link (five_point, bars, free joints only) from an empty cache: the Hermite
-    elements on the chord-frame slopes and the bars, none of the other measures, no
-    joint torques, loads, hubs, rotors or bodies."""
-    out = subprocess.run([sys.executable, "-c", COMPILED, str(ROOT / "scenes/two_link.toml")],
+@pytest.mark.parametrize("bending, own_functions", [
+    (None, {"corotational_bending"}),  # the default
+    ("five_point", {"chord_frame_bending", "element_stretch"}),
+])
+def test_a_scene_compiles_only_its_own_measure_and_parts(tmp_path, bending, own_functions):
+    """two_link (free joints only) from an empty cache, under the default measure and
+    under five_point: its measure's functions (the Hermite elements on the chord-frame
+    slopes and the bars for five_point), none of the other measures, no joint torques,
+    loads, hubs, rotors or bodies."""
+    scene = ROOT / "scenes/two_link.toml"
+    if bending:
+        scene = tmp_path / "two_link.toml"
+        scene.write_text(f'bending = "{bending}"\n' + (ROOT / "scenes/two_link.toml").read_text())
+    out = subprocess.run([sys.executable, "-c", COMPILED, str(scene)],
                          capture_output=True, text=True, check=True, cwd=ROOT,
-                         env={"NUMBA_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"})
+                         env={"NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PATH": "/usr/bin:/bin"})
     compiled = set(out.stdout.split())
-    assert {"evaluate", "chord_frame_bending", "element_stretch", "frame_pullback"} <= compiled
-    assert not compiled & {"exact_bending", "corotational_bending", "chord_projection_axial",
-                           "joint_torques", "joint_friction", "point_loads", "hub_torques",
-                           "rotor_loads", "body_loads", "inertia_correction"}
+    assert {"evaluate", "frame_pullback"} | own_functions <= compiled
+    assert not compiled & ((MEASURES - own_functions) | OTHER_PARTS)
