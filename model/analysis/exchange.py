@@ -12,7 +12,7 @@ co-simulation step (model.run.segment.hold_inputs).
 """
 import numpy as np
 
-from ..physics.compiled import entry_point, jit, jit_inner
+from ..physics.compiled import compiling_for, entry_point, jit, jit_inner
 from ..physics.kernels import evaluate, prescribe, update_phi_ref
 from ..physics.layout import frame_angles, motion, positions, velocities
 from ..physics.outputs import compute_outputs
@@ -59,8 +59,20 @@ def state_derivatives(A, W, y, S, x, dx):
     dx[2 * nq + 1] = p_diss
     for i in range(dx.shape[0]):
         if not np.isfinite(dx[i]):
-            return OUTPUTS_NOT_FINITE
+            return not_finite(S, x)
     return 0
+
+
+@jit_inner
+def not_finite(S, x):
+    """OUTPUTS_NOT_FINITE, with the largest state in magnitude in C_DETAIL (finite states
+    whose derivatives or outputs are not: states of extreme magnitude)."""
+    largest = 0
+    for i in range(x.shape[0]):
+        if abs(x[i]) > abs(x[largest]):
+            largest = i
+    S.cnt[C_DETAIL] = largest
+    return OUTPUTS_NOT_FINITE
 
 
 @jit
@@ -69,7 +81,7 @@ def state_outputs(A, W, y, S, x):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else OUTPUTS_NOT_FINITE
+    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else not_finite(S, x)
 
 
 @jit
@@ -95,10 +107,12 @@ class ExchangeView:
         self.sim, self.states, self.time = sim, states, time
         self.state_names = state_names(sim.model)
         args = (sim.model.arrays, sim.work, sim.state, sim.record, states)
-        self._derivatives = entry_point(state_derivatives, *args, derivatives), \
-            args + (derivatives,)
-        self._outputs = entry_point(state_outputs, *args), args
-        self._completed = entry_point(completed_step, *args), args
+        scene = sim.model.scene
+        with compiling_for(f"{scene.name} (Model Exchange, {scene.bending})"):
+            self._derivatives = entry_point(state_derivatives, *args, derivatives), \
+                args + (derivatives,)
+            self._outputs = entry_point(state_outputs, *args), args
+            self._completed = entry_point(completed_step, *args), args
 
     def derivatives(self):
         """dx/dt at the states."""
@@ -124,5 +138,7 @@ class ExchangeView:
         if status == BAD_INPUT:
             return (f"input {self.sim.input_names[which]} is not finite at t = "
                     f"{self.time[0]:g}; give finite values")
-        return (f"the derivatives or outputs at t = {self.time[0]:g} are not finite (the "
-                f"states are far from any physical motion)")
+        return (f"the derivatives or outputs at t = {self.time[0]:g} are not finite: the "
+                f"states are far from any physical motion (the largest, "
+                f"{self.state_names[which]} = {float(self.states[which])!r}); give states of "
+                f"a physical motion")
