@@ -7,7 +7,7 @@ pipe, CI) it writes a plain line every LINE_INTERVAL seconds; with ``quiet`` not
 Nothing is shown for work done within ``delay`` seconds. Measured (``flexbeam simulate
 scenes/two_link.toml --t-end 20``, stderr a file, best of 3 each, interleaved): 2.25 s of
 CPU with the display, 2.19 s with ``--quiet``; the bar it replaces wrote a line per output
-sample (20 000 here) and cost 50 % more than the run without it (issue 26).
+sample (20 000 here) and cost 50 % more than the run without it.
 """
 import sys
 import time

@@ -1,4 +1,4 @@
-"""Part ``startup``: what a user waits for that is not a step (issue 26), from a fresh copy
+"""Part ``startup``: what a user waits for that is not a step, from a fresh copy
 of the checkout with empty caches, in CPU seconds (user + sys of the processes, the
 machine being shared):
 
