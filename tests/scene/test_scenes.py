@@ -10,6 +10,7 @@ import pytest
 import model
 from support.models import SCENES, PythonCalls, hang_guard, load, python_calls
 from model.scene import schema
+from model.scene.errors import printable
 
 GOOD = {
     "name": "pair", "gravity": 9.81,
@@ -215,12 +216,14 @@ def file_budget():
 
 
 def refused_quickly(path, fragments, budget):
-    """One SceneError line naming the file, with the fragments and a fix, in at most
-    ``budget`` Python calls."""
+    """One SceneError line naming the file (as messages show names: a long path cut short,
+    as a temporary folder of pytest-xdist's worker gives), with the fragments and a fix, in
+    at most ``budget`` Python calls."""
     with hang_guard(), pytest.raises(model.SceneError) as err, PythonCalls() as work:
         model.load_scene(path)
     message = str(err.value)
-    assert message.startswith(f"{path}:") and "\n" not in message and "Fix:" in message, message
+    assert message.startswith(f"{printable(str(path))}:") and "\n" not in message \
+        and "Fix:" in message, message
     for fragment in fragments:
         assert fragment in message, message
     assert work.calls <= budget, f"{work.calls} Python calls, more than {budget}"
