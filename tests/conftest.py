@@ -6,16 +6,21 @@ from flexbeam_tools.blas_threads import single_thread_blas
 single_thread_blas()
 
 import functools  # noqa: E402
+import os  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
+#: one compile per measure for the whole suite (model/physics/parts.py, EVERY_FEATURE),
+#: also in the FMUs the suite builds and runs: their copies of the model package, in this
+#: process and in its children (support.fmu.clean_env passes it on), read the variable;
+#: tests/physics/test_specialisation.py compares the scenes' own configurations with it
+os.environ["FLEXBEAM_EVERY_FEATURE"] = "1"
+
 from support.models import Probe  # noqa: E402
 from model.physics import parts  # noqa: E402
 
-#: one compile per measure for the whole suite (model/physics/parts.py, EVERY_FEATURE);
-#: tests/physics/test_specialisation.py compares the scenes' own configurations with it
-parts.EVERY_FEATURE = True
+parts.EVERY_FEATURE = True  # also if a plugin imported the package before this file
 
 FMU_TESTS = Path(__file__).resolve().parent / "fmu"
 NOT_STRESSED = pytest.mark.skip(reason="the stress run's counts (tests/support/stress.py): "

@@ -33,6 +33,7 @@ Adding a force part (a joint end stop, an obstacle contact) is its three functio
 one entry here, with the rule that says when a scene has it: the evaluation and the
 tangent call the parts of a configuration in the order of this list.
 """
+import os
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
@@ -77,7 +78,10 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: The test suite sets it (tests/conftest.py): those kernels give the bits of each
 #: scene's own (tests/physics/test_specialisation.py), and the suite's hundreds of
 #: scenes then compile once per measure instead of once per scene and measure.
-EVERY_FEATURE = False
+#: FLEXBEAM_EVERY_FEATURE=1 sets it where the package is imported: the suite's FMU
+#: builds and the FMUs its child processes run import their own copies of the package
+#: (fmu_src/flexbeam_fmu/loader.py), which then share those kernels too.
+EVERY_FEATURE = os.environ.get("FLEXBEAM_EVERY_FEATURE") == "1"
 
 
 def scene_features(scene):

@@ -26,9 +26,9 @@ from fmpy.validation import validate_fmu
 import build_fmu
 import model
 from model.scene.parameters import model_parameters
-from support.fmu import (CHILD_CACHE, ERROR, OK, ROOT, SCENES, Slave, Slave3, assert_goes_on,
-                          fmu_path, output_names, pd_controller_path, run_loop, slave_module,
-                          status_of)
+from support.fmu import (CHILD_CACHE, ERROR, EVERY_FEATURE, OK, ROOT, SCENES, Slave, Slave3,
+                          assert_goes_on, fmu_path, output_names, pd_controller_path, run_loop,
+                          slave_module, status_of)
 from flexbeam_tools.blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
@@ -581,7 +581,7 @@ CHILD = textwrap.dedent("""
 
 def _run_child(script, fmu, cwd, cache):
     env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(cache), **SINGLE_THREAD}
+           "XDG_CACHE_HOME": str(cache), **SINGLE_THREAD, **EVERY_FEATURE}
     r = subprocess.run([PY, str(script), str(fmu)], cwd=cwd, env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -10,10 +10,10 @@ import xml.etree.ElementTree as ET
 import pytest
 
 import model
-from support.fmu import HEAP_CORRUPTION, SCENES, compile_native, fmu_path
+from support.fmu import EVERY_FEATURE, HEAP_CORRUPTION, SCENES, compile_native, fmu_path
 from support.stress import at_counts
 
-CLEAN_ENV = {"PATH": "/usr/bin:/bin"}  # env -i PATH=/usr/bin:/bin
+CLEAN_ENV = {"PATH": "/usr/bin:/bin", **EVERY_FEATURE}  # env -i PATH=/usr/bin:/bin (+ the suite's kernels)
 NAMES = ["joint1.angle", "joint2.angle", "energy.total"]
 #: the host of each FMI version; the FMI 3.0 one prints its values after twice the steps
 HARNESS = {2: "fmu_harness", 3: "fmu3_harness"}

@@ -14,7 +14,7 @@ import pytest
 
 import build_fmu
 import model
-from support.fmu import SCENES, compile_native
+from support.fmu import EVERY_FEATURE, SCENES, compile_native
 
 pytestmark = pytest.mark.slow  # the quick subset, -m "not slow", leaves it to CI
 
@@ -99,7 +99,8 @@ def test_the_fmu_runs_in_a_c_host(odd_fmu, tmp_path):
     md = fmpy.read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     r = subprocess.run([str(exe), str(unzip), md.coSimulation.modelIdentifier, md.guid, str(STEPS),
-                        "0.001"] + [str(vr[n]) for n in OUTPUTS], env={"PATH": "/usr/bin:/bin"},
+                        "0.001"] + [str(vr[n]) for n in OUTPUTS],
+                       env={"PATH": "/usr/bin:/bin", **EVERY_FEATURE},
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and "done" in r.stdout, (r.stdout[-2000:], r.stderr[-2000:])
     got = {int(line.split()[1]): float(line.split()[2])

@@ -37,11 +37,17 @@ _extracted = {}
 HEAP_CORRUPTION = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Aborted")
 
 
+#: the suite's one configuration per measure (tests/conftest.py), for the FMUs of children
+#: in environments of their own
+EVERY_FEATURE = {"FLEXBEAM_EVERY_FEATURE": "1"}
+
+
 def clean_env(**extra):
     """The environment of a child that runs FMUs without this checkout's variables (and
-    with the session's fresh kernel cache, one BLAS thread), updated with ``extra``."""
+    with the session's fresh kernel cache, one BLAS thread, the suite's configurations),
+    updated with ``extra``."""
     env = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/tmp"),
-           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1"}
+           "XDG_CACHE_HOME": str(CHILD_CACHE), "OPENBLAS_NUM_THREADS": "1", **EVERY_FEATURE}
     env.update(extra)
     return env
 
