@@ -27,6 +27,14 @@ NOT_STRESSED = pytest.mark.skip(reason="the stress run's counts (tests/support/s
                                        "run it with pytest --stress -m stress (~30 min)")
 
 
+def pytest_configure(config):
+    """The session's folder (support.fmu.SESSION) is made where support.fmu is first
+    imported: here, in the first process, so that pytest-xdist's workers, started after
+    this, inherit it."""
+    if not hasattr(config, "workerinput"):  # not a worker: the controller, or the only one
+        import support.fmu  # noqa: F401
+
+
 def pytest_addoption(parser):
     parser.addoption("--stress", action="store_true",
                      help="also run the tests marked stress: the FMU's robustness tests at "

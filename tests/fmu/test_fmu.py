@@ -26,9 +26,9 @@ from fmpy.validation import validate_fmu
 import build_fmu
 import model
 from model.scene.parameters import model_parameters
-from support.fmu import (CHILD_CACHE, ERROR, EVERY_FEATURE, OK, ROOT, SCENES, Slave, Slave3,
-                          assert_goes_on, fmu_path, output_names, pd_controller_path, run_loop,
-                          slave_module, status_of)
+from support.fmu import (ERROR, EVERY_FEATURE, OK, ROOT, SCENES, Slave, Slave3, assert_goes_on,
+                          fmu_path, output_names, pd_controller_path, run_loop, slave_module,
+                          status_of)
 from flexbeam_tools.blas_threads import SINGLE_THREAD
 
 SCENE_NAMES = ["two_link", "two_link_torque", "cantilever", "four_bar", "spin_up"]
@@ -591,16 +591,17 @@ def _run_child(script, fmu, cwd, cache):
 @pytest.mark.slow
 def test_fmu_runs_where_the_project_is_not_importable(tmp_path):
     """A clean environment (no PYTHONPATH, cwd elsewhere, project not importable) with a
-    cache folder fresh for the session: the first process compiles the kernels cold
-    (~25-60 s on 2 cores; unless test_fmu_native ran first), a second process with the
-    same cache compiles nothing."""
+    cache folder of its own (the session's, CHILD_CACHE, has writers in the other
+    pytest-xdist worker): the first process copies the model package there and starts
+    from the FMU's compiled kernels, a second process with the same cache compiles
+    nothing."""
     work = tmp_path / "elsewhere"
     work.mkdir()
     fmu = work / "two_link.fmu"
     shutil.copy(fmu_path("two_link"), fmu)
     script = work / "child.py"
     script.write_text(CHILD)
-    cache = CHILD_CACHE  # fresh for this test session
+    cache = tmp_path / "cache"
 
     cold = _run_child(script, fmu, work, cache)
     copies = list((cache / "flexbeam").glob("model-*"))

@@ -2,6 +2,7 @@
 slave wrapper that records the FMU's log messages, and small masters."""
 import atexit
 import ctypes
+import fcntl
 import gc
 import os
 import shutil
@@ -23,14 +24,22 @@ from flexbeam_tools.sweep.fmi import fmi2_callbacks
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = ROOT / "scenes"
+SESSION_VARIABLE = "FLEXBEAM_TEST_SESSION"
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 _BUILD_DIR = Path(tempfile.mkdtemp(prefix="flexbeam_fmu_tests_"))
 atexit.register(shutil.rmtree, _BUILD_DIR, ignore_errors=True)
-# XDG_CACHE_HOME of the child processes that run FMUs without this checkout (clean
-# environment, C host): fresh per test session, shared so that they compile cold once
-CHILD_CACHE = _BUILD_DIR / "xdg-cache"
+if SESSION_VARIABLE not in os.environ:  # the session's first process (tests/conftest.py)
+    os.environ[SESSION_VARIABLE] = tempfile.mkdtemp(prefix="flexbeam_tests_")
+    atexit.register(shutil.rmtree, os.environ[SESSION_VARIABLE], ignore_errors=True)
+#: the test session's folder, which pytest-xdist's workers inherit from the first process
+#: and share: the FMUs built once per session (built_once), the children's kernel cache
+SESSION = Path(os.environ[SESSION_VARIABLE])
+#: XDG_CACHE_HOME of the child processes that run FMUs without this checkout (clean
+#: environment, C host): fresh per test session, shared so that they compile cold once
+#: (children of both workers at once: the cache's lock, model/physics/compiled.py)
+CHILD_CACHE = SESSION / "xdg-cache"
 _built = {}
 _extracted = {}
 #: what glibc and Python print on stderr when the heap is corrupted
@@ -52,15 +61,27 @@ def clean_env(**extra):
     return env
 
 
+def built_once(name, build):
+    """SESSION/fmus/<name>, which ``build(path)`` writes and returns, built once per test
+    session: a worker that finds another building it waits for it (a file lock) and takes
+    its file, instead of staging, compiling the runtime and validating again."""
+    if name not in _built:
+        final = SESSION / "fmus" / name
+        final.parent.mkdir(parents=True, exist_ok=True)
+        with open(final.with_name(name + ".lock"), "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            if not final.is_file():  # built in a folder of this process, then moved in whole
+                os.replace(build(Path(tempfile.mkdtemp(dir=_BUILD_DIR)) / name), final)
+        _built[name] = final
+    return _built[name]
+
+
 def fmu_path(scene="two_link", fmi_version=2):
-    """The FMU (FMI 2.0 or 3.0) of scenes/<scene>.toml, built once per process
+    """The FMU (FMI 2.0 or 3.0) of scenes/<scene>.toml, built once per test session
     (build_fmu.py, validated)."""
-    key = scene if fmi_version == 2 else (scene, fmi_version)
-    if key not in _built:
-        name = f"{scene}.fmu" if fmi_version == 2 else f"{scene}-fmi{fmi_version}.fmu"
-        _built[key] = build_fmu.build_fmu(SCENES / f"{scene}.toml", _BUILD_DIR / name,
-                                          fmi_version=fmi_version)
-    return _built[key]
+    return built_once(f"{scene}.fmu" if fmi_version == 2 else f"{scene}-fmi{fmi_version}.fmu",
+                      lambda out: build_fmu.build_fmu(SCENES / f"{scene}.toml", out,
+                                                      fmi_version=fmi_version))
 
 
 def compile_native(folder, program, *flags):
@@ -74,11 +95,10 @@ def compile_native(folder, program, *flags):
 
 
 def pd_controller_path():
-    if "PDController" not in _built:
+    if str(ROOT / "examples" / "pd_controller") not in sys.path:
         sys.path.insert(0, str(ROOT / "examples" / "pd_controller"))  # not installed
-        from build import build_pd_controller
-        _built["PDController"] = build_pd_controller(_BUILD_DIR / "PDController.fmu")
-    return _built["PDController"]
+    from build import build_pd_controller
+    return built_once("PDController.fmu", build_pd_controller)
 
 
 def unpacked(path):
