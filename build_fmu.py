@@ -20,7 +20,8 @@ the C compiler $CC, default cc, against this Python's headers; it links no libpy
 flexbeam_runtime.cfg records the slave package's unique name and this interpreter
 (its libpython, home and site-packages), which a host that runs no Python starts;
 $FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
-the build compiled (resources/flexbeam_numba_cache.zip), which a user's empty cache
+the build compiled for the scene's configuration (resources/flexbeam_numba_cache.zip;
+none of the others the builder's cache holds), which a user's empty cache
 starts from: the kernels of the scene's own solver.method, and with --methods those of
 the methods listed (``all``: every one), so that a sweep or a master that switches
 solver.method compiles nothing. Any other method is compiled on first use, once per
@@ -129,12 +130,13 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             built = package_fmi3(staging, files, out, identifier)
         compile_methods(staging, settings, [m for m in methods if m != scene.solver.method],
                         report)
+        configuration = kernel_configuration(staging, settings)
     if fmi_version == 2:
         set_model_identifier(built, scene.name, identifier)
         report("compiling the runtime (the FMU's binary)")
         install_runtime(built, identifier)
     report("adding the compiled kernels")
-    add_compiled_cache(built)
+    add_compiled_cache(built, configuration)
     if validate:
         report("validating (fmpy.validation)")
         problems = validate_fmu(built)
@@ -154,6 +156,14 @@ def compile_methods(staging, settings, methods, report):
     for method in methods:
         report(f"compiling the kernels for {method} (--methods)")
         package.Simulation(model, method=method)
+
+
+def kernel_configuration(staging, settings):
+    """The configuration the staged scene's kernels are compiled for (model.physics.parts),
+    as the cached copy of the model package the FMU's slave imports decides it."""
+    package = slave_module("loader").import_model(staging)
+    parts = importlib.import_module(f"{package.__name__}.physics.parts")
+    return parts.configuration(package.load_scene(staging / SCENE_FILE, overrides=settings))
 
 
 def stage(staging, scene_path, settings, interfaces, model_package):
@@ -344,10 +354,10 @@ def install_runtime(fmu, identifier):
         rewrite_zip(fmu, lambda filename, data: (filename, compiled if filename == binary else data))
 
 
-def add_compiled_cache(fmu):
-    """Ship the numba cache the build compiled (pythonfmu's builder instantiates the slave,
-    which compiles the kernels in the cached copy of these sources): a user's first run
-    then starts from it (fmu_src/flexbeam_fmu/loader.py)."""
+def add_compiled_cache(fmu, configuration):
+    """Ship the kernels the build compiled for ``configuration`` (the scene's): pythonfmu's
+    builder instantiates the slave, which compiles them in the cached copy of these
+    sources; a user's first run then starts from them (fmu_src/flexbeam_fmu/loader.py)."""
     loader = slave_module("loader")
     with zipfile.ZipFile(fmu) as z:
         sources = {n[len("resources/model/"):]: z.read(n) for n in z.namelist()
@@ -357,16 +367,64 @@ def add_compiled_cache(fmu):
             (Path(tmp) / name).parent.mkdir(parents=True, exist_ok=True)
             (Path(tmp) / name).write_bytes(data)
         copy = loader.cache_root() / f"model-{loader.source_digest(tmp)}" / "model"
-    files = loader.compiled_cache(copy) if copy.is_dir() else []
+    files = compiled_cache(copy, configuration, loader.FIXED_MTIME) if copy.is_dir() else {}
     if not files:
         return
     with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
         seed = Path(tmp) / loader.SEED
         with zipfile.ZipFile(seed, "w", zipfile.ZIP_DEFLATED) as z:
-            for folder, path in files:
-                z.write(path, (folder / path.name).as_posix())
+            for name, data in files.items():
+                z.writestr(name, data)
         with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
             z.write(seed, f"resources/{loader.SEED}")
+
+
+def compiled_cache(folder, configuration, fixed_mtime):
+    """{<folder in the package>/<file>: bytes}: the numba cache of the cached copy
+    ``folder`` cut down to ``configuration``, if its sources carry the loader's fixed
+    mtimes (else its entries would not match elsewhere). The copy's cache holds what
+    every process of these sources compiled there, other scenes' configurations too (a
+    two_link_torque FMU carried 11.2 MB of them, against 3 MB of its own): each index
+    (.nbi) keeps the entries whose signature has this configuration or none (the helpers
+    every configuration shares), with the data files (.nbc) they name; and the digest of
+    the sources (model.physics.compiled) beside them."""
+    import pickle
+
+    from numba.core.serialize import dumps
+
+    folder = Path(folder)
+    if any(p.stat().st_mtime != fixed_mtime for p in folder.rglob("*.py")):
+        return {}
+    files = {}
+    for index in sorted(folder.rglob("__pycache__/*.nbi")):
+        with open(index, "rb") as f:  # numba.core.caching.IndexDataCacheFile's format
+            version = pickle.load(f)
+            stamp, overloads = pickle.loads(f.read())
+        kept = {key: data for key, data in overloads.items()
+                if set(_configurations(key[0])) <= {configuration.key}
+                and (index.parent / data).is_file()}
+        if not kept:
+            continue
+        place = index.parent.parent.relative_to(folder)
+        files[(place / index.name).as_posix()] = pickle.dumps(version, protocol=-1) + \
+            dumps((stamp, kept))
+        for data in sorted(set(kept.values())):
+            files[(place / data).as_posix()] = (index.parent / data).read_bytes()
+    digest = folder / "__pycache__" / "sources.sha256"
+    if files and digest.is_file():
+        files[digest.name] = digest.read_bytes()
+    return files
+
+
+def _configurations(numba_types):
+    """The keys of the configurations (model.physics.compiled.ConfigurationType) in a
+    signature's types, their fields' included (the model's arrays carry one)."""
+    for t in numba_types:
+        if hasattr(t, "configuration"):
+            yield t.key
+        fields = getattr(t, "types", None)
+        if isinstance(fields, tuple):
+            yield from _configurations(fields)
 
 
 def validate_fmu(path):

@@ -181,16 +181,6 @@ def _check_cache_writable(folder):
             pass
 
 
-def compiled_cache(folder):
-    """(folder relative to the package, file) of the numba cache of a cached copy, if its
-    sources carry the fixed mtimes (else its entries would not match elsewhere)."""
-    folder = Path(folder)
-    if any(p.stat().st_mtime != FIXED_MTIME for p in folder.rglob("*.py")):
-        return []
-    return [(p.parent.parent.relative_to(folder), p) for p in sorted(folder.rglob("__pycache__/*"))
-            if p.suffix in (".nbi", ".nbc") or p.name == "sources.sha256"]
-
-
 def model_folder(package, digest, seed):
     """(the folder to import the model package from, a note on the cache or None): the
     per-user cache, else the private temporary one, else the resources themselves with

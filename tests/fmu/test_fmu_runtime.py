@@ -12,6 +12,8 @@ import subprocess
 import sys
 import textwrap
 import threading
+import zipfile
+from pathlib import Path
 
 import fmpy
 import numpy as np
@@ -530,27 +532,70 @@ FIRST_RUN = textwrap.dedent("""
 """)
 
 
-@pytest.mark.slow
-def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_path):
-    """The FMU carries the numba cache of its build; with an empty user cache, a first
-    run on this machine (same CPU) compiles nothing: the cache files after it are the
-    shipped ones, byte for byte."""
-    import zipfile
-    fmu = fmu_path("two_link")
+def seed_of(fmu):
+    """{<folder in the model package>/<file>: bytes} of the compiled cache an FMU carries."""
     with zipfile.ZipFile(fmu) as z, z.open("resources/flexbeam_numba_cache.zip") as f:
         with zipfile.ZipFile(io.BytesIO(f.read())) as inner:
-            seed = {n: inner.read(n) for n in inner.namelist()}
+            return {n: inner.read(n) for n in inner.namelist()}
+
+
+def assert_first_run_compiles_nothing(fmu, folder):
+    """A first run of the FMU with an empty user cache (in ``folder``) compiles nothing:
+    the cache files after it are the ones the FMU carries, byte for byte."""
+    seed = seed_of(fmu)
     assert any(n.endswith(".nbc") for n in seed) and any(n.endswith(".nbi") for n in seed)
-    (tmp_path / "first.py").write_text(FIRST_RUN)
-    env = clean_env(XDG_CACHE_HOME=str(tmp_path / "empty-cache"))
-    r = subprocess.run([PY, str(tmp_path / "first.py"), str(fmu)], cwd=tmp_path, env=env,
+    folder.mkdir(exist_ok=True)
+    (folder / "first.py").write_text(FIRST_RUN)
+    env = clean_env(XDG_CACHE_HOME=str(folder / "empty-cache"))
+    r = subprocess.run([PY, str(folder / "first.py"), str(fmu)], cwd=folder, env=env,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     print(f"first run on an empty cache: {json.loads(r.stdout.splitlines()[-1])['seconds']:.2f} s")
-    (copy,) = (tmp_path / "empty-cache" / "flexbeam").glob("model-*")
+    (copy,) = (folder / "empty-cache" / "flexbeam").glob("model-*")
     after = {}
     for path in (copy / "model").rglob("__pycache__/*"):
         if path.suffix in (".nbi", ".nbc"):
-            folder = path.parent.parent.relative_to(copy / "model").as_posix()
-            after[path.name if folder == "." else f"{folder}/{path.name}"] = path.read_bytes()
+            place = path.parent.parent.relative_to(copy / "model").as_posix()
+            after[path.name if place == "." else f"{place}/{path.name}"] = path.read_bytes()
     assert after == {n: b for n, b in seed.items() if n.endswith((".nbi", ".nbc"))}
+
+
+@pytest.mark.slow
+def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_path):
+    """The FMU carries the numba cache of its build; with an empty user cache, a first
+    run on this machine (same CPU) compiles nothing."""
+    assert_first_run_compiles_nothing(fmu_path("two_link"), tmp_path)
+
+
+@pytest.mark.slow
+def test_an_fmu_built_beside_another_configuration_carries_its_own_kernels_only(tmp_path):
+    """A builder's kernel cache holds what every FMU of the same sources compiled there
+    (a two_link_torque FMU built against the suite's carried 11.2 MB, 3 MB built alone):
+    two_link built (build_fmu.py) in a cache that holds its own kernels (two_link's FMU,
+    as fmu_path built it, seeded it) and another configuration's (two_link under
+    five_point, built there first) carries two_link's kernels, all of them, is no larger
+    than two_link's FMU within 3 %, and its first run still compiles nothing."""
+    loader = build_fmu.slave_module("loader")
+    own = fmu_path("two_link")
+    resources = Path(unpacked(own)[1]) / "resources"
+    cache = tmp_path / "cache"
+    loader.cached_model_dir(resources / "model", seed=resources / loader.SEED,
+                            root=cache / "flexbeam")
+    other = tmp_path / "five_point.toml"
+    other.write_text('bending = "five_point"\n' + (SCENES / "two_link.toml").read_text())
+    env = dict(os.environ, XDG_CACHE_HOME=str(cache))  # the suite's configurations
+    for scene, out in ((other, "five_point.fmu"), (SCENES / "two_link.toml", "two_link.fmu")):
+        r = subprocess.run([PY, str(ROOT / "build_fmu.py"), str(scene), "-o", str(tmp_path / out)],
+                           env=env, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-3000:]
+    built, cached = tmp_path / "two_link.fmu", list(cache.rglob("__pycache__/*.nb[ic]"))
+    sizes = {"two_link (fmu_path)": own.stat().st_size, "two_link beside five_point":
+             built.stat().st_size, "five_point": (tmp_path / "five_point.fmu").stat().st_size,
+             "the cache's kernels": sum(p.stat().st_size for p in cached)}
+    print(", ".join(f"{name} {size / 1e6:.2f} MB" for name, size in sizes.items()))
+    # the other configuration is there: the whole cache, uncompressed, is far larger
+    assert sizes["the cache's kernels"] > 2 * sizes["two_link (fmu_path)"]
+    kernels = {n: b for n, b in seed_of(own).items() if n.endswith(".nbc")}
+    assert kernels.items() <= seed_of(built).items()
+    assert sizes["two_link beside five_point"] <= 1.03 * sizes["two_link (fmu_path)"]
+    assert_first_run_compiles_nothing(built, tmp_path / "first")
