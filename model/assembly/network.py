@@ -24,6 +24,7 @@ from ..scene.limits import checked_model
 from ..physics.massmatrix import banded_cholesky, node_mass_matrix
 from ..physics.outputs import Quantity
 from ..physics.parts import configuration
+from ..physics.stops import RECORD, initial_records, stop_arrays
 from ..scene.reader import Scene
 from ..scene.schema import CHORD_FRAME_FLOOR
 from .stencils import mass_slopes, measure_stencil, slope_stencil
@@ -104,6 +105,12 @@ class Arrays(NamedTuple):
     g_xi: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
+    s_joint: np.ndarray     # per end stop: its joint, limits (+-inf: none), stiffness,
+    s_min: np.ndarray       # damping, and the restitution law's alpha (0: the linear law;
+    s_max: np.ndarray       # model/physics/stops.py)
+    s_k: np.ndarray
+    s_c: np.ndarray
+    s_alpha: np.ndarray
 
 
 class Work(NamedTuple):
@@ -148,6 +155,8 @@ class Work(NamedTuple):
     b_conv: np.ndarray
     b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
     b_acc: np.ndarray
+    s_v0: np.ndarray        # per end stop: the impact rate recorded (from the state), and
+    s_torque: np.ndarray    # its torque on the joint angle
 
 
 class Model:
@@ -176,9 +185,10 @@ class Model:
                              **self._joint_arrays(joints, j_channel),
                              **self._motor_arrays(joints, stencils),
                              **self._load_arrays(l_channel),
-                             **self._gauge_arrays(beams, spacing))
+                             **self._gauge_arrays(beams, spacing), **stop_arrays(joints))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
-         self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
+         self.index_dissipated, self.slice_phi, self.slice_records) = python_slices(
+            self.topology.n_free, len(beams), RECORD * len(self.arrays.s_joint))
 
     # -- assembly steps -------------------------------------------------------
     def _declare_inputs(self, joints):
@@ -428,6 +438,7 @@ class Model:
                 r = topo.x0[nodes] - np.array(j.at)
                 v[nodes] = rate * np.column_stack([-r[:, 1], r[:, 0]])
         y[self.slice_v] = v[:nf].ravel()
+        y[self.slice_records] = initial_records(self)
         return y
 
     def new_work(self, stages=0):
@@ -453,7 +464,8 @@ class Model:
         return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
                     iv_w=z((A.iv_sup.shape[0], 2)),
                     r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
-                    b_acc=z((nb, 2)))
+                    b_acc=z((nb, 2)), s_v0=z(A.s_joint.shape[0]),
+                    s_torque=z(A.s_joint.shape[0]))
 
 
 def assemble(scene: Scene) -> Model:

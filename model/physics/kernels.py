@@ -945,6 +945,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     nb = A.beam_e.shape[0]
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)
+    part_records(A, W, phi_ref)
     p_in, p_diss = part_forces(A, W, tau, u)
     energy = 0.0
     for b in range(nb):
@@ -984,6 +985,25 @@ def part_forces(config):
     order; (A, W, tau, u) -> the sums of their (input power, dissipated power)."""
     from .parts import parts_of
     return summed(*parts_of(config, "force"))
+
+
+@by_configuration
+def part_records(config):
+    """The discrete records of the state that the force parts read, from after the frame
+    angles in phi_ref (the stops' impact rates); (A, W, phi_ref)."""
+    if config.has("stops"):
+        from .stops import copy_records
+        return copy_records
+    return in_order()
+
+
+@by_configuration
+def part_updates(config):
+    """The force parts' discrete records after an accepted step (parts.Part.update), in
+    order; (A, W, q, v, phi_ref, h, at_event). Every integrator calls it once per step,
+    after update_phi_ref, with the step's final positions and velocities."""
+    from .parts import parts_of
+    return in_order(*parts_of(config, "update"))
 
 
 @by_configuration

@@ -9,7 +9,8 @@ the torque the spring, the hub or the clamp applies to the child beam);
 ``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
 ``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
 ``.moment`` (beams with gauges only); ``<beam>.tip.acceleration.x``, ``.y``
-(beams with ``tip_acceleration = true`` only); ``energy.kinetic``,
+(beams with ``tip_acceleration = true`` only); ``<joint>.limit.torque`` (joints with
+end stops only); ``energy.kinetic``,
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
@@ -33,17 +34,19 @@ from .layout import dissipated, frame_angles, input_work, positions, velocities
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY, G_CURV,
  G_MOMENT, TIP_AX, TIP_AY) = range(23)
+S_TORQUE = 23  # an end stop's torque
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
 ENERGY_OUTPUTS = (
     ("energy.kinetic", "kinetic energy 1/2 qd^T M qd", E_KIN),
-    ("energy.elastic", "elastic energy of beams and joint springs", E_EL),
+    ("energy.elastic", "elastic energy of beams, joint springs and end stops", E_EL),
     ("energy.gravity", "gravitational energy, zero with all beams hanging straight down",
      E_GRAV),
     ("energy.total", "kinetic + elastic + gravitational energy", E_TOT),
     ("energy.input_work", "work done by joint torques and driven hubs since the start", E_IN),
-    ("energy.dissipated", "energy dissipated by beam and joint damping since the start",
+    ("energy.dissipated", "energy dissipated by beam, joint and end-stop damping since the "
+     "start",
      E_DISS),
 )
 ENERGIES = tuple(name for name, _, _ in ENERGY_OUTPUTS)
@@ -87,6 +90,10 @@ def output_table(model):
                     "clamp": "the clamp"}[jtype]
             add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
                 f"child beam (counter-clockwise)", J_TORQUE, j)
+    for s, j in enumerate(model.arrays.s_joint):
+        name = model.joint_names[j]
+        add(f"{name}.limit.torque", "N.m", f"torque the end stops of joint {name} apply to "
+            f"the child beam (counter-clockwise; 0 within the limits)", S_TORQUE, s)
     for k, name in enumerate(model.scene.bodies):
         add(f"{name}.x", "m", f"X position of the centre of mass of body {name}", B_X, k)
         add(f"{name}.y", "m", f"Y position of the centre of mass of body {name}", B_Y, k)
@@ -173,6 +180,8 @@ def compute_outputs(A, W, y, tau, u, table, out):
             out[r] = joint_angle(A, W, i)[1]
         elif kind == J_TORQUE:
             out[r] = W.jtorque[i]
+        elif kind == S_TORQUE:
+            out[r] = W.s_torque[i]
         elif kind == E_KIN:
             out[r] = kinetic
         elif kind == E_EL:

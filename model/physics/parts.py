@@ -12,7 +12,8 @@ so that changing a parameter never changes what is compiled:
 - ``hubs``: motion and clamp joints (the torques their hubs apply);
 - ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
 - ``bodies``: rigid bodies;
-- ``gauges``: strain gauges (their outputs).
+- ``gauges``: strain gauges (their outputs);
+- ``stops``: joints with end stops (``limit_min`` or ``limit_max``: model/physics/stops.py).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
 of :data:`PARTS` names its functions, kept side by side:
@@ -32,11 +33,23 @@ of :data:`PARTS` names its functions, kept side by side:
 Adding a force part (a joint end stop, an obstacle contact) is its three functions and
 one entry here, with the rule that says when a scene has it: the evaluation and the
 tangent call the parts of a configuration in the order of this list.
+
+A part that touches may have three more:
+
+- ``gaps(A, W, out, k) -> k'``: its signed gaps (positive apart, zero at contact,
+  negative penetrating) into ``out[k:]`` at the evaluation W holds, and ``gap_names``
+  (Python, ``(model) -> list[str]``) naming them in the same order: the event
+  indicators of Model Exchange;
+- ``update(A, W, q, v, phi_ref, h, at_event)``: its discrete records (kept in the state
+  after the frame angles phi_ref), after each accepted integrator step of h to (q, v)
+  (kernels.after_step) and at Model Exchange's events (``at_event``).
 """
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
 from .kernels import joint_forces, load_forces, spring_energy
+from .stops import gap_names as stop_gap_names
+from .stops import record_impacts, stop_energy, stop_forces, stop_gaps, stop_tangent
 from .tangent import joint_part
 
 
@@ -46,6 +59,9 @@ class Part(NamedTuple):
     force: Callable
     energy: Callable = None
     tangent: Callable = None
+    gaps: Callable = None
+    gap_names: Callable = None
+    update: Callable = None
 
 
 def _has_joints(scene, *types):
@@ -57,6 +73,9 @@ PARTS = (
     Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
          spring_energy, joint_part),
     Part("loads", lambda scene: bool(scene.loads), load_forces),
+    Part("stops", lambda scene: any(j.stop for j in scene.joints.values()), stop_forces,
+         stop_energy, stop_tangent, gaps=stop_gaps, gap_names=stop_gap_names,
+         update=record_impacts),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -79,6 +98,12 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: scenes then compile once per measure instead of once per scene and measure.
 EVERY_FEATURE = False
 
+#: the features of a manipulator meeting the world: under EVERY_FEATURE a scene without
+#: any of them gets every feature but these, and a scene with any gets every feature, so
+#: that the suite's hundreds of scenes that have none keep their lighter configuration
+#: (at most two configurations per measure)
+WORLD_FEATURES = ("stops",)
+
 
 def scene_features(scene):
     """The features a scene has, in the order of FEATURES."""
@@ -89,7 +114,10 @@ def configuration(scene, features=None):
     """The configuration of a scene's kernels (``features``: these instead of the
     scene's, for tests that compare configurations)."""
     if features is None:
-        features = FEATURES if EVERY_FEATURE else scene_features(scene)
+        features = scene_features(scene)
+        if EVERY_FEATURE:
+            world = any(name in WORLD_FEATURES for name in features)
+            features = [name for name in FEATURES if world or name not in WORLD_FEATURES]
     return Configuration(MEASURES[scene.bending], scene.axial,
                          [name for name in FEATURES if name in features])
 

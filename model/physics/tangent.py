@@ -807,8 +807,6 @@ def joint_part(A, W, T, K, C, band, want_c):
     """Springs (k g g^T; the damper: c g g^T into C and c g grad(rate)^T into K) and
     friction (its slope d tau / d rate times the same) on the joint angle, g its gradient;
     the joints' torques onto T.moment (for end_part)."""
-    nf = A.n_free
-    g, gr = T.g, T.gr
     for j in range(A.j_kind.shape[0]):
         kind = A.j_kind[j]
         spring = kind == SPRING
@@ -830,28 +828,39 @@ def joint_part(A, W, T, K, C, band, want_c):
         stiff = A.j_k[j] if spring else 0.0
         if stiff == 0.0 and slope == 0.0:
             continue
-        for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
-            i = T.j_node[m]
-            g[i, 0] = g[i, 1] = gr[i, 0] = gr[i, 1] = 0.0
-        for side in range(2):
-            bb = A.j_cb[j] if side == 0 else A.j_pb[j]
-            end = A.j_ce[j] if side == 0 else A.j_pe[j]
-            if bb < 0 or A.beam_clamp[bb, end] >= 0:
-                continue
-            w = 1.0 if side == 0 else -1.0
-            add_tangent_gradient(A, W, bb, end, w, g)
-            add_rate_gradient(A, W, bb, end, w, gr)
-        for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
-            i = T.j_node[m]
-            for mm in range(T.j_ptr[j], T.j_ptr[j + 1]):
-                jn = T.j_node[mm]
-                add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], stiff)
-                if slope != 0.0:
-                    if want_c:
-                        add_outer(C, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1],
-                                  slope)
-                    add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, gr[jn, 0], gr[jn, 1],
+        angle_stiffness(A, W, T, K, C, band, want_c, j, stiff, slope)
+
+
+@jit_inner
+def angle_stiffness(A, W, T, K, C, band, want_c, j, stiff, slope):
+    """A torque tau(theta, theta') on the angle theta of joint j, with stiff = -d tau /
+    d theta and slope = -d tau / d theta': stiff g g^T into K, slope g g^T into C and
+    slope g grad(rate)^T into K (g the angle's gradient; its Hessian times tau is
+    end_part's, from T.moment)."""
+    nf = A.n_free
+    g, gr = T.g, T.gr
+    for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
+        i = T.j_node[m]
+        g[i, 0] = g[i, 1] = gr[i, 0] = gr[i, 1] = 0.0
+    for side in range(2):
+        bb = A.j_cb[j] if side == 0 else A.j_pb[j]
+        end = A.j_ce[j] if side == 0 else A.j_pe[j]
+        if bb < 0 or A.beam_clamp[bb, end] >= 0:
+            continue
+        w = 1.0 if side == 0 else -1.0
+        add_tangent_gradient(A, W, bb, end, w, g)
+        add_rate_gradient(A, W, bb, end, w, gr)
+    for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
+        i = T.j_node[m]
+        for mm in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            jn = T.j_node[mm]
+            add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], stiff)
+            if slope != 0.0:
+                if want_c:
+                    add_outer(C, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1],
                               slope)
+                add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, gr[jn, 0], gr[jn, 1],
+                          slope)
 
 
 @jit_inner

@@ -16,6 +16,13 @@ tangents, whose inertia is that of the few nodes its stencils reach, ~ m e^3: wi
 a rotor on the joint that decays at 8.5e5 1/s on an arm of 5 kg links at 8 elements
 per link (tests/torque_arm.py), growing as the elements^3, so an explicit step must be
 300 times shorter than the vibrations ask for.
+
+End stops (model/physics/stops.py) count whether engaged or not: the step is chosen once
+for a run, and any stop is within reach of it. Both estimates engage every stop at the
+joint's angle of the state (its stiffness acts on either side), the damping's a little
+inside the lower limit (STOP_DEPTH), where the linear law's damper acts on either sign
+of the rate; the restitution law's damping, at most a damping ratio of alpha / 2 of the
+stop's own vibration, is left to the stiffness's bound.
 """
 import math
 from typing import NamedTuple
@@ -24,8 +31,14 @@ import numpy as np
 
 from ..physics.compiled import entry_point
 from ..physics.kernels import SPRING, evaluate
+from ..physics.outputs import J_ANGLE, compute_outputs
+from ..physics.stops import NO_LIMIT
 
 SAFETY = 0.9  # fraction of the stability limit used by the automatic step
+#: how far inside its lower limit the damping estimate engages a stop [rad]: its spring's
+#: torque there, k x STOP_DEPTH, keeps the linear law's torque above the clip for the
+#: estimate's joint rates (~1e-7 rad/s) unless limit_damping / limit_stiffness > 1e4 s
+STOP_DEPTH = 1e-3
 
 
 class Limits(NamedTuple):
@@ -43,8 +56,8 @@ def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     """Highest natural frequency [rad/s] of the model linearised at ``state`` (NaN if
     the forces there are not finite)."""
     length = float(np.min(model.arrays.beam_e))
-    lam = _largest_eigenvalue(model, model.arrays, work, state, 1e-7 * length, False,
-                              iterations, rtol, seed)
+    lam = _largest_eigenvalue(model, engaged_stops(model, work, state, 0.0), work, state,
+                              1e-7 * length, False, iterations, rtol, seed)
     return math.sqrt(max(lam, 0.0)) if math.isfinite(lam) else math.nan
 
 
@@ -52,10 +65,11 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     """Fastest decay rate [1/s] of the velocity-proportional forces of the model at rest
     at the positions of ``state`` (``arrays``: the model's arrays, or a copy with some
     of the damping taken out): the largest eigenvalue of M^-1 C; 0 without damping."""
-    A = model.arrays if arrays is None else arrays
+    A = engaged_stops(model, work, state, STOP_DEPTH) if arrays is None else arrays
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
-    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)):
+    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)
+            or np.any(A.s_c > 0.0)):
         return 0.0
     # a velocity step that keeps every joint rate far inside the friction's smoothing
     # (a joint rate is about a velocity difference over an element)
@@ -63,6 +77,21 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
     lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)
     return max(lam, 0.0) if math.isfinite(lam) else math.nan
+
+
+def engaged_stops(model, work, state, depth):
+    """The model's arrays with every end stop engaged at its joint's angle at ``state``:
+    both limits there (depth 0), or the lower ``depth`` above it and no upper."""
+    A = model.arrays
+    if A.s_joint.shape[0] == 0:
+        return A
+    table = np.array([(J_ANGLE, j) for j in A.s_joint], dtype=np.int64)
+    angles = np.zeros(table.shape[0])
+    u = np.zeros((max(model.n_channels, 1), 3))
+    entry_point(compute_outputs, A, work, state, 0.0, u, table, angles)(
+        A, work, state, 0.0, u, table, angles)
+    return A._replace(s_min=angles + depth,
+                      s_max=angles if depth == 0.0 else np.full_like(angles, NO_LIMIT))
 
 
 def _largest_eigenvalue(model, A, work, state, eps, velocities, iterations, rtol, seed):

@@ -78,6 +78,16 @@ class Joint:
     friction_coulomb: float = joint_section("torque").default("friction_coulomb")
     friction_rate: float = joint_section("torque").default("friction_rate")
     motor: bool = False  # the scene gives it a motor key: its motor parameters exist
+    limit_min: float | None = None  # end stops (None: no stop on that side)
+    limit_max: float | None = None
+    limit_stiffness: float | None = None
+    limit_damping: float | None = None  # the linear law's damper, or
+    limit_restitution: float | None = None  # the restitution law's coefficient
+
+    @property
+    def stop(self):
+        """Whether the joint has an end stop (a limit on either side)."""
+        return self.limit_min is not None or self.limit_max is not None
 
 
 @dataclass
@@ -481,7 +491,35 @@ class _Reader:
                               f"remove {key}.")
         del values["type"]
         motor = any(k.name in t for k in schema.MOTOR_KEYS)
-        return Joint(name, jtype, parent, child, **values, motor=motor)
+        joint = Joint(name, jtype, parent, child, **values, motor=motor)
+        self.stops(entry, joint)
+        return joint
+
+    def stops(self, entry, j):
+        """The end stops' keys fit together: a limit needs the stiffness, the stiffness and
+        the laws need a limit, one law at most, the lower limit below the upper."""
+        given = [k for k in ("limit_stiffness", "limit_damping", "limit_restitution")
+                 if getattr(j, k) is not None]
+        if not j.stop:
+            if given:
+                self.fail(entry, f"'{given[0]}' without an end stop.",
+                          "add limit_min and/or limit_max (rad, or limit_min_deg, "
+                          f"limit_max_deg), or remove {given[0]}.")
+            return
+        if j.limit_stiffness is None:
+            self.fail(entry, "an end stop (limit_min or limit_max) needs 'limit_stiffness'.",
+                      "add limit_stiffness = <N.m/rad>, the stop's torque per radian beyond "
+                      "the limit.")
+        if j.limit_damping is not None and j.limit_restitution is not None:
+            self.fail(entry, f"joint '{j.name}' gives both 'limit_damping' and "
+                             f"'limit_restitution': they are two laws of the end stop.",
+                      "keep limit_damping (a linear spring-damper) or limit_restitution (a "
+                      "restitution law), not both.")
+        if j.limit_min is not None and j.limit_max is not None and \
+                not j.limit_min < j.limit_max:
+            self.fail(entry, f"limit_min = {j.limit_min:g} rad must be below limit_max = "
+                             f"{j.limit_max:g} rad.",
+                      "give the lower stop in limit_min and the upper in limit_max.")
 
     def load(self, name, t, beams) -> Load:
         shown = printable(name)

@@ -242,10 +242,27 @@ MOTOR_KEYS = (
         parameter=MOTOR_GENERATION),
 )
 
+# An end stop on a revolute joint's angle: a one-sided torsional spring beyond each limit,
+# with a damper (limit_damping) or a restitution law (limit_restitution), never both.
+STOP_KEYS = (
+    *_angle("limit_min", "lower end stop of joint {0}: below it the stop pushes the angle back"),
+    *_angle("limit_max", "upper end stop of joint {0}: above it the stop pushes the angle back"),
+    Key("limit_stiffness", REAL, "stiffness of the end stops of joint {0} (required with a "
+        "limit)", "N.m/rad", minimum=POSITIVE, maximum=OVERFLOW_HIGH),
+    Key("limit_damping", REAL, "damping of the end stops of joint {0}: a linear spring-damper "
+        "whose torque is clipped so that it only pushes (not with limit_restitution)",
+        "N.m.s/rad", minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH),
+    Key("limit_restitution", REAL, "coefficient of restitution of the end stops of joint {0}: "
+        "a Hunt-Crossley law whose damping is set by it and the impact rate, so that a rigid "
+        "link rebounds at this fraction of its impact rate (not with limit_damping)", "",
+        minimum=POSITIVE, maximum=Bound(1.0), fix="give 0 < limit_restitution <= 1 (1: no "
+        "damping)."),
+)
+
 JOINT_TYPES = {t.name: t for t in (
-    JointType("free", "revolute joint"),
+    JointType("free", "revolute joint", keys=STOP_KEYS),
     JointType("torque", "revolute joint with an input torque <joint>.torque, positive "
-              "counter-clockwise on the child", keys=MOTOR_KEYS),
+              "counter-clockwise on the child", keys=MOTOR_KEYS + STOP_KEYS),
     JointType("spring", "revolute joint with a rotational spring and damper", keys=(
         Key("stiffness", REAL, "rotational stiffness of spring joint {0}", "N.m/rad", REQUIRED,
             minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=1),
@@ -254,6 +271,7 @@ JOINT_TYPES = {t.name: t for t in (
         *_angle("rest_angle", "unloaded angle of spring joint {0} (default: its angle0)",
                 parameter=1),
         *MOTOR_KEYS,
+        *STOP_KEYS,
     )),
     JointType("motion", "a hub on the ground driven by the inputs <joint>.angle, .rate and "
               ".acceleration; the child is clamped to it", keys=(

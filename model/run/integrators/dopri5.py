@@ -17,8 +17,8 @@ controller works as intended. The first step is that cap too.
 import numpy as np
 
 from ...physics.compiled import jit, jit_inner
-from ...physics.kernels import all_finite, update_phi_ref
-from ...physics.layout import frame_angles, motion, offsets
+from ...physics.kernels import all_finite, part_updates, update_phi_ref
+from ...physics.layout import frame_angles, motion, offsets, positions, velocities
 from ..stability import SAFETY, omega_max
 from ..segment import C_CHUNK, R_H, R_TAU, begin_chunk, end_chunk
 from .base import NOT_FINITE, OK, STEP_UNDERFLOW, WORK_LIMIT, Integrator, derivative
@@ -134,6 +134,7 @@ def dopri5_loop(A, W, y, S, h_max, rtol, atol, max_steps, control, counts):
             z[i] = ynew[i]
             k1[i] = k7[i]  # first same as last
         update_phi_ref(A, W, z, phi_ref)
+        part_updates(A, W, positions(z, nf), velocities(z, nf), phi_ref, hs, False)
         counts[0] += 1
         tau = duration if last else tau + hs
         h = hs * factor if not last else max(h, hs * factor)

@@ -85,7 +85,7 @@ import numpy as np
 
 from ...physics.banded import band_times_2, ldl_factor, ldl_solve
 from ...physics.compiled import jit, jit_inline, jit_inner
-from ...physics.kernels import SPRING, TORQUE, evaluate, update_phi_ref
+from ...physics.kernels import SPRING, TORQUE, evaluate, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, damping_rate, joint_damping, limits, stable_step
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
@@ -263,6 +263,7 @@ def genalpha_loop(A, W, y, S, G):
         y[dissipated(nf)] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
         update_phi_ref(A, W, q, phi_ref)
+        part_updates(A, W, q, v, phi_ref, h, False)
         G.counts[GC_STEPS] += 1
         done = step + 1
     S.rec[R_CARRY0] = p_in
@@ -519,8 +520,9 @@ def coupling(A, mass_matrix):
         o, e = int(A.beam_off[b]), int(A.beam_off[b + 1])
         for k in range(e - o - 1):
             couple(stencil(o, k) + stencil(o, k + 1))
+    stops = set(A.s_joint.tolist())
     for j in range(A.j_kind.shape[0]):
-        if A.j_kind[j] not in (TORQUE, SPRING):
+        if A.j_kind[j] not in (TORQUE, SPRING) and j not in stops:
             continue
         nodes = []
         for b, end in ((A.j_cb[j], A.j_ce[j]), (A.j_pb[j], A.j_pe[j])):
@@ -561,7 +563,8 @@ def newton_data(model, rho_inf, u):
     par[GP_AFLOOR] = max(abs(A.gravity), 1.0)
     par[GP_EMIN] = float(np.min(A.beam_e))
     damped = bool(np.any(A.beam_damp > 0) or np.any((A.j_kind == SPRING) & (A.j_c > 0))
-                  or np.any(A.j_fv > 0) or np.any(A.j_fc > 0))
+                  or np.any(A.j_fv > 0) or np.any(A.j_fc > 0) or np.any(A.s_c > 0)
+                  or np.any(A.s_alpha > 0))
     z = np.zeros
     return Newton(tangent=tangent_data(model), Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
                   d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),

@@ -1,7 +1,7 @@
 """Classical fourth-order Runge-Kutta at a fixed step (the paper's integrator)."""
 from ...physics.compiled import jit
-from ...physics.kernels import all_finite, update_phi_ref
-from ...physics.layout import frame_angles, motion
+from ...physics.kernels import all_finite, part_updates, update_phi_ref
+from ...physics.layout import frame_angles, motion, positions, velocities
 from ..segment import C_N, C_NEXT, begin_chunk, chunk, end_chunk
 from .base import NOT_FINITE, OK, Integrator, derivative
 
@@ -35,6 +35,7 @@ def rk4_loop(A, W, y, S):
         for i in range(m):
             z[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         update_phi_ref(A, W, z, phi_ref)
+        part_updates(A, W, positions(z, nf), velocities(z, nf), phi_ref, h, False)
     S.cnt[C_NEXT] = last
     return end_chunk(A, W, y, S, OK if all_finite(y) else NOT_FINITE, last == S.cnt[C_N],
                      last - first, 4 * (last - first))

@@ -10,7 +10,7 @@ the chunks of a long segment it carries the acceleration in its first stage
 vector and the last powers in the segment's carry slots).
 """
 from ...physics.compiled import jit
-from ...physics.kernels import all_finite, evaluate, update_phi_ref
+from ...physics.kernels import all_finite, evaluate, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
 from .base import NOT_FINITE, OK, Integrator
@@ -52,6 +52,7 @@ def verlet_loop(A, W, y, S):
         y[iw] += 0.5 * h * (p_in + p_in1)
         y[idiss] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
+        part_updates(A, W, q, v, phi_ref, h, False)
     S.rec[R_CARRY0] = p_in
     S.rec[R_CARRY1] = p_diss
     S.cnt[C_NEXT] = last
