@@ -207,3 +207,18 @@ def test_degrees_and_outputs():
     assert "pin.limit.torque" in sim.output_names
     stops = next(part for part in PARTS if part.name == "stops")
     assert stops.gap_names(m) == ["pin.limit.gap"]
+
+
+def test_world_features_keep_the_suite_s_configurations():
+    """Under EVERY_FEATURE (the suite's setting) a scene without stops gets every feature
+    but the world's, one with stops every feature: two configurations per measure."""
+    from model.physics import parts
+    assert parts.EVERY_FEATURE
+    plain = copy.deepcopy(PENDULUM)
+    for key in ("limit_max", "limit_stiffness"):
+        del plain["joints"]["pin"][key]
+    without = parts.configuration(model.scene_from_dict(plain))
+    with_stops = parts.configuration(model.scene_from_dict(copy.deepcopy(PENDULUM)))
+    assert with_stops.features == tuple(parts.FEATURES)
+    assert without.features == tuple(f for f in parts.FEATURES
+                                     if f not in parts.WORLD_FEATURES)
