@@ -53,7 +53,7 @@ def plot_modes(path, model, lm, count=4, where=None):
     fig, axes = plt.subplots(1, len(modes), figsize=(3.6 * len(modes), 3.8), squeeze=False)
     for ax, m in zip(axes[0], modes):
         shape = np.zeros_like(x)
-        s = m.shape.real.reshape(-1, 2)
+        s = m.shape.real[:2 * nf].reshape(-1, 2)  # the nodes (the motor angles follow)
         shape[:nf] = 0.15 * size * s / max(np.abs(s).max(), 1e-300)
         for nodes in model.topology.beam_nodes:
             ax.plot(x[nodes, 0], x[nodes, 1], color="0.75", lw=2)

@@ -64,7 +64,7 @@ def compiled_derivatives(repeats):
     """CPU seconds of one compiled derivatives call on two_link (best of ``repeats``): in
     a compiled loop, and from Python through its typed entry point."""
     sim = model.Simulation(model.assemble(model.load_scene(SCENE)))
-    n = 4 * sim.model.arrays.n_free + 2  # the continuous states (model.physics.layout.motion)
+    n = sim.n_continuous  # the continuous states (model.physics.layout.motion)
     x, dx = sim.state[:n].copy(), np.zeros(n)
     args = (sim.model.arrays, sim.work, sim.state, sim.record, x, dx)
     if _derivative_calls(*args, 10) != 0:

@@ -28,8 +28,11 @@ KIND = {"Real": "r", "Integer": "n", "String": "s"}  # parameters, by type
 
 
 #: the units of the states (model.analysis.states names them ...x, ...vx, energy.*)
-STATE_UNITS = {"x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "input_work": "J", "dissipated": "J"}
-DERIVATIVE_UNITS = {"m": "m/s", "m/s": "m/s2", "J": "W"}
+STATE_UNITS = {"x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "input_work": "J", "dissipated": "J",
+               "angle": "rad", "rate": "rad/s"}  # ... and <joint>.motor.angle, .rate
+DERIVATIVE_UNITS = {"m": "m/s", "m/s": "m/s2", "J": "W", "rad": "rad/s", "rad/s": "rad/s2"}
+#: a position state's last name part -> its velocity's: its derivative depends on it alone
+VELOCITY_OF = {"x": "vx", "y": "vy", "angle": "rate"}
 
 
 @dataclass(frozen=True)
@@ -81,8 +84,8 @@ def dependencies(table):
     """{value reference: [the value references it depends on]} of the outputs and the state
     derivatives (value reference = index in ``table``):
 
-    - der(position) depends on its velocity; der(velocity) and the powers (the energies'
-      derivatives) on every state and input;
+    - der(position) depends on its velocity (der(motor angle) on the motor rate);
+      der(velocity) and the powers (the energies' derivatives) on every state and input;
     - an output, with Model Exchange (the table has states), on every state and input:
       Model Exchange evaluates the outputs at the master's states and inputs. In
       co-simulation only, on nothing: an output at a communication point is where the
@@ -96,8 +99,8 @@ def dependencies(table):
             found[vr] = sorted(states + inputs)
         elif v.kind == "d":
             stem, _, coordinate = table[v.derivative - 1].name.rpartition(".")
-            found[vr] = [velocity[f"{stem}.v{coordinate}"]] if coordinate in ("x", "y") \
-                else sorted(states + inputs)
+            found[vr] = [velocity[f"{stem}.{VELOCITY_OF[coordinate]}"]] \
+                if coordinate in VELOCITY_OF else sorted(states + inputs)
     return found
 
 

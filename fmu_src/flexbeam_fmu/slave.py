@@ -144,8 +144,10 @@ class Slave:
         self.states, self.derivatives, self.time = np.zeros(n), np.zeros(n), np.zeros(1)
         self.nominals = np.ones(n)
         if n:
-            nq = sim.model.arrays.n_free * 2
-            self.nominals[:2 * nq] = float(np.max(sim.model.arrays.beam_L))  # m, m/s
+            A = sim.model.arrays
+            length = float(np.max(A.beam_L))  # m, m/s (the motor angles' and rates': 1)
+            self.nominals[:2 * A.n_free] = length
+            self.nominals[A.n_q:A.n_q + 2 * A.n_free] = length
             self.states[:] = sim.continuous_states
         self.start_time = scene.experiment.start_time
         self.tolerance = None
@@ -538,7 +540,7 @@ class Slave:
         knowns of the full Jacobian [[A, B], [C, D]] (rows: derivatives, outputs; columns:
         states, inputs). A co-simulation instance of another mesh than the FMU's has no
         states of the FMU's: outputs and inputs only."""
-        # the Jacobian's states are always q, v and the two energies (4 n_free + 2)
+        # the Jacobian's states are always q, v and the two energies (2 n_q + 2)
         n, n_out = self.sim.n_continuous, len(self.outputs)
         rows = {vr: n + vr for vr in range(n_out)}
         cols = {n_out + k: n + k for k in range(len(self.inputs))}

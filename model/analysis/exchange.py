@@ -2,8 +2,9 @@
 in compiled calls (the FMU's fmi2GetDerivatives and the outputs between its steps).
 
 The continuous states x are the motion part of the simulation's state vector
-(model.physics.layout): the free nodes' positions and velocities, then the input work and
-the dissipated energy; the frame angles phi_ref are not states, they follow the
+(model.physics.layout): the generalized coordinates (the free nodes' positions, the
+elastic joints' motor angles) and their rates, then the input work and the dissipated
+energy; the frame angles phi_ref are not states, they follow the
 beams' chords at each completed integrator step (:func:`completed_step`), so that
 angles stay continuous over many turns while the master tries states within a step.
 The inputs are the held ones at the time asked for (a hub's angle, rate and
@@ -35,7 +36,7 @@ def take_states(A, y, S, x):
         if not np.isfinite(S.inputs[k]):
             S.cnt[C_DETAIL] = k
             return BAD_INPUT
-    z = motion(y, A.n_free)
+    z = motion(y, A.n_q)
     for i in range(x.shape[0]):
         z[i] = x[i]
     hold_inputs(S)
@@ -48,10 +49,9 @@ def state_derivatives(A, W, y, S, x, dx):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    nf = A.n_free
-    nq = 2 * nf
-    p_in, p_diss, _ = evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u,
-                               frame_angles(y, nf), False)
+    nq = A.n_q
+    p_in, p_diss, _ = evaluate(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u,
+                               frame_angles(y, nq), False)
     for i in range(nq):
         dx[i] = x[nq + i]
         dx[nq + i] = W.acc[i]
@@ -91,9 +91,9 @@ def completed_step(A, W, y, S, x):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    nf = A.n_free
+    nq = A.n_q
     prescribe(A, W, 0.0, S.u)  # the hub nodes where the inputs put them now
-    update_phi_ref(A, W, positions(y, nf), frame_angles(y, nf))
+    update_phi_ref(A, W, positions(y, nq), frame_angles(y, nq))
     return 0
 
 

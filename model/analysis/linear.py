@@ -3,7 +3,8 @@ damping ratios and mode shapes, frequency responses (docs/method.md §18). The
 function is ``model.linearize`` (this module is not named after it: a submodule of
 that name would replace the function on the package when imported).
 
-The states are the free nodes' positions and velocities (model.analysis.states names them),
+The states are the generalized coordinates and their rates: the free nodes' positions and
+velocities, the elastic joints' motor angles and rates (model.analysis.states names them),
 the inputs and outputs those of the FMU (a selection of them). About a state x0 with
 held inputs u0::
 
@@ -11,7 +12,8 @@ held inputs u0::
 
 A is built from the analytic tangent (model.physics.tangent) and the mass matrix:
 A = [[0, I], [-M_eff^-1 K, -M_eff^-1 C]], M_eff = M + V C_I V^T the mass matrix with
-the rotors' and bodies' low-rank inertia at x0. Where x0 moves (velocities, or
+the rotors' and bodies' low-rank inertia at x0 (and the elastic joints' rotor inertias
+on their motor angles). Where x0 moves (velocities, or
 accelerations with rotors or bodies), the derivatives of those inertial terms, which
 the tangent leaves out, are taken by central differences of their compiled force and
 added to K and C. B (the inputs), C and D (the outputs) are central differences of the
@@ -31,6 +33,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg
 
 from ..physics.kernels import evaluate
 from ..physics.outputs import compute_outputs, output_table
@@ -65,7 +68,8 @@ class Mode(NamedTuple):
     frequency_hz: float      # undamped natural frequency |lambda| / (2 pi)
     damping_ratio: float     # -Re(lambda) / |lambda| (1 or -1: a real eigenvalue)
     eigenvalue: complex
-    shape: np.ndarray        # positions of the free nodes (complex, largest entry 1)
+    shape: np.ndarray        # the coordinates: positions of the free nodes, then the
+                             # motor angles (complex, largest entry 1)
     node: str                # the largest-moving node
 
 
@@ -107,7 +111,8 @@ class LinearModel:
         mode."""
         lam, vec = np.linalg.eig(self.A)
         nq = self.A.shape[0] // 2
-        nodes = [n.rsplit(".", 1)[0] for n in self.state_names[:nq:2]]
+        nn = sum(1 for n in self.state_names[:nq] if not n.endswith(".motor.angle"))
+        nodes = [n.rsplit(".", 1)[0] for n in self.state_names[:nn:2]]
         out = []
         for k in np.argsort(np.abs(lam)):
             l = lam[k]
@@ -120,7 +125,7 @@ class LinearModel:
             shape = vec[:nq, k]
             big = np.argmax(np.abs(shape))
             shape = shape / shape[big]
-            moving = np.abs(shape[0::2]) ** 2 + np.abs(shape[1::2]) ** 2
+            moving = np.abs(shape[0:nn:2]) ** 2 + np.abs(shape[1:nn:2]) ** 2
             if w < RIGID:
                 f, zeta = 0.0, 0.0
             else:
@@ -167,7 +172,7 @@ class _Point:
         self.u = model.hold_coefficients(self.values)
         self.state = np.array(state, dtype=float)
         self.phi = self.state[model.slice_phi]
-        self.nq = 2 * self.A.n_free
+        self.nq = self.A.n_q
         _, self.table = output_table(model)
         self.n_out = self.table.shape[0]
 
@@ -178,7 +183,7 @@ class _Point:
     def force(self, q):
         """The generalised force at rest (the residual of the static equilibrium)."""
         evaluate(self.A, self.W, 0.0, q, np.zeros_like(q), self.u, self.phi, False)
-        return self.W.force[:self.A.n_free].ravel().copy()
+        return np.concatenate([self.W.force[:self.A.n_free].ravel(), self.W.m_force])
 
     def tangent(self, q, v):
         K, C = np.zeros((self.nq, self.nq)), np.zeros((self.nq, self.nq))
@@ -186,7 +191,8 @@ class _Point:
         return K, C
 
     def effective_mass(self, q, v):
-        """M + V C_I V^T on the free coordinates at (q, v)."""
+        """M + V C_I V^T on the free nodes' coordinates at (q, v), then the rotor inertias
+        of the elastic joints on their motor angles."""
         nf = self.A.n_free
         Mn = self.model.mass_matrix[:nf][:, :nf].toarray()
         M = np.kron(Mn, np.eye(2))
@@ -194,7 +200,7 @@ class _Point:
             evaluate(self.A, self.W, 0.0, q, v, self.u, self.phi, False)
             V = self.W.iv[:, :nf, :].reshape(self.A.iv_c.shape[0], -1).T
             M = M + V @ self.A.iv_c @ V.T
-        return M
+        return scipy.linalg.block_diag(M, np.diag(self.A.e_J))
 
     def inertial(self, q, v, a):
         out = np.zeros(self.nq)
@@ -407,7 +413,7 @@ def linearize(model, inputs=None, outputs=None, equilibrium=False, at=None, sign
     A, B, C, D = jacobians(model, state, values)
     iu = [model.input_names.index(n) for n in inputs]
     iy = [all_outputs.index(n) for n in outputs]
-    nq = 2 * model.arrays.n_free
+    nq = model.arrays.n_q
     x0 = np.concatenate([state[model.slice_q], state[model.slice_v]])
     p = _Point(model, state, values)
     y0 = p.outputs(x0[:nq], x0[nq:])

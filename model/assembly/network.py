@@ -18,7 +18,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from ..physics.compiled import Configuration
-from ..physics.kernels import CLAMP, FREE, MOTION, SPRING, TORQUE
+from ..physics.kernels import CLAMP, ELASTIC, FREE, MOTION, SPRING, TORQUE
 from ..physics.layout import python_slices
 from ..scene.limits import checked_model
 from ..physics.massmatrix import banded_cholesky, node_mass_matrix
@@ -29,7 +29,8 @@ from ..scene.schema import CHORD_FRAME_FLOOR
 from .stencils import mass_slopes, measure_stencil, slope_stencil
 from .topology import build_topology
 
-JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP}
+JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION, "clamp": CLAMP,
+              "elastic": ELASTIC}
 
 
 class Arrays(NamedTuple):
@@ -104,6 +105,16 @@ class Arrays(NamedTuple):
     g_xi: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
+    n_q: int                # generalized coordinates: 2 n_free node positions, then the
+                            # elastic joints' motor angles (model/physics/layout.py)
+    e_joint: np.ndarray     # per elastic joint: its joint, rotor inertia, gear ratio,
+    e_J: np.ndarray         # spring stiffness and damping (link side), the motor's viscous
+    e_n: np.ndarray         # and Coulomb friction and its smoothing rate (motor side)
+    e_k: np.ndarray
+    e_c: np.ndarray
+    e_fv: np.ndarray
+    e_fc: np.ndarray
+    e_fr: np.ndarray
 
 
 class Work(NamedTuple):
@@ -148,6 +159,10 @@ class Work(NamedTuple):
     b_conv: np.ndarray
     b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
     b_acc: np.ndarray
+    m_angle: np.ndarray     # per elastic joint: its motor angle and rate (from q, qdot), the
+    m_rate: np.ndarray      # torque on its rotor and its spring's torque on the link
+    m_force: np.ndarray
+    e_torque: np.ndarray
 
 
 class Model:
@@ -176,9 +191,10 @@ class Model:
                              **self._joint_arrays(joints, j_channel),
                              **self._motor_arrays(joints, stencils),
                              **self._load_arrays(l_channel),
-                             **self._gauge_arrays(beams, spacing))
+                             **self._gauge_arrays(beams, spacing),
+                             **self._elastic_arrays(joints))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
-         self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
+         self.index_dissipated, self.slice_phi) = python_slices(self.arrays.n_q, len(beams))
 
     # -- assembly steps -------------------------------------------------------
     def _declare_inputs(self, joints):
@@ -189,13 +205,15 @@ class Model:
         j_channel = -np.ones(len(joints), dtype=np.int64)
         n_channels = 0
         for k, j in enumerate(joints):
-            if j.type == "torque":
+            if j.type in ("torque", "elastic"):
                 j_channel[k] = n_channels
                 self.input_names.append(f"{j.name}.torque")
                 self.channel_of_input.append((n_channels, 0))
+                on = "on the child beam relative to the parent" if j.type == "torque" else \
+                    "of the motor on its rotor relative to its stator on the parent"
                 self.input_quantities.append(Quantity(
-                    f"{j.name}.torque", "N.m", f"torque of joint {j.name} on the child beam "
-                    f"relative to the parent (counter-clockwise), held over each step"))
+                    f"{j.name}.torque", "N.m", f"torque of joint {j.name} {on} "
+                    f"(counter-clockwise), held over each step"))
                 n_channels += 1
             elif j.type == "motion":
                 j_channel[k] = n_channels
@@ -323,13 +341,28 @@ class Model:
         """Joint friction, and the rotors of motor joints that have rotor inertia."""
         rotors = [k for k, j in enumerate(joints) if j.type in ("torque", "spring")
                   and j.rotor_inertia > 0]
+        joint_side = [j.type != "elastic" for j in joints]  # an elastic joint's: its motor's
         return dict(
-            j_fv=_f64([j.friction_viscous for j in joints]),
-            j_fc=_f64([j.friction_coulomb for j in joints]),
+            j_fv=_f64([j.friction_viscous * side for j, side in zip(joints, joint_side)]),
+            j_fc=_f64([j.friction_coulomb * side for j, side in zip(joints, joint_side)]),
             j_fr=_f64([j.friction_rate for j in joints]),
             r_joint=_i64(rotors), r_J=_f64([joints[k].rotor_inertia for k in rotors]),
             r_n=_f64([joints[k].gear_ratio for k in rotors]),
             **self._body_arrays(rotors), **self._support(joints, rotors, stencils))
+
+    def _elastic_arrays(self, joints):
+        """The elastic joints: their motor coordinates after the free nodes' positions, the
+        rotors' inertia, the gears, springs, dampers and the motors' friction."""
+        elastic = [j for j in joints if j.type == "elastic"]
+        return dict(
+            n_q=2 * self.topology.n_free + len(elastic),
+            e_joint=_i64([k for k, j in enumerate(joints) if j.type == "elastic"]),
+            e_J=_f64([j.rotor_inertia for j in elastic]),
+            e_n=_f64([j.gear_ratio for j in elastic]),
+            e_k=_f64([j.stiffness for j in elastic]), e_c=_f64([j.damping for j in elastic]),
+            e_fv=_f64([j.friction_viscous for j in elastic]),
+            e_fc=_f64([j.friction_coulomb for j in elastic]),
+            e_fr=_f64([j.friction_rate for j in elastic]))
 
     def _support(self, joints, rotors, stencils):
         """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
@@ -410,12 +443,14 @@ class Model:
 
     # -- state ----------------------------------------------------------------
     def initial_state(self, inputs=None):
-        """State at t = 0: straight beams at the joints' angle0, at rest; beams clamped
+        """State at t = 0: straight beams at the joints' angle0, at rest, the elastic
+        joints' springs relaxed (their motor angles gear_ratio x angle0); beams clamped
         to a hub that turns at t = 0 turn with it rigidly."""
         topo = self.topology
         nf = topo.n_free
         y = np.zeros(self.n_state)
-        y[self.slice_q] = topo.x0[:nf].ravel()
+        A = self.arrays
+        y[self.slice_q] = np.concatenate([topo.x0[:nf].ravel(), A.e_n * topo.joint_angle0[A.e_joint]])
         y[self.slice_phi] = topo.beam_phi0
         inputs = self.default_inputs() if inputs is None else np.asarray(inputs, float)
         v = np.zeros((topo.n_nodes, 2))
@@ -427,7 +462,7 @@ class Model:
                 nodes = topo.beam_nodes[b]
                 r = topo.x0[nodes] - np.array(j.at)
                 v[nodes] = rate * np.column_stack([-r[:, 1], r[:, 0]])
-        y[self.slice_v] = v[:nf].ravel()
+        y[self.slice_v][:2 * nf] = v[:nf].ravel()
         return y
 
     def new_work(self, stages=0):
@@ -438,7 +473,7 @@ class Model:
         nt = A.beam_nodes.shape[0]
         z = np.zeros
         return Work(x=z((nn, 2)), v=z((nn, 2)), a=z((nn, 2)), force=z((nn, 2)),
-                    acc=z(2 * A.n_free), X=z(nt), Y=z(nt), Xd=z(nt), Yd=z(nt), th=z(nt),
+                    acc=z(A.n_q), X=z(nt), Y=z(nt), Xd=z(nt), Yd=z(nt), th=z(nt),
                     thd=z(nt), tan=z((nt, 2)), tan_rate=z(nt), end_th=z((nb, 2)),
                     end_thd=z((nb, 2)), end_moment=z((nb, 2)), gX=z(nt), gY=z(nt), gth=z(nt), gphi=z(nb), beam_l=z(nb),
                     beam_c=z((nb, 2)), beam_phi=z(nb), beam_phid=z(nb), psi=z(nj),
@@ -448,12 +483,13 @@ class Model:
     def _motor_work(self):
         A = self.arrays
         nv, nn = A.iv_c.shape[0], A.n_nodes
-        nr, nb = A.r_joint.shape[0], A.b_node.shape[0]
+        nr, nb, ne = A.r_joint.shape[0], A.b_node.shape[0], A.e_joint.shape[0]
         z = np.zeros
         return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
                     iv_w=z((A.iv_sup.shape[0], 2)),
                     r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
-                    b_acc=z((nb, 2)))
+                    b_acc=z((nb, 2)), m_angle=z(ne), m_rate=z(ne), m_force=z(ne),
+                    e_torque=z(ne))
 
 
 def assemble(scene: Scene) -> Model:

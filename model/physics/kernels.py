@@ -37,6 +37,7 @@ from .massmatrix import solve_mass
 
 # joint kinds
 FREE, TORQUE, SPRING, MOTION, CLAMP = 0, 1, 2, 3, 4
+ELASTIC = 5  # model/physics/elastic_joints.py
 TWO_PI = 2.0 * math.pi
 
 
@@ -935,6 +936,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
         W.x[i, 1] = q[2 * i + 1]
         W.v[i, 0] = v[2 * i]
         W.v[i, 1] = v[2 * i + 1]
+    motor_states(A, W, q, v)
     prescribe(A, W, tau, u)
     W.force[:, :] = 0.0
     W.gY[:] = 0.0
@@ -974,6 +976,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     for i in range(nf):
         W.acc[2 * i] = W.a[i, 0]
         W.acc[2 * i + 1] = W.a[i, 1]
+    motor_accelerations(A, W)
     p_in += hub_power(A, W)
     return p_in, p_diss, energy
 
@@ -992,6 +995,29 @@ def part_energies(config):
     energy) -> energy."""
     from .parts import parts_of
     return threaded(*parts_of(config, "energy"))
+
+
+@by_configuration
+def motor_states(config):
+    """The motor angles and rates of elastic joints from the coordinates after the nodes'
+    (model/physics/elastic_joints.py), if the scene has any; (A, W, q, v)."""
+    from .elastic_joints import take_motor_states
+    return take_motor_states if config.has("elastic") else in_order()
+
+
+@by_configuration
+def motor_accelerations(config):
+    """The motor angles' accelerations into W.acc after the nodes' (their inertia is a
+    constant diagonal), if the scene has elastic joints; (A, W)."""
+    from .elastic_joints import rotor_accelerations
+    return rotor_accelerations if config.has("elastic") else in_order()
+
+
+@by_configuration
+def motor_kinetic(config):
+    """The elastic joints' rotors' kinetic energy 1/2 J rate^2 (0 without); (A, W)."""
+    from .elastic_joints import rotor_kinetic_energy
+    return rotor_kinetic_energy if config.has("elastic") else constant(0.0)
 
 
 @by_configuration
@@ -1071,7 +1097,7 @@ def kinetic_energy(A, W):
         # m |x_P' + rate e|^2 + I rate^2, less m |x_P'|^2 (in M)
         T += 2.0 * m * rate * (-W.b_r[k, 1] * W.v[P, 0] + W.b_r[k, 0] * W.v[P, 1])
         T += (m * (oa * oa + on * on) + A.b_I[k]) * rate * rate
-    return 0.5 * T
+    return 0.5 * T + motor_kinetic(A, W)
 
 
 @jit_inner

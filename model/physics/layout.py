@@ -3,72 +3,74 @@
 The state is one flat float array, so that saving and restoring a simulation is
 one copy::
 
-    [ q (2 n_free) | qdot (2 n_free) | input work | dissipated energy | phi_ref (n_beams) ]
+    [ q (n_q) | qdot (n_q) | input work | dissipated energy | phi_ref (n_beams) ]
 
-q and qdot are the free nodes' positions and velocities (x and y interleaved, in
-free-node order). The input work and the dissipated energy are integrated along
-with them (their rates are the powers ``kernels.evaluate`` returns): these first
-4 n_free + 2 entries are the *motion*, what an integrator advances as an ODE.
-phi_ref follows each beam's chord angle continuously, so that angles stay
-unwrapped over many turns; it is updated after each step, never integrated.
+q are the generalized coordinates: the free nodes' positions (x and y interleaved, in
+free-node order, 2 n_free entries), then the motor angle of each elastic joint (in the
+scene's order of the joints); qdot their rates. The input work and the dissipated
+energy are integrated along with them (their rates are the powers
+``kernels.evaluate`` returns): these first 2 n_q + 2 entries are the *motion*, what
+an integrator advances as an ODE. phi_ref follows each beam's chord angle
+continuously, so that angles stay unwrapped over many turns; it is updated after each
+step, never integrated.
 
-Compiled code takes its views through the functions below (an integrator's stage
-vectors are laid out like the state, so the same views apply to them); Python
-code through :func:`python_slices`, which reads the same :func:`offsets`.
+Compiled code takes its views through the functions below, with the number of
+coordinates ``A.n_q`` (an integrator's stage vectors are laid out like the state, so the
+same views apply to them); Python code through :func:`python_slices`, which reads the
+same :func:`offsets`.
 """
 from .compiled import jit_inline, jit_inner
 
 
 @jit_inner
-def offsets(n_free):
+def offsets(nq):
     """Where q, qdot, the input work, the dissipated energy and phi_ref start (phi_ref
-    starts where the motion ends)."""
-    nq = 2 * n_free
+    starts where the motion ends), for nq coordinates."""
     return 0, nq, 2 * nq, 2 * nq + 1, 2 * nq + 2
 
 
 @jit_inline
-def positions(y, n_free):
-    """q: the free nodes' positions."""
-    _, v, _, _, _ = offsets(n_free)
+def positions(y, nq):
+    """q: the generalized coordinates (the free nodes' positions, the motor angles)."""
+    _, v, _, _, _ = offsets(nq)
     return y[:v]
 
 
 @jit_inline
-def velocities(y, n_free):
-    """qdot: the free nodes' velocities."""
-    _, v, w, _, _ = offsets(n_free)
+def velocities(y, nq):
+    """qdot: their rates."""
+    _, v, w, _, _ = offsets(nq)
     return y[v:w]
 
 
 @jit_inline
-def motion(y, n_free):
+def motion(y, nq):
     """q, qdot, input work and dissipated energy: the part that is integrated."""
-    _, _, _, _, phi = offsets(n_free)
+    _, _, _, _, phi = offsets(nq)
     return y[:phi]
 
 
 @jit_inline
-def frame_angles(y, n_free):
+def frame_angles(y, nq):
     """phi_ref: each beam's continuous chord angle."""
-    _, _, _, _, phi = offsets(n_free)
+    _, _, _, _, phi = offsets(nq)
     return y[phi:]
 
 
 @jit_inner
-def input_work(n_free):
+def input_work(nq):
     """Index of the input work (J, since the start)."""
-    return offsets(n_free)[2]
+    return offsets(nq)[2]
 
 
 @jit_inner
-def dissipated(n_free):
+def dissipated(nq):
     """Index of the dissipated energy (J, since the start)."""
-    return offsets(n_free)[3]
+    return offsets(nq)[3]
 
 
-def python_slices(n_free, n_beams):
+def python_slices(nq, n_beams):
     """The same layout for Python code: (state size, q slice, qdot slice, input work
     index, dissipated index, phi_ref slice)."""
-    q, v, w, d, phi = offsets.py_func(n_free)
+    q, v, w, d, phi = offsets.py_func(nq)
     return phi + n_beams, slice(q, v), slice(v, w), w, d, slice(phi, phi + n_beams)

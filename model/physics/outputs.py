@@ -4,8 +4,10 @@ computes all of them from a state.
 Names are the project's public contract (CLI columns, FMU variables, sweeps):
 ``<beam>.tip.x``, ``<beam>.tip.y``, ``<beam>.flex.displacement``,
 ``<beam>.flex.slope``, ``<beam>.chord_angle``; ``<joint>.angle``, ``<joint>.rate``
-(free, torque, spring joints), ``<joint>.torque`` (spring, motion, clamp joints:
+(free, torque, spring, elastic joints), ``<joint>.torque`` (spring, motion, clamp joints:
 the torque the spring, the hub or the clamp applies to the child beam);
+``<joint>.motor.angle``, ``.motor.rate``, ``.spring.torque`` (elastic joints: the motor
+angle from its stator, its rate, the spring and damper's torque on the link);
 ``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
 ``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
 ``.moment`` (beams with gauges only); ``<beam>.tip.acceleration.x``, ``.y``
@@ -33,6 +35,7 @@ from .layout import dissipated, frame_angles, input_work, positions, velocities
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY, G_CURV,
  G_MOMENT, TIP_AX, TIP_AY) = range(23)
+M_ANGLE, M_RATE, S_TORQUE = 23, 24, 25  # elastic joints (model/physics/elastic_joints.py)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
@@ -78,7 +81,7 @@ def output_table(model):
             f"angle of the chord of {name} (start to end) from the X axis, continuous",
             CHORD_ANGLE, b)
     for j, (name, jtype) in enumerate(zip(model.joint_names, model.joint_types)):
-        if jtype in ("free", "torque", "spring"):
+        if jtype in ("free", "torque", "spring", "elastic"):
             add(f"{name}.angle", "rad", f"relative angle of joint {name} "
                 f"(child tangent minus parent tangent, counter-clockwise)", J_ANGLE, j)
             add(f"{name}.rate", "rad/s", f"relative angular rate of joint {name}", J_RATE, j)
@@ -87,6 +90,15 @@ def output_table(model):
                     "clamp": "the clamp"}[jtype]
             add(f"{name}.torque", "N.m", f"torque {what} of joint {name} applies to the "
                 f"child beam (counter-clockwise)", J_TORQUE, j)
+        if jtype == "elastic":
+            e = list(model.arrays.e_joint).index(j)
+            add(f"{name}.motor.angle", "rad", f"angle of the motor rotor of elastic joint {name} "
+                f"from its stator on the parent (gear_ratio x the joint angle at a relaxed "
+                f"spring)", M_ANGLE, e)
+            add(f"{name}.motor.rate", "rad/s", f"angular rate of the motor rotor of elastic "
+                f"joint {name} relative to its stator", M_RATE, e)
+            add(f"{name}.spring.torque", "N.m", f"torque the spring and damper of elastic joint "
+                f"{name} apply to the child beam (counter-clockwise), link side", S_TORQUE, e)
     for k, name in enumerate(model.scene.bodies):
         add(f"{name}.x", "m", f"X position of the centre of mass of body {name}", B_X, k)
         add(f"{name}.y", "m", f"Y position of the centre of mass of body {name}", B_Y, k)
@@ -147,9 +159,9 @@ def chord_frame_curvature(A, W, g):
 def compute_outputs(A, W, y, tau, u, table, out):
     """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u;
     returns whether they are all finite."""
-    nf = A.n_free
-    _, _, elastic = evaluate(A, W, tau, positions(y, nf), velocities(y, nf), u,
-                             frame_angles(y, nf), True)
+    nq = A.n_q
+    _, _, elastic = evaluate(A, W, tau, positions(y, nq), velocities(y, nq), u,
+                             frame_angles(y, nq), True)
     kinetic = kinetic_energy(A, W)
     grav = gravity_energy(A, W)
     for r in range(table.shape[0]):
@@ -182,13 +194,19 @@ def compute_outputs(A, W, y, tau, u, table, out):
         elif kind == E_TOT:
             out[r] = kinetic + elastic + grav
         elif kind == E_IN:
-            out[r] = y[input_work(nf)]
+            out[r] = y[input_work(nq)]
         elif kind == E_DISS:
-            out[r] = y[dissipated(nf)]
+            out[r] = y[dissipated(nq)]
         elif kind == G_CURV:
             out[r] = gauge_curvature(A, W, i)
         elif kind == G_MOMENT:
             out[r] = A.beam_EI[A.g_beam[i]] * gauge_curvature(A, W, i)
+        elif kind == M_ANGLE:
+            out[r] = W.m_angle[i]
+        elif kind == M_RATE:
+            out[r] = W.m_rate[i]
+        elif kind == S_TORQUE:
+            out[r] = W.e_torque[i]
         elif kind == B_ANGLE:
             out[r] = end_direction(A, W, A.b_beam[i], A.b_end[i], 0.0)[0]
         elif kind == TIP_AX or kind == TIP_AY:

@@ -12,7 +12,9 @@ so that changing a parameter never changes what is compiled:
 - ``hubs``: motion and clamp joints (the torques their hubs apply);
 - ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
 - ``bodies``: rigid bodies;
-- ``gauges``: strain gauges (their outputs).
+- ``gauges``: strain gauges (their outputs);
+- ``elastic``: elastic joints (model/physics/elastic_joints.py: their springs, motor
+  coordinates and rotors).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
 of :data:`PARTS` names its functions, kept side by side:
@@ -38,6 +40,7 @@ from typing import Callable, NamedTuple
 from .compiled import Configuration
 from .kernels import joint_forces, load_forces, spring_energy
 from .tangent import joint_part
+from .elastic_joints import elastic_energy, elastic_forces, elastic_tangent
 
 
 class Part(NamedTuple):
@@ -57,6 +60,8 @@ PARTS = (
     Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
          spring_energy, joint_part),
     Part("loads", lambda scene: bool(scene.loads), load_forces),
+    Part("elastic", lambda scene: _has_joints(scene, "elastic"), elastic_forces,
+         elastic_energy, elastic_tangent),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -78,6 +83,10 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: scene's own (tests/physics/test_specialisation.py), and the suite's hundreds of
 #: scenes then compile once per measure instead of once per scene and measure.
 EVERY_FEATURE = False
+#: the features of the arm's world: under EVERY_FEATURE a scene with none of them gets
+#: every feature but these, a scene with any of them every feature, so that the hundreds
+#: of tests without them keep one configuration per measure that compiles none of their code
+WORLD_FEATURES = ("stops", "obstacles", "elastic")
 
 
 def scene_features(scene):
@@ -89,7 +98,10 @@ def configuration(scene, features=None):
     """The configuration of a scene's kernels (``features``: these instead of the
     scene's, for tests that compare configurations)."""
     if features is None:
-        features = FEATURES if EVERY_FEATURE else scene_features(scene)
+        features = scene_features(scene)
+        if EVERY_FEATURE:
+            world = any(name in WORLD_FEATURES for name in features)
+            features = [name for name in FEATURES if world or name not in WORLD_FEATURES]
     return Configuration(MEASURES[scene.bending], scene.axial,
                          [name for name in FEATURES if name in features])
 

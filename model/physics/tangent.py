@@ -803,6 +803,24 @@ def corotational_part(A, W, T, b, K, C, band, want_c):
 
 
 @jit_inner
+def joint_gradients(A, W, T, j):
+    """The gradient of joint j's angle (T.g) and of its rate at fixed velocities (T.gr)
+    on the joint's support nodes (a clamped end's tangent is its hub's: no q)."""
+    g, gr = T.g, T.gr
+    for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
+        i = T.j_node[m]
+        g[i, 0] = g[i, 1] = gr[i, 0] = gr[i, 1] = 0.0
+    for side in range(2):
+        bb = A.j_cb[j] if side == 0 else A.j_pb[j]
+        end = A.j_ce[j] if side == 0 else A.j_pe[j]
+        if bb < 0 or A.beam_clamp[bb, end] >= 0:
+            continue
+        w = 1.0 if side == 0 else -1.0
+        add_tangent_gradient(A, W, bb, end, w, g)
+        add_rate_gradient(A, W, bb, end, w, gr)
+
+
+@jit_inner
 def joint_part(A, W, T, K, C, band, want_c):
     """Springs (k g g^T; the damper: c g g^T into C and c g grad(rate)^T into K) and
     friction (its slope d tau / d rate times the same) on the joint angle, g its gradient;
@@ -830,17 +848,7 @@ def joint_part(A, W, T, K, C, band, want_c):
         stiff = A.j_k[j] if spring else 0.0
         if stiff == 0.0 and slope == 0.0:
             continue
-        for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
-            i = T.j_node[m]
-            g[i, 0] = g[i, 1] = gr[i, 0] = gr[i, 1] = 0.0
-        for side in range(2):
-            bb = A.j_cb[j] if side == 0 else A.j_pb[j]
-            end = A.j_ce[j] if side == 0 else A.j_pe[j]
-            if bb < 0 or A.beam_clamp[bb, end] >= 0:
-                continue
-            w = 1.0 if side == 0 else -1.0
-            add_tangent_gradient(A, W, bb, end, w, g)
-            add_rate_gradient(A, W, bb, end, w, gr)
+        joint_gradients(A, W, T, j)
         for m in range(T.j_ptr[j], T.j_ptr[j + 1]):
             i = T.j_node[m]
             for mm in range(T.j_ptr[j], T.j_ptr[j + 1]):

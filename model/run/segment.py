@@ -399,7 +399,7 @@ def configure(S, integrator, model):
     P[P_MAX_STEPS], P[P_MAX_WORK] = solver.max_steps, solver.max_work
     P[P_EVALS_STEP] = integrator.evaluations_per_step
     P[P_EVALS_SEGMENT] = integrator.evaluations_per_segment
-    P[P_DOF] = 2 * model.arrays.n_free
+    P[P_DOF] = model.arrays.n_q
     P[P_TOLERANCE] = solver.energy_tolerance
     damps = getattr(integrator, "rho_inf", 1.0) < 1.0
     P[P_LOSS_ALLOWANCE] = DISSIPATIVE_ALLOWANCE if damps else 1.0

@@ -155,8 +155,8 @@ class Simulation:
     @property
     def n_continuous(self):
         """The number of continuous states (model.analysis.states.state_names): the motion
-        part of the state vector, positions, velocities and the two energies."""
-        return 4 * self.model.arrays.n_free + 2
+        part of the state vector, the coordinates, their rates and the two energies."""
+        return 2 * self.model.arrays.n_q + 2
 
     @property
     def continuous_states(self):

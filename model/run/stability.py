@@ -55,11 +55,14 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     A = model.arrays if arrays is None else arrays
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
-    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)):
+    motors = (A.e_c != 0.0) | (A.e_fv != 0.0) | (A.e_fc != 0.0)  # elastic joints
+    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers) or
+            np.any(motors)):
         return 0.0
     # a velocity step that keeps every joint rate far inside the friction's smoothing
     # (a joint rate is about a velocity difference over an element)
-    smoothing = float(np.min(A.j_fr[friction], initial=1.0))
+    smoothing = float(np.min(np.concatenate([A.j_fr[friction], A.e_fr[A.e_fc != 0.0]]),
+                             initial=1.0))
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
     lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)
     return max(lam, 0.0) if math.isfinite(lam) else math.nan
@@ -70,7 +73,7 @@ def _largest_eigenvalue(model, A, work, state, eps, velocities, iterations, rtol
     central difference of the accelerations over ``eps`` in the positions or in the
     velocities about rest at the positions of ``state``; NaN if the forces are not
     finite."""
-    nq = 2 * A.n_free
+    nq = A.n_q
     q0 = state[model.slice_q].copy()
     zero_v = np.zeros(nq)
     phi_ref = state[model.slice_phi].copy()

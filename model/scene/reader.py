@@ -480,7 +480,8 @@ class _Reader:
                     self.fail(entry, f"'{key}' applies only to joints to the ground.",
                               f"remove {key}.")
         del values["type"]
-        motor = any(k.name in t for k in schema.MOTOR_KEYS)
+        # an elastic joint's rotor is a degree of freedom of its own, not a motor joint's
+        motor = jtype != "elastic" and any(k.name in t for k in schema.MOTOR_KEYS)
         return Joint(name, jtype, parent, child, **values, motor=motor)
 
     def load(self, name, t, beams) -> Load:

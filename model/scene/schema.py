@@ -242,6 +242,34 @@ MOTOR_KEYS = (
         parameter=MOTOR_GENERATION),
 )
 
+# An elastic joint (the flexible-joint robot model of Spong): the motor rotor is a degree
+# of freedom of its own, joined to the link through the gear and a torsional spring and
+# damper; the friction keys act on the motor side. Its parameters are a later generation.
+ELASTIC_GENERATION = 5
+ELASTIC_KEYS = (
+    Key("stiffness", REAL, "torsional stiffness of elastic joint {0} between the gear's output "
+        "(motor angle / gear_ratio) and the link (link side)", "N.m/rad", REQUIRED,
+        minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("damping", REAL, "torsional damping of elastic joint {0} on the spring's rate of "
+        "deflection (link side)", "N.m.s/rad", 0.0, minimum=NON_NEGATIVE,
+        maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("rotor_inertia", REAL, "moment of inertia of the motor rotor of elastic joint {0} "
+        "(motor side, a constant diagonal mass entry on the motor angle)", "kg.m2", REQUIRED,
+        minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("gear_ratio", REAL, "gear ratio of elastic joint {0}: the motor angle over the link "
+        "angle at a relaxed spring", "", 1.0, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=ELASTIC_GENERATION),
+    Key("friction_viscous", REAL, "viscous friction of the motor of elastic joint {0} (motor "
+        "side)", "N.m.s/rad", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH,
+        parameter=ELASTIC_GENERATION),
+    Key("friction_coulomb", REAL, "Coulomb friction torque of the motor of elastic joint {0} "
+        "(motor side), smoothed as friction_coulomb x tanh(motor rate / friction_rate)", "N.m",
+        0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("friction_rate", REAL, "motor rate of elastic joint {0} over which the Coulomb friction "
+        "builds up (its smoothing)", "rad/s", FRICTION_RATE, minimum=POSITIVE,
+        maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+)
+
 JOINT_TYPES = {t.name: t for t in (
     JointType("free", "revolute joint"),
     JointType("torque", "revolute joint with an input torque <joint>.torque, positive "
@@ -264,6 +292,10 @@ JOINT_TYPES = {t.name: t for t in (
               ground_only="a rigid beam-to-beam clamp is not a shared-node joint in this method; "
                           "use type = 'spring' with a stiffness far above the beams' EI/length "
                           "(a geared or welded connection)."),
+    JointType("elastic", "revolute joint driven through an elastic gear: a motor rotor of its "
+              "own (outputs <joint>.motor.angle, .motor.rate), the input torque "
+              "<joint>.torque on the rotor, a torsional spring and damper to the link "
+              "(output <joint>.spring.torque)", keys=ELASTIC_KEYS),
 )}
 
 JOINT = Section("joints.<joint>", "a joint: a node shared by beam ends, or a beam end and the "

@@ -81,16 +81,16 @@ def derivative(A, W, tau, z, u, phi_ref, out):
     """out = d/dt of the motion z (q, qdot, input work, dissipated energy) at ``tau``
     into the segment, with the frames phi_ref: (qdot, qdd, input power, dissipated
     power). ``out`` is laid out like the state."""
-    nf = A.n_free
-    v = velocities(z, nf)
-    p_in, p_diss, _ = evaluate(A, W, tau, positions(z, nf), v, u, phi_ref, False)
-    dq = positions(out, nf)
-    dv = velocities(out, nf)
-    for i in range(2 * nf):
+    nq = A.n_q
+    v = velocities(z, nq)
+    p_in, p_diss, _ = evaluate(A, W, tau, positions(z, nq), v, u, phi_ref, False)
+    dq = positions(out, nq)
+    dv = velocities(out, nq)
+    for i in range(nq):
         dq[i] = v[i]
         dv[i] = W.acc[i]
-    out[input_work(nf)] = p_in
-    out[dissipated(nf)] = p_diss
+    out[input_work(nq)] = p_in
+    out[dissipated(nq)] = p_diss
 
 
 class Integrator:

@@ -48,16 +48,16 @@ def dopri5_loop(A, W, y, S, h_max, rtol, atol, max_steps, control, counts):
     duration = S.rec[R_H]
     tau = S.rec[R_TAU]
     u = S.u
-    nf = A.n_free
-    nq2 = offsets(nf)[2]  # error-controlled components: q and v
-    phi_ref = frame_angles(y, nf)
-    z = motion(y, nf)
+    nq = A.n_q
+    nq2 = offsets(nq)[2]  # error-controlled components: q and v
+    phi_ref = frame_angles(y, nq)
+    z = motion(y, nq)
     m = z.shape[0]
     st = W.stages
     k1, k2, k3, k4, k5, k6, k7, tmp, ynew = (
-        motion(st[0], nf), motion(st[1], nf), motion(st[2], nf), motion(st[3], nf),
-        motion(st[4], nf), motion(st[5], nf), motion(st[6], nf), motion(st[7], nf),
-        motion(st[8], nf))
+        motion(st[0], nq), motion(st[1], nq), motion(st[2], nq), motion(st[3], nq),
+        motion(st[4], nq), motion(st[5], nq), motion(st[6], nq), motion(st[7], nq),
+        motion(st[8], nq))
     h = control[0]
     err_old = control[1]
     rejected = control[2] != 0.0

@@ -178,7 +178,7 @@ class Newton(NamedTuple):
 @jit_inline
 def _scratch(W, row, nf):
     """Scratch vector ``row`` (V_*) of the loop."""
-    return positions(W.stages[row], nf)
+    return positions(W.stages[row], 2 * nf)
 
 
 @jit_inner
@@ -231,9 +231,9 @@ def genalpha_loop(A, W, y, S, G):
     u = S.u
     nf = A.n_free
     nq = 2 * nf
-    phi_ref = frame_angles(y, nf)
-    q = positions(y, nf)
-    v = velocities(y, nf)
+    phi_ref = frame_angles(y, 2 * nf)
+    q = positions(y, 2 * nf)
+    v = velocities(y, 2 * nf)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     c = (1.0 - G.par[GP_AF]) / (1.0 - G.par[GP_AM])
@@ -259,8 +259,8 @@ def genalpha_loop(A, W, y, S, G):
             v[i] = vs[i] + gp * x[i]
             a[i] = astar[i] + c * x[i]
             qdd[i] = x[i]
-        y[input_work(nf)] += 0.5 * h * (p_in + p_in1)
-        y[dissipated(nf)] += 0.5 * h * (p_diss + p_diss1)
+        y[input_work(2 * nf)] += 0.5 * h * (p_in + p_in1)
+        y[dissipated(2 * nf)] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
         update_phi_ref(A, W, q, phi_ref)
         G.counts[GC_STEPS] += 1
@@ -282,8 +282,8 @@ def _start_segment(A, W, G, y, u, phi_ref):
     powers there: carried over if the segment continues the last one, else evaluated."""
     nf = A.n_free
     nq = 2 * nf
-    q = positions(y, nf)
-    v = velocities(y, nf)
+    q = positions(y, 2 * nf)
+    v = velocities(y, 2 * nf)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     for i in range(y.shape[0]):
@@ -470,7 +470,7 @@ def _restore_segment_start(W, G, y, nf):
 def _end_segment(G, y, u, duration, p_in, p_diss, nf):
     """Carry the end of a completed segment to the next: where it ended, its inputs, its
     duration and the powers at its end."""
-    q, v = positions(y, nf), velocities(y, nf)
+    q, v = positions(y, 2 * nf), velocities(y, 2 * nf)
     for i in range(2 * nf):
         G.hist[GH_Q, i] = q[i]
         G.hist[GH_V, i] = v[i]
@@ -596,6 +596,13 @@ class GenAlpha(Integrator):
         return AUTO_FACTOR * SAFETY * stable_step(RK4, *limits(model, work, y))
 
     def loop_data(self, model, work, y, u):
+        elastic = [model.joint_names[j] for j in model.arrays.e_joint]
+        if elastic:
+            # the banded iteration matrix and mass products are the nodes' (2 n_free
+            # coordinates): a motor angle couples outside their band
+            raise ValueError(f"solver.method = 'genalpha' does not take elastic joints "
+                             f"({', '.join(elastic)}): its banded iteration matrix holds the "
+                             f"nodes' coordinates only. Fix: use 'rk4', 'verlet' or 'dopri5'")
         self._G = newton_data(model, self.rho_inf, u)
         self.bandwidth = self._G.Kb.shape[1] - 1
         return (self._G,)

@@ -13,13 +13,13 @@ def rk4_loop(A, W, y, S):
         return status
     first, last, h = chunk(S)
     u = S.u
-    nf = A.n_free
-    phi_ref = frame_angles(y, nf)
-    z = motion(y, nf)
+    nq = A.n_q
+    phi_ref = frame_angles(y, nq)
+    z = motion(y, nq)
     m = z.shape[0]
     st = W.stages
-    k1, k2, k3, k4, tmp = (motion(st[0], nf), motion(st[1], nf), motion(st[2], nf),
-                           motion(st[3], nf), motion(st[4], nf))
+    k1, k2, k3, k4, tmp = (motion(st[0], nq), motion(st[1], nq), motion(st[2], nq),
+                           motion(st[3], nq), motion(st[4], nq))
     for step in range(first, last):
         tau = step * h
         derivative(A, W, tau, z, u, phi_ref, k1)

@@ -23,14 +23,13 @@ def verlet_loop(A, W, y, S):
         return status
     first, last, h = chunk(S)
     u = S.u
-    nf = A.n_free
-    nq = 2 * nf
-    phi_ref = frame_angles(y, nf)
-    q = positions(y, nf)
-    v = velocities(y, nf)
-    iw, idiss = input_work(nf), dissipated(nf)
-    a = positions(W.stages[0], nf)
-    vp = positions(W.stages[1], nf)
+    nq = A.n_q
+    phi_ref = frame_angles(y, nq)
+    q = positions(y, nq)
+    v = velocities(y, nq)
+    iw, idiss = input_work(nq), dissipated(nq)
+    a = positions(W.stages[0], nq)
+    vp = positions(W.stages[1], nq)
     evaluations = last - first
     if first == 0:
         p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
