@@ -32,9 +32,12 @@ def swing(m, duration, dt=None, rate=None):
     the time, the chord angle, the joint angle, the stop's torque, the kinetic energy, the
     energy balance and the dissipated energy."""
     sim = Simulation(m, dt=dt)
-    q = sim.state[m.slice_q].reshape(-1, 2)
+    q = sim.state[m.slice_q][:2 * m.arrays.n_free].reshape(-1, 2)
     rate = RATE0 if rate is None else rate
-    sim.set_initial_state(v=(rate * np.column_stack([-q[:, 1], q[:, 0]])).ravel())
+    v = np.empty(m.slice_v.stop - m.slice_v.start)
+    v[:q.size] = (rate * np.column_stack([-q[:, 1], q[:, 0]])).ravel()
+    v[q.size:] = rate * m.arrays.e_n  # an elastic joint's motor, its spring relaxed
+    sim.set_initial_state(v=v)
     i = sim.output_index
     names = ["link.chord_angle", "pin.angle", "pin.limit.torque", "energy.kinetic"]
     rows = []

@@ -88,6 +88,21 @@ def test_stop_on_a_spring_joint_keeps_the_balance():
     assert np.abs(rows[:, 5]).max() < 1e-5 * rows[0, 4]
 
 
+def test_stop_on_an_elastic_joint_acts_on_the_link_angle():
+    """An elastic joint's stop acts on the link's angle (the joint angle), not the motor's:
+    the link rebounds between the stops while its motor, behind a soft spring, lags; the
+    balance stays closed with the spring, the rotor and the stops."""
+    law = {"type": "elastic", "stiffness": 20.0, "rotor_inertia": 1e-3, "gear_ratio": 2.0,
+           "limit_restitution": 0.5, "limit_min": -0.02, "limit_max": 0.02}
+    m = pendulum(law)
+    sim, rows = swing(m, 1.0)
+    assert np.sum((rows[1:, 3] != 0.0) & (rows[:-1, 3] == 0.0)) >= 2
+    assert np.all(np.abs(rows[:, 2]) < 0.02 + 0.1)  # the link stays near its stops
+    assert np.abs(rows[:, 5]).max() < 1e-5 * rows[0, 4]
+    motor = sim.outputs[sim.output_index["pin.motor.angle"]] / law["gear_ratio"]
+    assert abs(motor - rows[-1, 2]) > 1e-3  # the motor is not stopped with the link
+
+
 # -- the tangent ----------------------------------------------------------------------------
 CHAIN = {"name": "stop_chain", "gravity": 9.81,
          "beams": {"a": {"length": 1.0, "mass": 1.0, "EI": 50.0, "EA": 2e3, "elements": 2},

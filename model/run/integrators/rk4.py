@@ -13,13 +13,13 @@ def rk4_loop(A, W, y, S):
         return status
     first, last, h = chunk(S)
     u = S.u
-    nf = A.n_free
-    phi_ref = frame_angles(y, nf)
-    z = motion(y, nf)
+    nq = A.n_q
+    phi_ref = frame_angles(y, nq)
+    z = motion(y, nq)
     m = z.shape[0]
     st = W.stages
-    k1, k2, k3, k4, tmp = (motion(st[0], nf), motion(st[1], nf), motion(st[2], nf),
-                           motion(st[3], nf), motion(st[4], nf))
+    k1, k2, k3, k4, tmp = (motion(st[0], nq), motion(st[1], nq), motion(st[2], nq),
+                           motion(st[3], nq), motion(st[4], nq))
     for step in range(first, last):
         tau = step * h
         derivative(A, W, tau, z, u, phi_ref, k1)
@@ -35,7 +35,7 @@ def rk4_loop(A, W, y, S):
         for i in range(m):
             z[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         update_phi_ref(A, W, z, phi_ref)
-        part_updates(A, W, positions(z, nf), velocities(z, nf), phi_ref, h, False)
+        part_updates(A, W, positions(z, nq), velocities(z, nq), phi_ref, h, False)
     S.cnt[C_NEXT] = last
     return end_chunk(A, W, y, S, OK if all_finite(y) else NOT_FINITE, last == S.cnt[C_N],
                      last - first, 4 * (last - first))
