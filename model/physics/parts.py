@@ -12,7 +12,10 @@ so that changing a parameter never changes what is compiled:
 - ``hubs``: motion and clamp joints (the torques their hubs apply);
 - ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
 - ``bodies``: rigid bodies;
-- ``gauges``: strain gauges (their outputs).
+- ``gauges``: strain gauges (their outputs);
+- ``stops``: joints with end stops (``limit_min`` or ``limit_max``: model/physics/stops.py);
+- ``elastic``: elastic joints (model/physics/elastic_joints.py: their springs, motor
+  coordinates and rotors).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
 of :data:`PARTS` names its functions, kept side by side:
@@ -32,13 +35,26 @@ of :data:`PARTS` names its functions, kept side by side:
 Adding a force part (a joint end stop, an obstacle contact) is its three functions and
 one entry here, with the rule that says when a scene has it: the evaluation and the
 tangent call the parts of a configuration in the order of this list.
+
+A part that touches may have three more:
+
+- ``gaps(A, W, out, k) -> k'``: its signed gaps (positive apart, zero at contact,
+  negative penetrating) into ``out[k:]`` at the evaluation W holds, and ``gap_names``
+  (Python, ``(model) -> list[str]``) naming them in the same order: the event
+  indicators of Model Exchange;
+- ``update(A, W, q, v, phi_ref, h, at_event)``: its discrete records (kept in the state
+  after the frame angles phi_ref), after each accepted integrator step of h to (q, v)
+  (kernels.after_step) and at Model Exchange's events (``at_event``).
 """
 import os
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
 from .kernels import joint_forces, load_forces, spring_energy
+from .stops import gap_names as stop_gap_names
+from .stops import record_impacts, stop_energy, stop_forces, stop_gaps, stop_tangent
 from .tangent import joint_part
+from .elastic_joints import elastic_energy, elastic_forces, elastic_tangent
 
 
 class Part(NamedTuple):
@@ -47,6 +63,9 @@ class Part(NamedTuple):
     force: Callable
     energy: Callable = None
     tangent: Callable = None
+    gaps: Callable = None
+    gap_names: Callable = None
+    update: Callable = None
 
 
 def _has_joints(scene, *types):
@@ -58,6 +77,11 @@ PARTS = (
     Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
          spring_energy, joint_part),
     Part("loads", lambda scene: bool(scene.loads), load_forces),
+    Part("stops", lambda scene: any(j.stop for j in scene.joints.values()), stop_forces,
+         stop_energy, stop_tangent, gaps=stop_gaps, gap_names=stop_gap_names,
+         update=record_impacts),
+    Part("elastic", lambda scene: _has_joints(scene, "elastic"), elastic_forces,
+         elastic_energy, elastic_tangent),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -82,6 +106,10 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: builds and the FMUs its child processes run import their own copies of the package
 #: (fmu_src/flexbeam_fmu/loader.py), which then share those kernels too.
 EVERY_FEATURE = os.environ.get("FLEXBEAM_EVERY_FEATURE") == "1"
+#: the features of the arm's world: under EVERY_FEATURE a scene with none of them gets
+#: every feature but these, a scene with any of them every feature, so that the hundreds
+#: of tests without them keep one configuration per measure that compiles none of their code
+WORLD_FEATURES = ("stops", "obstacles", "elastic")
 
 
 def scene_features(scene):
@@ -93,7 +121,10 @@ def configuration(scene, features=None):
     """The configuration of a scene's kernels (``features``: these instead of the
     scene's, for tests that compare configurations)."""
     if features is None:
-        features = FEATURES if EVERY_FEATURE else scene_features(scene)
+        features = scene_features(scene)
+        if EVERY_FEATURE:
+            world = any(name in WORLD_FEATURES for name in features)
+            features = [name for name in FEATURES if world or name not in WORLD_FEATURES]
     return Configuration(MEASURES[scene.bending], scene.axial,
                          [name for name in FEATURES if name in features])
 

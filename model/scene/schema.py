@@ -242,10 +242,55 @@ MOTOR_KEYS = (
         parameter=MOTOR_GENERATION),
 )
 
+# An end stop on a revolute joint's angle: a one-sided torsional spring beyond each limit,
+# with a damper (limit_damping) or a restitution law (limit_restitution), never both.
+STOP_KEYS = (
+    *_angle("limit_min", "lower end stop of joint {0}: below it the stop pushes the angle back"),
+    *_angle("limit_max", "upper end stop of joint {0}: above it the stop pushes the angle back"),
+    Key("limit_stiffness", REAL, "stiffness of the end stops of joint {0} (required with a "
+        "limit)", "N.m/rad", minimum=POSITIVE, maximum=OVERFLOW_HIGH),
+    Key("limit_damping", REAL, "damping of the end stops of joint {0}: a linear spring-damper "
+        "whose torque is clipped so that it only pushes (not with limit_restitution)",
+        "N.m.s/rad", minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH),
+    Key("limit_restitution", REAL, "coefficient of restitution of the end stops of joint {0}: "
+        "a Hunt-Crossley law whose damping is set by it and the impact rate, so that a rigid "
+        "link rebounds at this fraction of its impact rate (not with limit_damping)", "",
+        minimum=POSITIVE, maximum=Bound(1.0), fix="give 0 < limit_restitution <= 1 (1: no "
+        "damping)."),
+)
+
+# An elastic joint (the flexible-joint robot model of Spong): the motor rotor is a degree
+# of freedom of its own, joined to the link through the gear and a torsional spring and
+# damper; the friction keys act on the motor side. Its parameters are a later generation.
+ELASTIC_GENERATION = 5
+ELASTIC_KEYS = (
+    Key("stiffness", REAL, "torsional stiffness of elastic joint {0} between the gear's output "
+        "(motor angle / gear_ratio) and the link (link side)", "N.m/rad", REQUIRED,
+        minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("damping", REAL, "torsional damping of elastic joint {0} on the spring's rate of "
+        "deflection (link side)", "N.m.s/rad", 0.0, minimum=NON_NEGATIVE,
+        maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("rotor_inertia", REAL, "moment of inertia of the motor rotor of elastic joint {0} "
+        "(motor side, a constant diagonal mass entry on the motor angle)", "kg.m2", REQUIRED,
+        minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("gear_ratio", REAL, "gear ratio of elastic joint {0}: the motor angle over the link "
+        "angle at a relaxed spring", "", 1.0, minimum=POSITIVE, maximum=OVERFLOW_HIGH,
+        parameter=ELASTIC_GENERATION),
+    Key("friction_viscous", REAL, "viscous friction of the motor of elastic joint {0} (motor "
+        "side)", "N.m.s/rad", 0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH,
+        parameter=ELASTIC_GENERATION),
+    Key("friction_coulomb", REAL, "Coulomb friction torque of the motor of elastic joint {0} "
+        "(motor side), smoothed as friction_coulomb x tanh(motor rate / friction_rate)", "N.m",
+        0.0, minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+    Key("friction_rate", REAL, "motor rate of elastic joint {0} over which the Coulomb friction "
+        "builds up (its smoothing)", "rad/s", FRICTION_RATE, minimum=POSITIVE,
+        maximum=OVERFLOW_HIGH, parameter=ELASTIC_GENERATION),
+)
+
 JOINT_TYPES = {t.name: t for t in (
-    JointType("free", "revolute joint"),
+    JointType("free", "revolute joint", keys=STOP_KEYS),
     JointType("torque", "revolute joint with an input torque <joint>.torque, positive "
-              "counter-clockwise on the child", keys=MOTOR_KEYS),
+              "counter-clockwise on the child", keys=MOTOR_KEYS + STOP_KEYS),
     JointType("spring", "revolute joint with a rotational spring and damper", keys=(
         Key("stiffness", REAL, "rotational stiffness of spring joint {0}", "N.m/rad", REQUIRED,
             minimum=POSITIVE, maximum=OVERFLOW_HIGH, parameter=1),
@@ -254,6 +299,7 @@ JOINT_TYPES = {t.name: t for t in (
         *_angle("rest_angle", "unloaded angle of spring joint {0} (default: its angle0)",
                 parameter=1),
         *MOTOR_KEYS,
+        *STOP_KEYS,
     )),
     JointType("motion", "a hub on the ground driven by the inputs <joint>.angle, .rate and "
               ".acceleration; the child is clamped to it", keys=(
@@ -264,6 +310,10 @@ JOINT_TYPES = {t.name: t for t in (
               ground_only="a rigid beam-to-beam clamp is not a shared-node joint in this method; "
                           "use type = 'spring' with a stiffness far above the beams' EI/length "
                           "(a geared or welded connection)."),
+    JointType("elastic", "revolute joint driven through an elastic gear: a motor rotor of its "
+              "own (outputs <joint>.motor.angle, .motor.rate), the input torque "
+              "<joint>.torque on the rotor, a torsional spring and damper to the link "
+              "(output <joint>.spring.torque)", keys=ELASTIC_KEYS + STOP_KEYS),
 )}
 
 JOINT = Section("joints.<joint>", "a joint: a node shared by beam ends, or a beam end and the "

@@ -85,7 +85,7 @@ import numpy as np
 
 from ...physics.banded import band_times_2, ldl_factor, ldl_solve
 from ...physics.compiled import jit, jit_inline, jit_inner
-from ...physics.kernels import SPRING, TORQUE, evaluate, update_phi_ref
+from ...physics.kernels import SPRING, TORQUE, evaluate, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, damping_rate, joint_damping, limits, stable_step
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
@@ -178,7 +178,7 @@ class Newton(NamedTuple):
 @jit_inline
 def _scratch(W, row, nf):
     """Scratch vector ``row`` (V_*) of the loop."""
-    return positions(W.stages[row], nf)
+    return positions(W.stages[row], 2 * nf)
 
 
 @jit_inner
@@ -231,9 +231,9 @@ def genalpha_loop(A, W, y, S, G):
     u = S.u
     nf = A.n_free
     nq = 2 * nf
-    phi_ref = frame_angles(y, nf)
-    q = positions(y, nf)
-    v = velocities(y, nf)
+    phi_ref = frame_angles(y, 2 * nf)
+    q = positions(y, 2 * nf)
+    v = velocities(y, 2 * nf)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     c = (1.0 - G.par[GP_AF]) / (1.0 - G.par[GP_AM])
@@ -259,10 +259,11 @@ def genalpha_loop(A, W, y, S, G):
             v[i] = vs[i] + gp * x[i]
             a[i] = astar[i] + c * x[i]
             qdd[i] = x[i]
-        y[input_work(nf)] += 0.5 * h * (p_in + p_in1)
-        y[dissipated(nf)] += 0.5 * h * (p_diss + p_diss1)
+        y[input_work(2 * nf)] += 0.5 * h * (p_in + p_in1)
+        y[dissipated(2 * nf)] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
         update_phi_ref(A, W, q, phi_ref)
+        part_updates(A, W, q, v, phi_ref, h, False)
         G.counts[GC_STEPS] += 1
         done = step + 1
     S.rec[R_CARRY0] = p_in
@@ -282,8 +283,8 @@ def _start_segment(A, W, G, y, u, phi_ref):
     powers there: carried over if the segment continues the last one, else evaluated."""
     nf = A.n_free
     nq = 2 * nf
-    q = positions(y, nf)
-    v = velocities(y, nf)
+    q = positions(y, 2 * nf)
+    v = velocities(y, 2 * nf)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     for i in range(y.shape[0]):
@@ -470,7 +471,7 @@ def _restore_segment_start(W, G, y, nf):
 def _end_segment(G, y, u, duration, p_in, p_diss, nf):
     """Carry the end of a completed segment to the next: where it ended, its inputs, its
     duration and the powers at its end."""
-    q, v = positions(y, nf), velocities(y, nf)
+    q, v = positions(y, 2 * nf), velocities(y, 2 * nf)
     for i in range(2 * nf):
         G.hist[GH_Q, i] = q[i]
         G.hist[GH_V, i] = v[i]
@@ -519,8 +520,9 @@ def coupling(A, mass_matrix):
         o, e = int(A.beam_off[b]), int(A.beam_off[b + 1])
         for k in range(e - o - 1):
             couple(stencil(o, k) + stencil(o, k + 1))
+    stops = set(A.s_joint.tolist())
     for j in range(A.j_kind.shape[0]):
-        if A.j_kind[j] not in (TORQUE, SPRING):
+        if A.j_kind[j] not in (TORQUE, SPRING) and j not in stops:
             continue
         nodes = []
         for b, end in ((A.j_cb[j], A.j_ce[j]), (A.j_pb[j], A.j_pe[j])):
@@ -561,7 +563,8 @@ def newton_data(model, rho_inf, u):
     par[GP_AFLOOR] = max(abs(A.gravity), 1.0)
     par[GP_EMIN] = float(np.min(A.beam_e))
     damped = bool(np.any(A.beam_damp > 0) or np.any((A.j_kind == SPRING) & (A.j_c > 0))
-                  or np.any(A.j_fv > 0) or np.any(A.j_fc > 0))
+                  or np.any(A.j_fv > 0) or np.any(A.j_fc > 0) or np.any(A.s_c > 0)
+                  or np.any(A.s_alpha > 0))
     z = np.zeros
     return Newton(tangent=tangent_data(model), Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
                   d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
@@ -596,6 +599,13 @@ class GenAlpha(Integrator):
         return AUTO_FACTOR * SAFETY * stable_step(RK4, *limits(model, work, y))
 
     def loop_data(self, model, work, y, u):
+        elastic = [model.joint_names[j] for j in model.arrays.e_joint]
+        if elastic:
+            # the banded iteration matrix and mass products are the nodes' (2 n_free
+            # coordinates): a motor angle couples outside their band
+            raise ValueError(f"solver.method = 'genalpha' does not take elastic joints "
+                             f"({', '.join(elastic)}): its banded iteration matrix holds the "
+                             f"nodes' coordinates only. Fix: use 'rk4', 'verlet' or 'dopri5'")
         self._G = newton_data(model, self.rho_inf, u)
         self.bandwidth = self._G.Kb.shape[1] - 1
         return (self._G,)
