@@ -104,3 +104,26 @@ def hub_beam_frequencies(EI, rho_a, L, hub, count=3):
         return np.linalg.det(np.array(rows))
 
     return _roots(det, 0.2 / L, 15.0 / L, count) ** 2 * np.sqrt(EI / rho_a)
+
+
+def elastic_joint_frequencies(EI, rho_a, L, stiffness, gear_ratio, rotor_inertia, count=3):
+    """A beam pinned at its start to an elastic joint on the ground, free at its tip: a
+    rotor of inertia J turning at theta, geared N:1 to the link through a spring k on the
+    deflection theta / N - w'(0). With w = A cosh + B sinh + C cos + D sin and the motor
+    amplitude T, the roots of the determinant of w(0) = 0, w''(L) = w'''(L) = 0, the motor
+    (k / N^2 - J omega^2) T - k / N w'(0) = 0 and the root's moment EI w''(0) = -k (T / N -
+    w'(0)) (the rigid mode omega = 0 aside). Eliminating T gives the hub condition of
+    hub_beam_frequencies with the frequency-dependent inertia k N^2 J / (k - N^2 J omega^2);
+    kept as a fifth unknown, the determinant has no pole."""
+    def det(beta):
+        w2 = beta ** 4 * EI / rho_a
+        ch, sh, c, s = (f(beta * L) for f in (np.cosh, np.sinh, np.cos, np.sin))
+        k, n = stiffness, gear_ratio
+        rows = [[1.0, 0.0, 1.0, 0.0, 0.0],
+                [0.0, -k / n * beta, 0.0, -k / n * beta, k / n ** 2 - rotor_inertia * w2],
+                [EI * beta ** 2, -k * beta, -EI * beta ** 2, -k * beta, k / n],
+                [ch, sh, -c, -s, 0.0],
+                [sh, ch, s, -c, 0.0]]
+        return np.linalg.det(np.array(rows))
+
+    return _roots(det, 0.2 / L, 15.0 / L, count) ** 2 * np.sqrt(EI / rho_a)
