@@ -450,7 +450,8 @@ class Model:
         nf = topo.n_free
         y = np.zeros(self.n_state)
         A = self.arrays
-        y[self.slice_q] = np.concatenate([topo.x0[:nf].ravel(), A.e_n * topo.joint_angle0[A.e_joint]])
+        motors = A.e_n * topo.joint_angle0[A.e_joint]  # the springs relaxed
+        y[self.slice_q] = np.concatenate([topo.x0[:nf].ravel(), motors])
         y[self.slice_phi] = topo.beam_phi0
         inputs = self.default_inputs() if inputs is None else np.asarray(inputs, float)
         v = np.zeros((topo.n_nodes, 2))

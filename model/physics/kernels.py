@@ -1084,7 +1084,8 @@ def update_phi_ref(A, W, q, phi_ref):
 @jit_inner
 def kinetic_energy(A, W):
     """1/2 qd^T M qd over all nodes, prescribed ones included, plus the rotors' 1/2 J rate^2
-    (W.v and the rotor rates must be current: an evaluation at this state)."""
+    (motor joints' and elastic joints') (W.v and the rotor rates must be current: an
+    evaluation at this state)."""
     T = 0.0
     for m in range(A.m_val.shape[0]):
         i, j = A.m_row[m], A.m_col[m]

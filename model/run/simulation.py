@@ -168,8 +168,9 @@ class Simulation:
         self.state[:self.n_continuous] = x
 
     def set_initial_state(self, q=None, v=None):
-        """Start from other free-node positions q and/or velocities v (flat, x and y
-        interleaved, in free-node order) at the current time."""
+        """Start from other coordinates q and/or their rates v at the current time: the
+        free-node positions (flat, x and y interleaved, in free-node order), then the
+        elastic joints' motor angles (model.physics.layout)."""
         m = self.model
         if q is not None:
             self.state[m.slice_q] = q
