@@ -38,6 +38,7 @@ _EXPORTS = {
     "LinearizeError": ("analysis.linear", "LinearizeError"),
     "jacobians": ("analysis.linear", "jacobians"),
     "ExchangeView": ("analysis.exchange", "ExchangeView"),
+    "gap_names": ("analysis.exchange", "gap_names"),
     "state_names": ("analysis.states", "state_names"),
 }
 

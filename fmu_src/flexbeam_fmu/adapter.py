@@ -20,7 +20,8 @@ from .slave import DISCARD, ERROR, LOG_CATEGORIES, Slave
 _TYPES = {"Real": Real, "Integer": Integer, "String": String}
 _CAUSALITY = {"output": Fmi2Causality.output, "input": Fmi2Causality.input,
               "parameter": Fmi2Causality.parameter, "local": Fmi2Causality.local}
-_VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variability.fixed}
+_VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variability.fixed,
+                "tunable": Fmi2Variability.tunable}
 
 
 class FlexBeamSlave(Fmi2Slave):
@@ -49,7 +50,7 @@ class FlexBeamSlave(Fmi2Slave):
         s = self.slave
         if v.kind == "o":
             return (lambda: float(s.outputs[vr])), None
-        if v.kind in "xd":  # Model Exchange's: not run by pythonfmu's binary
+        if v.kind in "xdg":  # Model Exchange's: not run by pythonfmu's binary
             return (lambda: 0.0), None
         if v.kind == "i":
             k = vr - len(s.outputs)
@@ -60,12 +61,18 @@ class FlexBeamSlave(Fmi2Slave):
             return s.params[k]
 
         def put(value):
-            if s.initialized:
+            if s.initialized and v.kind != "u":
                 self._raise(f"parameter {v.name} is fixed: set it before "
                             f"fmi2ExitInitializationMode (or after fmi2Reset)")
             values = s.params
-            values[k] = value
+            old, values[k] = values[k], value
             s.params = values
+            if s.initialized:
+                status = s.tune("fmi2SetReal")
+                if status & 0xFF >= ERROR:
+                    values[k] = old
+                    s.params = values
+                self._result(status, "fmi2SetReal")
         return get, put
 
     # -- results: pythonfmu's status conventions ------------------------------------------

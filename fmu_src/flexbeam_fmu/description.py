@@ -4,9 +4,10 @@ one (build time).
 
 :func:`variables` lists them in value-reference order (vr = index): the outputs of
 the simulation, its inputs, the scene's parameters, then the continuous states of
-Model Exchange and their derivatives (local variables). Each has the letter the
-runtime knows it by (o, i, r, n, s: output, input, Real, Integer, String parameter;
-x, d: state, derivative). :func:`dependencies` is the one rule for what the outputs
+Model Exchange, their derivatives and its event indicators (local variables). Each has
+the letter the runtime knows it by (o, i, r, n, s: output, input, Real, Integer, String
+parameter; u: tunable Real parameter, a body's mass or inertia, which may be set while
+the FMU runs; x, d: state, derivative; g: event indicator). :func:`dependencies` is the one rule for what the outputs
 and state derivatives depend on, in both model descriptions and at run time (FMI
 3.0's fmi3GetVariableDependencies).
 """
@@ -35,25 +36,36 @@ DERIVATIVE_UNITS = {"m": "m/s", "m/s": "m/s2", "J": "W"}
 @dataclass(frozen=True)
 class Variable:
     name: str
-    kind: str         # o, i, r, n, s, x, d
+    kind: str         # o, i, r, n, s, u, x, d, g
     type: str         # Real, Integer, String
     causality: str    # output, input, parameter, local
-    variability: str  # continuous, fixed
+    variability: str  # continuous, fixed, tunable
     unit: str         # "" for none
     description: str
     start: object     # None where the FMU calculates it (outputs, states, derivatives)
     derivative: int = 0  # a derivative: the index (1-based, FMI) of its state variable
 
 
-def variables(sim, parameters, state_names):
-    """The FMU variables of a Simulation, its model's parameters (model.scene.parameters) and the
-    names of its continuous states (model.analysis.states)."""
+def tunable_names(scene):
+    """The parameters that may be set while the FMU runs: each body's mass and inertia
+    (model.run.simulation.Simulation.set_body)."""
+    return [f"{body}.{key}" for body in scene.bodies for key in ("mass", "inertia")]
+
+
+def variables(sim, parameters, state_names, indicator_names=()):
+    """The FMU variables of a Simulation, its model's parameters (model.scene.parameters),
+    the names of its continuous states (model.analysis.states) and of its event indicators
+    (model.analysis.exchange.gap_names)."""
     table = [Variable(q.name, "o", "Real", "output", "continuous", q.unit, q.description, None)
              for q in sim.quantities]
     table += [Variable(q.name, "i", "Real", "input", "continuous", q.unit, q.description,
                        float(v)) for q, v in zip(sim.model.input_quantities, sim.inputs)]
-    table += [Variable(p.name, KIND[p.type], p.type, "parameter", "fixed",
-                       p.unit if p.type == "Real" else "", p.description, p.value)
+    tunable = set(tunable_names(sim.model.scene))
+    table += [Variable(p.name, "u", p.type, "parameter", "tunable", p.unit,
+                       p.description + " (tunable: may be set between communication steps "
+                       "and in Model Exchange's event mode)", p.value) if p.name in tunable
+              else Variable(p.name, KIND[p.type], p.type, "parameter", "fixed",
+                            p.unit if p.type == "Real" else "", p.description, p.value)
               for p in parameters]
     # a state that is an output (the energies) is that output variable; the others are
     # local variables
@@ -69,6 +81,9 @@ def variables(sim, parameters, state_names):
         table.append(Variable(f"der({name})", "d", "Real", "local", "continuous",
                               DERIVATIVE_UNITS[unit], f"time derivative of {name}", None,
                               index[name] + 1))
+    table += [Variable(name, "g", "Real", "local", "continuous", "",
+                       f"event indicator: the signed gap {name} (positive apart, zero at "
+                       f"contact, negative penetrating)", None) for name in indicator_names]
     return table
 
 
@@ -122,6 +137,7 @@ def add_model_exchange(root, table):
     the derivative attributes of the states' derivatives, and ModelStructure/Derivatives
     with their dependencies (:func:`dependencies`)."""
     cs = root.find("CoSimulation")
+    root.set("numberOfEventIndicators", str(sum(v.kind == "g" for v in table)))
     me = Element("ModelExchange", {
         "modelIdentifier": cs.get("modelIdentifier"), "needsExecutionTool": "true",
         "completedIntegratorStepNotNeeded": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
@@ -217,4 +233,7 @@ def fmi3_model_description(table, scene, identifier, token, categories, generate
     for vr, v in enumerate(table):
         if v.causality == "output" or v.kind in "xd":  # initial="calculated", as in FMI 2.0
             SubElement(structure, "InitialUnknown", valueReference=str(vr))
+    for vr, v in enumerate(table):
+        if v.kind == "g":
+            SubElement(structure, "EventIndicator", valueReference=str(vr))
     return tostring(root, encoding="UTF-8", xml_declaration=True)

@@ -16,6 +16,8 @@ What the runtime shares and calls (one instance per FMU instance):
   categories;
 - the life cycle: :meth:`setup`, :meth:`exit_initialization` (parameters applied: the
   scene rebuilt if they differ from its defaults), :meth:`step`, :meth:`reset`;
+- the tunable parameters (the bodies' masses and inertias) the runtime wrote while the
+  FMU runs: :meth:`tune`; Model Exchange's events: :meth:`update_discrete`;
 - the non-Real parameters: :meth:`get_integer` and the like; the FMU state:
   :meth:`save_state`, :meth:`restore_state`, :meth:`check_state_bytes`.
 
@@ -121,7 +123,9 @@ class Slave:
         #: the FMU offers Model Exchange: its variables include the states
         self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
         self.state_names = package.state_names(sim.model) if self.exchange else []
-        self.variables = variables(sim, package.model_parameters(sim.model), self.state_names)
+        gaps = package.gap_names(sim.model) if self.exchange else []
+        self.variables = variables(sim, package.model_parameters(sim.model), self.state_names,
+                                   gaps)
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
@@ -138,10 +142,14 @@ class Slave:
             else:
                 self._slot.append(None)
                 self._others[k] = p.start
+        #: per body: the slots of its mass and inertia among the Real parameters
+        self._tunables = {body: tuple(self._slot[self.param_names.index(f"{body}.{key}")]
+                                      for key in ("mass", "inertia")) for body in scene.bodies}
         # the continuous states, their derivatives and nominals, and the time of Model
         # Exchange (the runtime writes the states and the time)
         n = len(self.state_names)
         self.states, self.derivatives, self.time = np.zeros(n), np.zeros(n), np.zeros(1)
+        self.indicators = np.zeros(len(gaps))
         self.nominals = np.ones(n)
         if n:
             nq = sim.model.arrays.n_free * 2
@@ -164,7 +172,15 @@ class Slave:
         writes."""
         if len(self.states) and self._states_match:
             self.exchange_view = self.package.ExchangeView(self.sim, self.states,
-                                                           self.derivatives, self.time)
+                                                           self.derivatives, self.time,
+                                                           self.indicators)
+        self._bound = self.sim.model
+
+    def _follow_model(self):
+        """Model Exchange on the simulation's model again if it changed (a body's mass set,
+        a reset or a restored state brought another)."""
+        if self.sim.model is not self._bound:
+            self._bind()
 
     # -- what the runtime shares -----------------------------------------------------
     def layout(self, call):
@@ -175,7 +191,8 @@ class Slave:
         categories (``call``: the instantiation)."""
         return {"outputs": self.outputs, "inputs": self.inputs, "reals": self.real_parameters,
                 "states": self.states, "derivatives": self.derivatives,
-                "nominals": self.nominals, "time": self.time, "state_names": self.state_names,
+                "nominals": self.nominals, "time": self.time, "indicators": self.indicators,
+                "state_names": self.state_names,
                 "kinds": "".join(v.kind for v in self.variables),
                 "names": [v.name for v in self.variables], "categories": list(LOG_CATEGORIES)}
 
@@ -239,6 +256,7 @@ class Slave:
     def _follow_simulation(self):
         """The Model Exchange states and time from the simulation (after a start, reset
         or restored state)."""
+        self._follow_model()
         if self._states_match:
             self.states[:] = self.sim.continuous_states
         self.time[0] = self.sim.time
@@ -328,6 +346,41 @@ class Slave:
         return DISCARD if outcome.status == "diverged" else ERROR
 
     @call
+    def tune(self, call):
+        """The tunable parameters (each body's mass and inertia) the runtime has just
+        written, applied to the running simulation from now on (Simulation.set_body: an
+        increase keeps the momentum, a decrease the velocities; the energy booked). In
+        Model Exchange (event mode) at the master's states, which then take the new
+        velocities. fmi2Error, the simulation unchanged, for a value that is not a
+        positive mass or a non-negative inertia (the runtime sets the values back)."""
+        sim = self.sim
+        wanted = {body: (float(self.real_parameters[m]), float(self.real_parameters[i]))
+                  for body, (m, i) in self._tunables.items()}
+        bad = [f"{body}.mass = {m!r}, {body}.inertia = {i!r}" for body, (m, i) in wanted.items()
+               if not (0 < m < math.inf and 0 <= i < math.inf)]
+        if bad:
+            self.log(ERROR, f"{call}: {'; '.join(bad)} refused: a body's mass must be finite "
+                     f"and > 0, its inertia finite and >= 0; nothing set")
+            return ERROR
+        if self.interface == "me":  # the master's states and time are the simulation's
+            sim.continuous_states = self.states
+            sim.time = self.time[0]
+        now = dict(zip(self._tunables, zip(sim.body_values()[0::2], sim.body_values()[1::2])))
+        for body, (m, i) in wanted.items():
+            if (m, i) != now[body]:
+                sim.set_body(body, m, i)
+        if self.interface == "me":
+            self.states[:] = sim.continuous_states
+        self._follow_model()
+        return OK
+
+    @call
+    def update_discrete(self, call):
+        """Model Exchange, an event (fmi2NewDiscreteStates, fmi3UpdateDiscreteStates): the
+        parts' discrete records updated at the master's states; the states do not jump."""
+        return self._exchange(call, self.exchange_view.discrete_update)
+
+    @call
     def reset(self, call):
         """Back to the state after instantiation: default parameters, no run."""
         self.params = self.defaults
@@ -409,6 +462,7 @@ class Slave:
                 if saved["applied"] != self.applied:
                     self._build(saved["applied"])
                 self.sim.set_state(saved["sim"])
+                self._follow_model()
             except BaseException:
                 self.sim, self.applied, self.scene = previous
                 raise
@@ -458,9 +512,10 @@ class Slave:
         variable that is neither an output nor a state derivative."""
         found = description.dependencies(self.variables).get(vr)
         if found is None:
-            kind = {"input": "an input", "parameter": "a parameter", "local": "a continuous state"}
+            kind = {"i": "an input", "x": "a continuous state", "g": "an event indicator"}
             what = f"{self.variables[vr].name} (value reference {vr}) is " \
-                   f"{kind[self.variables[vr].causality]}" if vr < len(self.variables) \
+                   f"{kind.get(self.variables[vr].kind, 'a parameter')}" \
+                if vr < len(self.variables) \
                 else f"value reference {vr} is the independent variable time" \
                 if vr == len(self.variables) else f"value reference {vr} does not exist"
             self.log(ERROR, f"{call}: {what}; the FMU declares the dependencies of its "
@@ -470,14 +525,15 @@ class Slave:
         return OK
 
     # -- Model Exchange and the local variables -------------------------------------
-    STALE_OUTPUTS, STALE_DERIVATIVES, STALE_STATES = 1, 2, 4
+    STALE_OUTPUTS, STALE_DERIVATIVES, STALE_STATES, STALE_INDICATORS = 1, 2, 4, 8
 
     @call
     def refresh(self, call, what):
         """Bring the buffers the runtime reads up to date (``what``: STALE_* bits): the
         outputs and derivatives at the states and time of Model Exchange; the states of a
         co-simulation instance (the simulation's)."""
-        if what & (self.STALE_STATES | self.STALE_DERIVATIVES) and not self._states_match:
+        if what & (self.STALE_STATES | self.STALE_DERIVATIVES | self.STALE_INDICATORS) and \
+                not self._states_match:
             self.log(ERROR, f"{call}: the continuous states and derivatives of this FMU "
                      f"are those of the mesh it was built with; this co-simulation instance "
                      f"runs another ({', '.join(k for k in self.applied if k.endswith('.elements'))} "
@@ -487,6 +543,12 @@ class Slave:
             self._follow_simulation()
         if what & self.STALE_OUTPUTS and self.interface == "me":
             status = self._exchange(call, self.exchange_view.outputs)
+            if status:
+                return status
+        if what & self.STALE_INDICATORS:
+            if self.interface == "cs":  # at the simulation's states
+                self._follow_simulation()
+            status = self._exchange(call, self.exchange_view.event_indicators)
             if status:
                 return status
         if what & self.STALE_DERIVATIVES:
@@ -555,7 +617,7 @@ class Slave:
         state = sim.state.copy()
         if self.interface == "me":
             state[:self.sim.n_continuous] = self.states
-        key = (state.tobytes(), self.inputs.tobytes(), id(sim))
+        key = (state.tobytes(), self.inputs.tobytes(), id(sim), sim.model)
         if getattr(self, "_jacobian_key", None) != key:
             A, B, C, D = self.package.jacobians(sim.model, state, self.inputs.copy(),
                                                 energies=True)

@@ -33,15 +33,21 @@ enum { OK, WARNING, DISCARD, ERROR, FATAL };
                               FMI version's state machine */
 
 /* what a value reference is (the slave's layout letters; TIME_VARIABLE: FMI 3.0's
- * independent variable, the value reference after the slave's) */
+ * independent variable, the value reference after the slave's). A tunable parameter (a
+ * body's mass or inertia) is a Real parameter that may also be set while the FMU runs:
+ * between communication steps, or in Model Exchange's event mode (Version.tunables_open);
+ * an event indicator is a local Real of Model Exchange the FMU computes. */
 enum { OUTPUT = 'o', INPUT = 'i', REAL_PARAMETER = 'r', INTEGER_PARAMETER = 'n',
-       STRING_PARAMETER = 's', STATE = 'x', DERIVATIVE = 'd', TIME_VARIABLE = 't' };
+       STRING_PARAMETER = 's', STATE = 'x', DERIVATIVE = 'd', TIME_VARIABLE = 't',
+       TUNABLE_PARAMETER = 'u', EVENT_INDICATOR = 'g' };
 /* the slave's float64 buffers; a value reference of kind STATE and DERIVATIVE indexes
- * STATES and DERIVATIVES. TIME is the simulation's time (co-simulation: the end of the
- * last step done; Model Exchange: the master's). */
-enum { OUTPUTS, INPUTS, REALS, STATES, DERIVATIVES, NOMINALS, TIME, N_BUFFERS };
+ * STATES and DERIVATIVES (tunable parameters are in REALS, event indicators in
+ * INDICATORS). TIME is the simulation's time (co-simulation: the end of the last step
+ * done; Model Exchange: the master's). */
+enum { OUTPUTS, INPUTS, REALS, STATES, DERIVATIVES, NOMINALS, TIME, INDICATORS, N_BUFFERS };
 /* what a buffer of the slave may lag behind (Instance.stale; slave.refresh brings it up) */
-enum { STALE_OUTPUTS = 1, STALE_DERIVATIVES = 2, STALE_STATES = 4 };
+enum { STALE_OUTPUTS = 1, STALE_DERIVATIVES = 2, STALE_STATES = 4, STALE_INDICATORS = 8 };
+#define STALE_ALL (STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES | STALE_INDICATORS)
 
 typedef struct {
     PyObject *obj, *messages;
@@ -66,6 +72,7 @@ typedef struct {
     const char *const *state_names;  /* by state */
     int n_states;
     unsigned parameters_open;        /* the states (BIT mask) that parameters may be set in */
+    unsigned tunables_open;          /* ... and tunable parameters besides those */
     void (*emit)(Instance *in, int status, const char *category, const char *message);
     const char *real, *integer;      /* its names of the Real and Integer types */
     const char *get_state, *deserialize_state, *set_states; /* its functions' names */
@@ -85,6 +92,8 @@ struct Instance {
     int state;             /* the FMI version's state machine */
     int exchange;          /* a Model Exchange instance (else co-simulation) */
     int stale;             /* STALE_* bits */
+    int states_changed;    /* Model Exchange: a tunable parameter set in event mode moved
+                              the continuous states (the next discrete update says so) */
     int logging;           /* > 0 while the master's logger runs (it may call back) */
     const char *call;      /* the FMI function running (for messages) */
     Slave slave;
@@ -257,8 +266,14 @@ FLEXBEAM_HIDDEN int me_get_derivatives(Instance *in, double dx[], size_t nx);
 /* the states (in initialization mode: the start, with the parameters set so far) */
 FLEXBEAM_HIDDEN int me_get_states(Instance *in, double x[], size_t nx, int initializing);
 FLEXBEAM_HIDDEN int me_get_nominals(Instance *in, double x[], size_t nx);
-/* there are no event indicators: only ni == 0 is fine */
-FLEXBEAM_HIDDEN int me_event_indicators(Instance *in, const double values[], size_t ni);
+/* the event indicators (in initialization mode: at the start, with the parameters set so
+ * far); ni must be their number */
+FLEXBEAM_HIDDEN int me_event_indicators(Instance *in, double values[], size_t ni,
+                                        int initializing);
+/* fmiXNewDiscreteStates / fmi3UpdateDiscreteStates: the parts' discrete records updated at
+ * the event (slave.update_discrete); *states_changed: a tunable parameter set in this
+ * event mode moved the continuous states */
+FLEXBEAM_HIDDEN int me_update_discrete(Instance *in, int *states_changed);
 /* fmiXCompletedIntegratorStep (its two results checked for NULL, written by the caller) */
 FLEXBEAM_HIDDEN int me_completed_step(Instance *in, const void *enter_event_mode,
                                       const void *terminate);

@@ -26,6 +26,9 @@ static const char *const STATE_NAMES[N_STATES] = {
               BIT(TERMINATED) | BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
 #define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+/* tunable parameters, after initialization: between communication steps (co-simulation),
+ * in event mode (Model Exchange) */
+#define TUNABLES_OPEN (BIT(STEP_COMPLETE) | BIT(EVENT_MODE))
 #define WRITABLE (PARAMETERS_OPEN | RUNNING)
 /* Integer, Boolean and String variables are discrete: not set in continuous-time mode */
 #define WRITABLE_DISCRETE (PARAMETERS_OPEN | BIT(EVENT_MODE) | BIT(STEP_COMPLETE))
@@ -80,7 +83,7 @@ static void emit(Instance *in, int status, const char *category, const char *mes
                                      "%s", message);
 }
 
-static const Version FMI2 = {2, STATE_NAMES, N_STATES, PARAMETERS_OPEN, emit, "Real",
+static const Version FMI2 = {2, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit, "Real",
                              "Integer", "fmi2GetFMUstate", "fmi2DeSerializeFMUstate",
                              "fmi2SetContinuousStates", 0};
 
@@ -363,9 +366,13 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
     BEGIN(fmi2NewDiscreteStates)
     if (check_results(in, "the event info", info != NULL) != OK)
         return fmi2Error;
-    /* no discrete states, no events: nothing changes, ever */
-    *info = (fmi2EventInfo){fmi2False, fmi2False, fmi2False, fmi2False, fmi2False, 0.0};
-    return fmi2OK;
+    /* the parts' discrete records (a stop's impact rate) updated; no state jumps at an
+     * event, except that of a body's mass set in this event mode (its momentum kept) */
+    int changed = 0;
+    int status = me_update_discrete(in, &changed);
+    *info = (fmi2EventInfo){fmi2False, fmi2False, fmi2False,
+                            changed ? fmi2True : fmi2False, fmi2False, 0.0};
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
@@ -407,7 +414,8 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
     BEGIN(fmi2GetEventIndicators)
-    return (fmi2Status)me_event_indicators(in, eventIndicators, ni);
+    return (fmi2Status)me_event_indicators(in, eventIndicators, ni,
+                                           in->state == INITIALIZATION_MODE);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)

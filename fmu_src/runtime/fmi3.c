@@ -12,8 +12,9 @@
  * What the FMU declares, and so does: Float64, Int32 and String variables (the FMI 2.0
  * FMU's Real, Integer and String), all scalars; the independent variable time;
  * co-simulation without event mode, intermediate update or early return (fmi3DoStep
- * returns when the whole step is done, or refused); Model Exchange without event
- * indicators; FMU states and their serialization; the variable dependencies of
+ * returns when the whole step is done, or refused); Model Exchange with an event indicator
+ * per joint stop and obstacle-node pair; tunable parameters (the bodies' masses and
+ * inertias: in step mode and in Model Exchange's event mode); FMU states and their serialization; the variable dependencies of
  * ModelStructure; directional derivatives (the slave's Jacobian, as in FMI 2.0). What it
  * does not declare is refused with fmi3Error and a message saying what the FMU has
  * instead: the other variable types (any value reference), clocks, Scheduled Execution,
@@ -36,6 +37,9 @@ static const char *const STATE_NAMES[N_STATES] = {
               BIT(ERROR_STATE))
 #define READABLE (LIVE & ~BIT(INSTANTIATED))
 #define PARAMETERS_OPEN (BIT(INSTANTIATED) | BIT(INITIALIZATION_MODE))
+/* tunable parameters, after initialization: in step mode (co-simulation), in event mode
+ * (Model Exchange) */
+#define TUNABLES_OPEN (BIT(STEP_MODE) | BIT(EVENT_MODE))
 #define WRITABLE (PARAMETERS_OPEN | RUNNING)
 /* the types other than Float32 and Float64 are discrete: not set in continuous-time mode */
 #define WRITABLE_DISCRETE (PARAMETERS_OPEN | BIT(EVENT_MODE) | BIT(STEP_MODE))
@@ -120,7 +124,7 @@ static void emit(Instance *in, int status, const char *category, const char *mes
                                          message);
 }
 
-static const Version FMI3 = {3, STATE_NAMES, N_STATES, PARAMETERS_OPEN, emit, "Float64",
+static const Version FMI3 = {3, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit, "Float64",
                              "Int32", "fmi3GetFMUState", "fmi3DeserializeFMUState",
                              "fmi3SetContinuousStates", 1};
 
@@ -557,14 +561,17 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                           valuesOfContinuousStatesChanged &&
                                           nextEventTimeDefined && nextEventTime) != OK)
         return fmi3Error;
-    /* no discrete states, no events: nothing changes, ever */
+    /* the parts' discrete records (a stop's impact rate) updated; no state jumps at an
+     * event, except that of a body's mass set in this event mode (its momentum kept) */
+    int changed = 0;
+    int status = me_update_discrete(in, &changed);
     *discreteStatesNeedUpdate = fmi3False;
     *terminateSimulation = fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
-    *valuesOfContinuousStatesChanged = fmi3False;
+    *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
     *nextEventTimeDefined = fmi3False;
     *nextEventTime = 0.0;
-    return fmi3OK;
+    return (fmi3Status)status;
 }
 
 /* -- Model Exchange ------------------------------------------------------------------------ */
@@ -610,7 +617,8 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators)
 {
     BEGIN(fmi3GetEventIndicators)
-    return (fmi3Status)me_event_indicators(in, eventIndicators, nEventIndicators);
+    return (fmi3Status)me_event_indicators(in, eventIndicators, nEventIndicators,
+                                           in->state == INITIALIZATION_MODE);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[],
@@ -633,7 +641,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicato
     BEGIN(fmi3GetNumberOfEventIndicators)
     if (check_results(in, "the number", nEventIndicators != NULL) != OK)
         return fmi3Error;
-    *nEventIndicators = 0;
+    *nEventIndicators = in->slave.length[INDICATORS];
     return fmi3OK;
 }
 

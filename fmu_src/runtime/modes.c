@@ -26,15 +26,17 @@ int setup_experiment(Instance *in, int tolerance_defined, double tolerance, doub
 int exit_initialization(Instance *in)
 {
     int status = slave_call(in, "exit_initialization", "");
-    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES
-                             : STALE_STATES | STALE_DERIVATIVES;
+    in->stale = in->exchange ? STALE_OUTPUTS | STALE_DERIVATIVES | STALE_INDICATORS
+                             : STALE_STATES | STALE_DERIVATIVES | STALE_INDICATORS;
+    in->states_changed = 0;
     return status;
 }
 
 int reset(Instance *in)
 {
     int status = slave_call(in, "reset", "");
-    in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
+    in->stale = STALE_ALL;
+    in->states_changed = 0;
     return status;
 }
 
@@ -46,7 +48,7 @@ int cs_step(Instance *in, double start, double size)
     if (size == 0)
         return OK;
     int status = slave_call(in, "step", "dd", start, size);
-    in->stale |= STALE_STATES | STALE_DERIVATIVES;
+    in->stale |= STALE_STATES | STALE_DERIVATIVES | STALE_INDICATORS;
     /* a step done ends at start + size (the slave's time, to the bit); any other is undone
      * and leaves the time where it was. Kept here, the time needs no Python to be read: a
      * KeyboardInterrupt the step passed to the host stays pending for it. */
@@ -66,7 +68,7 @@ int me_set_time(Instance *in, double time)
     if (!isfinite(time))
         return refuse(in, "%s: time %g is not finite; nothing set", in->call, time);
     in->slave.buffer[TIME][0] = time;
-    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES | STALE_INDICATORS;
     return OK;
 }
 
@@ -91,7 +93,7 @@ int me_set_states(Instance *in, const double x[], size_t nx)
                           in->call, i, in->slave.state_names[i], x[i]);
     if (status == OK) {
         memcpy(in->slave.buffer[STATES], x, nx * sizeof *x);
-        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES | STALE_INDICATORS;
     }
     return status;
 }
@@ -124,12 +126,35 @@ int me_get_nominals(Instance *in, double x[], size_t nx)
     return status;
 }
 
-int me_event_indicators(Instance *in, const double values[], size_t ni)
+int me_event_indicators(Instance *in, double values[], size_t ni, int initializing)
 {
-    (void)values; /* there are none to write */
-    if (ni != 0)
-        return refuse(in, "%s: %zu event indicators asked for; the FMU has none", in->call, ni);
-    return OK;
+    size_t n = in->slave.length[INDICATORS];
+    if (ni != n)
+        return refuse(in, "%s: %zu event indicators asked for; the FMU has %zu (one per joint "
+                          "stop and obstacle-node pair: numberOfEventIndicators)", in->call,
+                      ni, n);
+    if (ni > 0 && values == NULL)
+        return refuse(in, "%s: NULL array for %zu event indicators", in->call, ni);
+    int status = OK;
+    if (initializing && ni > 0) { /* at the start, with the parameters set so far */
+        status = slave_call(in, "initial_states", "");
+        in->stale |= STALE_INDICATORS;
+    }
+    if (status < ERROR && ni > 0 && (in->stale & STALE_INDICATORS))
+        status = slave_refresh(in, STALE_INDICATORS);
+    if (status < ERROR && ni > 0)
+        memcpy(values, in->slave.buffer[INDICATORS], ni * sizeof *values);
+    return status;
+}
+
+int me_update_discrete(Instance *in, int *states_changed)
+{
+    int status = slave_call(in, "update_discrete", "");
+    *states_changed = in->states_changed;
+    if (status < ERROR)
+        in->states_changed = 0;
+    in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES | STALE_INDICATORS;
+    return status;
 }
 
 int me_completed_step(Instance *in, const void *enter_event_mode, const void *terminate)

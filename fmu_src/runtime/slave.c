@@ -551,7 +551,8 @@ static int take_variables(Instance *in, Slave *s, PyObject *kinds_obj, PyObject 
 static int take_layout(Instance *in, Slave *s)
 {
     static const char *const BUFFERS[N_BUFFERS] = {"outputs", "inputs", "reals", "states",
-                                                   "derivatives", "nominals", "time"};
+                                                   "derivatives", "nominals", "time",
+                                                   "indicators"};
     PyObject *layout = METHOD(in, "layout", "");
     int ok = layout != NULL;
     for (int k = 0; ok && k < N_BUFFERS; k++) {
@@ -566,7 +567,7 @@ static int take_layout(Instance *in, Slave *s)
     /* every buffer matches its value references (a state that is an output, the energies,
      * has the output's value reference) */
     for (int k = 0; ok && k < N_BUFFERS; k++)
-        ok = k >= NOMINALS ? s->length[k] == (k == TIME ? 1 : s->length[STATES])
+        ok = k == NOMINALS ? s->length[k] == s->length[STATES] : k == TIME ? s->length[k] == 1
            : k == STATES ? count[k] <= s->length[k] : count[k] == s->length[k];
     PyObject *state_names = ok ? py.PyDict_GetItemString(layout, "state_names") : NULL;
     ok = ok && state_names && py.PySequence_Size(state_names) == (Py_ssize_t)s->length[STATES];

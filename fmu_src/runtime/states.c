@@ -84,7 +84,8 @@ int state_set(Instance *in, void *handle, int *initialized)
     int status = slave_restore_state(in, &state->bytes);
     if (status < ERROR) {
         *initialized = slave_initialized(in);
-        in->stale = STALE_OUTPUTS | STALE_DERIVATIVES | STALE_STATES;
+        in->stale = STALE_ALL;
+        in->states_changed = 0;
     }
     return status;
 }

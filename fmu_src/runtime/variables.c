@@ -7,12 +7,14 @@
 #include "core.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* the kinds of value reference each group of functions takes */
-static const char READ_REALS[] = {OUTPUT, INPUT, REAL_PARAMETER, STATE, DERIVATIVE,
-                                  TIME_VARIABLE, 0};
-static const char JACOBIAN_REALS[] = {OUTPUT, INPUT, REAL_PARAMETER, STATE, DERIVATIVE, 0};
+static const char READ_REALS[] = {OUTPUT, INPUT, REAL_PARAMETER, TUNABLE_PARAMETER, STATE,
+                                  DERIVATIVE, TIME_VARIABLE, EVENT_INDICATOR, 0};
+static const char JACOBIAN_REALS[] = {OUTPUT, INPUT, REAL_PARAMETER, TUNABLE_PARAMETER, STATE,
+                                      DERIVATIVE, 0};
 static const char INTEGER_KINDS[] = {INTEGER_PARAMETER, 0};
 static const char STRING_KINDS[] = {STRING_PARAMETER, 0};
 
@@ -22,6 +24,8 @@ int buffer_of(char kind)
     case OUTPUT: return OUTPUTS;
     case INPUT: return INPUTS;
     case REAL_PARAMETER: return REALS;
+    case TUNABLE_PARAMETER: return REALS;
+    case EVENT_INDICATOR: return INDICATORS;
     case STATE: return STATES;
     case DERIVATIVE: return DERIVATIVES;
     case TIME_VARIABLE: return TIME;
@@ -36,6 +40,8 @@ static void kind_name(const Instance *in, char kind, char *out, size_t size)
     case OUTPUT: snprintf(out, size, "a %s output", real); break;
     case INPUT: snprintf(out, size, "a %s input", real); break;
     case REAL_PARAMETER: snprintf(out, size, "a %s parameter", real); break;
+    case TUNABLE_PARAMETER: snprintf(out, size, "a tunable %s parameter", real); break;
+    case EVENT_INDICATOR: snprintf(out, size, "an event indicator"); break;
     case INTEGER_PARAMETER: snprintf(out, size, "an %s parameter", in->v->integer); break;
     case STRING_PARAMETER: snprintf(out, size, "a String parameter"); break;
     case STATE: snprintf(out, size, "a continuous state"); break;
@@ -94,10 +100,18 @@ static int check_settable(Instance *in, const char *type, const uint32_t vr[], s
     for (size_t i = 0; status == OK && i < n; i++) {
         char kind = in->slave.kinds[vr[i]];
         const char *name = in->slave.names[vr[i]];
-        if (kind == OUTPUT || kind == DERIVATIVE)
+        if (kind == OUTPUT || kind == DERIVATIVE || kind == EVENT_INDICATOR)
             return refuse(in, "%s: cannot set %s %s: %s are computed by the FMU; nothing set",
-                          in->call, kind == OUTPUT ? "output" : "derivative", name,
-                          kind == OUTPUT ? "outputs" : "derivatives");
+                          in->call, kind == OUTPUT ? "output" : kind == DERIVATIVE ?
+                          "derivative" : "event indicator", name, kind == OUTPUT ? "outputs" :
+                          kind == DERIVATIVE ? "derivatives" : "event indicators");
+        if (kind == TUNABLE_PARAMETER && !parameters_open &&
+            !(in->v->tunables_open & BIT(in->state)))
+            return refuse(in, "%s: tunable parameter %s cannot be set in %s: after "
+                              "initialization it is set %s; nothing set", in->call, name,
+                          in->v->state_names[in->state], in->exchange ?
+                          "in event mode" : "between communication steps (once the step "
+                                            "returned)");
         if (kind == STATE)
             return refuse(in, "%s: cannot set continuous state %s as a variable: set the "
                               "states with %s; nothing set", in->call, name, in->v->set_states);
@@ -105,7 +119,7 @@ static int check_settable(Instance *in, const char *type, const uint32_t vr[], s
             return refuse(in, "%s: value reference %u is the independent variable time, "
                               "which fmi%d%s sets; nothing set", in->call, (unsigned)vr[i],
                           in->v->number, in->exchange ? "SetTime" : "DoStep");
-        if (kind != INPUT && !parameters_open)
+        if (kind != INPUT && kind != TUNABLE_PARAMETER && !parameters_open)
             return refuse(in, "%s: parameter %s is fixed: set it before the end of "
                               "initialization (or after a reset); nothing set", in->call, name);
     }
@@ -132,7 +146,7 @@ static int stale_for(Instance *in, const uint32_t vr[], size_t n)
     for (size_t i = 0; i < n && needed != in->stale; i++) {
         char kind = in->slave.kinds[vr[i]];
         needed |= kind == OUTPUT ? STALE_OUTPUTS : kind == DERIVATIVE ? STALE_DERIVATIVES
-                : kind == STATE ? STALE_STATES : 0;
+                : kind == STATE ? STALE_STATES : kind == EVENT_INDICATOR ? STALE_INDICATORS : 0;
     }
     return needed & in->stale;
 }
@@ -148,14 +162,46 @@ int get_reals(Instance *in, const uint32_t vr[], size_t nvr, double values[], si
     return status;
 }
 
+/* Tunable parameters set while the FMU runs: the slave applies them to the running
+ * simulation (slave.tune: the momentum kept or the velocities, the energy booked); if it
+ * refuses, every value of the call is set back. */
+static int tune(Instance *in, const uint32_t vr[], size_t nvr, const double values[])
+{
+    double *old = malloc(nvr * sizeof *old);
+    if (old == NULL)
+        return refuse(in, "%s: out of memory; nothing set", in->call);
+    for (size_t i = 0; i < nvr; i++) {
+        old[i] = *real_cell(in, vr[i]);
+        *real_cell(in, vr[i]) = values[i];
+    }
+    int status = slave_call(in, "tune", "");
+    if (status >= ERROR)
+        for (size_t i = nvr; i-- > 0;)
+            *real_cell(in, vr[i]) = old[i];
+    free(old);
+    if (status < ERROR) {
+        /* the slave's outputs follow the change (and Model Exchange's states: the master's) */
+        in->stale |= in->exchange ? STALE_DERIVATIVES | STALE_INDICATORS
+                                  : STALE_STATES | STALE_DERIVATIVES | STALE_INDICATORS;
+        in->states_changed |= in->exchange;
+    }
+    return status;
+}
+
 int set_reals(Instance *in, const uint32_t vr[], size_t nvr, const double values[],
               size_t n_values)
 {
     int status = check_settable(in, in->v->real, vr, nvr, values, n_values, READ_REALS);
-    for (size_t i = 0; status == OK && i < nvr; i++)
+    int tuned = 0;
+    if (!(in->v->parameters_open & BIT(in->state)))
+        for (size_t i = 0; status == OK && i < nvr && !tuned; i++)
+            tuned = in->slave.kinds[vr[i]] == TUNABLE_PARAMETER;
+    if (status == OK && tuned)
+        status = tune(in, vr, nvr, values);
+    for (size_t i = 0; status == OK && !tuned && i < nvr; i++)
         *real_cell(in, vr[i]) = values[i]; /* inputs are checked for being finite at a step */
-    if (in->exchange && status == OK && nvr > 0)
-        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES;
+    if (in->exchange && status < ERROR && nvr > 0)
+        in->stale |= STALE_OUTPUTS | STALE_DERIVATIVES | STALE_INDICATORS;
     return status;
 }
 

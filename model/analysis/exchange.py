@@ -9,13 +9,20 @@ angles stay continuous over many turns while the master tries states within a st
 The inputs are the held ones at the time asked for (a hub's angle, rate and
 acceleration as given, torques and forces as they are), as at the start of a
 co-simulation step (model.run.segment.hold_inputs).
+
+Events: the event indicators are the signed gaps of the parts that make contact (a
+joint stop, an obstacle and a node: model.physics.parts, ``gaps``), named by
+:func:`gap_names`, so that the master's integrator locates contact onset and release;
+at an event the parts update their discrete records (``update``), and the states do
+not jump. A model without such parts has no indicators, and compiles nothing for them.
 """
 import numpy as np
 
 from ..physics.compiled import compiling_for, entry_point, jit, jit_inner
-from ..physics.kernels import evaluate, prescribe, update_phi_ref
+from ..physics.kernels import evaluate, part_gaps, part_updates, prescribe, update_phi_ref
 from ..physics.layout import frame_angles, motion, positions, velocities
 from ..physics.outputs import compute_outputs
+from ..physics.parts import parts_of
 from ..run.segment import BAD_INPUT, C_DETAIL, OUTPUTS_NOT_FINITE, hold_inputs
 from .states import state_names
 
@@ -97,22 +104,64 @@ def completed_step(A, W, y, S, x):
     return 0
 
 
+def gap_names(model):
+    """The names of a model's event indicators: its parts' gaps, in the order
+    :func:`event_indicators` writes them."""
+    return [name for names in parts_of(model.arrays.config, "gap_names")
+            for name in names(model)]
+
+
+@jit
+def event_indicators(A, W, y, S, x, out):
+    """The event indicators (the parts' signed gaps) at the states x into ``out``."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    nf = A.n_free
+    evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u, frame_angles(y, nf), False)
+    part_gaps(A, W, out, 0)
+    for i in range(out.shape[0]):
+        if not np.isfinite(out[i]):
+            return not_finite(S, x)
+    return 0
+
+
+@jit
+def discrete_update(A, W, y, S, x):
+    """An event at the states x: the parts' discrete records updated there."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    nf = A.n_free
+    evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u, frame_angles(y, nf), False)
+    part_updates(A, W, y)
+    return 0
+
+
 class ExchangeView:
     """Model Exchange on a simulation: the master's states (``states``, written by the
     master between calls) and time (``time[0]``) in; the state derivatives (into
     ``derivatives``) and the simulation's outputs out. Each call returns None, or the
     message saying what is not finite (nothing is taken then)."""
 
-    def __init__(self, sim, states, derivatives, time):
+    def __init__(self, sim, states, derivatives, time, indicators=None):
         self.sim, self.states, self.time = sim, states, time
         self.state_names = state_names(sim.model)
         args = (sim.model.arrays, sim.work, sim.state, sim.record, states)
         scene = sim.model.scene
+        #: the event indicators' values (``indicators``, one per gap_names entry)
+        self.indicators = np.zeros(len(gap_names(sim.model))) if indicators is None \
+            else indicators
         with compiling_for(f"{scene.name} (Model Exchange, {scene.bending})"):
             self._derivatives = entry_point(state_derivatives, *args, derivatives), \
                 args + (derivatives,)
             self._outputs = entry_point(state_outputs, *args), args
             self._completed = entry_point(completed_step, *args), args
+            # contact parts only: the others compile nothing for events
+            self._indicators = (entry_point(event_indicators, *args, self.indicators),
+                                args + (self.indicators,)) if self.indicators.shape[0] else None
+            self._update = (entry_point(discrete_update, *args), args) \
+                if parts_of(sim.model.arrays.config, "update") else None
 
     def derivatives(self):
         """dx/dt at the states."""
@@ -126,6 +175,14 @@ class ExchangeView:
         """An integrator step of the master is done at the states (the beams' frame angles
         follow their chords there)."""
         return self._checked(*self._completed)
+
+    def event_indicators(self):
+        """The event indicators at the states (into ``indicators``)."""
+        return None if self._indicators is None else self._checked(*self._indicators)
+
+    def discrete_update(self):
+        """An event at the states: the parts' discrete records updated."""
+        return None if self._update is None else self._checked(*self._update)
 
     def _checked(self, call, args):
         status = call(*args)

@@ -10,6 +10,8 @@ The state vector's layout is defined in :mod:`model.physics.layout`; a Model's
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 from typing import NamedTuple
 
 import numpy as np
@@ -164,12 +166,14 @@ class Model:
         spacing = [b.length / b.elements for b in beams]
         stencils = [slope_stencil(b.elements + 1, e, measure_stencil(scene.bending))
                     for b, e in zip(beams, spacing)]
-        self.mass_matrix = node_mass_matrix(
+        #: the beams' node mass matrix; mass_matrix adds the bodies' masses on their nodes
+        self.beam_mass_matrix = node_mass_matrix(
             self.topology.beam_nodes, np.array([b.mass / b.elements for b in beams]),
             self.topology.n_nodes, scene.mass_matrix,
             [slope_stencil(b.elements + 1, e, mass_slopes(scene.bending))
              for b, e in zip(beams, spacing)], spacing)
-        self.mass_matrix = self.mass_matrix + self._body_masses(beams)
+        self.mass_matrix = self.beam_mass_matrix + self._body_masses(beams)
+        self._stencils = stencils
         j_channel = self._declare_inputs(joints)
         l_channel = self._declare_load_inputs(list(scene.loads.values()))
         self.arrays = Arrays(**self._mass_arrays(), **self._beam_arrays(beams, spacing, stencils),
@@ -179,6 +183,26 @@ class Model:
                              **self._gauge_arrays(beams, spacing))
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
+
+    def with_bodies(self, changes):
+        """This model with other masses and inertias of its bodies (``changes``: {body
+        name: (mass, inertia)}): a new Model that shares everything that does not depend
+        on them (the arrays' types too, so every compiled entry point takes it) and has
+        its own mass matrix, gravity loads, banded factor of M_ff, low-rank inertia
+        terms and rows of M_ff^-1 (the arrays of :meth:`_mass_arrays` and
+        :meth:`_motor_arrays`), computed as at assembly. The values are the caller's to
+        check (model.run.simulation.Simulation.set_body does)."""
+        new = copy.copy(self)
+        bodies = {name: dataclasses.replace(b, mass=float(changes[name][0]),
+                                            inertia=float(changes[name][1]))
+                  if name in changes else b for name, b in self.scene.bodies.items()}
+        new.scene = dataclasses.replace(self.scene, bodies=bodies)
+        beams = list(new.scene.beams.values())
+        new.mass_matrix = self.beam_mass_matrix + new._body_masses(beams)
+        fresh = {**new._mass_arrays(),
+                 **new._motor_arrays(list(new.scene.joints.values()), self._stencils)}
+        new.arrays = self.arrays._replace(**{k: v for k, v in fresh.items() if k != "config"})
+        return new
 
     # -- assembly steps -------------------------------------------------------
     def _declare_inputs(self, joints):

@@ -995,6 +995,22 @@ def part_energies(config):
 
 
 @by_configuration
+def part_gaps(config):
+    """The signed gaps of the force parts (their event indicators), in order, after an
+    evaluation; (A, W, out, k) -> the index after the last one written."""
+    from .parts import parts_of
+    return threaded(*parts_of(config, "gaps"))
+
+
+@by_configuration
+def part_updates(config):
+    """The force parts' discrete records updated at an event, after an evaluation at
+    the event's state; (A, W, y)."""
+    from .parts import parts_of
+    return in_order(*parts_of(config, "update"))
+
+
+@by_configuration
 def inertia_loads(config):
     """The loads of the low-rank inertia before the solve: rotors', then bodies'."""
     return in_order(*[f for f, name in ((rotor_loads, "rotors"), (body_loads, "bodies"))

@@ -32,6 +32,16 @@ of :data:`PARTS` names its functions, kept side by side:
 Adding a force part (a joint end stop, an obstacle contact) is its three functions and
 one entry here, with the rule that says when a scene has it: the evaluation and the
 tangent call the parts of a configuration in the order of this list.
+
+A part that makes contact also gives Model Exchange its event indicators and its
+discrete update (model.analysis.exchange), each optional:
+
+- ``gaps(A, W, out, k) -> k'``: its signed gaps (positive apart, zero at contact,
+  negative penetrating) into ``out[k:]``, after an evaluation; returns the index after
+  its last;
+- ``gap_names(model) -> list[str]``: one name per gap, in the same order (Python);
+- ``update(A, W, y)``: its discrete records at an event (fmi2NewDiscreteStates,
+  fmi3UpdateDiscreteStates), after an evaluation at the event's state ``y``.
 """
 from typing import Callable, NamedTuple
 
@@ -46,6 +56,9 @@ class Part(NamedTuple):
     force: Callable
     energy: Callable = None
     tangent: Callable = None
+    gaps: Callable = None
+    gap_names: Callable = None
+    update: Callable = None
 
 
 def _has_joints(scene, *types):

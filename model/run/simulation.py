@@ -87,6 +87,9 @@ class Simulation:
     def __init__(self, model: Model, method=None, dt=None, inputs=None, outputs=None,
                  **options):
         self.model = model
+        #: the model as assembled: a body's mass or inertia set during a run (set_body)
+        #: runs on a copy of it, and reset() comes back to it
+        self.base_model = model
         solver = model.scene.solver
         settings = {"rtol": solver.rtol, "atol": solver.atol, "rho_inf": solver.rho_inf,
                     "max_steps": solver.max_steps, **options}
@@ -140,6 +143,8 @@ class Simulation:
     # -- state ------------------------------------------------------------
     def reset(self, inputs=None, start_time=None):
         """Back to the initial state; ``inputs`` are the input values at the start."""
+        if self.model is not self.base_model:
+            self._use(self.base_model)
         S = self.record
         S.rec[:] = 0.0
         S.cnt[:] = 0
@@ -192,7 +197,8 @@ class Simulation:
         S = self.record
         return (self.time, self.state.copy(), self.inputs.copy(), self.steps,
                 self.evaluations, self.energy0, self.energy_scale, self.max_chord_deflection,
-                self.max_end_angle, int(S.cnt[seg.C_WARNED]), self.integrator.get_state())
+                self.max_end_angle, int(S.cnt[seg.C_WARNED]), self.integrator.get_state(),
+                self.body_values())
 
     def set_state(self, saved):
         """Continue from a state of get_state. Refused (StateFormatError, nothing changed)
@@ -203,6 +209,9 @@ class Simulation:
         if saved[3] < 0 or saved[4] < 0 or not 0 <= saved[9] <= seg.WARN_ALL:
             raise StateFormatError(f"wrong state: negative step or evaluation counts, or "
                                    f"unknown warnings ({saved[3]}, {saved[4]}, {saved[9]})")
+        if not (np.all(saved[11][0::2] > 0) and np.all(saved[11][1::2] >= 0)):
+            raise StateFormatError(f"wrong state: a body's mass is not positive or its "
+                                   f"inertia negative ({list(saved[11])})")
         self._apply_state(saved)
         try:
             finite = self._update_outputs(0.0)
@@ -216,7 +225,7 @@ class Simulation:
 
     def _apply_state(self, saved):
         (time, state, inputs, steps, evaluations, energy0, scale, chord, tangent, warned,
-         integrator) = saved
+         integrator, bodies) = saved
         S = self.record
         S.rec[seg.R_TIME] = time
         self.state[:] = state
@@ -225,6 +234,11 @@ class Simulation:
         S.rec[seg.R_ENERGY0], S.rec[seg.R_SCALE], S.rec[seg.R_CHORD] = energy0, scale, chord
         S.rec[seg.R_TANGENT] = tangent
         self.warnings = []
+        if not np.array_equal(bodies, self.body_values()):  # masses set during the run
+            names = list(self.base_model.scene.bodies)
+            self._use(self.base_model if np.array_equal(bodies, _values(self.base_model))
+                      else self.base_model.with_bodies(
+                          {n: (bodies[2 * k], bodies[2 * k + 1]) for k, n in enumerate(names)}))
         self.integrator.set_state(integrator)
         self.model.hold_coefficients(self.inputs, self.u)
 
@@ -234,6 +248,97 @@ class Simulation:
         except KeyError:
             raise KeyError(f"'{name}' is not an input of this model; inputs: "
                            f"{', '.join(self.input_names) or 'none'}") from None
+
+    # -- bodies: mass and inertia set during a run ------------------------------
+    def body_values(self):
+        """The bodies' masses and inertias now: [mass, inertia] per body, in scene order."""
+        return _values(self.model)
+
+    def set_body(self, name, mass=None, inertia=None):
+        """Body ``name`` has another mass and/or moment of inertia from now on (between
+        segments: a payload picked up or put down; None keeps a value). The exchange of
+        matter is instantaneous, at the current positions:
+
+        - an increase (an object at rest grasped) keeps the generalized momentum of the
+          free coordinates, p = (M qdot)_free, with M the full inertia (node masses,
+          bodies, rotors) and the nodes a hub moves keeping their velocities: qdot_free
+          becomes M_new,ff^-1 (p - M_new,fp qdot_p). It is a perfectly inelastic impact:
+          the kinetic energy it loses, 1/2 qdot^T (M_old - M_old M_new^-1 M_old) qdot
+          without hub-driven nodes, is booked in ``energy.dissipated``, and the
+          gravitational energy the object brings (its mass where the body is) in
+          ``energy.input_work``, as energy the world hands over;
+        - a decrease (an object released) keeps the velocities: the object leaves with
+          them, and the kinetic and gravitational energy it carries away is booked in
+          ``energy.input_work`` (negative: energy handed to the world);
+        - one value up and the other down: the decrease first, then the increase.
+
+        So the balance E - E0 - W_in + W_diss stays where it was, to round-off. The
+        integrator starts afresh (its step control, carried accelerations and, with
+        solver.dt = 0, its step: from the new inertia). ValueError for a mass that is
+        not finite and positive or an inertia that is not finite and >= 0, KeyError
+        for a body the scene does not have; nothing changes then."""
+        bodies = self.model.scene.bodies
+        if name not in bodies:
+            raise KeyError(f"'{name}' is not a body of this model; bodies: "
+                           f"{', '.join(bodies) or 'none'}")
+        body = bodies[name]
+        mass = body.mass if mass is None else float(mass)
+        inertia = body.inertia if inertia is None else float(inertia)
+        if not (0 < mass < math.inf and 0 <= inertia < math.inf):
+            raise ValueError(f"body {name}: mass {mass!r} kg and inertia {inertia!r} kg.m2 "
+                             f"refused: give a finite mass > 0 and a finite inertia >= 0; "
+                             f"nothing changed")
+        low = (min(mass, body.mass), min(inertia, body.inertia))
+        if low != (body.mass, body.inertia):
+            self._exchange_mass(name, low, keep_momentum=False)
+        if low != (mass, inertia):
+            self._exchange_mass(name, (mass, inertia), keep_momentum=True)
+
+    def _exchange_mass(self, name, values, keep_momentum):
+        """Body ``name`` takes ``values`` (mass, inertia), all of them up or all down
+        (set_body); the energies booked."""
+        m = self.model
+        self._update_outputs(0.0)  # the evaluation at this state: node velocities, V
+        kinetic, gravity = self.output("energy.kinetic"), self.output("energy.gravity")
+        new = m.with_bodies({name: values})
+        if keep_momentum:
+            nq = 2 * m.arrays.n_free
+            v = self.work.v.ravel().copy()  # every node's velocity, hub-driven ones too
+            M_old, M_new = self._inertia(m), self._inertia(new)
+            p = M_old[:nq] @ v
+            self.state[m.slice_v] = np.linalg.solve(M_new[:nq, :nq],
+                                                    p - M_new[:nq, nq:] @ v[nq:])
+        self._use(new)
+        self._update_outputs(0.0)
+        gained = self.output("energy.kinetic") - kinetic
+        brought = self.output("energy.gravity") - gravity
+        if keep_momentum:
+            self.state[m.index_dissipated] -= gained
+            self.state[m.index_input_work] += brought
+        else:
+            self.state[m.index_input_work] += gained + brought
+        self._update_outputs(0.0)
+
+    def _inertia(self, model):
+        """The full inertia matrix (2 n_nodes square, x and y interleaved) of ``model``
+        at the state of the last evaluation: M_n (x) I2 + V C V^T (the low-rank terms
+        of bodies and rotors, model.physics.kernels.body_loads)."""
+        M = np.kron(model.mass_matrix.toarray(), np.eye(2))
+        C = model.arrays.iv_c
+        if C.shape[0]:
+            V = self.work.iv.reshape(C.shape[0], -1).T
+            M += V @ C @ V.T
+        return M
+
+    def _use(self, model):
+        """Run on ``model`` from now on (a model of other body masses: the same types):
+        the integrator bound to it again (from a fresh start) and the segment's settings
+        taken from it."""
+        self.model = model
+        with compiling_for(f"{model.scene.name} ({self.integrator.name}, "
+                           f"{model.scene.bending})"):
+            self.integrator.bind(model, self.work, self.state, self.record)
+        seg.configure(self.record, self.integrator, model)
 
     # -- stepping ---------------------------------------------------------
     def step(self, t0, t1, coefficients=None):
@@ -518,6 +623,12 @@ class Simulation:
         values = ", ".join(f"{self.input_names[k]} = {self.inputs[k]:.3g}" for k in order)
         more = ", ..." if len(self.input_names) > 4 else ""
         return f" (now {values}{more})"
+
+
+def _values(model):
+    """[mass, inertia] of each body of ``model``, in scene order."""
+    return np.array([v for b in model.scene.bodies.values() for v in (b.mass, b.inertia)],
+                    dtype=float)
 
 
 def _own(array, n, what):
