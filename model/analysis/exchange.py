@@ -133,8 +133,9 @@ def discrete_update(A, W, y, S, x):
     if status != 0:
         return status
     nf = A.n_free
-    evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u, frame_angles(y, nf), False)
-    part_updates(A, W, y)
+    q, v, phi = positions(y, nf), velocities(y, nf), frame_angles(y, nf)
+    evaluate(A, W, 0.0, q, v, S.u, phi, False)
+    part_updates(A, W, q, v, phi, 0.0, True)
     return 0
 
 

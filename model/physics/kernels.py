@@ -945,6 +945,7 @@ def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     nb = A.beam_e.shape[0]
     for b in range(nb):
         beam_geometry(A, W, b, phi_ref)
+    part_records(A, W, phi_ref)
     p_in, p_diss = part_forces(A, W, tau, u)
     energy = 0.0
     for b in range(nb):
@@ -987,6 +988,25 @@ def part_forces(config):
 
 
 @by_configuration
+def part_records(config):
+    """The discrete records of the state that the force parts read, from after the frame
+    angles in phi_ref (the stops' impact rates); (A, W, phi_ref)."""
+    if config.has("stops"):
+        from .stops import copy_records
+        return copy_records
+    return in_order()
+
+
+@by_configuration
+def part_updates(config):
+    """The force parts' discrete records after an accepted step (parts.Part.update), in
+    order; (A, W, q, v, phi_ref, h, at_event). Every integrator calls it once per step,
+    after update_phi_ref, with the step's final positions and velocities."""
+    from .parts import parts_of
+    return in_order(*parts_of(config, "update"))
+
+
+@by_configuration
 def part_energies(config):
     """The potential energies of the force parts added to the elastic energy; (A, W,
     energy) -> energy."""
@@ -1000,14 +1020,6 @@ def part_gaps(config):
     evaluation; (A, W, out, k) -> the index after the last one written."""
     from .parts import parts_of
     return threaded(*parts_of(config, "gaps"))
-
-
-@by_configuration
-def part_updates(config):
-    """The force parts' discrete records updated at an event, after an evaluation at
-    the event's state; (A, W, y)."""
-    from .parts import parts_of
-    return in_order(*parts_of(config, "update"))
 
 
 @by_configuration
