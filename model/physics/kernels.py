@@ -1041,6 +1041,14 @@ def motor_kinetic(config):
 
 
 @by_configuration
+def part_gaps(config):
+    """The signed gaps of the force parts (their event indicators), in order, after an
+    evaluation; (A, W, out, k) -> the index after the last one written."""
+    from .parts import parts_of
+    return threaded(*parts_of(config, "gaps"))
+
+
+@by_configuration
 def inertia_loads(config):
     """The loads of the low-rank inertia before the solve: rotors', then bodies'."""
     return in_order(*[f for f, name in ((rotor_loads, "rotors"), (body_loads, "bodies"))
