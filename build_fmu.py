@@ -39,6 +39,7 @@ fallback binary: pythonfmu has none for FMI 3.0).
 """
 import argparse
 import hashlib
+import importlib.metadata
 import importlib.util
 import json
 import os
@@ -56,12 +57,16 @@ import zipfile
 from datetime import datetime, timezone
 from pathlib import Path
 
+from flexbeam_tools import bundled
+from flexbeam_tools.console import closed_pipe_quiet
+
 ROOT = Path(__file__).resolve().parent
-SLAVE = ROOT / "fmu_src" / "flexbeam_slave.py"  # pythonfmu's entry script
-SLAVE_PACKAGE = ROOT / "fmu_src" / "flexbeam_fmu"  # the slave class and its helpers
-RUNTIME_SOURCES = sorted((ROOT / "fmu_src" / "runtime").glob("*.c"))
+FMU_SOURCES = bundled.folder("fmu_src")  # the checkout's, or an installed wheel's copy
+SLAVE = FMU_SOURCES / "flexbeam_slave.py"  # pythonfmu's entry script
+SLAVE_PACKAGE = FMU_SOURCES / "flexbeam_fmu"  # the slave class and its helpers
+RUNTIME_SOURCES = sorted((FMU_SOURCES / "runtime").glob("*.c"))
 MODEL = ROOT / "model"
-DEFAULT_SCENE = ROOT / "scenes" / "two_link.toml"
+DEFAULT_SCENE = bundled.folder("scenes") / "two_link.toml"
 SCENE_FILE = "flexbeam_scene.toml"  # the name the slave reads (flexbeam_fmu.slave.SCENE_FILE)
 RUNTIME_CONFIG = "flexbeam_runtime.cfg"  # read by fmu_src/runtime (embed.c, fmi2.c)
 SOURCES_ONLY = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
@@ -96,10 +101,12 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     report = report or (lambda text: None)
 
     if not SLAVE.is_file():
-        raise BuildError(f"{SLAVE} is missing: building an FMU needs the project's checkout "
-                         f"(fmu_src/ beside build_fmu.py). Install it with pip install -e "
-                         f"<checkout>, or run python build_fmu.py in the checkout")
+        raise BuildError(f"{SLAVE} is missing: building an FMU needs the FMU's sources, "
+                         f"fmu_src/ of the checkout beside build_fmu.py or the copy an "
+                         f"installed package carries. Fix: reinstall the package (pip "
+                         f"install <checkout>, or -e for an editable install)")
     settings = dict(settings or {})
+    scene_path = bundled.scene_file(scene_path)  # a bundled scene by its name
     scene = model.load_scene(scene_path, overrides=settings)  # SceneError: says what to fix
     unknown = set(interfaces) - set(INTERFACES)
     if unknown or "cs" not in interfaces:
@@ -131,6 +138,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
                         report)
     if fmi_version == 2:
         set_model_identifier(built, scene.name, identifier)
+        describe_fmi2(built)
         report("compiling the runtime (the FMU's binary)")
         install_runtime(built, identifier)
     report("adding the compiled kernels")
@@ -180,7 +188,8 @@ def package_fmi3(staging, files, out, identifier):
     xml = description.fmi3_model_description(
         slave.variables, slave.scene, identifier, f"{{{uuid.uuid4()}}}",
         {name: text.replace("fmi2", "fmi3") for name, text in categories.items()},
-        datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), exchange=slave.exchange)
+        datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), version(),
+        exchange=slave.exchange)
     with tempfile.TemporaryDirectory(prefix="flexbeam_runtime_") as tmp:
         runtime = Path(tmp) / "runtime.so"
         problem = compile_runtime(runtime)
@@ -255,6 +264,33 @@ def set_model_identifier(fmu, name, identifier):
     rewrite_zip(fmu, renamed)
 
 
+def version():
+    """The project's version (pyproject.toml's: model.__version__)."""
+    import model
+    return model.__version__
+
+
+def describe_fmi2(fmu):
+    """The project's attributes in the FMI 2.0 modelDescription.xml pythonfmu wrote: the
+    version and generationTool (pythonfmu names itself there; the runtime is the
+    project's), the DefaultExperiment's tolerance (ME_TOLERANCE)."""
+    description = slave_module("description")
+
+    def described(filename, data):
+        if filename != "modelDescription.xml":
+            return filename, data
+        root = ET.fromstring(data)
+        root.set("version", version())
+        root.set("generationTool", description.generation_tool(version()))
+        experiment = root.find("DefaultExperiment")
+        if experiment is None:
+            experiment = ET.SubElement(root, "DefaultExperiment")
+        experiment.set("tolerance", repr(ME_TOLERANCE))
+        return filename, ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+    rewrite_zip(fmu, described)
+
+
 def rewrite_zip(fmu, edit):
     """Rewrite the archive ``fmu`` with ``edit(filename, data) -> (filename, data)``
     applied to every file (each keeps its date, attributes and compression)."""
@@ -271,9 +307,13 @@ def rewrite_zip(fmu, edit):
 
 def supported_minimums():
     """{package: the lowest version pyproject.toml requires} for the FMU's run-time
-    packages (``"numpy>=1.26"`` -> ``{"numpy": "1.26"}``)."""
-    with open(ROOT / "pyproject.toml", "rb") as f:
-        dependencies = tomllib.load(f)["project"]["dependencies"]
+    packages (``"numpy>=1.26"`` -> ``{"numpy": "1.26"}``): the checkout's pyproject.toml,
+    else the installed package's requirements (the same list)."""
+    if (ROOT / "pyproject.toml").is_file():
+        with open(ROOT / "pyproject.toml", "rb") as f:
+            dependencies = tomllib.load(f)["project"]["dependencies"]
+    else:
+        dependencies = importlib.metadata.requires("flexbeam-fmu") or []
     found = (re.fullmatch(r"([A-Za-z0-9_.-]+)>=([0-9.]+)", d.replace(" ", "")) for d in dependencies)
     return dict(m.groups() for m in found if m)
 
@@ -287,6 +327,11 @@ def slave_module(name):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+#: the relative tolerance the FMU declares in its DefaultExperiment, for Model Exchange
+#: masters (measured: flexbeam_fmu/description.py, benchmarks/results/me_tolerance.txt)
+ME_TOLERANCE = slave_module("description").ME_TOLERANCE
 
 
 def package_name(folder):
@@ -375,9 +420,13 @@ def validate_fmu(path):
     return [str(p) for p in fmpy_validate(str(path))]
 
 
+@closed_pipe_quiet
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="scene file (TOML)")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], allow_abbrev=False)
+    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE),
+                        help="scene file (TOML), or a bundled scene's name (flexbeam scenes "
+                             "lists them; default two_link)")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     parser.add_argument("-o", "--output",
                         help="FMU file (default build/<model identifier>.fmu)")
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",

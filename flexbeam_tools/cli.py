@@ -1,5 +1,6 @@
-"""Command line: ``flexbeam simulate SCENE ...``, ``flexbeam linearize SCENE ...`` and
-``flexbeam spin-profile ...`` (or ``python -m model simulate ...``)."""
+"""Command line: ``flexbeam simulate SCENE ...``, ``flexbeam linearize SCENE ...``,
+``flexbeam scenes``, ``flexbeam info SCENE`` and ``flexbeam spin-profile ...`` (or
+``python -m model simulate ...``). SCENE is a scene file or a bundled scene's name."""
 import argparse
 import csv
 import math
@@ -12,10 +13,33 @@ import numpy as np
 from model import (DivergenceError, InputSignals, SceneError, WorkLimitError, assemble,
                    load_scene, simulate)
 from model.scene.profiles import spin_up
-from model.scene.schema import METHODS
+from model.scene.schema import BEAM, BODY, METHODS, SCENE, SOLVER, joint_section
 
+from . import bundled
+from .console import closed_pipe_quiet, plural
 from .plotting import plot_run
 from .progress import Progress
+
+#: where the parameters of --set come from, as an error names it
+FROM_SET = "from --set"
+
+
+def load(args, settings=None):
+    """The scene of ``args.scene`` (a file or a bundled scene's name) with the
+    parameters of ``settings`` (default: --set), an error naming them if they are bad."""
+    settings = parse_settings(args.set) if settings is None else settings
+    return load_scene(bundled.scene_file(args.scene), overrides=settings, origin=FROM_SET)
+
+
+def read_signals(path, model):
+    """The input signals of a CSV file, checked against the model's inputs before
+    anything runs: a bad file or a column that is no input is one line (SystemExit)."""
+    try:
+        signals = InputSignals.from_csv(path)
+        signals.check_names(model.input_names)
+    except (ValueError, OSError) as exc:
+        raise SystemExit(f"error: {exc}") from None
+    return signals
 
 
 def parse_value(text):
@@ -55,16 +79,13 @@ def cmd_simulate(args):
         settings["solver.method"] = args.method
     if args.dt is not None:
         settings["solver.dt"] = args.dt
-    scene = load_scene(args.scene, overrides=settings)
+    scene = load(args, settings)
     model = assemble(scene)
     t_end = scene.experiment.stop_time if args.t_end is None else args.t_end
     if not t_end > scene.experiment.start_time:
         raise SystemExit(f"error: --t-end {t_end:g} is not after the scene's start_time "
                          f"{scene.experiment.start_time:g}. Fix: give a later end time.")
-    signals = None
-    if args.input:
-        signals = InputSignals.from_csv(args.input)
-        signals.check_names(model.input_names)
+    signals = read_signals(args.input, model) if args.input else None
     progress = Progress(t_end, "s simulated", scene.name, start=scene.experiment.start_time,
                         quiet=args.quiet)
     start = time.perf_counter()
@@ -90,9 +111,20 @@ def cmd_simulate(args):
     if args.out:
         write_csv(args.out, sim.output_names, times, rows)
         print(f"wrote {args.out}")
+    columns = dict(zip(sim.output_names, rows.T))
+    lengths = {name: beam.length for name, beam in scene.beams.items()}
+    inputs = {name: np.array([signals.value(name, t) for t in times])
+              for name in model.input_names if name in signals.columns} if signals else {}
     if args.plot:
-        plot_run(args.plot, scene.name, times, dict(zip(sim.output_names, rows.T)))
+        plot_run(args.plot, scene.name, times, columns, lengths, inputs, magnify=args.magnify)
         print(f"wrote {args.plot}")
+    if args.animate:
+        from .plotting import animate_run
+        try:
+            animate_run(args.animate, scene.name, times, columns, lengths, magnify=args.magnify)
+        except ValueError as exc:
+            raise SystemExit(f"error: {exc}") from None
+        print(f"wrote {args.animate}")
     return 0
 
 
@@ -113,16 +145,17 @@ def pair(text):
 def cmd_linearize(args):
     from model import LinearizeError, linearize
 
-    from .plotting import plot_bode, plot_modes
-    scene = load_scene(args.scene, overrides=parse_settings(args.set))
+    from .plotting import plot_bode, plot_modes, shown_damping
+    scene = load(args)
     model = assemble(scene)
-    signals = None
-    if args.input:
-        signals = InputSignals.from_csv(args.input)
-        signals.check_names(model.input_names)
+    signals = read_signals(args.input, model) if args.input else None
     if args.bode and not args.pair:
-        raise SystemExit("error: --bode needs at least one --pair INPUT:OUTPUT. Fix: e.g. "
-                         "--pair hub.torque:link.tip.y")
+        if not model.input_names:
+            raise SystemExit(f"error: --bode: {scene.name} has no inputs, so no frequency "
+                             f"response. Fix: a scene with a torque, motion or load input")
+        raise SystemExit(f"error: --bode needs at least one --pair INPUT:OUTPUT. Fix: e.g. "
+                         f"--pair {model.input_names[0]}:{output_names(model)[0]} (flexbeam "
+                         f"info {args.scene} lists the inputs and outputs)")
     start = time.perf_counter()
     try:
         lm = linearize(model, inputs=args.inputs, outputs=args.outputs,
@@ -137,8 +170,8 @@ def cmd_linearize(args):
         raise SystemExit(f"error: {exc}") from None
     wall = time.perf_counter() - start
     where = "the static equilibrium" if args.equilibrium else f"t = {lm.time:g} s"
-    print(f"{scene.name}: linear model at {where}: {len(lm.state_names)} states, "
-          f"{len(lm.input_names)} inputs, {len(lm.output_names)} outputs "
+    print(f"{scene.name}: linear model at {where}: {plural(len(lm.state_names), 'state')}, "
+          f"{plural(len(lm.input_names), 'input')}, {plural(len(lm.output_names), 'output')} "
           f"({wall:.3f} s wall)")
     if args.modes:
         print(f"  {'mode':>4s} {'frequency [Hz]':>15s} {'damping ratio':>14s}  "
@@ -146,7 +179,8 @@ def cmd_linearize(args):
         for k, m in enumerate(lm.modes(args.modes), start=1):
             kind = "  (rigid-body mode)" if m.frequency_hz == 0 else \
                 ("  (real eigenvalue)" if m.eigenvalue.imag == 0 else "")
-            print(f"  {k:4d} {m.frequency_hz:15.6g} {m.damping_ratio:14.4g}  {m.node}{kind}")
+            print(f"  {k:4d} {m.frequency_hz:15.6g} {shown_damping(m, lm):14.4g}  "
+                  f"{m.node}{kind}")
     try:
         if args.out:
             lm.save(args.out)
@@ -160,6 +194,86 @@ def cmd_linearize(args):
             print(f"wrote {args.bode}")
     except LinearizeError as exc:
         raise SystemExit(f"error: {exc}") from None
+    return 0
+
+
+def output_names(model):
+    """The names of a model's outputs, as a Simulation and the FMU have them."""
+    from model.physics.outputs import output_table
+    return [q.name for q in output_table(model)[0]]
+
+
+def cmd_scenes(args):
+    found = bundled.scenes()
+    width = max(map(len, found), default=0)
+    print(f"{plural(len(found), 'bundled scene')} (in {bundled.folder('scenes')}; give a "
+          f"name where a command takes a scene file):")
+    for name, (_, description) in found.items():
+        print(f"  {name:{width}s}  {description}")
+    return 0
+
+
+def parameter_key(scene, name):
+    """The schema key a parameter stands for (its type, unit and range)."""
+    head, _, key = name.rpartition(".")
+    if head in ("", "solver"):
+        return (SOLVER if head else SCENE)[key]
+    if head in scene.beams:
+        return BEAM[key]
+    if head in scene.bodies:
+        return BODY[key]
+    return joint_section(scene.joints[head].type)[key]
+
+
+def value_range(key):
+    """A key's allowed values: ``> 0``, ``>= 2, <= 4096``, ``rk4|verlet``, or ``any``."""
+    if key.choices:
+        return "|".join(key.choices)
+    sides = [f"{op}{'=' if bound.inclusive else ''} {bound.value:g}"
+             for op, bound in ((">", key.minimum), ("<", key.maximum))
+             if bound is not None and abs(bound.value) < 1e100]  # not the overflow guard
+    return ", ".join(sides) or "any"
+
+
+def cmd_info(args):
+    """The scene's variables, as ``fmpy info`` shows an FMU's: inputs, outputs,
+    parameters (type, default, unit, range) and the continuous states."""
+    from model import model_parameters, state_names
+    from model.physics.outputs import output_table
+    scene = load(args)
+    model = assemble(scene)
+    print(f"{scene.name}: {scene.description or 'no description'}")
+    print(f"  from {bundled.scene_file(args.scene)}; experiment {scene.experiment.start_time:g} "
+          f"to {scene.experiment.stop_time:g} s, step {scene.experiment.step:g} s; "
+          f"solver {scene.solver.method}")
+
+    def table(title, rows, header):
+        print(f"\n{title}")
+        if not rows:
+            return
+        widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
+        for row in [header, *rows]:
+            print("  " + "  ".join(f"{str(v):{w}s}" for v, w in zip(row, widths)).rstrip())
+
+    inputs = model.input_quantities
+    defaults = model.default_inputs()
+    table(plural(len(inputs), "input") + (" (held over each step; a CSV column each)"
+                                          if inputs else ""),
+          [(q.name, f"{d:g}", q.unit or "-", q.description) for q, d in zip(inputs, defaults)],
+          ("name", "default", "unit", "description"))
+    outputs = output_table(model)[0]
+    table(plural(len(outputs), "output"),
+          [(q.name, q.unit or "-", q.description) for q in outputs],
+          ("name", "unit", "description"))
+    parameters = model_parameters(model)
+    table(plural(len(parameters), "parameter") + " (--set NAME=VALUE, FMU start values, sweeps)",
+          [(p.name, p.type, f"{p.value:g}" if isinstance(p.value, float) else str(p.value),
+            p.unit or "-", value_range(parameter_key(scene, p.name)), p.description)
+           for p in parameters],
+          ("name", "type", "default", "unit", "range", "description"))
+    states = state_names(model)
+    print(f"\n{plural(len(states), 'continuous state')} (Model Exchange, linear models): "
+          f"{', '.join(states)}")
     return 0
 
 
@@ -192,16 +306,20 @@ def positive(text):
 
 
 def build_parser(prog=None):
-    p = argparse.ArgumentParser(prog=prog,
+    import model as package
+    p = argparse.ArgumentParser(prog=prog, allow_abbrev=False,
                                 description="Planar flexible-beam networks (Lee's method).")
+    p.add_argument("--version", action="version", version=f"%(prog)s {package.__version__}")
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("simulate", help="simulate a scene and write its outputs")
-    s.add_argument("scene", help="scene file (TOML)")
+    scene_help = "scene file (TOML), or a bundled scene's name (flexbeam scenes lists them)"
+    s = sub.add_parser("simulate", help="simulate a scene and write its outputs",
+                       allow_abbrev=False)
+    s.add_argument("scene", help=scene_help)
     s.add_argument("--t-end", type=finite, default=None,
                    help="end time [s] (default: the scene's stop_time)")
     s.add_argument("--method", choices=list(METHODS), default=None,
                    help="integrator (default: the scene's solver.method)")
-    s.add_argument("--dt", type=float, default=None,
+    s.add_argument("--dt", type=positive, default=None,
                    help="internal step [s] (default: the scene's solver.dt)")
     s.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter, e.g. --set beam1.EI=2e3 (repeatable)")
@@ -209,14 +327,21 @@ def build_parser(prog=None):
     s.add_argument("--output-interval", type=positive, default=1e-3,
                    help="output sampling interval [s] (default 1e-3)")
     s.add_argument("--out", help="write the outputs to this CSV")
-    s.add_argument("--plot", help="save a plot of tip paths, flexural displacements and "
-                                  "energies (PNG)")
+    s.add_argument("--plot", help="save a picture of the run (PNG): the arm at six instants "
+                                  "over its tip paths, the inputs, the flexural displacements, "
+                                  "the energy balance")
+    s.add_argument("--animate", metavar="FILE.gif",
+                   help="animate the arm (.gif; .mp4 where ffmpeg is installed)")
+    s.add_argument("--magnify", type=positive, default=None, metavar="K",
+                   help="draw the flexural deflection K times larger in --plot and --animate "
+                        "(default: what makes it visible; the picture says K)")
     s.add_argument("--quiet", action="store_true",
                    help="no progress display and no note on compiling (stderr)")
     s.set_defaults(run=cmd_simulate)
     li = sub.add_parser("linearize", help="linear model (A, B, C, D), modes and Bode plots "
-                                          "of a scene at an operating point")
-    li.add_argument("scene", help="scene file (TOML)")
+                                          "of a scene at an operating point",
+                        allow_abbrev=False)
+    li.add_argument("scene", help=scene_help)
     li.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="set a parameter, e.g. --set beam1.EI=2e3 (repeatable)")
     li.add_argument("--inputs", type=names, metavar="NAMES",
@@ -243,7 +368,16 @@ def build_parser(prog=None):
     li.add_argument("--pair", type=pair, action="append", metavar="INPUT:OUTPUT",
                     help="an input-output pair of the Bode plot (repeatable)")
     li.set_defaults(run=cmd_linearize)
-    sp = sub.add_parser("spin-profile", help="write the spin-up hub motion as an input CSV")
+    sc = sub.add_parser("scenes", help="list the bundled scenes", allow_abbrev=False)
+    sc.set_defaults(run=cmd_scenes)
+    inf = sub.add_parser("info", help="a scene's inputs, outputs, parameters and states",
+                         allow_abbrev=False)
+    inf.add_argument("scene", help=scene_help)
+    inf.add_argument("--set", action="append", metavar="NAME=VALUE",
+                     help="set a parameter first, e.g. --set beam1.elements=16 (repeatable)")
+    inf.set_defaults(run=cmd_info)
+    sp = sub.add_parser("spin-profile", help="write the spin-up hub motion as an input CSV",
+                        allow_abbrev=False)
     sp.add_argument("--omega", type=float, default=4.0, help="final hub rate [rad/s]")
     sp.add_argument("--period", type=float, default=15.0, help="spin-up time T [s]")
     sp.add_argument("--t-end", type=float, default=20.0, help="end time [s]")
@@ -254,6 +388,7 @@ def build_parser(prog=None):
     return p
 
 
+@closed_pipe_quiet
 def main(argv=None, prog=None):
     """The command line; ``prog`` names it in usage and errors (default: the program's
     own name, ``flexbeam`` for the installed command)."""

@@ -41,10 +41,31 @@ _EXPORTS = {
     "state_names": ("analysis.states", "state_names"),
 }
 
-__all__ = list(_EXPORTS)
+__all__ = list(_EXPORTS)  # and __version__, the project's version (pyproject.toml)
+
+
+def _version():
+    """The project's version: the checkout's pyproject.toml where this package runs from
+    one (a source checkout, an editable install), else the installed package's metadata."""
+    from pathlib import Path
+    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+    if pyproject.is_file():
+        import tomllib
+        with open(pyproject, "rb") as f:
+            project = tomllib.load(f).get("project", {})
+        if project.get("name") == "flexbeam-fmu":
+            return project["version"]
+    import importlib.metadata
+    try:
+        return importlib.metadata.version("flexbeam-fmu")
+    except importlib.metadata.PackageNotFoundError:  # a copy of the sources alone
+        return "0+unknown"
 
 
 def __getattr__(name):
+    if name == "__version__":
+        globals()[name] = _version()
+        return globals()[name]
     try:
         module, attribute = _EXPORTS[name]
     except KeyError:

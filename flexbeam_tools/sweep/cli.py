@@ -22,11 +22,13 @@ from pathlib import Path
 
 from . import (BACKENDS, SpecError, plot_summary, read_cases_csv, read_input_csv, run_sweep,
                write_series_csv, write_table)
+from ..console import closed_pipe_quiet
 from .spec import parse_assignment
 
 
 def build_parser():
     p = argparse.ArgumentParser(
+        allow_abbrev=False,
         description="Parameter sweeps over an FMU with FMPy.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="SPEC: a list (0,0.1,0.26 or rk4,verlet) or a range start:stop:count[:lin|log] "
@@ -65,6 +67,7 @@ def build_parser():
     return p
 
 
+@closed_pipe_quiet
 def main(argv=None):
     args = build_parser().parse_args(argv)
     if not Path(args.fmu).exists():

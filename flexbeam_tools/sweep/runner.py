@@ -51,7 +51,8 @@ class Settings:
 def make_settings(model_description, outputs=None, t_end=None, start_time=None,
                   output_interval=None, start_values=None, input=None, keep_series=False):
     """Settings checked against the FMU; defaults from its DefaultExperiment."""
-    from .spec import SpecError, check_name, resolve_values, variable_types
+    from .signals import check_input_columns
+    from .spec import SpecError, resolve_values, variable_types
     md = model_description
     names = {v.name: v for v in md.modelVariables}
     types = variable_types(md)
@@ -85,12 +86,10 @@ def make_settings(model_description, outputs=None, t_end=None, start_time=None,
         raise SpecError(f"output interval {output_interval:g} must be positive")
     fixed = resolve_values(start_values or {}, md)
     if input is not None:
-        inputs = {v.name for v in md.modelVariables if v.causality == "input"}
-        for col in input.dtype.names:
-            if col != "time" and col not in inputs:
-                check_name(col, md)  # a good message with suggestions
-                raise SpecError(f"input column '{col}' is not an input of {md.modelName}; "
-                                f"inputs: {', '.join(sorted(inputs)) or 'none'}")
+        try:
+            check_input_columns(input.dtype.names, md)
+        except ValueError as exc:
+            raise SpecError(str(exc)) from None
     return Settings(outputs=outputs, start_time=float(t0), stop_time=float(t1),
                     output_interval=float(output_interval), start_values=fixed,
                     input=input, keep_series=keep_series)

@@ -3,6 +3,8 @@
 point, interpolating linearly; a repeated time is a jump."""
 from __future__ import annotations
 
+import difflib
+
 import numpy as np
 from model.scene.signal_csv import read_columns
 
@@ -16,3 +18,19 @@ def read_input_csv(path):
     for h in order:
         signals[h] = columns[h]
     return signals
+
+
+def check_input_columns(columns, model_description, source="the input signals"):
+    """A ValueError in one line if a column (other than ``time``) is not an input of the
+    FMU: it names the column, the closest input and the FMU's inputs. FMPy would only
+    warn that the inputs it misses are not set, and run without them."""
+    inputs = [v.name for v in model_description.modelVariables if v.causality == "input"]
+    unknown = [c for c in columns if c != "time" and c not in inputs]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], inputs, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ValueError(f"{source}: column{'s' if len(unknown) > 1 else ''} "
+                         f"{', '.join(unknown)} {'are' if len(unknown) > 1 else 'is'} not "
+                         f"{'inputs' if len(unknown) > 1 else 'an input'} of "
+                         f"{model_description.modelName}{hint}; its inputs: "
+                         f"{', '.join(inputs) or 'none'}")

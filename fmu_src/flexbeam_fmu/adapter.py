@@ -13,7 +13,7 @@ from pathlib import Path
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .description import (AUTHOR, LICENSE, VERSION, add_initial_unknowns, add_model_exchange,
+from .description import (AUTHOR, LICENSE, add_initial_unknowns, add_model_exchange,
                           add_unit_definitions, summary)
 from .slave import DISCARD, ERROR, LOG_CATEGORIES, Slave
 
@@ -24,7 +24,7 @@ _VARIABILITY = {"continuous": Fmi2Variability.continuous, "fixed": Fmi2Variabili
 
 
 class FlexBeamSlave(Fmi2Slave):
-    author, license, version = AUTHOR, LICENSE, VERSION
+    author, license = AUTHOR, LICENSE  # the version: the build's (build_fmu.py)
     log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs):

@@ -22,8 +22,16 @@ BASE_UNITS = {
     "N.m.s/rad": dict(kg=1, m=2, s=-1, rad=-1), "W": dict(kg=1, m=2, s=-3),
     "1/m": {"m": -1}, "m/s": dict(m=1, s=-1),
 }
-#: the model description's author, license and version (both FMI versions)
-AUTHOR, LICENSE, VERSION = "flexbeam-fmu", "MIT", "0.1.0"
+#: the model description's author and license (both FMI versions); its version and
+#: generationTool are the project's version, which the build gives (build_fmu.py)
+AUTHOR, LICENSE = "flexbeam-fmu", "MIT"
+#: the DefaultExperiment's tolerance: the relative tolerance a Model Exchange master's
+#: integrator needs for the positions to be within 1e-6 m of co-simulation with dopri5 at
+#: 1e-10 (two_link over 2 s with FMPy's CVODE: 1e-8 gives 1.6e-6 m, 1e-9 gives 2e-7 m;
+#: benchmarks/results/me_tolerance.txt). FMPy and other masters take it when the user gives
+#: none; in co-simulation the slave leaves it alone (the scene's solver.rtol stays:
+#: slave.Slave._apply_tolerance).
+ME_TOLERANCE = 1e-9
 KIND = {"Real": "r", "Integer": "n", "String": "s"}  # parameters, by type
 
 
@@ -70,6 +78,11 @@ def variables(sim, parameters, state_names):
                               DERIVATIVE_UNITS[unit], f"time derivative of {name}", None,
                               index[name] + 1))
     return table
+
+
+def generation_tool(version):
+    """The model description's generationTool: the project and its version."""
+    return f"flexbeam-fmu {version}"
 
 
 def summary(scene):
@@ -162,18 +175,19 @@ def _number(value):
     return repr(float(value)) if isinstance(value, float) else str(value)
 
 
-def fmi3_model_description(table, scene, identifier, token, categories, generated,
-                           exchange=False, tool="flexbeam-fmu build_fmu.py"):
+def fmi3_model_description(table, scene, identifier, token, categories, generated, version,
+                           exchange=False):
     """The FMI 3.0 modelDescription.xml (bytes) of the variables ``table`` of ``scene``:
     the variables of the FMI 2.0 one (Float64, Int32 and String for its Real, Integer
     and String; value references, names, units, descriptions and start values alike)
     and the independent variable time; co-simulation, and Model Exchange if
     ``exchange``; ``token`` its instantiationToken, ``categories`` {log category:
-    description}, ``generated`` the generation time (ISO 8601)."""
+    description}, ``generated`` the generation time (ISO 8601), ``version`` the project's
+    (the model's version and the generationTool's, as :func:`generation_tool`)."""
     root = Element("fmiModelDescription", {
         "fmiVersion": "3.0", "modelName": scene.name, "instantiationToken": token,
-        "description": summary(scene), "author": AUTHOR, "version": VERSION,
-        "license": LICENSE, "generationTool": tool, "generationDateAndTime": generated,
+        "description": summary(scene), "author": AUTHOR, "version": version,
+        "license": LICENSE, "generationTool": generation_tool(version), "generationDateAndTime": generated,
         "variableNamingConvention": "structured"})
     common = {"modelIdentifier": identifier, "needsExecutionTool": "true",
               "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
@@ -190,7 +204,8 @@ def fmi3_model_description(table, scene, identifier, token, categories, generate
         SubElement(logs, "Category", name=name, description=text)
     ex = scene.experiment
     SubElement(root, "DefaultExperiment", startTime=_number(float(ex.start_time)),
-               stopTime=_number(float(ex.stop_time)), stepSize=_number(float(ex.step)))
+               stopTime=_number(float(ex.stop_time)), stepSize=_number(float(ex.step)),
+               tolerance=_number(ME_TOLERANCE))
     variables = SubElement(root, "ModelVariables")
     for vr, v in enumerate(table):
         attributes = {"name": v.name, "valueReference": str(vr), "description": v.description,

@@ -48,10 +48,22 @@ def missing():
     return [name for name in NEEDED if importlib.util.find_spec(name) is None]
 
 
+def missing_problem():
+    """What is missing and the fix: the pip line of the FMU's requirements.txt (its pinned
+    versions: requirements.py, loaded by path beside this file), or without one the
+    bare names."""
+    here = Path(__file__).resolve().parent
+    spec = importlib.util.spec_from_file_location("flexbeam_requirements", here / "requirements.py")
+    requirements = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(requirements)
+    return requirements.check_requirements(here.parent) or \
+        (f"this Python lacks {', '.join(missing())}: "
+         f"{sys.executable} -m pip install {' '.join(missing())}")
+
+
 if __name__ == "__main__":
     if "--check" in sys.argv[1:] and missing():
-        print(f"flexbeam.problem=this Python lacks {', '.join(missing())}: "
-              f"{sys.executable} -m pip install {' '.join(missing())}")
+        print(f"flexbeam.problem={missing_problem()}")
         raise SystemExit(3)
     try:
         print("\n".join(record_lines()))

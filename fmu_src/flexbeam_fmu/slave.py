@@ -245,8 +245,12 @@ class Slave:
 
     def _apply_tolerance(self, call):
         """The master's tolerance as solver.rtol (and solver.atol, in the scene's ratio to
-        it) of the adaptive method, unless those were set as parameters."""
-        if self.tolerance is None:
+        it) of the adaptive method, unless those were set as parameters. Not in Model
+        Exchange (the master's integrator is the one it is for), nor the FMU's declared
+        tolerance in co-simulation: that is what a master passes when its user gives none
+        (FMPy does), and the scene's solver settings stay."""
+        if self.tolerance is None or self.interface == "me" or \
+                self.tolerance == description.ME_TOLERANCE:
             return OK
         values = dict(zip(self.param_names, self.params))
         method = values.get("solver.method", self.scene.solver.method)
@@ -275,7 +279,8 @@ class Slave:
 
     def _load(self, overrides):
         """The FMU's scene with parameter ``overrides`` (on top of the build's --set)."""
-        return self.package.load_scene(self.scene_path, overrides={**self.base, **overrides})
+        return self.package.load_scene(self.scene_path, overrides={**self.base, **overrides},
+                                       origin="from a start value")
 
     def _assembled(self, overrides):
         """(scene, model) of the FMU's scene with parameter ``overrides``, assembled once

@@ -134,8 +134,10 @@ class Scene:
 # ---------------------------------------------------------------------------
 # Reading
 
-def load_scene(path, overrides=None) -> Scene:
-    """Read and validate a scene file; ``overrides`` maps parameter names to values."""
+def load_scene(path, overrides=None, origin=None) -> Scene:
+    """Read and validate a scene file; ``overrides`` maps parameter names to values, and
+    ``origin`` says where they came from (``"from --set"``, ``"from a start value"``):
+    then an error that they cause names them and it, not the file (:func:`_blamed`)."""
     path = Path(path)
     source = printable(str(path))
     try:
@@ -147,7 +149,7 @@ def load_scene(path, overrides=None) -> Scene:
     except RecursionError:
         raise SceneError(f"{source}: not valid TOML for a scene: arrays or tables nested too "
                          f"deeply. Fix: a scene nests tables two deep ([beams.<name>]).") from None
-    return scene_from_dict(raw, source=source, overrides=overrides)
+    return scene_from_dict(raw, source=source, overrides=overrides, origin=origin)
 
 
 def _read_text(path: Path, source) -> str:
@@ -190,14 +192,45 @@ def _reason(exc):
     return printable(exc.strerror or str(exc))
 
 
-def scene_from_dict(raw: dict, source="<scene>", overrides=None) -> Scene:
-    """Validate a scene given as the dict a TOML file parses to (``raw`` is not changed)."""
+def scene_from_dict(raw: dict, source="<scene>", overrides=None, origin=None) -> Scene:
+    """Validate a scene given as the dict a TOML file parses to (``raw`` is not changed);
+    ``overrides`` and ``origin`` as :func:`load_scene` has them."""
     if not isinstance(raw, dict):
         raise SceneError(f"{source}: a scene is a table of keys, got {show(raw)}.")
+    if overrides and origin is not None:
+        try:
+            return scene_from_dict(raw, source, overrides)
+        except SceneError as exc:
+            raise _blamed(raw, source, overrides, origin, exc) from None
     raw = _copy_tables(raw)
     if overrides:
         apply_overrides(raw, overrides, source)
     return _Reader(source).scene(raw)
+
+
+def _blamed(raw, source, overrides, origin, exc):
+    """The error ``exc`` of a scene with parameter ``overrides``, said of the overrides
+    that cause it and their ``origin`` when the scene is valid without them (else it is
+    the file's own error): ``beam2.EI (from --set): EI = -5 is out of range: ...``. The
+    culprits are the overrides that fail alone (all of them if only their combination
+    does); the message drops the file and its entry, which the user did not write (an
+    FMU's scene is in a temporary folder)."""
+    try:
+        scene_from_dict(raw, source)
+    except SceneError:
+        return exc
+    alone = []
+    for name, value in overrides.items():
+        try:
+            scene_from_dict(raw, source, {name: value})
+        except SceneError as one:
+            alone.append((name, one))
+    names = [name for name, _ in alone] or list(overrides)
+    text = str(alone[0][1] if alone else exc)
+    reason = text[len(source) + 2:] if text.startswith(f"{source}: ") else text
+    if reason.startswith("["):  # the entry, [beams.beam2]
+        reason = reason.split("] ", 1)[-1]
+    return SceneError(f"{', '.join(printable(n) for n in names)} ({origin}): {reason}")
 
 
 def _copy_tables(raw):
