@@ -436,6 +436,11 @@ def main(argv=None):
                         help="cs: co-simulation only; cs,me (default): with Model Exchange")
     parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2,
                         help="the FMI version of the FMU: 2 (default, FMI 2.0) or 3 (FMI 3.0)")
+    parser.add_argument("--cross-check", metavar="DIR",
+                        help="also write the FMI Cross-Check tree of the FMU under DIR "
+                             "(fmus/<FMI version>/<cs|me>/<platform>/flexbeam-fmu/<version>/"
+                             "<model>/: the FMU, its reference result, inputs, options and "
+                             "ReadMe)")
     parser.add_argument("--methods", default="", metavar="LIST",
                         help="also carry the compiled kernels of these solver.method values "
                              "(comma-separated, or all), for masters and sweeps that switch "
@@ -462,6 +467,10 @@ def main(argv=None):
         return 1
     print(f"built {path} (FMI {args.fmi_version}.0, {path.stat().st_size / 1e3:.0f} kB, "
           f"validate_fmu: no problems)")
+    if args.cross_check:
+        from flexbeam_tools.cross_check import write_cross_check
+        for folder in write_cross_check(path, args.cross_check):
+            print(f"wrote {folder}")
     return 0
 
 

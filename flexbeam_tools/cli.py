@@ -145,10 +145,13 @@ def pair(text):
 def cmd_linearize(args):
     from model import LinearizeError, linearize
 
-    from .plotting import plot_bode, plot_modes, shown_damping
+    from .plotting import animate_mode, plot_bode, plot_modes, shown_damping
     scene = load(args)
     model = assemble(scene)
     signals = read_signals(args.input, model) if args.input else None
+    if args.animate_mode and not args.animate_mode[0].isdigit():
+        raise SystemExit(f"error: --animate-mode {args.animate_mode[0]}: give the mode's "
+                         f"number, then the file: --animate-mode 1 mode1.gif")
     if args.bode and not args.pair:
         if not model.input_names:
             raise SystemExit(f"error: --bode: {scene.name} has no inputs, so no frequency "
@@ -192,6 +195,10 @@ def cmd_linearize(args):
             plot_bode(args.bode, lm, args.pair,
                       title=f"{scene.name}: frequency response at {where}")
             print(f"wrote {args.bode}")
+        if args.animate_mode:
+            number, path = args.animate_mode
+            animate_mode(path, model, lm, int(number), where)
+            print(f"wrote {path}")
     except LinearizeError as exc:
         raise SystemExit(f"error: {exc}") from None
     return 0
@@ -367,6 +374,8 @@ def build_parser(prog=None):
                     help="plot magnitude and phase of the --pair responses")
     li.add_argument("--pair", type=pair, action="append", metavar="INPUT:OUTPUT",
                     help="an input-output pair of the Bode plot (repeatable)")
+    li.add_argument("--animate-mode", nargs=2, metavar=("K", "FILE.gif"),
+                    help="animate mode K (numbered as --modes lists them) on the arm")
     li.set_defaults(run=cmd_linearize)
     sc = sub.add_parser("scenes", help="list the bundled scenes", allow_abbrev=False)
     sc.set_defaults(run=cmd_scenes)

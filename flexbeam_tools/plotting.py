@@ -149,15 +149,17 @@ def animate_run(path, title, time, columns, lengths, magnify=None, frames=120, f
     shapes = [[beam_shape(columns, b, lengths[b], k, magnify) for b in beams] for k in samples]
     xs = np.concatenate([x for frame in shapes for x, _ in frame])
     ys = np.concatenate([y for frame in shapes for _, y in frame])
-    fig, ax = plt.subplots(figsize=(5, 5))
-    pad = 0.05 * max(np.ptp(xs), np.ptp(ys), 1e-9)
+    width, height = max(np.ptp(xs), 1e-9), max(np.ptp(ys), 1e-9)
+    fig, ax = plt.subplots(figsize=(min(8.0, max(3.5, 5.0 * width / height)), 5))
+    pad = 0.05 * max(width, height)
     ax.set(xlim=(xs.min() - pad, xs.max() + pad), ylim=(ys.min() - pad, ys.max() + pad),
            xlabel="X [m]", ylabel="Y [m]")
     ax.set_aspect("equal")
     ax.set_title(f"{title}: flexural deflection x{magnify:g}", fontsize=10)
     lines = [ax.plot([], [], lw=2.5, color=f"C{n}")[0] for n in range(len(beams))]
     trails = [ax.plot([], [], lw=0.8, color=f"C{n}", alpha=0.6)[0] for n in range(len(beams))]
-    clock = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=9)
+    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, fontsize=9, va="top",
+                    bbox=dict(facecolor="white", edgecolor="none", alpha=0.8))
 
     def draw(f):
         k = samples[f]
@@ -207,6 +209,57 @@ def plot_modes(path, model, lm, count=4, where=None):
                  f"(grey: the operating point)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def animate_mode(path, model, lm, number, where=None, frames=40, fps=20):
+    """An animation (.gif) of mode ``number`` (1-based, as ``flexbeam linearize --modes``
+    lists them): the arm at the operating point displaced along the mode's shape over one
+    period, the largest displacement 15 % of the arm's size."""
+    plt = _pyplot()
+    from matplotlib import animation
+    modes = lm.modes()
+    if not 1 <= number <= len(modes):
+        raise LinearizeError(f"--animate-mode {number}: the linear model has modes 1 to "
+                             f"{len(modes)}")
+    m = modes[number - 1]
+    if m.frequency_hz == 0 or m.eigenvalue.imag == 0:
+        raise LinearizeError(f"--animate-mode {number}: mode {number} does not oscillate (a "
+                             f"rigid-body mode or a real eigenvalue); give a flexible one "
+                             f"(--modes N lists them)")
+    nf = model.arrays.n_free
+    x = lm.nodes
+    size = float(np.ptp(x, axis=0).max()) or 1.0
+    s = m.shape.reshape(-1, 2)
+    s = 0.15 * size * s / max(np.abs(s).max(), 1e-300)
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    phases = np.exp(2j * np.pi * np.arange(frames) / frames)
+    shapes = []
+    for phase in phases:
+        moved = x.copy()
+        moved[:nf] += (s * phase).real
+        shapes.append(moved)
+    every = np.concatenate(shapes)
+    pad = 0.05 * size
+    ax.set(xlim=(every[:, 0].min() - pad, every[:, 0].max() + pad),
+           ylim=(every[:, 1].min() - pad, every[:, 1].max() + pad))
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.set_title(f"{model.scene.name}: mode {number}, {m.frequency_hz:.4g} Hz, zeta "
+                 f"{shown_damping(m, lm):.2g}\nat {where or f't = {lm.time:g} s'} "
+                 f"(grey), displacement not to scale", fontsize=9)
+    for nodes in model.topology.beam_nodes:
+        ax.plot(x[nodes, 0], x[nodes, 1], color="0.75", lw=2)
+    lines = [ax.plot([], [], "o-", ms=2.5, lw=1.8, color=f"C{n}")[0]
+             for n in range(len(model.topology.beam_nodes))]
+
+    def draw(f):
+        for line, nodes in zip(lines, model.topology.beam_nodes):
+            line.set_data(shapes[f][nodes, 0], shapes[f][nodes, 1])
+        return lines
+
+    movie = animation.FuncAnimation(fig, draw, frames=frames, blit=True)
+    movie.save(str(path), writer=animation.PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
 
 

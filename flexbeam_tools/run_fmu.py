@@ -88,7 +88,7 @@ def main(argv=None):
               f"with flexbeam-build --interfaces cs,me", file=sys.stderr)
         return 1
     try:
-        values = start_values(args.set, md)
+        settings = start_values(args.set, md)
         signals = read_input_csv(args.input) if args.input else None
         if signals is not None:
             check_input_columns(column_names(signals), md, args.input)
@@ -109,7 +109,7 @@ def main(argv=None):
         result = fmpy.simulate_fmu(args.fmu, fmi_type=interface, stop_time=args.stop_time,
                                    output=recorded,
                                    output_interval=step, relative_tolerance=args.tolerance,
-                                   start_values=values, input=signals,
+                                   start_values=settings, input=signals,
                                    debug_logging=True,  # the message is the last argument
                                    logger=lambda *a: messages.append(a[-1].decode()),
                                    step_finished=lambda t, recorder: progress(t) or True)
@@ -156,7 +156,7 @@ def main(argv=None):
         # after the run: the FMU loads its own model
         from .plotting import animate_run, beams_of, plot_run
         start = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
-        lengths = {b: float(values.get(f"{b}.length", start.get(f"{b}.length")))
+        lengths = {b: float(settings.get(f"{b}.length", start.get(f"{b}.length")))
                    for b in beams_of(columns)}
         inputs = {n: columns.pop(n) for n in list(columns) if signals is not None
                   and n in column_names(signals)}

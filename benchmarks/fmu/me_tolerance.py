@@ -86,7 +86,7 @@ def main(argv=None):
                 print(f"{label:<46} {error:>10.2g} {cpu:>8.3g}  {note}")
             for step in EULER_STEPS:
                 y, cpu, reached, message = run(fmu, names, "ModelExchange", interval=step,
-                                               solver="Euler")
+                                               solver="Euler", step_size=step)
                 label = f"FMPy explicit Euler, step {step:g} s"
                 if y is None:
                     print(f"{label:<46} {'failed':>10} {cpu:>8.3g}  {message}")

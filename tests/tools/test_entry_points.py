@@ -98,9 +98,10 @@ def test_no_package_code_edits_sys_path():
     assert edits == []
 
 
-def test_a_build_without_the_checkouts_fmu_src_says_what_it_needs(monkeypatch, tmp_path):
-    """As from a plain (not editable) install, where build_fmu.py has no fmu_src/ beside it."""
+def test_a_build_without_the_fmu_sources_says_what_it_needs(monkeypatch, tmp_path):
+    """As from a broken install, with neither the checkout's fmu_src/ nor the installed
+    package's copy (tests/tools/test_wheel.py builds from a wheel)."""
     monkeypatch.setattr(build_fmu, "SLAVE", tmp_path / "fmu_src" / "flexbeam_slave.py")
-    with pytest.raises(build_fmu.BuildError, match=r"needs the project's checkout .*pip install -e"):
+    with pytest.raises(build_fmu.BuildError, match=r"needs the FMU's sources.* reinstall"):
         build_fmu.build_fmu(out=tmp_path / "x.fmu")
     assert not (tmp_path / "x.fmu").exists()

@@ -282,14 +282,9 @@ def test_flexbeam_run_and_the_sweeps_take_an_fmu_of_either_fmi_version(fmu, tmp_
         assert row["joint2.angle.final"] == sim.output("joint2.angle"), row
 
 
-@pytest.mark.parametrize("fmi_version", [
-    pytest.param(2, id="fmi2", marks=pytest.mark.xfail(strict=True, reason=(
-        "known defect: on fmi2Discard FMPy's FMI 2.0 master asks fmi2Terminated and ends "
-        "the run early without raising, and flexbeam-run then reports 'simulated 0 to "
-        "0.001 s' and exits 0 (flexbeam_tools/run_fmu.py should compare the result's last "
-        "time with --stop-time)"))),
-    pytest.param(3, id="fmi3")])
 def test_flexbeam_run_fails_a_diverging_run_with_the_fmus_message(fmu, capsys):
+    """Also in FMI 2.0, whose FMPy master ends the run on fmi2Discard without raising:
+    flexbeam-run sees the result stop short of the stop time."""
     from flexbeam_tools.run_fmu import main as run_main
     assert run_main([str(fmu("two_link")), "--stop-time", "0.05", "--set", "solver.dt=2e-3"]) == 1
     assert "largest stable step" in capsys.readouterr().err  # the FMU's message
