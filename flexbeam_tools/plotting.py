@@ -85,8 +85,8 @@ def plot_run(path, title, time, columns, lengths, inputs=None, magnify=None):
     fig = plt.figure(figsize=(15, 7.5))
     grid = fig.add_gridspec(max(2, len(beams)), 3, width_ratios=(1.25, 1, 1))
     ax_arm = fig.add_subplot(grid[:, 0])
-    ax_in = fig.add_subplot(grid[:grid.nrows // 2, 1])
-    ax_energy = fig.add_subplot(grid[grid.nrows // 2:, 1])
+    half = grid.nrows // 2
+    ax_energy = fig.add_subplot(grid[half:, 1] if inputs else grid[:, 1])
     instants = np.linspace(0, len(time) - 1, 6).round().astype(int)
     shades = plt.cm.viridis(np.linspace(0.0, 0.85, len(instants)))
     for beam in beams:
@@ -101,16 +101,12 @@ def plot_run(path, title, time, columns, lengths, inputs=None, magnify=None):
                      f"flexural deflection drawn x{magnify:g}")
     ax_arm.set_aspect("equal", adjustable="datalim")
     ax_arm.legend(fontsize=8, loc="best")
-    if inputs:
+    if inputs:  # else the energy balance takes their place
+        ax_in = fig.add_subplot(grid[:half, 1])
         for name, values in inputs.items():
             ax_in.plot(time, values, label=name)
         ax_in.legend(fontsize=8)
-        ax_in.set(title="inputs")
-    else:
-        ax_in.text(0.5, 0.5, "no inputs", ha="center", va="center",
-                   transform=ax_in.transAxes, color="0.4")
-        ax_in.set(title="inputs", yticks=[])
-    ax_in.set(xlabel="time [s]")
+        ax_in.set(title="inputs", xlabel="time [s]")
     residual = energy_residual(columns)
     if residual is not None:
         e0 = columns["energy.total"][0]
