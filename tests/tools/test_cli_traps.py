@@ -172,3 +172,15 @@ def test_flexbeam_run_says_the_fmi_version_and_interface_it_ran(interface, said,
     # FMPy hands the declared tolerance to co-simulation too: no note that it does not
     # apply to rk4 at every run
     assert "does not apply" not in out
+
+
+def test_one_version_everywhere(capsys):
+    """pyproject.toml's, in flexbeam --version, model.__version__ and the build's (the
+    modelDescription's version and generationTool: tests/tools/test_fmu_in_a_master.py)."""
+    import tomllib
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        version = tomllib.load(f)["project"]["version"]
+    assert model.__version__ == build_fmu.version() == version
+    with pytest.raises(SystemExit):
+        flexbeam(["--version"], prog="flexbeam")
+    assert capsys.readouterr().out.strip() == f"flexbeam {version}"

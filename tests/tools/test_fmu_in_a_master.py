@@ -53,3 +53,24 @@ def test_the_pages_libcosim_snippet_runs_and_gives_fmpys_result():
     r = fmpy.simulate_fmu(fmu, stop_time=2.0, output_interval=1e-3, output=["beam2.tip.x"],
                           start_values={"beam1.EI": 2e3})
     assert scope["tip_x"] == pytest.approx(float(r["beam2.tip.x"][-1]), abs=1e-12)
+
+
+def test_a_python_without_the_packages_gets_the_pinned_pip_line(tmp_path):
+    """The runtime's interpreter check (``interpreter.py --check``, run by the Python it
+    asks) gives the line of the FMU's requirements.txt, with its pins, not bare names."""
+    import shutil
+    import subprocess
+    bare = shutil.which("python3", path="/usr/bin:/bin")
+    if bare is None or subprocess.run([bare, "-c", "import numba"],
+                                      capture_output=True).returncode == 0:
+        pytest.skip("needs a system python3 without numba")
+    package = tmp_path / "flexbeam_fmu"
+    package.mkdir()
+    for name in ("interpreter.py", "requirements.py"):
+        shutil.copy(build_fmu.SLAVE_PACKAGE / name, package / name)
+    (tmp_path / "requirements.txt").write_text("numpy>=2.0,<3\nscipy>=1.11,<2\nnumba==0.68.*\n")
+    r = subprocess.run([bare, "-I", str(package / "interpreter.py"), "--check"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert r.stdout.startswith("flexbeam.problem=") and "numba is missing" in r.stdout
+    assert "-m pip install" in r.stdout and "'numba==0.68.*'" in r.stdout, r.stdout

@@ -29,7 +29,7 @@ def run(*command, cwd, timeout=900):
 def test_a_wheel_install_builds_and_runs_two_link_by_name(tmp_path):
     with open(ROOT / "pyproject.toml", "rb") as f:
         version = tomllib.load(f)["project"]["version"]
-    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
         "-w", tmp_path / "dist", ROOT, cwd=tmp_path)
     wheel, = (tmp_path / "dist").glob("flexbeam_fmu-*.whl")
     env = tmp_path / "env"
