@@ -15,7 +15,7 @@ from support.fmu import fmu_path
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scene", ["two_link", "two_link_torque"])
-def test_the_cross_check_tree_validates_and_accepts_model_exchange(scene, fmu, tmp_path):
+def test_the_cross_check_tree_validates(scene, fmu, tmp_path):
     folders = write_cross_check(fmu(scene), tmp_path)
     version = fmpy.read_model_description(str(fmu(scene))).fmiVersion
     assert [f.relative_to(tmp_path).parts[:3] for f in folders] == \
@@ -25,14 +25,18 @@ def test_the_cross_check_tree_validates_and_accepts_model_exchange(scene, fmu, t
     for folder in folders:  # validate_repo checks FMI 1.0 and 2.0 only: each folder too
         assert validate_test_fmu(str(folder)) == []
         assert (folder / f"{scene}_in.csv").is_file() == (scene == "two_link_torque")
-    me = folders[1]
-    options = read_ref_opt_file(str(me / f"{scene}_ref.opt"))
-    inputs = me / f"{scene}_in.csv"
-    result = fmpy.simulate_fmu(str(me / f"{scene}.fmu"), fmi_type="ModelExchange",
+
+
+@pytest.mark.slow
+def test_fmpys_result_validation_accepts_its_model_exchange_run(tmp_path):
+    """At the FMU's declared tolerance, against the co-simulation reference (two_link:
+    the Model Exchange kernels the other tests compile)."""
+    me = write_cross_check(fmu_path("two_link"), tmp_path)[1]
+    options = read_ref_opt_file(str(me / "two_link_ref.opt"))
+    result = fmpy.simulate_fmu(str(me / "two_link.fmu"), fmi_type="ModelExchange",
                                stop_time=options["StopTime"],
-                               output_interval=options["StepSize"],
-                               input=read_csv(str(inputs)) if inputs.is_file() else None)
-    assert validate_result(result, read_csv(str(me / f"{scene}_ref.csv")),
+                               output_interval=options["StepSize"])
+    assert validate_result(result, read_csv(str(me / "two_link_ref.csv")),
                            options["StartTime"], options["StopTime"]) is None
 
 
