@@ -16,7 +16,7 @@ from model.scene.profiles import spin_up
 from model.scene.schema import BEAM, BODY, METHODS, SCENE, SOLVER, joint_section
 
 from . import bundled
-from .console import closed_pipe_quiet, plural
+from .console import animation_problem, closed_pipe_quiet, plural
 from .plotting import plot_run
 from .progress import Progress
 
@@ -86,6 +86,8 @@ def cmd_simulate(args):
         raise SystemExit(f"error: --t-end {t_end:g} is not after the scene's start_time "
                          f"{scene.experiment.start_time:g}. Fix: give a later end time.")
     signals = read_signals(args.input, model) if args.input else None
+    if args.animate and animation_problem(args.animate):
+        raise SystemExit(f"error: {animation_problem(args.animate)}")
     progress = Progress(t_end, "s simulated", scene.name, start=scene.experiment.start_time,
                         quiet=args.quiet)
     start = time.perf_counter()
@@ -120,10 +122,7 @@ def cmd_simulate(args):
         print(f"wrote {args.plot}")
     if args.animate:
         from .plotting import animate_run
-        try:
-            animate_run(args.animate, scene.name, times, columns, lengths, magnify=args.magnify)
-        except ValueError as exc:
-            raise SystemExit(f"error: {exc}") from None
+        animate_run(args.animate, scene.name, times, columns, lengths, magnify=args.magnify)
         print(f"wrote {args.animate}")
     return 0
 

@@ -133,12 +133,12 @@ def animate_run(path, title, time, columns, lengths, magnify=None, frames=120, f
     (pillow) or, where ffmpeg is installed, an .mp4."""
     plt = _pyplot()
     from matplotlib import animation
+
+    from .console import animation_problem
+    problem = animation_problem(path)
+    if problem:
+        raise ValueError(problem)
     suffix = str(path).rsplit(".", 1)[-1].lower()
-    if suffix == "mp4" and not animation.writers.is_available("ffmpeg"):
-        raise ValueError(f"{path}: an .mp4 needs ffmpeg, which is not installed. Fix: give "
-                         f"a .gif, or install ffmpeg")
-    if suffix not in ("gif", "mp4"):
-        raise ValueError(f"{path}: give a .gif (or an .mp4 where ffmpeg is installed)")
     beams = beams_of(columns)
     magnify = default_magnify(columns, lengths) if magnify is None else magnify
     samples = np.unique(np.linspace(0, len(time) - 1, min(frames, len(time))).round().astype(int))

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np  # one BLAS thread: set by the package, before numpy loads
 
-from .console import closed_pipe_quiet
+from .console import animation_problem, closed_pipe_quiet
 from .progress import Progress
 
 DEFAULT_FMU = Path("build") / "two_link.fmu"  # where build_fmu.py puts the default scene's
@@ -35,6 +35,14 @@ def start_values(items, model_description):
     pairs = dict(parse_assignment(item, form="NAME=VALUE, e.g. --set beam1.EI=2e3")
                  for item in items)
     return resolve_values(pairs, model_description)
+
+
+def positive(text):
+    """An argparse type: a finite number > 0."""
+    value = float(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number > 0")
+    return value
 
 
 INTERFACES = {"cs": "CoSimulation", "me": "ModelExchange"}
@@ -60,7 +68,7 @@ def main(argv=None):
                                        "inputs, the flexural displacements, the energy balance")
     parser.add_argument("--animate", metavar="FILE.gif",
                         help="animate the arm from the results (.gif; .mp4 with ffmpeg)")
-    parser.add_argument("--magnify", type=float, default=None, metavar="K",
+    parser.add_argument("--magnify", type=positive, default=None, metavar="K",
                         help="draw the flexural deformation K times larger in --plot and "
                              "--animate (default: what makes it visible; the picture says K)")
     parser.add_argument("--interface", choices=list(INTERFACES), default="cs",
@@ -77,6 +85,9 @@ def main(argv=None):
     from .sweep import read_input_csv
     from .sweep.signals import check_input_columns
 
+    if args.animate and animation_problem(args.animate):
+        print(f"{parser.prog}: {animation_problem(args.animate)}", file=sys.stderr)
+        return 1
     if not Path(args.fmu).is_file():
         print(f"{parser.prog}: {args.fmu} does not exist; build it with flexbeam-build SCENE.toml "
               f"-o {args.fmu} (python build_fmu.py in a checkout)", file=sys.stderr)
@@ -155,8 +166,8 @@ def main(argv=None):
     if args.plot or args.animate:
         # after the run: the FMU loads its own model
         from .plotting import animate_run, beams_of, plot_run
-        start = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
-        lengths = {b: float(settings.get(f"{b}.length", start.get(f"{b}.length")))
+        defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+        lengths = {b: float(settings.get(f"{b}.length", defaults.get(f"{b}.length")))
                    for b in beams_of(columns)}
         inputs = {n: columns.pop(n) for n in list(columns) if signals is not None
                   and n in column_names(signals)}
@@ -164,12 +175,7 @@ def main(argv=None):
             plot_run(args.plot, md.modelName, t, columns, lengths, inputs, magnify=args.magnify)
             print(f"wrote {args.plot}")
         if args.animate:
-            try:
-                animate_run(args.animate, md.modelName, t, columns, lengths,
-                            magnify=args.magnify)
-            except ValueError as exc:
-                print(f"{parser.prog}: {exc}", file=sys.stderr)
-                return 1
+            animate_run(args.animate, md.modelName, t, columns, lengths, magnify=args.magnify)
             print(f"wrote {args.animate}")
     return 0
 

@@ -184,3 +184,16 @@ def test_one_version_everywhere(capsys):
     with pytest.raises(SystemExit):
         flexbeam(["--version"], prog="flexbeam")
     assert capsys.readouterr().out.strip() == f"flexbeam {version}"
+
+
+@pytest.mark.parametrize("main, argv", [
+    (flexbeam, ["simulate", "two_link", "--animate", "arm.avi"]),
+    (flexbeam_run, ["x.fmu", "--animate", "arm.avi"])])
+def test_an_animation_file_that_cannot_be_written_is_refused_before_the_run(main, argv, capsys):
+    try:
+        status = main(argv)
+    except SystemExit as exc:
+        status, err = 1, str(exc.code)
+    else:
+        err = capsys.readouterr().err
+    assert status == 1 and "arm.avi: give a .gif" in err
