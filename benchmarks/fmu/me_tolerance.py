@@ -14,7 +14,6 @@ FMU Compliance Checker's default) does to the undamped modes: they grow until th
 outputs are not finite, at any step these masters take.
 """
 import argparse
-import math
 import sys
 import tempfile
 import time
