@@ -36,7 +36,7 @@ from support.stop_pendulum import (K_STOP, LIMIT, PENDULUM, RATE0, SAMPLE, pendu
 
 
 @pytest.mark.parametrize("e, method", [(0.3, "rk4"), (0.7, "rk4"), (1.0, "rk4"),
-                                       (0.3, "dopri5")])
+                                       (0.3, "dopri5"), (0.7, "genalpha")])
 def test_rebound_is_e_times_the_impact_rate(e, method):
     _, rows = swing(pendulum({"limit_restitution": e}, method), 0.6)
     contact = rows[:, 3] != 0.0
