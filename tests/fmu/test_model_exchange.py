@@ -167,7 +167,7 @@ def test_misuse_is_refused_and_the_instance_goes_on(fmi_version):
              f"{s.n - 1} states, but the FMU has {s.n}"),
             (s.api("GetContinuousStateDerivatives"), (s.array(n=s.n + 1), s.n + 1),
              "derivatives, but"),
-            (s.fmu.getEventIndicators, (s.array(n=1), 1), "the FMU has none"),
+            (s.fmu.getEventIndicators, (s.array(n=1), 1), "asked for; the FMU has 0"),
             (s.fmu.setTime, (float("inf"),), "is not finite; nothing set")):
         assert status_of(call, *args) == ERROR
         assert any(text in m for m in s.errors()), (text, s.errors())
