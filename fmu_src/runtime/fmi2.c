@@ -83,8 +83,8 @@ static void emit(Instance *in, int status, const char *category, const char *mes
                                      "%s", message);
 }
 
-static const Version FMI2 = {2, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit, "Real",
-                             "Integer", "fmi2GetFMUstate", "fmi2DeSerializeFMUstate",
+static const Version FMI2 = {2, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit,
+                             "Real", "Integer", "fmi2GetFMUstate", "fmi2DeSerializeFMUstate",
                              "fmi2SetContinuousStates", 0};
 
 #define BEGIN(F) BEGIN_CALL(&FMI2, F, fmi2Status)

@@ -124,8 +124,8 @@ static void emit(Instance *in, int status, const char *category, const char *mes
                                          message);
 }
 
-static const Version FMI3 = {3, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit, "Float64",
-                             "Int32", "fmi3GetFMUState", "fmi3DeserializeFMUState",
+static const Version FMI3 = {3, STATE_NAMES, N_STATES, PARAMETERS_OPEN, TUNABLES_OPEN, emit,
+                             "Float64", "Int32", "fmi3GetFMUState", "fmi3DeserializeFMUState",
                              "fmi3SetContinuousStates", 1};
 
 #define BEGIN(F) BEGIN_CALL(&FMI3, F, fmi3Status)
