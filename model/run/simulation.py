@@ -160,8 +160,8 @@ class Simulation:
     @property
     def n_continuous(self):
         """The number of continuous states (model.analysis.states.state_names): the motion
-        part of the state vector, positions, velocities and the two energies."""
-        return 4 * self.model.arrays.n_free + 2
+        part of the state vector, the coordinates, their rates and the two energies."""
+        return 2 * self.model.arrays.n_q + 2
 
     @property
     def continuous_states(self):
@@ -302,12 +302,15 @@ class Simulation:
         kinetic, gravity = self.output("energy.kinetic"), self.output("energy.gravity")
         new = m.with_bodies({name: values})
         if keep_momentum:
-            nq = 2 * m.arrays.n_free
+            # the free nodes' velocities; an elastic joint's motor rate (a coordinate
+            # after the nodes') keeps its own: its inertia is a constant diagonal entry
+            nf = 2 * m.arrays.n_free
             v = self.work.v.ravel().copy()  # every node's velocity, hub-driven ones too
             M_old, M_new = self._inertia(m), self._inertia(new)
-            p = M_old[:nq] @ v
-            self.state[m.slice_v] = np.linalg.solve(M_new[:nq, :nq],
-                                                    p - M_new[:nq, nq:] @ v[nq:])
+            p = M_old[:nf] @ v
+            start = m.slice_v.start
+            self.state[start:start + nf] = np.linalg.solve(M_new[:nf, :nf],
+                                                           p - M_new[:nf, nf:] @ v[nf:])
         self._use(new)
         self._update_outputs(0.0)
         gained = self.output("energy.kinetic") - kinetic
