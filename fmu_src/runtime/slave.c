@@ -599,7 +599,8 @@ static int create_slave(Instance *in, Slave *s, char *why, size_t size)
 {
     memset(s, 0, sizeof *s);
     PyObject *cls = slave_class(in, why, size);
-    size_t n = 4 * strlen(in->name) + 1;
+    /* readable_copy keeps room for an escape (\xNN) and the NUL: 4 bytes a byte, and 5 */
+    size_t n = 4 * strlen(in->name) + 6;
     char *name = malloc(n);
     if (cls && name) {
         readable_copy(name, n, in->name);

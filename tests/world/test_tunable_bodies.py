@@ -169,7 +169,8 @@ def test_the_model_description_declares_the_masses_tunable(fmi_version):
 
 
 def test_the_fmu_takes_a_mass_between_steps_as_the_simulation_does(pick_place, fmi_version):
-    s = SLAVES[fmi_version](fmu_path("pick_place", fmi_version), name="tune").init()
+    # a one-letter name: the slave's messages name it too (they once came out as '')
+    s = SLAVES[fmi_version](fmu_path("pick_place", fmi_version), name="t").init()
     sim = model.Simulation(pick_place)
     watch = ["shoulder.angle", "link.tip.y", "energy.total", "energy.input_work",
              "energy.dissipated"]
@@ -195,7 +196,9 @@ def test_the_fmu_takes_a_mass_between_steps_as_the_simulation_does(pick_place, f
             s.errors()[-1]
         # a mass that is not positive: refused, every value of the call back
         assert status_of(s.set, {"gripper.mass": -1.0, "shoulder.torque": 1.0}) == ERROR
-        assert "gripper.mass = -1.0" in s.errors()[-1] and "nothing set" in s.errors()[-1]
+        assert s.errors()[-1].startswith(f"pick_place 't': {s.call('SetFloat64')}: "
+                                         f"gripper.mass = -1.0")
+        assert "nothing set" in s.errors()[-1]
         assert list(s.get(["gripper.mass", "shoulder.torque"])) == [LOADED[0], TORQUE]
     finally:
         s.free()
