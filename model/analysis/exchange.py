@@ -117,8 +117,8 @@ def event_indicators(A, W, y, S, x, out):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    nf = A.n_free
-    evaluate(A, W, 0.0, positions(y, nf), velocities(y, nf), S.u, frame_angles(y, nf), False)
+    nq = A.n_q
+    evaluate(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u, frame_angles(y, nq), False)
     part_gaps(A, W, out, 0)
     for i in range(out.shape[0]):
         if not np.isfinite(out[i]):
@@ -132,8 +132,8 @@ def discrete_update(A, W, y, S, x):
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    nf = A.n_free
-    q, v, phi = positions(y, nf), velocities(y, nf), frame_angles(y, nf)
+    nq = A.n_q
+    q, v, phi = positions(y, nq), velocities(y, nq), frame_angles(y, nq)
     evaluate(A, W, 0.0, q, v, S.u, phi, False)
     part_updates(A, W, q, v, phi, 0.0, True)
     return 0

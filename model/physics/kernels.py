@@ -1018,6 +1018,14 @@ def part_energies(config):
 
 
 @by_configuration
+def part_gaps(config):
+    """The signed gaps of the force parts (their event indicators), in order, after an
+    evaluation; (A, W, out, k) -> the index after the last one written."""
+    from .parts import parts_of
+    return threaded(*parts_of(config, "gaps"))
+
+
+@by_configuration
 def motor_states(config):
     """The motor angles and rates of elastic joints from the coordinates after the nodes'
     (model/physics/elastic_joints.py), if the scene has any; (A, W, q, v)."""
@@ -1038,14 +1046,6 @@ def motor_kinetic(config):
     """The elastic joints' rotors' kinetic energy 1/2 J rate^2 (0 without); (A, W)."""
     from .elastic_joints import rotor_kinetic_energy
     return rotor_kinetic_energy if config.has("elastic") else constant(0.0)
-
-
-@by_configuration
-def part_gaps(config):
-    """The signed gaps of the force parts (their event indicators), in order, after an
-    evaluation; (A, W, out, k) -> the index after the last one written."""
-    from .parts import parts_of
-    return threaded(*parts_of(config, "gaps"))
 
 
 @by_configuration
@@ -1112,8 +1112,7 @@ def update_phi_ref(A, W, q, phi_ref):
 @jit_inner
 def kinetic_energy(A, W):
     """1/2 qd^T M qd over all nodes, prescribed ones included, plus the rotors' 1/2 J rate^2
-    (motor joints' and elastic joints') (W.v and the rotor rates must be current: an
-    evaluation at this state)."""
+    (W.v and the rotor rates must be current: an evaluation at this state)."""
     T = 0.0
     for m in range(A.m_val.shape[0]):
         i, j = A.m_row[m], A.m_col[m]
