@@ -67,7 +67,7 @@ def test_motor_spring_frequency_is_the_two_inertia_formula(mass):
     q[-1] += 0.01 * N
     sim.set_initial_state(q=q)
     omega = np.sqrt(K * (1.0 / (N * N * J) + 3.0 / (mass * L * L)))
-    times = sim.time + np.arange(1, int(4.2 * 2 * np.pi / omega / 2e-5)) * 2e-5
+    times = sim.time + np.arange(1, int(4.2 * 2 * np.pi / omega / 1e-4)) * 1e-4
     rows = np.empty((len(times), len(sim.output_names)))
     outcome, _ = sim.sample(times, rows)
     assert outcome.error is None
