@@ -35,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
+from ..physics.elastic_joints import E_J, ROTOR_TORQUE
 from ..physics.kernels import evaluate
 from ..physics.outputs import compute_outputs, output_table
 from .states import state_names
@@ -183,7 +184,8 @@ class _Point:
     def force(self, q):
         """The generalised force at rest (the residual of the static equilibrium)."""
         evaluate(self.A, self.W, 0.0, q, np.zeros_like(q), self.u, self.phi, False)
-        return np.concatenate([self.W.force[:self.A.n_free].ravel(), self.W.m_force])
+        return np.concatenate([self.W.force[:self.A.n_free].ravel(),
+                               self.W.motor[:, ROTOR_TORQUE]])
 
     def tangent(self, q, v):
         K, C = np.zeros((self.nq, self.nq)), np.zeros((self.nq, self.nq))
@@ -200,7 +202,7 @@ class _Point:
             evaluate(self.A, self.W, 0.0, q, v, self.u, self.phi, False)
             V = self.W.iv[:, :nf, :].reshape(self.A.iv_c.shape[0], -1).T
             M = M + V @ self.A.iv_c @ V.T
-        return scipy.linalg.block_diag(M, np.diag(self.A.e_J))
+        return scipy.linalg.block_diag(M, np.diag(self.A.e_par[:, E_J]))
 
     def inertial(self, q, v, a):
         out = np.zeros(self.nq)

@@ -18,6 +18,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from ..physics.compiled import Configuration
+from ..physics.elastic_joints import E_N, ELASTIC_PARAMETERS
 from ..physics.kernels import CLAMP, ELASTIC, FREE, MOTION, SPRING, TORQUE
 from ..physics.layout import python_slices
 from ..scene.limits import checked_model
@@ -107,14 +108,8 @@ class Arrays(NamedTuple):
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
     n_q: int                # generalized coordinates: 2 n_free node positions, then the
                             # elastic joints' motor angles (model/physics/layout.py)
-    e_joint: np.ndarray     # per elastic joint: its joint, rotor inertia, gear ratio,
-    e_J: np.ndarray         # spring stiffness and damping (link side), the motor's viscous
-    e_n: np.ndarray         # and Coulomb friction and its smoothing rate (motor side)
-    e_k: np.ndarray
-    e_c: np.ndarray
-    e_fv: np.ndarray
-    e_fc: np.ndarray
-    e_fr: np.ndarray
+    e_joint: np.ndarray     # per elastic joint: its joint, and its parameters (columns
+    e_par: np.ndarray       # elastic_joints.E_*: one array, each field costs every call)
 
 
 class Work(NamedTuple):
@@ -159,10 +154,8 @@ class Work(NamedTuple):
     b_conv: np.ndarray
     b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
     b_acc: np.ndarray
-    m_angle: np.ndarray     # per elastic joint: its motor angle and rate (from q, qdot), the
-    m_rate: np.ndarray      # torque on its rotor and its spring's torque on the link
-    m_force: np.ndarray
-    e_torque: np.ndarray
+    motor: np.ndarray       # per elastic joint: motor angle, rate, torque on the rotor, spring
+                            # torque on the link (columns elastic_joints.M_*)
 
 
 class Model:
@@ -357,12 +350,8 @@ class Model:
         return dict(
             n_q=2 * self.topology.n_free + len(elastic),
             e_joint=_i64([k for k, j in enumerate(joints) if j.type == "elastic"]),
-            e_J=_f64([j.rotor_inertia for j in elastic]),
-            e_n=_f64([j.gear_ratio for j in elastic]),
-            e_k=_f64([j.stiffness for j in elastic]), e_c=_f64([j.damping for j in elastic]),
-            e_fv=_f64([j.friction_viscous for j in elastic]),
-            e_fc=_f64([j.friction_coulomb for j in elastic]),
-            e_fr=_f64([j.friction_rate for j in elastic]))
+            e_par=_f64([[getattr(j, key) for key in ELASTIC_PARAMETERS]
+                        for j in elastic]).reshape(-1, len(ELASTIC_PARAMETERS)))
 
     def _support(self, joints, rotors, stencils):
         """The nodes each low-rank vector can be non-zero on (a tangent angle's gradient
@@ -450,7 +439,7 @@ class Model:
         nf = topo.n_free
         y = np.zeros(self.n_state)
         A = self.arrays
-        motors = A.e_n * topo.joint_angle0[A.e_joint]  # the springs relaxed
+        motors = A.e_par[:, E_N] * topo.joint_angle0[A.e_joint]  # the springs relaxed
         y[self.slice_q] = np.concatenate([topo.x0[:nf].ravel(), motors])
         y[self.slice_phi] = topo.beam_phi0
         inputs = self.default_inputs() if inputs is None else np.asarray(inputs, float)
@@ -489,8 +478,7 @@ class Model:
         return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
                     iv_w=z((A.iv_sup.shape[0], 2)),
                     r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
-                    b_acc=z((nb, 2)), m_angle=z(ne), m_rate=z(ne), m_force=z(ne),
-                    e_torque=z(ne))
+                    b_acc=z((nb, 2)), motor=z((ne, 4)))
 
 
 def assemble(scene: Scene) -> Model:

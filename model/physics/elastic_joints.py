@@ -32,6 +32,14 @@ from .compiled import jit_inner
 from .kernels import add_end_moment, channel, joint_angle
 from .tangent import add, add_outer, joint_gradients
 
+#: the scene keys of an elastic joint in the columns of A.e_par, and those columns
+ELASTIC_PARAMETERS = ("rotor_inertia", "gear_ratio", "stiffness", "damping", "friction_viscous",
+                      "friction_coulomb", "friction_rate")
+E_J, E_N, E_K, E_C, E_FV, E_FC, E_FR = range(7)
+#: the columns of W.motor: the motor angle and rate, the torque on the rotor, the spring's
+#: torque on the link
+THETA, THETA_RATE, ROTOR_TORQUE, SPRING_TORQUE = range(4)
+
 
 @jit_inner
 def take_motor_states(A, W, q, v):
@@ -39,42 +47,43 @@ def take_motor_states(A, W, q, v):
     free nodes' positions."""
     m0 = 2 * A.n_free  # the first motor coordinate
     for e in range(A.e_joint.shape[0]):
-        W.m_angle[e] = q[m0 + e]
-        W.m_rate[e] = v[m0 + e]
+        W.motor[e, THETA] = q[m0 + e]
+        W.motor[e, THETA_RATE] = v[m0 + e]
 
 
 @jit_inner
 def motor_friction(A, W, e):
     """The friction torque on the rotor of elastic joint e and its slope -d tau / d rate."""
-    rate = W.m_rate[e]
-    th = math.tanh(rate / A.e_fr[e])
-    return (-A.e_fv[e] * rate - A.e_fc[e] * th,
-            A.e_fv[e] + A.e_fc[e] / A.e_fr[e] * (1.0 - th * th))
+    rate = W.motor[e, THETA_RATE]
+    fv, fc, fr = A.e_par[e, E_FV], A.e_par[e, E_FC], A.e_par[e, E_FR]
+    th = math.tanh(rate / fr)
+    return -fv * rate - fc * th, fv + fc / fr * (1.0 - th * th)
 
 
 @jit_inner
 def elastic_forces(A, W, tau, u):
     """The force part ``elastic``: each spring's torque on its link angle (onto the end
-    tangents' moments), and the torque on each rotor (W.m_force: the input, the spring's
-    reaction through the gear, the friction); returns (input power, dissipated power)."""
+    tangents' moments), and the torque on each rotor (the input, the spring's reaction
+    through the gear, the friction); returns (input power, dissipated power)."""
     p_in = 0.0
     p_diss = 0.0
     for e in range(A.e_joint.shape[0]):
         j = A.e_joint[e]
         ang, rate = joint_angle(A, W, j)
-        n = A.e_n[e]
-        deflection_rate = W.m_rate[e] / n - rate
-        torque = A.e_k[e] * (W.m_angle[e] / n - ang) + A.e_c[e] * deflection_rate
-        W.e_torque[e] = torque
+        n, c = A.e_par[e, E_N], A.e_par[e, E_C]
+        theta, theta_rate = W.motor[e, THETA], W.motor[e, THETA_RATE]
+        deflection_rate = theta_rate / n - rate
+        torque = A.e_par[e, E_K] * (theta / n - ang) + c * deflection_rate
+        W.motor[e, SPRING_TORQUE] = torque
         # the spring torque does virtual work torque * d(alpha) on the link
         add_end_moment(A, W, A.j_cb[j], A.j_ce[j], -torque)
         if A.j_pb[j] >= 0:
             add_end_moment(A, W, A.j_pb[j], A.j_pe[j], torque)
         drive = channel(u, A.j_channel[j], tau)[0]
         friction = motor_friction(A, W, e)[0]
-        W.m_force[e] = drive - torque / n + friction
-        p_in += drive * W.m_rate[e]
-        p_diss += A.e_c[e] * deflection_rate * deflection_rate - friction * W.m_rate[e]
+        W.motor[e, ROTOR_TORQUE] = drive - torque / n + friction
+        p_in += drive * theta_rate
+        p_diss += c * deflection_rate * deflection_rate - friction * theta_rate
     return p_in, p_diss
 
 
@@ -83,15 +92,15 @@ def rotor_accelerations(A, W):
     """theta'' = (torque on the rotor) / J, after the nodes' accelerations in W.acc."""
     m0 = 2 * A.n_free  # the first motor coordinate
     for e in range(A.e_joint.shape[0]):
-        W.acc[m0 + e] = W.m_force[e] / A.e_J[e]
+        W.acc[m0 + e] = W.motor[e, ROTOR_TORQUE] / A.e_par[e, E_J]
 
 
 @jit_inner
 def rotor_kinetic_energy(A, W):
-    """1/2 J theta'^2 of the rotors (W.m_rate: an evaluation at this state)."""
+    """1/2 J theta'^2 of the rotors (W.motor: an evaluation at this state)."""
     T = 0.0
     for e in range(A.e_joint.shape[0]):
-        T += A.e_J[e] * W.m_rate[e] * W.m_rate[e]
+        T += A.e_par[e, E_J] * W.motor[e, THETA_RATE] ** 2
     return 0.5 * T
 
 
@@ -100,8 +109,8 @@ def elastic_energy(A, W, energy):
     """The springs' energies 1/2 k (theta / N - alpha)^2 added to ``energy``, one by one."""
     for e in range(A.e_joint.shape[0]):
         ang, _ = joint_angle(A, W, A.e_joint[e])
-        deflection = W.m_angle[e] / A.e_n[e] - ang
-        energy += 0.5 * A.e_k[e] * deflection * deflection
+        deflection = W.motor[e, THETA] / A.e_par[e, E_N] - ang
+        energy += 0.5 * A.e_par[e, E_K] * deflection * deflection
     return energy
 
 
@@ -119,8 +128,8 @@ def elastic_tangent(A, W, T, K, C, band, want_c):
     for e in range(A.e_joint.shape[0]):
         j = A.e_joint[e]
         m = 2 * nf + e
-        n, k, c = A.e_n[e], A.e_k[e], A.e_c[e]
-        torque = W.e_torque[e]
+        n, k, c = A.e_par[e, E_N], A.e_par[e, E_K], A.e_par[e, E_C]
+        torque = W.motor[e, SPRING_TORQUE]
         T.moment[A.j_cb[j], A.j_ce[j]] -= torque
         if A.j_pb[j] >= 0:
             T.moment[A.j_pb[j], A.j_pe[j]] += torque

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compiled import by_configuration, constant, jit, jit_inner
+from .elastic_joints import SPRING_TORQUE, THETA, THETA_RATE
 from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
                       kinetic_energy, tangent_turn)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
@@ -202,11 +203,11 @@ def compute_outputs(A, W, y, tau, u, table, out):
         elif kind == G_MOMENT:
             out[r] = A.beam_EI[A.g_beam[i]] * gauge_curvature(A, W, i)
         elif kind == M_ANGLE:
-            out[r] = W.m_angle[i]
+            out[r] = W.motor[i, THETA]
         elif kind == M_RATE:
-            out[r] = W.m_rate[i]
+            out[r] = W.motor[i, THETA_RATE]
         elif kind == S_TORQUE:
-            out[r] = W.e_torque[i]
+            out[r] = W.motor[i, SPRING_TORQUE]
         elif kind == B_ANGLE:
             out[r] = end_direction(A, W, A.b_beam[i], A.b_end[i], 0.0)[0]
         elif kind == TIP_AX or kind == TIP_AY:

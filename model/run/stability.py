@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..physics.compiled import entry_point
+from ..physics.elastic_joints import E_C, E_FC, E_FR, E_FV
 from ..physics.kernels import SPRING, evaluate
 
 SAFETY = 0.9  # fraction of the stability limit used by the automatic step
@@ -55,13 +56,14 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     A = model.arrays if arrays is None else arrays
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
-    motors = (A.e_c != 0.0) | (A.e_fv != 0.0) | (A.e_fc != 0.0)  # elastic joints
+    motors = np.any(A.e_par[:, [E_C, E_FV, E_FC]] != 0.0, axis=1)  # elastic joints
     if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers) or
             np.any(motors)):
         return 0.0
     # a velocity step that keeps every joint rate far inside the friction's smoothing
     # (a joint rate is about a velocity difference over an element)
-    smoothing = float(np.min(np.concatenate([A.j_fr[friction], A.e_fr[A.e_fc != 0.0]]),
+    smoothing = float(np.min(np.concatenate([A.j_fr[friction],
+                                             A.e_par[A.e_par[:, E_FC] != 0.0, E_FR]]),
                              initial=1.0))
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
     lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)

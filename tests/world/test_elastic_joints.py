@@ -27,6 +27,7 @@ import model
 from support.frequencies import elastic_joint_frequencies
 from support.models import from_dict, load
 from model.analysis.exchange import ExchangeView
+from model.physics.elastic_joints import ROTOR_TORQUE
 from model.physics.kernels import evaluate
 from model.physics.tangent import tangent_data, tangent_at
 from model.run import state_format as sf
@@ -167,7 +168,7 @@ def test_analytic_tangent_matches_central_differences():
 
     def force(q, v):
         evaluate(A, W, 0.0, q, v, u, phi, False)
-        return np.concatenate([W.force[:A.n_free].ravel(), W.m_force])
+        return np.concatenate([W.force[:A.n_free].ravel(), W.motor[:, ROTOR_TORQUE]])
 
     Kc, Cc = np.zeros((nq, nq)), np.zeros((nq, nq))
     tangent_at(A, W, tangent_data(m), 0.0, q, v, u, phi, Kc, Cc, False)
