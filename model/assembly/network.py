@@ -109,7 +109,10 @@ class Arrays(NamedTuple):
     n_q: int                # generalized coordinates: 2 n_free node positions, then the
                             # elastic joints' motor angles (model/physics/layout.py)
     e_joint: np.ndarray     # per elastic joint: its joint, and its parameters (columns
-    e_par: np.ndarray       # elastic_joints.E_*: one array, each field costs every call)
+    e_par: np.ndarray       # elastic_joints.E_*) in one array: every field costs every
+                            # compiled call that passes A (as eleven arrays here and in
+                            # Work, two_link without elastic joints cost 4.8 % more per
+                            # step; packed, 0.3 %: benchmarks/studies/elastic.py)
 
 
 class Work(NamedTuple):
