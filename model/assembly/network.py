@@ -110,7 +110,7 @@ class Arrays(NamedTuple):
                             # elastic joints' motor angles (model/physics/layout.py)
     e_joint: np.ndarray     # per elastic joint: its joint, and its parameters (columns
     e_par: np.ndarray       # elastic_joints.E_*) in one array: every field costs every
-                            # compiled call that passes A (as eleven arrays here and in
+                            # compiled call that passes A (as twelve arrays here and in
                             # Work, two_link without elastic joints cost 4.8 % more per
                             # step; packed, 0.3 %: benchmarks/studies/elastic.py)
 
