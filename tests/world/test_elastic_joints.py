@@ -27,6 +27,7 @@ import model
 from support.frequencies import elastic_joint_frequencies
 from support.models import from_dict, load
 from model.analysis.exchange import ExchangeView
+from model.physics.elastic_joints import ROTOR_TORQUE
 from model.physics.kernels import evaluate
 from model.physics.tangent import tangent_data, tangent_at
 from model.run import state_format as sf
@@ -67,7 +68,7 @@ def test_motor_spring_frequency_is_the_two_inertia_formula(mass):
     q[-1] += 0.01 * N
     sim.set_initial_state(q=q)
     omega = np.sqrt(K * (1.0 / (N * N * J) + 3.0 / (mass * L * L)))
-    times = sim.time + np.arange(1, int(4.2 * 2 * np.pi / omega / 2e-5)) * 2e-5
+    times = sim.time + np.arange(1, int(4.2 * 2 * np.pi / omega / 1e-4)) * 1e-4
     rows = np.empty((len(times), len(sim.output_names)))
     outcome, _ = sim.sample(times, rows)
     assert outcome.error is None
@@ -167,7 +168,7 @@ def test_analytic_tangent_matches_central_differences():
 
     def force(q, v):
         evaluate(A, W, 0.0, q, v, u, phi, False)
-        return np.concatenate([W.force[:A.n_free].ravel(), W.m_force])
+        return np.concatenate([W.force[:A.n_free].ravel(), W.motor[:, ROTOR_TORQUE]])
 
     Kc, Cc = np.zeros((nq, nq)), np.zeros((nq, nq))
     tangent_at(A, W, tangent_data(m), 0.0, q, v, u, phi, Kc, Cc, False)
