@@ -8,6 +8,7 @@ import copy
 import numpy as np
 
 import model
+from model.physics.elastic_joints import E_N
 from model.run.simulation import Simulation
 
 PENDULUM = {"name": "stop_pendulum", "gravity": 0.0,
@@ -36,7 +37,7 @@ def swing(m, duration, dt=None, rate=None):
     rate = RATE0 if rate is None else rate
     v = np.empty(m.slice_v.stop - m.slice_v.start)
     v[:q.size] = (rate * np.column_stack([-q[:, 1], q[:, 0]])).ravel()
-    v[q.size:] = rate * m.arrays.e_n  # an elastic joint's motor, its spring relaxed
+    v[q.size:] = rate * m.arrays.e_par[:, E_N]  # an elastic joint's motor, its spring relaxed
     sim.set_initial_state(v=v)
     i = sim.output_index
     names = ["link.chord_angle", "pin.angle", "pin.limit.torque", "energy.kinetic"]
