@@ -104,6 +104,16 @@ class Arrays(NamedTuple):
     g_xi: np.ndarray
     l_node: np.ndarray      # per point load: the node it acts on
     l_channel: np.ndarray   # per point load: the input channel of its X force (Y: the next)
+    o_n: np.ndarray         # per obstacle: unit normal (out of it), n.p of its surface point,
+    o_c: np.ndarray
+    o_k: np.ndarray         # stiffness, damping, friction coefficient and friction rate,
+    o_d: np.ndarray
+    o_mu: np.ndarray
+    o_vr: np.ndarray
+    o_ptr: np.ndarray       # its nodes o_node[o_ptr[o]:o_ptr[o + 1]] (free nodes, each once)
+    o_node: np.ndarray
+    o_minv: np.ndarray      # ... and the largest eigenvalue of M_ff^-1 on those nodes: a unit
+                            # stiffness on all of them vibrates at most at its square root
 
 
 class Work(NamedTuple):
@@ -148,6 +158,7 @@ class Work(NamedTuple):
     b_conv: np.ndarray
     b_r: np.ndarray         # ... its centre of mass from its node, and its acceleration
     b_acc: np.ndarray
+    o_out: np.ndarray       # per obstacle: the force the arm exerts on it (x, y), contacts
 
 
 class Model:
@@ -176,7 +187,8 @@ class Model:
                              **self._joint_arrays(joints, j_channel),
                              **self._motor_arrays(joints, stencils),
                              **self._load_arrays(l_channel),
-                             **self._gauge_arrays(beams, spacing))
+                             **self._gauge_arrays(beams, spacing),
+                             **self._obstacle_arrays())
         (self.n_state, self.slice_q, self.slice_v, self.index_input_work,
          self.index_dissipated, self.slice_phi) = python_slices(self.topology.n_free, len(beams))
 
@@ -245,6 +257,36 @@ class Model:
                 g_k.append(offsets[b] + element)
                 g_xi.append(position / e - element)
         return dict(g_beam=_i64(g_beam), g_k=_i64(g_k), g_xi=_f64(g_xi))
+
+    def _obstacle_arrays(self):
+        """Per obstacle: its surface, its contact law, the free nodes of its beams (a node
+        two of them share once, named after the first: ``contact_pairs``) and the
+        largest eigenvalue of M_ff^-1 on them (the automatic step's bound on the contact's
+        frequency, model/run/stability.py)."""
+        topo, nf = self.topology, self.topology.n_free
+        beam_index = {n: i for i, n in enumerate(self.beam_names)}
+        obstacles = list(self.scene.obstacles.values())
+        self.contact_pairs, nodes = [], []
+        for ob in obstacles:
+            seen = {}
+            for beam in ob.beams:
+                for k, i in enumerate(topo.beam_nodes[beam_index[beam]]):
+                    if i < nf and int(i) not in seen:
+                        seen[int(i)] = k
+                        self.contact_pairs.append((ob.name, beam, k))
+            nodes.append(list(seen))
+        factor = scipy.sparse.linalg.splu(self.mass_matrix[:nf][:, :nf].tocsc()) \
+            if obstacles else None
+        minv = [_largest_inverse_mass(factor, nf, n) for n in nodes]
+        normal = _f64([ob.normal for ob in obstacles]).reshape(-1, 2)
+        point = _f64([ob.point for ob in obstacles]).reshape(-1, 2)
+        return dict(o_n=normal, o_c=np.sum(normal * point, axis=1),
+                    o_k=_f64([ob.stiffness for ob in obstacles]),
+                    o_d=_f64([ob.damping for ob in obstacles]),
+                    o_mu=_f64([ob.friction for ob in obstacles]),
+                    o_vr=_f64([ob.friction_rate for ob in obstacles]),
+                    o_ptr=_i64(np.cumsum([0] + [len(n) for n in nodes])),
+                    o_node=_i64([i for n in nodes for i in n]), o_minv=_f64(minv))
 
     def _load_arrays(self, l_channel):
         beam_index = {n: i for i, n in enumerate(self.beam_names)}
@@ -453,11 +495,31 @@ class Model:
         return dict(iv=z((nv, nn, 2)), iv_S=z((nv, nv)), iv_x=z(nv),
                     iv_w=z((A.iv_sup.shape[0], 2)),
                     r_rate=z(nr), r_conv=z(nr), b_rate=z(nb), b_conv=z(nb), b_r=z((nb, 2)),
-                    b_acc=z((nb, 2)))
+                    b_acc=z((nb, 2)), o_out=z((A.o_k.shape[0], 3)))
 
 
 def assemble(scene: Scene) -> Model:
     return checked_model(scene, Model)
+
+
+def _largest_inverse_mass(factor, nf, nodes, iterations=200, rtol=1e-6):
+    """The largest eigenvalue of M_ff^-1 on ``nodes`` (its block there), by power
+    iteration with the mass matrix's factor: a solve per iteration, any mesh size."""
+    if not nodes:
+        return 0.0
+    x = np.random.default_rng(0).standard_normal(len(nodes))
+    full = np.zeros(nf)
+    lam_old = lam = 0.0
+    for _ in range(iterations):
+        x /= np.linalg.norm(x)
+        full[nodes] = x
+        y = factor.solve(full)[nodes]
+        lam = float(np.dot(x, y))
+        x = y
+        if abs(lam - lam_old) <= rtol * lam:
+            break
+        lam_old = lam
+    return lam
 
 
 def _f64(seq):

@@ -9,7 +9,9 @@ the torque the spring, the hub or the clamp applies to the child beam);
 ``<body>.x``, ``<body>.y`` (its centre of mass), ``<body>.angle``,
 ``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
 ``.moment`` (beams with gauges only); ``<beam>.tip.acceleration.x``, ``.y``
-(beams with ``tip_acceleration = true`` only); ``energy.kinetic``,
+(beams with ``tip_acceleration = true`` only); ``<obstacle>.force.x``, ``.force.y``
+(the force the arm exerts on it), ``<obstacle>.contacts`` (the number of nodes that
+penetrate it); ``energy.kinetic``,
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
@@ -33,17 +35,19 @@ from .layout import dissipated, frame_angles, input_work, positions, velocities
 (TIP_X, TIP_Y, FLEX_DISP, FLEX_SLOPE, CHORD_ANGLE, J_ANGLE, J_RATE, J_TORQUE,
  E_KIN, E_EL, E_GRAV, E_TOT, E_IN, E_DISS, B_X, B_Y, B_ANGLE, B_AX, B_AY, G_CURV,
  G_MOMENT, TIP_AX, TIP_AY) = range(23)
+O_FORCE_X, O_FORCE_Y, O_CONTACTS = range(23, 26)  # obstacles (model/physics/contact.py)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
 ENERGY_OUTPUTS = (
     ("energy.kinetic", "kinetic energy 1/2 qd^T M qd", E_KIN),
-    ("energy.elastic", "elastic energy of beams and joint springs", E_EL),
+    ("energy.elastic", "elastic energy of beams, joint springs and contact springs", E_EL),
     ("energy.gravity", "gravitational energy, zero with all beams hanging straight down",
      E_GRAV),
     ("energy.total", "kinetic + elastic + gravitational energy", E_TOT),
     ("energy.input_work", "work done by joint torques and driven hubs since the start", E_IN),
-    ("energy.dissipated", "energy dissipated by beam and joint damping since the start",
+    ("energy.dissipated", "energy dissipated by beam and joint damping and by contact "
+     "damping and friction since the start",
      E_DISS),
 )
 ENERGIES = tuple(name for name, _, _ in ENERGY_OUTPUTS)
@@ -109,6 +113,12 @@ def output_table(model):
             for axis, kind in (("x", TIP_AX), ("y", TIP_AY)):
                 add(f"{name}.tip.acceleration.{axis}", "m/s2", f"{axis.upper()} acceleration "
                     f"of the end of {name}", kind, b)
+    for k, name in enumerate(model.scene.obstacles):
+        for axis, kind in (("x", O_FORCE_X), ("y", O_FORCE_Y)):
+            add(f"{name}.force.{axis}", "N", f"{axis.upper()} component of the force the beams "
+                f"exert on obstacle {name}", kind, k)
+        add(f"{name}.contacts", "", f"number of nodes that penetrate obstacle {name}",
+            O_CONTACTS, k)
     # the energies come last (the CSV columns' order; Simulation finds them by name)
     for name, description, kind in ENERGY_OUTPUTS:
         add(name, "J", description, kind)
@@ -194,6 +204,8 @@ def compute_outputs(A, W, y, tau, u, table, out):
         elif kind == TIP_AX or kind == TIP_AY:
             # the end node's acceleration from the evaluation above (prescribed nodes: set)
             out[r] = W.a[A.beam_nodes[A.beam_off[i + 1] - 1], 0 if kind == TIP_AX else 1]
+        elif kind >= O_FORCE_X:
+            out[r] = W.o_out[i, kind - O_FORCE_X]
         elif kind == B_X or kind == B_Y:
             axis = 0 if kind == B_X else 1
             out[r] = W.x[A.b_node[i], axis] + W.b_r[i, axis]

@@ -12,7 +12,8 @@ so that changing a parameter never changes what is compiled:
 - ``hubs``: motion and clamp joints (the torques their hubs apply);
 - ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
 - ``bodies``: rigid bodies;
-- ``gauges``: strain gauges (their outputs).
+- ``gauges``: strain gauges (their outputs);
+- ``obstacles``: half-planes the beams' nodes touch (model/physics/contact.py).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
 of :data:`PARTS` names its functions, kept side by side:
@@ -27,7 +28,11 @@ of :data:`PARTS` names its functions, kept side by side:
 - ``tangent(A, W, T, K, C, band, want_c)``: its part of K = -df/dq and C = -df/dqdot
   (model.physics.tangent: the storage helpers ``add_outer``, ``add_block``; moments on
   the end tangents go to ``T.moment``, whose geometric part the beams add), or None
-  for a force that does not depend on the state.
+  for a force that does not depend on the state;
+- ``gaps(A, W, out, k) -> k'`` (or None): its signed gaps (positive apart, zero at
+  contact, negative penetrating) into ``out[k:]``, read after the evaluation's geometry
+  pass, and ``gap_names(model) -> list[str]``, one name per gap in the same order: the
+  event indicators of Model Exchange.
 
 Adding a force part (a joint end stop, an obstacle contact) is its three functions and
 one entry here, with the rule that says when a scene has it: the evaluation and the
@@ -36,6 +41,8 @@ tangent call the parts of a configuration in the order of this list.
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
+from .contact import gap_names, obstacle_energy, obstacle_forces, obstacle_gaps, \
+    obstacle_tangent
 from .kernels import joint_forces, load_forces, spring_energy
 from .tangent import joint_part
 
@@ -46,6 +53,8 @@ class Part(NamedTuple):
     force: Callable
     energy: Callable = None
     tangent: Callable = None
+    gaps: Callable = None
+    gap_names: Callable = None
 
 
 def _has_joints(scene, *types):
@@ -57,6 +66,8 @@ PARTS = (
     Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
          spring_energy, joint_part),
     Part("loads", lambda scene: bool(scene.loads), load_forces),
+    Part("obstacles", lambda scene: bool(scene.obstacles), obstacle_forces, obstacle_energy,
+         obstacle_tangent, obstacle_gaps, gap_names),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -79,6 +90,12 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: scenes then compile once per measure instead of once per scene and measure.
 EVERY_FEATURE = False
 
+#: the features of the world the arm meets (end stops, obstacles, elastic joints): under
+#: EVERY_FEATURE a scene with none of them gets every feature but these, and a scene with
+#: any of them every feature, so that they do not make the configuration of the suite's
+#: hundreds of scenes without them heavier (at most two configurations per measure)
+WORLD_FEATURES = ("stops", "obstacles", "elastic")
+
 
 def scene_features(scene):
     """The features a scene has, in the order of FEATURES."""
@@ -89,7 +106,10 @@ def configuration(scene, features=None):
     """The configuration of a scene's kernels (``features``: these instead of the
     scene's, for tests that compare configurations)."""
     if features is None:
-        features = FEATURES if EVERY_FEATURE else scene_features(scene)
+        features = scene_features(scene)
+        if EVERY_FEATURE:
+            world = any(name in WORLD_FEATURES for name in features)
+            features = [name for name in FEATURES if world or name not in WORLD_FEATURES]
     return Configuration(MEASURES[scene.bending], scene.axial,
                          [name for name in FEATURES if name in features])
 

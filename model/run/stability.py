@@ -16,6 +16,19 @@ tangents, whose inertia is that of the few nodes its stencils reach, ~ m e^3: wi
 a rotor on the joint that decays at 8.5e5 1/s on an arm of 5 kg links at 8 elements
 per link (tests/torque_arm.py), growing as the elements^3, so an explicit step must be
 300 times shorter than the vibrations ask for.
+
+Obstacles: a contact is a spring k (and a damper c) on the nodes in contact, whose
+frequency the state where the step is chosen (a run's start, most often out of contact)
+does not show. So both estimates take the beams and joints alone (the arrays with the
+obstacles' stiffness and damping set to zero) and add the stiffest obstacle in reach:
+k times the largest eigenvalue of M_ff^-1 on its nodes (Arrays.o_minv) bounds the
+eigenvalues of M^-1 K_contact whichever of them touch, and the largest eigenvalue of a
+sum is at most the sum of the largest (Weyl). An obstacle is in reach when one of its
+nodes is in contact or within twice the network's length (its beams' lengths and hub
+radii summed) of its surface: no node of a network held to the ground moves farther
+from where it is; a network held by nothing reaches everything. The friction's viscosity
+mu N / v_r near rest grows with the normal force, which is only known in contact: the
+damping estimate takes it from the nodes in contact at the state.
 """
 import math
 from typing import NamedTuple
@@ -42,9 +55,11 @@ def limits(model, work, state):
 def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     """Highest natural frequency [rad/s] of the model linearised at ``state`` (NaN if
     the forces there are not finite)."""
-    length = float(np.min(model.arrays.beam_e))
-    lam = _largest_eigenvalue(model, model.arrays, work, state, 1e-7 * length, False,
+    A = model.arrays
+    length = float(np.min(A.beam_e))
+    lam = _largest_eigenvalue(model, _apart(A), work, state, 1e-7 * length, False,
                               iterations, rtol, seed)
+    lam += _contact_bound(model, state, A.o_k)
     return math.sqrt(max(lam, 0.0)) if math.isfinite(lam) else math.nan
 
 
@@ -55,14 +70,45 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     A = model.arrays if arrays is None else arrays
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
-    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)):
-        return 0.0
+    contact = _contact_bound(model, state, A.o_d)
+    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)
+            or np.any(A.o_mu > 0.0)):
+        return contact
     # a velocity step that keeps every joint rate far inside the friction's smoothing
-    # (a joint rate is about a velocity difference over an element)
+    # (a joint rate is about a velocity difference over an element), and every sliding
+    # speed inside the obstacles'
     smoothing = float(np.min(A.j_fr[friction], initial=1.0))
+    smoothing = min(smoothing, float(np.min(A.o_vr[A.o_mu > 0.0], initial=1.0)))
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
-    lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)
-    return max(lam, 0.0) if math.isfinite(lam) else math.nan
+    lam = _largest_eigenvalue(model, A._replace(o_d=np.zeros_like(A.o_d)), work, state, step,
+                              True, iterations, rtol, seed)
+    return max(lam, 0.0) + contact if math.isfinite(lam) else math.nan
+
+
+def _apart(A):
+    """The arrays without the obstacles' springs and dampers (as A if it has none)."""
+    if not A.o_k.shape[0]:
+        return A
+    return A._replace(o_k=np.zeros_like(A.o_k), o_d=np.zeros_like(A.o_d))
+
+
+def _contact_bound(model, state, per_node):
+    """The largest of ``per_node`` (each obstacle's stiffness or damping) times the largest
+    eigenvalue of M_ff^-1 on its nodes, over the obstacles in reach at ``state``: a bound
+    on the eigenvalues the contacts add to M^-1 K (or M^-1 C)."""
+    A = model.arrays
+    if not A.o_k.shape[0]:
+        return 0.0
+    q = state[model.slice_q].reshape(-1, 2)
+    held = A.n_free < A.n_nodes
+    reach = 2.0 * (float(np.sum(A.beam_L)) + float(np.max(A.j_radius, initial=0.0)))
+    bound = 0.0
+    for o in range(A.o_k.shape[0]):
+        nodes = A.o_node[A.o_ptr[o]:A.o_ptr[o + 1]]
+        gaps = q[nodes] @ A.o_n[o] - A.o_c[o]
+        if nodes.shape[0] and (not held or float(np.min(gaps)) <= reach):
+            bound = max(bound, float(per_node[o] * A.o_minv[o]))
+    return bound
 
 
 def _largest_eigenvalue(model, A, work, state, eps, velocities, iterations, rtol, seed):

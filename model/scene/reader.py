@@ -24,10 +24,10 @@ from . import schema
 from .errors import SceneError, printable, quoted, show
 from .parameters import apply_overrides
 from .schema import (BEAM, BODY, BOOLEAN, EXPERIMENT, INTEGER, JOINT, JOINT_TYPES, LOAD,
-                     MAX_GAUGES, POINT, POSITIONS, REAL,
+                     MAX_GAUGES, NAMES, OBSTACLE, POINT, POSITIONS, REAL,
                      REQUIRED, SCENE, SOLVER, STRING, TABLE, Derived, joint_section)
 
-__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Body", "Solver",
+__all__ = ["SceneError", "Scene", "Beam", "BeamEnd", "Joint", "Load", "Body", "Obstacle", "Solver",
            "Experiment",
            "GROUND_ONLY_TYPES", "load_scene", "scene_from_dict"]
 
@@ -96,6 +96,18 @@ class Body:
 
 
 @dataclass
+class Obstacle:
+    name: str
+    point: tuple   # a point on its surface
+    normal: tuple  # unit normal, out of the obstacle
+    stiffness: float
+    beams: tuple   # the beams whose nodes it touches
+    damping: float = OBSTACLE.default("damping")
+    friction: float = OBSTACLE.default("friction")
+    friction_rate: float = OBSTACLE.default("friction_rate")
+
+
+@dataclass
 class Solver:
     method: str = SOLVER.default("method")
     dt: float = SOLVER.default("dt")  # 0: chosen from the highest natural frequency
@@ -129,6 +141,7 @@ class Scene:
     source: str = "<scene>"
     loads: dict[str, Load] = field(default_factory=dict)
     bodies: dict[str, Body] = field(default_factory=dict)
+    obstacles: dict[str, Obstacle] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------
@@ -287,6 +300,11 @@ class _Reader:
             return self.point(entry, key, value, qualified)
         if key.type == POSITIONS:
             return self.positions(entry, key, value, qualified)
+        if key.type == NAMES:
+            if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+                self.fail(entry, f"{key.name} = {show(value)} must be a list of names.",
+                          f"e.g. {key.name} = {key.example}.")
+            return tuple(value)
         if key.type == BOOLEAN:
             if not isinstance(value, bool):
                 self.fail(entry, f"{key.name} = {show(value)} is not true or false.",
@@ -406,11 +424,17 @@ class _Reader:
             self.fail("bodies", f"must be tables [bodies.<name>], got {show(bodies_raw)}.",
                       "write each body as a [bodies.<name>] table.")
         bodies = {n: self.body(n, t, beams) for n, t in bodies_raw.items()}
-        for name_ in list(beams) + list(joints) + list(loads) + list(bodies):
+        obstacles_raw = raw.get("obstacles", {})
+        if not isinstance(obstacles_raw, dict):
+            self.fail("obstacles", f"must be tables [obstacles.<name>], got "
+                                   f"{show(obstacles_raw)}.",
+                      "write each obstacle as an [obstacles.<name>] table.")
+        obstacles = {n: self.obstacle(n, t, beams) for n, t in obstacles_raw.items()}
+        for name_ in list(beams) + list(joints) + list(loads) + list(bodies) + list(obstacles):
             if not (isinstance(name_, str) and name_.isidentifier()):
                 self.fail("", f"name {quoted(name_)} is not an identifier.",
-                          "beam, joint, load and body names become FMU variable prefixes: use "
-                          "letters, digits and '_'.")
+                          "beam, joint, load, body and obstacle names become FMU variable "
+                          "prefixes: use letters, digits and '_'.")
         clash = set(beams) & set(joints)
         if clash:
             self.fail("", f"{sorted(clash)} name both a beam and a joint.", "rename one of them.")
@@ -422,6 +446,10 @@ class _Reader:
         if clash:
             self.fail("", f"{sorted(clash)} name both a body and a beam, joint or load.",
                       "rename one of them.")
+        clash = set(obstacles) & (set(beams) | set(joints) | set(loads) | set(bodies))
+        if clash:
+            self.fail("", f"{sorted(clash)} name both an obstacle and a beam, joint, load or "
+                          f"body.", "rename one of them.")
         self.network(beams, joints, bodies)
         solver = Solver(**self.section("solver", raw.get("solver", {}), SOLVER, "solver.",
                                        "solver"))
@@ -430,7 +458,7 @@ class _Reader:
                      axial=values["axial"], mass_matrix=values["mass_matrix"],
                      bending=values["bending"], solver=solver, experiment=experiment,
                      description=values["description"], source=self.source, loads=loads,
-                     bodies=bodies)
+                     bodies=bodies, obstacles=obstacles)
 
     def beam(self, name, t) -> Beam:
         shown = printable(name)
@@ -495,6 +523,25 @@ class _Reader:
         values = self.section(entry, t, BODY, f"{shown}.", "body")
         attach = self.beam_end(entry, "attach", values.pop("attach"), beams, "end")
         return Body(name, attach, **values)
+
+    def obstacle(self, name, t, beams) -> Obstacle:
+        shown = printable(name)
+        entry = f"obstacles.{shown}"
+        values = self.section(entry, t, OBSTACLE, f"{shown}.", "obstacle")
+        nx, ny = values["normal"]
+        length = math.hypot(nx, ny)
+        if not length > 0.0:
+            self.fail(entry, f"normal = {show(t['normal'])} is zero: it has no direction.",
+                      "give the direction out of the obstacle, e.g. normal = [0.0, 1.0] for a "
+                      "floor.")
+        values["normal"] = (nx / length, ny / length)
+        if isinstance(values["beams"], Derived):
+            values["beams"] = tuple(beams)
+        for beam in values["beams"]:
+            if beam not in beams:
+                self.fail(entry, f"beams: there is no beam named {quoted(beam)}.",
+                          f"use some of: {', '.join(printable(b) for b in beams)}.")
+        return Obstacle(name, **values)
 
     def network(self, beams, joints, bodies):
         used = {j.child.beam for j in joints.values()} | \

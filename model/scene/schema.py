@@ -35,6 +35,7 @@ POINT = "Point"          # [x, y] in metres
 POSITIONS = "Positions"  # [s1, s2, ...]: places along a beam, in metres from its start
 BEAM_END = "BeamEnd"     # "<beam>.start" or "<beam>.end"
 TABLE = "Table"          # a sub-table ([solver]) or tables of named entries ([beams.<name>])
+NAMES = "Names"          # ["beam1", "beam2"]: names of beams
 
 # Beams have at most this many elements: a finer mesh makes assembly and every
 # step cost more than a co-simulation master should wait for.
@@ -303,6 +304,34 @@ BODY = Section("bodies.<body>", "a rigid body fixed to a beam end: it moves with
 ))
 
 
+# An obstacle's Coulomb friction is smoothed like a motor joint's (FRICTION_RATE): its
+# coefficient times the normal force times tanh(sliding speed / friction_rate).
+CONTACT_FRICTION_RATE = 0.01  # m/s: below this sliding speed the Coulomb friction fades out
+OBSTACLE = Section("obstacles.<obstacle>", "a half-plane that pushes on the beams' nodes "
+                   "that penetrate it (the nodes the scene fixes or drives excepted)", (
+    Key("point", POINT, "a point on the surface of obstacle {0}", "m", REQUIRED,
+        minimum=OVERFLOW_LOW, maximum=OVERFLOW_HIGH, example="[0.0, -1.0]"),
+    Key("normal", POINT, "direction normal to the surface of obstacle {0}, pointing out of "
+        "it (normalised; not zero)", "", REQUIRED, minimum=OVERFLOW_LOW,
+        maximum=OVERFLOW_HIGH, example="[0.0, 1.0]"),
+    Key("stiffness", REAL, "contact stiffness of obstacle {0}: the normal force on a node "
+        "is stiffness x penetration - damping x penetration rate, never pulling (clipped "
+        "at zero)", "N/m", REQUIRED, minimum=POSITIVE, maximum=OVERFLOW_HIGH, example="1e6"),
+    Key("damping", REAL, "contact damping of obstacle {0}", "N.s/m", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH),
+    Key("friction", REAL, "Coulomb friction coefficient of obstacle {0}: the tangential "
+        "force on a node in contact is friction x its normal force, smoothed as "
+        "friction x normal force x tanh(sliding speed / friction_rate)", "", 0.0,
+        minimum=NON_NEGATIVE, maximum=OVERFLOW_HIGH),
+    Key("friction_rate", REAL, "sliding speed on obstacle {0} over which the Coulomb "
+        "friction builds up (its smoothing; it acts as a viscous friction x normal force / "
+        "friction_rate near rest)", "m/s", CONTACT_FRICTION_RATE, minimum=POSITIVE,
+        maximum=OVERFLOW_HIGH),
+    Key("beams", NAMES, "the beams whose nodes obstacle {0} touches", "",
+        Derived("every beam"), example='["beam1", "beam2"]'),
+))
+
+
 def joint_section(joint_type) -> Section:
     """The keys a joint of this type may have."""
     return _JOINT_SECTIONS[joint_type]
@@ -343,6 +372,7 @@ SCENE = Section("", "the scene", (
     Key("joints", TABLE, JOINT.description),
     Key("loads", TABLE, LOAD.description),
     Key("bodies", TABLE, BODY.description),
+    Key("obstacles", TABLE, OBSTACLE.description),
 ))
 
 #: per bending measure: is it linear in each beam's chord frame? Its error then grows
@@ -353,4 +383,4 @@ CHORD_FRAME_FLOOR = {"paper": True, "five_point": True, "exact": False, "corotat
 
 # The sections of the top-level tables, by their key.
 TABLES = {"solver": SOLVER, "experiment": EXPERIMENT, "beams": BEAM, "joints": JOINT,
-          "loads": LOAD, "bodies": BODY}
+          "loads": LOAD, "bodies": BODY, "obstacles": OBSTACLE}
