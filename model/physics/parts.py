@@ -13,6 +13,7 @@ so that changing a parameter never changes what is compiled:
 - ``rotors``: motor joints (their rotor inertia is a parameter, 0 or not);
 - ``bodies``: rigid bodies;
 - ``gauges``: strain gauges (their outputs);
+- ``stops``: joints with end stops (``limit_min`` or ``limit_max``: model/physics/stops.py);
 - ``obstacles``: half-planes the beams' nodes touch (model/physics/contact.py).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
@@ -28,22 +29,30 @@ of :data:`PARTS` names its functions, kept side by side:
 - ``tangent(A, W, T, K, C, band, want_c)``: its part of K = -df/dq and C = -df/dqdot
   (model.physics.tangent: the storage helpers ``add_outer``, ``add_block``; moments on
   the end tangents go to ``T.moment``, whose geometric part the beams add), or None
-  for a force that does not depend on the state;
-- ``gaps(A, W, out, k) -> k'`` (or None): its signed gaps (positive apart, zero at
-  contact, negative penetrating) into ``out[k:]``, read after the evaluation's geometry
-  pass, and ``gap_names(model) -> list[str]``, one name per gap in the same order: the
-  event indicators of Model Exchange.
+  for a force that does not depend on the state.
 
 Adding a force part (a joint end stop, an obstacle contact) is its three functions and
 one entry here, with the rule that says when a scene has it: the evaluation and the
 tangent call the parts of a configuration in the order of this list.
+
+A part that touches may have three more:
+
+- ``gaps(A, W, out, k) -> k'``: its signed gaps (positive apart, zero at contact,
+  negative penetrating) into ``out[k:]`` at the evaluation W holds, and ``gap_names``
+  (Python, ``(model) -> list[str]``) naming them in the same order: the event
+  indicators of Model Exchange;
+- ``update(A, W, q, v, phi_ref, h, at_event)``: its discrete records (kept in the state
+  after the frame angles phi_ref), after each accepted integrator step of h to (q, v)
+  (kernels.after_step) and at Model Exchange's events (``at_event``).
 """
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
-from .contact import gap_names, obstacle_energy, obstacle_forces, obstacle_gaps, \
-    obstacle_tangent
+from .contact import gap_names as obstacle_gap_names
+from .contact import obstacle_energy, obstacle_forces, obstacle_gaps, obstacle_tangent
 from .kernels import joint_forces, load_forces, spring_energy
+from .stops import gap_names as stop_gap_names
+from .stops import record_impacts, stop_energy, stop_forces, stop_gaps, stop_tangent
 from .tangent import joint_part
 
 
@@ -55,6 +64,7 @@ class Part(NamedTuple):
     tangent: Callable = None
     gaps: Callable = None
     gap_names: Callable = None
+    update: Callable = None
 
 
 def _has_joints(scene, *types):
@@ -66,8 +76,11 @@ PARTS = (
     Part("joints", lambda scene: _has_joints(scene, "torque", "spring"), joint_forces,
          spring_energy, joint_part),
     Part("loads", lambda scene: bool(scene.loads), load_forces),
+    Part("stops", lambda scene: any(j.stop for j in scene.joints.values()), stop_forces,
+         stop_energy, stop_tangent, gaps=stop_gaps, gap_names=stop_gap_names,
+         update=record_impacts),
     Part("obstacles", lambda scene: bool(scene.obstacles), obstacle_forces, obstacle_energy,
-         obstacle_tangent, obstacle_gaps, gap_names),
+         obstacle_tangent, gaps=obstacle_gaps, gap_names=obstacle_gap_names),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -90,10 +103,10 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: scenes then compile once per measure instead of once per scene and measure.
 EVERY_FEATURE = False
 
-#: the features of the world the arm meets (end stops, obstacles, elastic joints): under
-#: EVERY_FEATURE a scene with none of them gets every feature but these, and a scene with
-#: any of them every feature, so that they do not make the configuration of the suite's
-#: hundreds of scenes without them heavier (at most two configurations per measure)
+#: the features of a manipulator meeting the world: under EVERY_FEATURE a scene without
+#: any of them gets every feature but these, and a scene with any gets every feature, so
+#: that the suite's hundreds of scenes that have none keep their lighter configuration
+#: (at most two configurations per measure)
 WORLD_FEATURES = ("stops", "obstacles", "elastic")
 
 
