@@ -1,0 +1,124 @@
+"""Obstacles (model/physics/contact.py): what an obstacle out of reach costs, and
+arm_wall at its defaults.
+
+- cost: the CPU time per evaluation inside the compiled RK4 loop (perf_evaluation's
+  loop_cost) of two_link as shipped (4 elements per beam) and at 8 elements per beam,
+  with a floor 1 m below the arm's lowest reach (every node out of contact through the
+  run: one dot product per node and evaluation) against the same scene without it, in
+  interleaved rounds, the best of each (goal: at most 1.05 x);
+- arm_wall: scenes/arm_wall.toml at its defaults (dopri5, rtol 1e-8) over its 2 s at rest
+  inputs, through the Simulation the FMU's co-simulation steps (every 1 ms): the
+  impacts (contact onsets of the wall and engagements of each joint's stops, from the
+  outputs at every communication point), the largest energy balance
+  |E - E0 - W_in + W_diss| relative to the energy in play (the run's energy scale), the
+  energy dissipated, the largest wall force, the internal steps and the CPU time.
+
+    python benchmarks/studies/contact.py [--parts cost arm_wall] [--results]
+"""
+import argparse
+import copy
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
+import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS)
+import numpy as np  # noqa: E402
+
+import model  # noqa: E402
+from _results import named, recorded, results_option  # noqa: E402
+from _setup import ROOT  # noqa: E402
+from _timing import Table  # noqa: E402
+from perf_evaluation import loop_cost  # noqa: E402
+
+PARTS = ("cost", "arm_wall")
+COST_GOAL = 1.05
+BALANCE_GOAL = 1e-3  # of the energy in play
+IMPACTS_GOAL = 10
+
+
+def two_link(elements, floor):
+    raw = tomllib.loads((ROOT / "scenes" / "two_link.toml").read_text())
+    for beam in raw["beams"].values():
+        beam["elements"] = elements
+    if floor:
+        raw = copy.deepcopy(raw)
+        raw["obstacles"] = {"floor": {"point": [0.0, -3.0], "normal": [0.0, 1.0],
+                                      "stiffness": 1e6, "damping": 10.0, "friction": 0.3}}
+    return model.assemble(model.scene_from_dict(raw))
+
+
+def cost(table, repeats=7, rounds=5):
+    for elements in (4, 8):
+        models = {"without": two_link(elements, False), "with": two_link(elements, True)}
+        dt = 1e-4  # stable for both at 8 elements per beam
+        sim = model.Simulation(models["with"], "rk4", dt)
+        sim.advance(2.0)
+        assert sim.outputs[sim.output_index["floor.contacts"]] == 0.0
+        us = {name: float("inf") for name in models}
+        for _ in range(rounds):
+            for name, m in models.items():
+                us[name] = min(us[name], loop_cost(m, "rk4", dt, repeats=repeats)[0] / 4 * 1e6)
+        ratio = us["with"] / us["without"]
+        nodes = models["with"].arrays.o_node.shape[0]
+        table.add("cost", f"RK4 loop, two_link {elements} el/beam, no obstacle",
+                  us["without"], "us/eval")
+        table.add("cost", f"RK4 loop, two_link {elements} el/beam, a floor out of reach "
+                          f"({nodes} nodes)", us["with"], "us/eval",
+                  f"{ratio:.3f} x (goal <= {COST_GOAL}: "
+                  f"{'met' if ratio <= COST_GOAL else 'MISSED'})")
+
+
+def onsets(values):
+    """How often a column goes from zero to non-zero."""
+    on = values != 0.0
+    return int(np.sum(on[1:] & ~on[:-1]))
+
+
+def arm_wall(table):
+    m = model.assemble(model.load_scene(ROOT / "scenes" / "arm_wall.toml"))
+    model.simulate(m, 0.01)  # compiled (or loaded) before the clock starts
+    start = time.process_time()
+    t, rows, sim = model.simulate(m, m.scene.experiment.stop_time,
+                                  interval=m.scene.experiment.step)
+    cpu = time.process_time() - start
+    out = dict(zip(sim.output_names, rows.T))
+    impacts = {"wall": onsets(out["wall.contacts"])}
+    impacts.update({j: onsets(out[f"{j}.limit.torque"]) for j in m.joint_names})
+    total = sum(impacts.values())
+    balance = out["energy.total"] - out["energy.total"][0] - out["energy.input_work"] + \
+        out["energy.dissipated"]
+    relative = float(np.abs(balance).max()) / sim.energy_scale
+    table.add("arm_wall", "impacts in 2 s", total, "", ", ".join(
+        f"{name} {n}" for name, n in impacts.items()) +
+        f" (goal >= {IMPACTS_GOAL}: {'met' if total >= IMPACTS_GOAL else 'MISSED'})")
+    table.add("arm_wall", "largest energy balance / energy in play", relative, "",
+              f"energy in play {sim.energy_scale:.4g} J (goal <= {BALANCE_GOAL:g}: "
+              f"{'met' if relative <= BALANCE_GOAL else 'MISSED'})")
+    table.add("arm_wall", "energy dissipated", float(out["energy.dissipated"][-1]), "J",
+              "the wall's damper and friction, the stops' restitution law")
+    table.add("arm_wall", "largest wall force",
+              float(np.hypot(out["wall.force.x"], out["wall.force.y"]).max()), "N")
+    table.add("arm_wall", "internal steps (dopri5)", sim.steps, "",
+              f"{sim.evaluations} evaluations; warnings: {len(sim.warnings)}")
+    table.add("arm_wall", "CPU time of the run", cpu, "s")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
+    results_option(parser, "contact")
+    args = parser.parse_args()
+    with recorded(args.results, named("contact", args.parts, PARTS)):
+        table = Table()
+        if "cost" in args.parts:
+            cost(table)
+        if "arm_wall" in args.parts:
+            arm_wall(table)
+        print()
+        print(table.render())
+
+
+if __name__ == "__main__":
+    main()
