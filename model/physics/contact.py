@@ -56,12 +56,13 @@ def obstacle_forces(A, W, tau, u):
     """The force part ``obstacles``: the contact forces on the penetrating nodes, the
     obstacles' outputs into W.o_out; returns (input power 0, dissipated power)."""
     p_diss = 0.0
+    x = W.x
     for o in range(A.o_k.shape[0]):
-        nx, ny = A.o_n[o, 0], A.o_n[o, 1]
+        nx, ny, c = A.o_n[o, 0], A.o_n[o, 1], A.o_c[o]
         fx, fy, contacts = 0.0, 0.0, 0
         for m in range(A.o_ptr[o], A.o_ptr[o + 1]):
             i = A.o_node[m]
-            d = gap(A, W, o, i)
+            d = nx * x[i, 0] + ny * x[i, 1] - c  # gap(A, W, o, i), its terms held
             if d >= 0.0:
                 continue
             contacts += 1
