@@ -11,13 +11,17 @@ arm_wall at its defaults.
   impacts (contact onsets of the wall and engagements of each joint's stops, from the
   outputs at every communication point), the largest energy balance
   |E - E0 - W_in + W_diss| relative to the energy in play (the run's energy scale), the
-  energy dissipated, the largest wall force, the internal steps and the CPU time.
+  energy dissipated, the largest wall force, the internal steps and the CPU time;
+- fmu: the same through its FMU (FMI 2.0, built by build_fmu.py) in FMPy's co-simulation
+  at its default experiment, the outputs at every communication step of 1 ms.
 
-    python benchmarks/studies/contact.py [--parts cost arm_wall] [--results]
+    python benchmarks/studies/contact.py [--parts cost arm_wall fmu] [--results]
 """
 import argparse
 import copy
+import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from pathlib import Path
@@ -32,7 +36,8 @@ from _setup import ROOT  # noqa: E402
 from _timing import Table  # noqa: E402
 from perf_evaluation import loop_cost  # noqa: E402
 
-PARTS = ("cost", "arm_wall")
+PARTS = ("cost", "arm_wall", "fmu")
+ARM_WALL = ROOT / "scenes" / "arm_wall.toml"
 COST_GOAL = 1.05
 BALANCE_GOAL = 1e-3  # of the energy in play
 IMPACTS_GOAL = 10
@@ -76,33 +81,57 @@ def onsets(values):
     return int(np.sum(on[1:] & ~on[:-1]))
 
 
+def impacts_and_balance(table, part, out, joints):
+    """The impacts and the largest energy balance of a run's outputs (by name); the
+    energy in play is the largest of the total and the kinetic energy."""
+    impacts = {"wall": onsets(out["wall.contacts"])}
+    impacts.update({j: onsets(out[f"{j}.limit.torque"]) for j in joints})
+    total = sum(impacts.values())
+    balance = out["energy.total"] - out["energy.total"][0] - out["energy.input_work"] + \
+        out["energy.dissipated"]
+    scale = max(float(np.abs(out["energy.total"]).max()), float(out["energy.kinetic"].max()))
+    relative = float(np.abs(balance).max()) / scale
+    table.add(part, "impacts in 2 s", total, "", ", ".join(
+        f"{name} {n}" for name, n in impacts.items()) +
+        f" (goal >= {IMPACTS_GOAL}: {'met' if total >= IMPACTS_GOAL else 'MISSED'})")
+    table.add(part, "largest energy balance / energy in play", relative, "",
+              f"energy in play {scale:.4g} J (goal <= {BALANCE_GOAL:g}: "
+              f"{'met' if relative <= BALANCE_GOAL else 'MISSED'})")
+    table.add(part, "energy dissipated", float(out["energy.dissipated"][-1]), "J",
+              "the wall's damper and friction, the stops' restitution law")
+
+
 def arm_wall(table):
-    m = model.assemble(model.load_scene(ROOT / "scenes" / "arm_wall.toml"))
+    m = model.assemble(model.load_scene(ARM_WALL))
     model.simulate(m, 0.01)  # compiled (or loaded) before the clock starts
     start = time.process_time()
     t, rows, sim = model.simulate(m, m.scene.experiment.stop_time,
                                   interval=m.scene.experiment.step)
     cpu = time.process_time() - start
     out = dict(zip(sim.output_names, rows.T))
-    impacts = {"wall": onsets(out["wall.contacts"])}
-    impacts.update({j: onsets(out[f"{j}.limit.torque"]) for j in m.joint_names})
-    total = sum(impacts.values())
-    balance = out["energy.total"] - out["energy.total"][0] - out["energy.input_work"] + \
-        out["energy.dissipated"]
-    relative = float(np.abs(balance).max()) / sim.energy_scale
-    table.add("arm_wall", "impacts in 2 s", total, "", ", ".join(
-        f"{name} {n}" for name, n in impacts.items()) +
-        f" (goal >= {IMPACTS_GOAL}: {'met' if total >= IMPACTS_GOAL else 'MISSED'})")
-    table.add("arm_wall", "largest energy balance / energy in play", relative, "",
-              f"energy in play {sim.energy_scale:.4g} J (goal <= {BALANCE_GOAL:g}: "
-              f"{'met' if relative <= BALANCE_GOAL else 'MISSED'})")
-    table.add("arm_wall", "energy dissipated", float(out["energy.dissipated"][-1]), "J",
-              "the wall's damper and friction, the stops' restitution law")
+    impacts_and_balance(table, "arm_wall", out, m.joint_names)
     table.add("arm_wall", "largest wall force",
               float(np.hypot(out["wall.force.x"], out["wall.force.y"]).max()), "N")
     table.add("arm_wall", "internal steps (dopri5)", sim.steps, "",
               f"{sim.evaluations} evaluations; warnings: {len(sim.warnings)}")
     table.add("arm_wall", "CPU time of the run", cpu, "s")
+
+
+def fmu(table):
+    from fmpy import simulate_fmu
+    scene = model.load_scene(ARM_WALL)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "arm_wall.fmu"
+        subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(ARM_WALL), "-o",
+                        str(path)], check=True, capture_output=True, text=True)
+        start = time.perf_counter()
+        result = simulate_fmu(str(path), fmi_type="CoSimulation",
+                              output_interval=scene.experiment.step)
+        wall = time.perf_counter() - start
+    out = {name: result[name] for name in result.dtype.names}
+    impacts_and_balance(table, "fmu", out, list(scene.joints))
+    table.add("fmu", "wall time of simulate_fmu", wall, "s",
+              f"{len(result)} rows, to t = {result['time'][-1]:g} s")
 
 
 def main():
@@ -116,6 +145,8 @@ def main():
             cost(table)
         if "arm_wall" in args.parts:
             arm_wall(table)
+        if "fmu" in args.parts:
+            fmu(table)
         print()
         print(table.render())
 
