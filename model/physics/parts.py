@@ -14,7 +14,9 @@ so that changing a parameter never changes what is compiled:
 - ``bodies``: rigid bodies;
 - ``gauges``: strain gauges (their outputs);
 - ``stops``: joints with end stops (``limit_min`` or ``limit_max``: model/physics/stops.py);
-- ``obstacles``: half-planes the beams' nodes touch (model/physics/contact.py).
+- ``obstacles``: half-planes the beams' nodes touch (model/physics/contact.py);
+- ``elastic``: elastic joints (model/physics/elastic_joints.py: their springs, motor
+  coordinates and rotors).
 
 A *force part* is a feature that adds forces to the evaluation: one :class:`Part` entry
 of :data:`PARTS` names its functions, kept side by side:
@@ -54,6 +56,7 @@ from .kernels import joint_forces, load_forces, spring_energy
 from .stops import gap_names as stop_gap_names
 from .stops import record_impacts, stop_energy, stop_forces, stop_gaps, stop_tangent
 from .tangent import joint_part
+from .elastic_joints import elastic_energy, elastic_forces, elastic_tangent
 
 
 class Part(NamedTuple):
@@ -81,6 +84,8 @@ PARTS = (
          update=record_impacts),
     Part("obstacles", lambda scene: bool(scene.obstacles), obstacle_forces, obstacle_energy,
          obstacle_tangent, gaps=obstacle_gaps, gap_names=obstacle_gap_names),
+    Part("elastic", lambda scene: _has_joints(scene, "elastic"), elastic_forces,
+         elastic_energy, elastic_tangent),
 )
 
 #: every feature (the force parts among them) -> when a scene has it
@@ -102,11 +107,9 @@ MEASURES = {"paper": "stencil", "five_point": "stencil", "exact": "exact",
 #: scene's own (tests/physics/test_specialisation.py), and the suite's hundreds of
 #: scenes then compile once per measure instead of once per scene and measure.
 EVERY_FEATURE = False
-
-#: the features of a manipulator meeting the world: under EVERY_FEATURE a scene without
-#: any of them gets every feature but these, and a scene with any gets every feature, so
-#: that the suite's hundreds of scenes that have none keep their lighter configuration
-#: (at most two configurations per measure)
+#: the features of the arm's world: under EVERY_FEATURE a scene with none of them gets
+#: every feature but these, a scene with any of them every feature, so that the hundreds
+#: of tests without them keep one configuration per measure that compiles none of their code
 WORLD_FEATURES = ("stops", "obstacles", "elastic")
 
 

@@ -83,15 +83,16 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     A = engaged_stops(model, work, state, STOP_DEPTH) if arrays is None else arrays
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
+    motors = (A.e_c != 0.0) | (A.e_fv != 0.0) | (A.e_fc != 0.0)  # elastic joints
     contact = _contact_bound(model, state, A.o_d)
-    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers)
-            or np.any(A.s_c > 0.0) or np.any(A.o_mu > 0.0)):
+    if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers) or
+            np.any(motors) or np.any(A.s_c > 0.0) or np.any(A.o_mu > 0.0)):
         return contact
     # a velocity step that keeps every joint rate far inside the friction's smoothing
     # (a joint rate is about a velocity difference over an element), and every sliding
     # speed inside the obstacles'
-    smoothing = float(np.min(A.j_fr[friction], initial=1.0))
-    smoothing = min(smoothing, float(np.min(A.o_vr[A.o_mu > 0.0], initial=1.0)))
+    smoothing = float(np.min(np.concatenate([A.j_fr[friction], A.e_fr[A.e_fc != 0.0],
+                                             A.o_vr[A.o_mu > 0.0]]), initial=1.0))
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
     lam = _largest_eigenvalue(model, A._replace(o_d=np.zeros_like(A.o_d)), work, state, step,
                               True, iterations, rtol, seed)
@@ -112,7 +113,7 @@ def _contact_bound(model, state, per_node):
     A = model.arrays
     if not A.o_k.shape[0]:
         return 0.0
-    q = state[model.slice_q].reshape(-1, 2)
+    q = state[model.slice_q][:2 * A.n_free].reshape(-1, 2)  # the nodes' (motor angles follow)
     held = A.n_free < A.n_nodes
     reach = 2.0 * (float(np.sum(A.beam_L)) + float(np.max(A.j_radius, initial=0.0)))
     bound = 0.0
@@ -144,7 +145,7 @@ def _largest_eigenvalue(model, A, work, state, eps, velocities, iterations, rtol
     central difference of the accelerations over ``eps`` in the positions or in the
     velocities about rest at the positions of ``state``; NaN if the forces are not
     finite."""
-    nq = 2 * A.n_free
+    nq = A.n_q
     q0 = state[model.slice_q].copy()
     zero_v = np.zeros(nq)
     phi_ref = state[model.slice_phi].copy()

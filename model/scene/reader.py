@@ -518,7 +518,8 @@ class _Reader:
                     self.fail(entry, f"'{key}' applies only to joints to the ground.",
                               f"remove {key}.")
         del values["type"]
-        motor = any(k.name in t for k in schema.MOTOR_KEYS)
+        # an elastic joint's rotor is a degree of freedom of its own, not a motor joint's
+        motor = jtype != "elastic" and any(k.name in t for k in schema.MOTOR_KEYS)
         joint = Joint(name, jtype, parent, child, **values, motor=motor)
         self.stops(entry, joint)
         return joint

@@ -1,9 +1,8 @@
 """Joint end stops (model/physics/stops.py), each against something independent.
 
-The rigid pendulum: one stiff link of 1 kg and 1 m on 2 elements, pinned to the ground
-by a free joint, without gravity, swinging at 1 rad/s into a stop of 100 N.m/rad. Its
-first bending and axial modes (~1500 rad/s) are 90 times the stop's 17 rad/s, so within
-a few 1e-4 of its rates it is a rigid body of J = 1/3 kg.m2 striking a torsional spring:
+The rigid pendulum of support/stop_pendulum.py (a stiff link, 1 kg, 1 m, 2 elements,
+swinging at 1 rad/s into a stop of 100 N.m/rad; within a few 1e-4 of its rates a rigid
+body of J = 1/3 kg.m2 striking a torsional spring):
 
 - the restitution law: the rebound rate against e times the impact rate (within 1 %),
   both the rate of the link's chord angle fitted by a line over the free flight before
@@ -32,53 +31,12 @@ from model.physics.tangent import tangent_at, tangent_data
 from model.run.simulation import DivergenceError, Simulation
 from model.scene.errors import SceneError
 from support.models import Probe
-
-PENDULUM = {"name": "stop_pendulum", "gravity": 0.0,
-            "solver": {"method": "rk4", "dt": 1e-4},
-            "beams": {"link": {"length": 1.0, "mass": 1.0, "EI": 1e4, "EA": 1e6,
-                               "elements": 2}},
-            "joints": {"pin": {"type": "free", "at": [0.0, 0.0], "child": "link.start",
-                               "angle0": 0.0, "limit_max": 0.1, "limit_stiffness": 100.0}}}
-K_STOP, RATE0, LIMIT = 100.0, 1.0, 0.1
-SAMPLE = 1e-3  # s between outputs
-
-
-def pendulum(law=None, method="rk4", **joint):
-    raw = copy.deepcopy(PENDULUM)
-    raw["solver"]["method"] = method
-    raw["joints"]["pin"].update(law or {}, **joint)
-    return model.assemble(model.scene_from_dict(raw))
-
-
-def swing(m, duration, dt=None):
-    """The pendulum started at RATE0 (a rigid rotation about the pin): per sample the
-    time, the chord angle, the joint angle, the stop's torque, the kinetic energy, the
-    energy balance and the dissipated energy."""
-    sim = Simulation(m, dt=dt)
-    q = sim.state[m.slice_q].reshape(-1, 2)
-    sim.set_initial_state(v=(RATE0 * np.column_stack([-q[:, 1], q[:, 0]])).ravel())
-    i = sim.output_index
-    names = ["link.chord_angle", "pin.angle", "pin.limit.torque", "energy.kinetic"]
-    rows = []
-    for k in range(int(round(duration / SAMPLE)) + 1):
-        if k:
-            sim.advance(k * SAMPLE)
-        o = sim.outputs
-        balance = o[i["energy.total"]] - sim.energy0 - o[i["energy.input_work"]] + \
-            o[i["energy.dissipated"]]
-        rows.append([sim.time] + [o[i[n]] for n in names] +
-                    [balance, o[i["energy.dissipated"]]])
-    return sim, np.array(rows)
-
-
-def rate_over(rows, t0, t1):
-    """The chord angle's rate fitted over [t0, t1]."""
-    inside = (rows[:, 0] >= t0) & (rows[:, 0] <= t1)
-    return np.polyfit(rows[inside, 0], rows[inside, 1], 1)[0]
+from support.stop_pendulum import (K_STOP, LIMIT, PENDULUM, RATE0, SAMPLE, pendulum, rate_over,
+                                   swing)
 
 
 @pytest.mark.parametrize("e, method", [(0.3, "rk4"), (0.7, "rk4"), (1.0, "rk4"),
-                                       (0.3, "dopri5")])
+                                       (0.3, "dopri5"), (0.7, "genalpha")])
 def test_rebound_is_e_times_the_impact_rate(e, method):
     _, rows = swing(pendulum({"limit_restitution": e}, method), 0.6)
     contact = rows[:, 3] != 0.0
@@ -128,6 +86,21 @@ def test_stop_on_a_spring_joint_keeps_the_balance():
     _, rows = swing(pendulum(law), 1.0)
     assert np.sum((rows[1:, 3] != 0.0) & (rows[:-1, 3] == 0.0)) >= 2
     assert np.abs(rows[:, 5]).max() < 1e-5 * rows[0, 4]
+
+
+def test_stop_on_an_elastic_joint_acts_on_the_link_angle():
+    """An elastic joint's stop acts on the link's angle (the joint angle), not the motor's:
+    the link rebounds between the stops while its motor, behind a soft spring, lags; the
+    balance stays closed with the spring, the rotor and the stops."""
+    law = {"type": "elastic", "stiffness": 20.0, "rotor_inertia": 1e-3, "gear_ratio": 2.0,
+           "limit_restitution": 0.5, "limit_min": -0.02, "limit_max": 0.02}
+    m = pendulum(law)
+    sim, rows = swing(m, 1.0)
+    assert np.sum((rows[1:, 3] != 0.0) & (rows[:-1, 3] == 0.0)) >= 2
+    assert np.all(np.abs(rows[:, 2]) < 0.02 + 0.1)  # the link stays near its stops
+    assert np.abs(rows[:, 5]).max() < 1e-5 * rows[0, 4]
+    motor = sim.outputs[sim.output_index["pin.motor.angle"]] / law["gear_ratio"]
+    assert abs(motor - rows[-1, 2]) > 1e-3  # the motor is not stopped with the link
 
 
 # -- the tangent ----------------------------------------------------------------------------
@@ -249,3 +222,18 @@ def test_degrees_and_outputs():
     assert "pin.limit.torque" in sim.output_names
     stops = next(part for part in PARTS if part.name == "stops")
     assert stops.gap_names(m) == ["pin.limit.gap"]
+
+
+def test_world_features_keep_the_suite_s_configurations():
+    """Under EVERY_FEATURE (the suite's setting) a scene without stops gets every feature
+    but the world's, one with stops every feature: two configurations per measure."""
+    from model.physics import parts
+    assert parts.EVERY_FEATURE
+    plain = copy.deepcopy(PENDULUM)
+    for key in ("limit_max", "limit_stiffness"):
+        del plain["joints"]["pin"][key]
+    without = parts.configuration(model.scene_from_dict(plain))
+    with_stops = parts.configuration(model.scene_from_dict(copy.deepcopy(PENDULUM)))
+    assert with_stops.features == tuple(parts.FEATURES)
+    assert without.features == tuple(f for f in parts.FEATURES
+                                     if f not in parts.WORLD_FEATURES)
