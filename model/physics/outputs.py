@@ -12,7 +12,9 @@ angle from its stator, its rate, the spring and damper's torque on the link);
 ``<body>.acceleration.x``, ``.acceleration.y`` (bodies only); ``<beam>.gauge<k>.curvature``,
 ``.moment`` (beams with gauges only); ``<beam>.tip.acceleration.x``, ``.y``
 (beams with ``tip_acceleration = true`` only); ``<joint>.limit.torque`` (joints with
-end stops only); ``energy.kinetic``,
+end stops only); ``<obstacle>.force.x``, ``.force.y`` (the force the arm exerts on
+it), ``<obstacle>.contacts`` (the number of nodes that penetrate it);
+``energy.kinetic``,
 ``energy.elastic``, ``energy.gravity``, ``energy.total``,
 ``energy.input_work``, ``energy.dissipated``.
 
@@ -39,18 +41,20 @@ from .layout import dissipated, frame_angles, input_work, positions, velocities
  G_MOMENT, TIP_AX, TIP_AY) = range(23)
 M_ANGLE, M_RATE, S_TORQUE = 23, 24, 25  # elastic joints (model/physics/elastic_joints.py)
 L_TORQUE = 26  # an end stop's torque
+O_FORCE_X, O_FORCE_Y, O_CONTACTS = range(27, 30)  # obstacles (model/physics/contact.py)
 
 #: the energy outputs every model has (name, description, kind), in the order the
 #: energy checks read them
 ENERGY_OUTPUTS = (
     ("energy.kinetic", "kinetic energy 1/2 qd^T M qd", E_KIN),
-    ("energy.elastic", "elastic energy of beams, joint springs and end stops", E_EL),
+    ("energy.elastic", "elastic energy of beams, joint springs, end stops and contact "
+     "springs", E_EL),
     ("energy.gravity", "gravitational energy, zero with all beams hanging straight down",
      E_GRAV),
     ("energy.total", "kinetic + elastic + gravitational energy", E_TOT),
     ("energy.input_work", "work done by joint torques and driven hubs since the start", E_IN),
-    ("energy.dissipated", "energy dissipated by beam, joint and end-stop damping since the "
-     "start",
+    ("energy.dissipated", "energy dissipated by beam, joint and end-stop damping and by "
+     "contact damping and friction since the start",
      E_DISS),
 )
 ENERGIES = tuple(name for name, _, _ in ENERGY_OUTPUTS)
@@ -129,6 +133,12 @@ def output_table(model):
             for axis, kind in (("x", TIP_AX), ("y", TIP_AY)):
                 add(f"{name}.tip.acceleration.{axis}", "m/s2", f"{axis.upper()} acceleration "
                     f"of the end of {name}", kind, b)
+    for k, name in enumerate(model.scene.obstacles):
+        for axis, kind in (("x", O_FORCE_X), ("y", O_FORCE_Y)):
+            add(f"{name}.force.{axis}", "N", f"{axis.upper()} component of the force the beams "
+                f"exert on obstacle {name}", kind, k)
+        add(f"{name}.contacts", "", f"number of nodes that penetrate obstacle {name}",
+            O_CONTACTS, k)
     # the energies come last (the CSV columns' order; Simulation finds them by name)
     for name, description, kind in ENERGY_OUTPUTS:
         add(name, "J", description, kind)
@@ -222,6 +232,8 @@ def compute_outputs(A, W, y, tau, u, table, out):
         elif kind == TIP_AX or kind == TIP_AY:
             # the end node's acceleration from the evaluation above (prescribed nodes: set)
             out[r] = W.a[A.beam_nodes[A.beam_off[i + 1] - 1], 0 if kind == TIP_AX else 1]
+        elif kind >= O_FORCE_X:
+            out[r] = W.o_out[i, kind - O_FORCE_X]
         elif kind == B_X or kind == B_Y:
             axis = 0 if kind == B_X else 1
             out[r] = W.x[A.b_node[i], axis] + W.b_r[i, axis]

@@ -14,6 +14,7 @@ so that changing a parameter never changes what is compiled:
 - ``bodies``: rigid bodies;
 - ``gauges``: strain gauges (their outputs);
 - ``stops``: joints with end stops (``limit_min`` or ``limit_max``: model/physics/stops.py);
+- ``obstacles``: half-planes the beams' nodes touch (model/physics/contact.py);
 - ``elastic``: elastic joints (model/physics/elastic_joints.py: their springs, motor
   coordinates and rotors).
 
@@ -50,6 +51,8 @@ import os
 from typing import Callable, NamedTuple
 
 from .compiled import Configuration
+from .contact import gap_names as obstacle_gap_names
+from .contact import obstacle_energy, obstacle_forces, obstacle_gaps, obstacle_tangent
 from .kernels import joint_forces, load_forces, spring_energy
 from .stops import gap_names as stop_gap_names
 from .stops import record_impacts, stop_energy, stop_forces, stop_gaps, stop_tangent
@@ -80,6 +83,8 @@ PARTS = (
     Part("stops", lambda scene: any(j.stop for j in scene.joints.values()), stop_forces,
          stop_energy, stop_tangent, gaps=stop_gaps, gap_names=stop_gap_names,
          update=record_impacts),
+    Part("obstacles", lambda scene: bool(scene.obstacles), obstacle_forces, obstacle_energy,
+         obstacle_tangent, gaps=obstacle_gaps, gap_names=obstacle_gap_names),
     Part("elastic", lambda scene: _has_joints(scene, "elastic"), elastic_forces,
          elastic_energy, elastic_tangent),
 )

@@ -23,6 +23,19 @@ joint's angle of the state (its stiffness acts on either side), the damping's a 
 inside the lower limit (STOP_DEPTH), where the linear law's damper acts on either sign
 of the rate; the restitution law's damping, at most a damping ratio of alpha / 2 of the
 stop's own vibration, is left to the stiffness's bound.
+
+Obstacles: a contact is a spring k (and a damper c) on the nodes in contact, whose
+frequency the state where the step is chosen (a run's start, most often out of contact)
+does not show. So both estimates take the beams and joints alone (the arrays with the
+obstacles' stiffness and damping set to zero) and add the stiffest obstacle in reach:
+k times the largest eigenvalue of M_ff^-1 on its nodes (Arrays.o_minv) bounds the
+eigenvalues of M^-1 K_contact whichever of them touch, and the largest eigenvalue of a
+sum is at most the sum of the largest (Weyl). An obstacle is in reach when one of its
+nodes is in contact or within twice the network's length (its beams' lengths and hub
+radii summed) of its surface: no node of a network held to the ground moves farther
+from where it is; a network held by nothing reaches everything. The friction's viscosity
+mu N / v_r near rest grows with the normal force, which is only known in contact: the
+damping estimate takes it from the nodes in contact at the state.
 """
 import math
 from typing import NamedTuple
@@ -56,9 +69,11 @@ def limits(model, work, state):
 def omega_max(model, work, state, iterations=200, rtol=1e-4, seed=0):
     """Highest natural frequency [rad/s] of the model linearised at ``state`` (NaN if
     the forces there are not finite)."""
-    length = float(np.min(model.arrays.beam_e))
-    lam = _largest_eigenvalue(model, engaged_stops(model, work, state, 0.0), work, state,
-                              1e-7 * length, False, iterations, rtol, seed)
+    A = model.arrays
+    length = float(np.min(A.beam_e))
+    lam = _largest_eigenvalue(model, _apart(engaged_stops(model, work, state, 0.0)), work,
+                              state, 1e-7 * length, False, iterations, rtol, seed)
+    lam += _contact_bound(model, state, A.o_k)
     return math.sqrt(max(lam, 0.0)) if math.isfinite(lam) else math.nan
 
 
@@ -70,17 +85,46 @@ def damping_rate(model, work, state, arrays=None, iterations=200, rtol=1e-4, see
     friction = (A.j_fv != 0.0) | (A.j_fc != 0.0)
     dampers = (A.j_kind == SPRING) & (A.j_c != 0.0)
     motors = np.any(A.e_par[:, [E_C, E_FV, E_FC]] != 0.0, axis=1)  # elastic joints
+    contact = _contact_bound(model, state, A.o_d)
     if not (np.any(A.beam_damp > 0.0) or np.any(friction) or np.any(dampers) or
-            np.any(motors) or np.any(A.s_c > 0.0)):
-        return 0.0
+            np.any(motors) or np.any(A.s_c > 0.0) or np.any(A.o_mu > 0.0)):
+        return contact
     # a velocity step that keeps every joint rate far inside the friction's smoothing
-    # (a joint rate is about a velocity difference over an element)
+    # (a joint rate is about a velocity difference over an element), and every sliding
+    # speed inside the obstacles'
     smoothing = float(np.min(np.concatenate([A.j_fr[friction],
-                                             A.e_par[A.e_par[:, E_FC] != 0.0, E_FR]]),
-                             initial=1.0))
+                                             A.e_par[A.e_par[:, E_FC] != 0.0, E_FR],
+                                             A.o_vr[A.o_mu > 0.0]]), initial=1.0))
     step = 1e-7 * float(np.min(A.beam_e)) * min(1.0, smoothing)
-    lam = _largest_eigenvalue(model, A, work, state, step, True, iterations, rtol, seed)
-    return max(lam, 0.0) if math.isfinite(lam) else math.nan
+    lam = _largest_eigenvalue(model, A._replace(o_d=np.zeros_like(A.o_d)), work, state, step,
+                              True, iterations, rtol, seed)
+    return max(lam, 0.0) + contact if math.isfinite(lam) else math.nan
+
+
+def _apart(A):
+    """The arrays without the obstacles' springs and dampers (as A if it has none)."""
+    if not A.o_k.shape[0]:
+        return A
+    return A._replace(o_k=np.zeros_like(A.o_k), o_d=np.zeros_like(A.o_d))
+
+
+def _contact_bound(model, state, per_node):
+    """The largest of ``per_node`` (each obstacle's stiffness or damping) times the largest
+    eigenvalue of M_ff^-1 on its nodes, over the obstacles in reach at ``state``: a bound
+    on the eigenvalues the contacts add to M^-1 K (or M^-1 C)."""
+    A = model.arrays
+    if not A.o_k.shape[0]:
+        return 0.0
+    q = state[model.slice_q][:2 * A.n_free].reshape(-1, 2)  # the nodes' (motor angles follow)
+    held = A.n_free < A.n_nodes
+    reach = 2.0 * (float(np.sum(A.beam_L)) + float(np.max(A.j_radius, initial=0.0)))
+    bound = 0.0
+    for o in range(A.o_k.shape[0]):
+        nodes = A.o_node[A.o_ptr[o]:A.o_ptr[o + 1]]
+        gaps = q[nodes] @ A.o_n[o] - A.o_c[o]
+        if nodes.shape[0] and (not held or float(np.min(gaps)) <= reach):
+            bound = max(bound, float(per_node[o] * A.o_minv[o]))
+    return bound
 
 
 def engaged_stops(model, work, state, depth):
@@ -148,7 +192,8 @@ def joint_damping(model, work, state):
             (A.j_c[j] if A.j_kind[j] == SPRING else 0.0)
         if viscosity == 0.0:
             continue
-        alone = A._replace(beam_damp=np.zeros_like(A.beam_damp),
+        alone = A._replace(beam_damp=np.zeros_like(A.beam_damp), o_d=np.zeros_like(A.o_d),
+                           o_mu=np.zeros_like(A.o_mu),
                            **{k: _only(getattr(A, k), j) for k in ("j_c", "j_fv", "j_fc")})
         found.append((names[j], float(viscosity), damping_rate(model, work, state, alone)))
     return sorted(found, key=lambda item: -item[2])
