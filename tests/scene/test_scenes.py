@@ -101,11 +101,14 @@ def test_bad_scene_is_refused_clearly(case, tmp_path):
 def test_bad_file_names_the_file(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text((SCENES / "two_link.toml").read_text().replace("EI = 1.0e3", "EI = -1.0", 1))
-    with pytest.raises(model.SceneError, match=r"broken\.toml: \[beams\.beam1\] EI = -1"):
+    shown = printable(str(path))  # as messages show names: a long path cut short
+    with pytest.raises(model.SceneError) as err:
         model.load_scene(path)
+    assert str(err.value).startswith(f"{shown}: [beams.beam1] EI = -1"), err.value
     path.write_text("[beams.beam1\nlength = 1")
-    with pytest.raises(model.SceneError, match="broken.toml: not valid TOML"):
+    with pytest.raises(model.SceneError) as err:
         model.load_scene(path)
+    assert str(err.value).startswith(f"{shown}: not valid TOML"), err.value
 
 
 def test_parameters_override_and_are_checked():
