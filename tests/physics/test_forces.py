@@ -62,7 +62,7 @@ def test_floor_free_clamped_root_force_and_hub_torque_are_exact_gradients(axial,
     force = p.force(q)
     assert np.max(np.abs(force + fd_gradient(p.energy, q))) <= 1e-7 * np.max(np.abs(force))
     p.evaluate(q)
-    torque = p.sim.work.jtorque[0]
+    torque = p.work.jtorque[0]
     psi = p.u[0, 0]
     h = 1e-6
     energy = []

@@ -84,7 +84,7 @@ class Closed:
 
     def force(self, q, v):
         f = self.p.force(q, v)
-        inertial_force(self.m.arrays, self.p.sim.work, 0.0, q, v, self.p.u, self.p.phi,
+        inertial_force(self.m.arrays, self.p.work, 0.0, q, v, self.p.u, self.p.phi,
                        np.zeros_like(q), self.scratch)
         return f - self.scratch
 
@@ -104,7 +104,7 @@ class Closed:
         nq = self.p.nq
         shape = (nq, band + 1) if band else (nq, nq)
         K, C = np.zeros(shape), np.zeros(shape)
-        tangent_at(self.m.arrays, self.p.sim.work, self.T, 0.0, q, v, self.p.u, self.p.phi,
+        tangent_at(self.m.arrays, self.p.work, self.T, 0.0, q, v, self.p.u, self.p.phi,
                    K, C, bool(band))
         return K, C
 
@@ -169,7 +169,7 @@ def test_at_rest_the_tangent_is_symmetric_and_the_inertial_terms_vanish():
     K, _ = c.analytic(q, v)
     assert np.abs(K - K.T).max() < 1e-12 * np.abs(K).max()
     out = np.ones_like(q)
-    inertial_force(m.arrays, c.p.sim.work, 0.0, q, v, c.p.u, c.p.phi, np.zeros_like(q), out)
+    inertial_force(m.arrays, c.p.work, 0.0, q, v, c.p.u, c.p.phi, np.zeros_like(q), out)
     assert np.all(out == 0.0)
 
 

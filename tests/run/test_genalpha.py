@@ -134,7 +134,7 @@ def test_iteration_matrix_is_the_band_of_the_tangent():
     K = p.stiffness(q)
     nq = K.shape[0]
     Kband, Cband = np.zeros_like(G.Kb), np.zeros_like(G.Cb)
-    tangent_at(m.arrays, p.sim.work, G.tangent, 0.0, q, np.zeros(nq), p.u, p.phi, Kband,
+    tangent_at(m.arrays, p.work, G.tangent, 0.0, q, np.zeros(nq), p.u, p.phi, Kband,
                Cband, True)
     Kb = np.zeros_like(K)
     for i in range(nq):

@@ -3,6 +3,7 @@ evaluation at any state, work counts of Python code, and a guard against hangs."
 import contextlib
 import copy
 import faulthandler
+import functools
 import sys
 from pathlib import Path
 
@@ -64,23 +65,37 @@ def from_dict(raw, **overrides):
 
 
 class Probe:
-    """Direct access to one evaluation of a model at an arbitrary state."""
+    """Direct access to one evaluation of a model at an arbitrary state, with work arrays,
+    held inputs ``u`` and a state of its own, as a Simulation starts them. ``sim``, a
+    Simulation of the model (for its outputs), is made on first use, and the probe then
+    holds its inputs and state: making one compiles the method's kernels (the rk4 loop
+    for the model's configuration), which the tests of forces and tangents never call."""
 
     def __init__(self, m, arrays=None):
         self.model = m
-        self.sim = model.Simulation(m)
         self.arrays = m.arrays if arrays is None else arrays
         self.nq = 2 * m.arrays.n_free
-        self.u = self.sim.u
-        self.phi = self.sim.state[m.slice_phi].copy()
+        inputs = m.default_inputs()
+        self.work = m.new_work()
+        self.u = m.hold_coefficients(inputs)
+        self.state = m.initial_state(inputs)
+        self.phi = self.state[m.slice_phi].copy()
+
+    @functools.cached_property
+    def sim(self):
+        sim = model.Simulation(self.model)
+        sim.u[:] = self.u
+        sim.state[:] = self.state
+        self.u, self.state = sim.u, sim.state
+        return sim
 
     @property
     def q0(self):
-        return self.sim.state[self.model.slice_q].copy()
+        return self.state[self.model.slice_q].copy()
 
     def evaluate(self, q, v=None, tau=0.0):
         v = np.zeros(self.nq) if v is None else v
-        return evaluate(self.arrays, self.sim.work, tau, q, v, self.u, self.phi, True)
+        return evaluate(self.arrays, self.work, tau, q, v, self.u, self.phi, True)
 
     def energy(self, q):
         return self.evaluate(q)[2]
@@ -88,11 +103,11 @@ class Probe:
     def force(self, q, v=None):
         """Generalised force on the free coordinates (-dV/dq + loads)."""
         self.evaluate(q, v)
-        return self.sim.work.force[:self.arrays.n_free].ravel().copy()
+        return self.work.force[:self.arrays.n_free].ravel().copy()
 
     def acceleration(self, q, v=None):
         self.evaluate(q, v)
-        return self.sim.work.acc.copy()
+        return self.work.acc.copy()
 
     def stiffness(self, q, h=1e-7):
         """Tangent stiffness -df/dq by central differences of the compiled force."""
