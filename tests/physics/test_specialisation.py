@@ -25,15 +25,16 @@ from model.physics.outputs import compute_outputs, output_table
 from model.physics.parts import FEATURES, configuration, scene_features
 from model.physics.tangent import tangent_at, tangent_data
 
-#: between them every feature absent: two_link with damped beams and a tip force (loads
-#: only), single_link (joints, rotors, bodies, gauges), spin_up (hubs only)
-SCENES = ("two_link_pushed", "single_link", "spin_up")
+#: each feature present in one and absent in the other (each scene's own configuration
+#: is a compile of its own): spin_up with a damped beam and a tip force (hubs, loads),
+#: single_link (joints, rotors, bodies, gauges)
+SCENES = ("spin_up_pushed", "single_link")
 
 
 def scene(name):
-    if name == "two_link_pushed":
-        raw = tomllib.loads((SCENE_FILES / "two_link.toml").read_text())
-        raw["loads"] = {"push": {"at": "beam2.end"}}
+    if name == "spin_up_pushed":
+        raw = tomllib.loads((SCENE_FILES / "spin_up.toml").read_text())
+        raw["loads"] = {"push": {"at": "beam1.end"}}
         return from_dict(raw, **{"beam1.damping": 1e-3})
     return load(name)
 
