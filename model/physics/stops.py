@@ -23,7 +23,9 @@ each accepted integrator step: on a step that went from a positive gap into the 
 locates the crossing inside the step (the quadratic through the gap and its rate at the
 step's start and the gap at its end) and records the rate there; on a step out of the
 stop it clears v0. Model Exchange calls it at its events (``at_event``: the state is at
-the crossing, its rate is the impact rate). Until a v0 is recorded (within the step of
+the crossing, its rate is the impact rate; the master's state there lies on either side
+of the root, so a gap within EVENT_GAP of zero is the crossing: moving in, the rate is
+recorded, else the record is cleared). Until a v0 is recorded (within the step of
 the onset, or where no record is kept: the analysis tools' frames) the restitution law
 is its spring alone. Being part of the state vector the record is saved, restored and
 undone with it.
@@ -43,6 +45,11 @@ from .tangent import angle_stiffness
 
 #: entries per stop in the state's records: v0, the gap and its rate after the last step
 RECORD = 3
+#: the gap at a Model Exchange event that counts as the crossing, relative to the angle's
+#: magnitude (+ pi): the master's event state lies on either side of the root, its gap
+#: within a few ulps of zero (FMPy's CVODE: +-2e-16 rad), recomputed here from the state
+#: along another path (joint_angle_at) than the indicator's; 64 ulps
+EVENT_GAP = 64.0 * np.finfo(np.float64).eps
 #: the limit of a side without a stop [rad]: finite (the assembled arrays are), and never
 #: reached
 NO_LIMIT = 1e300
@@ -286,7 +293,10 @@ def record_impacts(A, W, q, v, phi_ref, h, at_event):
         upper = A.s_max[s] - angle
         gap, gap_rate = (lower, rate) if lower < upper else (upper, -rate)
         g0, r0 = phi_ref[r + 1], phi_ref[r + 2]
-        if gap >= 0.0:
+        if at_event and abs(gap) <= EVENT_GAP * (abs(angle) + math.pi):
+            # at the crossing, on either side of it: the rate moving in is the impact rate
+            phi_ref[r] = -gap_rate if gap_rate < 0.0 else 0.0
+        elif gap >= 0.0:
             phi_ref[r] = 0.0
         elif phi_ref[r] == 0.0 or g0 >= 0.0:
             impact = -gap_rate

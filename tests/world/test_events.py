@@ -2,7 +2,9 @@
 shoulder): one indicator per stop in both model descriptions and at run time, its value
 the gap to the nearer limit at the master's states (against the joint angle output),
 and FMPy's CVODE locating the contact onset where a bisection on the model's own
-simulation finds it, its motion through the contact that of co-simulation."""
+simulation finds it, its motion through the contact that of co-simulation; the motion
+of Model Exchange that of co-simulation also on arm_wall (the wall's contacts and a
+stop's restitution) and elastic_joint (the motor's states)."""
 import ctypes
 import math
 
@@ -11,8 +13,10 @@ import numpy as np
 import pytest
 
 import model
+from model.analysis.exchange import ExchangeView
 from support.fmu import ERROR, MODELS, fmu_path, status_of
 from support.models import load
+from support.stop_pendulum import LIMIT as PIN_LIMIT, pendulum
 
 LIMIT = math.radians(60.0)  # the shoulder's limit_max
 TORQUE = 20.0               # N m: up against the stop (more than gravity, 13.5 N m)
@@ -120,17 +124,94 @@ def test_cvode_locates_the_contact_onset_at_the_bisected_root(pick_place, cvode)
     assert np.all(gap[t < events[0]] > 0) and np.any(gap[(t > events[0]) & (t < events[1])] < 0)
 
 
+@pytest.mark.parametrize("gap, rate, v0", [
+    (1e-14, 2.0, 2.0),    # the master's state just before the root, moving in: recorded
+    (-1e-14, 2.0, 2.0),   # just after it
+    (1e-14, -2.0, 0.0),   # leaving: cleared
+    (-1e-14, -2.0, 0.0),
+    (1e-9, 2.0, 0.0)],    # not yet at the stop
+    ids=["before", "after", "leaving-before", "leaving-after", "apart"])
+def test_an_event_at_the_stop_records_the_impact_rate_on_either_side(gap, rate, v0):
+    """A Model Exchange event of the pendulum's stop (restitution law, limit 0.1 rad):
+    the master's state lies on either side of the root (FMPy's CVODE: gaps of about
+    +-2e-16 rad), so a gap within 64 ulps (of the angle + pi, here 4.6e-14 rad) of zero
+    is the crossing, the rate into the stop the impact rate v0."""
+    m = pendulum({"limit_restitution": 0.5})
+    sim = model.Simulation(m)
+    states, derivatives, time = sim.continuous_states.copy(), np.zeros(sim.n_continuous), \
+        np.zeros(1)
+    view = ExchangeView(sim, states, derivatives, time)
+    nq = m.arrays.n_q
+    angle = PIN_LIMIT - gap
+    q0 = states[:nq].reshape(-1, 2).copy()  # the link along +x from the pin
+    c, s = math.cos(angle), math.sin(angle)
+    states[:nq] = np.column_stack([c * q0[:, 0] - s * q0[:, 1],
+                                   s * q0[:, 0] + c * q0[:, 1]]).ravel()
+    p = states[:nq].reshape(-1, 2)
+    states[nq:2 * nq] = (rate * np.column_stack([-p[:, 1], p[:, 0]])).ravel()
+    sim.state[m.slice_records][0] = 7.0  # a stale record, replaced or cleared
+    # the master's integrator step done before its event (FMPy: fmi2CompletedIntegratorStep
+    # first): the frame follows the chord, from which the record takes the angle
+    assert view.completed_step() is None and view.discrete_update() is None
+    assert sim.state[m.slice_records][0] == pytest.approx(v0, rel=1e-12)
+
+
+def distance_to_co_simulation(me, scene, t_end, interval, tips, start_values):
+    """The largest distance of the ``tips`` of a Model Exchange run ``me`` (FMPy's result)
+    from co-simulation with dopri5 at rtol 1e-10 on the same samples (not the rows FMPy
+    adds at the events' times)."""
+    cs = fmpy.simulate_fmu(str(fmu_path(scene, 2)), stop_time=t_end, output_interval=interval,
+                           output=tips,
+                           start_values={**start_values, "solver.method": "dopri5",
+                                         "solver.rtol": 1e-10, "solver.atol": 1e-12})
+    t = me["time"]
+    rows = np.any(np.abs(t[:, None] - cs["time"][None, :]) < 1e-12, axis=1)
+    assert np.allclose(t[rows], cs["time"], rtol=0, atol=1e-12)
+    worst = max(np.max(np.abs(me[n][rows] - cs[n])) for n in tips)
+    print(f"{scene}: CVODE (ME) against dopri5 (CS) over {t_end} s: {worst:.2e} m")
+    return worst
+
+
+def model_exchange(scene, t_end, interval, outputs, start_values):
+    """FMPy's CVODE (rtol 1e-8) on the Model Exchange interface of the scene's FMI 2.0 FMU."""
+    return fmpy.simulate_fmu(str(fmu_path(scene, 2)), fmi_type="ModelExchange",
+                             stop_time=t_end, output_interval=interval,
+                             relative_tolerance=1e-8, start_values=start_values,
+                             output=outputs)
+
+
 def test_model_exchange_through_the_stop_is_co_simulation(cvode):
     """CVODE (rtol 1e-8) against co-simulation with dopri5 at rtol 1e-10 through the
     impacts, rebounds and releases: the tips within 1e-5 m (measured: 6e-8 m)."""
-    cs = fmpy.simulate_fmu(str(fmu_path("pick_place", 2)), stop_time=T_END,
-                           output_interval=1e-2, output=TIPS,
-                           start_values={"shoulder.torque": TORQUE, "solver.rtol": 1e-10,
-                                         "solver.atol": 1e-12})
-    t = cvode["time"]
-    # the samples, not the rows at the events' times
-    rows = np.any(np.abs(t[:, None] - cs["time"][None, :]) < 1e-12, axis=1)
-    assert np.allclose(t[rows], cs["time"], rtol=0, atol=1e-12)
-    worst = max(np.max(np.abs(cvode[n][rows] - cs[n])) for n in TIPS)
-    print(f"pick_place: CVODE (ME) against dopri5 (CS) over {T_END} s: {worst:.2e} m")
+    worst = distance_to_co_simulation(cvode, "pick_place", T_END, 1e-2, TIPS,
+                                      {"shoulder.torque": TORQUE})
     assert worst < 1e-5
+
+
+def test_model_exchange_through_the_walls_impacts_is_co_simulation():
+    """arm_wall at rest inputs over 0.8 s: the tip strikes the wall 12 times (from
+    0.40 s), the elbow strikes its stop (restitution law, its impact rate recorded at
+    the event) at 0.41 s and leaves it at 0.75 s. CVODE (rtol 1e-8) against dopri5 at
+    rtol 1e-10: both tips within 1e-5 m (measured: 6.1e-7 m; over the scene's 2 s,
+    17 contacts, 5.4e-6 m). Outputs every 1 ms: at 10 ms, CVODE's 500 steps per call run
+    out while the tip slides on the stiff wall."""
+    tips = ["beam1.tip.x", "beam1.tip.y", "beam2.tip.x", "beam2.tip.y"]
+    me = model_exchange("arm_wall", 0.8, 1e-3, tips + ["elbow.limit.gap"], {})
+    t = me["time"]
+    events = t[np.flatnonzero(np.diff(t) == 0)]
+    gap = me["elbow.limit.gap"]
+    assert len(events) >= 24 and np.any(gap < 0) and gap[-1] > 0
+    assert distance_to_co_simulation(me, "arm_wall", 0.8, 1e-3, tips, {}) < 1e-5
+
+
+def test_model_exchange_of_the_elastic_joint_is_co_simulation():
+    """elastic_joint driven by a motor torque step (0.01 N m, 0.5 N m at the link) over
+    0.2 s, four periods of the motor-spring oscillation (130 rad/s), the link turning
+    by 0.08 rad: CVODE (rtol 1e-8) against dopri5 at rtol 1e-10, the tip within 1e-5 m
+    (measured: 6.9e-10 m; the motor's angle a state of its own in both). Outputs every
+    1 ms: at 10 ms, CVODE's 500 steps per call run out at 0.017 s."""
+    tips = ["link.tip.x", "link.tip.y"]
+    drive = {"joint.torque": 0.01}
+    me = model_exchange("elastic_joint", 0.2, 1e-3, tips, drive)
+    assert me["link.tip.y"][-1] > 0.04  # the link turned
+    assert distance_to_co_simulation(me, "elastic_joint", 0.2, 1e-3, tips, drive) < 1e-5
