@@ -121,8 +121,10 @@ def elastic_tangent(A, W, T, K, C, band, want_c):
     motor coordinate m: K_nn = k g g^T + c g g_r^T (and the spring torque's geometric part
     through T.moment, as for a joint torque), K_nm = -k / N g, K_mn = -(k g + c g_r) / N,
     K_mm = k / N^2; C_nn = c g g^T, C_nm = C_mn^T = -c / N g, C_mm = c / N^2 + the
-    friction's slope. (The motor coordinates lie outside the nodes' band: the banded
-    storage leaves these couplings out.)"""
+    friction's slope. The motor coordinates lie outside the nodes' band: with ``band``
+    their entries go to T.motor_nodes (K_nm, K_mn, C_nm at each support node of the
+    joint's angle) and T.motor_diag (K_mm, C_mm) instead, for the implicit integrator to
+    condense them out (model/run/integrators/genalpha.py)."""
     nf = A.n_free
     g, gr = T.g, T.gr
     for e in range(A.e_joint.shape[0]):
@@ -147,11 +149,24 @@ def elastic_tangent(A, W, T, K, C, band, want_c):
                 continue
             for axis in range(2):
                 r = 2 * i + axis
-                add(K, band, r, m, -k / n * g[i, axis])
-                add(K, band, m, r, -(k * g[i, axis] + c * gr[i, axis]) / n)
+                knm = -k / n * g[i, axis]
+                kmn = -(k * g[i, axis] + c * gr[i, axis]) / n
+                cnm = -c / n * g[i, axis]
+                if band:  # outside the nodes' band: beside it, T.motor_*
+                    T.motor_nodes[p, 0, axis] = knm
+                    T.motor_nodes[p, 1, axis] = kmn
+                    T.motor_nodes[p, 2, axis] = cnm
+                    continue
+                add(K, band, r, m, knm)
+                add(K, band, m, r, kmn)
                 if want_c and c != 0.0:
-                    add(C, band, r, m, -c / n * g[i, axis])
-                    add(C, band, m, r, -c / n * g[i, axis])
+                    add(C, band, r, m, cnm)
+                    add(C, band, m, r, cnm)
+        cmm = c / (n * n) + motor_friction(A, W, e)[1]
+        if band:
+            T.motor_diag[e, 0] = k / (n * n)
+            T.motor_diag[e, 1] = cmm
+            continue
         add(K, band, m, m, k / (n * n))
         if want_c:
-            add(C, band, m, m, c / (n * n) + motor_friction(A, W, e)[1])
+            add(C, band, m, m, cmm)

@@ -79,6 +79,9 @@ class Tangent(NamedTuple):
     el_m: np.ndarray     # (2, 4, 4): the same in the basic measures
     j_ptr: np.ndarray    # per joint: the nodes its angle depends on,
     j_node: np.ndarray   # j_node[j_ptr[j]:j_ptr[j + 1]]
+    motor_nodes: np.ndarray  # (j_node entries, 3, 2), band storage only: an elastic
+    motor_diag: np.ndarray   # joint's K_nm, K_mn, C_nm (x, y) at its support nodes, and
+    #                          (elastic joints, 2) its K_mm, C_mm (elastic_tangent)
 
 
 def tangent_data(model):
@@ -112,7 +115,9 @@ def tangent_data(model):
                    el_node=z((4, entries), dtype=np.int64), el_vec=z((4, entries, 4)),
                    el_cnt=z(4, dtype=np.int64), el_a=z((2, 3, 3)), el_m=z((2, 4, 4)),
                    j_ptr=np.cumsum([0] + [len(s) for s in supports]).astype(np.int64),
-                   j_node=np.array([i for s in supports for i in s], dtype=np.int64))
+                   j_node=np.array([i for s in supports for i in s], dtype=np.int64),
+                   motor_nodes=z((sum(len(s) for s in supports), 3, 2)),
+                   motor_diag=z((A.e_joint.shape[0], 2)))
     frame_hessians(A, T)
     return T
 

@@ -15,10 +15,12 @@ The references, each independent of the code under test:
   the torque N tau and the reflected rotor inertia, which the motor joints model exactly
   (rotor_inertia J, gear_ratio N on a torque joint to the ground);
 - central differences of the compiled force, for the analytic tangent;
-- Model Exchange's derivatives against the motor equation written out by hand.
+- Model Exchange's derivatives against the motor equation written out by hand;
+- for genalpha, whose Newton matrix condenses the motor coordinates out of the nodes'
+  band: convergence to RK4 at a fine step, and the energy balance, both second order.
 
 One scene (scenes/elastic_joint.toml and a stiff two-element variant of its link),
-one measure (corotational): one compiled configuration.
+one measure (corotational): one compiled configuration (its rk4 and genalpha loops).
 """
 import numpy as np
 import pytest
@@ -237,7 +239,55 @@ def test_model_exchange_derivatives_of_the_motor_states():
     assert derivatives[2 * nq] == pytest.approx(0.03 * rate, rel=1e-12)
 
 
-def test_genalpha_refuses_elastic_joints_saying_what_to_use():
-    m = load("elastic_joint", **{"solver.method": "genalpha", "solver.dt": 1e-3})
-    with pytest.raises(ValueError, match="genalpha' does not take elastic joints.*'rk4'"):
-        model.Simulation(m)
+def stiff_link_under_torque(method, dt, **options):
+    """The stiff link at rest, a motor torque of 0.05 N m for 0.1 s: (motor angle, motor
+    rate, link rate), the simulation."""
+    sim = model.Simulation(stiff_link(MASS, damping=0.2, friction_viscous=1e-5),
+                           method=method, dt=dt, **options)
+    sim.set_input("joint.torque", 0.05)
+    sim.advance(0.1)
+    return np.array([sim.output(n) for n in ("joint.motor.angle", "joint.motor.rate",
+                                             "joint.rate")]), sim
+
+
+def test_genalpha_converges_at_second_order_in_few_newton_iterations():
+    """genalpha (the motor coordinates condensed out of its banded Newton matrix) against
+    RK4 at its automatic step (2.1e-5 s; dopri5 at rtol 1e-11 agrees with it to 1e-11
+    relative on these three, measured): the errors of the motor angle, the motor rate and
+    the link's rate fall by 3.3 to 6.8 per halving of the step (measured; second order
+    gives 4) to 7e-6, 8e-5 and 6e-5 of their values at 0.25 ms (omega h = 0.03 for the
+    joint's 130 rad/s). Newton: 2.0 to 2.1 iterations per step and at most 3 Jacobians
+    (measured) while the spring's deflection swings through its whole range."""
+    reference = stiff_link_under_torque("rk4", 0.0)[0]
+    errors = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        values, sim = stiff_link_under_torque("genalpha", dt, rho_inf=0.8)
+        errors.append(np.abs(values / reference - 1.0))
+        g = sim.integrator
+        assert g.steps_taken == round(0.1 / dt)
+        assert g.newton_iterations < 2.3 * g.steps_taken and g.jacobian_builds <= 5
+    errors = np.array(errors)
+    assert np.all(errors[:-1] / errors[1:] > 2.8)  # first order would give 2
+    assert np.all(errors[-1] < [2e-5, 2e-4, 2e-4])
+
+
+def test_genalpha_energy_balance_closes_at_second_order():
+    """The scene's flexible link with damping, Coulomb friction and the motor torque of
+    the balance test above, 0.2 s at rho_inf = 1 (no numerical damping, so E - E0 - W + D
+    is the integrator's error alone): at most 1.6e-5, 3.3e-6, 7.4e-7 of the work at 1,
+    0.5, 0.25 ms (measured): second order, as the trapezoid of the powers."""
+    worst = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        m = load("elastic_joint", **{"joint.damping": 0.5, "joint.friction_coulomb": 2e-3,
+                                     "joint.friction_rate": 1.0})
+        sim = model.Simulation(m, method="genalpha", dt=dt, rho_inf=1.0)
+        sim.set_input("joint.torque", 0.05)
+        balance = []
+        for k in range(1, 201):
+            sim.advance(k * 1e-3)
+            balance.append(sim.energy_balance())
+        work = sim.output("energy.input_work")
+        assert work > 0.5 and sim.output("energy.dissipated") > 1e-2
+        worst.append(np.max(np.abs(balance)) / work)
+    assert worst[0] < 3e-5
+    assert worst[1] < worst[0] / 3.5 and worst[2] < worst[1] / 3.5

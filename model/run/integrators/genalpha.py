@@ -84,8 +84,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ...physics.banded import band_times_2, ldl_factor, ldl_solve
-from ...physics.compiled import jit, jit_inline, jit_inner
-from ...physics.kernels import SPRING, TORQUE, evaluate, part_updates, update_phi_ref
+from ...physics.compiled import by_configuration, in_order, jit, jit_inline, jit_inner
+from ...physics.elastic_joints import E_C, E_FC, E_FV, E_J
+from ...physics.kernels import ELASTIC, SPRING, TORQUE, evaluate, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, damping_rate, joint_damping, limits, stable_step
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
@@ -173,21 +174,25 @@ class Newton(NamedTuple):
     counts: np.ndarray      # C_*
     flags: np.ndarray       # F_*
     damped: bool
+    motor_b: np.ndarray     # (tangent.j_node entries, 2): an elastic joint's motor column
+    motor_j: np.ndarray     # of J at its angle's support nodes, and its diagonal entry
 
 
 @jit_inline
-def _scratch(W, row, nf):
-    """Scratch vector ``row`` (V_*) of the loop."""
-    return positions(W.stages[row], 2 * nf)
+def _scratch(W, row, nq):
+    """Scratch vector ``row`` (V_*) of the loop, over all nq coordinates."""
+    return positions(W.stages[row], nq)
 
 
 @jit_inner
-def _ensure_factor(G, nq, h):
+def _ensure_factor(A, G, h):
     """Make G.Lb, G.d the factors of J = M + beta' K + gamma' C for the step h; returns
     success. J is an iteration matrix: one formed for a step within 1e-3 of h (segments
     of one length differ in their last bits) is kept, and the factors are a function of
     (K, C, the step they were formed for) only, so a restored state refactorises them
-    bit-identically."""
+    bit-identically. The band is the nodes' (the motor coordinates condensed out of it:
+    condense_motors)."""
+    nn = 2 * A.n_free
     hs = G.par[GP_HS]
     if G.flags[GF_FACT] == 1 and abs(h - hs) <= 1e-3 * h:
         return True
@@ -197,7 +202,7 @@ def _ensure_factor(G, nq, h):
     bp = hs * hs * G.par[GP_BETA] * c
     gp = hs * G.par[GP_GAMMA] * c
     kb1 = G.Lb.shape[1]
-    for i in range(nq):
+    for i in range(nn):
         for k in range(kb1):
             s = G.Mb[i, k] + bp * G.Kb[i, k]
             if G.damped:
@@ -205,9 +210,109 @@ def _ensure_factor(G, nq, h):
             G.Lb[i, k] = s
     G.counts[GC_FACT] += 1
     G.par[GP_HS] = hs
-    ok = ldl_factor(G.Lb, G.d, G.w, nq)
+    condense_motors(A, G, bp, gp)
+    ok = ldl_factor(G.Lb, G.d, G.w, nn)
     G.flags[GF_FACT] = 1 if ok else 0
     return ok
+
+
+# -- the motor coordinates of elastic joints, condensed out of the nodes' band -----------
+@by_configuration
+def condense_motors(config):
+    """The elastic joints' motor coordinates out of J (motor_schur), if the scene has any;
+    (A, G, beta', gamma')."""
+    return motor_schur if config.has("elastic") else in_order()
+
+
+@by_configuration
+def motor_residual(config):
+    """The motors' residuals J_e (x_m - theta''(x)) (motor_defects), if any; (A, dx, res)."""
+    return motor_defects if config.has("elastic") else in_order()
+
+
+@by_configuration
+def solve_increment(config):
+    """dx <- J^-1 dx, from the factors of J (condensed_solve with elastic joints, else
+    nodes_solve); (A, G, dx)."""
+    return condensed_solve if config.has("elastic") else nodes_solve
+
+
+@jit_inner
+def motor_schur(A, G, bp, gp):
+    """Condense each elastic joint's motor coordinate m out of J (in G.Lb, the nodes' M +
+    beta' K + gamma' C). Its row and column, symmetrised as the nodes' block is, are
+    b = beta' (K_nm + K_mn^T) / 2 + gamma' C_nm on the support of the joint's angle and
+    J_mm = J_e + beta' K_mm + gamma' C_mm on the diagonal (model.physics.elastic_joints'
+    tangent, T.motor_*); the motors do not couple to each other. The nodes' block becomes
+    the Schur complement J_nn - b b^T / J_mm: a rank-one update on nodes that couple
+    already (coupling: the joint's end stencils), inside the band."""
+    T = G.tangent
+    nf = A.n_free
+    kb1 = G.Lb.shape[1]
+    for e in range(A.e_joint.shape[0]):
+        j = A.e_joint[e]
+        jmm = A.e_par[e, E_J] + bp * T.motor_diag[e, 0]
+        if G.damped:
+            jmm += gp * T.motor_diag[e, 1]
+        G.motor_j[e] = jmm
+        for p in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            for axis in range(2):  # a fixed node's entries stay 0 (elastic_tangent)
+                b = 0.5 * bp * (T.motor_nodes[p, 0, axis] + T.motor_nodes[p, 1, axis])
+                if G.damped:
+                    b += gp * T.motor_nodes[p, 2, axis]
+                G.motor_b[p, axis] = b
+        for p in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            i = T.j_node[p]
+            for pp in range(T.j_ptr[j], T.j_ptr[j + 1]):
+                jn = T.j_node[pp]
+                if i >= nf or jn >= nf:
+                    continue
+                for ai in range(2):
+                    r = 2 * i + ai
+                    for aj in range(2):
+                        c = 2 * jn + aj
+                        if r >= c and r - c < kb1:
+                            G.Lb[r, r - c] -= G.motor_b[p, ai] * G.motor_b[pp, aj] / jmm
+
+
+@jit_inner
+def motor_defects(A, dx, res):
+    """The motors' rows of the residual: rotor inertia times the acceleration defect."""
+    m0 = 2 * A.n_free  # the first motor coordinate
+    for e in range(A.e_joint.shape[0]):
+        res[m0 + e] = A.e_par[e, E_J] * dx[m0 + e]
+
+
+@jit_inner
+def condensed_solve(A, G, dx):
+    """J dx' = dx with the motors condensed (motor_schur): the nodes' right side
+    r_n - b r_m / J_mm, solved with the band's factors, then each motor's increment
+    (r_m - b^T dx_n) / J_mm."""
+    T = G.tangent
+    nf = A.n_free
+    m0 = 2 * nf
+    for e in range(A.e_joint.shape[0]):
+        j = A.e_joint[e]
+        rm = dx[m0 + e] / G.motor_j[e]
+        for p in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            i = T.j_node[p]
+            if i < nf:
+                dx[2 * i] -= G.motor_b[p, 0] * rm
+                dx[2 * i + 1] -= G.motor_b[p, 1] * rm
+    ldl_solve(G.Lb, G.d, dx, m0)
+    for e in range(A.e_joint.shape[0]):
+        j = A.e_joint[e]
+        s = dx[m0 + e]
+        for p in range(T.j_ptr[j], T.j_ptr[j + 1]):
+            i = T.j_node[p]
+            if i < nf:
+                s -= G.motor_b[p, 0] * dx[2 * i] + G.motor_b[p, 1] * dx[2 * i + 1]
+        dx[m0 + e] = s / G.motor_j[e]
+
+
+@jit_inner
+def nodes_solve(A, G, dx):
+    ldl_solve(G.Lb, G.d, dx, 2 * A.n_free)
 
 
 @jit_inner
@@ -229,11 +334,10 @@ def genalpha_loop(A, W, y, S, G):
         return status
     first, last, h = chunk(S)
     u = S.u
-    nf = A.n_free
-    nq = 2 * nf
-    phi_ref = frame_angles(y, 2 * nf)
-    q = positions(y, 2 * nf)
-    v = velocities(y, 2 * nf)
+    nq = A.n_q
+    phi_ref = frame_angles(y, nq)
+    q = positions(y, nq)
+    v = velocities(y, nq)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     c = (1.0 - G.par[GP_AF]) / (1.0 - G.par[GP_AM])
@@ -248,19 +352,19 @@ def genalpha_loop(A, W, y, S, G):
     done = first
     for step in range(first, last):
         tau1 = (step + 1) * h
-        tol = _predict(W, G, h, q, v, a, qdd, nf)
+        tol = _predict(W, G, h, q, v, a, qdd, nq)
         status, p_in1, p_diss1 = _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol)
         if status != OK:
             break
-        qs, vs, astar, x = (_scratch(W, GV_QS, nf), _scratch(W, GV_VS, nf),
-                            _scratch(W, GV_ASTAR, nf), _scratch(W, GV_X, nf))
+        qs, vs, astar, x = (_scratch(W, GV_QS, nq), _scratch(W, GV_VS, nq),
+                            _scratch(W, GV_ASTAR, nq), _scratch(W, GV_X, nq))
         for i in range(nq):
             q[i] = qs[i] + bp * x[i]
             v[i] = vs[i] + gp * x[i]
             a[i] = astar[i] + c * x[i]
             qdd[i] = x[i]
-        y[input_work(2 * nf)] += 0.5 * h * (p_in + p_in1)
-        y[dissipated(2 * nf)] += 0.5 * h * (p_diss + p_diss1)
+        y[input_work(nq)] += 0.5 * h * (p_in + p_in1)
+        y[dissipated(nq)] += 0.5 * h * (p_diss + p_diss1)
         p_in, p_diss = p_in1, p_diss1
         update_phi_ref(A, W, q, phi_ref)
         part_updates(A, W, q, v, phi_ref, h, False)
@@ -271,9 +375,9 @@ def genalpha_loop(A, W, y, S, G):
     S.cnt[C_NEXT] = last
     finished = status != OK or last == S.cnt[C_N]
     if status != OK:
-        _restore_segment_start(W, G, y, nf)
+        _restore_segment_start(W, G, y, nq)
     elif finished:
-        _end_segment(G, y, u, S.cnt[C_N] * h, p_in, p_diss, nf)
+        _end_segment(G, y, u, S.cnt[C_N] * h, p_in, p_diss, nq)
     return end_chunk(A, W, y, S, status, finished, done - first, G.counts[GC_EVAL] - evals0)
 
 
@@ -281,10 +385,9 @@ def genalpha_loop(A, W, y, S, G):
 def _start_segment(A, W, G, y, u, phi_ref):
     """Save the segment start; qdd (and a, unless the carried one is valid) and the
     powers there: carried over if the segment continues the last one, else evaluated."""
-    nf = A.n_free
-    nq = 2 * nf
-    q = positions(y, 2 * nf)
-    v = velocities(y, 2 * nf)
+    nq = A.n_q
+    q = positions(y, nq)
+    v = velocities(y, nq)
     a = G.hist[GH_A]
     qdd = G.hist[GH_QDD]
     for i in range(y.shape[0]):
@@ -306,7 +409,7 @@ def _start_segment(A, W, G, y, u, phi_ref):
             qdd[i] = W.acc[i]
             if not valid:
                 a[i] = W.acc[i]
-    asave, qddsave = _scratch(W, GV_ASAVE, nf), _scratch(W, GV_QDDSAVE, nf)
+    asave, qddsave = _scratch(W, GV_ASAVE, nq), _scratch(W, GV_QDDSAVE, nq)
     for i in range(nq):
         asave[i] = a[i]
         qddsave[i] = qdd[i]
@@ -314,13 +417,12 @@ def _start_segment(A, W, G, y, u, phi_ref):
 
 
 @jit_inner
-def _predict(W, G, h, q, v, a, qdd, nf):
+def _predict(W, G, h, q, v, a, qdd, nq):
     """The explicit part of a step into GV_ASTAR, GV_QS, GV_VS, and the predictor (constant
     acceleration) into GV_X; returns the Newton tolerance of the step."""
     am, af, beta, gamma = G.par[GP_AM], G.par[GP_AF], G.par[GP_BETA], G.par[GP_GAMMA]
-    qs, vs, astar, x = (_scratch(W, GV_QS, nf), _scratch(W, GV_VS, nf),
-                        _scratch(W, GV_ASTAR, nf), _scratch(W, GV_X, nf))
-    nq = 2 * nf
+    qs, vs, astar, x = (_scratch(W, GV_QS, nq), _scratch(W, GV_VS, nq),
+                        _scratch(W, GV_ASTAR, nq), _scratch(W, GV_X, nq))
     for i in range(nq):
         ast = (af * qdd[i] - am * a[i]) / (1.0 - am)
         astar[i] = ast
@@ -339,10 +441,10 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
     q, v set from it at every iterate; returns (status, input and dissipated power at
     the converged iterate). A converged root beyond the trust region is a failure."""
     nf = A.n_free
-    nq = 2 * nf
+    nq = A.n_q
     h = G.par[GP_H]
-    qs, vs, x = _scratch(W, GV_QS, nf), _scratch(W, GV_VS, nf), _scratch(W, GV_X, nf)
-    dx, res = _scratch(W, GV_DX, nf), _scratch(W, GV_RES, nf)
+    qs, vs, x = _scratch(W, GV_QS, nq), _scratch(W, GV_VS, nq), _scratch(W, GV_X, nq)
+    dx, res = _scratch(W, GV_DX, nq), _scratch(W, GV_RES, nq)
     status = OK
     rebuilds = 0  # Jacobians built in this step
     since = 0  # increments since the Jacobian was built (or the step began)
@@ -362,6 +464,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
         for i in range(nq):
             dx[i] = x[i] - W.acc[i]
         band_times_2(G.Mn, dx, res, nf)  # residual M x - (f - M_fp a_p), in N
+        motor_residual(A, dx, res)
         rnorm = 0.0
         for i in range(nq):
             rnorm = max(rnorm, abs(res[i]))
@@ -376,7 +479,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
             built = True
             since = 0
             prev = math.inf
-        if not _ensure_factor(G, nq, h):
+        if not _ensure_factor(A, G, h):
             G.flags[GF_JAC] = 0
             if built or rebuilds >= MAX_JACOBIANS:
                 _fail(G, FAIL_SINGULAR, it, tau1, rnorm, inc, tol)
@@ -385,7 +488,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
             continue  # a K from an earlier state, at a new step size: rebuild
         for i in range(nq):
             dx[i] = -res[i]
-        ldl_solve(G.Lb, G.d, dx, nq)
+        solve_increment(A, G, dx)
         it += 1
         since += 1
         inc = 0.0
@@ -422,7 +525,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
         prev = inc
     G.counts[GC_ITER] += it
     if converged:
-        far = _correction(G, x, qdd, bp, nq)
+        far = _correction(G, x, qdd, bp, 2 * nf)
         if far > TRUST_REGION:
             _fail(G, FAIL_FAR, it, tau1, rnorm, inc, tol)
             G.info[GI_FAR] = far
@@ -442,13 +545,13 @@ def _rebuild_jacobian(A, W, G):
 
 
 @jit_inner
-def _correction(G, x, qdd, bp, nq):
-    """The implicit correction of a converged step, beta' |x - predictor|_inf, in
-    element lengths (also kept as the largest since bind/reset). A step that follows
+def _correction(G, x, qdd, bp, nn):
+    """The implicit correction of a converged step, beta' |x - predictor|_inf over the
+    nn node coordinates, in element lengths (also kept as the largest since bind/reset). A step that follows
     the motion corrects by a small fraction of an element: far more means a spurious
     root (bars folded over)."""
     far = 0.0
-    for i in range(nq):
+    for i in range(nn):
         far = max(far, abs(x[i] - qdd[i]))
     far *= bp / G.par[GP_EMIN]
     G.info[GI_FAR] = max(G.info[GI_FAR], far)
@@ -456,23 +559,23 @@ def _correction(G, x, qdd, bp, nq):
 
 
 @jit_inner
-def _restore_segment_start(W, G, y, nf):
+def _restore_segment_start(W, G, y, nq):
     """After a failure: the state and the carried accelerations of the segment start."""
     for i in range(y.shape[0]):
         y[i] = G.y0[i]
     a, qdd = G.hist[GH_A], G.hist[GH_QDD]
-    asave, qddsave = _scratch(W, GV_ASAVE, nf), _scratch(W, GV_QDDSAVE, nf)
-    for i in range(2 * nf):
+    asave, qddsave = _scratch(W, GV_ASAVE, nq), _scratch(W, GV_QDDSAVE, nq)
+    for i in range(nq):
         a[i] = asave[i]
         qdd[i] = qddsave[i]
 
 
 @jit_inner
-def _end_segment(G, y, u, duration, p_in, p_diss, nf):
+def _end_segment(G, y, u, duration, p_in, p_diss, nq):
     """Carry the end of a completed segment to the next: where it ended, its inputs, its
     duration and the powers at its end."""
-    q, v = positions(y, 2 * nf), velocities(y, 2 * nf)
-    for i in range(2 * nf):
+    q, v = positions(y, nq), velocities(y, nq)
+    for i in range(nq):
         G.hist[GH_Q, i] = q[i]
         G.hist[GH_V, i] = v[i]
     G.flags[GF_HIST] = 1
@@ -501,8 +604,8 @@ def _inputs_continue(u, uprev, duration):
 def coupling(A, mass_matrix):
     """Free-node adjacency (list of sets, each node included) of the iteration matrix:
     two free nodes couple when they share a bending element's slope stencils (up to 5
-    nodes apart with the five-point stencils), an axial element, a torque/spring joint's
-    end stencils or a mass-matrix entry."""
+    nodes apart with the five-point stencils), an axial element, a torque/spring/elastic
+    joint's (or an end stop's) end stencils or a mass-matrix entry."""
     nf = A.n_free
     adj = [{i} for i in range(nf)]
 
@@ -522,7 +625,7 @@ def coupling(A, mass_matrix):
             couple(stencil(o, k) + stencil(o, k + 1))
     stops = set(A.s_joint.tolist())
     for j in range(A.j_kind.shape[0]):
-        if A.j_kind[j] not in (TORQUE, SPRING) and j not in stops:
+        if A.j_kind[j] not in (TORQUE, SPRING, ELASTIC) and j not in stops:
             continue
         nodes = []
         for b, end in ((A.j_cb[j], A.j_ce[j]), (A.j_pb[j], A.j_pe[j])):
@@ -545,7 +648,7 @@ def newton_data(model, rho_inf, u):
     take)."""
     A = model.arrays
     nf = A.n_free
-    nq = 2 * nf
+    nq = 2 * nf  # the band's: the motor coordinates are condensed out of it
     adj = coupling(A, model.mass_matrix)
     node_band = max(abs(i - j) for i in range(nf) for j in adj[i])
     kb = 2 * node_band + 1
@@ -564,12 +667,14 @@ def newton_data(model, rho_inf, u):
     par[GP_EMIN] = float(np.min(A.beam_e))
     damped = bool(np.any(A.beam_damp > 0) or np.any((A.j_kind == SPRING) & (A.j_c > 0))
                   or np.any(A.j_fv > 0) or np.any(A.j_fc > 0) or np.any(A.s_c > 0)
-                  or np.any(A.s_alpha > 0))
+                  or np.any(A.s_alpha > 0) or np.any(A.e_par[:, [E_C, E_FV, E_FC]] != 0.0))
     z = np.zeros
-    return Newton(tangent=tangent_data(model), Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
-                  d=z(nq), w=z(kb + 1), hist=z((4, nq)), useg=np.zeros_like(u), seg=z(3),
+    T = tangent_data(model)
+    return Newton(tangent=T, Mn=Mn, Mb=Mb, Kb=z((nq, kb + 1)), Cb=z((nq, kb + 1)), Lb=z((nq, kb + 1)),
+                  d=z(nq), w=z(kb + 1), hist=z((4, A.n_q)), useg=np.zeros_like(u), seg=z(3),
                   y0=z(model.n_state), par=par, info=z(6),
-                  counts=z(7, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped)
+                  counts=z(7, dtype=np.int64), flags=z(3, dtype=np.int64), damped=damped,
+                  motor_b=z((T.j_node.shape[0], 2)), motor_j=z(A.e_joint.shape[0]))
 
 
 class GenAlpha(Integrator):
@@ -599,13 +704,6 @@ class GenAlpha(Integrator):
         return AUTO_FACTOR * SAFETY * stable_step(RK4, *limits(model, work, y))
 
     def loop_data(self, model, work, y, u):
-        elastic = [model.joint_names[j] for j in model.arrays.e_joint]
-        if elastic:
-            # the banded iteration matrix and mass products are the nodes' (2 n_free
-            # coordinates): a motor angle couples outside their band
-            raise ValueError(f"solver.method = 'genalpha' does not take elastic joints "
-                             f"({', '.join(elastic)}): its banded iteration matrix holds the "
-                             f"nodes' coordinates only. Fix: use 'rk4', 'verlet' or 'dopri5'")
         self._G = newton_data(model, self.rho_inf, u)
         self.bandwidth = self._G.Kb.shape[1] - 1
         return (self._G,)
