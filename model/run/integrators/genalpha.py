@@ -37,6 +37,15 @@ residual M x - (f - M_fp a_p) = M (x - qdd(x)) is in newtons.
   the frame, so these entries are geometric (proportional to the stresses), below
   1e-6 of the entries kept (measured on two_link, tests/test_genalpha.py). They slow
   Newton's contraction by about that much, and never change the converged step.
+- An elastic joint's motor angle (a coordinate after the nodes', with the constant
+  inertia J_e) couples only to the nodes its link angle depends on, and no motor to
+  another: it is condensed out of J (motor_schur: the nodes' block becomes its Schur
+  complement, a rank-one update per joint inside the band), and its increment
+  back-substituted after the nodes' solve (condensed_solve). Compiled only for a
+  configuration with the feature ``elastic`` (model/physics/parts.py); the motors'
+  accelerations count in the convergence test, not in the trust region (radians are no
+  element lengths). On the elastic_joint scene's link: 2.0 to 2.6 iterations per step
+  (tests/world/test_elastic_joints.py).
 - J is symmetrised, stored in band form (free nodes are in reverse Cuthill-McKee
   order; the half bandwidth is 2 (node reach) + 1 degrees of freedom, the node reach
   that of the bending elements' slope stencils, the joints' end stencils and the
