@@ -291,3 +291,21 @@ def test_genalpha_energy_balance_closes_at_second_order():
         worst.append(np.max(np.abs(balance)) / work)
     assert worst[0] < 3e-5
     assert worst[1] < worst[0] / 3.5 and worst[2] < worst[1] / 3.5
+
+
+@pytest.mark.parametrize("dt, iterations", [(1e-3, 2.5), (4e-3, 4.5)])
+def test_genalpha_takes_a_stiff_gear_in_few_newton_iterations(dt, iterations):
+    """k = 1e6 N m/rad: the motor's mode at 4.5e3 rad/s, 4.5 and 18 radians per step at 1
+    and 4 ms, which genalpha damps. Newton: 2.1 and 3.7 iterations per step (measured);
+    with the motor's column of the Newton matrix left out (its diagonal alone), it takes
+    more than 15 at either step and fails (measured: the condensation is what converges).
+    The motor locks to the link, theta / N - alpha = tau_s / k."""
+    sim = model.Simulation(stiff_link(MASS, stiffness=1e6, damping=0.2, friction_viscous=1e-5),
+                           method="genalpha", dt=dt, rho_inf=0.8)
+    sim.set_input("joint.torque", 0.05)
+    sim.advance(0.1)
+    g = sim.integrator
+    assert g.newton_iterations < iterations * g.steps_taken
+    alpha = sim.output("joint.angle")
+    assert alpha > 0.1
+    assert abs(sim.output("joint.motor.angle") / N - alpha) < 1e-4 * alpha
