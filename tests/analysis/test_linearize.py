@@ -216,7 +216,7 @@ def test_command_line(tmp_path, capsys):
                  "--bode", str(bode), "--pair", "hub.torque:link.tip.y",
                  "--set", "link.elements=6"]) == 0
     text = capsys.readouterr().out
-    assert "linear model at the static equilibrium: 24 states, 1 inputs, 2 outputs" in text
+    assert "linear model at the static equilibrium: 24 states, 1 input, 2 outputs" in text
     assert "rigid-body mode" in text and "link.node" in text
     data = np.load(out)
     assert data["A"].shape == (24, 24) and data["B"].shape == (24, 1)

@@ -123,3 +123,16 @@ class Probe:
         nf = self.arrays.n_free
         Mn = self.model.mass_matrix[:nf][:, :nf].toarray()
         return np.kron(Mn, np.eye(2))
+
+
+def load_example(folder, name="run"):
+    """examples/<folder>/<name>.py as a module of its own name (`example_<folder>`): the
+    examples' scripts share file names (run.py), which one sys.modules entry would mix up
+    between test files in one process."""
+    import importlib.util
+    path = ROOT / "examples" / folder / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"example_{folder}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module

@@ -2,15 +2,13 @@
 just after the release, grasps on the way up (the kinetic energy lost is what is
 dissipated), holds the payload against the stop, releases it there (the energy it
 carries away booked), and the energy balance stays closed."""
-import sys
-
 import numpy as np
 import pytest
 
-from support.fmu import ROOT, fmu_path
+from support.fmu import fmu_path
+from support.models import load_example
 
-sys.path.insert(0, str(ROOT / "examples" / "pick_place"))
-import run as example  # noqa: E402
+example = load_example("pick_place")
 
 T_END = 1.3  # s: the grasp at 0.3 s, the release at 1.2 s
 

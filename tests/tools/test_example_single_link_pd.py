@@ -1,15 +1,13 @@
 """The single_link PD example (examples/single_link_pd/run.py): its FMPy master loop,
 run briefly, turns the hub towards the target, and libcosim runs the same loop to the
 same numbers."""
-import sys
-
 import numpy as np
 import pytest
 
-from support.fmu import ROOT, fmu_path, pd_controller_path
+from support.fmu import fmu_path, pd_controller_path
+from support.models import load_example
 
-sys.path.insert(0, str(ROOT / "examples" / "single_link_pd"))
-import run as example  # noqa: E402
+example = load_example("single_link_pd")
 
 T_END = 0.3
 

@@ -89,7 +89,7 @@ def test_a_cantilevers_tip_pressed_into_a_wall_gets_the_euler_bernoulli_force():
     state = static_equilibrium(m)
     p = Probe(m)
     p.evaluate(state[m.slice_q])
-    force = p.sim.work.o_out[0]
+    force = p.work.o_out[0]
     c, s = math.cos(ALPHA), math.sin(ALPHA)
     flexibility = c * c * L ** 3 / (3 * EI) + s * s * L / EA
     expected = PRESS * c / (1.0 / K_WALL + flexibility)
@@ -199,7 +199,7 @@ def test_the_tangent_includes_contact():
     assert inside.sum() == 2 and np.abs(gaps[m.arrays.o_node]).min() > 1e-3
     nq = p.nq
     K, C = np.zeros((nq, nq)), np.zeros((nq, nq))
-    tangent_at(m.arrays, p.sim.work, tangent_data(m), 0.0, q, v, p.u, p.phi, K, C, False)
+    tangent_at(m.arrays, p.work, tangent_data(m), 0.0, q, v, p.u, p.phi, K, C, False)
     Kd, Cd = np.empty((nq, nq)), np.empty((nq, nq))
     for i in range(nq):
         e = np.zeros(nq)

@@ -188,6 +188,7 @@ def test_model_exchange_through_the_stop_is_co_simulation(cvode):
     assert worst < 1e-5
 
 
+@pytest.mark.slow  # its FMU build and dopri5 reference compile (~50-360 s CPU cold)
 def test_model_exchange_through_the_walls_impacts_is_co_simulation():
     """arm_wall at rest inputs over 0.8 s: the tip strikes the wall 12 times (from
     0.40 s), the elbow strikes its stop (restitution law, its impact rate recorded at
@@ -204,6 +205,7 @@ def test_model_exchange_through_the_walls_impacts_is_co_simulation():
     assert distance_to_co_simulation(me, "arm_wall", 0.8, 1e-3, tips, {}) < 1e-5
 
 
+@pytest.mark.slow  # its FMU build and dopri5 reference compile (~50-360 s CPU cold)
 def test_model_exchange_of_the_elastic_joint_is_co_simulation():
     """elastic_joint driven by a motor torque step (0.01 N m, 0.5 N m at the link) over
     0.2 s, four periods of the motor-spring oscillation (130 rad/s), the link turning

@@ -133,10 +133,10 @@ def test_tangent_matches_central_differences(law):
     q = p.q0 + 4e-3 * rng.standard_normal(p.nq)
     v = 0.3 * rng.standard_normal(p.nq)
     p.evaluate(q, v)
-    assert np.all(p.sim.work.s_torque != 0.0)
+    assert np.all(p.work.s_torque != 0.0)
     T = tangent_data(m)
     K, C = np.zeros((p.nq, p.nq)), np.zeros((p.nq, p.nq))
-    tangent_at(m.arrays, p.sim.work, T, 0.0, q, v, p.u, p.phi, K, C, False)
+    tangent_at(m.arrays, p.work, T, 0.0, q, v, p.u, p.phi, K, C, False)
     Kd, Cd = np.empty_like(K), np.empty_like(C)
     for i in range(p.nq):
         e = np.zeros(p.nq)
@@ -149,7 +149,7 @@ def test_tangent_matches_central_differences(law):
     # the stops' share: the same tangent with the stops out of reach
     far = m.arrays._replace(s_min=m.arrays.s_min - 10.0, s_max=m.arrays.s_max + 10.0)
     K0, C0 = np.zeros_like(K), np.zeros_like(C)
-    tangent_at(far, p.sim.work, T, 0.0, q, v, p.u, p.phi, K0, C0, False)
+    tangent_at(far, p.work, T, 0.0, q, v, p.u, p.phi, K0, C0, False)
     assert np.abs(K - K0).max() > 1e-2 * np.abs(K).max()
     assert np.abs(C - C0).max() > 1e-2 * np.abs(C).max()
 
