@@ -136,3 +136,23 @@ def recorded(path, name):
         file.write(f"\n# took {time.perf_counter() - started:.0f} s (wall); load average "
                    f"{os.getloadavg()[0]:.2f} at the end\n")
     partial.replace(path)
+
+
+def run_parts(name, doc, parts):
+    """The command line of a benchmark made of ``parts`` (name -> function(table)): ``--parts``
+    chooses some (default: all, in order), ``--results`` records them; the table printed
+    at the end."""
+    import argparse
+
+    from _timing import Table
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--parts", nargs="+", choices=list(parts), default=list(parts))
+    results_option(parser, name)
+    args = parser.parse_args()
+    with recorded(args.results, named(name, args.parts, list(parts))):
+        table = Table()
+        for part, run in parts.items():
+            if part in args.parts:
+                run(table)
+        print()
+        print(table.render())

@@ -17,7 +17,6 @@ arm_wall at its defaults.
 
     python benchmarks/studies/contact.py [--parts cost arm_wall fmu] [--results]
 """
-import argparse
 import copy
 import subprocess
 import sys
@@ -31,12 +30,10 @@ import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS
 import numpy as np  # noqa: E402
 
 import model  # noqa: E402
-from _results import named, recorded, results_option  # noqa: E402
+from _results import run_parts  # noqa: E402
 from _setup import ROOT  # noqa: E402
-from _timing import Table  # noqa: E402
 from perf_evaluation import loop_cost  # noqa: E402
 
-PARTS = ("cost", "arm_wall", "fmu")
 ARM_WALL = ROOT / "scenes" / "arm_wall.toml"
 COST_GOAL = 1.05
 BALANCE_GOAL = 1e-3  # of the energy in play
@@ -135,20 +132,7 @@ def fmu(table):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
-    results_option(parser, "contact")
-    args = parser.parse_args()
-    with recorded(args.results, named("contact", args.parts, PARTS)):
-        table = Table()
-        if "cost" in args.parts:
-            cost(table)
-        if "arm_wall" in args.parts:
-            arm_wall(table)
-        if "fmu" in args.parts:
-            fmu(table)
-        print()
-        print(table.render())
+    run_parts("contact", __doc__, {"cost": cost, "arm_wall": arm_wall, "fmu": fmu})
 
 
 if __name__ == "__main__":

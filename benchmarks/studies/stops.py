@@ -15,7 +15,6 @@ out of reach costs.
 
     python benchmarks/studies/stops.py [--parts restitution cost] [--results]
 """
-import argparse
 import copy
 import sys
 import tomllib
@@ -26,13 +25,11 @@ import _setup  # noqa: E402,F401,I001  (the environment: before numpy loads BLAS
 import numpy as np  # noqa: E402
 
 import model  # noqa: E402
-from _results import named, recorded, results_option  # noqa: E402
+from _results import run_parts  # noqa: E402
 from _setup import ROOT  # noqa: E402
-from _timing import Table  # noqa: E402
 from perf_evaluation import loop_cost  # noqa: E402
 from support.stop_pendulum import LIMIT, SAMPLE, pendulum, rate_over, swing  # noqa: E402
 
-PARTS = ("restitution", "cost")
 RESTITUTIONS = (0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
 RATES = (0.3, 1.0, 3.0)  # rad/s at impact
 COST_GOAL = 1.05
@@ -94,18 +91,7 @@ def cost(table, repeats=7, rounds=5):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
-    results_option(parser, "stops")
-    args = parser.parse_args()
-    with recorded(args.results, named("stops", args.parts, PARTS)):
-        table = Table()
-        if "restitution" in args.parts:
-            restitution(table)
-        if "cost" in args.parts:
-            cost(table)
-        print()
-        print(table.render())
+    run_parts("stops", __doc__, {"restitution": restitution, "cost": cost})
 
 
 if __name__ == "__main__":
