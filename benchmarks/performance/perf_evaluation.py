@@ -133,3 +133,32 @@ def run(table, args, workdir):
                   f"{ratio:.2f} x the default (target <= {EXACT_RATIO}: "
                   f"{'met' if ratio <= EXACT_RATIO else 'MISSED'})")
     return out
+
+
+def out_of_reach_cost(table, label, add_part, assert_idle, goal, repeats=7, rounds=5):
+    """What a part out of reach costs per evaluation: two_link (4 and 8 elements per beam)
+    without and with it (``add_part(raw)`` adds it to the scene's dict), both RK4 loops
+    timed in alternating rounds (best of each), after ``assert_idle(sim)`` has checked
+    over 2 s that the part never acted."""
+    raw = tomllib.loads((ROOT / "scenes" / "two_link.toml").read_text())
+    for elements in (4, 8):
+        for beam in raw["beams"].values():
+            beam["elements"] = elements
+        with_part = copy.deepcopy(raw)
+        add_part(with_part)
+        models = {"without": model.assemble(model.scene_from_dict(copy.deepcopy(raw))),
+                  "with": model.assemble(model.scene_from_dict(with_part))}
+        dt = 1e-4  # stable for both at 8 elements per beam
+        sim = model.Simulation(models["with"], "rk4", dt)
+        sim.advance(2.0)
+        assert_idle(sim)
+        us = {name: float("inf") for name in models}
+        for _ in range(rounds):
+            for name, m in models.items():
+                us[name] = min(us[name], loop_cost(m, "rk4", dt, repeats=repeats)[0] / 4 * 1e6)
+        ratio = us["with"] / us["without"]
+        table.add("cost", f"RK4 loop, two_link {elements} el/beam, none", us["without"],
+                  "us/eval")
+        table.add("cost", f"RK4 loop, two_link {elements} el/beam, {label(models['with'])}",
+                  us["with"], "us/eval", f"{ratio:.3f} x (goal <= {goal}: "
+                                         f"{'met' if ratio <= goal else 'MISSED'})")

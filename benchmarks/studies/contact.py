@@ -17,12 +17,10 @@ arm_wall at its defaults.
 
     python benchmarks/studies/contact.py [--parts cost arm_wall fmu] [--results]
 """
-import copy
 import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
@@ -32,7 +30,7 @@ import numpy as np  # noqa: E402
 import model  # noqa: E402
 from _results import run_parts  # noqa: E402
 from _setup import ROOT  # noqa: E402
-from perf_evaluation import loop_cost  # noqa: E402
+from perf_evaluation import out_of_reach_cost  # noqa: E402
 
 ARM_WALL = ROOT / "scenes" / "arm_wall.toml"
 COST_GOAL = 1.05
@@ -40,36 +38,19 @@ BALANCE_GOAL = 1e-3  # of the energy in play
 IMPACTS_GOAL = 10
 
 
-def two_link(elements, floor):
-    raw = tomllib.loads((ROOT / "scenes" / "two_link.toml").read_text())
-    for beam in raw["beams"].values():
-        beam["elements"] = elements
-    if floor:
-        raw = copy.deepcopy(raw)
-        raw["obstacles"] = {"floor": {"point": [0.0, -3.0], "normal": [0.0, 1.0],
-                                      "stiffness": 1e6, "damping": 10.0, "friction": 0.3}}
-    return model.assemble(model.scene_from_dict(raw))
+FLOOR = {"point": [0.0, -3.0], "normal": [0.0, 1.0], "stiffness": 1e6, "damping": 10.0,
+         "friction": 0.3}
 
 
-def cost(table, repeats=7, rounds=5):
-    for elements in (4, 8):
-        models = {"without": two_link(elements, False), "with": two_link(elements, True)}
-        dt = 1e-4  # stable for both at 8 elements per beam
-        sim = model.Simulation(models["with"], "rk4", dt)
-        sim.advance(2.0)
+def cost(table):
+    def add_floor(raw):
+        raw["obstacles"] = {"floor": dict(FLOOR)}
+
+    def idle(sim):
         assert sim.outputs[sim.output_index["floor.contacts"]] == 0.0
-        us = {name: float("inf") for name in models}
-        for _ in range(rounds):
-            for name, m in models.items():
-                us[name] = min(us[name], loop_cost(m, "rk4", dt, repeats=repeats)[0] / 4 * 1e6)
-        ratio = us["with"] / us["without"]
-        nodes = models["with"].arrays.o_node.shape[0]
-        table.add("cost", f"RK4 loop, two_link {elements} el/beam, no obstacle",
-                  us["without"], "us/eval")
-        table.add("cost", f"RK4 loop, two_link {elements} el/beam, a floor out of reach "
-                          f"({nodes} nodes)", us["with"], "us/eval",
-                  f"{ratio:.3f} x (goal <= {COST_GOAL}: "
-                  f"{'met' if ratio <= COST_GOAL else 'MISSED'})")
+
+    out_of_reach_cost(table, lambda m: f"a floor out of reach ({m.arrays.o_node.shape[0]} "
+                                       f"nodes)", add_floor, idle, COST_GOAL)
 
 
 def onsets(values):

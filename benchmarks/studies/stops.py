@@ -15,9 +15,7 @@ out of reach costs.
 
     python benchmarks/studies/stops.py [--parts restitution cost] [--results]
 """
-import copy
 import sys
-import tomllib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "lib"))  # _setup does the rest
@@ -27,7 +25,7 @@ import numpy as np  # noqa: E402
 import model  # noqa: E402
 from _results import run_parts  # noqa: E402
 from _setup import ROOT  # noqa: E402
-from perf_evaluation import loop_cost  # noqa: E402
+from perf_evaluation import out_of_reach_cost  # noqa: E402
 from support.stop_pendulum import LIMIT, SAMPLE, pendulum, rate_over, swing  # noqa: E402
 
 RESTITUTIONS = (0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
@@ -57,37 +55,18 @@ def restitution(table):
                                      f"{balance:.1e} of the energy")
 
 
-def two_link(elements, stops):
-    raw = tomllib.loads((ROOT / "scenes" / "two_link.toml").read_text())
-    for beam in raw["beams"].values():
-        beam["elements"] = elements
-    if stops:
-        raw = copy.deepcopy(raw)
+def cost(table):
+    def add_stops(raw):
         for joint in raw["joints"].values():
             joint.update(limit_min=-3.0, limit_max=3.0, limit_stiffness=1e4,
                          limit_restitution=0.5)
-    return model.assemble(model.scene_from_dict(raw))
 
-
-def cost(table, repeats=7, rounds=5):
-    for elements in (4, 8):
-        models = {"without": two_link(elements, False), "with": two_link(elements, True)}
-        dt = 1e-4  # stable for both at 8 elements per beam
-        sim = model.Simulation(models["with"], "rk4", dt)
-        sim.advance(2.0)
+    def idle(sim):
         torque = [sim.outputs[sim.output_index[f"{j}.limit.torque"]]
                   for j in sim.model.joint_names]
         assert torque == [0.0, 0.0] and sim.model.arrays.s_joint.shape[0] == 2
-        us = {name: float("inf") for name in models}
-        for _ in range(rounds):
-            for name, m in models.items():
-                us[name] = min(us[name], loop_cost(m, "rk4", dt, repeats=repeats)[0] / 4 * 1e6)
-        ratio = us["with"] / us["without"]
-        table.add("cost", f"RK4 loop, two_link {elements} el/beam, no stops", us["without"],
-                  "us/eval")
-        table.add("cost", f"RK4 loop, two_link {elements} el/beam, 2 stops out of reach",
-                  us["with"], "us/eval", f"{ratio:.3f} x (goal <= {COST_GOAL}: "
-                                         f"{'met' if ratio <= COST_GOAL else 'MISSED'})")
+
+    out_of_reach_cost(table, lambda m: "2 stops out of reach", add_stops, idle, COST_GOAL)
 
 
 def main():
