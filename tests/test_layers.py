@@ -13,6 +13,9 @@ MODEL = ROOT / "model"
 WINGS = ["scene", "physics", "assembly", "run", "analysis"]
 #: the modules a model file may import besides its own package's
 OUTSIDE = {"numpy", "scipy", "numba"}
+#: ... and the optional extras', inside the function that needs them only (the model and
+#: its FMU import without them): python-control for LinearModel.to_control
+OPTIONAL = {"control"}
 
 
 def module_name(path):
@@ -71,21 +74,26 @@ def test_the_wings_import_only_from_the_wings_before_them():
 
 def test_the_model_imports_nothing_above_it():
     """Only the standard library, numpy, scipy, numba and the package itself (every import
-    inside it relative, so that the FMU can import it under a name of its own); the
-    entry point ``python -m model`` is the one file that starts the tools' command line."""
+    inside it relative, so that the FMU can import it under a name of its own), and an
+    optional extra in a function; the entry point ``python -m model`` is the one file
+    that starts the tools' command line."""
     stdlib = sys.stdlib_module_names
     wrong = []
     for path in model_files():
         if path.name == "__main__.py":
             continue
         tree = ast.parse(path.read_text())
+        in_functions = {id(n) for f in ast.walk(tree)
+                        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+                        for n in ast.walk(f)}
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.level == 0 or isinstance(node, ast.Import):
                 names = [node.module] if isinstance(node, ast.ImportFrom) else \
                     [a.name for a in node.names]
                 for name in names:
                     top = name.split(".")[0]
-                    if top not in stdlib and top not in OUTSIDE:
+                    optional = top in OPTIONAL and id(node) in in_functions
+                    if top not in stdlib and top not in OUTSIDE and not optional:
                         wrong.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {name}")
     assert not wrong, "\n".join(wrong)
 

@@ -25,7 +25,7 @@ columns are exact to round-off.
     lm.modes()                       # natural frequencies, damping ratios, shapes
     lm.frequency_response(omega)     # C (j omega - A)^-1 B + D
     lm.to_statespace()               # scipy.signal.StateSpace
-    control.ss(*lm.matrices())       # with the python-control package
+    lm.to_control()                  # control.StateSpace, named (python-control, optional)
 """
 from __future__ import annotations
 
@@ -95,6 +95,23 @@ class LinearModel:
     def to_statespace(self):
         import scipy.signal
         return scipy.signal.StateSpace(*self.matrices())
+
+    def to_control(self, name=None):
+        """A ``control.StateSpace`` (python-control >= 0.10, the optional extra
+        ``control``) with the model's state, input and output names. python-control
+        keeps "." in signal names for its ``system.signal`` notation, so the inputs' and
+        outputs' dots become underscores there (``hub.torque`` -> ``hub_torque``); the
+        states keep their names."""
+        try:
+            import control
+        except ImportError as exc:
+            raise ImportError(
+                'LinearModel.to_control() needs python-control (>= 0.10), which is not '
+                'installed. Fix: pip install "flexbeam-fmu[control]" (or: pip install '
+                'control)') from exc
+        inputs, outputs = (_signal_names(n) for n in (self.input_names, self.output_names))
+        return control.ss(*self.matrices(), states=self.state_names, inputs=inputs,
+                          outputs=outputs, name=name)
 
     def frequency_response(self, omega):
         """C (j omega I - A)^-1 B + D at the angular frequencies omega [rad/s]: complex,
@@ -421,6 +438,18 @@ def linearize(model, inputs=None, outputs=None, equilibrium=False, at=None, sign
     y0 = p.outputs(x0[:nq], x0[nq:])
     return LinearModel(A, B[:, iu], C[iy], D[iy][:, iu], state_names(model, energies=False),
                        inputs, outputs, x0, values[iu], y0[iy], time, p.W.x.copy())
+
+
+def _signal_names(names):
+    """The names with their dots as underscores (python-control's signal names); two
+    names that become one are refused."""
+    signals = [n.replace(".", "_") for n in names]
+    if len(set(signals)) < len(signals):
+        clash = sorted({n for n, s in zip(names, signals) if signals.count(s) > 1})
+        raise LinearizeError(f"{', '.join(clash)}: these names become one python-control "
+                             f"signal name when their dots become underscores. Fix: select "
+                             f"one of them (inputs=, outputs=)")
+    return signals
 
 
 def _select(names, available, what):
