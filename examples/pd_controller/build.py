@@ -8,17 +8,9 @@ HERE = Path(__file__).resolve().parent
 
 
 def build_pd_controller(out=None):
-    from fmpy.validation import validate_fmu
-    from pythonfmu.builder import FmuBuilder
-
-    out = Path(out) if out else HERE.parent.parent / "build" / "PDController.fmu"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    path = Path(FmuBuilder.build_FMU(HERE / "pd_controller.py", dest=out))
-    problems = [str(p) for p in validate_fmu(str(path))]
-    if problems:
-        path.unlink()
-        raise RuntimeError(f"{path} failed validation:\n  " + "\n  ".join(problems))
-    return path
+    from flexbeam_tools.cosim import build_python_fmu
+    return build_python_fmu(HERE / "pd_controller.py",
+                            out or HERE.parent.parent / "build" / "PDController.fmu")
 
 
 if __name__ == "__main__":

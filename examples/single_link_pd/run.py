@@ -1,7 +1,8 @@
 """Collocated PD control of single_link: the PD-controller FMU (examples/pd_controller)
 reads the hub's angle and rate and drives the hub torque, which turns the flexible
 link with its tip payload from 0 to the target angle. Two masters run the same loop:
-FMPy (a fixed-step master loop written here) and OSP libcosim (libcosimpy).
+FMPy and OSP libcosim (libcosimpy, from an OSP system structure file), through
+flexbeam_tools/cosim.py.
 
     python examples/single_link_pd/run.py [--master fmpy|libcosim|both] [--t-end 4]
                                           [--plot single_link_pd.png]
@@ -43,84 +44,29 @@ def build(out_dir):
             build_pd_controller(out_dir / "PDController.fmu"))
 
 
+def system(plant_fmu, controller_fmu):
+    """The loop: the hub's angle and rate to the controller, its torque to the hub."""
+    from flexbeam_tools.cosim import System
+    return System(fmus={"plant": plant_fmu, "pd": controller_fmu},
+                  connections=[("plant", "hub.angle", "pd", "angle"),
+                               ("plant", "hub.rate", "pd", "rate"),
+                               ("pd", "torque", "plant", "hub.torque")],
+                  step=STEP, start_values={"plant": PLANT, "pd": CONTROLLER})
+
+
 def run_fmpy(plant_fmu, controller_fmu, t_end):
     """The loop in FMPy; returns the times and the rows of WATCH after each step."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    def instance(path, name):
-        md = read_model_description(str(path))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        return fmu, {v.name: v.valueReference for v in md.modelVariables}
-
-    plant, vp = instance(plant_fmu, "plant")
-    ctrl, vc = instance(controller_fmu, "pd")
-    ctrl.setReal([vc[n] for n in CONTROLLER], list(CONTROLLER.values()))
-    plant.setReal([vp[n] for n in PLANT], list(PLANT.values()))
-    plant.exitInitializationMode()
-
-    def measure():
-        angle, rate = plant.getReal([vp["hub.angle"], vp["hub.rate"]])
-        ctrl.setReal([vc["angle"], vc["rate"]], [angle, rate])
-
-    measure()
-    ctrl.exitInitializationMode()
-    n = int(round(t_end / STEP))
-    rows = []
-    for k in range(n):
-        plant.setReal([vp["hub.torque"]], ctrl.getReal([vc["torque"]]))
-        t = k * STEP
-        plant.doStep(currentCommunicationPoint=t, communicationStepSize=STEP)
-        ctrl.doStep(currentCommunicationPoint=t, communicationStepSize=STEP)
-        rows.append(plant.getReal([vp[name] for name in WATCH]))
-        measure()
-    for fmu in (plant, ctrl):
-        fmu.terminate()
-        fmu.freeInstance()
-    return STEP * np.arange(1, n + 1), np.array(rows)
+    from flexbeam_tools.cosim import run_fmpy
+    return run_fmpy(system(plant_fmu, controller_fmu), t_end, [("plant", n) for n in WATCH])
 
 
-def run_libcosim(plant_fmu, controller_fmu, t_end):
-    """The same loop in libcosim; returns the times and the rows of WATCH after each step."""
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    log_output_level(CosimLogLevel.WARNING)  # else it prints debug lines per FMU
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    step_ns = int(round(STEP * 1e9))  # libcosim's time is integer nanoseconds
-    n = int(round(t_end / STEP))
-    ex = CosimExecution.from_step_size(step_ns)
-    obs = CosimObserver.create_time_series()
-    ex.add_observer(obs)
-    ex.add_local_slave(CosimLocalSlave(fmu_path=str(plant_fmu), instance_name="plant"))
-    ex.add_local_slave(CosimLocalSlave(fmu_path=str(controller_fmu), instance_name="pd"))
-    ip, ic = ex.slave_index_from_instance_name("plant"), ex.slave_index_from_instance_name("pd")
-    vp, vc = ({v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (ip, ic))
-    for name, value in CONTROLLER.items():
-        ex.real_initial_value(ic, vc[name], value)
-    for name, value in PLANT.items():
-        ex.real_initial_value(ip, vp[name], value)
-    for source, sv, target, tv in ((ip, vp["hub.angle"], ic, vc["angle"]),
-                                   (ip, vp["hub.rate"], ic, vc["rate"]),
-                                   (ic, vc["torque"], ip, vp["hub.torque"])):
-        if ex.connect_real_variables(source, sv, target, tv) != 0:
-            raise RuntimeError("libcosim refused a connection")
-    for name in WATCH:
-        obs.start_time_series(ip, vp[name], CosimVariableType.REAL)
-    if not ex.simulate_until(n * step_ns):
-        raise RuntimeError("libcosim stopped before t_end")
-    columns = []
-    for name in WATCH:  # from step 1: from step 0 libcosim drops the last sample
-        times, _, values = obs.time_series_real_samples(ip, vp[name], from_step=1,
-                                                        sample_count=n + 10)
-        columns.append(values)
-    return np.array(times) / 1e9, np.array(columns).T
+def run_libcosim(plant_fmu, controller_fmu, t_end, osp_dir=None):
+    """The same loop in libcosim, from its OSP system structure file (written into
+    osp_dir, default next to the plant's FMU); returns the times and the rows of WATCH
+    after each step."""
+    from flexbeam_tools.cosim import run_libcosim, write_osp
+    osp = write_osp(system(plant_fmu, controller_fmu), osp_dir or Path(plant_fmu).parent)
+    return run_libcosim(osp, t_end, [("plant", n) for n in WATCH])
 
 
 def plot(results, path):

@@ -30,8 +30,9 @@ def test_fmpy_loop_turns_the_hub_towards_the_target(fmpy_run):
 
 
 @pytest.mark.slow
-def test_libcosim_runs_the_same_loop(fmpy_run):
+def test_libcosim_runs_the_same_loop(fmpy_run, tmp_path):
     pytest.importorskip("libcosimpy")
-    t, rows = example.run_libcosim(fmu_path("single_link"), pd_controller_path(), T_END)
+    t, rows = example.run_libcosim(fmu_path("single_link"), pd_controller_path(), T_END,
+                                   osp_dir=tmp_path)
     np.testing.assert_allclose(t, fmpy_run[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(rows, fmpy_run[1], rtol=0, atol=1e-9)
