@@ -35,15 +35,17 @@ class System:
 
 
 def build_python_fmu(script, out, project_files=()):
-    """The pythonfmu co-simulation FMU of ``script`` (with ``project_files`` in its
-    resources) at ``out``, checked with fmpy.validation.validate_fmu: a problem removes
-    the file and raises."""
+    """The pythonfmu co-simulation FMU of ``script`` (with ``project_files`` and
+    pythonfmu_description.py, which completes its model description, in its resources)
+    at ``out``, checked with fmpy.validation.validate_fmu: a problem removes the file
+    and raises."""
     from fmpy.validation import validate_fmu
     from pythonfmu.builder import FmuBuilder
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    path = Path(FmuBuilder.build_FMU(script, dest=out, project_files=project_files))
+    files = [*project_files, Path(__file__).with_name("pythonfmu_description.py")]
+    path = Path(FmuBuilder.build_FMU(script, dest=out, project_files=files))
     problems = [str(p) for p in validate_fmu(str(path))]
     if problems:
         path.unlink()

@@ -14,13 +14,13 @@ initialization mode and the torque is computed from them.
 Build: python examples/pd_controller/build.py [-o OUT.fmu]
 """
 import math
-from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
-
-UNITS = {"s": dict(s=1), "rad": dict(rad=1), "rad/s": dict(rad=1, s=-1), "N.m": dict(kg=1, m=2, s=-2),
-         "N.m/rad": dict(kg=1, m=2, s=-2, rad=-1), "N.m.s/rad": dict(kg=1, m=2, s=-1, rad=-1)}
+try:
+    from pythonfmu_description import complete  # in the FMU: a file of its resources
+except ImportError:  # building it: pythonfmu imports this script from its own folder
+    from flexbeam_tools.pythonfmu_description import complete
 
 
 class PDController(Fmi2Slave):
@@ -42,7 +42,7 @@ class PDController(Fmi2Slave):
         self.filter_time = 0.0
         self.angle_f = 0.0
         self.rate_f = 0.0
-        self.units = {}
+        self.units = []
         out, inp, par = Fmi2Causality.output, Fmi2Causality.input, Fmi2Causality.parameter
         cont, fixed = Fmi2Variability.continuous, Fmi2Variability.fixed
         for name, causality, variability, unit, description in (
@@ -58,7 +58,7 @@ class PDController(Fmi2Slave):
                                                  "filter (0: none)")):
             self.register_variable(Real(name, causality=causality, variability=variability,
                                         description=description))
-            self.units[len(self.vars) - 1] = unit
+            self.units.append(unit)
 
     def control(self):
         torque = self.kp * (self.target - self.angle_f) - self.kd * self.rate_f + self.bias
@@ -83,17 +83,4 @@ class PDController(Fmi2Slave):
         return True
 
     def to_xml(self, model_options=dict()):
-        """pythonfmu 0.7.0's description lacks units and ModelStructure/InitialUnknowns."""
-        root = super().to_xml(model_options)
-        units = Element("UnitDefinitions")
-        for name in sorted(set(self.units.values())):
-            SubElement(SubElement(units, "Unit", name=name), "BaseUnit",
-                       {k: str(v) for k, v in UNITS[name].items()})
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
-        for vr, element in enumerate(root.find("ModelVariables")):
-            element[0].set("unit", self.units[vr])
-        initial = SubElement(root.find("ModelStructure"), "InitialUnknowns")
-        for i, v in enumerate(self.vars.values()):
-            if v.causality == Fmi2Causality.output:
-                SubElement(initial, "Unknown", index=str(i + 1))
-        return root
+        return complete(super().to_xml(model_options), self, self.units)
