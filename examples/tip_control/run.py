@@ -62,20 +62,22 @@ def single_link_pd():
     return module
 
 
-def build(out_dir, lm=None):
-    """The design (from the linear model ``lm``, made if None) and the FMUs: the arm's,
-    the tip controller's (its design in its resources) and the PD controller's, built
-    into out_dir. Returns (controller, {name: path})."""
+def build_controller(controller, out_dir):
+    """The tip controller's FMU (TipController.fmu, its design in its resources as
+    controller.json) built into out_dir and validated."""
     from flexbeam_tools.cosim import build_python_fmu
+    json = design.write(controller, Path(out_dir) / "controller.json")
+    return build_python_fmu(HERE / "tip_controller.py", Path(out_dir) / "TipController.fmu",
+                            project_files=[json])
 
-    out_dir = Path(out_dir)
-    controller, _ = design.design(design.linear_model() if lm is None else lm)
+
+def build(out_dir, lm):
+    """The design on the linear model ``lm`` and the FMUs: the arm's, the tip
+    controller's and the PD controller's, built into out_dir. Returns (controller,
+    {name: path})."""
+    controller, _ = design.design(lm)
     plant, pd = single_link_pd().build(out_dir)
-    json = design.write(controller, out_dir / "controller.json")
-    return controller, {"plant": plant, "pd": pd,
-                        "tip": build_python_fmu(HERE / "tip_controller.py",
-                                                out_dir / "TipController.fmu",
-                                                project_files=[json])}
+    return controller, {"plant": plant, "pd": pd, "tip": build_controller(controller, out_dir)}
 
 
 def system(fmus, target=TARGET):

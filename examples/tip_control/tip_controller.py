@@ -7,7 +7,8 @@ Inputs: the measurements (``hub.angle``, ``link.flex.displacement``); parameter
 controller: the doStep from t_k reads the inputs w_k = [y_k; target] and outputs
 u_k = Cd x_k + Dd w_k at its end (held), then x_k+1 = Ad x_k + Bd w_k; before the
 first step the output is 0 (the design's delay state starts at 0). Its step is the
-design's: a doStep of another size is refused (fmi2Error, with the step to use).
+design's: a doStep of another size is refused (fmi2Discard, pythonfmu's status for a
+step refused, with a message giving the step to use).
 
 Build: python examples/tip_control/run.py (designs it, then builds it).
 """
