@@ -7,6 +7,10 @@ Nothing here is shipped in an FMU (an FMU carries ``model`` and the slave only).
 - run_fmu.py: ``flexbeam-run`` (``python run_fmu.py``): simulate an FMU with FMPy;
 - sweep/: parameter sweeps over an FMU, one instance per worker (its command line,
   ``flexbeam-sweep`` or ``python sweep.py``, is sweep/cli.py);
+- cosim.py: FMUs connected in a loop, stepped in FMPy or in libcosim (from an OSP
+  system structure file), and the examples' pythonfmu controllers built and validated;
+- pythonfmu_description.py: what pythonfmu's model description of those lacks (units,
+  initial unknowns), a file of their FMUs' resources;
 - blas_threads.py: one BLAS thread.
 
 Importing this package sets one BLAS thread (blas_threads.py) before any tool loads

@@ -100,6 +100,7 @@ def write_osp(system, folder):
     """``folder``/OspSystemStructure.xml: the FMUs (by their paths relative to folder),
     their start values, the connections and the step (libcosim's fixedStep algorithm)."""
     folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     root = Element("OspSystemStructure", xmlns=OSP_NAMESPACE, version="0.1")
     SubElement(root, "StartTime").text = "0.0"
     SubElement(root, "BaseStepSize").text = repr(system.step)

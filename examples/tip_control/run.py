@@ -1,10 +1,10 @@
 """Tip-vibration control of single_link, end to end: a controller designed with
 python-control on ``model.linearize`` (design.py: modal truncation to the rigid
 rotation and two bending modes, the torque's sample delay, state feedback and a
-current estimator by pole placement), exported as its own FMU (tip_controller.py, pythonfmu, validated),
-and run with the arm's FMU as a system in two masters: FMPy and OSP libcosim (from the
-OspSystemStructure.xml written next to the FMUs), Jacobi at 1 ms
-(flexbeam_tools/cosim.py).
+current estimator by pole placement), exported as its own FMU (tip_controller.py,
+pythonfmu, validated), and run with the arm's FMU as a system in two masters: FMPy and
+OSP libcosim (from the OspSystemStructure.xml written next to the FMUs), Jacobi at
+1 ms (flexbeam_tools/cosim.py).
 
     python examples/tip_control/run.py [--master fmpy|libcosim|both] [--t-end 2]
                                        [--target 0.2] [--plot tip_control.png]
@@ -16,20 +16,24 @@ collocated PD of examples/single_link_pd (same gains, same target, same masters)
 fair baseline, since the PD already damps the bending through the hub (an open-loop
 move would leave the link's 0.3 % structural damping only).
 
-Measured (2026-12-22, ``python examples/tip_control/run.py``, defaults: 2 s, 0.2 rad):
+Measured on 2026-12-22 with ``python examples/tip_control/run.py`` (the defaults: 2 s,
+0.2 rad; 43 s on a shared 2-core machine, the FMUs built, the kernels cached):
 
-- the two masters agree on the tip to 0 m (identical to the last bit: both are Jacobi
-  at the same step, on the same FMUs);
-- the tip's flexural displacement stays within 1 mm of zero from 0.58 s under the
-  tip controller and from 1.62 s under the PD (2.8 times sooner); after 0.5 s its
-  largest excursion is 2.3 mm against 15.5 mm (6.7 times smaller), for a peak torque
-  of 0.83 N m against 0.80 N m;
+- the two masters agree on the tip to 1.0e-14 m (3.6e-14 on every watched value):
+  round-off, both Jacobi at the same step on the same FMUs (FMPy's communication
+  points are k h, libcosim's integer nanoseconds);
+- the tip's flexural displacement stays within 1 mm of zero from 0.50 s under the tip
+  controller and from 1.46 s under the PD (2.9 times sooner); after 0.5 s its largest
+  excursion is 1.05 mm against 15.3 mm (15 times smaller), for a peak torque of
+  0.83 N m against 0.80 N m;
 - the co-simulation follows the design's linear prediction (python-control's
   simulation of the full 32-state linear model, sampled, with the delay and the
-  controller) within 0.12 mm on the tip (0.12 % of its largest excursion, 60 mm) and
-  2.4e-4 rad on the hub: the linearization error of a 0.2 rad move; it grows with the
-  square of the target (--target 0.1: a quarter of it), the centripetal and Coriolis
-  forces of the hub's rotation that the linear model about rest leaves out.
+  controller) within 0.089 mm on the tip (0.15 % of its largest excursion, 60.6 mm)
+  and 9.7e-5 rad on the hub: the linearization error of the move. It grows with the
+  cube of the target (--target 0.1: 0.011 mm and 1.2e-5 rad; --target 0.4: 0.71 mm
+  and 7.7e-4 rad): the arm is symmetric about its straight line, so the first terms
+  the linear model about rest leaves out (the rotation's centripetal and Coriolis
+  forces, the link's geometry) are cubic.
 """
 import argparse
 import importlib.util
@@ -108,10 +112,11 @@ def run(loop, master, t_end, osp_dir):
 
 
 def settling_time(t, tip, tolerance=SETTLED):
-    """The time from which |tip| stays within tolerance (t[-1] if it never does)."""
+    """The time from which |tip| stays within tolerance (inf: not by the run's end)."""
     outside = np.nonzero(np.abs(tip) > tolerance)[0]
-    return t[outside[-1] + 1] if outside.size and outside[-1] + 1 < t.size else \
-        (t[-1] if outside.size else t[0])
+    if outside.size == 0:
+        return t[0]
+    return t[outside[-1] + 1] if outside[-1] + 1 < t.size else np.inf
 
 
 def compare(lm, controller, t, rows, target):
@@ -158,7 +163,9 @@ def main(argv=None):
     lm = design.linear_model()
     controller, fmus = build(args.build_dir, lm)
     masters = ["fmpy", "libcosim"] if args.master == "both" else [args.master]
-    results = {m: {name: run(loop(fmus, args.target), m, args.t_end, args.build_dir)
+    # each loop's OSP system structure in a folder of its own: the tip's next to the FMUs
+    folders = {"tip": Path(args.build_dir), "pd": Path(args.build_dir) / "pd_baseline"}
+    results = {m: {name: run(loop(fmus, args.target), m, args.t_end, folders[name])
                    for name, loop in (("tip", system), ("pd", baseline))} for m in masters}
     if len(masters) == 2:
         for name in ("tip", "pd"):
@@ -169,8 +176,9 @@ def main(argv=None):
     _, pd = results[masters[0]]["pd"]
     late = t >= LATE
     for name, rows in (("tip controller", tip), ("PD", pd)):
-        print(f"{name}: the tip within {SETTLED * 1e3:g} mm from "
-              f"{settling_time(t, rows[:, 1]):.3g} s, largest after {LATE:g} s "
+        settled = settling_time(t, rows[:, 1])
+        when = f"from {settled:.3g} s" if np.isfinite(settled) else "not by the end"
+        print(f"{name}: the tip within {SETTLED * 1e3:g} mm {when}, largest after {LATE:g} s "
               f"{np.abs(rows[late, 1]).max() * 1e3:.3g} mm; peak torque "
               f"{np.abs(rows[:, 2]).max():.3g} N m; hub at {rows[-1, 0]:.5f} rad at "
               f"{t[-1]:g} s")

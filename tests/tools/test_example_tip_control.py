@@ -75,7 +75,7 @@ def test_the_tip_settles_far_sooner_than_under_the_pd(loops):
     controlled, uncontrolled = (np.abs(r[late, column]).max() for r in (tip, pd))
     assert controlled < uncontrolled / 10
     assert example.settling_time(t, tip[:, column]) < 0.6
-    assert example.settling_time(t, pd[:, column]) == t[-1]  # not within the run
+    assert example.settling_time(t, pd[:, column]) == np.inf  # not within the run
     torque = example.WATCH.index("hub.torque")
     assert np.abs(tip[:, torque]).max() < 1.1 * np.abs(pd[:, torque]).max()
     assert tip[-1, 0] == pytest.approx(example.TARGET, abs=1e-3)
