@@ -135,9 +135,8 @@ def closed_loop(plant_d, controller):
     """The sampled plant behind the delay in the loop with the controller: input the
     target, outputs the measurements and the torque (the controller's)."""
     import control
-    loop = control.interconnect([with_delay(plant_d), controller], inplist=["target"],
+    return control.interconnect([with_delay(plant_d), controller], inplist=["target"],
                                 outlist=plant_d.output_labels + controller.output_labels)
-    return loop
 
 
 def predict(lm, controller, target, t_end):

@@ -122,7 +122,7 @@ def settling_time(t, tip, tolerance=SETTLED):
 def compare(lm, controller, t, rows, target):
     """The co-simulation against the design's linear prediction over the run: the
     largest differences of the hub angle [rad] and the tip [m]."""
-    tp, predicted = design.predict(lm, controller, target, t[-1])
+    _, predicted = design.predict(lm, controller, target, t[-1])
     # the rows are after each step: sample k + 1 of the prediction
     predicted = predicted[1:]
     return (np.abs(rows[:, 0] - predicted[:, 0]).max(),

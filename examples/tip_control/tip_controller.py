@@ -43,7 +43,7 @@ class TipController(Fmi2Slave):
         self.input_names, self.output_name = design["inputs"], design["output"]
         self.x = [0.0] * len(self.Ad)
         self.values = {name: 0.0 for name in self.input_names + [self.output_name]}
-        self.values["target"] = 0.5
+        self.values["target"] = 0.2  # examples/tip_control/run.py's move
         out, inp, par = Fmi2Causality.output, Fmi2Causality.input, Fmi2Causality.parameter
         for name in self.input_names + [self.output_name]:
             if name == "target":
