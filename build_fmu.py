@@ -6,7 +6,7 @@
 
 Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
 (FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
-package (sources only), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
+package (its sources, as one archive: resources/flexbeam_model.zip), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
 script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
 resources/requirements.txt (the packages it imports where it runs, with the versions
 it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
@@ -42,6 +42,7 @@ import argparse
 import hashlib
 import importlib.metadata
 import importlib.util
+import io
 import json
 import os
 import re
@@ -145,6 +146,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         install_runtime(built, identifier)
     report("adding the compiled kernels")
     add_compiled_cache(built, configuration)
+    pack_model_sources(built)
     if validate:
         report("validating (fmpy.validation)")
         problems = validate_fmu(built)
@@ -417,11 +419,34 @@ def add_compiled_cache(fmu, configuration):
         return
     with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
         seed = Path(tmp) / loader.SEED
-        with zipfile.ZipFile(seed, "w", zipfile.ZIP_DEFLATED) as z:
+        # LZMA: two_link's 8.0 MB of kernels are 2.0 MB deflated, 1.0 MB this way, and
+        # every unpacking of the FMU writes them (fmpy.extract: 1.75 -> 0.9 ms); the
+        # loader inflates them once per machine (73 ms)
+        with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
             for name, data in files.items():
                 z.writestr(name, data)
         with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
             z.write(seed, f"resources/{loader.SEED}")
+
+
+def pack_model_sources(fmu):
+    """Replace the FMU's resources/model/ by one archive of it (the loader's ARCHIVE,
+    deflated inside, stored in the FMU): a master unpacks the whole FMU at every run."""
+    prefix, archive = "resources/model/", slave_module("loader").ARCHIVE
+    with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
+        rebuilt, packed = Path(tmp) / "fmu.zip", io.BytesIO()
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(packed, "w", zipfile.ZIP_DEFLATED) as z:
+            items = src.infolist()
+            for item in items:
+                if item.filename.startswith(prefix) and not item.is_dir():
+                    z.writestr(item.filename[len(prefix):], src.read(item))
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+            for item in items:
+                if not item.filename.startswith(prefix):
+                    dst.writestr(item, src.read(item))
+            dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
+                                         datetime.now().timetuple()[:6]), packed.getvalue())
+        shutil.move(rebuilt, fmu)
 
 
 def compiled_cache(folder, configuration, fixed_mtime):

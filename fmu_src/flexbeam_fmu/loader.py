@@ -41,10 +41,21 @@ import tempfile
 import threading
 import types
 import zipfile
+import zlib
 from pathlib import Path
+
+try:
+    from lzma import LZMAError
+except ImportError:  # a Python built without lzma: zipfile raises RuntimeError instead
+    LZMAError = RuntimeError
 
 PREFIX = "flexbeam_model_"
 SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
+#: the model package's sources in the resources, one archive (build_fmu.py packs them): a
+#: master unpacks the FMU at every run (fmpy.simulate_fmu), and its 47 files were 4.5 ms
+#: of unpacking and removing of the 24 ms a run of two_link cost (measured with fmpy's
+#: extract and shutil.rmtree, two_link's FMU); the loader unpacks them once per machine
+ARCHIVE = "flexbeam_model.zip"
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
 SHARED = "flexbeam_process"  # the sys.modules entry of what this process shares
 
@@ -131,9 +142,28 @@ def private_root():
     return root
 
 
+def model_sources(resources):
+    """The model package the resources carry: the archive ARCHIVE, or a folder ``model``
+    (an FMU of an older build, the build's own staging)."""
+    archive = Path(resources) / ARCHIVE
+    return archive if archive.is_file() else Path(resources) / "model"
+
+
+def copy_sources(sources, target):
+    """The package ``sources`` (a folder, or an archive ARCHIVE) copied to the new folder
+    ``target``, without compiled files."""
+    if Path(sources).is_file():
+        with zipfile.ZipFile(sources) as z:
+            z.extractall(target)  # names with .. or a root are kept inside target
+    else:
+        shutil.copytree(sources, target, copy_function=shutil.copy2,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+
+
 def cached_model_dir(package_dir, digest=None, seed=None, root=None):
-    """A folder under ``root`` (default cache_root()) holding a copy of ``package_dir``
-    (as ``model/``) that stays put, so that numba's cache next to it stays valid, seeded
+    """A folder under ``root`` (default cache_root()) holding a copy of ``package_dir`` (a
+    folder or an archive, see copy_sources; as ``model/``) that stays put, so that numba's
+    cache next to it stays valid, seeded
     from the compiled cache in ``seed`` (if any). Written atomically (copy to a temporary
     folder, then rename); a concurrent process that renamed first wins, and its copy is
     used. OSError if the copy cannot be made, or numba could not write its cache there."""
@@ -143,16 +173,10 @@ def cached_model_dir(package_dir, digest=None, seed=None, root=None):
         final.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{final.name[:18]}-", dir=final.parent))
         try:
-            shutil.copytree(package_dir, tmp / "model", copy_function=shutil.copy2,
-                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+            copy_sources(package_dir, tmp / "model")
             fix_mtimes(tmp / "model")
             if seed is not None and Path(seed).is_file():
-                with zipfile.ZipFile(seed) as z:
-                    for name in z.namelist():  # <folder in model>/<file>
-                        folder, _, file = name.rpartition("/")
-                        target = tmp / "model" / folder / "__pycache__"
-                        target.mkdir(exist_ok=True)
-                        (target / file).write_bytes(z.read(name))
+                _seed(tmp / "model", seed)
             try:
                 os.rename(tmp, final)
             except OSError:
@@ -163,6 +187,25 @@ def cached_model_dir(package_dir, digest=None, seed=None, root=None):
     fix_mtimes(final / "model")  # a copy made before the mtimes were fixed
     _check_cache_writable(final / "model")
     return final
+
+
+def _seed(package, seed):
+    """Unpack the compiled cache ``seed`` (<folder in the package>/<file>) into the
+    package's __pycache__ folders. A seed this Python cannot read (one built without the
+    lzma module, a damaged file) only means compiling: what was unpacked is removed."""
+    written = []
+    try:
+        with zipfile.ZipFile(seed) as z:
+            for name in z.namelist():
+                folder, _, file = name.rpartition("/")
+                target = Path(package) / folder / "__pycache__"
+                target.mkdir(exist_ok=True)
+                written.append(target / file)
+                written[-1].write_bytes(z.read(name))
+    except (zipfile.BadZipFile, RuntimeError, NotImplementedError, EOFError, ValueError,
+            zlib.error, LZMAError):
+        for path in written:
+            path.unlink(missing_ok=True)
 
 
 def fix_mtimes(folder):
@@ -198,25 +241,40 @@ def model_folder(package, digest, seed):
             return folder, None
         return folder, (f"the compiled kernels are cached in {root}, since {tried[0]} cannot "
                         f"be written")
+    fix = f"make {cache_root()} or the temporary folder writable"
+    if Path(package).is_file():  # an archive: unpacked beside itself, in the FMU's folder
+        unpacked = Path(package).with_name("model")
+        try:
+            if not (unpacked / "__init__.py").is_file():
+                copy_sources(package, unpacked)
+        except OSError as exc:
+            raise ImportError(f"no folder to unpack the model package in ({'; '.join(tried)}; "
+                              f"{unpacked.parent}: {exc.strerror or exc}). Fix: {fix}") from exc
+        package = unpacked
     os.environ["FLEXBEAM_NO_CACHE"] = "1"
     return package, (f"no folder to cache the compiled kernels in ({'; '.join(tried)}): "
-                     f"they are compiled afresh in every process (about 20 s). Fix: make "
-                     f"{cache_root()} or the temporary folder writable")
+                     f"they are compiled afresh in every process (about 20 s). Fix: {fix}")
 
 
 def import_model(resources):
     """The ``model`` package shipped in ``resources``, imported (once per process and source
     digest) from its cached copy (see model_folder)."""
     shared = _shared()
-    package = Path(resources) / "model"
+    package = model_sources(resources)
     with shared.lock:
         if package in shared.models:
             return shared.models[package]
-        if not (package / "__init__.py").is_file():
-            raise ImportError(f"{package} holds no model package: the FMU is incomplete")
+        archive = package.is_file()
+        if not (archive or (package / "__init__.py").is_file()):
+            raise ImportError(f"{resources} holds no model package ({ARCHIVE} or model/): "
+                              f"the FMU is incomplete")
         # the build records the digest of the sources it packed (hashing them costs each
         # instance of a newly unpacked FMU a few milliseconds); FMUs of older builds: hashed
-        digest = runtime_setting(resources, "model.digest") or source_digest(package)
+        digest = runtime_setting(resources, "model.digest")
+        if digest is None and archive:
+            raise ImportError(f"{resources}/flexbeam_runtime.cfg records no model.digest for "
+                              f"{ARCHIVE}: the FMU is incomplete")
+        digest = digest or source_digest(package)
         name = PREFIX + digest[:12]
         module = sys.modules.get(name)
         if module is None:

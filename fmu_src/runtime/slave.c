@@ -431,8 +431,51 @@ void slave_drop(PyObject *obj)
 }
 
 /* -- creating the slave ------------------------------------------------------------------ */
-/* The slave class: resources/flexbeam_fmu/loader.py run by path, its load_slave called
- * with the package name of flexbeam_runtime.cfg (GIL held). */
+/* The loader of the slave package: resources/flexbeam_fmu/loader.py run by path, once per
+ * process and package (kept in sys.modules as <package>_bootstrap): an FMU unpacked again,
+ * by a master's loop of runs, takes it from there rather than compiling loader.py afresh
+ * (1.8 ms of an instance, profiled through fmpy.simulate_fmu of two_link). New reference
+ * or NULL with the Python error set (GIL held). */
+static PyObject *bootstrap(const char *resources, const char *package)
+{
+    char key[300];
+    snprintf(key, sizeof key, "%s_bootstrap", package);
+    PyObject *sys = py.PyImport_ImportModule("sys");
+    PyObject *modules = sys ? py.PyObject_GetAttrString(sys, "modules") : NULL;
+    PyObject *module = modules ? py.PyDict_GetItemString(modules, key) : NULL; /* borrowed */
+    if (module != NULL) {
+        py.Py_IncRef(module);
+    } else if (modules != NULL) {
+        PyObject *util = py.PyImport_ImportModule("importlib.util"), *spec = NULL, *ran = NULL;
+        PyObject *path = py.PyUnicode_FromString(resources), *file = NULL;
+        if (path) /* the resources' path joined in Python: no length limit here */
+            file = py.PyObject_CallMethod(path, "__add__", "(s)", "/flexbeam_fmu/loader.py");
+        if (util && file)
+            spec = py.PyObject_CallMethod(util, "spec_from_file_location", "(sO)", key, file);
+        if (spec && spec != py.None)
+            module = py.PyObject_CallMethod(util, "module_from_spec", "(O)", spec);
+        if (module) {
+            PyObject *loader = py.PyObject_GetAttrString(spec, "loader");
+            ran = loader ? py.PyObject_CallMethod(loader, "exec_module", "(O)", module) : NULL;
+            py.Py_DecRef(loader);
+        }
+        PyObject *kept = ran ? py.PyObject_CallMethod(modules, "setdefault", "(sO)", key,
+                                                      module) : NULL; /* a racing thread's */
+        py.Py_DecRef(module);
+        module = kept;
+        py.Py_DecRef(ran);
+        py.Py_DecRef(spec);
+        py.Py_DecRef(file);
+        py.Py_DecRef(path);
+        py.Py_DecRef(util);
+    }
+    py.Py_DecRef(modules);
+    py.Py_DecRef(sys);
+    return module;
+}
+
+/* The slave class: the loader's load_slave called with the package name of
+ * flexbeam_runtime.cfg (GIL held). */
 static PyObject *slave_class(Instance *in, char *why, size_t size)
 {
     char package[256];
@@ -441,38 +484,17 @@ static PyObject *slave_class(Instance *in, char *why, size_t size)
                  in->resources);
         return NULL;
     }
-    size_t n = strlen(in->resources) + 64;
-    char *path = malloc(n);
-    if (path == NULL) {
-        snprintf(why, size, "out of memory");
-        return NULL;
-    }
-    snprintf(path, n, "%s/flexbeam_fmu/loader.py", in->resources);
-    PyObject *util = py.PyImport_ImportModule("importlib.util"), *spec = NULL, *module = NULL;
-    PyObject *ran = NULL, *cls = NULL;
-    if (util)
-        spec = py.PyObject_CallMethod(util, "spec_from_file_location", "(ss)",
-                                      "flexbeam_fmu_bootstrap", path);
-    if (spec && spec != py.None)
-        module = py.PyObject_CallMethod(util, "module_from_spec", "(O)", spec);
-    if (module) {
-        PyObject *loader = py.PyObject_GetAttrString(spec, "loader");
-        ran = loader ? py.PyObject_CallMethod(loader, "exec_module", "(O)", module) : NULL;
-        py.Py_DecRef(loader);
-    }
-    if (ran)
+    PyObject *module = bootstrap(in->resources, package), *cls = NULL;
+    if (module)
         cls = py.PyObject_CallMethod(module, "load_slave", "(ss)", in->resources, package);
     if (cls == NULL) {
         char text[MESSAGE_LEN / 2] = "the file is missing or not a loader";
         if (py.PyErr_Occurred())
             exception_text(text, sizeof text);
-        snprintf(why, size, "cannot load the slave from %.2000s: %s", path, text);
+        snprintf(why, size, "cannot load the slave from %.2000s/flexbeam_fmu/loader.py: %s",
+                 in->resources, text);
     }
-    free(path);
-    py.Py_DecRef(ran);
     py.Py_DecRef(module);
-    py.Py_DecRef(spec);
-    py.Py_DecRef(util);
     return cls;
 }
 

@@ -372,16 +372,39 @@ def composed(chosen, n_args):
 
 
 # -- calls: loading, compiling, saying so --------------------------------------------------
+#: entry points by dispatcher and the kinds of their arguments (_field_kind). numba's
+#: own lookup (``dispatcher.overloads[signature]``) hashes every type of the signature
+#: afresh, recursively: ~1 500 types for the model's and the work arrays, and an FMU
+#: instance binds five entry points, 2.8 ms of its 4.5 ms instantiation (profiled
+#: through fmpy.simulate_fmu of two_link); the kinds hash as plain tuples. Only for
+#: arguments whose type their kind decides (arrays, named tuples, floats, bools, ints of
+#: 64 bits): for anything else numba's type may depend on the value
+_ENTRIES = {}
+
+
+def _kind_decides(value):
+    return isinstance(value, (np.ndarray, float, bool)) or \
+        (isinstance(value, tuple) and hasattr(value, "_fields")) or \
+        (type(value) is int and -2**63 <= value < 2**63)
+
+
 def entry_point(dispatcher, *args):
     """The compiled function of ``dispatcher`` for arguments of these types (loaded from
     the cache, or compiled, on first use)."""
-    signature = tuple(argument_type(a) for a in args)
-    overload = dispatcher.overloads.get(signature)
-    if overload is None:
-        if not load_cached(dispatcher, signature):
-            compile_shared(dispatcher, signature)
-        overload = dispatcher.overloads[signature]
-    return overload.entry_point
+    decided = all(_kind_decides(a) for a in args)
+    key = (dispatcher, tuple(_field_kind(a) for a in args)) if decided else None
+    found = _ENTRIES.get(key)
+    if found is None:
+        signature = tuple(argument_type(a) for a in args)
+        overload = dispatcher.overloads.get(signature)
+        if overload is None:
+            if not load_cached(dispatcher, signature):
+                compile_shared(dispatcher, signature)
+            overload = dispatcher.overloads[signature]
+        found = overload.entry_point
+        if decided:
+            _ENTRIES[key] = found
+    return found
 
 
 #: numba types of named tuples, by what decides them (argument_type)

@@ -7,6 +7,7 @@ The 2.0 and 3.0 FMUs run one slave (fmu_src/flexbeam_fmu/slave.py) through two s
 functions over the same buffers."""
 import ctypes
 import gc
+import io
 import json
 import math
 import os
@@ -127,11 +128,17 @@ def test_fmu_carries_scene_model_and_slave():
         names = set(z.namelist())
     assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py",
             "resources/flexbeam_fmu/slave.py", "resources/flexbeam_fmu/loader.py",
-            "resources/flexbeam_runtime.cfg", "resources/model/__init__.py",
-            "resources/model/run/integrators/rk4.py", "binaries/linux64/two_link.so",
-            "binaries/win64/two_link.dll"} <= names
+            "resources/flexbeam_runtime.cfg", "resources/flexbeam_model.zip",
+            "binaries/linux64/two_link.so", "binaries/win64/two_link.dll"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     assert not [n for n in names if n.endswith((".nbi", ".nbc"))]
+    # the model package as one archive (a master unpacks the FMU at every run), whole
+    assert not [n for n in names if n.startswith("resources/model/")]
+    with zipfile.ZipFile(fmu_path("two_link")) as z, \
+            zipfile.ZipFile(io.BytesIO(z.read("resources/flexbeam_model.zip"))) as archive:
+        packed = set(archive.namelist())
+    assert packed == {p.relative_to(ROOT / "model").as_posix()
+                      for p in (ROOT / "model").rglob("*.py")}
     # compiled code only as the build's numba cache (one file), for a new user cache
     assert "resources/flexbeam_numba_cache.zip" in names
 

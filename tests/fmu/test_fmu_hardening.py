@@ -306,6 +306,59 @@ def test_with_no_writable_folder_the_kernels_compile_without_caching(tmp_path, m
     assert r.stdout.split() == ["False", "NullCache"], r.stderr[-2000:]
 
 
+
+def _archive(folder, package=ROOT / "model"):
+    """``folder``/flexbeam_model.zip of the package's sources, as build_fmu packs them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(folder / "flexbeam_model.zip", "w", zipfile.ZIP_DEFLATED) as z:
+        for path in package.rglob("*.py"):
+            z.write(path, path.relative_to(package).as_posix())
+    return folder / "flexbeam_model.zip"
+
+
+def test_with_no_writable_cache_the_archive_is_unpacked_in_the_fmus_folder(tmp_path, monkeypatch):
+    """An FMU's model package is one archive: with neither cache writable it is unpacked
+    beside itself (the folder the master unpacked the FMU to) and imported from there
+    uncached; where that cannot be written either, an ImportError says what to fix."""
+    loader = _loader()
+    monkeypatch.setattr(loader, "cache_root", lambda: _unwritable(tmp_path, "cache"))
+    monkeypatch.setattr(loader, "private_root", lambda: _unwritable(tmp_path, "tmp"))
+    monkeypatch.delenv("FLEXBEAM_NO_CACHE", raising=False)
+    archive = _archive(tmp_path / "resources")
+    assert loader.model_sources(archive.parent) == archive
+    folder, note = loader.model_folder(archive, "0" * 64, None)
+    assert folder == archive.parent / "model" and "compiled afresh" in note
+    assert {p.relative_to(folder) for p in folder.rglob("*.py")} == \
+        {p.relative_to(ROOT / "model") for p in (ROOT / "model").rglob("*.py")}
+    assert os.environ.pop("FLEXBEAM_NO_CACHE") == "1"
+    blocked = _archive(tmp_path / "blocked")
+    (blocked.parent / "model").write_text("")  # a file where the package would go
+    with pytest.raises(ImportError, match="no folder to unpack the model package.*Fix: make"):
+        loader.model_folder(blocked, "0" * 64, None)
+
+
+@pytest.mark.parametrize("damage", ["intact", "not a zip", "truncated"])
+def test_a_seed_the_loader_cannot_read_only_means_compiling(tmp_path, damage):
+    """The compiled cache an FMU carries (LZMA inside its zip) that this Python cannot
+    read: the copy of the package is made, with no cache file in it, rather than
+    refusing the instance (an intact one: its files in the package's __pycache__)."""
+    loader = _loader()
+    seed = tmp_path / "seed.zip"
+    with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
+        z.writestr("physics/kernels.evaluate-1.py311.nbi", b"x" * 50_000)
+        z.writestr("physics/kernels.evaluate-1.py311.1.nbc", b"y" * 50_000)
+    data = seed.read_bytes()
+    if damage != "intact":
+        seed.write_bytes(b"garbage" if damage == "not a zip" else
+                         data[:200] + bytes(len(data) - 400) + data[-200:])
+    archive = _archive(tmp_path / "resources")
+    final = loader.cached_model_dir(archive, "1" * 64, seed, tmp_path / "cache")
+    assert (final / "model" / "__init__.py").is_file()
+    cached = sorted(p.name for p in final.rglob("*.nb[ic]"))
+    assert cached == ([] if damage != "intact" else
+                      ["kernels.evaluate-1.py311.1.nbc", "kernels.evaluate-1.py311.nbi"])
+
+
 # -- 5: stale handles ------------------------------------------------------------------------
 def test_a_freed_instance_handle_stays_refused_whatever_is_allocated_after_it(capfd):
     first = Slave(fmu_path("two_link"), "stale").init()

@@ -478,6 +478,48 @@ def test_fmus_of_different_sources_and_a_users_model_package_in_one_process(tmp_
     assert got["out"][first] == got["out"][str(other)] == got["again"]
 
 
+
+REUSE = textwrap.dedent("""
+    import json, shutil, sys
+    import fmpy
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(sys.argv[1])
+    out, folders = [], [extract(sys.argv[1]) for _ in range(3)]
+    for k, folder in enumerate(folders):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=folder, instanceName=f"run{k}",
+                      modelIdentifier=md.coSimulation.modelIdentifier)
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        s.doStep(0.0, 1e-3)
+        out.append(s.getReal([0])[0])
+        s.terminate()
+        s.freeInstance()
+        s.freeLibrary()
+        shutil.rmtree(folder)  # gone before the next one: nothing of it may be needed
+    loaders = {k: str(m.__file__) for k, m in sys.modules.items()
+               if k.startswith("flexbeam_fmu_") and k.endswith("_bootstrap")}
+    print(json.dumps({"out": out, "loaders": loaders, "first": str(folders[0])}))
+""")
+
+
+def test_an_fmu_unpacked_again_reuses_the_processs_loader(tmp_path):
+    """A master that unpacks the FMU for every run (fmpy.simulate_fmu) runs the loader
+    once per process: later instances, from other folders, take it from sys.modules (it
+    was 1.8 ms of each instance), and run as the first did after its folder is gone."""
+    script = tmp_path / "reuse.py"
+    script.write_text(REUSE)
+    r = subprocess.run([PY, str(script), str(fmu_path("two_link"))], cwd=tmp_path,
+                       env=clean_env(), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert len(set(got["out"])) == 1, got["out"]
+    (name, path), = got["loaders"].items()
+    assert name.startswith("flexbeam_fmu_") and path.startswith(got["first"])
+
+
 # -- exits ----------------------------------------------------------------------------------------
 EXIT_SCRIPT = textwrap.dedent("""
     import sys
@@ -579,7 +621,9 @@ def test_an_fmu_built_beside_another_configuration_carries_its_own_kernels_only(
     own = fmu_path("two_link")
     resources = Path(unpacked(own)[1]) / "resources"
     cache = tmp_path / "cache"
-    loader.cached_model_dir(resources / "model", seed=resources / loader.SEED,
+    loader.cached_model_dir(loader.model_sources(resources),
+                            loader.runtime_setting(resources, "model.digest"),
+                            seed=resources / loader.SEED,
                             root=cache / "flexbeam")
     other = tmp_path / "five_point.toml"
     other.write_text('bending = "five_point"\n' + (SCENES / "two_link.toml").read_text())
