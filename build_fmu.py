@@ -431,15 +431,18 @@ def add_compiled_cache(fmu, configuration):
 
 def pack_model_sources(fmu):
     """Replace the FMU's resources/model/ by one archive of it (the loader's ARCHIVE,
-    deflated inside, stored in the FMU): a master unpacks the whole FMU at every run."""
+    deflated inside, stored in the FMU): a master unpacks the whole FMU at every run.
+    The archive is the same bytes for the same sources (sorted, one fixed date)."""
     prefix, archive = "resources/model/", slave_module("loader").ARCHIVE
     with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
         rebuilt, packed = Path(tmp) / "fmu.zip", io.BytesIO()
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(packed, "w", zipfile.ZIP_DEFLATED) as z:
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(packed, "w") as z:
             items = src.infolist()
-            for item in items:
+            for item in sorted(items, key=lambda i: i.filename):
                 if item.filename.startswith(prefix) and not item.is_dir():
-                    z.writestr(item.filename[len(prefix):], src.read(item))
+                    info = zipfile.ZipInfo(item.filename[len(prefix):], (1980, 1, 1, 0, 0, 0))
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    z.writestr(info, src.read(item))
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
             for item in items:
                 if not item.filename.startswith(prefix):

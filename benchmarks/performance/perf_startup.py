@@ -89,17 +89,44 @@ def first_runs(rev, base):
 
 
 FIXED = r'''
-import json, sys, time
+import json, shutil, sys, time
 import fmpy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 fmu = sys.argv[1]
 fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1e-3)  # loads the kernels
-def best(**kw):
+SV = {"beam1.EI": 1.2e3}
+def best(run, n=15):
     times = []
-    for _ in range(15):
+    for _ in range(n):
         t = time.process_time()
-        fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1e-3, **kw)
+        run()
         times.append(time.process_time() - t)
     return min(times)
+md, folder = read_model_description(fmu), extract(fmu)
+kept = FMU2Slave(guid=md.guid, unzipDirectory=folder, instanceName="kept",
+                 modelIdentifier=md.coSimulation.modelIdentifier)
+kept.instantiate()
+def reused():
+    fmpy.simulate_fmu(folder, stop_time=1e-3, output_interval=1e-3, start_values=SV,
+                      model_description=md, fmu_instance=kept, terminate=False)
+    kept.reset()
+split = {}  # where one simulate_fmu's fixed cost goes, the calls it makes one by one
+for _ in range(15):
+    stamps = [time.process_time()]
+    read_model_description(fmu); stamps.append(time.process_time())
+    unzipped = extract(fmu); stamps.append(time.process_time())
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName="split",
+                  modelIdentifier=md.coSimulation.modelIdentifier); stamps.append(time.process_time())
+    s.instantiate(); stamps.append(time.process_time())
+    s.setupExperiment(startTime=0.0); s.enterInitializationMode()
+    s.setReal([v.valueReference for v in md.modelVariables if v.name == "beam1.EI"], [1.2e3])
+    s.exitInitializationMode(); s.doStep(0.0, 1e-3); stamps.append(time.process_time())
+    s.terminate(); s.freeInstance(); s.freeLibrary(); shutil.rmtree(unzipped)
+    stamps.append(time.process_time())
+    for name, a, b in zip(("read the XML", "unpack", "load the binary", "instantiate",
+                           "initialize and one step", "free and remove"), stamps, stamps[1:]):
+        split[name] = min(split.get(name, 1.0), b - a)
 case = lambda: fmpy.simulate_fmu(fmu, stop_time=0.2, output_interval=1e-3,
                                  start_values={"beam1.EI": 1.2e3, "solver.method": "verlet",
                                                "solver.dt": 1e-4})
@@ -107,7 +134,14 @@ case()
 t = time.process_time()
 for _ in range(5):
     case()
-print(json.dumps({"plain": best(), "start_values": best(start_values={"beam1.EI": 1.2e3}),
+print(json.dumps({"plain": best(lambda: fmpy.simulate_fmu(fmu, stop_time=1e-3,
+                                                          output_interval=1e-3)),
+                  "start_values": best(lambda: fmpy.simulate_fmu(
+                      fmu, stop_time=1e-3, output_interval=1e-3, start_values=SV)),
+                  "unpacked": best(lambda: fmpy.simulate_fmu(
+                      folder, stop_time=1e-3, output_interval=1e-3, start_values=SV,
+                      model_description=md)),
+                  "reused": best(reused), "split": split,
                   "case": (time.process_time() - t) / 5}))
 '''
 
@@ -174,6 +208,13 @@ def run(table, args, workdir):
               "CPU, best of 15, the kernels loaded")
     table.add("startup", "simulate_fmu fixed cost with start values", fixed["start_values"] * 1e3,
               "ms", "beam1.EI = 1.2e3: the model assembled anew")
+    for name, seconds in fixed["split"].items():
+        table.add("startup", f"  of which: {name}", seconds * 1e3, "ms",
+                  "fmpy's calls one by one, with the start value")
+    table.add("startup", "simulate_fmu fixed cost, the FMU unpacked once", fixed["unpacked"] * 1e3,
+              "ms", "simulate_fmu(folder, model_description=md), with the start value")
+    table.add("startup", "simulate_fmu fixed cost, an instance kept and reset",
+              fixed["reused"] * 1e3, "ms", "fmu_instance=..., terminate=False, then reset()")
     per_case = fixed["case"]
     table.add("startup", "simulate_fmu, one 0.2 s case (verlet, dt 1e-4 s, start values)",
               per_case, "s", f"{1 / per_case:.1f} cases per CPU second in one process")

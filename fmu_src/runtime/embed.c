@@ -329,6 +329,11 @@ static int initialize(const Record *r, char *why, size_t size)
     }
     PyPreConfig preconfig;
     py.PyPreConfig_InitIsolatedConfig(&preconfig);
+    /* UTF-8 mode (PEP 540): FMI's strings and paths are UTF-8, and a native master may run
+     * with no locale at all (fmusim from a service, the test harness's empty environment),
+     * where the interpreter would otherwise take ASCII for file names and fail on the first
+     * non-ASCII one (numba's cache files of a scene with non-ASCII names) */
+    preconfig.utf8_mode = 1;
     const char *allocator = getenv("PYTHONMALLOC");
     if (allocator && !strcmp(allocator, "malloc"))
         preconfig.allocator = PYMEM_ALLOCATOR_MALLOC;

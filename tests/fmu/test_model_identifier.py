@@ -90,10 +90,12 @@ def test_the_fmu_loads_and_steps_in_fmpy(odd_fmu):
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc for the C host")
 def test_the_fmu_runs_in_a_c_host(odd_fmu, tmp_path):
     """tests/fmu/native/fmu_harness.c opens binaries/linux64/<modelIdentifier>.so as a native
-    master (fmusim, the FMU Compliance Checker) does, in an empty environment."""
+    master (fmusim, the FMU Compliance Checker) does, in an empty environment: no locale,
+    so the embedded interpreter must not take ASCII for file names (the FMU is unpacked
+    into a folder named in UTF-8, as FMI's paths are)."""
     name, scene, fmu = odd_fmu
     exe = compile_native(tmp_path, "fmu_harness")
-    unzip = tmp_path / "fmu"
+    unzip = tmp_path / "entpackt_ß_ünï"
     with zipfile.ZipFile(fmu) as z:
         z.extractall(unzip)
     md = fmpy.read_model_description(str(fmu))
