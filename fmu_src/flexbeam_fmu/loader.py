@@ -10,8 +10,9 @@ every copy of this file, of every FMU in the process, shares it): threads that
 instantiate at once wait for the first, and never see a module half executed.
 
 Compiled code: numba caches are keyed to the source path and mtime, and every FMU
-instance is unpacked to a new folder. So the ``model`` package of the resources is
-copied once to a per-user cache folder named after the sha256 of its sources
+instance is unpacked to a new folder. So the ``model`` package of the resources (one
+archive, ARCHIVE) is unpacked once to a per-user cache folder named after the sha256 of
+its sources
 (``$XDG_CACHE_HOME/flexbeam/model-<sha256>``, default ``~/.cache/flexbeam/...``) and
 imported from there: its numba cache then survives. Where that folder cannot be
 written (a read-only home, a container), a private one in the temporary folder
