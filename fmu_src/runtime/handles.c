@@ -33,7 +33,7 @@ typedef struct {
 
 static pthread_mutex_t handle_lock = PTHREAD_MUTEX_INITIALIZER;
 static Slot *slots = NULL;
-static uint32_t n_slots = 0, capacity = 0, free_slot = NO_SLOT;
+static uint32_t n_slots = 0, capacity = 0, free_slot = NO_SLOT, live = 0;
 
 static void *handle_of(uint32_t index)
 {
@@ -77,6 +77,7 @@ void *handle_new(void *object, int kind)
         slots[index].object = object;
         slots[index].kind = kind;
         handle = handle_of(index);
+        live++;
     }
     pthread_mutex_unlock(&handle_lock);
     return handle;
@@ -100,6 +101,7 @@ void *handle_release(const void *handle, int kind)
     if (s && s->kind == kind) {
         object = s->object;
         s->object = NULL;
+        live--;
         s->generation = (s->generation + 1) & GENERATION_MASK;
         if (s->generation != 0) { /* else used up: never given out again */
             s->next_free = free_slot;
@@ -108,4 +110,20 @@ void *handle_release(const void *handle, int kind)
     }
     pthread_mutex_unlock(&handle_lock);
     return object;
+}
+
+/* The table goes with the library: a master that unloads it after every run (FMPy's
+ * freeInstance does) lost the table of each load, 1.5 kB a run (64 slots: the growth
+ * tests/fmu/test_fmu_runtime.py's instantiate/free cycles measured). Kept if a handle is
+ * still live (unloaded under a live instance, or a thread still running at exit). */
+__attribute__((destructor)) static void free_handles(void)
+{
+    pthread_mutex_lock(&handle_lock);
+    if (live == 0) {
+        free(slots);
+        slots = NULL;
+        n_slots = capacity = 0;
+        free_slot = NO_SLOT;
+    }
+    pthread_mutex_unlock(&handle_lock);
 }

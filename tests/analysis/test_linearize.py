@@ -231,7 +231,7 @@ def test_command_line(tmp_path, capsys):
     for argv, message in (
             (["--equilibrium"], "free network"),
             (["--inputs", "nothing"], "nothing: not an input of this model"),
-            (["--bode", str(bode)], "--bode needs at least one --pair"),
+            (["--bode", str(bode)], "free_network has no inputs, so no frequency response"),
             (["--out", str(tmp_path / "a.txt")], "must end in .npz or .mat")):
         with pytest.raises(SystemExit, match=message):
             main(["linearize", str(SCENES / "free_network.toml"), *argv])

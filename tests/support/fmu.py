@@ -369,7 +369,8 @@ def status_of(call, *args):
 def slave_module():
     """The slave package the FMUs built here run in this process (imported by the FMU's
     runtime under a name unique to its sources)."""
-    found = [m for n, m in sys.modules.items() if n.startswith("flexbeam_fmu_") and "." not in n]
+    found = [m for n, m in sys.modules.items() if n.startswith("flexbeam_fmu_") and "." not in n
+             and not n.endswith("_bootstrap")]  # the loader the runtime keeps beside it
     assert len(found) == 1, [m.__name__ for m in found]
     return found[0]
 
