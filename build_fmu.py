@@ -419,9 +419,9 @@ def add_compiled_cache(fmu, configuration):
         return
     with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
         seed = Path(tmp) / loader.SEED
-        # LZMA: two_link's 8.0 MB of kernels are 2.0 MB deflated, 1.0 MB this way, and
-        # every unpacking of the FMU writes them (fmpy.extract: 1.75 -> 0.9 ms); the
-        # loader inflates them once per machine (73 ms)
+        # LZMA: two_link's 8.0 MB of kernels (96 files) are 2.02 MB deflated, 1.69 MB
+        # this way, which every unpacking of the FMU writes (fmpy.extract of the 2.02 MB:
+        # 1.75 ms); the loader inflates them once per machine
         with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
             for name, data in files.items():
                 z.writestr(name, data)
