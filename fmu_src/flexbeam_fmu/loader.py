@@ -261,12 +261,12 @@ def import_model(resources):
     """The ``model`` package shipped in ``resources``, imported (once per process and source
     digest) from its cached copy (see model_folder)."""
     shared = _shared()
-    package = model_sources(resources)
+    sources = model_sources(resources)
     with shared.lock:
-        if package in shared.models:
-            return shared.models[package]
-        archive = package.is_file()
-        if not (archive or (package / "__init__.py").is_file()):
+        if sources in shared.models:
+            return shared.models[sources]
+        archive = sources.is_file()
+        if not (archive or (sources / "__init__.py").is_file()):
             raise ImportError(f"{resources} holds no model package ({ARCHIVE} or model/): "
                               f"the FMU is incomplete")
         # the build records the digest of the sources it packed (hashing them costs each
@@ -275,15 +275,15 @@ def import_model(resources):
         if digest is None and archive:
             raise ImportError(f"{resources}/flexbeam_runtime.cfg records no model.digest for "
                               f"{ARCHIVE}: the FMU is incomplete")
-        digest = digest or source_digest(package)
+        digest = digest or source_digest(sources)
         name = PREFIX + digest[:12]
         module = sys.modules.get(name)
         if module is None:
-            folder, note = model_folder(package, digest, Path(resources) / SEED)
+            folder, note = model_folder(sources, digest, Path(resources) / SEED)
             module = import_package(name, folder)
             if note is not None:
                 shared.notes.append(note)
-        shared.models[package] = module
+        shared.models[sources] = module
         return module
 
 
