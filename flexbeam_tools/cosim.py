@@ -12,6 +12,7 @@ order of ``System.fmus``, each after its inputs are set from the outputs of thos
 before it (the others' initial values).
 """
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, ElementTree, SubElement, indent
@@ -59,10 +60,11 @@ def run_fmpy(system, t_end, watch):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    fmus, refs = {}, {}
+    fmus, refs, folders = {}, {}, []
     for name, path in system.fmus.items():
         md = read_model_description(str(path))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+        folders.append(extract(str(path)))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folders[-1],
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
@@ -92,7 +94,9 @@ def run_fmpy(system, t_end, watch):
         rows.append([fmu.getReal([vr])[0] for fmu, vr in watched])
     for fmu in fmus.values():
         fmu.terminate()
-        fmu.freeInstance()
+        fmu.freeInstance()  # and unloads the binary
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)
     return system.step * np.arange(1, n + 1), np.array(rows)
 
 

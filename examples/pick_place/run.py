@@ -19,6 +19,7 @@ with kp (target - limit), about 10 N m.
 """
 import argparse
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -73,7 +74,8 @@ def run_fmpy(fmu_path, t_end=2.5):
     from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(str(fmu_path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)),
+    folder = extract(str(fmu_path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="arm")
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu.instantiate()
@@ -97,7 +99,8 @@ def run_fmpy(fmu_path, t_end=2.5):
         times.append(t + STEP)
         rows.append(fmu.getReal(read))
     fmu.terminate()
-    fmu.freeInstance()
+    fmu.freeInstance()  # and unloads the binary
+    shutil.rmtree(folder, ignore_errors=True)
     return np.array(times), np.array(rows), changes
 
 
