@@ -86,7 +86,8 @@ from numba import njit, typeof, types
 from numba.core.caching import NullCache
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.pythonapi import NativeValue
-from numba.extending import models, overload, register_model, typeof_impl, unbox
+from numba.core import cgutils
+from numba.extending import intrinsic, models, register_model, typeof_impl, unbox
 
 PACKAGE = Path(__file__).resolve().parents[1]  # the model package (this file: model/physics/)
 STAMP = PACKAGE / "__pycache__" / "sources.sha256"
@@ -300,15 +301,21 @@ def by_configuration(choose):
     """Declare a kernel whose body the configuration chooses: ``choose(configuration)``
     returns the compiled function that runs, called with the kernel's arguments (the
     model's arrays first), or a :class:`Composition` of such functions. Only compiled
-    code calls it."""
-    def kernel(A, *args):
-        raise TypeError(f"{choose.__name__} is called from compiled code only")
+    code calls it.
 
-    @overload(kernel, inline="always", strict=False)
-    def typed(A, *args):
-        return composed(choose(configuration_of(A)), 1 + len(args))
+    The kernel is a numba intrinsic: its caller calls the chosen functions directly, with
+    no function of its own in between. An overload (the way before) made numba compile a
+    function for each composition, taking the model's arrays like every kernel, and that
+    width is what a compile costs: 15 compositions, most of them empty, were 7.9 s of the
+    35 s two_link's first run compiled (benchmarks/results/compile_split.txt)."""
+    def typed(typingctx, A, *args):
+        chosen = choose(configuration_of(A))
+        if not isinstance(chosen, Composition):
+            chosen = Composition("call", (chosen,))
+        return _COMPOSE[chosen.kind](typingctx, chosen.parts, (A, *args))
 
-    kernel.__name__ = kernel.__qualname__ = choose.__name__
+    typed.__name__ = typed.__qualname__ = choose.__name__
+    kernel = intrinsic(typed)
     kernel.__doc__ = choose.__doc__
     return kernel
 
@@ -345,30 +352,60 @@ def constant(value):
     return Composition("constant", (value,))
 
 
-#: the body of each kind of composition: the lines after ``def run(A, a0, ...):``, with
-#: {args} the arguments and f0, f1, ... the functions
-_BODIES = {
-    "in_order": lambda n: [f"f{k}({{args}})" for k in range(n)] + ["return"],
-    "summed": lambda n: ["s0, s1 = 0.0, 0.0"] + [line for k in range(n) for line in (
-        f"x0, x1 = f{k}({{args}})", "s0 += x0", "s1 += x1")] + ["return s0, s1"],
-    "threaded": lambda n: [f"{{last}} = f{k}({{args}})" for k in range(n)] + ["return {last}"],
-    "constant": lambda n: ["return f0"],
-    "call": lambda n: ["return f0({args})"],
-}
+def _calls(typingctx, functions, args, threads=False):
+    """The signatures of ``functions`` called with the argument types ``args`` (each
+    compiled, or loaded, for them); threaded: each on the previous one's result in place
+    of the last argument. Returns [(function type, signature)] and the last result type."""
+    calls, last = [], args[-1]
+    for f in functions:
+        fnty = typingctx.resolve_value_type(f)
+        signature = fnty.get_call_type(typingctx, (*args[:-1], last) if threads else args, {})
+        calls.append((fnty, signature))
+        last = signature.return_type
+    return calls, last
 
 
-def composed(chosen, n_args):
-    """The compiled function that runs a chooser's choice with ``n_args`` arguments."""
-    if not isinstance(chosen, Composition):
-        chosen = Composition("call", (chosen,))
-    names = ["A"] + [f"a{k}" for k in range(n_args - 1)]
-    args = ", ".join(names)
-    body = _BODIES[chosen.kind](len(chosen.parts))
-    source = f"def run({args}):\n" + "".join(
-        "    " + line.format(args=args, last=names[-1]) + "\n" for line in body)
-    namespace = {f"f{k}": f for k, f in enumerate(chosen.parts)}
-    exec(source, namespace)  # the arguments must be named for inlining: no *args
-    return namespace["run"]
+def _composition(kind):
+    """The typer of a kind of composition: (typingctx, functions, argument types) ->
+    (signature, codegen), the codegen calling the functions in order on the unpacked
+    arguments (the star arguments arrive as one tuple)."""
+    def typer(typingctx, functions, args):
+        packed = types.StarArgTuple.from_types(args[1:])
+        if kind == "constant":
+            (value,) = functions
+            result = types.unliteral(typeof(value))
+            return result(args[0], packed), \
+                lambda context, builder, sig, ll: context.get_constant_generic(
+                    builder, result, value)
+        calls, last = _calls(typingctx, functions, args, threads=kind == "threaded")
+        result = {"in_order": types.none, "summed": types.UniTuple(types.float64, 2),
+                  "threaded": last, "call": last}[kind]
+        if kind == "summed" and any(s.return_type != result for _, s in calls):
+            raise TypeError(f"summed: every function must return two floats, not "
+                            f"{[str(s.return_type) for _, s in calls]}")
+
+        def codegen(context, builder, sig, ll):
+            values = [ll[0], *cgutils.unpack_tuple(builder, ll[1])]
+            sums = [context.get_constant(types.float64, 0.0)] * 2
+            for fnty, signature in calls:
+                out = context.get_function(fnty, signature)(builder, values)
+                if kind == "summed":  # left to right from (0, 0), as written out
+                    sums = [builder.fadd(s, builder.extract_value(out, i))
+                            for i, s in enumerate(sums)]
+                elif kind == "threaded":
+                    values[-1] = out
+            if kind == "summed":
+                return context.make_tuple(builder, result, sums)
+            if kind == "in_order":
+                return context.get_dummy_value()
+            return values[-1] if kind == "threaded" else out
+        return result(args[0], packed), codegen
+    return typer
+
+
+#: the typer of each kind of composition (Composition.kind, and "call": one function)
+_COMPOSE = {kind: _composition(kind)
+            for kind in ("in_order", "summed", "threaded", "constant", "call")}
 
 
 # -- calls: loading, compiling, saying so --------------------------------------------------
