@@ -307,7 +307,9 @@ def by_configuration(choose):
     no function of its own in between. An overload (the way before) made numba compile a
     function for each composition, taking the model's arrays like every kernel, and that
     width is what a compile costs: 15 compositions, most of them empty, were 7.9 s of the
-    35 s two_link's first run compiled (benchmarks/results/compile_split.txt)."""
+    35.0 s two_link's first run compiled, 30.6 s without them
+    (benchmarks/performance/compile_split.py); the bits and the cost of an evaluation are
+    the same."""
     def typed(typingctx, A, *args):
         chosen = choose(configuration_of(A))
         if not isinstance(chosen, Composition):
