@@ -381,7 +381,7 @@ def _composition(kind):
                     builder, result, value)
         calls, last = _calls(typingctx, functions, args, threads=kind == "threaded")
         result = {"in_order": types.none, "summed": types.UniTuple(types.float64, 2),
-                  "threaded": last, "call": last}[kind]
+                  "threaded": types.unliteral(last), "call": last}[kind]  # a 0 passed on
         if kind == "summed" and any(s.return_type != result for _, s in calls):
             raise TypeError(f"summed: every function must return two floats, not "
                             f"{[str(s.return_type) for _, s in calls]}")
