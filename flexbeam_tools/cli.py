@@ -3,7 +3,6 @@
 ``python -m model simulate ...``). SCENE is a scene file or a bundled scene's name."""
 import argparse
 import csv
-import math
 import os
 import sys
 import time
@@ -16,8 +15,8 @@ from model.scene.profiles import spin_up
 from model.scene.schema import BEAM, BODY, METHODS, SCENE, SOLVER, joint_section
 
 from . import bundled
-from .console import animation_problem, closed_pipe_quiet, plural
-from .plotting import plot_run
+from .console import (add_picture_options, animation_problem, closed_pipe_quiet, finite,
+                      plural, positive, wants_pictures, write_pictures)
 from .progress import Progress
 
 #: where the parameters of --set come from, as an error names it
@@ -113,17 +112,11 @@ def cmd_simulate(args):
     if args.out:
         write_csv(args.out, sim.output_names, times, rows)
         print(f"wrote {args.out}")
-    columns = dict(zip(sim.output_names, rows.T))
-    lengths = {name: beam.length for name, beam in scene.beams.items()}
-    inputs = {name: np.array([signals.value(name, t) for t in times])
-              for name in model.input_names if name in signals.columns} if signals else {}
-    if args.plot:
-        plot_run(args.plot, scene.name, times, columns, lengths, inputs, magnify=args.magnify)
-        print(f"wrote {args.plot}")
-    if args.animate:
-        from .plotting import animate_run
-        animate_run(args.animate, scene.name, times, columns, lengths, magnify=args.magnify)
-        print(f"wrote {args.animate}")
+    if wants_pictures(args):
+        inputs = {name: np.array([signals.value(name, t) for t in times])
+                  for name in model.input_names if name in signals.columns} if signals else {}
+        write_pictures(args, scene.name, times, dict(zip(sim.output_names, rows.T)),
+                       {name: beam.length for name, beam in scene.beams.items()}, inputs)
     return 0
 
 
@@ -295,22 +288,6 @@ def cmd_spin_profile(args):
     return 0
 
 
-def finite(text):
-    """An argparse type: a finite number."""
-    value = float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def positive(text):
-    """An argparse type: a finite number > 0."""
-    value = finite(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not > 0")
-    return value
-
-
 def build_parser(prog=None):
     import model as package
     p = argparse.ArgumentParser(prog=prog, allow_abbrev=False,
@@ -333,14 +310,7 @@ def build_parser(prog=None):
     s.add_argument("--output-interval", type=positive, default=1e-3,
                    help="output sampling interval [s] (default 1e-3)")
     s.add_argument("--out", help="write the outputs to this CSV")
-    s.add_argument("--plot", help="save a picture of the run (PNG): the arm at six instants "
-                                  "over its tip paths, the inputs, the flexural displacements, "
-                                  "the energy balance")
-    s.add_argument("--animate", metavar="FILE.gif",
-                   help="animate the arm (.gif; .mp4 where ffmpeg is installed)")
-    s.add_argument("--magnify", type=positive, default=None, metavar="K",
-                   help="draw the flexural deflection K times larger in --plot and --animate "
-                        "(default: what makes it visible; the picture says K)")
+    add_picture_options(s)
     s.add_argument("--quiet", action="store_true",
                    help="no progress display and no note on compiling (stderr)")
     s.set_defaults(run=cmd_simulate)

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np  # one BLAS thread: set by the package, before numpy loads
 
-from .console import animation_problem, closed_pipe_quiet
+from .console import (add_picture_options, animation_problem, closed_pipe_quiet,
+                      wants_pictures, write_pictures)
 from .progress import Progress
 
 DEFAULT_FMU = Path("build") / "two_link.fmu"  # where build_fmu.py puts the default scene's
@@ -35,14 +36,6 @@ def start_values(items, model_description):
     pairs = dict(parse_assignment(item, form="NAME=VALUE, e.g. --set beam1.EI=2e3")
                  for item in items)
     return resolve_values(pairs, model_description)
-
-
-def positive(text):
-    """An argparse type: a finite number > 0."""
-    value = float(text)
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number > 0")
-    return value
 
 
 INTERFACES = {"cs": "CoSimulation", "me": "ModelExchange"}
@@ -64,13 +57,7 @@ def main(argv=None):
                         help="start value of a parameter, e.g. --set beam1.EI=2e3")
     parser.add_argument("--input", help="CSV of input signals (time + one column per input)")
     parser.add_argument("--out", help="write the result to this CSV")
-    parser.add_argument("--plot", help="save a plot (PNG): the arm over its tip paths, the "
-                                       "inputs, the flexural displacements, the energy balance")
-    parser.add_argument("--animate", metavar="FILE.gif",
-                        help="animate the arm from the results (.gif; .mp4 with ffmpeg)")
-    parser.add_argument("--magnify", type=positive, default=None, metavar="K",
-                        help="draw the flexural deformation K times larger in --plot and "
-                             "--animate (default: what makes it visible; the picture says K)")
+    add_picture_options(parser)
     parser.add_argument("--interface", choices=list(INTERFACES), default="cs",
                         help="cs: co-simulation (default, the FMU's own integrator); me: Model "
                              "Exchange (FMPy's CVODE)")
@@ -163,19 +150,14 @@ def main(argv=None):
             for row in result:
                 f.write(",".join(repr(float(v)) for v in row) + "\n")
         print(f"wrote {args.out}")
-    if args.plot or args.animate:
+    if wants_pictures(args):
         # after the run: the FMU loads its own model
-        from .plotting import animate_run, beams_of, plot_run
+        from .plotting import beams_of
         defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
         lengths = {b: float(settings.get(f"{b}.length", defaults.get(f"{b}.length")))
                    for b in beams_of(columns)}
         inputs = {n: columns.pop(n) for n in list(columns) if signals is not None
                   and n in column_names(signals)}
-        if args.plot:
-            plot_run(args.plot, md.modelName, t, columns, lengths, inputs, magnify=args.magnify)
-            print(f"wrote {args.plot}")
-        if args.animate:
-            animate_run(args.animate, md.modelName, t, columns, lengths, magnify=args.magnify)
-            print(f"wrote {args.animate}")
+        write_pictures(args, md.modelName, t, columns, lengths, inputs)
     return 0
 
