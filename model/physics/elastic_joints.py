@@ -30,7 +30,7 @@ import math
 
 from .compiled import jit_inner
 from .kernels import add_end_moment, channel, joint_angle
-from .tangent import add, add_outer, joint_gradients
+from .tangent import add, angle_stiffness
 
 #: the scene keys of an elastic joint in the columns of A.e_par, and those columns
 ELASTIC_PARAMETERS = ("rotor_inertia", "gear_ratio", "stiffness", "damping", "friction_viscous",
@@ -135,16 +135,9 @@ def elastic_tangent(A, W, T, K, C, band, want_c):
         T.moment[A.j_cb[j], A.j_ce[j]] -= torque
         if A.j_pb[j] >= 0:
             T.moment[A.j_pb[j], A.j_pe[j]] += torque
-        joint_gradients(A, W, T, j)
+        angle_stiffness(A, W, T, K, C, band, want_c, j, k, c)  # K_nn, C_nn (g, g_r)
         for p in range(T.j_ptr[j], T.j_ptr[j + 1]):
             i = T.j_node[p]
-            for pp in range(T.j_ptr[j], T.j_ptr[j + 1]):
-                jn = T.j_node[pp]
-                add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], k)
-                if c != 0.0:
-                    add_outer(K, band, nf, i, g[i, 0], g[i, 1], jn, gr[jn, 0], gr[jn, 1], c)
-                    if want_c:
-                        add_outer(C, band, nf, i, g[i, 0], g[i, 1], jn, g[jn, 0], g[jn, 1], c)
             if i >= nf:
                 continue
             for axis in range(2):
