@@ -20,7 +20,7 @@ not jump. A model without such parts has no indicators, and compiles nothing for
 import numpy as np
 
 from ..physics.compiled import compiling_for, entry_point, jit, jit_inner
-from ..physics.kernels import evaluate, part_gaps, part_updates, prescribe, update_phi_ref
+from ..physics.kernels import accelerations, part_gaps, part_updates, prescribe, update_phi_ref
 from ..physics.layout import frame_angles, motion, positions, velocities
 from ..physics.outputs import compute_outputs
 from ..physics.parts import parts_of
@@ -57,8 +57,8 @@ def state_derivatives(A, W, y, S, x, dx):
     if status != 0:
         return status
     nq = A.n_q
-    p_in, p_diss, _ = evaluate(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u,
-                               frame_angles(y, nq), False)
+    p_in, p_diss = accelerations(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u,
+                                 frame_angles(y, nq))
     for i in range(nq):
         dx[i] = x[nq + i]
         dx[nq + i] = W.acc[i]
@@ -118,7 +118,7 @@ def event_indicators(A, W, y, S, x, out):
     if status != 0:
         return status
     nq = A.n_q
-    evaluate(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u, frame_angles(y, nq), False)
+    accelerations(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u, frame_angles(y, nq))
     part_gaps(A, W, out, 0)
     for i in range(out.shape[0]):
         if not np.isfinite(out[i]):
@@ -134,7 +134,7 @@ def discrete_update(A, W, y, S, x):
         return status
     nq = A.n_q
     q, v, phi = positions(y, nq), velocities(y, nq), frame_angles(y, nq)
-    evaluate(A, W, 0.0, q, v, S.u, phi, False)
+    accelerations(A, W, 0.0, q, v, S.u, phi)
     part_updates(A, W, q, v, phi, 0.0, True)
     return 0
 

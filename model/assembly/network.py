@@ -19,7 +19,7 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
-from ..physics.compiled import Configuration
+from ..physics.compiled import Configuration, by_reference
 from ..physics.elastic_joints import E_N, ELASTIC_PARAMETERS
 from ..physics.kernels import CLAMP, ELASTIC, FREE, MOTION, SPRING, TORQUE
 from ..physics.layout import python_slices
@@ -37,6 +37,7 @@ JOINT_KIND = {"free": FREE, "torque": TORQUE, "spring": SPRING, "motion": MOTION
               "elastic": ELASTIC}
 
 
+@by_reference
 class Arrays(NamedTuple):
     """Constant model data for the kernels."""
     config: Configuration   # what the kernels are compiled for (measures, features): in
@@ -134,6 +135,7 @@ class Arrays(NamedTuple):
     s_alpha: np.ndarray
 
 
+@by_reference
 class Work(NamedTuple):
     """Scratch arrays of one simulation (never shared between simulations)."""
     x: np.ndarray

@@ -87,6 +87,8 @@ from numba.core.caching import NullCache
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.pythonapi import NativeValue
 from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed, lower_getattr_generic
+from numba.core.typing.templates import AttributeTemplate, infer_getattr
 from numba.extending import intrinsic, models, register_model, typeof_impl, unbox
 
 PACKAGE = Path(__file__).resolve().parents[1]  # the model package (this file: model/physics/)
@@ -294,7 +296,112 @@ def _unbox_configuration(typ, obj, c):
 def configuration_of(arrays_type):
     """The Configuration of a model's arrays, from their numba type (``A``'s field
     ``config``)."""
-    return arrays_type.types[arrays_type.fields.index("config")].configuration
+    fields = arrays_type.tuple_type
+    return fields.types[fields.fields.index("config")].configuration
+
+
+@intrinsic
+def at_run_time(typingctx, value):
+    """``value`` as a value at run time: a constant of the caller (``True``, ``0``), of
+    which numba compiles a callee once per value, becomes one of its plain type."""
+    plain = types.unliteral(value)
+
+    def codegen(context, builder, signature, args):
+        if isinstance(value, types.Literal):
+            return context.get_constant(plain, value.literal_value)
+        return args[0]
+    return plain(value), codegen
+
+
+# -- passing: the wide named tuples by reference ------------------------------------------
+class Reference(types.Type):
+    """The numba type of a named tuple that compiled code passes by reference (the
+    model's arrays, the work arrays): a pointer to the tuple, which the CPython wrapper
+    unboxes once onto its stack. numba passes a tuple by value, flattened into its
+    scalars at every call: the model's 86 fields are some 600 arguments of every kernel
+    that takes them, and its code (building and taking apart the tuple at every call)
+    was most of what a first run compiled."""
+
+    def __init__(self, tuple_type):
+        self.tuple_type = tuple_type
+        super().__init__(name=f"Reference({tuple_type})")
+
+    @property
+    def key(self):
+        return self.tuple_type
+
+
+@register_model(Reference)
+class _ReferenceModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        pointee = dmm.lookup(fe_type.tuple_type).get_value_type()
+        super().__init__(dmm, fe_type, pointee.as_pointer())
+
+
+@infer_getattr
+class _ReferenceFields(AttributeTemplate):
+    key = Reference
+
+    def generic_resolve(self, typ, attr):
+        fields = typ.tuple_type
+        if attr in fields.fields:
+            return fields.types[fields.fields.index(attr)]
+
+
+@lower_getattr_generic(Reference)
+def _reference_field(context, builder, typ, pointer, attr):
+    index = typ.tuple_type.fields.index(attr)
+    field = builder.load(cgutils.gep_inbounds(builder, pointer, 0, index))
+    return impl_ret_borrowed(context, builder, typ.tuple_type[index], field)
+
+
+@unbox(Reference)
+def _unbox_reference(typ, obj, c):
+    """Onto the CPython wrapper's stack, each array in its place by numba's own adaptor:
+    four instructions a field. (numba's tuple unboxing, checks and error messages for
+    each field and the tuple built value by value, was two thirds of compiling an entry
+    point of the model's arrays: 0.59 of 0.88 s, profiled.) The dispatcher chose the
+    signature from this object's own type, so the fields are what the type says."""
+    fields, builder = typ.tuple_type, c.builder
+    if c.context.enable_nrt:  # (a caller with numba's runtime: references counted)
+        native = c.unbox(fields, obj)
+        pointer = cgutils.alloca_once(builder, native.value.type)
+        builder.store(native.value, pointer)
+        return NativeValue(pointer, is_error=native.is_error, cleanup=native.cleanup)
+    pointer = cgutils.alloca_once(builder, c.context.get_value_type(fields))
+    failed = cgutils.alloca_once_value(builder, cgutils.false_bit)
+    name = fields.instance_class.__name__
+    wrong_size = builder.icmp_signed("!=", c.pyapi.tuple_size(obj),
+                                     c.context.get_constant(types.intp, len(fields)))
+    with builder.if_else(wrong_size, likely=False) as (wrong, right):
+        with wrong:
+            c.pyapi.err_set_string("PyExc_TypeError", f"not a {name}: a tuple of another size")
+            builder.store(cgutils.true_bit, failed)
+        with right:
+            bad = cgutils.false_bit
+            for i, t in enumerate(fields.types):
+                item = c.pyapi.tuple_getitem(obj, i)
+                slot = cgutils.gep_inbounds(builder, pointer, 0, i)
+                if isinstance(t, types.Array):
+                    code = c.pyapi.numba_array_adaptor(item, builder.bitcast(slot, c.pyapi.voidptr))
+                    bad = builder.or_(bad, cgutils.is_not_null(builder, code))
+                else:
+                    native = c.unbox(t, item)
+                    builder.store(native.value, slot)
+                    bad = builder.or_(bad, native.is_error)
+            with builder.if_then(bad, likely=False):
+                c.pyapi.err_set_string("PyExc_TypeError", f"a field of this {name} is not an "
+                                                          "array where its type has one")
+                builder.store(cgutils.true_bit, failed)
+    return NativeValue(pointer, is_error=builder.load(failed))
+
+
+def by_reference(cls):
+    """Declare a named tuple class whose values compiled code takes by reference."""
+    @typeof_impl.register(cls)
+    def _typeof(value, context):
+        return Reference(typeof_impl.dispatch(tuple)(value, context))
+    return cls
 
 
 def by_configuration(choose):

@@ -24,15 +24,15 @@ tangent angle is the angle of its tangent vector d (docs/method.md §9).
 
 The kernels are compiled per configuration (model/physics/compiled.py, Specialising):
 the measure's functions, and the scene's force parts (model/physics/parts.py: pass 2's
-joints and loads), hubs, rotors and bodies are chosen when :func:`evaluate` compiles,
+joints and loads), hubs, rotors and bodies are chosen when :func:`evaluation` compiles,
 by the functions declared with ``by_configuration``; nothing else is compiled.
 
 Sign convention: ``W.force`` holds generalised forces -dV/dq + loads.
 """
 import math
 
-from .compiled import (by_configuration, constant, in_order, jit, jit_inner, summed,
-                       threaded)
+from .compiled import (at_run_time, by_configuration, constant, in_order, jit, jit_inline,
+                       jit_inner, summed, threaded)
 from .massmatrix import solve_mass
 
 # joint kinds
@@ -929,7 +929,26 @@ def exact_bending(A, W, b, want_energy):
 @jit
 def evaluate(A, W, tau, q, v, u, phi_ref, want_energy):
     """Accelerations of the free nodes into W.acc; returns (input power, dissipated
-    power, elastic energy). ``tau`` is the time since the start of the input segment."""
+    power, elastic energy). ``tau`` is the time since the start of the input segment.
+    For Python callers; compiled code calls :func:`accelerations` (or
+    :func:`evaluation`)."""
+    return evaluation(A, W, tau, q, v, u, phi_ref, want_energy)
+
+
+@jit_inline
+def accelerations(A, W, tau, q, v, u, phi_ref):
+    """What an integrator asks of a state: the accelerations into W.acc; returns (input
+    power, dissipated power)."""
+    p_in, p_diss, _ = evaluation(A, W, tau, q, v, u, phi_ref, at_run_time(False))
+    return p_in, p_diss
+
+
+@jit_inner
+def evaluation(A, W, tau, q, v, u, phi_ref, want_energy):
+    """:func:`evaluate`'s work. ``want_energy`` is a value at run time, never a constant
+    of the caller's: a constant compiled the whole evaluation twice (True for the
+    outputs, False for the integrators), 2.3 s of a first run's compile, for a branch per
+    element that costs nothing measurable (benchmarks/performance/compile_split.py)."""
     nf = A.n_free
     for i in range(nf):
         W.x[i, 0] = q[2 * i]

@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compiled import by_configuration, constant, jit, jit_inner
+from .compiled import at_run_time, by_configuration, constant, jit, jit_inner
 from .elastic_joints import SPRING_TORQUE, THETA, THETA_RATE
-from .kernels import (all_finite, end_direction, evaluate, gravity_energy, joint_angle,
+from .kernels import (all_finite, end_direction, evaluation, gravity_energy, joint_angle,
                       kinetic_energy, tangent_turn)
 from .layout import dissipated, frame_angles, input_work, positions, velocities
 
@@ -178,8 +178,8 @@ def compute_outputs(A, W, y, tau, u, table, out):
     """Fill ``out`` with the outputs of state y at ``tau`` into the input segment u;
     returns whether they are all finite."""
     nq = A.n_q
-    _, _, elastic = evaluate(A, W, tau, positions(y, nq), velocities(y, nq), u,
-                             frame_angles(y, nq), True)
+    _, _, elastic = evaluation(A, W, tau, positions(y, nq), velocities(y, nq), u,
+                               frame_angles(y, nq), at_run_time(True))
     kinetic = kinetic_energy(A, W)
     grav = gravity_energy(A, W)
     for r in range(table.shape[0]):

@@ -44,8 +44,8 @@ from typing import NamedTuple
 import numpy as np
 
 from .compiled import by_configuration, constant, in_order, jit, jit_inner
-from .kernels import (SPRING, TORQUE, add_tangent_gradient, bars, chord_angle_rate,
-                      chord_projection_axial, evaluate, inertia_loads, joint_angle,
+from .kernels import (SPRING, TORQUE, accelerations, add_tangent_gradient, bars,
+                      chord_angle_rate, chord_projection_axial, inertia_loads, joint_angle,
                       tangent_turn)
 
 # The Hermite bending element's stiffness on (Y_k, e theta_k, Y_k+1, e theta_k+1), over
@@ -964,7 +964,7 @@ def beam_end_part(A, W, T, b, K, C, band, want_c):
 @jit
 def tangent_at(A, W, T, tau, q, v, u, phi_ref, K, C, band):
     """Evaluate at (q, v) and fill K and C (dense, or lower bands with ``band``)."""
-    evaluate(A, W, tau, q, v, u, phi_ref, False)
+    accelerations(A, W, tau, q, v, u, phi_ref)
     tangent(A, W, T, K, C, band, True)
 
 
@@ -976,7 +976,7 @@ def inertial_force(A, W, tau, q, v, u, phi_ref, a, out):
     body_loads) without the bodies' weights (which the tangent has); into out (free
     coordinates). Zero at rest with a = 0; its derivatives are what the tangent leaves
     out of the equations of motion (M + V C V^T) qdd = f."""
-    evaluate(A, W, tau, q, v, u, phi_ref, False)
+    accelerations(A, W, tau, q, v, u, phi_ref)
     nf = A.n_free
     W.force[:, :] = 0.0
     inertia_loads(A, W)

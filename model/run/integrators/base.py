@@ -68,7 +68,7 @@ for writing one (in the manner of scipy's ``OdeSolver``):
 import math
 
 from ...physics.compiled import entry_point, jit_inner
-from ...physics.kernels import evaluate
+from ...physics.kernels import accelerations
 from ...physics.layout import dissipated, input_work, positions, velocities
 from ..stability import SAFETY, limits, stable_step
 
@@ -83,7 +83,7 @@ def derivative(A, W, tau, z, u, phi_ref, out):
     power). ``out`` is laid out like the state."""
     nq = A.n_q
     v = velocities(z, nq)
-    p_in, p_diss, _ = evaluate(A, W, tau, positions(z, nq), v, u, phi_ref, False)
+    p_in, p_diss = accelerations(A, W, tau, positions(z, nq), v, u, phi_ref)
     dq = positions(out, nq)
     dv = velocities(out, nq)
     for i in range(nq):

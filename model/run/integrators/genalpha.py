@@ -95,7 +95,7 @@ import numpy as np
 from ...physics.banded import band_times_2, ldl_factor, ldl_solve
 from ...physics.compiled import by_configuration, in_order, jit, jit_inline, jit_inner
 from ...physics.elastic_joints import E_C, E_FC, E_FV, E_J
-from ...physics.kernels import ELASTIC, SPRING, TORQUE, evaluate, part_updates, update_phi_ref
+from ...physics.kernels import ELASTIC, SPRING, TORQUE, accelerations, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..stability import SAFETY, damping_rate, joint_damping, limits, stable_step
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
@@ -412,7 +412,7 @@ def _start_segment(A, W, G, y, u, phi_ref):
         # continuing the last segment with the same inputs: its end is this start
         p_in, p_diss = G.seg[GS_PIN], G.seg[GS_PDISS]
     else:
-        p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
+        p_in, p_diss = accelerations(A, W, 0.0, q, v, u, phi_ref)
         G.counts[GC_EVAL] += 1
         for i in range(nq):
             qdd[i] = W.acc[i]
@@ -468,7 +468,7 @@ def _newton(A, W, G, tau1, bp, gp, u, phi_ref, q, v, qdd, tol):
         for i in range(nq):
             q[i] = qs[i] + bp * x[i]
             v[i] = vs[i] + gp * x[i]
-        p_in1, p_diss1, _ = evaluate(A, W, tau1, q, v, u, phi_ref, False)
+        p_in1, p_diss1 = accelerations(A, W, tau1, q, v, u, phi_ref)
         G.counts[GC_EVAL] += 1
         for i in range(nq):
             dx[i] = x[i] - W.acc[i]

@@ -10,7 +10,7 @@ the chunks of a long segment it carries the acceleration in its first stage
 vector and the last powers in the segment's carry slots).
 """
 from ...physics.compiled import jit
-from ...physics.kernels import all_finite, evaluate, part_updates, update_phi_ref
+from ...physics.kernels import accelerations, all_finite, part_updates, update_phi_ref
 from ...physics.layout import dissipated, frame_angles, input_work, positions, velocities
 from ..segment import C_N, C_NEXT, R_CARRY0, R_CARRY1, begin_chunk, chunk, end_chunk
 from .base import NOT_FINITE, OK, Integrator
@@ -32,7 +32,7 @@ def verlet_loop(A, W, y, S):
     vp = positions(W.stages[1], nq)
     evaluations = last - first
     if first == 0:
-        p_in, p_diss, _ = evaluate(A, W, 0.0, q, v, u, phi_ref, False)
+        p_in, p_diss = accelerations(A, W, 0.0, q, v, u, phi_ref)
         for i in range(nq):
             a[i] = W.acc[i]
         evaluations += 1
@@ -44,7 +44,7 @@ def verlet_loop(A, W, y, S):
             q[i] += h * v[i]
             vp[i] = v[i] + 0.5 * h * a[i]
         update_phi_ref(A, W, q, phi_ref)
-        p_in1, p_diss1, _ = evaluate(A, W, (step + 1) * h, q, vp, u, phi_ref, False)
+        p_in1, p_diss1 = accelerations(A, W, (step + 1) * h, q, vp, u, phi_ref)
         for i in range(nq):
             a[i] = W.acc[i]
             v[i] += 0.5 * h * a[i]
