@@ -2,8 +2,9 @@
 runs a scene's first ``Simulation(...).advance(0.1)`` and records numba's compile events
 (``numba.core.event``), function by function: the CPU seconds of each compile itself
 (exclusive: without the compiles it started for its callees) and with them (inclusive).
-Beside it, what one compiled function costs whatever it does: an empty kernel of the
-model's arrays against an empty one of two floats.
+Beside it, what one entry point costs whatever it does: an empty one of the model's arrays
+(by reference, as the kernels take them), of the same fields as a plain tuple (by value,
+numba's way), and of two floats.
 
     python benchmarks/performance/compile_split.py [--scene scenes/two_link.toml]
                                                   [--method rk4] [--results]
@@ -23,9 +24,9 @@ from _setup import PYTHON, ROOT  # noqa: E402
 
 PROBE = r'''
 import collections, json, sys, time
-from numba import njit
 from numba.core import event
 import model
+from model.physics.compiled import jit
 
 spent = collections.defaultdict(lambda: [0.0, 0.0, 0])  # name: exclusive, inclusive, count
 stack = []
@@ -55,30 +56,33 @@ with event.install_listener("numba:compile", Compiles()):
 total = time.process_time() - start
 
 
-@njit(no_cpython_wrapper=True)
+@jit
 def empty_of_arrays(A, x):
     return x
 
 
-@njit
-def calls_empty_of_arrays(A, x):
-    return empty_of_arrays(A, x)
+@jit
+def empty_of_fields(fields, x):
+    return x
 
 
-@njit
+@jit
 def empty_of_floats(x, y):
     return x
 
 
-t = time.process_time()
-calls_empty_of_arrays(m.arrays, 1.0)
-arrays = time.process_time() - t
-t = time.process_time()
-empty_of_floats(1.0, 2.0)
-floats = time.process_time() - t
+def cpu(call, *args):
+    t = time.process_time()
+    call(*args)
+    return time.process_time() - t
+
+
+floats = cpu(empty_of_floats, 1.0, 2.0)  # first: numba's own first compile paid here
+arrays = cpu(empty_of_arrays, m.arrays, 1.0)
+by_value = cpu(empty_of_fields, tuple(m.arrays), 1.0)
 fields = len(m.arrays)
-print(json.dumps({"total": total, "spent": spent, "arrays": arrays, "floats": floats,
-                  "fields": fields}))
+print(json.dumps({"total": total, "spent": spent, "arrays": arrays, "by_value": by_value,
+                  "floats": floats, "fields": fields}))
 '''
 
 
@@ -105,9 +109,10 @@ def main(argv=None):
         rest = [r for r in rows if r[1][0] < 0.1]
         print(f"{'the other ' + str(len(rest)) + ' functions':<34} "
               f"{sum(r[1][2] for r in rest):>8} {sum(r[1][0] for r in rest):>8.2f}")
-        print(f"\none compiled function whatever it does: an empty kernel of the model's "
-              f"arrays ({got['fields']} fields) and its caller {got['arrays']:.2f} s, an "
-              f"empty function of two floats {got['floats']:.3f} s")
+        print(f"\none entry point that does nothing, compiled: of the model's arrays "
+              f"({got['fields']} fields, by reference) {got['arrays']:.2f} s, of the same "
+              f"fields as a plain tuple (passed by value) {got['by_value']:.2f} s, of two "
+              f"floats {got['floats']:.3f} s")
 
 
 if __name__ == "__main__":
