@@ -491,10 +491,13 @@ def compiled_cache(folder, configuration, fixed_mtime):
 
 def _configurations(numba_types):
     """The keys of the configurations (model.physics.compiled.ConfigurationType) in a
-    signature's types, their fields' included (the model's arrays carry one)."""
+    signature's types, their fields' included (the model's arrays carry one, passed by
+    reference: model.physics.compiled.Reference)."""
     for t in numba_types:
         if hasattr(t, "configuration"):
             yield t.key
+        if hasattr(t, "tuple_type"):
+            yield from _configurations((t.tuple_type,))
         fields = getattr(t, "types", None)
         if isinstance(fields, tuple):
             yield from _configurations(fields)

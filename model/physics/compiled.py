@@ -39,6 +39,15 @@ call is direct, and inlined like any other. The helpers :func:`in_order`,
 :func:`summed`, :func:`threaded` and :func:`constant` make the compositions choosers
 return.
 
+Passing. The kernels take the model's arrays and the work arrays (named tuples of 86 and
+44 fields) by reference: a pointer, one argument (:class:`Reference`, declared on the
+classes with :func:`by_reference`). numba passes a tuple by value, each array flattened
+into its ~8 scalars at every call and the tuple built again in the callee, and that width,
+not the work, was most of what a first run compiled: two_link's first run compiled for
+30.6 s with the tuples by value, 11.0 s by reference, and an evaluation runs 1.23 us
+against 1.76 us (RK4 loop, best of 5; the bits the same;
+benchmarks/performance/compile_split.py gives the compile).
+
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
 whole co-simulation step of the paper's example. The compiled entry point of the
