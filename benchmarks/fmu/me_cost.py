@@ -9,7 +9,7 @@ On the two_link FMU (build_fmu.py writes both interfaces; or ``--fmu``):
 - (a) a derivatives call in a C host (benchmarks/fmu/native/derivative_timer.c):
   fmi2SetTime, fmi2SetContinuousStates and fmi2GetDerivatives, as an integrator's
   stage does, per call;
-- (b) the compiled work of that call: ``model.analysis.exchange.exchange`` asked for the derivatives (take the
+- (b) the compiled work of that call: ``model.analysis.exchange.state_derivatives`` (take the
   states, one force evaluation with the mass solve) in a compiled loop, per call;
 - (c) the same compiled call made from Python through its typed entry point, as the
   slave makes it: (c) - (b) is numba's call boundary (unboxing the model's, the work's
@@ -39,7 +39,7 @@ import model
 from _models import SCENE, two_link_fmu
 from _setup import CLOCK
 from model.physics.compiled import entry_point
-from model.analysis.exchange import DERIVATIVES, exchange
+from model.analysis.exchange import state_derivatives
 from native_fmus import c_host_derivatives
 
 T_END, H = 2.0, 1e-3
@@ -56,7 +56,7 @@ def _derivative_calls(A, W, y, S, x, dx, calls):
     status = 0
     for k in range(calls):
         x[0] = x0 + nudge if k & 1 else x0
-        status |= exchange(A, W, y, S, x, dx, DERIVATIVES)
+        status |= state_derivatives(A, W, y, S, x, dx)
     return status
 
 
@@ -69,13 +69,13 @@ def compiled_derivatives(repeats):
     args = (sim.model.arrays, sim.work, sim.state, sim.record, x, dx)
     if _derivative_calls(*args, 10) != 0:
         raise RuntimeError("the compiled derivatives refused two_link's initial state")
-    entry = entry_point(exchange, *args, DERIVATIVES)
+    entry = entry_point(state_derivatives, *args)
     x0, nudge = x[0], 1e-12 * (x[0] if x[0] != 0.0 else 1.0)
 
     def from_python():
         for k in range(CALLS):
             x[0] = x0 + nudge if k & 1 else x0
-            entry(*args, DERIVATIVES)
+            entry(*args)
 
     loop, python = math.inf, math.inf
     for _ in range(repeats):
@@ -131,7 +131,7 @@ def main(argv=None):
         print(f"{'(a) derivatives call, C host':<58}  {host * 1e6:>9.3g}  us    "
               f"SetTime + SetContinuousStates + GetDerivatives")
         print(f"{'(b) compiled derivatives':<58}  {compiled * 1e6:>9.3g}  us    "
-              f"model.analysis.exchange.exchange (derivatives) in a compiled loop")
+              f"model.analysis.exchange.state_derivatives in a compiled loop")
         print(f"{'(c) compiled derivatives called from Python':<58}  {python * 1e6:>9.3g}  us    "
               f"its typed entry point, as the slave calls it")
         print(f"{'(c) - (b) numba call boundary':<58}  {(python - compiled) * 1e6:>9.3g}  us    "

@@ -50,35 +50,12 @@ def take_states(A, y, S, x):
     return 0
 
 
-#: what :func:`exchange` is asked: the state derivatives, the outputs, an integrator step
-#: of the master completed, the event indicators, an event's discrete update
-DERIVATIVES, OUTPUTS, COMPLETED_STEP, INDICATORS, UPDATE = range(5)
-
-
 @jit
-def exchange(A, W, y, S, x, out, request):
-    """One Model Exchange call at the states x (``request``: which; ``out``: where the
-    derivatives or the indicators go): 0, or what is not finite. One entry point for all
-    of them: each compiled entry point carries its own copy of what it calls, and five
-    of them (one per request) compiled and carried the evaluation five times."""
+def state_derivatives(A, W, y, S, x, dx):
+    """dx/dt at the states x: (qdot, qdd, input power, dissipated power)."""
     status = take_states(A, y, S, x)
     if status != 0:
         return status
-    if request == DERIVATIVES:
-        return state_derivatives(A, W, y, S, x, out)
-    if request == OUTPUTS:
-        return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else \
-            not_finite(S, x)
-    if request == COMPLETED_STEP:
-        return completed_step(A, W, y, S)
-    if request == INDICATORS:
-        return event_indicators(A, W, y, S, x, out)
-    return discrete_update(A, W, y, S)
-
-
-@jit_inner
-def state_derivatives(A, W, y, S, x, dx):
-    """dx/dt at the states x: (qdot, qdd, input power, dissipated power)."""
     nq = A.n_q
     p_in, p_diss = accelerations(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u,
                                  frame_angles(y, nq))
@@ -105,10 +82,22 @@ def not_finite(S, x):
     return OUTPUTS_NOT_FINITE
 
 
-@jit_inner
-def completed_step(A, W, y, S):
-    """An integrator step of the master is done at the states taken: the frame angles
-    follow the chords there."""
+@jit
+def state_outputs(A, W, y, S, x):
+    """The outputs (S.outputs) at the states x."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
+    return 0 if compute_outputs(A, W, y, 0.0, S.u, S.table, S.outputs) else not_finite(S, x)
+
+
+@jit
+def completed_step(A, W, y, S, x):
+    """An integrator step of the master is done at states x: the frame angles follow the
+    chords there."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
     nq = A.n_q
     prescribe(A, W, 0.0, S.u)  # the hub nodes where the inputs put them now
     update_phi_ref(A, W, positions(y, nq), frame_angles(y, nq))
@@ -122,9 +111,12 @@ def gap_names(model):
             for name in names(model)]
 
 
-@jit_inner
+@jit
 def event_indicators(A, W, y, S, x, out):
     """The event indicators (the parts' signed gaps) at the states x into ``out``."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
     nq = A.n_q
     accelerations(A, W, 0.0, positions(y, nq), velocities(y, nq), S.u, frame_angles(y, nq))
     part_gaps(A, W, out, 0)
@@ -134,9 +126,12 @@ def event_indicators(A, W, y, S, x, out):
     return 0
 
 
-@jit_inner
-def discrete_update(A, W, y, S):
-    """An event at the states taken: the parts' discrete records updated there."""
+@jit
+def discrete_update(A, W, y, S, x):
+    """An event at the states x: the parts' discrete records updated there."""
+    status = take_states(A, y, S, x)
+    if status != 0:
+        return status
     nq = A.n_q
     q, v, phi = positions(y, nq), velocities(y, nq), frame_angles(y, nq)
     accelerations(A, W, 0.0, q, v, S.u, phi)
@@ -158,40 +153,39 @@ class ExchangeView:
         #: the event indicators' values (``indicators``, one per gap_names entry)
         self.indicators = np.zeros(len(gap_names(sim.model))) if indicators is None \
             else indicators
-        self._indicators_wanted = self.indicators.shape[0] > 0  # contact parts only
-        self._updates_wanted = bool(parts_of(sim.model.arrays.config, "update"))
-        #: each request's arguments and the entry point of their types (one, unless the
-        #: master's derivatives and the indicators are arrays of different layouts)
-        self._calls = {}
         with compiling_for(f"{scene.name} (Model Exchange, {scene.bending})"):
-            for request in (DERIVATIVES, OUTPUTS, COMPLETED_STEP, INDICATORS, UPDATE):
-                arrays = args + (self.indicators if request == INDICATORS else derivatives,)
-                self._calls[request] = entry_point(exchange, *arrays, request), \
-                    arrays + (request,)
+            self._derivatives = entry_point(state_derivatives, *args, derivatives), \
+                args + (derivatives,)
+            self._outputs = entry_point(state_outputs, *args), args
+            self._completed = entry_point(completed_step, *args), args
+            # contact parts only: the others compile nothing for events
+            self._indicators = (entry_point(event_indicators, *args, self.indicators),
+                                args + (self.indicators,)) if self.indicators.shape[0] else None
+            self._update = (entry_point(discrete_update, *args), args) \
+                if parts_of(sim.model.arrays.config, "update") else None
 
     def derivatives(self):
         """dx/dt at the states."""
-        return self._checked(DERIVATIVES)
+        return self._checked(*self._derivatives)
 
     def outputs(self):
         """The outputs at the states."""
-        return self._checked(OUTPUTS)
+        return self._checked(*self._outputs)
 
     def completed_step(self):
         """An integrator step of the master is done at the states (the beams' frame angles
         follow their chords there)."""
-        return self._checked(COMPLETED_STEP)
+        return self._checked(*self._completed)
 
     def event_indicators(self):
         """The event indicators at the states (into ``indicators``)."""
-        return self._checked(INDICATORS) if self._indicators_wanted else None
+        return None if self._indicators is None else self._checked(*self._indicators)
 
     def discrete_update(self):
         """An event at the states: the parts' discrete records updated."""
-        return self._checked(UPDATE) if self._updates_wanted else None
+        return None if self._update is None else self._checked(*self._update)
 
-    def _checked(self, request):
-        call, args = self._calls[request]
+    def _checked(self, call, args):
         status = call(*args)
         if status == 0:
             return None
