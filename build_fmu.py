@@ -7,7 +7,8 @@
 Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
 (FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
 package (its sources, as one archive: resources/flexbeam_model.zip), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
-script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
+script (fmu_src/flexbeam_slave.py) and pythonfmu's package (one archive too:
+resources/pythonfmu.zip), resources/flexbeam_runtime.cfg and
 resources/requirements.txt (the packages it imports where it runs, with the versions
 it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
 scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
@@ -20,7 +21,7 @@ the C compiler $CC, default cc, against this Python's headers; it links no libpy
 flexbeam_runtime.cfg records the slave package's unique name and this interpreter
 (its libpython, home and site-packages), which a host that runs no Python starts;
 $FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
-the build compiled for the scene's configuration (resources/flexbeam_numba_cache.zip;
+the build compiled for the scene's configuration (resources/flexbeam_numba_cache.tar.xz;
 none of the others the builder's cache holds), which a user's empty cache
 starts from: the kernels of the scene's own solver.method, and with --methods those of
 the methods listed (``all``: every one), so that a sweep or a master that switches
@@ -50,6 +51,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import tempfile
 import tomllib
 import unicodedata
@@ -146,7 +148,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         install_runtime(built, identifier)
     report("adding the compiled kernels")
     add_compiled_cache(built, configuration)
-    pack_model_sources(built)
+    pack_resources(built)
     if validate:
         report("validating (fmpy.validation)")
         problems = validate_fmu(built)
@@ -417,38 +419,58 @@ def add_compiled_cache(fmu, configuration):
     files = compiled_cache(copy, configuration, loader.FIXED_MTIME) if copy.is_dir() else {}
     if not files:
         return
-    with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
-        seed = Path(tmp) / loader.SEED
-        # LZMA: two_link's 8.0 MB of kernels (96 files) are 2.02 MB deflated, 1.69 MB
-        # this way, which every unpacking of the FMU writes (fmpy.extract of the 2.02 MB:
-        # 1.75 ms); the loader inflates them once per machine
-        with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
-            for name, data in files.items():
-                z.writestr(name, data)
-        with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
-            z.write(seed, f"resources/{loader.SEED}")
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
+        z.writestr(zipfile.ZipInfo(f"resources/{loader.SEED}", datetime.now().timetuple()[:6]),
+                   seed_archive(files))
 
 
-def pack_model_sources(fmu):
-    """Replace the FMU's resources/model/ by one archive of it (the loader's ARCHIVE,
-    deflated inside, stored in the FMU): a master unpacks the whole FMU at every run.
-    The archive is the same bytes for the same sources (sorted, one fixed date)."""
-    prefix, archive = "resources/model/", slave_module("loader").ARCHIVE
+def seed_archive(files):
+    """The bytes of the loader's SEED of ``files`` ({name: bytes}): one tar, sorted, its
+    dates 0 (TarInfo's), in one LZMA stream (loader.SEED says what that saves)."""
+    packed = io.BytesIO()
+    with tarfile.open(fileobj=packed, mode="w:xz", preset=9) as t:
+        for name, data in sorted(files.items()):
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            t.addfile(info, io.BytesIO(data))
+    return packed.getvalue()
+
+
+#: the file of the resources that pythonfmu's package travels in (fmu_src/flexbeam_slave.py
+#: puts it on the path): its 11 files are for pythonfmu's binaries only (win64, and linux64
+#: without a compiler), and every file of an FMU costs a master that unpacks it at every
+#: run 0.15 ms (fmpy.extract and shutil.rmtree, measured on two_link's FMU)
+PYTHONFMU_ARCHIVE = "pythonfmu.zip"
+
+
+def pack_resources(fmu):
+    """Replace the FMU's resources/model/ and resources/pythonfmu/ by one archive each
+    (deflated inside, stored in the FMU): the loader's ARCHIVE of the model's sources
+    (their paths in the package) and PYTHONFMU_ARCHIVE (paths under pythonfmu/), since a
+    master unpacks the whole FMU at every run. An archive is the same bytes for the same
+    sources (sorted, one fixed date)."""
+    folders = {"resources/model/": (slave_module("loader").ARCHIVE, "resources/model/"),
+               "resources/pythonfmu/": (PYTHONFMU_ARCHIVE, "resources/")}
     with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
-        rebuilt, packed = Path(tmp) / "fmu.zip", io.BytesIO()
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(packed, "w") as z:
-            items = src.infolist()
-            for item in sorted(items, key=lambda i: i.filename):
-                if item.filename.startswith(prefix) and not item.is_dir():
-                    info = zipfile.ZipInfo(item.filename[len(prefix):], (1980, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    z.writestr(info, src.read(item))
+        rebuilt = Path(tmp) / "fmu.zip"
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+            items = src.infolist()
+            for folder, (archive, root) in folders.items():
+                inside = sorted((i for i in items if i.filename.startswith(folder)
+                                 and not i.is_dir()), key=lambda i: i.filename)
+                if not inside:
+                    continue
+                packed = io.BytesIO()
+                with zipfile.ZipFile(packed, "w") as z:
+                    for item in inside:
+                        info = zipfile.ZipInfo(item.filename[len(root):], (1980, 1, 1, 0, 0, 0))
+                        info.compress_type = zipfile.ZIP_DEFLATED
+                        z.writestr(info, src.read(item))
+                dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
+                                             datetime.now().timetuple()[:6]), packed.getvalue())
             for item in items:
-                if not item.filename.startswith(prefix):
+                if not item.filename.startswith(tuple(folders)):
                     dst.writestr(item, src.read(item))
-            dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
-                                         datetime.now().timetuple()[:6]), packed.getvalue())
         shutil.move(rebuilt, fmu)
 
 

@@ -14,7 +14,15 @@ unless something adds one back: the Py_IncRef below, run at every re-execution, 
 (net zero per instance).
 """
 import ctypes
+import os
+import sys
 
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
+
+# pythonfmu's package travels in the FMU as one archive (build_fmu.py: PYTHONFMU_ARCHIVE),
+# importable from the path; pythonfmu's builder runs this script from fmu_src/, without it
+_archive = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pythonfmu.zip")
+if os.path.isfile(_archive) and _archive not in sys.path:
+    sys.path.insert(0, _archive)
 
 from flexbeam_fmu.adapter import FlexBeamSlave  # noqa: E402,F401

@@ -22,7 +22,7 @@ was used is said once per process (:func:`take_notes`).
 
 Seeding: numba keys its cache entries to each source file's mtime (and size), which
 unzipping and copying do not keep. So every cached copy gets the same fixed mtimes,
-and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.zip``,
+and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.tar.xz``,
 written by build_fmu.py; one file, so that unpacking the FMU stays cheap): a new
 cached copy starts with it, and a machine whose CPU matches the build's compiles
 nothing (numba compiles what does not match).
@@ -38,20 +38,24 @@ import importlib.util
 import os
 import shutil
 import sys
+import tarfile
 import tempfile
 import threading
 import types
 import zipfile
-import zlib
 from pathlib import Path
 
 try:
     from lzma import LZMAError
-except ImportError:  # a Python built without lzma: zipfile raises RuntimeError instead
+except ImportError:  # a Python built without lzma: tarfile raises CompressionError instead
     LZMAError = RuntimeError
 
 PREFIX = "flexbeam_model_"
-SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
+#: in the resources: <folder in model>/<numba cache file>, one LZMA stream over all of them
+#: (a tar): two_link's 8.3 MB of kernels (115 files) were 1.78 MB as a zip of LZMA members,
+#: 1.02 MB so (the kernels of one scene share most of their bytes), which every unpacking
+#: of the FMU writes (fmpy.extract: 1.2 ms a MB); the loader inflates them once per machine
+SEED = "flexbeam_numba_cache.tar.xz"
 #: the model package's sources in the resources, one archive (build_fmu.py packs them): a
 #: master unpacks the FMU at every run (fmpy.simulate_fmu), and its 47 files were 4.5 ms
 #: of unpacking and removing of the 24 ms a run of two_link cost (measured with fmpy's
@@ -190,23 +194,27 @@ def cached_model_dir(package_dir, digest=None, seed=None, root=None):
     return final
 
 
+def seed_files(seed):
+    """{<folder in the package>/<file>: bytes} of the compiled cache ``seed`` (a path or a
+    binary file; SEED's format: a tar, LZMA-compressed; its regular files only)."""
+    with (tarfile.open(fileobj=seed, mode="r:xz") if hasattr(seed, "read") else
+          tarfile.open(seed, "r:xz")) as t:
+        return {m.name: t.extractfile(m).read() for m in t if m.isfile()}
+
+
 def _seed(package, seed):
     """Unpack the compiled cache ``seed`` (<folder in the package>/<file>) into the
     package's __pycache__ folders. A seed this Python cannot read (one built without the
-    lzma module, a damaged file) only means compiling: what was unpacked is removed."""
-    written = []
+    lzma module, a damaged file) only means compiling: nothing is unpacked."""
     try:
-        with zipfile.ZipFile(seed) as z:
-            for name in z.namelist():
-                folder, _, file = name.rpartition("/")
-                target = Path(package) / folder / "__pycache__"
-                target.mkdir(exist_ok=True)
-                written.append(target / file)
-                written[-1].write_bytes(z.read(name))
-    except (zipfile.BadZipFile, RuntimeError, NotImplementedError, EOFError, ValueError,
-            zlib.error, LZMAError):
-        for path in written:
-            path.unlink(missing_ok=True)
+        files = seed_files(seed)
+    except (tarfile.TarError, RuntimeError, EOFError, ValueError, LZMAError):
+        return
+    for name, data in files.items():
+        folder, _, file = name.rpartition("/")
+        target = Path(package) / folder / "__pycache__"
+        target.mkdir(exist_ok=True)
+        (target / file).write_bytes(data)
 
 
 def fix_mtimes(folder):

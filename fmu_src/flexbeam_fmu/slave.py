@@ -171,12 +171,22 @@ class Slave:
 
     def _bind(self):
         """Model Exchange on the current simulation, at the states and time the runtime
-        writes."""
-        if len(self.states) and self._states_match:
-            self.exchange_view = self.package.ExchangeView(self.sim, self.states,
-                                                           self.derivatives, self.time,
-                                                           self.indicators)
+        writes: made now for a Model Exchange instance, on first use for a co-simulation
+        one (a master reading the derivatives or event indicators), which mostly never
+        asks: binding it was 0.35 ms of each instantiation and of each start with start
+        values (two_link, of a simulate_fmu run's 16 ms)."""
+        self._exchange_view = None
         self._bound = self.sim.model
+        if self.interface == "me":
+            self.exchange_view  # noqa: B018  (made now)
+
+    @property
+    def exchange_view(self):
+        if self._exchange_view is None and len(self.states) and self._states_match:
+            self._exchange_view = self.package.ExchangeView(self.sim, self.states,
+                                                            self.derivatives, self.time,
+                                                            self.indicators)
+        return self._exchange_view
 
     def _follow_model(self):
         """Model Exchange on the simulation's model again if it changed (a body's mass set,

@@ -139,8 +139,51 @@ def test_fmu_carries_scene_model_and_slave():
         packed = set(archive.namelist())
     assert packed == {p.relative_to(ROOT / "model").as_posix()
                       for p in (ROOT / "model").rglob("*.py")}
+    # pythonfmu's package, for pythonfmu's binaries, as one archive too
+    assert not [n for n in names if n.startswith("resources/pythonfmu/")]
+    with zipfile.ZipFile(fmu_path("two_link")) as z, \
+            zipfile.ZipFile(io.BytesIO(z.read("resources/pythonfmu.zip"))) as archive:
+        packed = set(archive.namelist())
+    assert "pythonfmu/fmi2slave.py" in packed and all(n.startswith("pythonfmu/") for n in packed)
     # compiled code only as the build's numba cache (one file), for a new user cache
-    assert "resources/flexbeam_numba_cache.zip" in names
+    assert "resources/flexbeam_numba_cache.tar.xz" in names
+    # what a master that unpacks the FMU at every run writes: few files (each costs
+    # fmpy.extract and shutil.rmtree 0.15 ms)
+    assert len(names) <= 18
+
+
+PYTHONFMU_BINARY = textwrap.dedent("""
+    import importlib.util, sys, zipfile
+    from pathlib import Path
+    import fmpy
+    src, out = sys.argv[1:3]
+    binary = (Path(importlib.util.find_spec("pythonfmu").origin).parent /
+              "resources/binaries/linux64/libpythonfmu-export.so").read_bytes()
+    with zipfile.ZipFile(src) as a, zipfile.ZipFile(out, "w") as b:
+        for item in a.infolist():
+            b.writestr(item, binary if item.filename == "binaries/linux64/two_link.so"
+                       else a.read(item))
+    r = fmpy.simulate_fmu(out, stop_time=0.01, start_values={"beam1.EI": 1.2e3})
+    print(float(r["beam2.tip.x"][-1]), sys.modules["pythonfmu"].__file__)
+""")
+
+
+@pytest.mark.slow
+def test_pythonfmus_binary_runs_the_fmu_with_pythonfmu_from_its_archive(tmp_path):
+    """pythonfmu's binary (win64's, and linux64's in a build without a C compiler) runs the
+    FMU: the entry script puts resources/pythonfmu.zip on the path, and pythonfmu comes
+    from there (this Python has its own pythonfmu too), with the project's runtime's
+    result."""
+    (tmp_path / "run.py").write_text(PYTHONFMU_BINARY)
+    r = subprocess.run([PY, str(tmp_path / "run.py"), str(fmu_path("two_link")),
+                        str(tmp_path / "pythonfmu_binary.fmu")], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    tip, origin = r.stdout.split()[-2:]
+    assert origin.endswith("resources/pythonfmu.zip/pythonfmu/__init__.py")
+    ours = fmpy.simulate_fmu(str(fmu_path("two_link")), stop_time=0.01,
+                             start_values={"beam1.EI": 1.2e3})
+    assert float(tip) == float(ours["beam2.tip.x"][-1])
 
 
 # -- the FMI 3.0 FMU: its description and package ----------------------------------------
@@ -240,16 +283,16 @@ def test_the_fmi3_package_holds_the_runtime_and_the_fmi2_fmus_resources():
     identifier = "two_link"
     with zipfile.ZipFile(fmu_path("two_link")) as z2, zipfile.ZipFile(fmu_path("two_link", 3)) as z3:
         names2, names3 = set(z2.namelist()), set(z3.namelist())
-        pythonfmu = {n for n in names2 if n.startswith("resources/pythonfmu/")} | \
-            {"resources/flexbeam_slave.py", "resources/slavemodule.txt"}
+        pythonfmu = {"resources/pythonfmu.zip", "resources/flexbeam_slave.py",
+                     "resources/slavemodule.txt"}
         resources2 = {n for n in names2 if n.startswith("resources/")} - pythonfmu
         assert {n for n in names3 if n.startswith("resources/")} == resources2
         assert {n for n in names3 if n.startswith("binaries/")} == \
             {f"binaries/x86_64-linux/{identifier}.so"}
-        for name in resources2 - {"resources/flexbeam_numba_cache.zip"}:
+        for name in resources2 - {"resources/flexbeam_numba_cache.tar.xz"}:
             assert z3.read(name) == z2.read(name), name
         # the numba cache the build compiled, and the runtime (fmi2* and fmi3* in one)
-        assert len(z3.read("resources/flexbeam_numba_cache.zip")) > 100_000
+        assert len(z3.read("resources/flexbeam_numba_cache.tar.xz")) > 100_000
         assert z3.read(f"binaries/x86_64-linux/{identifier}.so") == \
             z2.read(f"binaries/linux64/{identifier}.so")
 

@@ -337,20 +337,17 @@ def test_with_no_writable_cache_the_archive_is_unpacked_in_the_fmus_folder(tmp_p
         loader.model_folder(blocked, "0" * 64, None)
 
 
-@pytest.mark.parametrize("damage", ["intact", "not a zip", "truncated"])
+@pytest.mark.parametrize("damage", ["intact", "not an archive", "truncated"])
 def test_a_seed_the_loader_cannot_read_only_means_compiling(tmp_path, damage):
-    """The compiled cache an FMU carries (LZMA inside its zip) that this Python cannot
+    """The compiled cache an FMU carries (a tar in one LZMA stream) that this Python cannot
     read: the copy of the package is made, with no cache file in it, rather than
     refusing the instance (an intact one: its files in the package's __pycache__)."""
     loader = _loader()
-    seed = tmp_path / "seed.zip"
-    with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
-        z.writestr("physics/kernels.evaluate-1.py311.nbi", b"x" * 50_000)
-        z.writestr("physics/kernels.evaluate-1.py311.1.nbc", b"y" * 50_000)
-    data = seed.read_bytes()
-    if damage != "intact":
-        seed.write_bytes(b"garbage" if damage == "not a zip" else
-                         data[:200] + bytes(len(data) - 400) + data[-200:])
+    seed = tmp_path / loader.SEED
+    data = build_fmu.seed_archive({"physics/kernels.evaluate-1.py311.nbi": os.urandom(50_000),
+                                   "physics/kernels.evaluate-1.py311.1.nbc": os.urandom(50_000)})
+    seed.write_bytes(data if damage == "intact" else b"garbage" if damage == "not an archive"
+                     else data[:200] + bytes(len(data) - 400) + data[-200:])
     archive = _archive(tmp_path / "resources")
     final = loader.cached_model_dir(archive, "1" * 64, seed, tmp_path / "cache")
     assert (final / "model" / "__init__.py").is_file()

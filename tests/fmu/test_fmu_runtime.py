@@ -576,9 +576,9 @@ FIRST_RUN = textwrap.dedent("""
 
 def seed_of(fmu):
     """{<folder in the model package>/<file>: bytes} of the compiled cache an FMU carries."""
-    with zipfile.ZipFile(fmu) as z, z.open("resources/flexbeam_numba_cache.zip") as f:
-        with zipfile.ZipFile(io.BytesIO(f.read())) as inner:
-            return {n: inner.read(n) for n in inner.namelist()}
+    loader = build_fmu.slave_module("loader")
+    with zipfile.ZipFile(fmu) as z:
+        return loader.seed_files(io.BytesIO(z.read(f"resources/{loader.SEED}")))
 
 
 def assert_first_run_compiles_nothing(fmu, folder):
