@@ -7,8 +7,9 @@
 Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
 (FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
 package (its sources, as one archive: resources/flexbeam_model.zip), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
-script (fmu_src/flexbeam_slave.py) and pythonfmu's package (one archive too:
-resources/pythonfmu.zip), resources/flexbeam_runtime.cfg and
+script (fmu_src/flexbeam_slave.py) and pythonfmu's package (one archive of both:
+resources/flexbeam_python.zip, the slave package's bootstrap files beside it),
+resources/flexbeam_runtime.cfg and
 resources/requirements.txt (the packages it imports where it runs, with the versions
 it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
 scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
@@ -436,30 +437,28 @@ def seed_archive(files):
     return packed.getvalue()
 
 
-#: the file of the resources that pythonfmu's package travels in (fmu_src/flexbeam_slave.py
-#: puts it on the path): its 11 files are for pythonfmu's binaries only (win64, and linux64
-#: without a compiler), and every file of an FMU costs a master that unpacks it at every
-#: run 0.15 ms (fmpy.extract and shutil.rmtree, measured on two_link's FMU)
-PYTHONFMU_ARCHIVE = "pythonfmu.zip"
-
-
 def pack_resources(fmu):
-    """Replace the FMU's resources/model/ and resources/pythonfmu/ by one archive each
-    (deflated inside, stored in the FMU): the loader's ARCHIVE of the model's sources
-    (their paths in the package) and PYTHONFMU_ARCHIVE (paths under pythonfmu/), since a
-    master unpacks the whole FMU at every run. An archive is the same bytes for the same
-    sources (sorted, one fixed date)."""
-    folders = {"resources/model/": (slave_module("loader").ARCHIVE, "resources/model/"),
-               "resources/pythonfmu/": (PYTHONFMU_ARCHIVE, "resources/")}
+    """Replace the FMU's resources/model/, resources/flexbeam_fmu/ and resources/pythonfmu/
+    by two archives (deflated inside, stored in the FMU), since a master unpacks the whole
+    FMU at every run and each file costs it 0.15 ms (fmpy.extract and shutil.rmtree,
+    measured on two_link's FMU: 29 files were 6 ms of a 16 ms run): the loader's ARCHIVE
+    of the model's sources (their paths in the package) and its PACKAGES of the slave
+    package and pythonfmu's (paths under flexbeam_fmu/ and pythonfmu/), the slave
+    package's BOOTSTRAP files staying beside it too. An archive is the same bytes for the
+    same sources (sorted, one fixed date)."""
+    loader = slave_module("loader")
+    archives = {loader.ARCHIVE: (("resources/model/",), "resources/model/"),
+                loader.PACKAGES: (("resources/flexbeam_fmu/", "resources/pythonfmu/"),
+                                  "resources/")}
+    kept = {f"resources/flexbeam_fmu/{name}" for name in loader.BOOTSTRAP}
+    packed_folders = tuple(f for folders, _ in archives.values() for f in folders)
     with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
         rebuilt = Path(tmp) / "fmu.zip"
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
             items = src.infolist()
-            for folder, (archive, root) in folders.items():
-                inside = sorted((i for i in items if i.filename.startswith(folder)
+            for archive, (folders, root) in archives.items():
+                inside = sorted((i for i in items if i.filename.startswith(folders)
                                  and not i.is_dir()), key=lambda i: i.filename)
-                if not inside:
-                    continue
                 packed = io.BytesIO()
                 with zipfile.ZipFile(packed, "w") as z:
                     for item in inside:
@@ -468,8 +467,8 @@ def pack_resources(fmu):
                         z.writestr(info, src.read(item))
                 dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
                                              datetime.now().timetuple()[:6]), packed.getvalue())
-            for item in items:
-                if not item.filename.startswith(tuple(folders)):
+            for item in items:  # last: writing an entry changes its ZipInfo
+                if not item.filename.startswith(packed_folders) or item.filename in kept:
                     dst.writestr(item, src.read(item))
         shutil.move(rebuilt, fmu)
 

@@ -19,9 +19,10 @@ import sys
 
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 
-# pythonfmu's package travels in the FMU as one archive (build_fmu.py: PYTHONFMU_ARCHIVE),
-# importable from the path; pythonfmu's builder runs this script from fmu_src/, without it
-_archive = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pythonfmu.zip")
+# pythonfmu's package and the slave package travel in the FMU as one archive
+# (flexbeam_fmu/loader.py: PACKAGES), importable from the path; pythonfmu's builder runs
+# this script from fmu_src/, beside the slave package itself
+_archive = os.path.join(os.path.dirname(os.path.abspath(__file__)), "flexbeam_python.zip")
 if os.path.isfile(_archive) and _archive not in sys.path:
     sys.path.insert(0, _archive)
 

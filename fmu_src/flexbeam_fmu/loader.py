@@ -34,6 +34,7 @@ the package is relative, so it runs under any name).
 """
 import collections
 import importlib
+import importlib.machinery
 import importlib.util
 import os
 import shutil
@@ -43,6 +44,7 @@ import tempfile
 import threading
 import types
 import zipfile
+import zipimport
 from pathlib import Path
 
 try:
@@ -61,6 +63,13 @@ SEED = "flexbeam_numba_cache.tar.xz"
 #: of unpacking and removing of the 24 ms a run of two_link cost (measured with fmpy's
 #: extract and shutil.rmtree, two_link's FMU); the loader unpacks them once per machine
 ARCHIVE = "flexbeam_model.zip"
+#: the slave package and pythonfmu's, one archive in the resources (build_fmu.py packs it):
+#: the runtime imports the slave package from it, pythonfmu's binaries find both in it
+#: (fmu_src/flexbeam_slave.py puts it on the path). Beside it stay as files what runs
+#: before anything is imported: the bootstrap (this file), interpreter.py and
+#: requirements.py (BOOTSTRAP)
+PACKAGES = "flexbeam_python.zip"
+BOOTSTRAP = ("loader.py", "interpreter.py", "requirements.py")
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
 SHARED = "flexbeam_process"  # the sys.modules entry of what this process shares
 
@@ -79,7 +88,8 @@ def _shared():
 
 def load_slave(resources, package):
     """The ``Slave`` class of the slave package in ``resources`` (imported once per process
-    as ``package``). ImportError with the fix if the Python lacks what the FMU needs."""
+    as ``package``: from the archive PACKAGES, or a folder flexbeam_fmu, the build's
+    staging). ImportError with the fix if the Python lacks what the FMU needs."""
     with _shared().lock:
         module = sys.modules.get(package)
         if module is None:
@@ -89,7 +99,8 @@ def load_slave(resources, package):
                 problem = check(resources)
                 if problem:
                     raise ImportError(problem)
-            import_package(package, folder)
+            archive = Path(resources) / PACKAGES
+            import_package(package, archive / "flexbeam_fmu" if archive.is_file() else folder)
         return importlib.import_module(package + ".slave").Slave
 
 
@@ -295,15 +306,16 @@ def import_model(resources):
         return module
 
 
-#: assembled models a process keeps (by sources, scene and parameters): an FMU
-#: instantiated again, by a master's loop of runs or a sweep's cases, assembles nothing
-#: (a Model never changes after assembly, so instances share it)
+#: assembled models a process keeps (by sources, scene and parameters), and the FMUs'
+#: variable tables: an FMU instantiated again, by a master's loop of runs or a sweep's
+#: cases, assembles nothing (a Model never changes after assembly, nor a table, so
+#: instances share them)
 KEPT_MODELS = 16
 
 
 def assembled(key, build):
-    """``build()`` (a scene and its model), once per ``key`` per process (the last
-    KEPT_MODELS kept)."""
+    """``build()`` (a scene and its model, or a variable table), once per ``key`` per
+    process (the last KEPT_MODELS kept)."""
     shared = _shared()
     with shared.lock:
         kept = shared.__dict__.setdefault("assembled", collections.OrderedDict())
@@ -327,13 +339,25 @@ def take_notes():
 
 
 def import_package(name, folder):
-    """Import the package in ``folder`` as ``name`` (its submodules as ``name.x``)."""
-    spec = importlib.util.spec_from_file_location(name, Path(folder) / "__init__.py",
-                                                  submodule_search_locations=[str(folder)])
+    """Import the package in ``folder`` as ``name`` (its submodules as ``name.x``): a
+    folder, or one inside a zip archive (``<archive>/flexbeam_fmu``), whose modules
+    zipimport reads (it finds them by the last part of their names)."""
+    if (Path(folder) / "__init__.py").is_file():
+        spec = importlib.util.spec_from_file_location(name, Path(folder) / "__init__.py",
+                                                      submodule_search_locations=[str(folder)])
+        run = spec.loader.exec_module
+    else:
+        code = zipimport.zipimporter(str(folder)).get_code("__init__")
+        spec = importlib.machinery.ModuleSpec(name, None, origin=f"{folder}/__init__.py",
+                                              is_package=True)
+        spec.submodule_search_locations = [str(folder)]
+
+        def run(module):
+            exec(code, module.__dict__)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
-        spec.loader.exec_module(module)
+        run(module)
     except BaseException:
         for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
             del sys.modules[key]

@@ -122,10 +122,11 @@ class Slave:
         self.default = sim, scene
         #: the FMU offers Model Exchange: its variables include the states
         self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
-        self.state_names = package.state_names(sim.model) if self.exchange else []
-        gaps = package.gap_names(sim.model) if self.exchange else []
-        self.variables = variables(sim, package.model_parameters(sim.model), self.state_names,
-                                   gaps)
+        # the variable table, the same for every instance of the FMU in the process (0.3 ms
+        # of an instantiation, two_link)
+        self.state_names, gaps, self.variables = assembled(
+            ("variables", self.package.__name__, self.scene_digest, self.exchange),
+            lambda: self._variables(sim))
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
@@ -162,6 +163,15 @@ class Slave:
         self.applied = {}  # the overrides the current Simulation was built with
         self.initialized = False
         self._bind()
+
+    def _variables(self, sim):
+        """(state names, event indicator names, the variable table) of the simulation of
+        the defaults: the states and indicators where the FMU offers Model Exchange."""
+        package = self.package
+        state_names = package.state_names(sim.model) if self.exchange else []
+        gaps = package.gap_names(sim.model) if self.exchange else []
+        return state_names, gaps, tuple(variables(sim, package.model_parameters(sim.model),
+                                                  state_names, gaps))
 
     @property
     def _states_match(self):

@@ -127,7 +127,7 @@ def test_fmu_carries_scene_model_and_slave():
     with zipfile.ZipFile(fmu_path("two_link")) as z:
         names = set(z.namelist())
     assert {"resources/flexbeam_scene.toml", "resources/flexbeam_slave.py",
-            "resources/flexbeam_fmu/slave.py", "resources/flexbeam_fmu/loader.py",
+            "resources/flexbeam_fmu/loader.py", "resources/flexbeam_python.zip",
             "resources/flexbeam_runtime.cfg", "resources/flexbeam_model.zip",
             "binaries/linux64/two_link.so", "binaries/win64/two_link.dll"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
@@ -139,17 +139,24 @@ def test_fmu_carries_scene_model_and_slave():
         packed = set(archive.namelist())
     assert packed == {p.relative_to(ROOT / "model").as_posix()
                       for p in (ROOT / "model").rglob("*.py")}
-    # pythonfmu's package, for pythonfmu's binaries, as one archive too
+    # the slave package and pythonfmu's as one archive too, whole; the files that run
+    # before anything is imported (the bootstrap) beside it
     assert not [n for n in names if n.startswith("resources/pythonfmu/")]
+    assert {n for n in names if n.startswith("resources/flexbeam_fmu/")} == \
+        {"resources/flexbeam_fmu/loader.py", "resources/flexbeam_fmu/interpreter.py",
+         "resources/flexbeam_fmu/requirements.py"}
     with zipfile.ZipFile(fmu_path("two_link")) as z, \
-            zipfile.ZipFile(io.BytesIO(z.read("resources/pythonfmu.zip"))) as archive:
+            zipfile.ZipFile(io.BytesIO(z.read("resources/flexbeam_python.zip"))) as archive:
         packed = set(archive.namelist())
-    assert "pythonfmu/fmi2slave.py" in packed and all(n.startswith("pythonfmu/") for n in packed)
+    assert {n for n in packed if n.startswith("flexbeam_fmu/")} == \
+        {f"flexbeam_fmu/{p.name}" for p in (ROOT / "fmu_src" / "flexbeam_fmu").glob("*.py")}
+    assert "pythonfmu/fmi2slave.py" in packed
+    assert all(n.startswith(("flexbeam_fmu/", "pythonfmu/")) for n in packed)
     # compiled code only as the build's numba cache (one file), for a new user cache
     assert "resources/flexbeam_numba_cache.tar.xz" in names
     # what a master that unpacks the FMU at every run writes: few files (each costs
     # fmpy.extract and shutil.rmtree 0.15 ms)
-    assert len(names) <= 18
+    assert len(names) == 14
 
 
 PYTHONFMU_BINARY = textwrap.dedent("""
@@ -171,16 +178,16 @@ PYTHONFMU_BINARY = textwrap.dedent("""
 @pytest.mark.slow
 def test_pythonfmus_binary_runs_the_fmu_with_pythonfmu_from_its_archive(tmp_path):
     """pythonfmu's binary (win64's, and linux64's in a build without a C compiler) runs the
-    FMU: the entry script puts resources/pythonfmu.zip on the path, and pythonfmu comes
-    from there (this Python has its own pythonfmu too), with the project's runtime's
-    result."""
+    FMU: the entry script puts resources/flexbeam_python.zip on the path, and pythonfmu
+    comes from there (this Python has its own pythonfmu too), with the project's
+    runtime's result."""
     (tmp_path / "run.py").write_text(PYTHONFMU_BINARY)
     r = subprocess.run([PY, str(tmp_path / "run.py"), str(fmu_path("two_link")),
                         str(tmp_path / "pythonfmu_binary.fmu")], cwd=tmp_path,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     tip, origin = r.stdout.split()[-2:]
-    assert origin.endswith("resources/pythonfmu.zip/pythonfmu/__init__.py")
+    assert origin.endswith("resources/flexbeam_python.zip/pythonfmu/__init__.py")
     ours = fmpy.simulate_fmu(str(fmu_path("two_link")), stop_time=0.01,
                              start_values={"beam1.EI": 1.2e3})
     assert float(tip) == float(ours["beam2.tip.x"][-1])
@@ -283,14 +290,19 @@ def test_the_fmi3_package_holds_the_runtime_and_the_fmi2_fmus_resources():
     identifier = "two_link"
     with zipfile.ZipFile(fmu_path("two_link")) as z2, zipfile.ZipFile(fmu_path("two_link", 3)) as z3:
         names2, names3 = set(z2.namelist()), set(z3.namelist())
-        pythonfmu = {"resources/pythonfmu.zip", "resources/flexbeam_slave.py",
-                     "resources/slavemodule.txt"}
+        pythonfmu = {"resources/flexbeam_slave.py", "resources/slavemodule.txt"}
         resources2 = {n for n in names2 if n.startswith("resources/")} - pythonfmu
         assert {n for n in names3 if n.startswith("resources/")} == resources2
         assert {n for n in names3 if n.startswith("binaries/")} == \
             {f"binaries/x86_64-linux/{identifier}.so"}
-        for name in resources2 - {"resources/flexbeam_numba_cache.tar.xz"}:
+        for name in resources2 - {"resources/flexbeam_numba_cache.tar.xz",
+                                  "resources/flexbeam_python.zip"}:
             assert z3.read(name) == z2.read(name), name
+        # the slave package alike, without pythonfmu's (FMI 3.0 has no pythonfmu binary)
+        with zipfile.ZipFile(io.BytesIO(z2.read("resources/flexbeam_python.zip"))) as p2, \
+                zipfile.ZipFile(io.BytesIO(z3.read("resources/flexbeam_python.zip"))) as p3:
+            assert {n: p3.read(n) for n in p3.namelist()} == \
+                {n: p2.read(n) for n in p2.namelist() if n.startswith("flexbeam_fmu/")}
         # the numba cache the build compiled, and the runtime (fmi2* and fmi3* in one)
         assert len(z3.read("resources/flexbeam_numba_cache.tar.xz")) > 100_000
         assert z3.read(f"binaries/x86_64-linux/{identifier}.so") == \
