@@ -140,7 +140,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             report("compiling the runtime (the FMU's binary)")
             built = package_fmi3(staging, files, out, identifier)
         compile_methods(staging, settings, [m for m in methods if m != scene.solver.method],
-                        report)
+                        report, exchange="me" in interfaces)
         configuration = kernel_configuration(staging, settings)
     if fmi_version == 2:
         set_model_identifier(built, scene.name, identifier)
@@ -159,16 +159,24 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     return built
 
 
-def compile_methods(staging, settings, methods, report):
-    """Compile the kernels of each of ``methods`` for the staged scene, into the cached copy
-    of the model package the FMU's slave imports (which add_compiled_cache ships)."""
-    if not methods:
+def compile_methods(staging, settings, methods, report, exchange=False):
+    """Compile the kernels of each of ``methods`` for the staged scene, and with
+    ``exchange`` those of Model Exchange (the build's slave is a co-simulation instance,
+    which binds them on first use only), into the cached copy of the model package the
+    FMU's slave imports (which add_compiled_cache ships)."""
+    if not methods and not exchange:
         return
+    import numpy as np
     package = slave_module("loader").import_model(staging)
     model = package.assemble(package.load_scene(staging / SCENE_FILE, overrides=settings))
     for method in methods:
         report(f"compiling the kernels for {method} (--methods)")
         package.Simulation(model, method=method)
+    if exchange:
+        sim = package.Simulation(model)
+        n = sim.n_continuous
+        package.ExchangeView(sim, np.zeros(n), np.zeros(n), np.zeros(1),
+                             np.zeros(len(package.gap_names(model))))
 
 
 def kernel_configuration(staging, settings):

@@ -569,7 +569,7 @@ FIRST_RUN = textwrap.dedent("""
     import json, sys, time
     import fmpy
     t = time.perf_counter()
-    r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01)
+    r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01, fmi_type=sys.argv[2])
     print(json.dumps({"seconds": time.perf_counter() - t, "final": float(r["joint1.angle"][-1])}))
 """)
 
@@ -581,15 +581,16 @@ def seed_of(fmu):
         return loader.seed_files(io.BytesIO(z.read(f"resources/{loader.SEED}")))
 
 
-def assert_first_run_compiles_nothing(fmu, folder):
-    """A first run of the FMU with an empty user cache (in ``folder``) compiles nothing:
-    the cache files after it are the ones the FMU carries, byte for byte."""
+def assert_first_run_compiles_nothing(fmu, folder, interface="CoSimulation"):
+    """A first run of the FMU (through ``interface``) with an empty user cache (in
+    ``folder``) compiles nothing: the cache files after it are the ones the FMU carries,
+    byte for byte."""
     seed = seed_of(fmu)
     assert any(n.endswith(".nbc") for n in seed) and any(n.endswith(".nbi") for n in seed)
     folder.mkdir(exist_ok=True)
     (folder / "first.py").write_text(FIRST_RUN)
     env = clean_env(XDG_CACHE_HOME=str(folder / "empty-cache"))
-    r = subprocess.run([PY, str(folder / "first.py"), str(fmu)], cwd=folder, env=env,
+    r = subprocess.run([PY, str(folder / "first.py"), str(fmu), interface], cwd=folder, env=env,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     print(f"first run on an empty cache: {json.loads(r.stdout.splitlines()[-1])['seconds']:.2f} s")
@@ -607,6 +608,14 @@ def test_a_first_run_on_an_empty_cache_starts_from_the_fmus_compiled_cache(tmp_p
     """The FMU carries the numba cache of its build; with an empty user cache, a first
     run on this machine (same CPU) compiles nothing."""
     assert_first_run_compiles_nothing(fmu_path("two_link"), tmp_path)
+
+
+@pytest.mark.slow
+def test_a_first_model_exchange_run_on_an_empty_cache_compiles_nothing(tmp_path):
+    """The build compiles the Model Exchange kernels too (its slave, a co-simulation
+    instance, binds them on first use only): the FMU carries them, and a first Model
+    Exchange run on this machine compiles nothing."""
+    assert_first_run_compiles_nothing(fmu_path("two_link"), tmp_path, "ModelExchange")
 
 
 @pytest.mark.slow

@@ -33,6 +33,17 @@ def test_the_model_description_has_both_interfaces_and_the_states():
 
 
 @pytest.mark.slow
+def test_a_co_simulation_instance_gives_the_state_derivatives_on_first_asking():
+    """A co-simulation instance binds Model Exchange only when a master reads what needs
+    it: the state derivatives after a step are there, a position's the velocity state
+    itself (der(x) = vx, bit for bit) and every one finite."""
+    s = Slave(fmu_path("two_link"), "cs_derivatives").init()
+    s.step(0.0, 1e-2)
+    vx, dx, dvx = s.get(["beam2.node4.vx", "der(beam2.node4.x)", "der(beam2.node4.vx)"])
+    assert vx != 0.0 and dx == vx and np.isfinite(dvx) and dvx != 0.0
+    s.free()
+
+
 def test_interfaces_cs_builds_co_simulation_only(tmp_path):
     path = build_fmu.build_fmu(SCENES / "two_link.toml", tmp_path / "cs.fmu", interfaces=("cs",))
     md = fmpy.read_model_description(str(path))
