@@ -197,16 +197,33 @@ wall = time.perf_counter() - t
 print(json.dumps({"wall": wall, "failed": r.info["failed"], "cases": r.info["cases"]}))
 '''
 
-#: a sweep worker's start, alone: what every worker process of a sweep does before its
-#: cases (the imports, the FMU unpacked and instantiated, a case of each setting: their
-#: kernels loaded from the cache)
+#: a sweep worker alone: what every worker process of a sweep does before its cases (the
+#: imports, the FMU unpacked and instantiated, a 1 ms case of each setting: their kernels
+#: loaded from the cache), its CPU time printed; then the CPU of a 0.2 s case of each
+#: setting on the worker's instance (the median of 10, EI across the sweep's range)
 WORKER = r'''
-import json, sys
+import json, sys, time
+import numpy as np
 from flexbeam_tools.sweep.runner import cached_runner, make_settings
+start = time.process_time()
 runner = cached_runner(sys.argv[1])
 settings = make_settings(runner.model_description, outputs=["beam2.tip.x"], t_end=1e-3)
-for k, values in enumerate(json.loads(sys.argv[2])):
+cases = json.loads(sys.argv[2])
+for k, values in enumerate(cases):
     assert runner.run_case(k, values, settings)["status"] == "ok"
+started = time.process_time() - start
+settings = make_settings(runner.model_description, outputs=["beam2.tip.x", "beam2.tip.y"],
+                         t_end=%g)
+per_case = {}
+for values in cases:
+    times = []
+    for k, EI in enumerate(np.linspace(*json.loads(sys.argv[3]))[::11]):
+        t = time.process_time()
+        assert runner.run_case(k, {**values, "beam1.EI": EI, "beam2.EI": EI},
+                               settings)["status"] == "ok"
+        times.append(time.process_time() - t)
+    per_case[values["solver.method"]] = float(np.median(times))
+print(json.dumps({"start": started, "case": per_case}))
 '''
 
 EXUDYN = r'''
@@ -349,9 +366,16 @@ def run(table, args, workdir):
         table.add("startup", f"simulate_fmu, one 0.2 s case ({method}, {elements} el, dt {dt:g} s)",
                   fixed["case"][method], "s", f"{1 / fixed['case'][method]:.1f} cases per CPU "
                   f"second in one process")
-    cpu, _ = cpu_of([PYTHON, "-c", WORKER, str(fmu), json.dumps(one_each)], ROOT, env)
-    table.add("startup", "a sweep worker's start", cpu, "s", "CPU of a process that imports, "
-              "unpacks and instantiates the FMU and runs one 1 ms case of each setting")
+    cpu, out = cpu_of([PYTHON, "-c", WORKER % T_CASE, str(fmu), json.dumps(one_each),
+                       json.dumps(EI_RANGE)], ROOT, env)
+    worker = json.loads(out.stdout.strip().splitlines()[-1])
+    table.add("startup", "a sweep worker's start", worker["start"], "s", "CPU of a process "
+              "that imports, unpacks and instantiates the FMU and runs one 1 ms case of each "
+              "setting")
+    for (method, elements, dt) in OURS:
+        table.add("startup", f"  then a case of the worker ({method}, {elements} el)",
+                  worker["case"][method] * 1e3, "ms", "CPU, the median of 10: FMURunner.run_case "
+                  "on its instance")
     for run_name, cpu, sweep in sweeps:
         table.add("startup", f"sweep of {sweep['cases']} cases, {WORKERS} workers (verlet, "
                   f"genalpha), {run_name} on the machine", sweep["cases"] / cpu,
