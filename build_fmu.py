@@ -7,7 +7,9 @@
 Defaults: the checkout's scenes/two_link.toml, FMI 2.0, build/<model identifier>.fmu
 (FMI 3.0: build/<model identifier>-fmi3.fmu) in the working folder. The FMU carries the scene (resources/flexbeam_scene.toml), the ``model``
 package (its sources, as one archive: resources/flexbeam_model.zip), the slave package (fmu_src/flexbeam_fmu) with pythonfmu's entry
-script (fmu_src/flexbeam_slave.py), resources/flexbeam_runtime.cfg and
+script (fmu_src/flexbeam_slave.py) and pythonfmu's package (one archive of both:
+resources/flexbeam_python.zip, the slave package's bootstrap files beside it),
+resources/flexbeam_runtime.cfg and
 resources/requirements.txt (the packages it imports where it runs, with the versions
 it is compatible with: fmu_src/flexbeam_fmu/requirements.py). Its modelName is the
 scene name, its modelIdentifier :func:`model_identifier` of it (the same name for every
@@ -20,7 +22,7 @@ the C compiler $CC, default cc, against this Python's headers; it links no libpy
 flexbeam_runtime.cfg records the slave package's unique name and this interpreter
 (its libpython, home and site-packages), which a host that runs no Python starts;
 $FLEXBEAM_PYTHON at run time names another. The FMU also carries the numba cache
-the build compiled for the scene's configuration (resources/flexbeam_numba_cache.zip;
+the build compiled for the scene's configuration (resources/flexbeam_numba_cache.tar.xz;
 none of the others the builder's cache holds), which a user's empty cache
 starts from: the kernels of the scene's own solver.method, and with --methods those of
 the methods listed (``all``: every one), so that a sweep or a master that switches
@@ -50,6 +52,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import tempfile
 import tomllib
 import unicodedata
@@ -137,7 +140,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
             report("compiling the runtime (the FMU's binary)")
             built = package_fmi3(staging, files, out, identifier)
         compile_methods(staging, settings, [m for m in methods if m != scene.solver.method],
-                        report)
+                        report, exchange="me" in interfaces)
         configuration = kernel_configuration(staging, settings)
     if fmi_version == 2:
         set_model_identifier(built, scene.name, identifier)
@@ -146,7 +149,7 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
         install_runtime(built, identifier)
     report("adding the compiled kernels")
     add_compiled_cache(built, configuration)
-    pack_model_sources(built)
+    pack_resources(built)
     if validate:
         report("validating (fmpy.validation)")
         problems = validate_fmu(built)
@@ -156,16 +159,24 @@ def build_fmu(scene_path=DEFAULT_SCENE, out=None, validate=True, model_package=M
     return built
 
 
-def compile_methods(staging, settings, methods, report):
-    """Compile the kernels of each of ``methods`` for the staged scene, into the cached copy
-    of the model package the FMU's slave imports (which add_compiled_cache ships)."""
-    if not methods:
+def compile_methods(staging, settings, methods, report, exchange=False):
+    """Compile the kernels of each of ``methods`` for the staged scene, and with
+    ``exchange`` those of Model Exchange (the build's slave is a co-simulation instance,
+    which binds them on first use only), into the cached copy of the model package the
+    FMU's slave imports (which add_compiled_cache ships)."""
+    if not methods and not exchange:
         return
+    import numpy as np
     package = slave_module("loader").import_model(staging)
     model = package.assemble(package.load_scene(staging / SCENE_FILE, overrides=settings))
     for method in methods:
         report(f"compiling the kernels for {method} (--methods)")
         package.Simulation(model, method=method)
+    if exchange:
+        sim = package.Simulation(model)
+        n = sim.n_continuous
+        package.ExchangeView(sim, np.zeros(n), np.zeros(n), np.zeros(1),
+                             np.zeros(len(package.gap_names(model))))
 
 
 def kernel_configuration(staging, settings):
@@ -417,38 +428,56 @@ def add_compiled_cache(fmu, configuration):
     files = compiled_cache(copy, configuration, loader.FIXED_MTIME) if copy.is_dir() else {}
     if not files:
         return
-    with tempfile.TemporaryDirectory(prefix="flexbeam_seed_") as tmp:
-        seed = Path(tmp) / loader.SEED
-        # LZMA: two_link's 8.0 MB of kernels (96 files) are 2.02 MB deflated, 1.69 MB
-        # this way, which every unpacking of the FMU writes (fmpy.extract of the 2.02 MB:
-        # 1.75 ms); the loader inflates them once per machine
-        with zipfile.ZipFile(seed, "w", zipfile.ZIP_LZMA) as z:
-            for name, data in files.items():
-                z.writestr(name, data)
-        with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
-            z.write(seed, f"resources/{loader.SEED}")
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_STORED) as z:  # compressed already
+        z.writestr(zipfile.ZipInfo(f"resources/{loader.SEED}", datetime.now().timetuple()[:6]),
+                   seed_archive(files))
 
 
-def pack_model_sources(fmu):
-    """Replace the FMU's resources/model/ by one archive of it (the loader's ARCHIVE,
-    deflated inside, stored in the FMU): a master unpacks the whole FMU at every run.
-    The archive is the same bytes for the same sources (sorted, one fixed date)."""
-    prefix, archive = "resources/model/", slave_module("loader").ARCHIVE
+def seed_archive(files):
+    """The bytes of the loader's SEED of ``files`` ({name: bytes}): one tar, sorted, its
+    dates 0 (TarInfo's), in one LZMA stream (loader.SEED says what that saves)."""
+    packed = io.BytesIO()
+    with tarfile.open(fileobj=packed, mode="w:xz", preset=9) as t:
+        for name, data in sorted(files.items()):
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            t.addfile(info, io.BytesIO(data))
+    return packed.getvalue()
+
+
+def pack_resources(fmu):
+    """Replace the FMU's resources/model/, resources/flexbeam_fmu/ and resources/pythonfmu/
+    by two archives (deflated inside, stored in the FMU), since a master unpacks the whole
+    FMU at every run and each file costs it 0.15 ms (fmpy.extract and shutil.rmtree,
+    measured on two_link's FMU: 29 files were 6 ms of a 16 ms run): the loader's ARCHIVE
+    of the model's sources (their paths in the package) and its PACKAGES of the slave
+    package and pythonfmu's (paths under flexbeam_fmu/ and pythonfmu/), the slave
+    package's BOOTSTRAP files staying beside it too. An archive is the same bytes for the
+    same sources (sorted, one fixed date)."""
+    loader = slave_module("loader")
+    archives = {loader.ARCHIVE: (("resources/model/",), "resources/model/"),
+                loader.PACKAGES: (("resources/flexbeam_fmu/", "resources/pythonfmu/"),
+                                  "resources/")}
+    kept = {f"resources/flexbeam_fmu/{name}" for name in loader.BOOTSTRAP}
+    packed_folders = tuple(f for folders, _ in archives.values() for f in folders)
     with tempfile.TemporaryDirectory(prefix="flexbeam_zip_") as tmp:
-        rebuilt, packed = Path(tmp) / "fmu.zip", io.BytesIO()
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(packed, "w") as z:
-            items = src.infolist()
-            for item in sorted(items, key=lambda i: i.filename):
-                if item.filename.startswith(prefix) and not item.is_dir():
-                    info = zipfile.ZipInfo(item.filename[len(prefix):], (1980, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    z.writestr(info, src.read(item))
+        rebuilt = Path(tmp) / "fmu.zip"
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w") as dst:
-            for item in items:
-                if not item.filename.startswith(prefix):
+            items = src.infolist()
+            for archive, (folders, root) in archives.items():
+                inside = sorted((i for i in items if i.filename.startswith(folders)
+                                 and not i.is_dir()), key=lambda i: i.filename)
+                packed = io.BytesIO()
+                with zipfile.ZipFile(packed, "w") as z:
+                    for item in inside:
+                        info = zipfile.ZipInfo(item.filename[len(root):], (1980, 1, 1, 0, 0, 0))
+                        info.compress_type = zipfile.ZIP_DEFLATED
+                        z.writestr(info, src.read(item))
+                dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
+                                             datetime.now().timetuple()[:6]), packed.getvalue())
+            for item in items:  # last: writing an entry changes its ZipInfo
+                if not item.filename.startswith(packed_folders) or item.filename in kept:
                     dst.writestr(item, src.read(item))
-            dst.writestr(zipfile.ZipInfo(f"resources/{archive}",
-                                         datetime.now().timetuple()[:6]), packed.getvalue())
         shutil.move(rebuilt, fmu)
 
 

@@ -14,7 +14,16 @@ unless something adds one back: the Py_IncRef below, run at every re-execution, 
 (net zero per instance).
 """
 import ctypes
+import os
+import sys
 
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
+
+# pythonfmu's package and the slave package travel in the FMU as one archive
+# (flexbeam_fmu/loader.py: PACKAGES), importable from the path; pythonfmu's builder runs
+# this script from fmu_src/, beside the slave package itself
+_archive = os.path.join(os.path.dirname(os.path.abspath(__file__)), "flexbeam_python.zip")
+if os.path.isfile(_archive) and _archive not in sys.path:
+    sys.path.insert(0, _archive)
 
 from flexbeam_fmu.adapter import FlexBeamSlave  # noqa: E402,F401

@@ -22,7 +22,7 @@ was used is said once per process (:func:`take_notes`).
 
 Seeding: numba keys its cache entries to each source file's mtime (and size), which
 unzipping and copying do not keep. So every cached copy gets the same fixed mtimes,
-and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.zip``,
+and an FMU can carry the compiled cache of its build (``resources/flexbeam_numba_cache.tar.xz``,
 written by build_fmu.py; one file, so that unpacking the FMU stays cheap): a new
 cached copy starts with it, and a machine whose CPU matches the build's compiles
 nothing (numba compiles what does not match).
@@ -34,29 +34,42 @@ the package is relative, so it runs under any name).
 """
 import collections
 import importlib
+import importlib.machinery
 import importlib.util
 import os
 import shutil
 import sys
+import tarfile
 import tempfile
 import threading
 import types
 import zipfile
-import zlib
+import zipimport
 from pathlib import Path
 
 try:
     from lzma import LZMAError
-except ImportError:  # a Python built without lzma: zipfile raises RuntimeError instead
+except ImportError:  # a Python built without lzma: tarfile raises CompressionError instead
     LZMAError = RuntimeError
 
 PREFIX = "flexbeam_model_"
-SEED = "flexbeam_numba_cache.zip"  # in the resources: <folder in model>/<numba cache file>
+#: in the resources: <folder in model>/<numba cache file>, one LZMA stream over all of them
+#: (a tar): two_link's 8.3 MB of kernels (115 files) were 1.78 MB as a zip of LZMA members,
+#: 1.02 MB so (the kernels of one scene share most of their bytes), which every unpacking
+#: of the FMU writes (fmpy.extract: 1.2 ms a MB); the loader inflates them once per machine
+SEED = "flexbeam_numba_cache.tar.xz"
 #: the model package's sources in the resources, one archive (build_fmu.py packs them): a
 #: master unpacks the FMU at every run (fmpy.simulate_fmu), and its 47 files were 4.5 ms
 #: of unpacking and removing of the 24 ms a run of two_link cost (measured with fmpy's
 #: extract and shutil.rmtree, two_link's FMU); the loader unpacks them once per machine
 ARCHIVE = "flexbeam_model.zip"
+#: the slave package and pythonfmu's, one archive in the resources (build_fmu.py packs it):
+#: the runtime imports the slave package from it, pythonfmu's binaries find both in it
+#: (fmu_src/flexbeam_slave.py puts it on the path). Beside it stay as files what runs
+#: before anything is imported: the bootstrap (this file), interpreter.py and
+#: requirements.py (BOOTSTRAP)
+PACKAGES = "flexbeam_python.zip"
+BOOTSTRAP = ("loader.py", "interpreter.py", "requirements.py")
 FIXED_MTIME = 1_600_000_000  # the sources' mtime in every cached copy (2020-09-13)
 SHARED = "flexbeam_process"  # the sys.modules entry of what this process shares
 
@@ -75,7 +88,8 @@ def _shared():
 
 def load_slave(resources, package):
     """The ``Slave`` class of the slave package in ``resources`` (imported once per process
-    as ``package``). ImportError with the fix if the Python lacks what the FMU needs."""
+    as ``package``: from the archive PACKAGES, or a folder flexbeam_fmu, the build's
+    staging). ImportError with the fix if the Python lacks what the FMU needs."""
     with _shared().lock:
         module = sys.modules.get(package)
         if module is None:
@@ -85,7 +99,8 @@ def load_slave(resources, package):
                 problem = check(resources)
                 if problem:
                     raise ImportError(problem)
-            import_package(package, folder)
+            archive = Path(resources) / PACKAGES
+            import_package(package, archive / "flexbeam_fmu" if archive.is_file() else folder)
         return importlib.import_module(package + ".slave").Slave
 
 
@@ -190,23 +205,27 @@ def cached_model_dir(package_dir, digest=None, seed=None, root=None):
     return final
 
 
+def seed_files(seed):
+    """{<folder in the package>/<file>: bytes} of the compiled cache ``seed`` (a path or a
+    binary file; SEED's format: a tar, LZMA-compressed; its regular files only)."""
+    with (tarfile.open(fileobj=seed, mode="r:xz") if hasattr(seed, "read") else
+          tarfile.open(seed, "r:xz")) as t:
+        return {m.name: t.extractfile(m).read() for m in t if m.isfile()}
+
+
 def _seed(package, seed):
     """Unpack the compiled cache ``seed`` (<folder in the package>/<file>) into the
     package's __pycache__ folders. A seed this Python cannot read (one built without the
-    lzma module, a damaged file) only means compiling: what was unpacked is removed."""
-    written = []
+    lzma module, a damaged file) only means compiling: nothing is unpacked."""
     try:
-        with zipfile.ZipFile(seed) as z:
-            for name in z.namelist():
-                folder, _, file = name.rpartition("/")
-                target = Path(package) / folder / "__pycache__"
-                target.mkdir(exist_ok=True)
-                written.append(target / file)
-                written[-1].write_bytes(z.read(name))
-    except (zipfile.BadZipFile, RuntimeError, NotImplementedError, EOFError, ValueError,
-            zlib.error, LZMAError):
-        for path in written:
-            path.unlink(missing_ok=True)
+        files = seed_files(seed)
+    except (tarfile.TarError, RuntimeError, EOFError, ValueError, LZMAError):
+        return
+    for name, data in files.items():
+        folder, _, file = name.rpartition("/")
+        target = Path(package) / folder / "__pycache__"
+        target.mkdir(exist_ok=True)
+        (target / file).write_bytes(data)
 
 
 def fix_mtimes(folder):
@@ -287,15 +306,16 @@ def import_model(resources):
         return module
 
 
-#: assembled models a process keeps (by sources, scene and parameters): an FMU
-#: instantiated again, by a master's loop of runs or a sweep's cases, assembles nothing
-#: (a Model never changes after assembly, so instances share it)
+#: assembled models a process keeps (by sources, scene and parameters), and the FMUs'
+#: variable tables: an FMU instantiated again, by a master's loop of runs or a sweep's
+#: cases, assembles nothing (a Model never changes after assembly, nor a table, so
+#: instances share them)
 KEPT_MODELS = 16
 
 
 def assembled(key, build):
-    """``build()`` (a scene and its model), once per ``key`` per process (the last
-    KEPT_MODELS kept)."""
+    """``build()`` (a scene and its model, or a variable table), once per ``key`` per
+    process (the last KEPT_MODELS kept)."""
     shared = _shared()
     with shared.lock:
         kept = shared.__dict__.setdefault("assembled", collections.OrderedDict())
@@ -319,13 +339,25 @@ def take_notes():
 
 
 def import_package(name, folder):
-    """Import the package in ``folder`` as ``name`` (its submodules as ``name.x``)."""
-    spec = importlib.util.spec_from_file_location(name, Path(folder) / "__init__.py",
-                                                  submodule_search_locations=[str(folder)])
+    """Import the package in ``folder`` as ``name`` (its submodules as ``name.x``): a
+    folder, or one inside a zip archive (``<archive>/flexbeam_fmu``), whose modules
+    zipimport reads (it finds them by the last part of their names)."""
+    if (Path(folder) / "__init__.py").is_file():
+        spec = importlib.util.spec_from_file_location(name, Path(folder) / "__init__.py",
+                                                      submodule_search_locations=[str(folder)])
+        run = spec.loader.exec_module
+    else:
+        code = zipimport.zipimporter(str(folder)).get_code("__init__")
+        spec = importlib.machinery.ModuleSpec(name, None, origin=f"{folder}/__init__.py",
+                                              is_package=True)
+        spec.submodule_search_locations = [str(folder)]
+
+        def run(module):
+            exec(code, module.__dict__)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
-        spec.loader.exec_module(module)
+        run(module)
     except BaseException:
         for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
             del sys.modules[key]

@@ -122,10 +122,11 @@ class Slave:
         self.default = sim, scene
         #: the FMU offers Model Exchange: its variables include the states
         self.exchange = "me" in runtime_setting(resources, "fmu.interfaces", "cs").split()
-        self.state_names = package.state_names(sim.model) if self.exchange else []
-        gaps = package.gap_names(sim.model) if self.exchange else []
-        self.variables = variables(sim, package.model_parameters(sim.model), self.state_names,
-                                   gaps)
+        # the variable table, the same for every instance of the FMU in the process (0.3 ms
+        # of an instantiation, two_link)
+        self.state_names, gaps, self.variables = assembled(
+            ("variables", self.package.__name__, self.scene_digest, self.exchange),
+            lambda: self._variables(sim))
         # the buffers shared with the runtime: the same arrays for the slave's life
         self.outputs, self.inputs = sim.outputs, sim.inputs
         parameters = [v for v in self.variables if v.causality == "parameter"]
@@ -163,6 +164,15 @@ class Slave:
         self.initialized = False
         self._bind()
 
+    def _variables(self, sim):
+        """(state names, event indicator names, the variable table) of the simulation of
+        the defaults: the states and indicators where the FMU offers Model Exchange."""
+        package = self.package
+        state_names = package.state_names(sim.model) if self.exchange else []
+        gaps = package.gap_names(sim.model) if self.exchange else []
+        return state_names, gaps, tuple(variables(sim, package.model_parameters(sim.model),
+                                                  state_names, gaps))
+
     @property
     def _states_match(self):
         """The simulation has the FMU's continuous states: a co-simulation instance may run
@@ -171,12 +181,22 @@ class Slave:
 
     def _bind(self):
         """Model Exchange on the current simulation, at the states and time the runtime
-        writes."""
-        if len(self.states) and self._states_match:
-            self.exchange_view = self.package.ExchangeView(self.sim, self.states,
-                                                           self.derivatives, self.time,
-                                                           self.indicators)
+        writes: made now for a Model Exchange instance, on first use for a co-simulation
+        one (a master reading the derivatives or event indicators), which mostly never
+        asks: binding it was 0.35 ms of each instantiation and of each start with start
+        values (two_link, of a simulate_fmu run's 16 ms)."""
+        self._exchange_view = None
         self._bound = self.sim.model
+        if self.interface == "me":
+            self.exchange_view  # noqa: B018  (made now)
+
+    @property
+    def exchange_view(self):
+        if self._exchange_view is None and len(self.states) and self._states_match:
+            self._exchange_view = self.package.ExchangeView(self.sim, self.states,
+                                                            self.derivatives, self.time,
+                                                            self.indicators)
+        return self._exchange_view
 
     def _follow_model(self):
         """Model Exchange on the simulation's model again if it changed (a body's mass set,
