@@ -630,11 +630,11 @@ def compile_shared(dispatcher, signature):
 _FOR = []
 #: the labels said already in this process
 _SAID = set()
-#: typical CPU seconds of a cold compile, by kernel, for the note (measured: python
-#: benchmarks/performance/performance.py --parts startup, two_link's first CLI run: 40 s
-#: of CPU with the imports, on the 2-core machine at a load of 7); the others: "up to a
-#: minute"
-TYPICAL = {"rk4_loop": 40}
+#: typical CPU seconds of a cold compile, by kernel, for the note (measured: two_link's
+#: first CLI run from a fresh copy, python -m model simulate scenes/two_link.toml --t-end
+#: 0.1 under /usr/bin/time: 14.1 s of CPU with the imports, on the idle 2-core machine);
+#: the others: "up to a minute"
+TYPICAL = {"rk4_loop": 15}
 
 
 @contextlib.contextmanager
