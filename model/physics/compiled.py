@@ -44,9 +44,9 @@ Passing. The kernels take the model's arrays and the work arrays (named tuples o
 classes with :func:`by_reference`). numba passes a tuple by value, each array flattened
 into its ~8 scalars at every call and the tuple built again in the callee, and that width,
 not the work, was most of what a first run compiled: two_link's first run compiled for
-30.6 s with the tuples by value, 11.0 s by reference, and an evaluation runs 1.23 us
-against 1.76 us (RK4 loop, best of 5; the bits the same;
-benchmarks/performance/compile_split.py gives the compile).
+30.6 s with the tuples by value, 10.3 s by reference
+(benchmarks/performance/compile_split.py), with the same bits, and an evaluation costs
+less, not more (two_link in the compiled RK4 loop: 1.23 us against 1.76 us, best of 5).
 
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
