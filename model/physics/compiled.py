@@ -95,7 +95,7 @@ from numba import njit, typeof, types
 from numba.core.caching import NullCache
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.pythonapi import NativeValue
-from numba.core import cgutils
+from numba.core import callconv, cgutils
 from numba.core.imputils import impl_ret_borrowed, lower_getattr_generic
 from numba.core.typing.templates import AttributeTemplate, infer_getattr
 from numba.extending import intrinsic, models, register_model, typeof_impl, unbox
@@ -345,6 +345,32 @@ class _ReferenceModel(models.PrimitiveModel):
     def __init__(self, dmm, fe_type):
         pointee = dmm.lookup(fe_type.tuple_type).get_value_type()
         super().__init__(dmm, fe_type, pointee.as_pointer())
+
+
+def _declare_references(declare):
+    """numba's declaration of a compiled function's arguments (callconv's
+    ``decorate_function``), and of each argument passed by reference: ``noalias``,
+    never captured, non-null, dereferenceable over the whole tuple. The tuple is never
+    written while compiled code runs, so no store through an array can change a field:
+    without ``noalias`` LLVM had to load an array's pointer, shape and strides again
+    after every store into an array, and an evaluation of two_link at 128 elements a
+    beam cost 22.2 us against 16.9 us with the tuples by value; 15.7 us with it
+    (five_point, the compiled RK4 loop, best of 5)."""
+    def decorate_function(self, fn, args, fe_argtypes, noalias=False):
+        declare(self, fn, args, fe_argtypes, noalias=noalias)
+        values = self._get_arg_packer(fe_argtypes)._unflattener.unflatten(
+            self.get_arguments(fn))
+        for typ, value in zip(fe_argtypes, values):
+            if isinstance(typ, Reference):
+                for attribute in ("noalias", "captures(none)", "nonnull"):
+                    value.add_attribute(attribute)
+                value.attributes.dereferenceable = self.context.get_abi_sizeof(
+                    value.type.pointee)
+    return decorate_function
+
+
+callconv.CPUCallConv.decorate_function = _declare_references(
+    callconv.CPUCallConv.decorate_function)
 
 
 @infer_getattr
