@@ -44,9 +44,9 @@ Passing. The kernels take the model's arrays and the work arrays (named tuples o
 classes with :func:`by_reference`). numba passes a tuple by value, each array flattened
 into its ~8 scalars at every call and the tuple built again in the callee, and that width,
 not the work, was most of what a first run compiled: two_link's first run compiled for
-30.6 s with the tuples by value, 10.3 s by reference
+30.6 s with the tuples by value, 11.5 s by reference
 (benchmarks/performance/compile_split.py), with the same bits, and an evaluation costs
-less, not more (two_link in the compiled RK4 loop: 1.23 us against 1.76 us, best of 5).
+less, not more, at every mesh (benchmarks/studies/mesh_cost.py).
 
 Calls. A numba dispatcher works out the types of its arguments on every call;
 for the kernels' named tuples of some sixty arrays that costs ~6 us, more than a
@@ -354,8 +354,9 @@ def _declare_references(declare):
     written while compiled code runs, so no store through an array can change a field:
     without ``noalias`` LLVM had to load an array's pointer, shape and strides again
     after every store into an array, and an evaluation of two_link at 128 elements a
-    beam cost 22.2 us against 16.9 us with the tuples by value; 15.7 us with it
-    (five_point, the compiled RK4 loop, best of 5)."""
+    beam cost 22.2 us against 16.9 us with the tuples by value (five_point, the compiled
+    RK4 loop, best of 5), 15.5 us with it (benchmarks/studies/mesh_cost.py; it costs
+    1.2 s more of compiling, 11.5 s against 10.3 s for two_link's first run)."""
     def decorate_function(self, fn, args, fe_argtypes, noalias=False):
         declare(self, fn, args, fe_argtypes, noalias=noalias)
         values = self._get_arg_packer(fe_argtypes)._unflattener.unflatten(
