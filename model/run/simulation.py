@@ -29,7 +29,9 @@ and never raises for a model failure (the FMU maps it to a status);
 """
 from __future__ import annotations
 
+import functools
 import math
+import operator
 from typing import NamedTuple
 
 import numpy as np
@@ -72,8 +74,10 @@ class Outcome(NamedTuple):
 #: The Python around a 1 ms step of two_link (2 elements a beam, verlet) took 2.2 us of
 #: its 8.9 us, 0.3 us since (Simulation.step against its compiled call alone, best of 5)
 KEPT = Outcome("ok")
-#: the warning bits of a segment's status
-WARNINGS = seg.WARN_ENERGY | seg.WARN_VALIDITY
+#: the warning bits of a segment's status, and the method that words each
+WARNING_MESSAGES = ((seg.WARN_ENERGY, "_accuracy_warning"),
+                    (seg.WARN_VALIDITY, "_validity_warning"))
+WARNINGS = functools.reduce(operator.or_, (bit for bit, _ in WARNING_MESSAGES))
 
 #: the causes of an Outcome: a start other than the simulation's time, a segment that
 #: ends before it starts, inputs that are not finite, more work than the limits, a
@@ -484,8 +488,7 @@ class Simulation:
     def _warning_text(self, status):
         """The messages of the warning bits of a status (each also kept in ``warnings``),
         joined by newlines, or None."""
-        tripped = [message() for bit, message in ((seg.WARN_ENERGY, self._accuracy_warning),
-                                                  (seg.WARN_VALIDITY, self._validity_warning))
+        tripped = [getattr(self, message)() for bit, message in WARNING_MESSAGES
                    if status & bit]
         self.warnings += tripped
         return "\n".join(tripped) if tripped else None
