@@ -659,7 +659,7 @@ _FOR = []
 _SAID = set()
 #: typical CPU seconds of a cold compile, by kernel, for the note (measured: two_link's
 #: first CLI run from a fresh copy, python -m model simulate scenes/two_link.toml --t-end
-#: 0.1 under /usr/bin/time: 14.1 s of CPU with the imports, on the idle 2-core machine);
+#: 0.1 under /usr/bin/time: 14.4 s of CPU with the imports, on the idle 2-core machine);
 #: the others: "up to a minute"
 TYPICAL = {"rk4_loop": 15}
 
